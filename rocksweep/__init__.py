@@ -1,0 +1,7 @@
+"""rocksweep: regime atlases of a free-standing rigid block rocking under 2-D harmonic excitation."""
+from rocksweep.model import Block, PAPER_BLOCK, housner_restitution
+from rocksweep.simulate import Response, simulate
+
+__version__ = "0.1.0"
+
+__all__ = ["Block", "PAPER_BLOCK", "Response", "housner_restitution", "simulate", "__version__"]

@@ -1,0 +1,108 @@
+"""Right-hand side, tangent slope, contact forces and the uplift condition (PHYSICS.md §2, §4-6).
+
+Pure numba. Every quantity is nondimensional: ``theta`` is Theta = theta/psi, time is tau = p t,
+accelerations are in units of psi p^2 (the scaling of PHYSICS.md §1).
+
+The parameter vector ``par`` (float64, length ``N_PAR``) is laid out by the ``I_*`` indices below;
+``rocksweep.simulate`` builds it. ``side`` is the pivot: +1.0 on the right corner (Theta > 0),
+-1.0 on the left. Within one rocking segment the side is held fixed, so that a Runge-Kutta step
+that overshoots Theta = 0 evaluates the smooth continuation of that side's equation and the
+impact can be located on its dense output.
+"""
+import math
+
+from numba import njit
+
+I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, I_E = range(8)
+N_PAR = 8
+
+
+@njit(cache=True)
+def excitation(tau, par):
+    """Return (A_h sin(Omega_h tau + Phi_h), 1 + A_v psi sin(Omega_v tau + Phi_v)).
+
+    The first is the horizontal base acceleration in units of psi g, the second the effective
+    gravity (1 + a_v/g). A zero amplitude costs no sine: a cell pays only for the terms it has.
+    """
+    a_h = par[I_A_H]
+    horizontal = a_h * math.sin(par[I_OMEGA_H] * tau + par[I_PHI_H]) if a_h != 0.0 else 0.0
+    a_v = par[I_A_V]
+    if a_v != 0.0:
+        gravity = 1.0 + a_v * par[I_PSI] * math.sin(par[I_OMEGA_V] * tau + par[I_PHI_V])
+    else:
+        gravity = 1.0
+    return horizontal, gravity
+
+
+@njit(cache=True)
+def acceleration(tau, theta, side, par):
+    """Theta'' on pivot ``side`` (PHYSICS.md §2), the exact nonlinear equation."""
+    horizontal, gravity = excitation(tau, par)
+    psi = par[I_PSI]
+    phi = psi * (1.0 - side * theta)
+    return -horizontal * math.cos(phi) - side * gravity * math.sin(phi) / psi
+
+
+@njit(cache=True)
+def rhs(tau, y, side, par, n, out):
+    """First-order system: y = (Theta, Theta'[, dTheta, dTheta']) -> out.
+
+    With ``n == 4`` the tangent dynamics dx' = J dx is appended, J = [[0, 1], [dTheta''/dTheta, 0]].
+    The slope reuses the sine and cosine of the state equation, so the exponent costs a few
+    multiplications per stage.
+    """
+    horizontal, gravity = excitation(tau, par)
+    psi = par[I_PSI]
+    phi = psi * (1.0 - side * y[0])
+    sin_phi = math.sin(phi)
+    cos_phi = math.cos(phi)
+    out[0] = y[1]
+    out[1] = -horizontal * cos_phi - side * gravity * sin_phi / psi
+    if n == 4:
+        out[2] = y[3]
+        out[3] = (gravity * cos_phi - side * psi * horizontal * sin_phi) * y[2]
+
+
+@njit(cache=True)
+def contact_forces(tau, theta, dtheta, side, par):
+    """Normal and friction force on the pivot per unit weight, N/(m g) and F/(m g) (PHYSICS.md §5)."""
+    horizontal, gravity = excitation(tau, par)
+    psi = par[I_PSI]
+    phi = psi * (1.0 - side * theta)
+    sin_phi = math.sin(phi)
+    cos_phi = math.cos(phi)
+    w2 = psi * psi * dtheta * dtheta
+    normal = (gravity * (1.0 - 0.75 * sin_phi * sin_phi)
+              - 0.75 * side * psi * horizontal * sin_phi * cos_phi
+              - 0.75 * w2 * cos_phi)
+    friction = (psi * horizontal * (1.0 - 0.75 * cos_phi * cos_phi)
+                - 0.75 * side * gravity * sin_phi * cos_phi
+                + 0.75 * side * w2 * sin_phi)
+    return normal, friction
+
+
+@njit(cache=True)
+def rest_forces(tau, par):
+    """N/(m g) and F/(m g) of the block at rest: 1 + a_v/g and a_h/g."""
+    horizontal, gravity = excitation(tau, par)
+    return gravity, par[I_PSI] * horizontal
+
+
+@njit(cache=True)
+def uplift_drive(tau, side, par):
+    """side * Theta''(Theta = 0) on ``side``: the block at rest starts rocking there when > 0."""
+    return side * acceleration(tau, 0.0, side, par)
+
+
+@njit(cache=True)
+def uplift_drive_rate(tau, side, par):
+    """d/dtau of ``uplift_drive`` (analytic), used to find its maxima between grid points."""
+    psi = par[I_PSI]
+    rate = 0.0
+    a_h = par[I_A_H]
+    if a_h != 0.0:
+        rate -= side * a_h * par[I_OMEGA_H] * math.cos(par[I_OMEGA_H] * tau + par[I_PHI_H]) * math.cos(psi)
+    a_v = par[I_A_V]
+    if a_v != 0.0:
+        rate -= a_v * psi * par[I_OMEGA_V] * math.cos(par[I_OMEGA_V] * tau + par[I_PHI_V]) * math.sin(psi) / psi
+    return rate

@@ -1,0 +1,492 @@
+"""The event-driven integrator of one cell (PHYSICS.md §2-6). Pure numba: numbers in, numbers out.
+
+The trajectory is a chain of segments. A rocking segment integrates one pivot's smooth equation
+with DOP853 (``rocksweep.dop853``) until an event located on the dense output ends it: an impact
+(Theta = 0), overturning (|Theta| = overturn angle / psi), lift-off (N <= 0) or the end time. A
+rest segment waits, analytically, for the uplift condition (``rocksweep.rest``). Impacts apply
+the restitution law and, when the exponent is asked for, the saltation matrix to the tangent
+vector. Chattering (a Zeno sequence of impacts) ends at a velocity floor with the sum of the
+remaining geometric series, then rest or uplift follows by the same rule as any rest.
+
+Every loop is bounded by ``max_steps`` and ``max_events``; the status says why a cell ended.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from rocksweep import dop853
+from rocksweep.dynamics import I_E, I_PSI, N_PAR, acceleration, contact_forces, rhs
+from rocksweep.rest import find_uplift, forcing_periods
+
+# --- what the block is doing when the cell ends
+STATE_REST, STATE_ROCKING, STATE_OVERTURNED, STATE_INVALID = 0, 1, 2, 3
+STATE_NAMES = ("rest", "rocking", "overturned", "invalid")
+
+# --- how the cell ended
+STATUS_FINISHED = 0
+STATUS_OVERTURNED = 1
+STATUS_LIFTOFF = 2
+STATUS_MAX_STEPS = 3
+STATUS_MAX_EVENTS = 4
+STATUS_STEP_UNDERFLOW = 5
+STATUS_MESSAGES = (
+    "reached t_end",
+    "overturned: |theta| reached the overturn angle",
+    "left the model: the normal force on the pivot fell to zero (lift-off)",
+    "stopped: max_steps budget exhausted",
+    "stopped: max_events budget exhausted",
+    "stopped: step size underflow",
+)
+
+# --- integration methods
+METHOD_DOP853 = 0
+METHOD_PAPER = 1
+
+# Post-impact speed below which a chattering sequence is summed analytically and the block rests.
+VELOCITY_FLOOR = 1e-9
+# Strictest first-step fraction of a short excursion (its estimated duration 2|V|/|Theta''|).
+FIRST_STEP_FRACTION = 0.25
+# Batches for the standard error of the exponent.
+LYAPUNOV_BATCHES = 10
+# The paper's scheme: Ralston RK2 at a fixed step, cut by 10 at an impact until |Theta| <= tol.
+PAPER_STEP = 0.004
+PAPER_IMPACT_TOL = 1e-6
+PAPER_MIN_STEP = 1e-14
+
+
+@njit(cache=True)
+def _grow(values, n_used):
+    bigger = np.empty(2 * values.size)
+    bigger[:n_used] = values[:n_used]
+    return bigger
+
+
+@njit(cache=True)
+def _chatter_rest_time(t_impact, speed, e, par, new_side):
+    """Time at which a chattering sequence with post-impact ``speed`` accumulates (PHYSICS.md §4).
+
+    Excursions alternate between the new and the old side with durations 2 V_k / |Theta''(0)|
+    and speeds V_k = e^k V; their sum is the rest of the geometric series. When either side
+    pushes away from the base the block does not chatter: it rests now and uplift decides.
+    """
+    a_new = new_side * acceleration(t_impact, 0.0, new_side, par)
+    a_old = -new_side * acceleration(t_impact, 0.0, -new_side, par)
+    if a_new >= 0.0 or a_old >= 0.0 or e >= 1.0 or speed == 0.0:
+        return t_impact
+    return t_impact + 2.0 * speed * (1.0 / -a_new + e / -a_old) / (1.0 - e * e)
+
+
+@njit(cache=True)
+def _emit_dense(poly, tau0, h, tau_stop, times, index, out_theta, out_dtheta):
+    while index < times.size and times[index] <= tau_stop:
+        x = min(1.0, max(0.0, (times[index] - tau0) / h))
+        out_theta[index] = dop853.poly_value(poly, 0, x)
+        out_dtheta[index] = dop853.poly_value(poly, 1, x)
+        index += 1
+    return index
+
+
+@njit(cache=True)
+def _emit_rest(tau_stop, times, index, out_theta, out_dtheta):
+    while index < times.size and times[index] <= tau_stop:
+        out_theta[index] = 0.0
+        out_dtheta[index] = 0.0
+        index += 1
+    return index
+
+
+@njit(cache=True)
+def _emit_hermite(tau0, y0, f0, tau1, y1, f1, tau_stop, times, index, out_theta, out_dtheta):
+    """Cubic Hermite samples between two points of the paper's fixed-step scheme."""
+    h = tau1 - tau0
+    while index < times.size and times[index] <= tau_stop:
+        x = min(1.0, max(0.0, (times[index] - tau0) / h)) if h > 0.0 else 1.0
+        h00 = (1.0 + 2.0 * x) * (1.0 - x) ** 2
+        h10 = x * (1.0 - x) ** 2
+        h01 = x * x * (3.0 - 2.0 * x)
+        h11 = x * x * (x - 1.0)
+        out_theta[index] = h00 * y0[0] + h10 * h * f0[0] + h01 * y1[0] + h11 * h * f1[0]
+        out_dtheta[index] = h00 * y0[1] + h10 * h * f0[1] + h01 * y1[1] + h11 * h * f1[1]
+        index += 1
+    return index
+
+
+@njit(cache=True)
+def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_from, want_lyapunov,
+                  rtol, atol, theta_overturn, max_steps, max_events, method):
+    """Integrate one cell from tau = 0 to ``t_end``.
+
+    par           float64[N_PAR], see ``rocksweep.dynamics``; theta0, dtheta0: initial Theta, Theta'
+    t_eval        sorted sample times; strobe_times: sorted Poincare times
+    lyapunov_from start of the exponent's window (tau); the window ends at t_end
+    theta_overturn overturn angle / psi (Theta at which the block lies on its side)
+    method        METHOD_DOP853 (adaptive, rtol/atol) or METHOD_PAPER (Ralston RK2, fixed step)
+
+    Returns a tuple, unpacked by ``rocksweep.simulate``:
+    (status, state, tau_final, theta_eval, dtheta_eval, impact_times, impact_velocities,
+     strobe_theta, strobe_dtheta, t_overturn, t_unstable, max_abs_theta, min_normal_force,
+     mu_required, lyapunov, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest)
+    """
+    psi = par[I_PSI]
+    e = par[I_E]
+    n = 4 if want_lyapunov else 2
+    shortest, _ = forcing_periods(par)
+    h_max = min(1.0, 0.25 * shortest)
+
+    theta_eval = np.full(t_eval.size, np.nan)
+    dtheta_eval = np.full(t_eval.size, np.nan)
+    strobe_theta = np.full(strobe_times.size, np.nan)
+    strobe_dtheta = np.full(strobe_times.size, np.nan)
+    impact_times = np.empty(256)
+    impact_velocities = np.empty(256)
+    n_impacts = 0
+    i_eval = 0
+    i_strobe = 0
+
+    force_extremes = np.array([math.inf, 0.0])  # min N, max |F|/N
+    t_overturn = math.nan
+    t_unstable = math.nan
+    max_abs_theta = abs(theta0)
+    n_steps = 0
+    n_rhs = 0
+    n_rest = 0
+    time_at_rest = 0.0
+    status = STATUS_FINISHED
+    state = STATE_ROCKING
+
+    # Lyapunov bookkeeping: log growth accumulated at every accepted step, sampled at batch edges.
+    log_growth = 0.0
+    batch_t = np.full(LYAPUNOV_BATCHES + 1, np.nan)
+    batch_log = np.full(LYAPUNOV_BATCHES + 1, np.nan)
+    batch_edges = lyapunov_from + (t_end - lyapunov_from) * np.arange(LYAPUNOV_BATCHES + 1) / LYAPUNOV_BATCHES
+    batch_edges[LYAPUNOV_BATCHES] = t_end
+    i_batch = 0
+    rest_in_window = False
+
+    y = np.zeros(n)
+    y_new = np.zeros(n)
+    y_stage = np.zeros(n)
+    K = np.zeros((dop853.N_STAGES + 4, n))
+    poly = np.zeros((n, dop853.DEGREE + 1))
+    f_paper = np.zeros(n)
+    f_paper_new = np.zeros(n)
+
+    tau = 0.0
+    at_rest = False
+    side = 1.0
+    if abs(theta0) >= theta_overturn:
+        t_overturn = 0.0
+        status = STATUS_OVERTURNED
+        state = STATE_OVERTURNED
+        return (status, state, 0.0, theta_eval, dtheta_eval, impact_times[:0], impact_velocities[:0],
+                strobe_theta, strobe_dtheta, t_overturn, t_unstable, max_abs_theta, math.nan, math.nan,
+                math.nan, math.nan, 0, 0, 0, 0.0)
+    if abs(theta0) > 1.0:
+        t_unstable = 0.0
+    if theta0 == 0.0 and dtheta0 == 0.0:
+        at_rest = True
+    else:
+        side = 1.0 if (theta0 > 0.0 or (theta0 == 0.0 and dtheta0 > 0.0)) else -1.0
+        y[0] = theta0
+        y[1] = dtheta0
+    # A segment that starts on the surface must not see its own start as an impact.
+    segment_start = theta0 == 0.0
+    h_first = math.inf
+    if n == 4:
+        y[2] = math.sqrt(0.5)
+        y[3] = math.sqrt(0.5)
+    if segment_start and not at_rest:
+        a_start = side * acceleration(0.0, 0.0, side, par)
+        if a_start < 0.0:
+            h_first = FIRST_STEP_FRACTION * 2.0 * abs(dtheta0) / -a_start
+    h = 0.01 * min(1.0, shortest) if method == METHOD_DOP853 else PAPER_STEP
+    need_rhs = True
+
+    while True:
+        if at_rest:
+            t_up, side_up = find_uplift(tau, t_end, par, force_extremes)
+            t_leave = min(t_up, t_end)
+            if t_leave > lyapunov_from:
+                rest_in_window = True
+            time_at_rest += t_leave - tau
+            i_eval = _emit_rest(t_leave, t_eval, i_eval, theta_eval, dtheta_eval)
+            i_strobe = _emit_rest(t_leave, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
+            tau = t_leave
+            if t_up >= t_end:
+                state = STATE_REST
+                break
+            at_rest = False
+            side = side_up
+            y[0] = 0.0
+            y[1] = 0.0
+            if n == 4:
+                y[2] = math.sqrt(0.5)
+                y[3] = math.sqrt(0.5)
+            segment_start = True
+            h_first = FIRST_STEP_FRACTION * shortest / 16.0
+            need_rhs = True
+            continue
+
+        if n_steps >= max_steps:
+            status = STATUS_MAX_STEPS
+            break
+        if tau >= t_end:
+            break
+        if need_rhs:
+            rhs(tau, y, side, par, n, K[0])
+            n_rhs += 1
+            need_rhs = False
+
+        if method == METHOD_DOP853:
+            h_try = min(h, h_max, t_end - tau)
+            if segment_start:
+                h_try = min(h_try, h_first)
+            last_step = h_try >= t_end - tau
+            if last_step:
+                h_try = t_end - tau
+            err = dop853.step(tau, y, h_try, side, par, n, K, y_new, y_stage, rtol, atol)
+            n_rhs += dop853.N_STAGES
+            n_steps += 1
+            if err > 1.0:
+                h = h_try * max(dop853.MIN_FACTOR, dop853.SAFETY * err ** -dop853.ORDER_EXPONENT)
+                if h < 1e-15 * max(1.0, tau):
+                    status = STATUS_STEP_UNDERFLOW
+                    break
+                continue
+            if segment_start and side * y_new[0] <= 0.0:
+                # The first step of a segment must end on the segment's side (PHYSICS.md §4):
+                # a shorter one resolves an excursion briefer than the step.
+                h_first = 0.5 * h_try
+                if h_first < 1e-15 * max(1.0, tau):
+                    at_rest = True
+                    n_rest += 1
+                    continue
+                continue
+            h_next = h_try * dop853.step_factor(err)
+        else:
+            # The paper's scheme: Ralston's RK2 at a fixed step; an impact is approached by
+            # cutting the step by 10 until |Theta| <= PAPER_IMPACT_TOL.
+            h_try = min(h, t_end - tau)
+            last_step = h_try >= t_end - tau
+            if last_step:
+                h_try = t_end - tau
+            _ralston_step(tau, y, h_try, side, par, n, K, y_new, y_stage)
+            n_rhs += 1
+            n_steps += 1
+            h_next = h
+        tau_new = tau + h_try if not last_step else t_end
+
+        # --- which events can lie inside this step?
+        f0 = side * y[0]
+        f1 = side * y_new[0]
+        v0 = side * y[1]
+        v1 = side * y_new[1]
+        reach = h_try * max(abs(v0), abs(v1))
+        event = 0  # 0 none, 1 impact, 2 overturn
+        x_stop = 1.0
+        theta_stop = y_new[0]
+        dtheta_stop = y_new[1]
+
+        if method == METHOD_DOP853:
+            maybe_impact = f1 <= 0.0 or (v0 < 0.0 and v1 > 0.0 and min(f0, f1) < reach)
+            peak_inside = v0 > 0.0 and v1 < 0.0
+            maybe_overturn = f1 >= theta_overturn or (peak_inside and max(f0, f1) > theta_overturn - reach)
+            maybe_unstable = math.isnan(t_unstable) and (f1 > 1.0 or (peak_inside and max(f0, f1) > 1.0 - reach))
+            need_output = ((i_eval < t_eval.size and t_eval[i_eval] <= tau_new)
+                           or (i_strobe < strobe_times.size and strobe_times[i_strobe] <= tau_new))
+            if maybe_impact or maybe_overturn or maybe_unstable or need_output or peak_inside:
+                dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
+                n_rhs += 3
+                if maybe_impact:
+                    x = dop853.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
+                    if x >= 0.0:
+                        event = 1
+                        x_stop = x
+                if maybe_overturn:
+                    x = dop853.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
+                    if x >= 0.0:
+                        event = 2
+                        x_stop = x
+                if maybe_unstable:
+                    x = dop853.first_crossing(poly, 0, -side, -1.0, x_stop, True)
+                    if x >= 0.0:
+                        t_unstable = tau + x * h_try
+                if peak_inside:
+                    x_peak = dop853.slope_root(poly, 0, -side, 0.0, x_stop)
+                    max_abs_theta = max(max_abs_theta, abs(dop853.poly_value(poly, 0, x_peak)))
+                tau_stop = tau + x_stop * h_try if event != 0 else tau_new
+                if event != 0:
+                    theta_stop = dop853.poly_value(poly, 0, x_stop)
+                    dtheta_stop = dop853.poly_value(poly, 1, x_stop)
+                    if n == 4:
+                        y_new[2] = dop853.poly_value(poly, 2, x_stop)
+                        y_new[3] = dop853.poly_value(poly, 3, x_stop)
+                i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
+                i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe,
+                                       strobe_theta, strobe_dtheta)
+        else:
+            rhs(tau_new, y_new, side, par, n, f_paper_new)
+            n_rhs += 1
+            if f1 <= 0.0:
+                if segment_start and h_try > PAPER_MIN_STEP:
+                    h = h_try / 10.0  # the excursion is shorter than the step: shorten it
+                    continue
+                if abs(y[0]) <= PAPER_IMPACT_TOL or h_try <= PAPER_MIN_STEP:
+                    event = 1  # impact declared at the last point before the crossing
+                    x_stop = 0.0
+                    theta_stop = 0.0
+                    dtheta_stop = y[1]
+                    tau_new = tau
+                    y_new[:] = y
+                else:
+                    h = h_try / 10.0  # retry the step from the same point, ten times shorter
+                    continue
+            if f1 >= theta_overturn and event == 0:
+                event = 2
+                theta_stop = y_new[0]
+                dtheta_stop = y_new[1]
+            if math.isnan(t_unstable) and f1 > 1.0 and event != 1:
+                t_unstable = tau_new
+            for k in range(n):
+                f_paper[k] = K[0, k]
+            tau_stop = tau_new
+            i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new, tau_stop, t_eval, i_eval,
+                                   theta_eval, dtheta_eval)
+            i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new, tau_stop, strobe_times,
+                                     i_strobe, strobe_theta, strobe_dtheta)
+        tau_stop = tau + x_stop * h_try if event != 0 else tau_new
+        if method == METHOD_PAPER and event == 1:
+            tau_stop = tau
+
+        max_abs_theta = max(max_abs_theta, abs(theta_stop))
+        normal, friction = contact_forces(tau_stop, theta_stop, dtheta_stop, side, par)
+        force_extremes[0] = min(force_extremes[0], normal)
+        if normal > 0.0:
+            force_extremes[1] = max(force_extremes[1], abs(friction) / normal)
+        else:
+            tau = tau_stop
+            status = STATUS_LIFTOFF
+            state = STATE_INVALID
+            break
+
+        if event == 2:
+            tau = tau_stop
+            t_overturn = tau_stop
+            max_abs_theta = max(max_abs_theta, theta_overturn)
+            status = STATUS_OVERTURNED
+            state = STATE_OVERTURNED
+            break
+
+        # --- tangent vector: renormalise, accumulate, sample at batch edges
+        if n == 4:
+            norm = math.hypot(y_new[2], y_new[3])
+            if norm > 0.0:
+                log_growth += math.log(norm)
+                y_new[2] /= norm
+                y_new[3] /= norm
+            while i_batch <= LYAPUNOV_BATCHES and tau_stop >= batch_edges[i_batch]:
+                batch_t[i_batch] = tau_stop
+                batch_log[i_batch] = log_growth
+                i_batch += 1
+
+        if event == 1:
+            if n_impacts >= max_events:
+                tau = tau_stop
+                status = STATUS_MAX_EVENTS
+                break
+            if n_impacts == impact_times.size:
+                impact_times = _grow(impact_times, n_impacts)
+                impact_velocities = _grow(impact_velocities, n_impacts)
+            impact_times[n_impacts] = tau_stop
+            impact_velocities[n_impacts] = dtheta_stop
+            n_impacts += 1
+            new_side = -side
+            if n == 4:
+                # Saltation matrix S = [[e, 0], [(a_new - e a_old)/v, e]] (PHYSICS.md §6).
+                a_old = acceleration(tau_stop, 0.0, side, par)
+                a_new = acceleration(tau_stop, 0.0, new_side, par)
+                dx = y_new[2]
+                dv = y_new[3]
+                if dtheta_stop != 0.0:
+                    y_new[3] = (a_new - e * a_old) / dtheta_stop * dx + e * dv
+                else:
+                    y_new[3] = e * dv
+                y_new[2] = e * dx
+                norm = math.hypot(y_new[2], y_new[3])
+                if norm > 0.0:
+                    log_growth += math.log(norm)
+                    y_new[2] /= norm
+                    y_new[3] /= norm
+            speed = e * abs(dtheta_stop)
+            tau = tau_stop
+            if speed <= VELOCITY_FLOOR:
+                t_rest = _chatter_rest_time(tau, speed, e, par, new_side)
+                tau = min(t_rest, t_end)
+                at_rest = True
+                n_rest += 1
+                i_eval = _emit_rest(tau, t_eval, i_eval, theta_eval, dtheta_eval)
+                i_strobe = _emit_rest(tau, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
+                if tau >= t_end:
+                    state = STATE_REST
+                    break
+                continue
+            side = new_side
+            y[0] = 0.0
+            y[1] = e * dtheta_stop
+            if n == 4:
+                y[2] = y_new[2]
+                y[3] = y_new[3]
+            segment_start = True
+            a_start = side * acceleration(tau, 0.0, side, par)
+            h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 else math.inf
+            h = h_next
+            need_rhs = True
+            if method == METHOD_PAPER:
+                h = PAPER_STEP
+            continue
+
+        # --- plain accepted step
+        tau = tau_new
+        for k in range(n):
+            y[k] = y_new[k]
+        if method == METHOD_DOP853:
+            for k in range(n):
+                K[0, k] = K[dop853.N_STAGES, k]
+        else:
+            for k in range(n):
+                K[0, k] = f_paper_new[k]
+        segment_start = False
+        h = h_next
+        if last_step:
+            break
+
+    lyapunov = math.nan
+    lyapunov_stderr = math.nan
+    if want_lyapunov and state != STATE_OVERTURNED and state != STATE_INVALID and status == STATUS_FINISHED:
+        if rest_in_window:
+            lyapunov = -math.inf
+            lyapunov_stderr = 0.0
+        elif i_batch == LYAPUNOV_BATCHES + 1 and batch_t[LYAPUNOV_BATCHES] > batch_t[0]:
+            lyapunov = (batch_log[LYAPUNOV_BATCHES] - batch_log[0]) / (batch_t[LYAPUNOV_BATCHES] - batch_t[0])
+            rates = np.empty(LYAPUNOV_BATCHES)
+            for b in range(LYAPUNOV_BATCHES):
+                rates[b] = (batch_log[b + 1] - batch_log[b]) / (batch_t[b + 1] - batch_t[b])
+            lyapunov_stderr = np.std(rates) * math.sqrt(LYAPUNOV_BATCHES / (LYAPUNOV_BATCHES - 1.0)) \
+                / math.sqrt(LYAPUNOV_BATCHES)
+    min_normal = force_extremes[0]
+    mu_required = force_extremes[1]
+    return (status, state, tau, theta_eval, dtheta_eval, impact_times[:n_impacts],
+            impact_velocities[:n_impacts], strobe_theta, strobe_dtheta, t_overturn, t_unstable,
+            max_abs_theta, min_normal, mu_required, lyapunov, lyapunov_stderr, n_steps, n_rhs, n_rest,
+            time_at_rest)
+
+
+@njit(cache=True)
+def _ralston_step(tau, y, h, side, par, n, K, y_new, y_stage):
+    """Ralston's second-order Runge-Kutta step; K[0] holds f(tau, y)."""
+    for i in range(n):
+        y_stage[i] = y[i] + (2.0 / 3.0) * h * K[0, i]
+    rhs(tau + (2.0 / 3.0) * h, y_stage, side, par, n, K[1])
+    for i in range(n):
+        y_new[i] = y[i] + h * (0.25 * K[0, i] + 0.75 * K[1, i])

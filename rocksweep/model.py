@@ -1,0 +1,87 @@
+"""Block geometry, scaling and the model's closed-form limits (PHYSICS.md §1, §3-5, §8).
+
+Plain Python: these are the numbers a user (or a job file) gives, checked and turned into the
+normalised parameters the kernel uses.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GRAVITY = 9.80665  # m/s^2
+
+
+@dataclass(frozen=True)
+class Block:
+    """A rigid rectangular block of full width ``B`` and full height ``H`` (metres)."""
+
+    B: float
+    H: float
+
+    def __post_init__(self) -> None:
+        for name in ("B", "H"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"`{name}` must be a finite length > 0 (got {value!r})")
+
+    @property
+    def psi(self) -> float:
+        """Slenderness atan(B/H), rad."""
+        return math.atan2(self.B, self.H)
+
+    @property
+    def R(self) -> float:
+        """Half-diagonal, m."""
+        return 0.5 * math.hypot(self.B, self.H)
+
+    @property
+    def p(self) -> float:
+        """Frequency parameter sqrt(3 g / (4 R)), rad/s."""
+        return math.sqrt(3.0 * GRAVITY / (4.0 * self.R))
+
+
+PAPER_BLOCK = Block(B=1.0, H=4.0)
+
+
+def housner_restitution(psi: float) -> float:
+    """Housner's coefficient e = 1 - 1.5 sin^2(psi) (0.912 for B/H = 1/4)."""
+    return 1.0 - 1.5 * math.sin(psi) ** 2
+
+
+def uplift_threshold(psi: float, A_v: float = 0.0) -> float:
+    """Smallest A_h that lifts the block from rest: tan(psi)/psi, lowered to (1 - psi A_v) tan(psi)/psi
+    when vertical forcing at the same frequency and phase is present (PHYSICS.md §4)."""
+    return (1.0 - psi * A_v) * math.tan(psi) / psi
+
+
+def free_rocking_period(theta0: float, psi: float) -> float:
+    """Exact period (in tau) of free undamped rocking (e = 1) from rest at tilt Theta0 (0 < Theta0 < 1).
+
+    Four quarter-periods, each the time to fall from Theta0 to 0: the quadrature of
+    dtau = dTheta / sqrt(2 (cos(psi(1 - Theta0)) - cos(psi(1 - Theta))) / psi^2) (PHYSICS.md §8),
+    written with the sine product so that nothing cancels near the turning point, and with the
+    substitution Theta = Theta0 (1 - u^2) that removes the inverse-square-root singularity.
+    """
+    from scipy.integrate import quad
+
+    if not 0.0 < theta0 < 1.0:
+        raise ValueError(f"`theta0` must lie in (0, 1) for a bounded free rocking (got {theta0!r})")
+
+    def integrand(u: float) -> float:
+        theta = theta0 * (1.0 - u * u)
+        a = psi * (1.0 - theta0)
+        b = psi * (1.0 - theta)
+        cos_diff = 2.0 * math.sin(0.5 * (a + b)) * math.sin(0.5 * (b - a))  # cos a - cos b
+        if u == 0.0:
+            # limit: cos_diff ~ sin(a) psi theta0 u^2
+            return 2.0 * theta0 / math.sqrt(2.0 * math.sin(a) * theta0 / psi)
+        return 2.0 * theta0 * u / math.sqrt(2.0 * cos_diff / psi ** 2)
+
+    quarter, _ = quad(integrand, 0.0, 1.0, epsabs=0.0, epsrel=1e-14, limit=200)
+    return 4.0 * quarter
+
+
+def linearized_min_amplitude(Omega: float, e: float, n: int = 1) -> float:
+    """A_min of the linearised model's symmetric (1, n) orbits under horizontal forcing (PHYSICS.md §8)."""
+    t = math.tanh(n * math.pi / (2.0 * Omega))
+    return (1.0 + Omega ** 2) * (1.0 - e) * t ** 2 / math.sqrt((1.0 + e) ** 2 + Omega ** 2 * (1.0 - e) ** 2 * t ** 2)

@@ -1,0 +1,230 @@
+"""``rocksweep.simulate``: one cell, checked parameters in, a ``Response`` out.
+
+A thin layer over ``rocksweep.kernel.simulate_cell``: it validates, builds the parameter vector,
+the sample and strobe times, and names what the kernel returns. All quantities are normalised as
+in PHYSICS.md §1: Theta = theta/psi, tau = p t, Omega = omega/p, accelerations A psi g.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rocksweep import kernel
+from rocksweep.dynamics import N_PAR, I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
+from rocksweep.model import housner_restitution
+
+METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
+PAPER_PSI = math.atan(0.25)
+STROBE_ON = ("horizontal", "vertical")
+
+
+@dataclass
+class Response:
+    """What one cell did. Times in tau, angles in Theta = theta/psi, rates in dTheta/dtau."""
+
+    state: str                   # "rest" | "rocking" | "overturned" | "invalid", at the end
+    status: str                  # how the integration ended, in words
+    status_code: int
+    t_end: float                 # the requested end time
+    t_final: float               # where the integration stopped
+    t_eval: np.ndarray
+    theta: np.ndarray            # Theta at t_eval (NaN after overturning or lift-off)
+    dtheta: np.ndarray
+    impact_times: np.ndarray
+    impact_velocities: np.ndarray  # pre-impact Theta'
+    strobe_times: np.ndarray
+    strobe_theta: np.ndarray
+    strobe_dtheta: np.ndarray
+    t_overturn: float            # NaN if it did not overturn
+    t_unstable: float            # first |Theta| > 1 (centre of mass over the pivot), NaN if never
+    max_abs_theta: float
+    min_normal_force: float      # min N/(m g) seen (rocking and rest)
+    mu_required: float           # max |F|/N seen: friction coefficient needed not to slide
+    lyapunov: float              # largest exponent per unit tau over the window (NaN if not asked)
+    lyapunov_stderr: float
+    lyapunov_from: float
+    n_steps: int
+    n_rhs: int
+    n_rest: int                  # times the block came to rest
+    time_at_rest: float
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_impacts(self) -> int:
+        return int(self.impact_times.size)
+
+    @property
+    def forcing_period(self) -> float:
+        return 2.0 * math.pi / self.parameters["Omega"]
+
+    @property
+    def lyapunov_per_period(self) -> float:
+        """The exponent per forcing period (the strobe map's exponent)."""
+        return self.lyapunov * self.forcing_period
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types only (arrays as lists, non-finite floats as None): ready for JSON."""
+        out: dict[str, Any] = {}
+        for key, value in asdict(self).items():
+            out[key] = _plain(value)
+        out["n_impacts"] = self.n_impacts
+        return out
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be a real number (got {value!r})") from None
+    if not math.isfinite(number):
+        raise ValueError(f"`{name}` must be finite (got {value!r})")
+    return number
+
+
+def _strobe_times(Omega: float, Phi: float, start: float, t_end: float) -> np.ndarray:
+    """tau_k = (2 pi k - Phi)/Omega for every k with start <= tau_k <= t_end (PHYSICS.md §6)."""
+    k_first = math.ceil((start * Omega + Phi) / (2.0 * math.pi) - 1e-12)
+    k_last = math.floor((t_end * Omega + Phi) / (2.0 * math.pi) + 1e-12)
+    k = np.arange(k_first, k_last + 1, dtype=np.float64)
+    times = (2.0 * math.pi * k - Phi) / Omega
+    return times[(times >= start - 1e-12) & (times <= t_end)]
+
+
+def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega: float = 15.708,
+             t_end: float = 800.0, Omega_v: float | None = None, Phi_h: float = 0.0, Phi_v: float = 0.0,
+             psi: float = PAPER_PSI, theta0: float = 0.0, dtheta0: float = 0.0, t_eval: Any = None,
+             strobe_from: float | None = None, lyapunov: bool = False, lyapunov_from: float | None = None,
+             rtol: float = 1e-10, atol: float = 1e-12, method: str = "dop853",
+             overturn_angle: float = math.pi / 2, strobe_on: str = "horizontal",
+             max_steps: int = 20_000_000, max_events: int = 2_000_000) -> Response:
+    """Integrate one cell of the rocking block under two-dimensional harmonic excitation.
+
+    A_h, A_v    horizontal / vertical acceleration amplitudes in units of psi g (A_h = 1 is the
+                static uplift threshold to first order in psi)
+    e           restitution coefficient in [0, 1]; None means Housner's value for ``psi``
+    Omega       horizontal forcing frequency omega/p; Omega_v the vertical one (None: = Omega)
+    Phi_h, Phi_v phases (rad); psi slenderness atan(B/H) in (0, pi/2)
+    theta0, dtheta0  initial Theta and dTheta/dtau (0, 0: at rest)
+    t_eval      sample times for the time history (None: none kept)
+    strobe_from first Poincare time kept (None: 0); strobes are at the same phase of the
+                horizontal (or, with strobe_on="vertical", the vertical) excitation
+    lyapunov    integrate the tangent dynamics and return the largest exponent over
+                [lyapunov_from, t_end] (None: the last quarter of the run)
+    rtol, atol  tolerances of the adaptive method (ignored by method="paper")
+    method      "dop853" (adaptive, events on the dense output) or "paper" (Ralston RK2 at 0.004)
+    overturn_angle  |theta| (rad) at which the block counts as overturned (pi/2: on its side)
+    """
+    A_h = _finite("A_h", A_h)
+    A_v = _finite("A_v", A_v)
+    Omega = _finite("Omega", Omega)
+    psi = _finite("psi", psi)
+    if not 0.0 < psi < math.pi / 2:
+        raise ValueError(f"`psi` must lie in (0, pi/2) rad (got {psi!r})")
+    e = housner_restitution(psi) if e is None else _finite("e", e)
+    if not 0.0 <= e <= 1.0:
+        raise ValueError(f"`e` must lie in [0, 1] (got {e!r})")
+    Omega_v = Omega if Omega_v is None else _finite("Omega_v", Omega_v)
+    if Omega <= 0.0:
+        raise ValueError(f"`Omega` must be > 0 (got {Omega!r})")
+    if Omega_v <= 0.0:
+        raise ValueError(f"`Omega_v` must be > 0 (got {Omega_v!r})")
+    Phi_h = _finite("Phi_h", Phi_h)
+    Phi_v = _finite("Phi_v", Phi_v)
+    t_end = _finite("t_end", t_end)
+    if t_end <= 0.0:
+        raise ValueError(f"`t_end` must be > 0 (got {t_end!r})")
+    theta0 = _finite("theta0", theta0)
+    dtheta0 = _finite("dtheta0", dtheta0)
+    overturn_angle = _finite("overturn_angle", overturn_angle)
+    if not psi < overturn_angle <= math.pi / 2 + psi:
+        raise ValueError(f"`overturn_angle` must lie in (psi, pi/2 + psi] rad (got {overturn_angle!r})")
+    rtol = _finite("rtol", rtol)
+    atol = _finite("atol", atol)
+    if method == "dop853" and not (1e-15 <= rtol < 1.0):
+        raise ValueError(f"`rtol` must lie in [1e-15, 1) (got {rtol!r})")
+    if method == "dop853" and not (0.0 < atol < 1.0):
+        raise ValueError(f"`atol` must lie in (0, 1) (got {atol!r})")
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {sorted(METHODS)} (got {method!r})")
+    if strobe_on not in STROBE_ON:
+        raise ValueError(f"`strobe_on` must be one of {STROBE_ON} (got {strobe_on!r})")
+    if int(max_steps) < 1 or int(max_events) < 0:
+        raise ValueError(f"`max_steps` must be >= 1 and `max_events` >= 0 (got {max_steps!r}, {max_events!r})")
+
+    if t_eval is None:
+        times = np.empty(0)
+    else:
+        times = np.ascontiguousarray(np.asarray(t_eval, dtype=np.float64).ravel())
+        if times.size and not np.all(np.isfinite(times)):
+            raise ValueError("`t_eval` must hold finite times")
+        if times.size and (times[0] < 0.0 or times[-1] > t_end or np.any(np.diff(times) < 0.0)):
+            raise ValueError(f"`t_eval` must be sorted within [0, t_end={t_end}]")
+    strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
+    if not 0.0 <= strobe_from <= t_end:
+        raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
+    if strobe_on == "horizontal":
+        strobes = _strobe_times(Omega, Phi_h, strobe_from, t_end)
+    else:
+        strobes = _strobe_times(Omega_v, Phi_v, strobe_from, t_end)
+    lyapunov_from = 0.75 * t_end if lyapunov_from is None else _finite("lyapunov_from", lyapunov_from)
+    if lyapunov and not 0.0 <= lyapunov_from < t_end:
+        raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
+
+    par = np.empty(N_PAR)
+    par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = A_h, A_v, e, psi
+    par[I_OMEGA_H], par[I_OMEGA_V], par[I_PHI_H], par[I_PHI_V] = Omega, Omega_v, Phi_h, Phi_v
+    parameters = dict(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
+                      psi=psi, theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol,
+                      method=method, overturn_angle=overturn_angle)
+
+    if A_v * psi >= 1.0:
+        # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
+        return _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from)
+
+    out = kernel.simulate_cell(par, theta0, dtheta0, t_end, times, strobes, lyapunov_from, bool(lyapunov),
+                               rtol, atol, overturn_angle / psi, int(max_steps), int(max_events),
+                               METHODS[method])
+    (status, state, t_final, theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta,
+     t_overturn, t_unstable, max_abs_theta, min_normal, mu_required, lyap, lyap_err, n_steps, n_rhs,
+     n_rest, time_at_rest) = out
+    return Response(
+        state=kernel.STATE_NAMES[state], status=kernel.STATUS_MESSAGES[status], status_code=int(status),
+        t_end=t_end, t_final=float(t_final), t_eval=times, theta=theta, dtheta=dtheta,
+        impact_times=impact_times, impact_velocities=impact_velocities, strobe_times=strobes,
+        strobe_theta=strobe_theta, strobe_dtheta=strobe_dtheta, t_overturn=float(t_overturn),
+        t_unstable=float(t_unstable), max_abs_theta=float(max_abs_theta), min_normal_force=float(min_normal),
+        mu_required=float(mu_required), lyapunov=float(lyap), lyapunov_stderr=float(lyap_err),
+        lyapunov_from=lyapunov_from, n_steps=int(n_steps), n_rhs=int(n_rhs), n_rest=int(n_rest),
+        time_at_rest=float(time_at_rest), parameters=parameters)
+
+
+LIFTOFF_PRECHECK_MESSAGE = "left the model: A_v psi >= 1, the base falls faster than gravity (lift-off)"
+
+
+def _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from) -> Response:
+    nan = math.nan
+    empty = np.empty(0)
+    psi, A_v = par[I_PSI], par[I_A_V]
+    return Response(
+        state="invalid", status=LIFTOFF_PRECHECK_MESSAGE, status_code=kernel.STATUS_LIFTOFF, t_end=t_end,
+        t_final=0.0, t_eval=times, theta=np.full(times.size, nan), dtheta=np.full(times.size, nan),
+        impact_times=empty, impact_velocities=empty, strobe_times=strobes,
+        strobe_theta=np.full(strobes.size, nan), strobe_dtheta=np.full(strobes.size, nan), t_overturn=nan,
+        t_unstable=nan, max_abs_theta=abs(parameters["theta0"]), min_normal_force=1.0 - A_v * psi,
+        mu_required=nan, lyapunov=nan, lyapunov_stderr=nan, lyapunov_from=lyapunov_from, n_steps=0, n_rhs=0,
+        n_rest=0, time_at_rest=0.0, parameters=parameters)
