@@ -77,7 +77,7 @@ def free_rocking_period(theta0: float, psi: float) -> float:
             return 2.0 * theta0 / math.sqrt(2.0 * math.sin(a) * theta0 / psi)
         return 2.0 * theta0 * u / math.sqrt(2.0 * cos_diff / psi ** 2)
 
-    quarter, _ = quad(integrand, 0.0, 1.0, epsabs=0.0, epsrel=1e-14, limit=200)
+    quarter, _ = quad(integrand, 0.0, 1.0, epsabs=0.0, epsrel=2e-14, limit=200)
     return 4.0 * quarter
 
 
