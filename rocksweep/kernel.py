@@ -114,7 +114,7 @@ def _emit_hermite(tau0, y0, f0, tau1, y1, f1, tau_stop, times, index, out_theta,
 
 @njit(cache=True)
 def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_from, want_lyapunov,
-                  rtol, atol, theta_overturn, max_steps, max_events, method):
+                  rtol, atol, theta_overturn, max_steps, max_events, method, paper_step):
     """Integrate one cell from tau = 0 to ``t_end``.
 
     par           float64[N_PAR], see ``rocksweep.dynamics``; theta0, dtheta0: initial Theta, Theta'
@@ -122,6 +122,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     lyapunov_from start of the exponent's window (tau); the window ends at t_end
     theta_overturn overturn angle / psi (Theta at which the block lies on its side)
     method        METHOD_DOP853 (adaptive, rtol/atol) or METHOD_PAPER (Ralston RK2, fixed step)
+    paper_step    the fixed step of METHOD_PAPER (the paper's is PAPER_STEP = 0.004)
 
     Returns a tuple, unpacked by ``rocksweep.simulate``:
     (status, state, tau_final, theta_eval, dtheta_eval, impact_times, impact_velocities,
@@ -200,7 +201,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
         a_start = side * acceleration(0.0, 0.0, side, par)
         if a_start < 0.0:
             h_first = FIRST_STEP_FRACTION * 2.0 * abs(dtheta0) / -a_start
-    h = 0.01 * min(1.0, shortest) if method == METHOD_DOP853 else PAPER_STEP
+    h = 0.01 * min(1.0, shortest) if method == METHOD_DOP853 else paper_step
     need_rhs = True
 
     while True:
@@ -443,7 +444,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             h = h_next
             need_rhs = True
             if method == METHOD_PAPER:
-                h = PAPER_STEP
+                h = paper_step
             continue
 
         # --- plain accepted step

@@ -111,7 +111,8 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
              strobe_from: float | None = None, lyapunov: bool = False, lyapunov_from: float | None = None,
              rtol: float = 1e-10, atol: float = 1e-12, method: str = "dop853",
              overturn_angle: float = math.pi / 2, strobe_on: str = "horizontal",
-             max_steps: int = 20_000_000, max_events: int = 2_000_000) -> Response:
+             paper_step: float = kernel.PAPER_STEP, max_steps: int = 20_000_000,
+             max_events: int = 2_000_000) -> Response:
     """Integrate one cell of the rocking block under two-dimensional harmonic excitation.
 
     A_h, A_v    horizontal / vertical acceleration amplitudes in units of psi g (A_h = 1 is the
@@ -126,7 +127,9 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     lyapunov    integrate the tangent dynamics and return the largest exponent over
                 [lyapunov_from, t_end] (None: the last quarter of the run)
     rtol, atol  tolerances of the adaptive method (ignored by method="paper")
-    method      "dop853" (adaptive, events on the dense output) or "paper" (Ralston RK2 at 0.004)
+    method      "dop853" (adaptive, events on the dense output) or "paper" (Ralston RK2 at a fixed
+                step ``paper_step``, 0.004 in the paper, cut by 10 at an impact until |Theta| <= 1e-6)
+    max_steps, max_events  budgets: a cell that exhausts one ends with a status that says so
     overturn_angle  |theta| (rad) at which the block counts as overturned (pi/2: on its side)
     """
     A_h = _finite("A_h", A_h)
@@ -163,6 +166,9 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
         raise ValueError(f"`method` must be one of {sorted(METHODS)} (got {method!r})")
     if strobe_on not in STROBE_ON:
         raise ValueError(f"`strobe_on` must be one of {STROBE_ON} (got {strobe_on!r})")
+    paper_step = _finite("paper_step", paper_step)
+    if not 0.0 < paper_step <= 1.0:
+        raise ValueError(f"`paper_step` must lie in (0, 1] (got {paper_step!r})")
     if int(max_steps) < 1 or int(max_events) < 0:
         raise ValueError(f"`max_steps` must be >= 1 and `max_events` >= 0 (got {max_steps!r}, {max_events!r})")
 
@@ -190,7 +196,7 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     par[I_OMEGA_H], par[I_OMEGA_V], par[I_PHI_H], par[I_PHI_V] = Omega, Omega_v, Phi_h, Phi_v
     parameters = dict(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
                       psi=psi, theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol,
-                      method=method, overturn_angle=overturn_angle)
+                      method=method, overturn_angle=overturn_angle, paper_step=paper_step)
 
     if A_v * psi >= 1.0:
         # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
@@ -198,7 +204,7 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
 
     out = kernel.simulate_cell(par, theta0, dtheta0, t_end, times, strobes, lyapunov_from, bool(lyapunov),
                                rtol, atol, overturn_angle / psi, int(max_steps), int(max_events),
-                               METHODS[method])
+                               METHODS[method], paper_step)
     (status, state, t_final, theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta,
      t_overturn, t_unstable, max_abs_theta, min_normal, mu_required, lyap, lyap_err, n_steps, n_rhs,
      n_rest, time_at_rest) = out
