@@ -1,0 +1,494 @@
+"""Work-precision benchmark: error against time for rocksweep and the routes a user could take instead.
+
+    python benchmarks/work_precision.py [--quick] [--out DIR]
+
+For each cell of ``_cases.CASES`` a reference is computed (the exact answer for free rocking;
+otherwise scipy's DOP853 at the tightest tolerance it accepts, with located terminal events and a
+restart at every impact, ``_scipy_route``), and every contender is run at a range of settings:
+
+    rocksweep  method="dop853", rtol 1e-4 ... 1e-13 (atol = rtol/100)
+    rocksweep  method="paper"   Ralston RK2 at fixed steps 0.016 ... 0.004/64 (the paper's is 0.004)
+    scipy      solve_ivp DOP853 and RK45 with terminal events and restarts, across rtol (atol = rtol/100)
+
+Error = max(|dTheta|, |dTheta'|) at the case's horizon, and max |d tau| over the impact times up to
+it, whichever is larger. Impacts are matched in order; a run that finds a different number of
+impacts than the reference (counting impacts faster than ``COUNTED_SPEED``) is marked as missing
+impacts and is not credited with any error level. Times are medians over repeats, numba warmed.
+
+Writes ``work_precision.csv``, ``work_precision.json`` and ``work_precision.png`` into ``--out``
+(default ``benchmarks/results``) and prints the speed ratios at equal error.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _scipy_route  # noqa: E402
+from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
+
+import rocksweep  # noqa: E402
+
+# Impacts slower than this (pre-impact |Theta'|) are the tail of a chattering sequence, within
+# ~1e-6 tau of its accumulation point; they are neither counted nor timed.
+COUNTED_SPEED = 1e-7
+# An error level is only claimed where it is this far above the reference's own uncertainty.
+FLOOR_MARGIN = 3.0
+TARGETS = (1e-6, 1e-8, 1e-10)
+PAPER_STEP = rocksweep.kernel.PAPER_STEP  # 0.004, the step the paper's scheme runs at
+# Step budget of a kernel run, per unit of horizon / step: generous for any run that does not
+# stall, small enough that one that does (crawling at a cut step) ends in a fraction of a second.
+STEP_BUDGET_FACTOR = 20
+
+FULL = dict(
+    kernel_rtol=[10.0 ** -k for k in range(3, 14)],
+    paper_steps=[PAPER_STEP * 2.0 ** k for k in range(2, -7, -1)],
+    scipy_dop853_rtol=[10.0 ** -k for k in range(4, 14)],
+    scipy_rk45_rtol=[10.0 ** -k for k in range(3, 11)],
+    kernel_min_seconds=0.3, kernel_min_repeats=5, scipy_repeats=3, scipy_single_above=1.5,
+)
+QUICK = dict(
+    kernel_rtol=[1e-4, 1e-7, 1e-10, 1e-13],
+    paper_steps=[2.0 * PAPER_STEP, PAPER_STEP, 0.5 * PAPER_STEP],
+    scipy_dop853_rtol=[1e-4, 1e-8],
+    scipy_rk45_rtol=[1e-4],
+    kernel_min_seconds=0.02, kernel_min_repeats=3, scipy_repeats=1, scipy_single_above=0.0,
+)
+
+
+@dataclass
+class Outcome:
+    """What a run produced, in the form the error measure needs."""
+
+    theta: float
+    dtheta: float
+    impact_times: np.ndarray
+    impact_velocities: np.ndarray
+    n_rhs: int
+    failed: str = ""
+
+
+@dataclass
+class Reference:
+    outcome: Outcome
+    source: str
+    floor: float  # estimate of the reference's own error in the same measure
+    seconds: float
+    checks: dict[str, float] = field(default_factory=dict)
+
+
+def median_time(run: Callable[[], Any], min_repeats: int, min_seconds: float = 0.0,
+                single_above: float = math.inf) -> tuple[float, Any, int]:
+    """Median wall time of ``run()`` over at least ``min_repeats`` calls and ``min_seconds`` total.
+
+    A first call slower than ``single_above`` seconds is not repeated.
+    """
+    times: list[float] = []
+    result = None
+    while True:
+        start = time.perf_counter()
+        result = run()
+        times.append(time.perf_counter() - start)
+        if len(times) == 1 and times[0] > single_above:
+            break
+        if len(times) >= min_repeats and sum(times) >= min_seconds:
+            break
+    return statistics.median(times), result, len(times)
+
+
+def counted(times: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    return times[np.abs(velocities) > COUNTED_SPEED]
+
+
+def measure(ref: Outcome, run: Outcome) -> dict[str, Any]:
+    """Error of ``run`` against ``ref``: state at the horizon, impact times, impacts missed/spurious."""
+    ref_t = counted(ref.impact_times, ref.impact_velocities)
+    run_t = counted(run.impact_times, run.impact_velocities)
+    n = min(ref_t.size, run_t.size)
+    impact_error = float(np.max(np.abs(ref_t[:n] - run_t[:n]))) if n else 0.0
+    state_error = max(abs(run.theta - ref.theta), abs(run.dtheta - ref.dtheta))
+    if run.failed or not math.isfinite(state_error):
+        state_error = math.inf
+    return dict(state_error=state_error, impact_time_error=impact_error,
+                error=max(state_error, impact_error), impacts_ref=int(ref_t.size), impacts_found=int(run_t.size),
+                impacts_missed=max(0, int(ref_t.size - run_t.size)),
+                impacts_spurious=max(0, int(run_t.size - ref_t.size)))
+
+
+def scipy_outcome(case: Case, horizon: float, method: str, rtol: float, atol: float, **kwargs: Any) -> Outcome:
+    cell = _scipy_route.Cell(psi=PAPER_PSI, **case.params)
+    run = _scipy_route.integrate(cell, case.theta0, case.dtheta0, horizon, method=method, rtol=rtol,
+                                 atol=atol, **kwargs)
+    return Outcome(run.theta, run.dtheta, run.impact_times, run.impact_velocities, run.n_rhs, run.failed)
+
+
+def kernel_outcome(case: Case, horizon: float, method: str, rtol: float = 1e-10, atol: float = 1e-12,
+                   paper_step: float = PAPER_STEP) -> Outcome:
+    max_steps = int(STEP_BUDGET_FACTOR * horizon / min(paper_step, 1e-3)) + 100_000
+    r = rocksweep.simulate(**case.simulate_kwargs(), t_end=horizon, t_eval=[horizon], method=method, rtol=rtol,
+                           atol=atol, paper_step=paper_step, max_steps=max_steps)
+    failed = "" if r.status_code == 0 else r.status
+    return Outcome(float(r.theta[0]), float(r.dtheta[0]), r.impact_times, r.impact_velocities, r.n_rhs, failed)
+
+
+def reference(case: Case, horizon: float) -> Reference:
+    """The exact answer for free rocking, else scipy DOP853 at the tightest tolerance.
+
+    The floor is the largest difference, in the error measure, between the reference and two
+    variants of it (rtol 1e-13; a step cap of a fortieth of the forcing period): an estimate of
+    the reference's own error.
+    """
+    start = time.perf_counter()
+    tight = scipy_outcome(case, horizon, "DOP853", _scipy_route.TIGHTEST_RTOL, _scipy_route.TIGHTEST_ATOL)
+    seconds = time.perf_counter() - start
+    if tight.failed:
+        raise RuntimeError(f"reference for case `{case.name}` failed: {tight.failed}")
+    looser = scipy_outcome(case, horizon, "DOP853", 1e-13, 1e-15)
+    capped = scipy_outcome(case, horizon, "DOP853", _scipy_route.TIGHTEST_RTOL, _scipy_route.TIGHTEST_ATOL,
+                           max_step=FORCING_PERIOD / 40.0)
+    checks = {"rtol=1e-13": measure(tight, looser)["error"],
+              "max_step=T/40": measure(tight, capped)["error"]}
+    if case.kind == "exact":
+        theta, dtheta, times, velocities = exact_free_rocking(case, horizon)
+        exact = Outcome(theta, dtheta, np.array(times), np.array(velocities), 0)
+        checks["scipy reference vs exact"] = measure(exact, tight)["error"]
+        return Reference(exact, "exact (quadrature of the energy integral)", 0.0, seconds, checks)
+    floor = max(checks.values())
+    return Reference(tight, f"scipy DOP853 rtol={_scipy_route.TIGHTEST_RTOL:.3g} atol={_scipy_route.TIGHTEST_ATOL:g}",
+                     floor, seconds, checks)
+
+
+def contenders(settings: dict[str, Any]) -> list[tuple[str, str, float, Callable[[Case, float], Outcome], str]]:
+    """(method, setting label, setting value, run(case, horizon), timing class) for every contender."""
+    out = []
+    for rtol in settings["kernel_rtol"]:
+        out.append(("rocksweep dop853", f"rtol={rtol:.0e}", rtol,
+                    lambda c, T, r=rtol: kernel_outcome(c, T, "dop853", r, r * 1e-2), "kernel"))
+    for step in settings["paper_steps"]:
+        out.append(("rocksweep paper", f"step={step:.4g}", step,
+                    lambda c, T, h=step: kernel_outcome(c, T, "paper", paper_step=h), "kernel"))
+    for rtol in settings["scipy_dop853_rtol"]:
+        out.append(("scipy DOP853", f"rtol={rtol:.0e}", rtol,
+                    lambda c, T, r=rtol: scipy_outcome(c, T, "DOP853", r, r * 1e-2), "scipy"))
+    for rtol in settings["scipy_rk45_rtol"]:
+        out.append(("scipy RK45", f"rtol={rtol:.0e}", rtol,
+                    lambda c, T, r=rtol: scipy_outcome(c, T, "RK45", r, r * 1e-2), "scipy"))
+    return out
+
+
+def pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The (error, seconds) points no other point beats in both, sorted by decreasing error."""
+    front: list[tuple[float, float]] = []
+    for err, sec in sorted(points, key=lambda p: (p[1], p[0])):
+        if not front or err < front[-1][0]:
+            front.append((err, sec))
+    return front
+
+
+def cost_at(points: list[tuple[float, float]], target: float) -> tuple[float | None, str]:
+    """Seconds to reach an error <= ``target``, interpolated on the log-log front.
+
+    Returns (seconds, how): how is "interpolated", "at most" (the cheapest point is already below the
+    target: its time bounds the cost from above) or "unreachable" (None: no setting gets there).
+    """
+    front = pareto([(e, s) for e, s in points if math.isfinite(e) and e > 0.0])
+    if not front or front[-1][0] > target:
+        return None, "unreachable"
+    if front[0][0] <= target:
+        return front[0][1], "at most"
+    for (e0, s0), (e1, s1) in zip(front, front[1:]):
+        if e0 >= target >= e1:
+            x = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
+            return math.exp(math.log(s0) + x * (math.log(s1) - math.log(s0))), "interpolated"
+    return None, "unreachable"
+
+
+def ratio(t_other: float | None, how_other: str, t_kernel: float | None, how_kernel: str) -> tuple[float | None, str]:
+    """Speed-up t_other / t_kernel and what it is: "=" both interpolated, ">=" only the kernel's cost is
+    an upper bound, "<=" only the other's is, "~" both are (then it compares cheapest settings only)."""
+    if not t_other or not t_kernel:
+        return None, ""
+    kind = {(False, False): "=", (True, False): ">=", (False, True): "<=", (True, True): "~"}
+    return t_other / t_kernel, kind[(how_kernel == "at most", how_other == "at most")]
+
+
+def paper_order(paper_rows: list[dict[str, Any]]) -> float | None:
+    """Observed order of the paper's scheme: least-squares slope of log error against log step."""
+    pts = [(math.log(r["value"]), math.log(r["error"])) for r in paper_rows
+           if r["impacts_ok"] and math.isfinite(r["error"]) and r["error"] > 0]
+    if len(pts) < 2:
+        return None
+    x, y = np.array(pts).T
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def summarise(rows: list[dict[str, Any]], refs: dict[str, Reference]) -> dict[str, Any]:
+    """Speed ratios at equal error, per case: vs scipy DOP853, RK45 and the paper's scheme.
+
+    Levels: the paper's own error (its scheme at step 0.004) and ``TARGETS``. A level below
+    ``FLOOR_MARGIN`` times the reference floor is reported but flagged as not measurable.
+    """
+    summary: dict[str, Any] = {}
+    for name, ref in refs.items():
+        mine = [r for r in rows if r["case"] == name]
+
+        def curve(method: str) -> list[tuple[float, float]]:
+            return [(r["error"], r["seconds"]) for r in mine if r["method"] == method and r["impacts_ok"]]
+
+        paper_rows = [r for r in mine if r["method"] == "rocksweep paper"]
+        own = next((r for r in paper_rows if math.isclose(r["value"], PAPER_STEP)), None)
+        entry: dict[str, Any] = {"reference_floor": ref.floor, "paper_order": paper_order(paper_rows), "levels": []}
+        levels: list[tuple[str, float]] = []
+        if own is not None:
+            entry["paper"] = {k: own[k] for k in ("error", "seconds", "impacts_found", "impacts_ref", "failed",
+                                                  "impacts_ok")}
+            if own["impacts_ok"] and math.isfinite(own["error"]):
+                levels.append(("paper's own error", own["error"]))
+        levels += [(f"{t:.0e}", t) for t in TARGETS]
+        kernel = curve("rocksweep dop853")
+        for label, target in levels:
+            level: dict[str, Any] = {"level": label, "error": target,
+                                     "measurable": target > FLOOR_MARGIN * ref.floor}
+            t_kernel, how_kernel = cost_at(kernel, target)
+            level["rocksweep_seconds"], level["rocksweep_how"] = t_kernel, how_kernel
+            for key, method in (("scipy_dop853", "scipy DOP853"), ("scipy_rk45", "scipy RK45"),
+                                ("paper", "rocksweep paper")):
+                t_other, how_other = cost_at(curve(method), target)
+                level[f"{key}_seconds"], level[f"{key}_how"] = t_other, how_other
+                level[f"speedup_vs_{key}"], level[f"speedup_vs_{key}_kind"] = ratio(t_other, how_other,
+                                                                                   t_kernel, how_kernel)
+            entry["levels"].append(level)
+        default = [r for r in mine if r["method"] == "rocksweep dop853" and math.isclose(r["value"], 1e-10)]
+        if default:
+            entry["default_tolerance"] = {k: default[0][k] for k in ("error", "seconds", "impacts_ok")}
+        summary[name] = entry
+    return summary
+
+
+def label_evidence() -> list[dict[str, Any]]:
+    """The kernel's exponent and strobe period for each case's cell and for (A_h, A_v) = (3, 2.3)."""
+    cells = [(c.name, c.simulate_kwargs()) for c in CASES if c.kind != "exact"]
+    cells.append(("A_h=3, A_v=2.3 (not used: periodic)",
+                  dict(A_h=3.0, A_v=2.3, e=0.912, Omega=15.708, psi=PAPER_PSI, dtheta0=0.1)))
+    out = []
+    for name, kwargs in cells:
+        r = rocksweep.simulate(**kwargs, t_end=800.0, strobe_from=600.0, lyapunov=True, lyapunov_from=200.0)
+        x = np.column_stack([r.strobe_theta, r.strobe_dtheta])
+        period = next((n for n in range(1, 65) if np.max(np.abs(x[n:] - x[:-n])) < 1e-6), None)
+        out.append(dict(cell=name, lyapunov=r.lyapunov, lyapunov_stderr=r.lyapunov_stderr, strobe_period=period,
+                        state=r.state, n_rest=r.n_rest))
+    return out
+
+
+def horizon_scan() -> None:
+    """The reference floor (see ``reference``) at several horizons: where the chaotic horizons come from."""
+    for name, horizons in (("damped_chaotic", (4, 6, 8, 10, 12, 16)), ("undamped_chaotic", (10, 20, 30, 40, 60))):
+        case = next(c for c in CASES if c.name == name)
+        for horizon in horizons:
+            ref = reference(case, float(horizon))
+            print(f"{name:17} tau={horizon:3d}: impacts {ref.outcome.impact_times.size:3d}, reference floor "
+                  f"{ref.floor:.1e} {ref.checks}")
+
+
+def machine() -> dict[str, Any]:
+    model = ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), "")
+    except OSError:
+        pass
+    import numba
+    import scipy
+    return dict(cpu=model or platform.processor(), cores=os.cpu_count(), python=platform.python_version(),
+                numpy=np.__version__, scipy=scipy.__version__, numba=numba.__version__,
+                rocksweep=rocksweep.__version__, load_average=list(os.getloadavg()))
+
+
+def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    styles = {"rocksweep dop853": ("C0", "o", "-"), "rocksweep paper": ("C3", "*", "-"),
+              "scipy DOP853": ("C1", "s", "-"), "scipy RK45": ("C2", "^", "-")}
+    names = list(refs)
+    ncols = 3
+    nrows = math.ceil(len(names) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.4 * nrows), squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        mine = [r for r in rows if r["case"] == name]
+        for method, (color, marker, line) in styles.items():
+            pts = sorted((r["seconds"], r["error"], r["impacts_ok"]) for r in mine
+                         if r["method"] == method and math.isfinite(r["error"]) and r["error"] > 0)
+            ok = [(s, e) for s, e, good in pts if good]
+            bad = [(s, e) for s, e, good in pts if not good]
+            if ok:
+                ax.plot(*zip(*ok), color=color, marker=marker, linestyle=line or "none", ms=5, label=method)
+            if bad:
+                ax.plot(*zip(*bad), color=color, marker=marker, linestyle="none", ms=7, mfc="none",
+                        label=f"{method}: impacts missed")
+        if refs[name].floor > 0:
+            ax.axhline(refs[name].floor, color="0.5", linestyle=":", lw=1, label="reference floor")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("seconds (median)", fontsize=8)
+        ax.set_ylabel("error", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, which="major", alpha=0.3)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    handles, labels = {}, {}
+    for ax in axes.flat:
+        for h, l in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(l, h)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower right", fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def fmt(x: float | None, spec: str = ".3g") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def print_summary(summary: dict[str, Any]) -> None:
+    def speed(lv: dict[str, Any], key: str) -> str:
+        value = lv.get(f"speedup_vs_{key}")
+        return "unreachable" if value is None else f"{lv[f'speedup_vs_{key}_kind']}{value:.3g}x"
+
+    for name, entry in summary.items():
+        order = entry["paper_order"]
+        print(f"\n[{name}] reference floor {entry['reference_floor']:.1e}; paper scheme's observed order "
+              f"{'-' if order is None else format(order, '.2f')}")
+        if "paper" in entry:
+            p = entry["paper"]
+            print(f"  paper scheme at 0.004: error {p['error']:.2e} in {p['seconds'] * 1e3:.2f} ms, "
+                  f"impacts {p['impacts_found']}/{p['impacts_ref']}" + (f" [{p['failed']}]" if p["failed"] else ""))
+        if "default_tolerance" in entry:
+            d = entry["default_tolerance"]
+            print(f"  rocksweep default (rtol 1e-10, atol 1e-12): error {d['error']:.2e} in {d['seconds'] * 1e3:.3f} ms")
+        for lv in entry["levels"]:
+            flag = "" if lv["measurable"] else "  [below 3x the reference floor: not measurable]"
+            print(f"  at {lv['level']:>17} ({lv['error']:.1e}): rocksweep {fmt(lv['rocksweep_seconds'], '.2e')} s "
+                  f"({lv['rocksweep_how']}); speed-up vs scipy DOP853 {speed(lv, 'scipy_dop853')}, "
+                  f"vs RK45 {speed(lv, 'scipy_rk45')}, vs paper {speed(lv, 'paper')}{flag}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short horizons and few settings (smoke test)")
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
+    parser.add_argument("--cases", nargs="*", default=None, help="case names (default: all)")
+    parser.add_argument("--horizon-scan", action="store_true",
+                        help="print the reference's own uncertainty against horizon for the chaotic cases, then exit")
+    args = parser.parse_args(argv)
+    if args.horizon_scan:
+        horizon_scan()
+        return 0
+    settings = QUICK if args.quick else FULL
+    cases = [c for c in CASES if args.cases is None or c.name in args.cases]
+    unknown = set(args.cases or []) - {c.name for c in CASES}
+    if unknown:
+        parser.error(f"unknown case(s) {sorted(unknown)}; known: {[c.name for c in CASES]}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    stem = "work_precision_quick" if args.quick else "work_precision"
+
+    info = machine()
+    started = time.perf_counter()
+    # Warm numba (compile or load the cache) for both methods before anything is timed.
+    warm = cases[0]
+    kernel_outcome(warm, 1.0, "dop853")
+    kernel_outcome(warm, 1.0, "paper")
+
+    rows: list[dict[str, Any]] = []
+    refs: dict[str, Reference] = {}
+    for case in cases:
+        horizon = case.quick_horizon if args.quick else case.horizon
+        ref = reference(case, horizon)
+        refs[case.name] = ref
+        print(f"{case.name}: horizon tau={horizon:.4g}, reference {ref.source} ({ref.seconds:.2f} s), "
+              f"floor {ref.floor:.1e} {ref.checks}", flush=True)
+        for method, label, value, run, kind in contenders(settings):
+            if kind == "kernel":
+                seconds, outcome, repeats = median_time(lambda: run(case, horizon), settings["kernel_min_repeats"],
+                                                        settings["kernel_min_seconds"])
+            else:
+                seconds, outcome, repeats = median_time(lambda: run(case, horizon), settings["scipy_repeats"],
+                                                        single_above=settings["scipy_single_above"])
+            m = measure(ref.outcome, outcome)
+            row = dict(case=case.name, method=method, setting=label, value=value, horizon=horizon,
+                       seconds=seconds, repeats=repeats, n_rhs=outcome.n_rhs, failed=outcome.failed, **m)
+            row["impacts_ok"] = m["impacts_missed"] == 0 and m["impacts_spurious"] == 0 and not outcome.failed
+            rows.append(row)
+            print(f"  {method:17} {label:12} error {m['error']:.2e} (state {m['state_error']:.1e}, impacts "
+                  f"{m['impact_time_error']:.1e}) {seconds * 1e3:9.3f} ms  rhs {outcome.n_rhs:9d}  "
+                  f"impacts {m['impacts_found']}/{m['impacts_ref']}{'  ' + outcome.failed if outcome.failed else ''}",
+                  flush=True)
+
+    summary = summarise(rows, refs)
+    evidence = label_evidence()
+    info["load_average_end"] = list(os.getloadavg())
+    info["wall_seconds"] = time.perf_counter() - started
+
+    fields = ["case", "method", "setting", "value", "horizon", "error", "state_error", "impact_time_error",
+              "seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found", "impacts_missed", "impacts_spurious",
+              "impacts_ok", "failed"]
+    with open(args.out / f"{stem}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row[k] for k in fields})
+    payload = dict(
+        mode="quick" if args.quick else "full", machine=info,
+        error_measure="max(|dTheta|, |dTheta'|) at the horizon and max |dtau| of impacts faster than "
+                      f"{COUNTED_SPEED:g}, matched in order",
+        cases={c.name: dict(label=c.label, kind=c.kind, params=c.params, theta0=c.theta0, dtheta0=c.dtheta0,
+                            horizon=c.quick_horizon if args.quick else c.horizon, why=c.why,
+                            reference=refs[c.name].source, reference_floor=refs[c.name].floor,
+                            reference_checks=refs[c.name].checks) for c in cases},
+        label_evidence=evidence, rows=rows, summary=summary)
+    with open(args.out / f"{stem}.json", "w") as f:
+        json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
+    plot(rows, refs, args.out / f"{stem}.png")
+
+    print("\nlabel evidence (kernel exponent per tau over 200-800, strobe period over 600-800):")
+    for ev in evidence:
+        print(f"  {ev['cell']:40} lyapunov {ev['lyapunov']:+.3f} +- {ev['lyapunov_stderr']:.3f}  "
+              f"strobe period {ev['strobe_period']}  state {ev['state']}  rests {ev['n_rest']}")
+    print_summary(summary)
+    print(f"\nwrote {args.out / stem}.{{csv,json,png}} in {info['wall_seconds']:.0f} s; "
+          f"load average {info['load_average']} -> {info['load_average_end']}")
+    return 0
+
+
+def _finite_json(value: Any) -> Any:
+    """JSON has no inf/NaN: write them as null."""
+    if isinstance(value, dict):
+        return {k: _finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_json(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+if __name__ == "__main__":
+    sys.exit(main())
