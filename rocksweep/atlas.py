@@ -1,0 +1,571 @@
+"""The regime atlas: one netCDF-4 file (through h5netcdf) per job; the only module touching HDF5.
+
+Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
+fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is
+int8 with CF ``flag_values`` / ``flag_meanings``; 0 = ``not_computed``), ``status`` (a UTF-8 char
+array), ``cpu_seconds`` and, when the job keeps them, ``strobe_theta`` / ``strobe_dtheta`` on an
+extra ``strobe`` dimension. The global attributes hold the provenance: the job file's text and
+fingerprint, software versions, command, start and end times and ranks of every run.
+
+Why the file stays readable at every moment, and survives SIGKILL:
+- the skeleton is written in full (every cell at its fill value, so every byte of every variable
+  is allocated, contiguously) into a temporary file that is renamed into place; after that a run
+  changes no HDF5 metadata, only raw data at fixed offsets, apart from the provenance attributes
+  written once when a run begins and once when it ends;
+- results are committed in two phases: all values of a batch of cells, flush, then their
+  ``regime`` codes, flush. A cell counts as done when its regime is not 0, so a kill between the
+  phases only loses the batch, which the next run computes again;
+- the writer opens the file without HDF5 file locking, so that readers (``xarray.open_dataset``,
+  ``open_atlas``) can open it while a sweep runs.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import math
+import os
+import platform
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import h5netcdf
+import h5py
+import numpy as np
+
+from rocksweep.jobspec import PARAMETERS, JobSpec
+from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
+
+ATLAS_FORMAT = 1
+STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
+STRING_DIM = "status_length"
+STROBE_DIM = "strobe"
+SLAB_BYTES = 8 << 20         # largest block written or read at once: keeps the master's memory flat
+BLOCK_PARAMETERS = {"B": ("m", "full width of the block"), "H": ("m", "full height of the block")}
+
+
+class AtlasError(RuntimeError):
+    """A file that is not a rocksweep atlas, or cannot be used as one."""
+
+
+class AtlasMismatch(AtlasError):
+    """An atlas made by a different job than the one asked to resume it."""
+
+
+@dataclass
+class CellResults:
+    """Results for cells ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
+    last): one array per record field, the status messages, and the kept strobe points."""
+
+    lead: tuple[int, ...]
+    cols: np.ndarray
+    columns: dict[str, np.ndarray]
+    status: list[str]
+    strobe_theta: np.ndarray | None = None   # (n, strobe_points)
+    strobe_dtheta: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.cols.size)
+
+
+def missing_value(dtype: str | np.dtype) -> Any:
+    """What a value not computed (or lost to a failure) is stored as: NaN for floats, -1 for signed
+    integers, the largest value for unsigned ones."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f":
+        return np.nan
+    if dtype.kind == "i":
+        return -1
+    if dtype.kind == "u":
+        return np.iinfo(dtype).max
+    if dtype.kind == "b":
+        return -1
+    raise AtlasError(f"record field dtype {dtype} has no missing value (expected float or integer)")
+
+
+def _storage_dtype(dtype: str | np.dtype) -> np.dtype:
+    dtype = np.dtype(dtype)
+    return np.dtype("i1") if dtype.kind == "b" else dtype
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """One cell-wise variable: name, on-disk dtype, fill, trailing dims, attributes."""
+
+    name: str
+    dtype: np.dtype
+    fill: Any
+    trailing: tuple[str, ...] = ()
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+
+def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_points: int) -> list[VariableSpec]:
+    """The cell-wise variables of an atlas for the classifier's ``record_fields``."""
+    if "regime" not in record_fields:
+        raise AtlasError("the classifier's RECORD_FIELDS has no `regime` field")
+    variables = []
+    for name, (dtype, units, long_name) in record_fields.items():
+        if name == "regime":
+            codes = sorted(REGIME_NAMES)
+            attrs = {"units": "1", "long_name": long_name,
+                     "flag_values": np.array(codes, dtype="i1"),
+                     "flag_meanings": " ".join(REGIME_NAMES[c] for c in codes),
+                     "comment": "; ".join(f"{REGIME_NAMES[c]}: {REGIME_DESCRIPTIONS[REGIME_NAMES[c]]}"
+                                          for c in codes)}
+            variables.append(VariableSpec("regime", np.dtype("i1"), REGIMES["not_computed"], (), attrs))
+            continue
+        storage = _storage_dtype(dtype)
+        fill = missing_value(dtype)
+        attrs = {"units": units, "long_name": long_name}
+        if np.dtype(dtype).kind == "b":
+            attrs.update(flag_values=np.array([0, 1], dtype="i1"), flag_meanings="false true")
+        variables.append(VariableSpec(name, storage, fill, (), attrs))
+    variables.append(VariableSpec("status", np.dtype("S1"), b"", (STRING_DIM,), {
+        "units": "1", "long_name": "how the cell's integration ended, or why the cell failed",
+        "_Encoding": "utf-8", "comment": f"UTF-8, cut to {STATUS_LENGTH} bytes; 'not computed' until done"}))
+    variables.append(VariableSpec("cpu_seconds", np.dtype("f8"), np.nan, (), {
+        "units": "s", "long_name": "CPU time the cell took on its rank (a measurement, not a result)"}))
+    if strobe_points:
+        for name, what in (("strobe_theta", "Theta"), ("strobe_dtheta", "dTheta/dtau")):
+            variables.append(VariableSpec(name, np.dtype("f8"), np.nan, (STROBE_DIM,), {
+                "units": "1", "long_name": f"{what} at the last {strobe_points} strobe times of the window "
+                                           "(NaN after overturning or lift-off)"}))
+    return variables
+
+
+def encode_status(messages: Sequence[str]) -> np.ndarray:
+    """Messages as an (n, STATUS_LENGTH) char array, cut on a UTF-8 character boundary."""
+    out = np.zeros((len(messages), STATUS_LENGTH), dtype="S1")
+    for i, message in enumerate(messages):
+        raw = message.encode("utf-8")
+        if len(raw) > STATUS_LENGTH:
+            raw = raw[:STATUS_LENGTH].decode("utf-8", errors="ignore").encode("utf-8")
+        out[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
+    return out
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def software_versions() -> str:
+    """The versions that made the numbers, for the ``source`` attribute."""
+    import numba
+    import scipy
+
+    import rocksweep
+
+    parts = [f"rocksweep {rocksweep.__version__}", f"python {platform.python_version()}",
+             f"numpy {np.__version__}", f"numba {numba.__version__}", f"scipy {scipy.__version__}",
+             f"h5netcdf {h5netcdf.__version__}", f"h5py {h5py.__version__}",
+             f"HDF5 {h5py.version.hdf5_version}"]
+    if "mpi4py" in sys.modules:
+        mpi4py = sys.modules["mpi4py"]
+        parts.append(f"mpi4py {mpi4py.__version__}")
+        try:
+            from mpi4py import MPI
+
+            parts.append(MPI.Get_library_version().splitlines()[0].strip())
+        except Exception:  # the version string is provenance, not a reason to stop
+            pass
+    return "; ".join(parts)
+
+
+def _slabs(shape: tuple[int, ...], cell_bytes: int) -> Iterator[tuple[slice | int, ...]]:
+    """Index tuples covering an array of ``shape`` in C order, each block at most SLAB_BYTES."""
+    if not shape:
+        yield ()
+        return
+    inner = math.prod(shape[1:]) * cell_bytes
+    if inner <= SLAB_BYTES or len(shape) == 1:
+        rows = max(1, SLAB_BYTES // max(inner, 1))
+        for start in range(0, shape[0], rows):
+            yield (slice(start, min(start + rows, shape[0])),)
+        return
+    for i in range(shape[0]):
+        for rest in _slabs(shape[1:], cell_bytes):
+            yield (i,) + rest
+
+
+def _flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(tree, dict):
+        out: dict[str, Any] = {}
+        for key, value in tree.items():
+            out.update(_flatten(value, f"{prefix}{key}."))
+        return out
+    return {prefix[:-1]: tree}
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, list) and len(value) > 4:
+        return f"{len(value)} values from {value[0]!r} to {value[-1]!r}"
+    return repr(value)
+
+
+def job_differences(stored: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
+    """The canonical keys in which two jobs differ, each with both values."""
+    a, b = _flatten(stored), _flatten(wanted)
+    lines = []
+    for key in sorted(set(a) | set(b)):
+        if a.get(key, "<absent>") != b.get(key, "<absent>"):
+            lines.append(f"{key}: atlas {_describe(a.get(key, '<absent>'))}, job {_describe(b.get(key, '<absent>'))}")
+    return lines
+
+
+class AtlasWriter:
+    """The master's handle on an atlas during a run. Create or resume with ``AtlasWriter.open``."""
+
+    def __init__(self, path: Path, h5: h5py.File, nc: h5netcdf.File, job: JobSpec) -> None:
+        self.path = path
+        self._h5 = h5
+        self._nc = nc
+        self.job = job
+        self.shape = job.shape
+        # raw data goes straight to the h5py datasets: h5netcdf's checks cost milliseconds a write
+        self._variables = {name: h5[name] for name in nc.variables}
+
+    # --- opening ---------------------------------------------------------------------------------
+    @classmethod
+    def open(cls, path: str | Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+             restart: bool = False) -> "AtlasWriter":
+        """Resume the atlas at ``path`` if it exists and was made by ``job`` (AtlasMismatch if it
+        was not); create its skeleton if it does not exist, or when ``restart`` is set."""
+        path = Path(path)
+        if restart or not path.exists():
+            create_skeleton(path, job, record_fields)
+        else:
+            check_matches(path, job)
+        h5 = h5py.File(path, "r+", locking=False)
+        nc = h5netcdf.File(h5, "r+")
+        return cls(path, h5, nc, job)
+
+    def begin_run(self, command: str, ranks: int) -> None:
+        """Record a run's start in the provenance (one metadata write, flushed at once)."""
+        attrs = self._nc.attrs
+        start = _now()
+        runs = int(attrs.get("rocksweep_runs", 0)) + 1
+        attrs["rocksweep_runs"] = runs
+        attrs["rocksweep_command"] = command
+        attrs["rocksweep_ranks"] = int(ranks)
+        attrs["rocksweep_start_time"] = start
+        attrs["rocksweep_end_time"] = "running"
+        attrs["source"] = software_versions()
+        attrs["history"] = f"{attrs.get('history', '')}{start} run {runs}: {command} ({ranks} rank(s))\n"
+        self._h5.flush()
+
+    def end_run(self, cells_done: int) -> None:
+        """Record a run's end; the file is complete when ``cells_not_computed`` is 0."""
+        attrs = self._nc.attrs
+        end = _now()
+        remaining = self.count_todo()
+        attrs["rocksweep_end_time"] = end
+        attrs["history"] = (f"{attrs.get('history', '')}{end} run {attrs.get('rocksweep_runs', 1)} ended: "
+                            f"{cells_done} cell(s) computed, {remaining} not computed\n")
+        self._h5.flush()
+
+    def close(self) -> None:
+        if self._h5.id.valid:
+            self._nc.close()
+            self._h5.close()
+
+    def __enter__(self) -> "AtlasWriter":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # --- what is left ---------------------------------------------------------------------------
+    def _regime_rows(self) -> Iterator[tuple[tuple[int, ...], np.ndarray, int]]:
+        """(lead index, regime codes of a row or row segment, column of its first cell), in C order,
+        read slab by slab."""
+        regime = self._variables["regime"]
+        n_dims = len(self.shape)
+        for index in _slabs(self.shape, 1):
+            block = np.asarray(regime[index])
+            head = tuple(int(i) for i in index[:-1])
+            last = index[-1]
+            if len(index) == n_dims:  # a segment of one row (or of the only axis)
+                yield head, block, int(last.start)
+                continue
+            for k in range(block.shape[0]):
+                rows = block[k]
+                for inner in np.ndindex(*rows.shape[:-1]):
+                    yield head + (int(last.start) + k,) + tuple(int(i) for i in inner), rows[inner], 0
+
+    def count_todo(self) -> int:
+        """Cells whose regime is still ``not_computed``."""
+        return sum(int(np.count_nonzero(row == REGIMES["not_computed"])) for _, row, _ in self._regime_rows())
+
+    def todo_chunks(self, chunk_size: int) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
+        """(lead, cols) of the cells not computed yet, at most ``chunk_size`` per chunk, never across
+        rows; lazily, so that a job of any size costs the master one slab of memory."""
+        for lead, row, start in self._regime_rows():
+            cols = np.flatnonzero(row == REGIMES["not_computed"]) + start
+            for i in range(0, cols.size, chunk_size):
+                yield lead, cols[i:i + chunk_size]
+
+    # --- writing --------------------------------------------------------------------------------
+    def write(self, results: Sequence[CellResults]) -> None:
+        """Commit a batch: values first (flushed), then regime codes (flushed)."""
+        merged = _merge_runs(results)
+        for block in merged:
+            index = block.lead + (_column_index(block.cols),)
+            for name, values in block.columns.items():
+                if name == "regime":
+                    continue
+                self._variables[name][index] = values
+            self._variables["status"][index + (slice(None),)] = encode_status(block.status)
+            if block.strobe_theta is not None and "strobe_theta" in self._variables:
+                self._variables["strobe_theta"][index + (slice(None),)] = block.strobe_theta
+                self._variables["strobe_dtheta"][index + (slice(None),)] = block.strobe_dtheta
+        self._h5.flush()
+        for block in merged:
+            index = block.lead + (_column_index(block.cols),)
+            self._variables["regime"][index] = block.columns["regime"]
+        self._h5.flush()
+
+
+def _column_index(cols: np.ndarray) -> slice | np.ndarray:
+    if cols.size and cols[-1] - cols[0] == cols.size - 1:
+        return slice(int(cols[0]), int(cols[-1]) + 1)
+    return cols
+
+
+def _merge_runs(results: Sequence[CellResults]) -> list[CellResults]:
+    """Join results of the same row whose columns follow each other, so that a batch costs one
+    HDF5 write per variable and run of cells rather than per chunk."""
+    ordered = sorted((r for r in results if len(r)), key=lambda r: (r.lead, int(r.cols[0])))
+    merged: list[list[CellResults]] = []
+    for result in ordered:
+        if merged:
+            last = merged[-1][-1]
+            if last.lead == result.lead and int(last.cols[-1]) + 1 == int(result.cols[0]) \
+                    and _contiguous(last.cols) and _contiguous(result.cols):
+                merged[-1].append(result)
+                continue
+        merged.append([result])
+    out = []
+    for group in merged:
+        if len(group) == 1:
+            out.append(group[0])
+            continue
+        first = group[0]
+        out.append(CellResults(
+            lead=first.lead, cols=np.concatenate([g.cols for g in group]),
+            columns={name: np.concatenate([g.columns[name] for g in group]) for name in first.columns},
+            status=[s for g in group for s in g.status],
+            strobe_theta=None if first.strobe_theta is None else np.concatenate([g.strobe_theta for g in group]),
+            strobe_dtheta=None if first.strobe_dtheta is None else np.concatenate([g.strobe_dtheta for g in group])))
+    return out
+
+
+def _contiguous(cols: np.ndarray) -> bool:
+    return bool(cols.size) and int(cols[-1]) - int(cols[0]) == cols.size - 1
+
+
+# --- skeleton --------------------------------------------------------------------------------------
+
+def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    """Write the complete skeleton of ``job``'s atlas (every cell not computed) into a temporary
+    file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.skeleton-{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest") as h5:
+            with h5netcdf.File(h5, "w") as nc:
+                _write_skeleton(nc, job, record_fields)
+            h5.flush()
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    dims = {axis.name: axis.size for axis in job.axes}
+    dims[STRING_DIM] = STATUS_LENGTH
+    if job.output.strobe_points:
+        dims[STROBE_DIM] = job.output.strobe_points
+    nc.dimensions = dims
+    for axis in job.axes:
+        coord = nc.create_variable(axis.name, (axis.name,), "f8")
+        coord[:] = np.asarray(axis.values)
+        coord.attrs.update(units=axis.units, long_name=axis.long_name)
+    scalar_names = []
+    for name, value in job.fixed:
+        if value is None:
+            continue
+        var = nc.create_variable(name, (), "f8")
+        var[()] = value
+        var.attrs.update(units=PARAMETERS[name].units, long_name=PARAMETERS[name].long_name)
+        scalar_names.append(name)
+    for name, value in job.block:
+        if name in BLOCK_PARAMETERS:
+            units, long_name = BLOCK_PARAMETERS[name]
+            var = nc.create_variable(name, (), "f8")
+            var[()] = value
+            var.attrs.update(units=units, long_name=long_name)
+            scalar_names.append(name)
+    if job.output.strobe_points:
+        strobe = nc.create_variable(STROBE_DIM, (STROBE_DIM,), "i4")
+        strobe[:] = np.arange(job.output.strobe_points, dtype="i4")
+        strobe.attrs.update(units="1", long_name="index of the strobe point among the last ones of the window")
+
+    axis_dims = tuple(axis.name for axis in job.axes)
+    for spec in cell_variables(record_fields, job.output.strobe_points):
+        dims_of = axis_dims + spec.trailing
+        fill = None if spec.name in ("regime", "status") else spec.fill
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill)
+        attrs = dict(spec.attrs)
+        if scalar_names:
+            attrs["coordinates"] = " ".join(scalar_names)
+        var.attrs.update(attrs)
+        _fill(var, spec, job.shape)
+
+    attrs = nc.attrs
+    attrs["Conventions"] = "CF-1.10"
+    attrs["title"] = f"rocksweep regime atlas: {job.name}"
+    attrs["summary"] = job.description or job.name
+    attrs["comment"] = ("Cells with regime 0 (not_computed) are not done yet; a resumed run computes only "
+                        "those. Normalisation: Theta = theta/psi, tau = p t, Omega = omega/p, accelerations "
+                        "in units of psi g. Initial condition: Theta(0) = theta0, dTheta/dtau(0) = dtheta0.")
+    attrs["rocksweep_atlas_format"] = ATLAS_FORMAT
+    attrs["rocksweep_job_name"] = job.name
+    attrs["rocksweep_job_source"] = job.source
+    attrs["rocksweep_job_text"] = job.text
+    attrs["rocksweep_job_canonical"] = json.dumps(job.canonical(), sort_keys=True)
+    attrs["rocksweep_job_fingerprint"] = job.fingerprint()
+    attrs["rocksweep_created"] = _now()
+    attrs["rocksweep_runs"] = 0
+    attrs["history"] = f"{attrs['rocksweep_created']} skeleton of {job.n_cells} cells from {job.source}\n"
+    attrs["source"] = software_versions()
+
+
+def _fill(var: Any, spec: VariableSpec, shape: tuple[int, ...]) -> None:
+    """Write every cell's fill value, slab by slab: allocates the variable's storage now, so that no
+    later write changes the file's structure."""
+    trailing = tuple(var.shape[len(shape):])
+    if spec.name == "status":
+        cell_bytes = STATUS_LENGTH
+        template = encode_status(["not computed"])[0]
+    else:
+        cell_bytes = spec.dtype.itemsize * math.prod(var.shape[len(shape):])
+        template = None
+    for index in _slabs(shape, cell_bytes):
+        block_shape = _slab_shape(shape, index)
+        if template is not None:
+            block = np.broadcast_to(template, block_shape + trailing)
+        else:
+            block = np.full(block_shape + trailing, spec.fill, dtype=spec.dtype)
+        var[index] = block
+
+
+def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple[int, ...]:
+    out = []
+    for n, s in zip(shape, index):
+        if isinstance(s, slice):
+            out.append(len(range(*s.indices(n))))
+    return tuple(out) + shape[len(index):]
+
+
+def check_matches(path: Path, job: JobSpec) -> None:
+    """AtlasMismatch unless the atlas at ``path`` was made by a job with ``job``'s canonical form."""
+    try:
+        with h5py.File(path, "r", locking=False) as h5:
+            attrs = dict(h5.attrs)
+    except OSError as err:
+        raise AtlasError(f"{path}: cannot open as an atlas ({err}); use --restart to replace it") from None
+    fmt = attrs.get("rocksweep_atlas_format")
+    if fmt is None:
+        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute); "
+                         "use --restart to replace it or --out to write elsewhere")
+    if int(fmt) != ATLAS_FORMAT:
+        raise AtlasMismatch(f"{path}: atlas format {int(fmt)}, this rocksweep writes {ATLAS_FORMAT}; "
+                            "use --restart to start over")
+    stored_fingerprint = _text(attrs.get("rocksweep_job_fingerprint", ""))
+    if stored_fingerprint == job.fingerprint():
+        return
+    stored = json.loads(_text(attrs.get("rocksweep_job_canonical", "{}")))
+    differences = job_differences(stored, job.canonical())
+    raise AtlasMismatch(
+        f"{path} was made by a different job ({_text(attrs.get('rocksweep_job_source', '?'))}) than "
+        f"{job.source}; they differ in: " + "; ".join(differences or ["the fingerprint"])
+        + ". Use --restart to start over, or --out to write elsewhere.")
+
+
+def _text(value: Any) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+# --- reading ---------------------------------------------------------------------------------------
+
+def open_atlas(path: str | Path) -> Any:
+    """The atlas at ``path`` as an ``xarray.Dataset`` (lazily loaded; ``regime`` stays int8).
+
+    ``ds.regimes`` holds the helpers: ``ds.regimes.mask("chaotic", "quasi_periodic")``,
+    ``ds.regimes.select("periodic")`` (the dataset where the regime is one of those),
+    ``ds.regimes.names()`` (regime names per cell), ``ds.regimes.counts()``,
+    ``ds.regimes.fractions()`` (over computed cells).
+    """
+    import xarray as xr
+
+    path = Path(path)
+    if not path.exists():
+        raise AtlasError(f"{path}: no such atlas")
+    _register_accessor()
+    ds = xr.open_dataset(path, engine="h5netcdf")
+    if "rocksweep_atlas_format" not in ds.attrs or "regime" not in ds:
+        ds.close()
+        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`)")
+    return ds
+
+
+def regime_mask(ds: Any, *names: str) -> Any:
+    """Boolean DataArray: cells whose regime is one of ``names`` (ValueError names an unknown one)."""
+    from rocksweep.regimes import regime_code
+
+    if not names:
+        raise ValueError("give at least one regime name; known: " + ", ".join(REGIMES))
+    codes = [regime_code(name) for name in names]
+    return ds["regime"].isin(codes)
+
+
+_ACCESSOR_REGISTERED = False
+
+
+def _register_accessor() -> None:
+    global _ACCESSOR_REGISTERED
+    if _ACCESSOR_REGISTERED:
+        return
+    import xarray as xr
+
+    @xr.register_dataset_accessor("regimes")
+    class RegimeAccessor:
+        """Selections of an atlas by regime name."""
+
+        def __init__(self, ds: xr.Dataset) -> None:
+            self._ds = ds
+
+        def mask(self, *names: str) -> xr.DataArray:
+            return regime_mask(self._ds, *names)
+
+        def select(self, *names: str) -> xr.Dataset:
+            return self._ds.where(regime_mask(self._ds, *names))
+
+        def names(self) -> xr.DataArray:
+            lookup = np.array([REGIME_NAMES.get(code, "unknown") for code in range(max(REGIME_NAMES) + 1)],
+                              dtype=object)
+            return xr.apply_ufunc(lambda codes: lookup[codes.astype(np.intp)], self._ds["regime"])
+
+        def counts(self) -> dict[str, int]:
+            codes = np.asarray(self._ds["regime"].values).ravel()
+            tally = np.bincount(codes.astype(np.intp), minlength=max(REGIME_NAMES) + 1)
+            return {REGIME_NAMES[c]: int(tally[c]) for c in sorted(REGIME_NAMES)}
+
+        def fractions(self) -> dict[str, float]:
+            counts = self.counts()
+            done = sum(n for name, n in counts.items() if name != "not_computed")
+            return {name: (n / done if done else math.nan) for name, n in counts.items() if name != "not_computed"}
+
+    _ACCESSOR_REGISTERED = True

@@ -1,0 +1,576 @@
+"""Job files: TOML in, one validated, frozen ``JobSpec`` out.
+
+A job names a block, the simulate parameters it holds fixed, the grid axes it sweeps, the run
+settings of every cell, what to keep, and where the atlas goes::
+
+    schema_version = 1
+    name = "small"
+    [block]                      # psi (rad), or B and H (m); omit only when psi is a grid axis
+    B = 1.0
+    H = 4.0
+    [parameters]                 # fixed simulate parameters (e absent: Housner's value for psi)
+    e = 0.912
+    Omega = 15.708
+    [grid]                       # axes in this order are the atlas dimensions
+    A_h = { start = 1.0, stop = 5.0, step = 0.5 }
+    A_v = { start = 0.0, stop = 2.0, num = 5 }
+    [settings]                   # the classifier's settings and the kernel's run settings
+    transient = 100.0
+    window = 50.0
+    rtol = 1e-9
+    [output]
+    path = "out/small.nc"
+    lyapunov = true
+    strobe_points = 0
+    [sweep]                      # how the work is cut; never changes a result
+    chunk_size = 8
+
+An axis is ``{start, stop, step}`` (``stop`` included when it falls on the grid),
+``{start, stop, num}`` (evenly spaced, both ends included), ``{values = [...]}`` or a bare list;
+its values must be finite and strictly increasing. All quantities are normalised as in
+PHYSICS.md §1. Every error names the key, the value and what was expected, and is raised
+before any cell is computed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from rocksweep.model import Block, housner_restitution
+
+SCHEMA_VERSION = 1
+TOP_LEVEL_KEYS = ("schema_version", "name", "description", "block", "parameters", "grid", "settings",
+                  "output", "sweep")
+# An axis longer than this is a typo, not a job.
+MAX_AXIS_CELLS = 10_000_000
+MAX_JOB_CELLS = 1_000_000_000
+
+
+class JobError(ValueError):
+    """A job file that cannot run; the message names the file, the key, the value and the rule."""
+
+
+def _any_real(value: float) -> str | None:
+    return None
+
+
+def _in_unit_interval(value: float) -> str | None:
+    return None if 0.0 <= value <= 1.0 else "a number in [0, 1]"
+
+
+def _positive(value: float) -> str | None:
+    return None if value > 0.0 else "a number > 0"
+
+
+def _slenderness(value: float) -> str | None:
+    return None if 0.0 < value < math.pi / 2 else "an angle in (0, pi/2) rad"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A simulate parameter a job may hold fixed or sweep, with its units and CF long name."""
+
+    units: str
+    long_name: str
+    check: Callable[[float], str | None]
+
+
+PARAMETERS: dict[str, Parameter] = {
+    "A_h": Parameter("1", "horizontal acceleration amplitude a_h / (psi g)", _any_real),
+    "A_v": Parameter("1", "vertical acceleration amplitude a_v / (psi g)", _any_real),
+    "e": Parameter("1", "coefficient of restitution", _in_unit_interval),
+    "Omega": Parameter("1", "horizontal forcing frequency omega_h / p", _positive),
+    "Omega_v": Parameter("1", "vertical forcing frequency omega_v / p", _positive),
+    "Phi_h": Parameter("rad", "phase of the horizontal excitation", _any_real),
+    "Phi_v": Parameter("rad", "phase of the vertical excitation", _any_real),
+    "psi": Parameter("rad", "slenderness atan(B/H)", _slenderness),
+    "theta0": Parameter("1", "initial tilt Theta(0) = theta(0) / psi", _any_real),
+    "dtheta0": Parameter("1", "initial rate dTheta/dtau at tau = 0", _any_real),
+}
+
+
+@dataclass(frozen=True)
+class RunSetting:
+    """A keyword of ``simulate`` that is the same for every cell of a job."""
+
+    kind: type
+    check: Callable[[Any], str | None]
+
+
+RUN_SETTINGS: dict[str, RunSetting] = {
+    "rtol": RunSetting(float, lambda v: None if 1e-15 <= v < 1.0 else "a number in [1e-15, 1)"),
+    "atol": RunSetting(float, lambda v: None if 0.0 < v < 1.0 else "a number in (0, 1)"),
+    "method": RunSetting(str, lambda v: None if v in ("dop853", "paper") else 'one of "dop853", "paper"'),
+    "overturn_angle": RunSetting(float, lambda v: None if 0.0 < v <= math.pi else "an angle in (0, pi] rad"),
+    "strobe_on": RunSetting(str, lambda v: None if v in ("horizontal", "vertical")
+                            else 'one of "horizontal", "vertical"'),
+    "paper_step": RunSetting(float, lambda v: None if v > 0.0 else "a step > 0"),
+    "max_steps": RunSetting(int, lambda v: None if v >= 1 else "an integer >= 1"),
+    "max_events": RunSetting(int, lambda v: None if v >= 0 else "an integer >= 0"),
+}
+# Keywords of simulate the classifier sets for each cell: a job may not give them.
+CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov_from")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid dimension: a simulate parameter and its values, strictly increasing."""
+
+    name: str
+    values: tuple[float, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.values)
+
+    @property
+    def units(self) -> str:
+        return PARAMETERS[self.name].units
+
+    @property
+    def long_name(self) -> str:
+        return PARAMETERS[self.name].long_name
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """What the atlas keeps: its path, the exponent, and the last ``strobe_points`` strobes per cell."""
+
+    path: str
+    lyapunov: bool = True
+    strobe_points: int = 0
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """How the work is cut: cells per chunk (None: chosen from the job and the ranks), seconds between
+    flushes of the atlas. Neither changes a result."""
+
+    chunk_size: int | None = None
+    flush_seconds: float = 5.0
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """A validated job. ``fixed`` holds every simulate parameter not on the grid (``e`` may be None:
+    Housner's value per cell); ``run`` the run settings; ``settings`` the classifier settings given."""
+
+    schema_version: int
+    name: str
+    description: str
+    block: tuple[tuple[str, float], ...]
+    fixed: tuple[tuple[str, float | None], ...]
+    axes: tuple[Axis, ...]
+    run: tuple[tuple[str, Any], ...]
+    settings: tuple[tuple[str, Any], ...]
+    output: OutputSpec
+    sweep: SweepSpec
+    text: str
+    source: str
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(axis.size for axis in self.axes)
+
+    @property
+    def n_cells(self) -> int:
+        return math.prod(self.shape)
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(axis.name for axis in self.axes)
+
+    def axis(self, name: str) -> Axis:
+        for axis in self.axes:
+            if axis.name == name:
+                return axis
+        raise KeyError(f"job {self.name!r} has no axis {name!r}; its axes: {', '.join(self.axis_names)}")
+
+    def classify_settings(self) -> Any:
+        """The ``rocksweep.classify.ClassifySettings`` of every cell (``lyapunov`` from ``output``)."""
+        from rocksweep.classify import ClassifySettings
+
+        return ClassifySettings(**dict(self.settings), lyapunov=self.output.lyapunov)
+
+    def cell_kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
+        """The simulate keywords of the cell at grid ``index`` (one integer per axis)."""
+        kwargs: dict[str, Any] = dict(self.fixed)
+        for axis, i in zip(self.axes, index):
+            kwargs[axis.name] = axis.values[i]
+        kwargs.update(self.run)
+        return kwargs
+
+    def canonical(self) -> dict[str, Any]:
+        """Everything that decides the atlas's numbers, as plain JSON types: two jobs with equal
+        canonical forms compute the same atlas (name, description, path and sweep do not count)."""
+        settings = dataclasses.asdict(self.classify_settings())
+        return {
+            "schema_version": self.schema_version,
+            "fixed": {k: v for k, v in self.fixed},
+            "axes": {axis.name: list(axis.values) for axis in self.axes},
+            "run": {k: v for k, v in self.run},
+            "settings": {k: _plain(v) for k, v in settings.items()},
+            "strobe_points": self.output.strobe_points,
+        }
+
+    def fingerprint(self) -> str:
+        """sha256 of the canonical form."""
+        text = json.dumps(self.canonical(), sort_keys=True, allow_nan=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, (np.generic,)):
+        return value.item()
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    return value
+
+
+# --- parsing -----------------------------------------------------------------------------------
+
+class _Reader:
+    """Reads one job document, turning every rule it breaks into a JobError that names the key."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, value: Any, expected: str) -> JobError:
+        return JobError(f"{self.source}: `{key}` must be {expected} (got {value!r})")
+
+    def table(self, doc: dict[str, Any], key: str, required: bool = False) -> dict[str, Any]:
+        value = doc.get(key.rsplit(".", 1)[-1])
+        if value is None:
+            if required:
+                raise JobError(f"{self.source}: missing table `[{key}]`")
+            return {}
+        if not isinstance(value, dict):
+            raise self.fail(key, value, "a table")
+        return value
+
+    def known(self, table: dict[str, Any], prefix: str, allowed: tuple[str, ...] | list[str]) -> None:
+        for key in table:
+            if key not in allowed:
+                raise JobError(f"{self.source}: unknown key `{prefix}{key}`; expected one of: "
+                               f"{', '.join(allowed)}")
+
+    def number(self, key: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, value, "a number")
+        number = float(value)
+        if not math.isfinite(number):
+            raise self.fail(key, value, "a finite number")
+        return number
+
+    def integer(self, key: str, value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, value, "an integer")
+        return int(value)
+
+    def parameter(self, key: str, name: str, value: Any) -> float:
+        number = self.number(key, value)
+        expected = PARAMETERS[name].check(number)
+        if expected is not None:
+            raise self.fail(key, value, expected)
+        return number
+
+
+def _grid_values(reader: _Reader, name: str, spec: Any) -> tuple[float, ...]:
+    key = f"grid.{name}"
+    if isinstance(spec, list):
+        spec = {"values": spec}
+    if not isinstance(spec, dict):
+        raise reader.fail(key, spec, "a table {start, stop, step}, {start, stop, num}, {values} or a list")
+    given = set(spec)
+    forms = ({"values"}, {"start", "stop", "step"}, {"start", "stop", "num"})
+    if given not in forms:
+        raise reader.fail(key, spec, "exactly one of {start, stop, step}, {start, stop, num}, {values}")
+    if "values" in spec:
+        raw = spec["values"]
+        if not isinstance(raw, list) or not raw:
+            raise reader.fail(f"{key}.values", raw, "a non-empty list of numbers")
+        values = [reader.number(f"{key}.values[{i}]", v) for i, v in enumerate(raw)]
+        for i in range(1, len(values)):
+            if not values[i] > values[i - 1]:
+                raise JobError(f"{reader.source}: `{key}.values` must be strictly increasing "
+                               f"(got {values[i - 1]!r} then {values[i]!r} at [{i - 1}], [{i}])")
+    else:
+        start = reader.number(f"{key}.start", spec["start"])
+        stop = reader.number(f"{key}.stop", spec["stop"])
+        if stop < start:
+            raise JobError(f"{reader.source}: `{key}.stop` must be >= `{key}.start` (got {stop!r} < {start!r})")
+        if "step" in spec:
+            step = reader.number(f"{key}.step", spec["step"])
+            if step <= 0.0:
+                raise reader.fail(f"{key}.step", spec["step"], "a number > 0")
+            span = (stop - start) / step
+            if span + 1 > MAX_AXIS_CELLS:
+                raise reader.fail(f"{key}.step", spec["step"], f"coarse enough for <= {MAX_AXIS_CELLS} values")
+            # the 1e-9 lets a stop that lies on the grid in decimal (0 to 3 by 0.02) be included
+            count = math.floor(span + 1e-9) + 1
+            values = [start + k * step for k in range(count)]
+        else:
+            num = reader.integer(f"{key}.num", spec["num"])
+            if not 1 <= num <= MAX_AXIS_CELLS:
+                raise reader.fail(f"{key}.num", num, f"an integer in [1, {MAX_AXIS_CELLS}]")
+            if num > 1 and stop == start:
+                raise JobError(f"{reader.source}: `{key}.stop` must be > `{key}.start` when `num` > 1 "
+                               f"(got {stop!r} = {start!r})")
+            values = np.linspace(start, stop, num).tolist()
+        # 12 significant digits drop the float noise of start + k step (0.06000000000000001)
+        values = [float(f"{v:.12g}") for v in values]
+    for i, v in enumerate(values):
+        expected = PARAMETERS[name].check(v)
+        if expected is not None:
+            raise JobError(f"{reader.source}: `{key}` must hold only {expected} (got {v!r} at [{i}])")
+    return tuple(values)
+
+
+def _block(reader: _Reader, doc: dict[str, Any], psi_on_grid: bool) -> tuple[tuple[str, float], ...]:
+    block = reader.table(doc, "block")
+    reader.known(block, "block.", ("psi", "B", "H"))
+    if psi_on_grid:
+        if block:
+            raise JobError(f"{reader.source}: `block` must be empty when `grid.psi` sweeps the slenderness "
+                           f"(got {block!r})")
+        return ()
+    if "psi" in block:
+        if "B" in block or "H" in block:
+            raise reader.fail("block", block, "either `psi` or `B` and `H`, not both")
+        return (("psi", reader.parameter("block.psi", "psi", block["psi"])),)
+    if "B" in block and "H" in block:
+        B = reader.number("block.B", block["B"])
+        H = reader.number("block.H", block["H"])
+        try:
+            geometry = Block(B=B, H=H)
+        except ValueError as err:
+            raise JobError(f"{reader.source}: `block`: {err}") from None
+        return (("B", B), ("H", H), ("psi", geometry.psi))
+    raise reader.fail("block", block, "a table with `psi` (rad) or `B` and `H` (m)")
+
+
+def _settings(reader: _Reader, doc: dict[str, Any]) -> tuple[tuple[tuple[str, Any], ...], tuple[tuple[str, Any], ...]]:
+    from rocksweep.classify import ClassifySettings
+
+    table = reader.table(doc, "settings")
+    classifier_fields = {f.name: f for f in dataclasses.fields(ClassifySettings)}
+    defaults = ClassifySettings()
+    allowed = [name for name in classifier_fields if name != "lyapunov"] + list(RUN_SETTINGS)
+    run: list[tuple[str, Any]] = []
+    settings: list[tuple[str, Any]] = []
+    for key, value in table.items():
+        full = f"settings.{key}"
+        if key == "lyapunov":
+            raise JobError(f"{reader.source}: `{full}` is an output: set `output.lyapunov` (got {value!r})")
+        if key in CLASSIFIER_CONTROLLED:
+            raise JobError(f"{reader.source}: `{full}` is set by the classifier from `settings.transient` "
+                           f"and `settings.window` (got {value!r})")
+        if key in RUN_SETTINGS:
+            setting = RUN_SETTINGS[key]
+            checked = _typed(reader, full, value, setting.kind)
+            expected = setting.check(checked)
+            if expected is not None:
+                raise reader.fail(full, value, expected)
+            run.append((key, checked))
+        elif key in classifier_fields:
+            settings.append((key, _typed(reader, full, value, type(getattr(defaults, key)))))
+        else:
+            raise JobError(f"{reader.source}: unknown key `{full}`; expected one of: {', '.join(allowed)}")
+    try:
+        ClassifySettings(**dict(settings))
+    except (TypeError, ValueError) as err:
+        raise JobError(f"{reader.source}: `settings`: {err}") from None
+    return tuple(run), tuple(settings)
+
+
+def _typed(reader: _Reader, key: str, value: Any, kind: type) -> Any:
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise reader.fail(key, value, "true or false")
+        return value
+    if kind is int:
+        return reader.integer(key, value)
+    if kind is float:
+        return reader.number(key, value)
+    if kind is str:
+        if not isinstance(value, str):
+            raise reader.fail(key, value, "a string")
+        return value
+    if kind is type(None):  # a setting whose default is None: the classifier checks the value
+        return value
+    if isinstance(value, kind):
+        return value
+    raise reader.fail(key, value, f"of type {kind.__name__}")
+
+
+def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> JobSpec:
+    """Validate the TOML ``text`` of a job; ``source`` names it in errors."""
+    reader = _Reader(source)
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise JobError(f"{source}: not valid TOML: {err}") from None
+    reader.known(doc, "", TOP_LEVEL_KEYS)
+
+    version = doc.get("schema_version")
+    if version != SCHEMA_VERSION or isinstance(version, bool):
+        raise reader.fail("schema_version", version, f"{SCHEMA_VERSION}")
+    name = doc.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise reader.fail("name", name, "a non-empty string")
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise reader.fail("description", description, "a string")
+
+    grid = reader.table(doc, "grid", required=True)
+    if not grid:
+        raise JobError(f"{source}: `[grid]` must have at least one axis; axes may be: {', '.join(PARAMETERS)}")
+    reader.known(grid, "grid.", tuple(PARAMETERS))
+    axes = tuple(Axis(axis_name, _grid_values(reader, axis_name, spec)) for axis_name, spec in grid.items())
+    n_cells = math.prod(axis.size for axis in axes)
+    if n_cells > MAX_JOB_CELLS:
+        raise reader.fail("grid", f"{n_cells} cells", f"at most {MAX_JOB_CELLS} cells")
+
+    block = _block(reader, doc, psi_on_grid="psi" in grid)
+    parameters = reader.table(doc, "parameters")
+    reader.known(parameters, "parameters.", [p for p in PARAMETERS if p != "psi"])
+    fixed: dict[str, float | None] = {}
+    for key, value in parameters.items():
+        if key in grid:
+            raise JobError(f"{source}: `parameters.{key}` is also the axis `grid.{key}`: give it once "
+                           f"(got {value!r})")
+        if key == "e" and value == "housner":
+            fixed["e"] = None
+            continue
+        fixed[key] = reader.parameter(f"parameters.{key}", key, value)
+    psi = dict(block).get("psi")
+    if psi is not None:
+        fixed["psi"] = psi
+    if "e" not in grid and fixed.get("e", None) is None:
+        # PHYSICS.md §3: Housner's value when the job gives no e
+        fixed["e"] = None if psi is None else housner_restitution(psi)
+
+    run, settings = _settings(reader, doc)
+
+    output = reader.table(doc, "output")
+    reader.known(output, "output.", ("path", "lyapunov", "strobe_points"))
+    path = output.get("path", f"out/{name}.nc")
+    if not isinstance(path, str) or not path.strip():
+        raise reader.fail("output.path", path, "a non-empty string")
+    lyapunov = _typed(reader, "output.lyapunov", output.get("lyapunov", True), bool)
+    strobe_points = reader.integer("output.strobe_points", output.get("strobe_points", 0))
+    if not 0 <= strobe_points <= 100_000:
+        raise reader.fail("output.strobe_points", strobe_points, "an integer in [0, 100000]")
+
+    sweep = reader.table(doc, "sweep")
+    reader.known(sweep, "sweep.", ("chunk_size", "flush_seconds"))
+    chunk_size = sweep.get("chunk_size")
+    if chunk_size is not None:
+        chunk_size = reader.integer("sweep.chunk_size", chunk_size)
+        if chunk_size < 1:
+            raise reader.fail("sweep.chunk_size", chunk_size, "an integer >= 1")
+    flush_seconds = reader.number("sweep.flush_seconds", sweep.get("flush_seconds", 5.0))
+    if flush_seconds <= 0.0:
+        raise reader.fail("sweep.flush_seconds", flush_seconds, "a number of seconds > 0")
+
+    return JobSpec(
+        schema_version=SCHEMA_VERSION, name=name, description=description, block=block,
+        fixed=tuple(fixed.items()), axes=axes, run=run, settings=settings,
+        output=OutputSpec(path=path, lyapunov=lyapunov, strobe_points=strobe_points),
+        sweep=SweepSpec(chunk_size=chunk_size, flush_seconds=flush_seconds), text=text, source=source)
+
+
+def load_job(path: str | Path | None = None) -> JobSpec:
+    """Read and validate a job file; None gives the embedded default job (``jobs/small.toml``)."""
+    if path is None:
+        return parse_job(SMALL_JOB_TEXT, source="<embedded small job>", default_name="small")
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise JobError(f"{path}: cannot read the job file: {err.strerror}") from None
+    return parse_job(text, source=str(path), default_name=path.stem)
+
+
+def job_from_mapping(document: dict[str, Any], source: str = "<generated job>") -> JobSpec:
+    """Validate a job built in Python (e.g. by ``rocksweep bifurcation``): written as TOML, so
+    that the atlas keeps the same job text a job file would give."""
+    return parse_job(dumps_toml(document), source=source, default_name=str(document.get("name", "job")))
+
+
+def dumps_toml(document: dict[str, Any]) -> str:
+    """A small TOML writer for job documents: scalars, lists of numbers and one level of tables
+    (inline tables for grid axes)."""
+    lines: list[str] = []
+    tables = []
+    for key, value in document.items():
+        if isinstance(value, dict):
+            tables.append((key, value))
+        else:
+            lines.append(f"{key} = {_toml_value(value)}")
+    for key, table in tables:
+        lines.append("")
+        lines.append(f"[{key}]")
+        for sub, value in table.items():
+            lines.append(f"{sub} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise JobError(f"cannot write the non-finite number {value!r} into a job")
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise JobError(f"cannot write {value!r} of type {type(value).__name__} into a job")
+
+
+# The default job (`rocksweep run` without a file); jobs/small.toml holds the same text, and
+# tests/test_jobspec.py checks that the two agree.
+SMALL_JOB_TEXT = """\
+# The README's first job: a coarse A_h x A_v atlas of the paper's block (B/H = 1/4) with short
+# settings, so that it runs serially in seconds. Not for conclusions: the transient is short.
+schema_version = 1
+name = "small"
+description = "coarse A_h x A_v regime atlas, e = 0.912, Omega_h = Omega_v = 15.708, short settings"
+
+[block]
+B = 1.0
+H = 4.0
+
+[parameters]
+e = 0.912
+Omega = 15.708
+
+[grid]
+A_h = { start = 1.0, stop = 6.0, step = 0.5 }
+A_v = { start = 0.0, stop = 3.0, step = 0.5 }
+
+[settings]
+transient = 100.0
+window = 50.0
+rtol = 1e-9
+atol = 1e-11
+
+[output]
+path = "out/small.nc"
+lyapunov = true
+strobe_points = 0
+"""

@@ -1,0 +1,368 @@
+"""The sweep engine: a job's cells -> classifier -> atlas, serially or over MPI ranks.
+
+This module owns MPI and nothing else does. ``mpi4py`` is imported only when the process runs
+under an MPI launcher (``mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml``), so that the
+serial path works where mpi4py is absent.
+
+With N > 1 ranks, rank 0 is the master and the others are workers of one
+``mpi4py.futures.MPICommExecutor``: the master reads the atlas for the cells not computed yet,
+hands out chunks of them (cells of one grid row; dynamic load balancing, since an overturning
+cell ends in microseconds and a chaotic one runs the whole window), keeps a few chunks per worker
+queued and writes results as they come back. It waits on futures (a condition variable) and the
+executor's manager thread polls MPI with a sleeping backoff, so the master leaves its core to the
+workers. Cells are independent and every result is written at its grid index, so the atlas is the
+same, cell for cell, whatever the number of ranks or the order in which chunks finish (only
+``cpu_seconds``, a measurement, differs).
+
+A cell that raises is recorded as ``failed`` with its message; the sweep goes on.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, TextIO
+
+import numpy as np
+
+from rocksweep.atlas import AtlasWriter, CellResults, missing_value
+from rocksweep.jobspec import JobSpec
+from rocksweep.regimes import REGIMES
+
+# Launchers set one of these in every rank's environment (MPICH/Hydra and PMI-based schedulers,
+# Open MPI, PMIx): their presence is what makes `run` import mpi4py.
+MPI_ENVIRONMENT = ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK")
+MAX_CHUNK = 64            # cells per chunk at most, when the job does not set `sweep.chunk_size`
+CHUNKS_PER_WORKER = 8     # at least this many chunks per worker, for load balance
+QUEUED_PER_WORKER = 2     # chunks submitted ahead per worker, so none waits for the master
+MAX_PENDING_CELLS = 65_536  # results held before a write even if `flush_seconds` has not passed
+
+
+@dataclass(frozen=True)
+class CellRecipe:
+    """What a worker needs to compute any cell of a job: pickled with every chunk."""
+
+    axes: tuple[tuple[str, tuple[float, ...]], ...]
+    fixed: tuple[tuple[str, Any], ...]
+    run: tuple[tuple[str, Any], ...]
+    settings: Any                     # rocksweep.classify.ClassifySettings
+    strobe_points: int
+
+    @classmethod
+    def from_job(cls, job: JobSpec) -> "CellRecipe":
+        return cls(axes=tuple((axis.name, axis.values) for axis in job.axes), fixed=job.fixed, run=job.run,
+                   settings=job.classify_settings(), strobe_points=job.output.strobe_points)
+
+    def kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
+        kwargs = dict(self.fixed)
+        for (name, values), i in zip(self.axes, index):
+            kwargs[name] = values[i]
+        kwargs.update(self.run)
+        return kwargs
+
+
+def record_fields() -> dict[str, tuple[str, str, str]]:
+    """The classifier's record fields (name -> dtype, units, long_name)."""
+    from rocksweep.classify import RECORD_FIELDS
+
+    return dict(RECORD_FIELDS)
+
+
+def _empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
+    n = int(cols.size)
+    columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
+                             else np.dtype(dtype))
+               for name, (dtype, _, _) in record_fields().items()}
+    columns["cpu_seconds"] = np.full(n, np.nan)
+    k = recipe.strobe_points
+    strobes = (np.full((n, k), np.nan), np.full((n, k), np.nan)) if k else (None, None)
+    return CellResults(lead=tuple(lead), cols=np.asarray(cols, dtype=np.int64), columns=columns,
+                       status=["not computed"] * n, strobe_theta=strobes[0], strobe_dtheta=strobes[1])
+
+
+def failure_message(exc: BaseException) -> str:
+    return f"failed: {type(exc).__name__}: {exc}"
+
+
+def _last(points: np.ndarray, k: int) -> np.ndarray:
+    """The last ``k`` points, NaN-padded in front when there are fewer."""
+    points = np.asarray(points, dtype=np.float64).ravel()[-k:]
+    if points.size < k:
+        points = np.concatenate([np.full(k - points.size, np.nan), points])
+    return points
+
+
+def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
+    """Classify cells ``cols`` of grid row ``lead``. Runs on a worker (or on the only rank)."""
+    from rocksweep.classify import classify_cell
+
+    out = _empty_results(recipe, lead, cols)
+    k = recipe.strobe_points
+    for j, col in enumerate(out.cols):
+        start = time.process_time()
+        try:
+            result = classify_cell(recipe.settings, **recipe.kwargs(tuple(lead) + (int(col),)))
+            record = result.as_record()
+            for name, column in out.columns.items():
+                if name in record:
+                    column[j] = record[name]
+            out.status[j] = str(result.status)
+            if k:
+                out.strobe_theta[j] = _last(result.strobe_theta, k)
+                out.strobe_dtheta[j] = _last(result.strobe_dtheta, k)
+        except Exception as exc:  # one cell's error is that cell's result, not the sweep's end
+            failed = _empty_results(recipe, lead, cols[j:j + 1])
+            for name, column in out.columns.items():
+                column[j] = failed.columns[name][0]
+            if k:
+                out.strobe_theta[j] = np.nan
+                out.strobe_dtheta[j] = np.nan
+            out.columns["regime"][j] = REGIMES["failed"]
+            out.status[j] = failure_message(exc)
+        out.columns["cpu_seconds"][j] = time.process_time() - start
+    return out
+
+
+def failed_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray, exc: BaseException) -> CellResults:
+    """Every cell of a chunk whose evaluation raised as a whole (e.g. on a worker that lost its
+    environment), recorded as failed with the message."""
+    out = _empty_results(recipe, lead, cols)
+    out.columns["regime"][:] = REGIMES["failed"]
+    out.status = [failure_message(exc)] * len(out)
+    return out
+
+
+# --- progress ------------------------------------------------------------------------------------
+
+class Progress:
+    """Cells done, cells per second and ETA: a live bar on a terminal, a log line every
+    ``log_seconds`` otherwise."""
+
+    def __init__(self, total: int, done: int, stream: TextIO | None = None, enabled: bool = True,
+                 log_seconds: float = 10.0) -> None:
+        self.total = total
+        self.done_before = done
+        self.done = done
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.log_seconds = log_seconds
+        self.start = time.monotonic()
+        self._last_draw = -math.inf
+
+    def line(self) -> str:
+        elapsed = time.monotonic() - self.start
+        computed = self.done - self.done_before
+        rate = computed / elapsed if elapsed > 0 else 0.0
+        remaining = self.total - self.done
+        eta = _duration(remaining / rate) if rate > 0 else "?"
+        percent = 100.0 * self.done / self.total if self.total else 100.0
+        return f"{self.done}/{self.total} cells ({percent:.1f} %), {rate:.1f} cells/s, ETA {eta}"
+
+    def update(self, cells: int) -> None:
+        self.done += cells
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if self.tty and now - self._last_draw >= 0.2:
+            width = 30
+            filled = int(width * self.done / self.total) if self.total else width
+            self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.line()}\033[K")
+            self.stream.flush()
+            self._last_draw = now
+        elif not self.tty and now - self._last_draw >= self.log_seconds:
+            self._log(self.line())
+            self._last_draw = now
+
+    def message(self, text: str) -> None:
+        if self.enabled:
+            if self.tty:
+                self.stream.write("\r\033[K")
+            self._log(text)
+
+    def close(self) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write("\r\033[K")
+        self._log(self.line())
+
+    def _log(self, text: str) -> None:
+        stamp = time.strftime("%H:%M:%S")
+        self.stream.write(f"[rocksweep {stamp}] {text}\n")
+        self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{hours}h{minutes:02d}m{secs:02d}s" if hours else f"{minutes}m{secs:02d}s"
+
+
+# --- the run ---------------------------------------------------------------------------------------
+
+@dataclass
+class RunSummary:
+    """What a run did, as measured on the master."""
+
+    path: Path
+    cells_total: int
+    cells_done_before: int
+    cells_computed: int
+    cells_failed: int
+    chunks: int
+    chunk_size: int
+    ranks: int
+    wall_seconds: float
+    master_cpu_seconds: float      # process time of the master (all its threads)
+    master_busy_seconds: float     # time the master spent handling results (buffer, write, progress)
+
+    @property
+    def workers(self) -> int:
+        return max(1, self.ranks - 1)
+
+    @property
+    def cells_per_second(self) -> float:
+        return self.cells_computed / self.wall_seconds if self.wall_seconds > 0 else math.nan
+
+    @property
+    def master_seconds_per_chunk(self) -> float:
+        return self.master_busy_seconds / self.chunks if self.chunks else math.nan
+
+    @property
+    def master_idle_fraction(self) -> float:
+        """1 - master CPU / wall time: how much of its core the master left to others."""
+        return 1.0 - self.master_cpu_seconds / self.wall_seconds if self.wall_seconds > 0 else math.nan
+
+
+def mpi_world() -> Any:
+    """COMM_WORLD when this process is one of several MPI ranks, else None (mpi4py not imported)."""
+    if "mpi4py" not in sys.modules and not any(name in os.environ for name in MPI_ENVIRONMENT):
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        if any(name in os.environ for name in MPI_ENVIRONMENT):
+            raise RuntimeError("running under an MPI launcher, but mpi4py is not installed: "
+                               "pip install 'rocksweep[mpi]'") from None
+        return None
+    comm = MPI.COMM_WORLD
+    return comm if comm.Get_size() > 1 else None
+
+
+def auto_chunk_size(todo: int, workers: int) -> int:
+    """Cells per chunk: at least CHUNKS_PER_WORKER chunks per worker, at most MAX_CHUNK cells."""
+    return int(max(1, min(MAX_CHUNK, todo // max(1, workers * CHUNKS_PER_WORKER))))
+
+
+Evaluate = Callable[[CellRecipe, tuple, np.ndarray], CellResults]
+
+
+def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, command: str | None = None,
+        progress: bool = True, stream: TextIO | None = None, comm: Any = "auto",
+        evaluate: Evaluate = evaluate_chunk) -> RunSummary | None:
+    """Compute every cell of ``job`` not yet in its atlas (``out`` overrides the job's path).
+
+    ``comm="auto"``: MPI when launched by mpiexec with more than one rank, else serial; ``None``
+    forces the serial path. Under MPI every rank calls ``run``: the master returns the summary,
+    workers return None. Raises ``rocksweep.atlas.AtlasMismatch`` (on the master) when the file
+    at the path was made by another job, unless ``restart``.
+    """
+    path = Path(out if out is not None else job.output.path)
+    command = command or " ".join(["rocksweep"] + sys.argv[1:])
+    recipe = CellRecipe.from_job(job)
+    world = mpi_world() if comm == "auto" else comm
+    if world is None or world.Get_size() == 1:
+        return _master(job, path, restart, command, 1, 1, recipe, progress, stream,
+                       lambda chunks: _serial_map(evaluate, recipe, chunks))
+    from mpi4py.futures import MPICommExecutor
+
+    with MPICommExecutor(world, root=0) as executor:
+        if executor is None:
+            return None
+        workers = world.Get_size() - 1
+        return _master(job, path, restart, command, world.Get_size(), workers, recipe, progress, stream,
+                       lambda chunks: _pool_map(executor, evaluate, recipe, chunks, workers))
+
+
+def _serial_map(evaluate: Evaluate, recipe: CellRecipe,
+                chunks: Iterable[tuple[tuple[int, ...], np.ndarray]]) -> Iterator[CellResults]:
+    for lead, cols in chunks:
+        try:
+            yield evaluate(recipe, lead, cols)
+        except Exception as exc:
+            yield failed_chunk(recipe, lead, cols, exc)
+
+
+def _pool_map(executor: Any, evaluate: Evaluate, recipe: CellRecipe,
+              chunks: Iterable[tuple[tuple[int, ...], np.ndarray]], workers: int) -> Iterator[CellResults]:
+    """Results as chunks finish, with QUEUED_PER_WORKER chunks per worker in flight: enough that no
+    worker waits while the master writes, few enough that the master's memory does not grow with
+    the job."""
+    source = iter(chunks)
+    in_flight: dict[Any, tuple[tuple[int, ...], np.ndarray]] = {}
+
+    def submit() -> None:
+        for lead, cols in source:
+            in_flight[executor.submit(evaluate, recipe, lead, cols)] = (lead, cols)
+            return
+
+    for _ in range(QUEUED_PER_WORKER * workers + 1):
+        submit()
+    while in_flight:
+        done, _ = wait(tuple(in_flight), return_when=FIRST_COMPLETED)
+        for future in done:
+            lead, cols = in_flight.pop(future)
+            submit()
+            try:
+                yield future.result()
+            except Exception as exc:
+                yield failed_chunk(recipe, lead, cols, exc)
+
+
+def _master(job: JobSpec, path: Path, restart: bool, command: str, ranks: int, workers: int,
+            recipe: CellRecipe, progress: bool, stream: TextIO | None,
+            mapper: Callable[[Iterable[tuple[tuple[int, ...], np.ndarray]]], Iterator[CellResults]]) -> RunSummary:
+    wall_start = time.perf_counter()
+    cpu_start = time.process_time()
+    with AtlasWriter.open(path, job, record_fields(), restart=restart) as atlas:
+        atlas.begin_run(command, ranks)
+        todo = atlas.count_todo()
+        chunk_size = job.sweep.chunk_size or auto_chunk_size(todo, workers)
+        bar = Progress(job.n_cells, job.n_cells - todo, stream=stream, enabled=progress)
+        bar.message(f"{path}: {todo} of {job.n_cells} cells to compute on {workers} worker(s), "
+                    f"{chunk_size} cells per chunk")
+        pending: list[CellResults] = []
+        pending_cells = computed = failed = chunks = 0
+        busy = 0.0
+        last_write = time.monotonic()
+        try:
+            for result in mapper(atlas.todo_chunks(chunk_size)):
+                started = time.perf_counter()
+                pending.append(result)
+                pending_cells += len(result)
+                chunks += 1
+                computed += len(result)
+                failed += int(np.count_nonzero(result.columns["regime"] == REGIMES["failed"]))
+                if pending_cells >= MAX_PENDING_CELLS or time.monotonic() - last_write >= job.sweep.flush_seconds:
+                    atlas.write(pending)
+                    pending, pending_cells, last_write = [], 0, time.monotonic()
+                bar.update(len(result))
+                busy += time.perf_counter() - started
+        finally:
+            started = time.perf_counter()
+            atlas.write(pending)
+            busy += time.perf_counter() - started
+            atlas.end_run(computed)
+        bar.close()
+        if failed:
+            bar.message(f"{failed} cell(s) failed; their messages are in the `status` variable")
+    return RunSummary(path=path, cells_total=job.n_cells, cells_done_before=job.n_cells - todo,
+                      cells_computed=computed, cells_failed=failed, chunks=chunks, chunk_size=chunk_size,
+                      ranks=ranks, wall_seconds=time.perf_counter() - wall_start,
+                      master_cpu_seconds=time.process_time() - cpu_start, master_busy_seconds=busy)
