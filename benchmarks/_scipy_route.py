@@ -169,8 +169,9 @@ def integrate(cell: Cell, theta0: float, dtheta0: float, t_end: float, *, method
             first_step = 0.5 * (first_step if first_step is not None else 1e-3)  # saw its own start
         else:
             return done("zero-length segment")
-        reached = min(inside.size, sol.t.size)
-        samples[inside[:reached]] = sol.y[:, :reached].T
+        reached = min(inside.size, np.size(sol.t))  # sol.t is a plain [] when no t_eval point was reached
+        if reached:
+            samples[inside[:reached]] = sol.y[:, :reached].T
         if sol.status == -1:
             return done(sol.message)
         if not hit:

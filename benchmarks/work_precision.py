@@ -340,6 +340,10 @@ def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> 
             if bad:
                 ax.plot(*zip(*bad), color=color, marker=marker, linestyle="none", ms=7, mfc="none",
                         label=f"{method}: impacts missed")
+        failed = [f"{r['method'].replace('rocksweep ', '')} {r['setting']}" for r in mine if not math.isfinite(r["error"])]
+        if failed:
+            ax.text(0.02, 0.02, "not drawn (no result): " + "; ".join(failed), transform=ax.transAxes, fontsize=6,
+                    va="bottom", wrap=True)
         if refs[name].floor > 0:
             ax.axhline(refs[name].floor, color="0.5", linestyle=":", lw=1, label="reference floor")
         ax.set_xscale("log")

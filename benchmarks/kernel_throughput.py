@@ -1,0 +1,334 @@
+"""Kernel throughput: paper-standard cells per second per core, and the kernel's overhead.
+
+    python benchmarks/kernel_throughput.py [--quick] [--out DIR]
+
+A paper-standard cell runs to tau = 800 with strobes kept over 600-800 (the paper's window, 500
+strobe points at Omega = 15.708) and, with the exponent on, the largest Lyapunov exponent over the
+same window. Measured, one process, medians over repeats after numba is warm:
+
+- seconds per cell and cells/s, for method "dop853" (default rtol 1e-10, atol 1e-12) and the
+  paper's scheme (step 0.004), exponent on and off, on the cells of ``CELLS``;
+- the raw cost of one right-hand side evaluation (``rocksweep.dynamics.rhs`` in a tight numba
+  loop), of one DOP853 step (``rocksweep.dop853.step``) and of one dense output, and the kernel's
+  overhead = cell time / (n_rhs x rhs cost), and = cell time / (n_steps x step cost + n_dense x
+  dense cost), i.e. what the event-driven loop adds to the integrator's own arithmetic;
+- which rtol gives which error, on the (1,1) orbit (well conditioned: it attracts), against an
+  independent scipy reference (``_scipy_route``) on the strobe points of the window;
+- on the paper's default cell (A_h=3, A_v=2.3), whose transient is long and sensitive, which
+  settings reach the period-8 attractor inside the window.
+
+Writes ``kernel_throughput.json`` and ``kernel_throughput.csv`` into ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from numba import njit
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _scipy_route  # noqa: E402
+from _cases import CASES_BY_NAME, PAPER_OMEGA, PAPER_PSI  # noqa: E402
+from work_precision import _finite_json, machine  # noqa: E402
+
+import rocksweep  # noqa: E402
+from rocksweep import dop853  # noqa: E402
+from rocksweep.dynamics import I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_PAR, rhs  # noqa: E402
+
+T_END = 800.0
+WINDOW_FROM = 600.0
+PAPER_STEP = rocksweep.kernel.PAPER_STEP
+DEFAULT_CELL = dict(A_h=3.0, A_v=2.3, e=0.912, Omega=PAPER_OMEGA, theta0=0.0, dtheta0=0.1)
+
+
+def _case_cell(name: str) -> dict[str, Any]:
+    case = CASES_BY_NAME[name]
+    return dict(case.params, theta0=case.theta0, dtheta0=case.dtheta0)
+
+
+CELLS: dict[str, dict[str, Any]] = {
+    "paper_default (A_h=3, A_v=2.3)": DEFAULT_CELL,
+    "periodic (A_h=3, A_v=0)": _case_cell("periodic"),
+    "damped_chaotic (A_h=4, A_v=2.8)": _case_cell("damped_chaotic"),
+    "undamped_chaotic (A_h=3, e=1)": _case_cell("undamped_chaotic"),
+    "grazing (A_h=1.03, from rest)": _case_cell("grazing"),
+}
+QUICK_CELLS = ("paper_default (A_h=3, A_v=2.3)", "periodic (A_h=3, A_v=0)")
+RTOLS = [10.0 ** -k for k in range(4, 14)]
+QUICK_RTOLS = [1e-6, 1e-10]
+
+
+# --- raw costs: tight numba loops over the kernel's own building blocks
+
+@njit(cache=True)
+def _rhs_loop(par, n, count, side):
+    y = np.zeros(n)
+    out = np.zeros(n)
+    y[0], y[1] = 0.05, 0.3
+    if n == 4:
+        y[2], y[3] = 0.7, 0.7
+    tau = 0.0
+    acc = 0.0
+    for _ in range(count):
+        rhs(tau, y, side, par, n, out)
+        # feed the result back, as Runge-Kutta stages are chained: no evaluation can be hoisted
+        y[0] = 0.05 + 1e-9 * out[1]
+        tau += 1e-6
+        acc += out[1]
+    return acc
+
+
+@njit(cache=True)
+def _step_loop(par, n, count, h, side):
+    K = np.zeros((dop853.N_STAGES + 4, n))
+    y0 = np.zeros(n)
+    y0[0], y0[1] = 0.05, 0.3
+    if n == 4:
+        y0[2], y0[3] = 0.7, 0.7
+    y = y0.copy()
+    y_new = np.zeros(n)
+    y_stage = np.zeros(n)
+    rhs(0.0, y, side, par, n, K[0])
+    tau = 0.0
+    acc = 0.0
+    for _ in range(count):
+        acc += dop853.step(tau, y, h, side, par, n, K, y_new, y_stage, 1e-10, 1e-12)
+        for k in range(n):
+            y[k] = y0[k] + 1e-9 * (y_new[k] - y0[k])  # chained, but stays where the cell lives
+            K[0, k] = K[dop853.N_STAGES, k]
+        tau += 1e-6
+    return acc
+
+
+@njit(cache=True)
+def _dense_loop(par, n, count, h, side):
+    K = np.zeros((dop853.N_STAGES + 4, n))
+    y = np.zeros(n)
+    y[0], y[1] = 0.05, 0.3
+    if n == 4:
+        y[2], y[3] = 0.7, 0.7
+    y_new = np.zeros(n)
+    y_stage = np.zeros(n)
+    poly = np.zeros((n, dop853.DEGREE + 1))
+    rhs(0.0, y, side, par, n, K[0])
+    dop853.step(0.0, y, h, side, par, n, K, y_new, y_stage, 1e-10, 1e-12)
+    acc = 0.0
+    tau = 0.0
+    for _ in range(count):
+        dop853.dense_polynomials(tau, y, y_new, h, side, par, n, K, y_stage, poly)
+        acc += poly[0, 1]
+        tau += 1e-9
+    return acc
+
+
+def parameter_vector(cell: dict[str, Any]) -> np.ndarray:
+    par = np.empty(N_PAR)
+    par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = cell["A_h"], cell["A_v"], cell["e"], PAPER_PSI
+    par[I_OMEGA_H] = par[I_OMEGA_V] = cell["Omega"]
+    par[I_PHI_H] = par[I_PHI_V] = 0.0
+    return par
+
+
+def per_call(loop: Callable[..., float], args: tuple, count: int, repeats: int) -> float:
+    """Median seconds per call of a tight loop over ``count`` calls."""
+    loop(*args[:2], 10, *args[2:])  # compile or load, outside the timing
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        loop(*args[:2], count, *args[2:])
+        samples.append((time.perf_counter() - start) / count)
+    return statistics.median(samples)
+
+
+def raw_costs(cell: dict[str, Any], count: int, repeats: int) -> dict[str, float]:
+    par = parameter_vector(cell)
+    out = {}
+    for n in (2, 4):
+        out[f"rhs_n{n}"] = per_call(_rhs_loop, (par, n, 1.0), count, repeats)
+        out[f"step_n{n}"] = per_call(_step_loop, (par, n, 0.02, 1.0), count // 12, repeats)
+        out[f"dense_n{n}"] = per_call(_dense_loop, (par, n, 0.02, 1.0), count // 4, repeats)
+    return out
+
+
+# --- cells
+
+def run_cell(cell: dict[str, Any], method: str, lyapunov: bool, **kwargs: Any) -> rocksweep.Response:
+    max_steps = int(2 * T_END / PAPER_STEP) + 100_000  # a stalled paper run ends instead of crawling
+    t_end = kwargs.pop("t_end", T_END)
+    return rocksweep.simulate(**cell, psi=PAPER_PSI, t_end=t_end,
+                              strobe_from=kwargs.pop("strobe_from", WINDOW_FROM), lyapunov=lyapunov,
+                              lyapunov_from=min(WINDOW_FROM, 0.75 * t_end) if lyapunov else None, method=method,
+                              max_steps=max_steps, **kwargs)
+
+
+def median_seconds(run: Callable[[], Any], min_repeats: int, min_seconds: float) -> tuple[float, Any, int, float]:
+    """(median seconds, last result, repeats, fastest seconds) over >= min_repeats calls and >= min_seconds."""
+    times: list[float] = []
+    result = None
+    while len(times) < min_repeats or sum(times) < min_seconds:
+        start = time.perf_counter()
+        result = run()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), result, len(times), min(times)
+
+
+def time_cells(names: list[str], all_costs: dict[str, dict[str, float]], min_repeats: int,
+               min_seconds: float) -> list[dict[str, Any]]:
+    rows = []
+    for name in names:
+        cell = CELLS[name]
+        costs = all_costs[name]
+        for method in ("dop853", "paper"):
+            for lyapunov in (False, True):
+                seconds, r, repeats, best = median_seconds(lambda: run_cell(cell, method, lyapunov), min_repeats,
+                                                           min_seconds)
+                n = 4 if lyapunov else 2
+                segments = 1 + r.n_impacts + r.n_rest
+                row = dict(cell=name, method=method, lyapunov=lyapunov, seconds=seconds, cells_per_second=1.0 / seconds,
+                           repeats=repeats, best_seconds=best, status=r.status, n_rhs=r.n_rhs, n_steps=r.n_steps, n_impacts=r.n_impacts,
+                           n_rest=r.n_rest, exponent=r.lyapunov if lyapunov else None,
+                           overhead_vs_rhs=seconds / (r.n_rhs * costs[f"rhs_n{n}"]))
+                if method == "dop853":
+                    n_dense = max(0, round((r.n_rhs - dop853.N_STAGES * r.n_steps - segments) / 3))
+                    ideal = r.n_steps * costs[f"step_n{n}"] + n_dense * costs[f"dense_n{n}"]
+                    row.update(n_dense=n_dense, overhead_vs_steps=seconds / ideal)
+                rows.append(row)
+                print(f"  {name:32} {method:6} exponent {'on ' if lyapunov else 'off'} {seconds * 1e3:8.2f} ms "
+                      f"{1.0 / seconds:7.1f} cells/s (best {best * 1e3:6.2f} ms)  rhs {r.n_rhs:8d} steps {r.n_steps:7d} impacts {r.n_impacts:5d}  "
+                      f"overhead x{row['overhead_vs_rhs']:.2f} vs rhs"
+                      + (f", x{row['overhead_vs_steps']:.2f} vs steps+dense" if method == "dop853" else "")
+                      + ("" if r.status_code == 0 else f"  [{r.status}]"), flush=True)
+    return rows
+
+
+def strobe_period(theta: np.ndarray, dtheta: np.ndarray, tol: float = 1e-6, longest: int = 64) -> int | None:
+    x = np.column_stack([theta, dtheta])
+    if not np.all(np.isfinite(x)):
+        return None
+    return next((n for n in range(1, min(longest, len(x) - 1) + 1) if np.max(np.abs(x[n:] - x[:-n])) < tol), None)
+
+
+def tolerance_table(rtols: list[float], t_end: float, window_from: float) -> dict[str, Any]:
+    """Which rtol gives which error: strobe points of the (1,1) orbit against the scipy reference."""
+    cell = CELLS["periodic (A_h=3, A_v=0)"]
+    probe = run_cell(cell, "dop853", False, t_end=t_end, strobe_from=window_from)
+    start = time.perf_counter()
+    scipy_cell = _scipy_route.Cell(A_h=cell["A_h"], A_v=cell["A_v"], e=cell["e"], Omega=cell["Omega"], psi=PAPER_PSI)
+    ref = _scipy_route.integrate(scipy_cell, cell["theta0"], cell["dtheta0"], t_end, t_eval=probe.strobe_times)
+    ref_seconds = time.perf_counter() - start
+    rows = []
+    settings = [("dop853", rtol) for rtol in rtols] + [("paper", PAPER_STEP)]
+    for method, value in settings:
+        kwargs = dict(rtol=value, atol=value * 1e-2) if method == "dop853" else {}
+        seconds, r, _, _ = median_seconds(lambda: run_cell(cell, method, False, t_end=t_end, strobe_from=window_from,
+                                                        **kwargs), 3, 0.0)
+        error = float(max(np.max(np.abs(r.strobe_theta - ref.samples[:, 0])),
+                          np.max(np.abs(r.strobe_dtheta - ref.samples[:, 1]))))
+        rows.append(dict(method=method, setting=value, strobe_error=error, seconds=seconds, impacts=r.n_impacts,
+                         impacts_ref=int(ref.impact_times.size)))
+        print(f"  {method:6} {'rtol' if method == 'dop853' else 'step'}={value:<8.0e} strobe error {error:.2e}  "
+              f"{seconds * 1e3:7.2f} ms  impacts {r.n_impacts}/{ref.impact_times.size}", flush=True)
+    return dict(cell="periodic (A_h=3, A_v=0)", t_end=t_end, window_from=window_from,
+                reference=f"scipy DOP853 rtol={_scipy_route.TIGHTEST_RTOL:.3g}", reference_seconds=ref_seconds,
+                error="max(|dTheta|, |dTheta'|) over the strobe points of the window", rows=rows)
+
+
+def sensitivity_table(rtols: list[float]) -> dict[str, Any]:
+    """The paper's default cell: impacts in [0, 800] and strobe period in the window, per setting."""
+    cell = CELLS["paper_default (A_h=3, A_v=2.3)"]
+    rows = []
+    probe = None
+    for method, value in [("dop853", rtol) for rtol in rtols] + [("paper", PAPER_STEP)]:
+        kwargs = dict(rtol=value, atol=value * 1e-2) if method == "dop853" else {}
+        r = run_cell(cell, method, False, **kwargs)
+        probe = probe or r
+        rows.append(dict(method=method, setting=value, impacts=r.n_impacts,
+                         strobe_period=strobe_period(r.strobe_theta, r.strobe_dtheta)))
+    scipy_cell = _scipy_route.Cell(A_h=cell["A_h"], A_v=cell["A_v"], e=cell["e"], Omega=cell["Omega"], psi=PAPER_PSI)
+    ref = _scipy_route.integrate(scipy_cell, cell["theta0"], cell["dtheta0"], T_END, t_eval=probe.strobe_times)
+    rows.append(dict(method="scipy DOP853 (reference)", setting=_scipy_route.TIGHTEST_RTOL,
+                     impacts=int(ref.impact_times.size), strobe_period=strobe_period(ref.samples[:, 0], ref.samples[:, 1])))
+    for row in rows:
+        print(f"  {row['method']:24} {row['setting']:<9.3g} impacts in [0, 800] {row['impacts']:5d}  "
+              f"strobe period in 600-800: {row['strobe_period']}")
+    return dict(cell="paper_default (A_h=3, A_v=2.3)", rows=rows,
+                note="strobe period: smallest n <= 64 with |x_{k+n} - x_k| < 1e-6 over the window (None: none)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="two cells, few repeats, a short error table")
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    stem = "kernel_throughput_quick" if args.quick else "kernel_throughput"
+    info = machine()
+    started = time.perf_counter()
+
+    names = list(QUICK_CELLS if args.quick else CELLS)
+    for method in ("dop853", "paper"):  # warm numba: both methods, both dimensions
+        for lyapunov in (False, True):
+            run_cell(CELLS[names[0]], method, lyapunov, t_end=1.0, strobe_from=0.5)
+    count, repeats = (2_000_000, 3) if args.quick else (10_000_000, 5)
+    # per cell: a zero amplitude costs no sine, so the raw costs differ between cells
+    costs = {name: raw_costs(CELLS[name], count, repeats) for name in names}
+    for name in names:
+        print(f"raw costs (median per call) {name:32}: "
+              + ", ".join(f"{k} {v * 1e9:.1f} ns" for k, v in costs[name].items()), flush=True)
+
+    print(f"cells (tau = {T_END:g}, strobes from {WINDOW_FROM:g}, exponent over the same window):")
+    rows = time_cells(names, costs, *((3, 0.05) if args.quick else (7, 1.0)))
+    print("which rtol gives which error:")
+    if args.quick:
+        tolerances = tolerance_table(QUICK_RTOLS, 100.0, 75.0)
+        sensitivity = None
+    else:
+        tolerances = tolerance_table(RTOLS, T_END, WINDOW_FROM)
+        print("the paper's default cell, setting by setting:")
+        sensitivity = sensitivity_table([1e-6, 1e-8, 1e-10, 1e-12, 1e-13])
+
+    head = [r for r in rows if r["cell"] == names[0]]
+    summary = {f"{r['method']} exponent {'on' if r['lyapunov'] else 'off'}":
+               dict(seconds=r["seconds"], cells_per_second=r["cells_per_second"], best_seconds=r["best_seconds"],
+                    overhead_vs_rhs=r["overhead_vs_rhs"], overhead_vs_steps=r.get("overhead_vs_steps")) for r in head}
+    for method in ("dop853", "paper"):
+        for lyapunov in (False, True):
+            mine = [r["cells_per_second"] for r in rows if r["method"] == method and r["lyapunov"] == lyapunov]
+            summary[f"{method} exponent {'on' if lyapunov else 'off'}"]["median_cells_per_second_over_cells"] = \
+                statistics.median(mine)
+    info["load_average_end"] = machine()["load_average"]
+    info["wall_seconds"] = time.perf_counter() - started
+    payload = dict(mode="quick" if args.quick else "full", machine=info, t_end=T_END, window_from=WINDOW_FROM,
+                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs, rows=rows, summary=summary,
+                   tolerance_table=tolerances, sensitivity_table=sensitivity)
+    with open(args.out / f"{stem}.json", "w") as f:
+        json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
+    fields = ["cell", "method", "lyapunov", "seconds", "cells_per_second", "best_seconds", "repeats", "n_rhs", "n_steps", "n_dense",
+              "n_impacts", "n_rest", "exponent", "overhead_vs_rhs", "overhead_vs_steps", "status"]
+    with open(args.out / f"{stem}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k) for k in fields})
+
+    print(f"\nheadline cell {names[0]}:")
+    for key, s in summary.items():
+        print(f"  {key:20} {s['seconds'] * 1e3:7.2f} ms  {s['cells_per_second']:6.1f} cells/s/core  "
+              f"(median over the cells {s['median_cells_per_second_over_cells']:.1f})  overhead x{s['overhead_vs_rhs']:.2f}"
+              f" vs n_rhs x rhs" + (f", x{s['overhead_vs_steps']:.2f} vs steps + dense" if s["overhead_vs_steps"] else ""))
+    print(f"wrote {args.out / stem}.{{json,csv}} in {info['wall_seconds']:.0f} s; load average "
+          f"{info['load_average']} -> {info['load_average_end']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

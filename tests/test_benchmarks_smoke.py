@@ -1,0 +1,72 @@
+"""Smoke tests of the benchmarks: ``--quick`` runs end to end and writes outputs that parse.
+
+No timing is asserted (the machine is shared); what is checked is that the scripts run, that
+their files hold what BENCHMARKS.md reads from them, and that the accuracy side is sane: the
+reference is far tighter than the errors measured, and the kernel at its default tolerance finds
+every impact the reference finds.
+"""
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+CASE_NAMES = {"periodic", "damped_chaotic", "undamped_chaotic", "grazing", "free_rocking"}
+
+
+def run_quick(script: str, out: Path) -> str:
+    done = subprocess.run([sys.executable, str(BENCHMARKS / script), "--quick", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, f"{script} failed:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
+    return done.stdout
+
+
+@pytest.mark.slow
+def test_work_precision_quick_writes_parsable_results(tmp_path):
+    stdout = run_quick("work_precision.py", tmp_path)
+    assert "speed-up vs scipy DOP853" in stdout
+
+    with open(tmp_path / "work_precision_quick.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["case"] for r in rows} == CASE_NAMES
+    assert {r["method"] for r in rows} == {"rocksweep dop853", "rocksweep paper", "scipy DOP853", "scipy RK45"}
+    for r in rows:
+        assert float(r["seconds"]) > 0.0 and int(r["n_rhs"]) > 0, r
+
+    payload = json.loads((tmp_path / "work_precision_quick.json").read_text())
+    assert set(payload["summary"]) == CASE_NAMES
+    for name, case in payload["cases"].items():
+        assert case["reference_floor"] < 1e-10, (name, case["reference_floor"])
+    for row in payload["rows"]:
+        if row["method"] == "rocksweep dop853" and row["value"] <= 1e-10:
+            assert row["impacts_ok"] and row["error"] < 1e-6, row
+    for entry in payload["summary"].values():
+        levels = {lv["level"] for lv in entry["levels"]}
+        assert {"1e-06", "1e-08", "1e-10"} <= levels
+
+    png = (tmp_path / "work_precision_quick.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_kernel_throughput_quick_writes_parsable_results(tmp_path):
+    run_quick("kernel_throughput.py", tmp_path)
+
+    payload = json.loads((tmp_path / "kernel_throughput_quick.json").read_text())
+    for key in ("rhs_n2", "rhs_n4", "step_n2", "step_n4", "dense_n2", "dense_n4"):
+        for costs in payload["raw_costs_seconds"].values():
+            assert 0.0 < costs[key] < 1e-4, (key, costs[key])
+    assert set(payload["summary"]) == {f"{m} exponent {s}" for m in ("dop853", "paper") for s in ("on", "off")}
+    for entry in payload["summary"].values():
+        assert entry["cells_per_second"] > 0.0 and entry["overhead_vs_rhs"] > 0.0
+    table = {(r["method"], r["setting"]): r for r in payload["tolerance_table"]["rows"]}
+    default = table[("dop853", 1e-10)]
+    assert default["impacts"] == default["impacts_ref"] and default["strobe_error"] < 1e-8, default
+
+    with open(tmp_path / "kernel_throughput_quick.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(payload["rows"]) and all(math.isfinite(float(r["seconds"])) for r in rows)
