@@ -1,0 +1,210 @@
+"""The strobe-sequence indicators on sequences whose type is known (rocksweep.indicators).
+
+The 0-1 test's thresholds of ClassifySettings are checked here on the kind of sequence they were
+calibrated on: 500 points, as the default window gives at Omega = 15.708.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from rocksweep.classify import ClassifySettings
+from rocksweep.indicators import (birkhoff_digits, converging_period, detect_period, repeat_distances,
+                                  theta_psd, zero_one_test)
+
+N = 500
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+SETTINGS = ClassifySettings()
+
+
+def logistic(x0, size=N, r=4.0, skip=100):
+    out = np.empty(size)
+    x = x0
+    for i in range(size + skip):
+        x = r * x * (1.0 - x)
+        if i >= skip:
+            out[i - skip] = x
+    return out
+
+
+def standard_map(x0, p0, K, size=N, skip=100):
+    """Chirikov's map; (sin x, sin p) so that the observable is smooth on the torus."""
+    out = np.empty((size, 2))
+    x, p = x0, p0
+    for i in range(size + skip):
+        p = p + K * math.sin(x)
+        x = x + p
+        if i >= skip:
+            out[i - skip] = (math.sin(x), math.sin(p))
+    return out
+
+
+def rotation(omega, radius=1.0, phase=0.1, size=N):
+    """Points of the circle rotation by omega (turns per step), on a circle of ``radius``."""
+    angle = 2.0 * math.pi * (phase + omega * np.arange(size))
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+
+
+def period_n(n, size=N, seed=1):
+    base = np.random.default_rng(seed).normal(size=(n, 2))
+    return base[np.arange(size) % n]
+
+
+# --- period detection -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 2, 3, 8, 17, 64])
+def test_period_n_map_gives_its_smallest_period(n):
+    period, distance = detect_period(period_n(n), max_period=64, tol=1e-8)
+    assert period == n
+    assert distance == 0.0
+
+
+def test_period_found_through_noise_below_the_tolerance_only():
+    noisy = period_n(5) + 1e-10 * np.random.default_rng(2).normal(size=(N, 2))
+    assert detect_period(noisy, 64, 1e-8)[0] == 5
+    assert detect_period(noisy, 64, 1e-12)[0] == 0
+
+
+def test_irrational_rotation_near_a_rational_is_not_periodic():
+    # omega = 1/3 + 1e-5: every third point comes back within a chord 2 sin(pi 3e-5) = 1.9e-4
+    points = rotation(1.0 / 3.0 + 1e-5)
+    distances = repeat_distances(points, 64)
+    assert distances[2] == pytest.approx(2.0 * math.sin(math.pi * 3e-5), rel=1e-2)
+    assert detect_period(points, 64, SETTINGS.period_tol)[0] == 0
+    # ... which a careless tolerance would call period 3: the tolerance is what decides
+    assert detect_period(points, 64, 1e-3)[0] == 3
+
+
+def test_irrational_rotation_is_not_a_converging_period():
+    # residuals below converging_tol everywhere, but they do not shrink
+    points = rotation(1.0 / 3.0 + 1e-5)
+    assert converging_period(points, 64, SETTINGS.converging_tol, SETTINGS.converging_ratio)[0] == 0
+
+
+def test_island_chain_of_the_standard_map_is_not_periodic():
+    # K = 1: an orbit on a torus around the elliptic period-1 point (x, p) = (pi, 0)
+    points = standard_map(math.pi + 0.3, 0.0, 1.0)
+    period, distance = detect_period(points, 64, SETTINGS.period_tol)
+    assert period == 0
+    assert distance > 1e-3
+
+
+def test_contracting_sequence_converges_onto_its_period():
+    # a period-4 orbit approached with multiplier -0.99 per period: residuals shrink by 1e-4
+    k = np.arange(N)
+    transient = 1e-5 * (-0.99) ** (k // 4)
+    points = period_n(4) + transient[:, None]
+    assert detect_period(points, 64, SETTINGS.period_tol)[0] == 0
+    n, residual = converging_period(points, 64, SETTINGS.converging_tol, SETTINGS.converging_ratio)
+    assert n == 4
+    assert 1e-6 < residual <= 2e-5
+
+
+def test_non_finite_strobes_have_no_period():
+    points = period_n(2)
+    points[7, 0] = np.nan
+    assert detect_period(points, 64, 1e-8) == (0, pytest.approx(math.nan, nan_ok=True))
+    assert converging_period(points, 64, 1e-3, 0.5)[0] == 0
+
+
+def test_period_arguments_are_checked():
+    with pytest.raises(ValueError, match="max_period"):
+        repeat_distances(period_n(2), 0)
+    with pytest.raises(ValueError, match="tol"):
+        detect_period(period_n(2), 4, -1.0)
+    with pytest.raises(ValueError, match="ratio"):
+        converging_period(period_n(2), 4, 1e-3, 1.5)
+
+
+# --- the 0-1 test ------------------------------------------------------------------------------------
+
+def test_zero_one_chaotic_sequences_exceed_the_chaos_threshold():
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        assert zero_one_test(logistic(rng.uniform(0.01, 0.99))) >= 0.99
+        sea = standard_map(rng.uniform(0, 2 * math.pi), rng.uniform(0, 2 * math.pi), 6.0)
+        assert zero_one_test(sea[:, 0]) >= 0.99
+    assert 0.99 >= SETTINGS.zero_one_chaotic
+
+
+def test_zero_one_regular_sequences_stay_below_the_regular_threshold():
+    rng = np.random.default_rng(8)
+    values = []
+    for _ in range(10):
+        omega = rng.uniform(0.02, 0.48)
+        angle = 2.0 * math.pi * (rng.random() + omega * np.arange(N))
+        values.append(zero_one_test(np.cos(angle) + 0.3 * np.cos(2.0 * angle)))
+        torus = standard_map(rng.uniform(0, 2 * math.pi), rng.uniform(0, 2 * math.pi), 0.3)
+        values.append(zero_one_test(torus[:, 0]))
+    values.append(zero_one_test(rotation(GOLDEN)[:, 0]))
+    values.append(zero_one_test(rotation(math.sqrt(2.0) - 1.0)[:, 0]))
+    assert max(values) <= SETTINGS.zero_one_regular
+
+
+def test_zero_one_constant_sequence_is_zero_and_result_reproducible():
+    assert zero_one_test(np.full(N, 0.3)) == 0.0
+    sequence = logistic(0.2)
+    assert zero_one_test(sequence) == zero_one_test(sequence)
+
+
+def test_zero_one_matches_the_direct_mean_square_displacement():
+    # the FFT route against M_c(n) written out, for a few c
+    phi = logistic(0.3)
+    phi = phi - phi.mean()
+    c = np.random.default_rng(3).uniform(math.pi / 5, 4 * math.pi / 5, 5)
+    j = np.arange(1, N + 1)
+    k_direct = []
+    for value in c:
+        p = np.cumsum(phi * np.cos(j * value))
+        q = np.cumsum(phi * np.sin(j * value))
+        lags = np.arange(1, N // 10 + 1)
+        msd = [np.mean((p[n:] - p[:-n]) ** 2 + (q[n:] - q[:-n]) ** 2) for n in lags]
+        k_direct.append(np.corrcoef(lags, msd)[0, 1])
+    assert zero_one_test(phi, n_c=5, seed=3) == pytest.approx(float(np.median(k_direct)), abs=1e-12)
+
+
+def test_zero_one_needs_enough_finite_samples():
+    with pytest.raises(ValueError, match="at least 100"):
+        zero_one_test(np.ones(50))
+    sequence = logistic(0.4)
+    sequence[3] = np.inf
+    assert math.isnan(zero_one_test(sequence))
+
+
+# --- weighted Birkhoff averages ----------------------------------------------------------------------
+
+def test_birkhoff_digits_separate_rotation_from_chaos():
+    assert birkhoff_digits(rotation(GOLDEN)) > 12.0
+    assert birkhoff_digits(period_n(3)) > 12.0
+    assert birkhoff_digits(logistic(0.3)) < 3.5
+    assert birkhoff_digits(standard_map(0.5, 0.3, 6.0)) < 3.5
+
+
+def test_birkhoff_digits_of_constant_and_short_sequences():
+    assert math.isnan(birkhoff_digits(np.full(N, 2.0)))
+    with pytest.raises(ValueError, match="at least 100"):
+        birkhoff_digits(np.ones(60))
+
+
+# --- power spectral density -------------------------------------------------------------------------
+
+def test_psd_peaks_at_the_forcing_and_integrates_to_the_variance():
+    Omega = 15.708
+    t = np.arange(0.0, 200.0, 0.02)
+    theta = 0.1 * np.sin(Omega * t) + 0.02 * np.sin(3.0 * Omega * t)
+    omega, psd = theta_psd(t, theta)
+    assert omega[np.argmax(psd)] == pytest.approx(Omega, rel=0.02)
+    variance = np.sum(psd) * (omega[1] - omega[0])
+    assert variance == pytest.approx(np.var(theta), rel=0.02)
+
+
+def test_psd_resamples_non_uniform_times_and_drops_the_transient():
+    Omega = 15.708
+    rng = np.random.default_rng(4)
+    t = np.sort(np.concatenate([np.arange(0.0, 200.0, 0.02), rng.uniform(0.0, 200.0, 300)]))
+    theta = 0.1 * np.sin(Omega * t) + np.where(t < 50.0, 5.0, 0.0)
+    omega, psd = theta_psd(t, theta, t_from=50.0)
+    assert omega[np.argmax(psd)] == pytest.approx(Omega, rel=0.02)
+    assert psd[0] < 1e-3 * psd.max()  # the step before t_from is gone
+    with pytest.raises(ValueError, match="same length"):
+        theta_psd(t, theta[:-1])
