@@ -244,7 +244,7 @@ class AtlasWriter:
         """Record a run's start in the provenance (one metadata write, flushed at once)."""
         attrs = self._nc.attrs
         start = _now()
-        runs = int(attrs.get("rocksweep_runs", 0)) + 1
+        runs = int(_scalar(attrs.get("rocksweep_runs", 0))) + 1
         attrs["rocksweep_runs"] = runs
         attrs["rocksweep_command"] = command
         attrs["rocksweep_ranks"] = int(ranks)
@@ -260,7 +260,7 @@ class AtlasWriter:
         end = _now()
         remaining = self.count_todo()
         attrs["rocksweep_end_time"] = end
-        attrs["history"] = (f"{attrs.get('history', '')}{end} run {attrs.get('rocksweep_runs', 1)} ended: "
+        attrs["history"] = (f"{attrs.get('history', '')}{end} run {_scalar(attrs.get('rocksweep_runs', 1))} ended: "
                             f"{cells_done} cell(s) computed, {remaining} not computed\n")
         self._h5.flush()
 
@@ -469,19 +469,26 @@ def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple
     return tuple(out) + shape[len(index):]
 
 
-def check_matches(path: Path, job: JobSpec) -> None:
-    """AtlasMismatch unless the atlas at ``path`` was made by a job with ``job``'s canonical form."""
+def _atlas_attrs(path: Path) -> dict[str, Any]:
+    """The global attributes of the atlas at ``path``; AtlasError if it is not one."""
     try:
         with h5py.File(path, "r", locking=False) as h5:
             attrs = dict(h5.attrs)
+            has_regime = "regime" in h5
     except OSError as err:
         raise AtlasError(f"{path}: cannot open as an atlas ({err}); use --restart to replace it") from None
-    fmt = attrs.get("rocksweep_atlas_format")
-    if fmt is None:
-        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute); "
+    if "rocksweep_atlas_format" not in attrs or not has_regime:
+        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`); "
                          "use --restart to replace it or --out to write elsewhere")
-    if int(fmt) != ATLAS_FORMAT:
-        raise AtlasMismatch(f"{path}: atlas format {int(fmt)}, this rocksweep writes {ATLAS_FORMAT}; "
+    return attrs
+
+
+def check_matches(path: Path, job: JobSpec) -> None:
+    """AtlasMismatch unless the atlas at ``path`` was made by a job with ``job``'s canonical form."""
+    attrs = _atlas_attrs(path)
+    fmt = attrs["rocksweep_atlas_format"]
+    if int(_scalar(fmt)) != ATLAS_FORMAT:
+        raise AtlasMismatch(f"{path}: atlas format {_scalar(fmt)}, this rocksweep writes {ATLAS_FORMAT}; "
                             "use --restart to start over")
     stored_fingerprint = _text(attrs.get("rocksweep_job_fingerprint", ""))
     if stored_fingerprint == job.fingerprint():
@@ -495,7 +502,15 @@ def check_matches(path: Path, job: JobSpec) -> None:
 
 
 def _text(value: Any) -> str:
+    value = _scalar(value)
     return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _scalar(value: Any) -> Any:
+    """netCDF stores a number attribute as a 1-element array: its one value."""
+    if isinstance(value, np.ndarray):
+        return value.reshape(-1)[0].item() if value.size == 1 else value
+    return value
 
 
 # --- reading ---------------------------------------------------------------------------------------
@@ -513,12 +528,9 @@ def open_atlas(path: str | Path) -> Any:
     path = Path(path)
     if not path.exists():
         raise AtlasError(f"{path}: no such atlas")
+    _atlas_attrs(path)
     _register_accessor()
-    ds = xr.open_dataset(path, engine="h5netcdf")
-    if "rocksweep_atlas_format" not in ds.attrs or "regime" not in ds:
-        ds.close()
-        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`)")
-    return ds
+    return xr.open_dataset(path, engine="h5netcdf")
 
 
 def regime_mask(ds: Any, *names: str) -> Any:

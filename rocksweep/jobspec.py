@@ -8,7 +8,9 @@ settings of every cell, what to keep, and where the atlas goes::
     [block]                      # psi (rad), or B and H (m); omit only when psi is a grid axis
     B = 1.0
     H = 4.0
-    [parameters]                 # fixed simulate parameters (e absent: Housner's value for psi)
+    [parameters]                 # fixed simulate parameters; A_h and Omega (here or on the grid)
+                                 # are required, A_v, phases, theta0, dtheta0 default to 0, e to
+                                 # Housner's value for psi, Omega_v to Omega
     e = 0.912
     Omega = 15.708
     [grid]                       # axes in this order are the atlas dimensions
@@ -116,6 +118,10 @@ RUN_SETTINGS: dict[str, RunSetting] = {
     "max_steps": RunSetting(int, lambda v: None if v >= 1 else "an integer >= 1"),
     "max_events": RunSetting(int, lambda v: None if v >= 0 else "an integer >= 0"),
 }
+# What a job gets for a parameter it neither fixes nor sweeps (simulate's own defaults, e.g.
+# A_v = 2.3, are for single cells, not for atlases); e defaults to Housner's value, Omega_v to Omega.
+PARAMETER_DEFAULTS = {"A_v": 0.0, "Phi_h": 0.0, "Phi_v": 0.0, "theta0": 0.0, "dtheta0": 0.0}
+REQUIRED_PARAMETERS = ("A_h", "Omega")
 # Keywords of simulate the classifier sets for each cell: a job may not give them.
 CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov_from")
 
@@ -451,6 +457,12 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
             fixed["e"] = None
             continue
         fixed[key] = reader.parameter(f"parameters.{key}", key, value)
+    for key in REQUIRED_PARAMETERS:
+        if key not in fixed and key not in grid:
+            raise JobError(f"{source}: give `parameters.{key}` or the axis `grid.{key}` (got neither)")
+    for key, value in PARAMETER_DEFAULTS.items():
+        if key not in fixed and key not in grid:
+            fixed[key] = value
     psi = dict(block).get("psi")
     if psi is not None:
         fixed["psi"] = psi

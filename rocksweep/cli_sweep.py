@@ -1,0 +1,209 @@
+"""The sweep's subcommands: ``run``, ``plot`` and ``bifurcation``.
+
+``register(subparsers)`` adds them to the ``rocksweep`` command; each sets ``handler`` to a function
+that takes the parsed arguments and returns the exit status (0 done, 2 a job or atlas that cannot
+be used; the message goes to stderr).
+
+    rocksweep run [JOB.toml] [--out PATH] [--restart]      (no JOB: the embedded small job)
+    mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml
+    rocksweep plot ATLAS [--out PNG] [--x A_h] [--y A_v] [--by e]
+    rocksweep bifurcation --param A_v --start 0 --stop 3 --step 0.02 --A_h 3 --e 0.912 \\
+        --Omega 15.708 --out fig13.nc --plot fig13.png
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any, Sequence
+
+from rocksweep.jobspec import PARAMETERS, JobError
+
+EXIT_UNUSABLE = 2
+
+
+def register(subparsers: Any) -> None:
+    """Add ``run``, ``plot`` and ``bifurcation`` to an argparse subparsers object."""
+    run = subparsers.add_parser(
+        "run", help="compute a job's regime atlas (serially, or under mpiexec on many ranks)",
+        description="Compute every cell of a job not yet in its atlas. Run it again to resume a partial "
+                    "atlas; under `mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml` rank 0 "
+                    "writes and the other ranks compute.")
+    run.add_argument("job", nargs="?", default=None, metavar="JOB.toml",
+                     help="job file (default: the embedded small job, jobs/small.toml)")
+    run.add_argument("--out", default=None, metavar="PATH", help="atlas path (default: the job's output.path)")
+    run.add_argument("--restart", action="store_true", help="start the atlas over instead of resuming it")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
+    run.set_defaults(handler=run_command)
+
+    plot = subparsers.add_parser(
+        "plot", help="draw an atlas: regime map, maps per value of a third axis, or bifurcation diagram",
+        description="A 1-axis atlas gives a bifurcation diagram (strobe points coloured by regime), a "
+                    "2-axis atlas a regime map, a 3-axis atlas one map per value of the third axis.")
+    plot.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
+    plot.add_argument("--out", default=None, metavar="PNG", help="image path (default: ATLAS with .png)")
+    plot.add_argument("--x", default=None, help="axis along x (default: the first)")
+    plot.add_argument("--y", default=None, help="axis along y (default: the second)")
+    plot.add_argument("--by", default=None, help="axis with one map per value (default: the third)")
+    plot.set_defaults(handler=plot_command)
+
+    bif = subparsers.add_parser(
+        "bifurcation", help="one-parameter bifurcation diagram: a 1-axis job with strobe points kept",
+        description="Sweep one parameter, keep the strobe Theta values after the transient, save them as "
+                    "a netCDF atlas and draw them coloured by regime, with gaps where the block overturned.")
+    bif.add_argument("--param", required=True, choices=sorted(PARAMETERS), help="the swept parameter")
+    bif.add_argument("--start", required=True, type=float)
+    bif.add_argument("--stop", required=True, type=float)
+    spacing = bif.add_mutually_exclusive_group(required=True)
+    spacing.add_argument("--step", type=float, help="spacing of the swept values")
+    spacing.add_argument("--num", type=int, help="number of evenly spaced values, both ends included")
+    for name, parameter in PARAMETERS.items():
+        bif.add_argument(f"--{name}", default=None, metavar="X",
+                         help=f"{parameter.long_name} ({parameter.units})" + (" or 'housner'" if name == "e" else ""))
+    bif.add_argument("--B", type=float, default=None, help="block width, m (with --H; default: psi or 1 m)")
+    bif.add_argument("--H", type=float, default=None, help="block height, m (with --B; default: 4 m)")
+    bif.add_argument("--transient", type=float, default=None, help="transient, tau (classifier default if absent)")
+    bif.add_argument("--window", type=float, default=None, help="sampling window, tau")
+    bif.add_argument("--rtol", type=float, default=None)
+    bif.add_argument("--atol", type=float, default=None)
+    bif.add_argument("--method", default=None, choices=("dop853", "paper"))
+    bif.add_argument("--strobe-points", type=int, default=None,
+                     help="strobe points kept per cell (default: every strobe of the window)")
+    bif.add_argument("--no-lyapunov", action="store_true", help="skip the exponent (faster, weaker labels)")
+    bif.add_argument("--out", required=True, metavar="PATH", help="atlas path (.nc)")
+    bif.add_argument("--plot", default=None, metavar="PNG", help="draw the diagram into this image")
+    bif.add_argument("--restart", action="store_true", help="start over instead of resuming --out")
+    bif.add_argument("--quiet", action="store_true")
+    bif.set_defaults(handler=bifurcation_command)
+
+
+def _fail(command: str, err: Exception) -> int:
+    print(f"rocksweep {command}: error: {err}", file=sys.stderr)
+    return EXIT_UNUSABLE
+
+
+def run_command(args: argparse.Namespace) -> int:
+    from rocksweep import sweep
+    from rocksweep.atlas import AtlasError
+    from rocksweep.jobspec import load_job
+
+    try:
+        job = load_job(args.job)
+        summary = sweep.run(job, out=args.out, restart=args.restart, progress=not args.quiet)
+    except (JobError, AtlasError) as err:
+        return _fail("run", err)
+    if summary is not None:
+        _report(summary)
+    return 0
+
+
+def _report(summary: Any) -> None:
+    print(f"{summary.path}: {summary.cells_computed} cell(s) computed ({summary.cells_failed} failed), "
+          f"{summary.cells_total - summary.cells_done_before - summary.cells_computed} left, "
+          f"{summary.cells_per_second:.1f} cells/s on {summary.workers} worker(s)")
+
+
+def plot_command(args: argparse.Namespace) -> int:
+    from rocksweep.atlas import AtlasError
+    from rocksweep.plot_maps import plot_atlas
+
+    try:
+        out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by)
+    except (AtlasError, ValueError) as err:
+        return _fail("plot", err)
+    print(out)
+    return 0
+
+
+def bifurcation_job(args: argparse.Namespace) -> dict[str, Any]:
+    """The one-axis job document of ``rocksweep bifurcation``'s arguments."""
+    if (args.B is None) != (args.H is None):
+        raise JobError("`--B` and `--H` go together (got only one)")
+    if args.psi is not None and args.B is not None:
+        raise JobError("give `--psi` or `--B` and `--H`, not both")
+    parameters: dict[str, Any] = {}
+    for name in PARAMETERS:
+        value = getattr(args, name)
+        if value is None or name == "psi":
+            continue
+        if name == args.param:
+            raise JobError(f"`--{name}` is the swept `--param`: give it as --start/--stop (got --{name} {value})")
+        if name == "e" and value == "housner":
+            parameters[name] = value
+            continue
+        try:
+            parameters[name] = float(value)
+        except ValueError:
+            raise JobError(f"`--{name}` must be a number (got {value!r})") from None
+    document: dict[str, Any] = {"schema_version": 1, "name": f"bifurcation_{args.param}",
+                                "description": f"bifurcation diagram over {args.param}"}
+    if args.param != "psi":
+        if args.psi is not None:
+            document["block"] = {"psi": float(args.psi)}
+        else:
+            document["block"] = {"B": args.B if args.B is not None else 1.0,
+                                 "H": args.H if args.H is not None else 4.0}
+    document["parameters"] = parameters
+    axis: dict[str, Any] = {"start": args.start, "stop": args.stop}
+    if args.step is not None:
+        axis["step"] = args.step
+    else:
+        axis["num"] = args.num
+    document["grid"] = {args.param: axis}
+    settings = {key: getattr(args, key) for key in ("transient", "window", "rtol", "atol", "method")
+                if getattr(args, key) is not None}
+    document["settings"] = settings
+    strobe_points = args.strobe_points
+    if strobe_points is None:
+        strobe_points = _window_strobes(args, parameters, settings)
+    document["output"] = {"path": args.out, "lyapunov": not args.no_lyapunov, "strobe_points": strobe_points}
+    return document
+
+
+def _window_strobes(args: argparse.Namespace, parameters: dict[str, Any], settings: dict[str, Any]) -> int:
+    """Strobes in the window at the largest forcing frequency of the sweep (all of them are kept)."""
+    from rocksweep.classify import ClassifySettings
+
+    window = settings.get("window", ClassifySettings().window)
+    omega = parameters.get("Omega")
+    if args.param == "Omega":
+        omega = max(args.start, args.stop)
+    if omega is None:
+        raise JobError("give `--Omega` (or sweep it)")
+    return max(1, int(math.floor(window * float(omega) / (2.0 * math.pi))) + 1)
+
+
+def bifurcation_command(args: argparse.Namespace) -> int:
+    from rocksweep import sweep
+    from rocksweep.atlas import AtlasError, open_atlas
+    from rocksweep.jobspec import job_from_mapping
+    from rocksweep.plot_maps import bifurcation_diagram
+
+    try:
+        job = job_from_mapping(bifurcation_job(args), source="<rocksweep bifurcation>")
+        summary = sweep.run(job, restart=args.restart, progress=not args.quiet)
+    except (JobError, AtlasError) as err:
+        return _fail("bifurcation", err)
+    if summary is None:  # a worker rank under mpiexec
+        return 0
+    _report(summary)
+    if args.plot:
+        ds = open_atlas(summary.path)
+        try:
+            print(bifurcation_diagram(ds, args.param, args.plot))
+        finally:
+            ds.close()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The three subcommands on their own (``python -m rocksweep.cli_sweep``), for tests and for
+    use before the package's ``rocksweep`` command is installed."""
+    parser = argparse.ArgumentParser(prog="rocksweep")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.handler(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""Job files: the grid forms, the defaults, the shipped jobs, and errors that name key and value."""
+import inspect
+import math
+from pathlib import Path
+
+import pytest
+
+from rocksweep.jobspec import (CLASSIFIER_CONTROLLED, PARAMETERS, RUN_SETTINGS, SMALL_JOB_TEXT, JobError,
+                               dumps_toml, job_from_mapping, load_job, parse_job)
+from rocksweep.model import housner_restitution
+
+JOBS = Path(__file__).resolve().parent.parent / "jobs"
+
+BASE = """
+schema_version = 1
+name = "t"
+[block]
+psi = 0.25
+[parameters]
+Omega = 15.708
+[grid]
+A_h = { start = 1.0, stop = 2.0, step = 0.5 }
+"""
+
+
+def job(extra: str = "", base: str = BASE):
+    return parse_job(base + extra, source="t.toml")
+
+
+def test_step_axis_includes_a_stop_on_the_grid_and_drops_float_noise():
+    spec = parse_job(BASE.replace("step = 0.5", "step = 0.02").replace("stop = 2.0", "stop = 3.0")
+                     .replace("start = 1.0", "start = 0.0"))
+    values = spec.axis("A_h").values
+    assert len(values) == 151
+    assert values[3] == 0.06 and values[-1] == 3.0
+
+
+def test_num_and_list_axes_and_axis_order():
+    text = BASE.replace("A_h = { start = 1.0, stop = 2.0, step = 0.5 }",
+                        "A_v = [0.0, 0.5, 2.0]\nA_h = { start = 1.0, stop = 2.0, num = 5 }")
+    spec = parse_job(text)
+    assert spec.axis_names == ("A_v", "A_h")
+    assert spec.shape == (3, 5)
+    assert spec.axis("A_h").values == (1.0, 1.25, 1.5, 1.75, 2.0)
+    assert spec.n_cells == 15
+
+
+def test_defaults_fill_every_parameter_an_atlas_needs():
+    spec = job()
+    fixed = dict(spec.fixed)
+    # simulate's own single-cell default A_v = 2.3 must not leak into an atlas
+    assert fixed["A_v"] == 0.0
+    assert fixed["e"] == pytest.approx(housner_restitution(0.25))
+    assert "Omega_v" not in fixed  # simulate makes it equal to Omega
+    kwargs = spec.cell_kwargs((1,))
+    assert kwargs["A_h"] == 1.5 and kwargs["psi"] == 0.25 and kwargs["Omega"] == 15.708
+
+
+def test_block_from_B_and_H():
+    spec = job(base=BASE.replace("psi = 0.25", "B = 1.0\nH = 4.0"))
+    assert dict(spec.fixed)["psi"] == pytest.approx(math.atan(0.25))
+    assert dict(spec.block)["B"] == 1.0
+
+
+def test_every_simulate_keyword_has_a_place():
+    from rocksweep.simulate import simulate
+
+    for name in inspect.signature(simulate).parameters:
+        assert name in PARAMETERS or name in RUN_SETTINGS or name in CLASSIFIER_CONTROLLED, name
+
+
+def test_fingerprint_ignores_name_path_and_chunking_but_not_settings():
+    one = job()
+    renamed = parse_job(BASE.replace('name = "t"', 'name = "u"') + '[output]\npath = "x.nc"\n[sweep]\nchunk_size = 3\n')
+    assert one.fingerprint() == renamed.fingerprint()
+    other = job("[settings]\ntransient = 50.0\n")
+    assert one.fingerprint() != other.fingerprint()
+
+
+@pytest.mark.parametrize("text, fragments", [
+    ("schema_version = 2\n", ["`schema_version`", "2"]),
+    ("[grid]\nA_v = { start = 1.0, stop = 0.5, step = 0.1 }\n",
+     ["`grid.A_v.stop` must be >= `grid.A_v.start` (got 0.5 < 1.0)"]),
+    ("[grid]\nA_v = { start = 0.0, stop = 1.0, step = 0.0 }\n", ["`grid.A_v.step`", "> 0", "0.0"]),
+    ("[grid]\nA_v = { start = 0.0, stop = 1.0 }\n", ["`grid.A_v`", "exactly one of"]),
+    ("[grid]\nA_v = [0.0, 1.0, 1.0]\n", ["`grid.A_v.values` must be strictly increasing", "1.0"]),
+    ("[grid]\ne = [0.5, 1.5]\n", ["`grid.e`", "[0, 1]", "1.5"]),
+    ("[grid]\nOmega_v = [0.0]\n", ["`grid.Omega_v`", "> 0"]),
+    ("[grid]\nfoo = [1.0]\n", ["unknown key `grid.foo`", "A_h"]),
+    ("[parameters]\ne = 1.2\n", ["`parameters.e`", "[0, 1]", "1.2"]),
+    ("[parameters]\nA_h = 2.0\n", ["`parameters.A_h` is also the axis `grid.A_h`"]),
+    ("[parameters]\nA_v = true\n", ["`parameters.A_v` must be a number", "True"]),
+    ("[parameters]\nA_v = \"big\"\n", ["`parameters.A_v` must be a number", "'big'"]),
+    ("[settings]\nrtol = 2.0\n", ["`settings.rtol`", "[1e-15, 1)", "2.0"]),
+    ("[settings]\nmethod = \"euler\"\n", ["`settings.method`", "dop853", "'euler'"]),
+    ("[settings]\nmax_steps = 1.5\n", ["`settings.max_steps` must be an integer", "1.5"]),
+    ("[settings]\nt_end = 100.0\n", ["`settings.t_end` is set by the classifier"]),
+    ("[settings]\nlyapunov = false\n", ["`output.lyapunov`"]),
+    ("[settings]\nbogus = 1\n", ["unknown key `settings.bogus`", "transient", "rtol"]),
+    ("[output]\nstrobe_points = -1\n", ["`output.strobe_points`", "-1"]),
+    ("[output]\nlyapunov = 1\n", ["`output.lyapunov` must be true or false", "1"]),
+    ("[sweep]\nchunk_size = 0\n", ["`sweep.chunk_size`", ">= 1", "0"]),
+    ("[sweep]\nflush_seconds = -1.0\n", ["`sweep.flush_seconds`", "-1.0"]),
+    ("colour = \"red\"\n", ["unknown key `colour`", "schema_version"]),
+    ("[grid\n", ["not valid TOML"]),
+])
+def test_errors_name_the_key_the_value_and_the_rule(text, fragments):
+    # later tables of the same name would be TOML errors: patch the base instead of appending
+    document = BASE + text
+    if not text.startswith("["):  # a top-level key goes before the first table
+        document = text + BASE.replace("schema_version = 1\n", "" if text.startswith("schema_version") else "schema_version = 1\n")
+    for table in ("[grid]", "[parameters]"):
+        if text.startswith(table + "\n"):  # merged into the base's table of that name
+            document = BASE.replace(table + "\n", text)
+    with pytest.raises(JobError) as err:
+        parse_job(document, source="t.toml")
+    message = str(err.value)
+    assert message.startswith("t.toml: ")
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+def test_block_errors():
+    with pytest.raises(JobError, match="`block`.*either `psi` or `B` and `H`"):
+        job(base=BASE.replace("psi = 0.25", "psi = 0.25\nB = 1.0\nH = 4.0"))
+    with pytest.raises(JobError, match=r"`block.psi` must be an angle in \(0, pi/2\) rad \(got 2.0\)"):
+        job(base=BASE.replace("psi = 0.25", "psi = 2.0"))
+    with pytest.raises(JobError, match="`B` must be a finite length > 0"):
+        job(base=BASE.replace("psi = 0.25", "B = -1.0\nH = 4.0"))
+    with pytest.raises(JobError, match="`block` must be empty when `grid.psi`"):
+        job(base=BASE.replace("A_h = {", "psi = [0.1, 0.2]\nA_h = {"))
+
+
+def test_required_parameters():
+    with pytest.raises(JobError, match=r"give `parameters.Omega` or the axis `grid.Omega`"):
+        job(base=BASE.replace("Omega = 15.708\n", ""))
+
+
+def test_missing_file_is_a_job_error(tmp_path):
+    with pytest.raises(JobError, match="cannot read the job file"):
+        load_job(tmp_path / "absent.toml")
+
+
+def test_embedded_default_is_jobs_small():
+    assert (JOBS / "small.toml").read_text() == SMALL_JOB_TEXT
+    assert load_job(None).fingerprint() == load_job(JOBS / "small.toml").fingerprint()
+
+
+@pytest.mark.parametrize("name, axis, size, first, last, fixed", [
+    ("fig02", "A_h", 181, 1.0, 10.0, {"e": 1.0, "A_v": 0.0, "Omega": 15.708}),
+    ("fig08", "A_v", 151, 0.0, 3.0, {"e": 1.0, "A_h": 2.0, "Omega": 15.708}),
+    ("fig09", "A_v", 151, 0.0, 3.0, {"e": 1.0, "A_h": 3.0, "Omega": 15.708}),
+    ("fig12", "A_h", 181, 1.0, 10.0, {"e": 0.912, "A_v": 0.0, "Omega": 15.708}),
+    ("fig13", "A_v", 151, 0.0, 3.0, {"e": 0.912, "A_h": 3.0, "Omega": 15.708}),
+    ("fig14", "A_v", 151, 0.0, 3.0, {"e": 0.912, "A_h": 4.0, "Omega": 15.708}),
+])
+def test_paper_bifurcation_jobs(name, axis, size, first, last, fixed):
+    spec = load_job(JOBS / f"{name}.toml")
+    assert spec.axis_names == (axis,)
+    values = spec.axis(axis).values
+    assert (len(values), values[0], values[-1]) == (size, first, last)
+    for key, value in fixed.items():
+        assert dict(spec.fixed)[key] == value
+    assert dict(spec.fixed)["psi"] == pytest.approx(math.atan(0.25))
+    assert spec.output.strobe_points > 0
+
+
+@pytest.mark.parametrize("name, axes", [
+    ("atlas_ah_av_e1", ("A_h", "A_v")), ("atlas_ah_av_e0912", ("A_h", "A_v")), ("atlas_ah_omega", ("A_h", "Omega")),
+])
+def test_atlas_jobs_are_at_least_200_by_150(name, axes):
+    spec = load_job(JOBS / f"{name}.toml")
+    assert spec.axis_names == axes
+    assert spec.shape[0] >= 200 and spec.shape[1] >= 150
+
+
+def test_generated_jobs_round_trip_through_toml():
+    document = {"schema_version": 1, "name": "gen", "block": {"psi": 0.25}, "parameters": {"A_h": 2.0, "Omega": 15.708, "e": "housner"},
+                "grid": {"A_v": {"start": 0.0, "stop": 0.1, "step": 0.05}}, "output": {"path": "o.nc", "strobe_points": 3}}
+    spec = job_from_mapping(document)
+    assert spec.text == dumps_toml(document)
+    assert spec.axis("A_v").values == (0.0, 0.05, 0.1)
+    assert dict(spec.fixed)["e"] == pytest.approx(housner_restitution(0.25))
+    with pytest.raises(JobError, match="non-finite"):
+        dumps_toml({"x": math.inf})
+

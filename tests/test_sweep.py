@@ -1,0 +1,218 @@
+"""The sweep engine, serially: every cell computed once, failures recorded, kill-and-resume exact."""
+import importlib
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+import xarray as xr
+
+from rocksweep import sweep
+from rocksweep.atlas import open_atlas
+from rocksweep.cli_sweep import main as cli
+from rocksweep.jobspec import parse_job
+from rocksweep.regimes import REGIMES
+
+TINY = """
+schema_version = 1
+name = "tiny"
+[block]
+psi = 0.24497866312686414
+[parameters]
+e = 0.912
+Omega = 15.708
+[grid]
+A_h = [0.5, 2.0, 3.0, 5.0]
+A_v = [0.0, 2.3, 4.5]
+[settings]
+transient = 30.0
+window = 10.0
+[output]
+strobe_points = 4
+[sweep]
+flush_seconds = 0.05
+"""
+
+
+def tiny_job(text=TINY, **replace):
+    for old, new in replace.items():
+        text = text.replace(old, new)
+    return parse_job(text, source="tiny.toml")
+
+
+def same_cells(path_a, path_b):
+    """Every variable equal, NaN where NaN, except cpu_seconds (a measurement)."""
+    a, b = open_atlas(path_a), open_atlas(path_b)
+    try:
+        assert set(a.variables) == set(b.variables)
+        for name in a.variables:
+            if name == "cpu_seconds":
+                continue
+            x, y = a[name].values, b[name].values
+            assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+    finally:
+        a.close()
+        b.close()
+
+
+def test_serial_run_computes_every_cell_as_classify_cell_does(tmp_path):
+    from rocksweep.classify import classify_cell
+
+    job = tiny_job()
+    stream = io.StringIO()
+    summary = sweep.run(job, out=tmp_path / "tiny.nc", comm=None, stream=stream)
+    assert summary.cells_computed == 12 and summary.cells_failed == 0 and summary.ranks == 1
+    log = stream.getvalue()
+    assert "12/12 cells (100.0 %)" in log and "cells/s" in log and "ETA" in log
+    ds = open_atlas(tmp_path / "tiny.nc")
+    assert (ds["regime"].values != REGIMES["not_computed"]).all()
+    assert ds["regime"].sel(A_h=0.5, A_v=0.0) == REGIMES["rest"]
+    assert ds["regime"].sel(A_h=3.0, A_v=4.5) == REGIMES["invalid"]  # A_v psi > 1: lift-off
+    # one cell against the classifier called directly
+    direct = classify_cell(job.classify_settings(), **job.cell_kwargs((2, 1)))
+    record = direct.as_record()
+    for name, value in record.items():
+        stored = ds[name].values[2, 1]
+        if isinstance(value, float) and np.isnan(value):
+            assert np.isnan(stored), name
+        else:
+            assert stored == value, name
+    assert ds["status"].values[2, 1] == direct.status
+    np.testing.assert_array_equal(ds["strobe_theta"].values[2, 1], np.asarray(direct.strobe_theta)[-4:])
+    assert (ds["cpu_seconds"].values > 0).all()
+    ds.close()
+
+
+def test_chunking_does_not_change_a_result(tmp_path):
+    sweep.run(tiny_job(), out=tmp_path / "a.nc", comm=None, progress=False)
+    sweep.run(tiny_job(TINY + "chunk_size = 1\n"), out=tmp_path / "b.nc", comm=None, progress=False)
+    same_cells(tmp_path / "a.nc", tmp_path / "b.nc")
+
+
+def test_a_raising_cell_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    classify_module = importlib.import_module("rocksweep.classify")
+    original = classify_module.classify_cell
+
+    def flaky(settings=None, **kwargs):
+        if kwargs["A_h"] == 2.0 and kwargs["A_v"] == 0.0:
+            raise RuntimeError("boom at A_h = 2")
+        return original(settings, **kwargs)
+
+    monkeypatch.setattr(classify_module, "classify_cell", flaky)
+    summary = sweep.run(tiny_job(), out=tmp_path / "f.nc", comm=None, progress=False)
+    assert summary.cells_failed == 1 and summary.cells_computed == 12
+    ds = open_atlas(tmp_path / "f.nc")
+    assert ds["regime"].values[1, 0] == REGIMES["failed"]
+    assert ds["status"].values[1, 0] == "failed: RuntimeError: boom at A_h = 2"
+    assert np.isnan(ds["strobe_theta"].values[1, 0]).all()
+    others = np.delete(ds["regime"].values.ravel(), 3)
+    assert (others != REGIMES["failed"]).all() and (others != REGIMES["not_computed"]).all()
+    ds.close()
+
+
+def test_a_cell_the_kernel_refuses_fails_alone(tmp_path):
+    # overturn_angle must exceed psi: valid for psi = 0.15, refused by simulate for psi = 0.3
+    text = TINY.replace("[block]\npsi = 0.24497866312686414\n", "").replace(
+        "A_v = [0.0, 2.3, 4.5]", "psi = [0.15, 0.3]").replace("[settings]", "[settings]\noverturn_angle = 0.2")
+    summary = sweep.run(parse_job(text), out=tmp_path / "k.nc", comm=None, progress=False)
+    assert summary.cells_failed == 4
+    ds = open_atlas(tmp_path / "k.nc")
+    assert (ds["regime"].sel(psi=0.3).values == REGIMES["failed"]).all()
+    assert all("overturn_angle" in s for s in ds["status"].sel(psi=0.3).values)
+    assert (ds["regime"].sel(psi=0.15).values != REGIMES["failed"]).all()
+    ds.close()
+
+
+SLOW = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 2.0, stop = 5.0, num = 10 }").replace(
+    "A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 1.0, 2.3, 2.6]").replace(
+    "transient = 30.0", "transient = 150.0").replace("window = 10.0", "window = 50.0") + "chunk_size = 1\n"
+
+
+def _done(path):
+    try:
+        with h5py.File(path, "r", locking=False) as h5:
+            return int(np.count_nonzero(h5["regime"][...]))
+    except (OSError, KeyError):
+        return 0
+
+
+def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
+    job_file = tmp_path / "slow.toml"
+    job_file.write_text(SLOW)
+    killed = tmp_path / "killed.nc"
+    log = tmp_path / "killed.log"
+    with open(log, "wb") as stderr, subprocess.Popen(
+            [sys.executable, "-m", "rocksweep", "run", str(job_file), "--out", str(killed), "--quiet"],
+            stdout=subprocess.DEVNULL, stderr=stderr) as process:
+        try:
+            deadline = time.monotonic() + 120
+            while _done(killed) < 3 and process.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+            # the live file is a valid dataset while the sweep writes it
+            live = xr.open_dataset(killed, engine="h5netcdf")
+            assert live["regime"].dtype == np.int8
+            live.close()
+        finally:
+            os.kill(process.pid, signal.SIGKILL)
+            process.wait(timeout=60)
+    assert process.returncode == -signal.SIGKILL, log.read_text()
+    done = _done(killed)
+    assert 0 < done < 40, "the sweep must be killed mid-run"
+
+    # the killed file opens, and the resumed run computes only the cells not done
+    partial = open_atlas(killed)
+    assert int((partial["regime"] != 0).sum()) == done
+    partial.close()
+    summary = sweep.run(parse_job(SLOW, source=str(job_file)), out=killed, comm=None, progress=False)
+    assert summary.cells_done_before == done and summary.cells_computed == 40 - done
+
+    reference = tmp_path / "reference.nc"
+    sweep.run(parse_job(SLOW), out=reference, comm=None, progress=False)
+    same_cells(killed, reference)
+    with h5py.File(killed, "r") as h5:
+        assert "run 2:" in h5.attrs["history"]
+
+
+def test_cli_run_resume_mismatch_and_restart(tmp_path, capsys):
+    job_file = tmp_path / "tiny.toml"
+    job_file.write_text(TINY)
+    out = tmp_path / "cli.nc"
+    assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 0
+    assert "12 cell(s) computed (0 failed), 0 left" in capsys.readouterr().out
+    assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 0
+    assert "0 cell(s) computed" in capsys.readouterr().out
+
+    job_file.write_text(TINY.replace("window = 10.0", "window = 12.0"))
+    assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "made by a different job" in err and "settings.window: atlas 10.0, job 12.0" in err
+    assert cli(["run", str(job_file), "--out", str(out), "--restart", "--quiet"]) == 0
+    assert "12 cell(s) computed" in capsys.readouterr().out
+
+    job_file.write_text(TINY.replace("e = 0.912", "e = 2.0"))
+    assert cli(["run", str(job_file), "--out", str(out)]) == 2
+    assert "`parameters.e` must be a number in [0, 1] (got 2.0)" in capsys.readouterr().err
+
+
+def test_cli_bifurcation_keeps_strobe_points_and_draws_them(tmp_path, capsys):
+    out, png = tmp_path / "bif.nc", tmp_path / "bif.png"
+    code = cli(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "0.4", "--step", "0.2", "--A_h", "3",
+                "--e", "0.912", "--Omega", "15.708", "--transient", "20", "--window", "4", "--out", str(out),
+                "--plot", str(png), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    ds = open_atlas(out)
+    assert ds["A_v"].values.tolist() == [0.0, 0.2, 0.4]
+    # every strobe of the window is kept: floor(4 * 15.708 / (2 pi)) + 1
+    assert ds.sizes["strobe"] == 11
+    assert float(ds["A_h"]) == 3.0 and float(ds["e"]) == 0.912
+    assert "[grid]" in ds.attrs["rocksweep_job_text"]
+    ds.close()
+    assert png.stat().st_size > 0
+    assert cli(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "1", "--num", "2", "--A_v", "1",
+                "--A_h", "3", "--Omega", "15.708", "--out", str(out)]) == 2
+    assert "`--A_v` is the swept `--param`" in capsys.readouterr().err
