@@ -1,0 +1,393 @@
+"""One cell -> one regime (PHYSICS.md §7), with every value the decision rests on.
+
+``classify(response)`` labels a simulated cell; ``classify_cell(**params)`` simulates and labels
+it; ``reclassify(record)`` re-decides a stored cell with other thresholds, without rerunning.
+Codes and names come from the one table ``rocksweep.regimes.REGIMES``.
+
+The decision, in order (``Classification.reason`` says which branch was taken):
+
+1. ``overturned`` / ``invalid`` from the state the kernel reports (at any time of the run).
+2. A budget exhausted (max_steps, max_events, step underflow): ``undecided``.
+3. ``rest``: at rest at the end and no impact inside the window; or at rest since the last
+   impact without excitation, or under an excitation of one period for at least
+   ``rest_periods`` of its periods (the uplift condition is periodic: a block that stayed down
+   through a whole period stays down for good).
+4. ``periodic``: the strobe points (Theta, Theta'/Omega) repeat after n forcing cycles, n the
+   smallest in 1..``max_period``: every point of the window within ``period_tol`` (max norm) of
+   the point n cycles later; or, with e < 1 only, the residuals are all below ``converging_tol``
+   and shrink over the window (a slowly contracting orbit, ``converging_ratio``). With e = 1 the
+   strobe map preserves area and has no attracting orbit: only the strict tolerance applies, so
+   that the island chain of a quasi-periodic orbit, whose points come back near but never onto
+   themselves, is not called periodic.
+   Mode (m, n) (Hogan; Granados, Hogan & Seara): n forcing cycles per period and 2m impacts per
+   period, m = impacts_per_period / 2; "" when the impacts per period are 0 or odd.
+5. Otherwise the largest Lyapunov exponent (per unit tau, from the kernel's tangent dynamics with
+   saltation) and the 0-1 test K on the strobe sequence Theta^2 decide together:
+
+   ========================  =================  =====================  =============
+   exponent \\ K              K >= K_chaotic     in between             K <= K_regular
+   ========================  =================  =====================  =============
+   positive                  chaotic            undecided              undecided
+   zero                      undecided          undecided              quasi_periodic
+   negative                  undecided          undecided              undecided [*]
+   in no class               undecided          undecided              undecided
+   not computed (NaN)        chaotic            undecided              quasi_periodic
+   ========================  =================  =====================  =============
+
+   positive: lambda > max(lyapunov_sigmas * stderr, lyapunov_floor); zero: |lambda| <=
+   max(lyapunov_sigmas * stderr, lyapunov_floor) and |lambda| <= lyapunov_zero_max; negative: lambda <
+   -max(lyapunov_sigmas * stderr, lyapunov_floor) (a -inf exponent, rest inside the window, is
+   negative). [*] Under two incommensurate excitation frequencies the forcing phase itself is a
+   neutral direction that the 2-D tangent dynamics does not see: there a negative exponent with
+   a regular K is a quasi-periodic response. Elsewhere a contracting, non-repeating sequence is
+   a long period or an unfinished transient: undecided, with both values kept.
+
+The thresholds were calibrated on sequences of known type (tests/test_indicators.py,
+tests/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
+and the standard map's chaotic sea and <= 0.26 on circle rotations and KAM tori; on rocking cells
+the chaotic ones seen gave K >= 0.51 on Theta^2 (sticky orbits near islands at e = 1 lower it:
+Theta itself, whose sign follows the pivot, gave K down to 0.004 on chaotic cells) and the
+quasi-periodic ones K <= 0.19. Exponents of quasi-periodic cells over the default window were
+|lambda| <= 0.021 per tau; chaotic ones 0.19-1.25 per tau.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from typing import Any, Mapping
+
+import numpy as np
+
+from rocksweep.indicators import converging_period, detect_period, zero_one_test
+from rocksweep.regimes import REGIMES, REGIME_NAMES
+from rocksweep.simulate import Response, simulate
+
+# Kernel status messages that mean "a budget ran out" rather than "the physics ended the run".
+BUDGET_STATUSES = ("stopped: max_steps budget exhausted", "stopped: max_events budget exhausted",
+                   "stopped: step size underflow")
+# The 0-1 test needs this many strobe points (Gottwald & Melbourne recommend thousands; 100 is
+# the least at which its correlation over N/10 lags means anything).
+MIN_STROBES_ZERO_ONE = 100
+
+
+@dataclass(frozen=True)
+class ClassifySettings:
+    """How a cell is labelled. Times in tau, exponents per unit tau.
+
+    transient, window   strobes, impacts and the exponent are taken over [transient, transient +
+                        window]; the paper's 600 and 200 give 500 strobe points at Omega = 15.708
+    max_period          the longest period sought, in forcing cycles
+    period_tol          1e-8, in Theta units (max norm over (Theta, Theta'/Omega)): a converged
+                        periodic orbit repeats at the level of the integration error (about 1e-11
+                        at the default rtol = 1e-10, seen on the (1, 1), (1, 2) and (1, 3) cells),
+                        and an elliptic island orbit at e = 1 that repeats to 1e-8 over 500
+                        cycles cannot be told from its periodic centre. Raise it with rtol.
+    converging_tol, converging_ratio
+                        e < 1 only: a period whose residuals are all <= 1e-3 and whose largest
+                        residual over the last quarter of the window is <= 0.5 times that over
+                        the first quarter (at an exponent of -0.02 per tau, the lead's slow
+                        period-8 cell A_h = 3, A_v = 2.3, it falls by about 20)
+    lyapunov            integrate the tangent dynamics (about 30 % more right-hand-side work)
+    lyapunov_sigmas     the exponent's uncertainty multiplier (3: the kernel's stderr is that of
+                        the mean of 10 batch rates)
+    lyapunov_floor      0.01 per tau: below it no exponent counts as nonzero (a quasi-periodic
+                        orbit at e = 1 shows ln(800/600)/200 = 0.0014 from linear tangent growth)
+    lyapunov_zero_max   0.04 per tau: above it no exponent counts as zero, however noisy (sticky
+                        chaotic orbits at e = 1 gave 0.065 +- 0.024 over a 200 tau window)
+    zero_one_chaotic, zero_one_regular
+                        K >= 0.5 confirms chaos, K <= 0.3 regular motion (calibration: module doc)
+    rest_periods        forcing periods at rest after the last impact that count as rest for good
+    """
+
+    transient: float = 600.0
+    window: float = 200.0
+    max_period: int = 64
+    period_tol: float = 1e-8
+    converging_tol: float = 1e-3
+    converging_ratio: float = 0.5
+    lyapunov: bool = True
+    lyapunov_sigmas: float = 3.0
+    lyapunov_floor: float = 0.01
+    lyapunov_zero_max: float = 0.04
+    zero_one_chaotic: float = 0.5
+    zero_one_regular: float = 0.3
+    rest_periods: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("transient", "period_tol", "converging_tol", "lyapunov_sigmas", "lyapunov_floor",
+                     "lyapunov_zero_max", "rest_periods"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"`{name}` must be a finite number >= 0 (got {value!r})")
+        if not (isinstance(self.window, (int, float)) and math.isfinite(self.window) and self.window > 0.0):
+            raise ValueError(f"`window` must be a finite number > 0 (got {self.window!r})")
+        if not (isinstance(self.max_period, int) and 1 <= self.max_period <= 32767):
+            raise ValueError(f"`max_period` must be an integer in [1, 32767] (got {self.max_period!r})")
+        if not 0.0 < self.converging_ratio < 1.0:
+            raise ValueError(f"`converging_ratio` must lie in (0, 1) (got {self.converging_ratio!r})")
+        if not 0.0 <= self.zero_one_regular < self.zero_one_chaotic <= 1.0:
+            raise ValueError("need 0 <= `zero_one_regular` < `zero_one_chaotic` <= 1 (got "
+                             f"{self.zero_one_regular!r}, {self.zero_one_chaotic!r})")
+
+    @property
+    def t_end(self) -> float:
+        return self.transient + self.window
+
+    def as_attributes(self) -> dict[str, Any]:
+        """The settings as flat attributes (prefixed ``classify_``), for an atlas's metadata."""
+        return {f"classify_{key}": (int(value) if isinstance(value, bool) else value)
+                for key, value in asdict(self).items()}
+
+
+# name -> (numpy dtype, CF units, long_name) of every scalar the atlas stores per cell.
+RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
+    "regime": ("int8", "1", "regime code (rocksweep.regimes.REGIMES)"),
+    "period": ("int16", "1", "period of the strobe sequence in forcing cycles (0: not periodic)"),
+    "impacts_per_period": ("int32", "1", "impacts per period (0: not periodic)"),
+    "lyapunov": ("float64", "1", "largest Lyapunov exponent per unit normalised time tau"),
+    "lyapunov_stderr": ("float64", "1", "standard error of the largest Lyapunov exponent"),
+    "zero_one_K": ("float64", "1", "K of the 0-1 test for chaos on strobe Theta^2 (NaN: not computed)"),
+    "repeat_distance": ("float64", "1",
+                        "strobe repeat residual at the period, or its minimum over periods if not periodic"),
+    "max_abs_theta": ("float64", "1", "largest |Theta| = |theta|/psi reached"),
+    "t_overturn": ("float64", "1", "normalised time tau of overturning (NaN: never)"),
+    "t_unstable": ("float64", "1", "first normalised time tau with |Theta| > 1 (NaN: never)"),
+    "n_impacts": ("int32", "1", "impacts over the whole run"),
+    "mu_required": ("float64", "1", "largest |F|/N seen: friction coefficient needed not to slide"),
+    "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(m g)"),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Classification:
+    """The label of one cell and everything it rests on (times in tau, exponents per tau)."""
+
+    regime: str
+    code: int
+    reason: str
+    period: int = 0
+    impacts_per_period: int = 0
+    mode: str = ""
+    lyapunov: float = math.nan
+    lyapunov_stderr: float = math.nan
+    zero_one_K: float = math.nan
+    repeat_distance: float = math.nan
+    strobe_theta: np.ndarray = field(default_factory=lambda: np.empty(0))
+    strobe_dtheta: np.ndarray = field(default_factory=lambda: np.empty(0))
+    max_abs_theta: float = math.nan
+    t_overturn: float = math.nan
+    t_unstable: float = math.nan
+    n_impacts: int = 0
+    mu_required: float = math.nan
+    min_normal_force: float = math.nan
+    status: str = ""
+    settings: ClassifySettings = field(default_factory=ClassifySettings)
+
+    def as_record(self) -> dict[str, Any]:
+        """The scalars of ``RECORD_FIELDS``, as numpy scalars of the stored dtype."""
+        values = {name: getattr(self, name) for name in RECORD_FIELDS if name != "regime"}
+        values["regime"] = self.code
+        return {name: np.dtype(dtype).type(values[name]) for name, (dtype, _, _) in RECORD_FIELDS.items()}
+
+    @classmethod
+    def failed(cls, message: str, settings: ClassifySettings | None = None) -> "Classification":
+        """The record of a cell that raised: regime ``failed``, the message as its status."""
+        return cls(regime="failed", code=REGIMES["failed"], reason=message, status=message,
+                   settings=settings or ClassifySettings())
+
+
+def _incommensurate(parameters: Mapping[str, Any], max_period: int) -> bool:
+    """Both excitations present with an Omega_v/Omega_h that no p/q with q <= max_period matches."""
+    if not (parameters.get("A_h", 0.0) and parameters.get("A_v", 0.0)):
+        return False
+    ratio = parameters["Omega_v"] / parameters["Omega"]
+    nearest = Fraction(ratio).limit_denominator(max_period)
+    return abs(ratio - float(nearest)) > 1e-9 * ratio
+
+
+def _single_period(parameters: Mapping[str, Any]) -> float:
+    """The period (tau) of the excitation: 0 without any (a rest is then for good), NaN with two
+    different frequencies (the uplift condition then need not come back to its values)."""
+    periods = []
+    if parameters.get("A_h", 0.0):
+        periods.append(2.0 * math.pi / parameters["Omega"])
+    if parameters.get("A_v", 0.0):
+        periods.append(2.0 * math.pi / parameters["Omega_v"])
+    if not periods:
+        return 0.0
+    if len(periods) == 2 and abs(periods[0] - periods[1]) > 1e-12 * periods[0]:
+        return math.nan
+    return periods[0]
+
+
+def exponent_class(lyapunov: float, stderr: float, settings: ClassifySettings) -> str:
+    """'positive' | 'zero' | 'negative' | 'unclear' | 'missing' (rules in the module doc)."""
+    if math.isnan(lyapunov):
+        return "missing"
+    if lyapunov == -math.inf:
+        return "negative"
+    margin = settings.lyapunov_sigmas * stderr if math.isfinite(stderr) else math.inf
+    if lyapunov > max(margin, settings.lyapunov_floor):
+        return "positive"
+    if lyapunov < -max(margin, settings.lyapunov_floor):
+        return "negative"
+    if abs(lyapunov) <= max(margin, settings.lyapunov_floor) and abs(lyapunov) <= settings.lyapunov_zero_max:
+        return "zero"
+    return "unclear"
+
+
+def zero_one_class(K: float, settings: ClassifySettings) -> str:
+    """'chaotic' | 'regular' | 'unclear' | 'missing' from K of the 0-1 test."""
+    if math.isnan(K):
+        return "missing"
+    if K >= settings.zero_one_chaotic:
+        return "chaotic"
+    if K <= settings.zero_one_regular:
+        return "regular"
+    return "unclear"
+
+
+def decide_irregular(lyapunov: float, stderr: float, K: float, settings: ClassifySettings,
+                     incommensurate: bool = False) -> tuple[str, str]:
+    """Regime name and reason for a cell that rocks through the window without repeating."""
+    by_exponent = exponent_class(lyapunov, stderr, settings)
+    by_K = zero_one_class(K, settings)
+    values = f"exponent {lyapunov:.4g} +- {stderr:.2g} per tau ({by_exponent}), K = {K:.3f} ({by_K})"
+    if by_K == "chaotic" and by_exponent in ("positive", "missing"):
+        return "chaotic", values
+    if by_K == "regular" and by_exponent in ("zero", "missing"):
+        return "quasi_periodic", values
+    if by_K == "regular" and by_exponent == "negative" and incommensurate:
+        return "quasi_periodic", values + "; two incommensurate excitation frequencies"
+    return "undecided", "indicators disagree or are unclear: " + values
+
+
+def _impacts_per_period(impact_times: np.ndarray, strobe_times: np.ndarray, period: int) -> int:
+    """Impacts per period over the longest run of whole periods between strobe times."""
+    cycles = (strobe_times.size - 1) // period
+    if cycles < 1:
+        return 0
+    start, stop = strobe_times[0], strobe_times[cycles * period]
+    count = int(np.count_nonzero((impact_times >= start) & (impact_times < stop)))
+    return int(round(count / cycles))
+
+
+def _summary(response: Response) -> dict[str, Any]:
+    return dict(max_abs_theta=response.max_abs_theta, t_overturn=response.t_overturn,
+                t_unstable=response.t_unstable, n_impacts=response.n_impacts,
+                mu_required=response.mu_required, min_normal_force=response.min_normal_force,
+                status=response.status)
+
+
+def classify(response: Response, settings: ClassifySettings = ClassifySettings()) -> Classification:
+    """Label a simulated cell (rules in the module doc).
+
+    The strobes and impacts used are those at tau >= ``settings.transient``; the exponent is the
+    one the response carries (``simulate(lyapunov=True, lyapunov_from=settings.transient)``, as
+    ``classify_cell`` runs it). Raises ValueError if the run ended before the transient did.
+    """
+    if not response.t_end > settings.transient:
+        raise ValueError(f"the run ends at t_end={response.t_end} tau, not after the transient "
+                         f"`transient`={settings.transient}")
+    in_window = response.strobe_times >= settings.transient
+    strobe_times = response.strobe_times[in_window]
+    theta = response.strobe_theta[in_window]
+    dtheta = response.strobe_dtheta[in_window]
+    base = dict(_summary(response), strobe_theta=theta, strobe_dtheta=dtheta,
+                lyapunov=response.lyapunov, lyapunov_stderr=response.lyapunov_stderr, settings=settings)
+
+    def result(regime: str, reason: str, **values: Any) -> Classification:
+        return Classification(regime=regime, code=REGIMES[regime], reason=reason, **{**base, **values})
+
+    if response.state in ("overturned", "invalid"):
+        return result(response.state, response.status)
+    if response.status in BUDGET_STATUSES:
+        return result("undecided", response.status)
+
+    impacts = response.impact_times[response.impact_times >= settings.transient]
+    parameters = response.parameters
+    if response.state == "rest":
+        if impacts.size == 0:
+            return result("rest", "at rest through the window")
+        forcing_period = _single_period(parameters)
+        resting = response.t_end - impacts[-1]
+        if forcing_period == 0.0:
+            return result("rest", f"at rest for the last {resting:.4g} tau, without excitation")
+        if resting >= settings.rest_periods * forcing_period:
+            return result("rest", f"at rest for the last {resting:.4g} tau, >= {settings.rest_periods:g} "
+                                  "forcing periods")
+
+    Omega = parameters["Omega"]
+    points = np.column_stack([theta, dtheta / Omega])
+    incommensurate = _incommensurate(parameters, settings.max_period)
+    period, repeat_distance = detect_period(points, settings.max_period, settings.period_tol)
+    how = f"strobes repeat within period_tol = {settings.period_tol:g}"
+    if parameters["e"] < 1.0 and not incommensurate:
+        slow, slow_residual = converging_period(points, period - 1 if period else settings.max_period,
+                                                settings.converging_tol, settings.converging_ratio)
+        if slow:
+            period, repeat_distance = slow, slow_residual
+            how = f"strobe residuals <= converging_tol = {settings.converging_tol:g} and shrinking"
+    if period:
+        if how.startswith("strobes repeat"):
+            repeat_distance = float(np.max(np.abs(points[period:] - points[:-period])))
+        impacts_per_period = _impacts_per_period(impacts, strobe_times, period)
+        m = impacts_per_period // 2
+        mode = f"({m}, {period})" if impacts_per_period > 0 and impacts_per_period % 2 == 0 else ""
+        return result("periodic", f"period {period}: {how}", period=period, impacts_per_period=impacts_per_period,
+                      mode=mode, repeat_distance=repeat_distance)
+
+    finite = np.isfinite(theta)
+    K = zero_one_test(theta ** 2) if finite.all() and theta.size >= MIN_STROBES_ZERO_ONE else math.nan
+    regime, reason = decide_irregular(response.lyapunov, response.lyapunov_stderr, K, settings, incommensurate)
+    return result(regime, reason, zero_one_K=K, repeat_distance=repeat_distance)
+
+
+_CELL_KEYS = ("t_end", "strobe_from", "lyapunov", "lyapunov_from")
+
+
+def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: Any) -> Classification:
+    """Simulate one cell to ``settings.t_end`` with strobes and the exponent over the window, and
+    label it. ``simulate_kwargs`` go to ``rocksweep.simulate`` (A_h, A_v, e, Omega, ...); the
+    window's own keys (t_end, strobe_from, lyapunov, lyapunov_from) come from the settings.
+    """
+    settings = ClassifySettings() if settings is None else settings
+    clash = [key for key in _CELL_KEYS if key in simulate_kwargs]
+    if clash:
+        raise ValueError(f"`{clash[0]}` is set by the ClassifySettings (transient, window, lyapunov); "
+                         f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
+    response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                        lyapunov_from=settings.transient, **simulate_kwargs)
+    return classify(response, settings)
+
+
+def reclassify(record: Mapping[str, Any], settings: ClassifySettings = ClassifySettings(),
+               incommensurate: bool = False) -> int:
+    """Regime code of a stored cell re-decided with ``settings``, without rerunning it.
+
+    ``record`` holds at least regime, period, lyapunov, lyapunov_stderr and zero_one_K (as
+    ``Classification.as_record`` writes them). Labels that do not depend on thresholds (rest,
+    overturned, invalid, failed, not computed, a budget-exhausted undecided cell: exponent and K
+    both NaN) and periodic cells (the period test needs the strobe sequence; rerun
+    ``classify`` on stored strobes to change its tolerances) are returned as stored. The others
+    are re-decided from the exponent and K with the new thresholds; ``incommensurate`` says the
+    cell had two incommensurate excitation frequencies.
+    """
+    code = int(record["regime"])
+    name = REGIME_NAMES.get(code)
+    if name is None:
+        raise ValueError(f"`regime` must be one of the codes {sorted(REGIME_NAMES)} (got {code!r})")
+    if name not in ("quasi_periodic", "chaotic", "undecided") or int(record["period"]) > 0:
+        return code
+    lyapunov = float(record["lyapunov"])
+    stderr = float(record["lyapunov_stderr"])
+    K = float(record["zero_one_K"])
+    if math.isnan(lyapunov) and math.isnan(K):
+        return code
+    regime, _ = decide_irregular(lyapunov, stderr, K, settings, incommensurate)
+    return REGIMES[regime]
+
+
+__all__ = ["Classification", "ClassifySettings", "RECORD_FIELDS", "classify", "classify_cell", "reclassify",
+           "decide_irregular", "exponent_class", "zero_one_class"]
