@@ -30,7 +30,7 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    positive                  chaotic            undecided              undecided
    zero                      undecided          undecided              quasi_periodic
    negative                  undecided          undecided              undecided [*]
-   in no class               undecided          undecided              undecided
+   unclear                   undecided          undecided              undecided
    not computed (NaN)        chaotic            undecided              quasi_periodic
    ========================  =================  =====================  =============
 
@@ -48,7 +48,9 @@ and the standard map's chaotic sea and <= 0.26 on circle rotations and KAM tori;
 the chaotic ones seen gave K >= 0.51 on Theta^2 (sticky orbits near islands at e = 1 lower it:
 Theta itself, whose sign follows the pivot, gave K down to 0.004 on chaotic cells) and the
 quasi-periodic ones K <= 0.19. Exponents of quasi-periodic cells over the default window were
-|lambda| <= 0.021 per tau; chaotic ones 0.19-1.25 per tau.
+|lambda| <= 0.021 per tau, chaotic ones 0.19-0.92 per tau (with the tangent vector's stale
+derivative after renormalisation fixed in the kernel; without the fix free rocking at e = 1
+gives 0.029 +- 0.010 instead of 0.001-0.005).
 """
 from __future__ import annotations
 
@@ -59,7 +61,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from rocksweep.indicators import converging_period, detect_period, zero_one_test
+from rocksweep.indicators import converging_period, period_within, repeat_distances, zero_one_test
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.simulate import Response, simulate
 
@@ -79,16 +81,17 @@ class ClassifySettings:
                         window]; the paper's 600 and 200 give 500 strobe points at Omega = 15.708
     max_period          the longest period sought, in forcing cycles
     period_tol          1e-8, in Theta units (max norm over (Theta, Theta'/Omega)): a converged
-                        periodic orbit repeats at the level of the integration error (about 1e-11
-                        at the default rtol = 1e-10, seen on the (1, 1), (1, 2) and (1, 3) cells),
+                        periodic orbit repeats at the level of the integration error (1.5e-12,
+                        1.6e-12 and 1.2e-11 on the (1, 1), (2, 2) and (1, 3) cells at A_h = 3,
+                        A_v = 0 / 1.7 and A_h = 5 with the default rtol = 1e-10),
                         and an elliptic island orbit at e = 1 that repeats to 1e-8 over 500
                         cycles cannot be told from its periodic centre. Raise it with rtol.
     converging_tol, converging_ratio
                         e < 1 only: a period whose residuals are all <= 1e-3 and whose largest
                         residual over the last quarter of the window is <= 0.5 times that over
-                        the first quarter (at an exponent of -0.02 per tau, the lead's slow
-                        period-8 cell A_h = 3, A_v = 2.3, it falls by about 20)
-    lyapunov            integrate the tangent dynamics (about 30 % more right-hand-side work)
+                        the first quarter (on the slow period-8 cell A_h = 3, A_v = 2.3, exponent
+                        -0.020 +- 0.015 per tau, it falls from 2.2e-5 to 1.5e-6)
+    lyapunov            integrate the tangent dynamics (0-17 % more time on the cells measured)
     lyapunov_sigmas     the exponent's uncertainty multiplier (3: the kernel's stderr is that of
                         the mean of 10 batch rates)
     lyapunov_floor      0.01 per tau: below it no exponent counts as nonzero (a quasi-periodic
@@ -321,17 +324,18 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     Omega = parameters["Omega"]
     points = np.column_stack([theta, dtheta / Omega])
     incommensurate = _incommensurate(parameters, settings.max_period)
-    period, repeat_distance = detect_period(points, settings.max_period, settings.period_tol)
+    distances = repeat_distances(points, settings.max_period)
+    period, repeat_distance = period_within(distances, settings.period_tol)
     how = f"strobes repeat within period_tol = {settings.period_tol:g}"
     if parameters["e"] < 1.0 and not incommensurate:
         slow, slow_residual = converging_period(points, period - 1 if period else settings.max_period,
-                                                settings.converging_tol, settings.converging_ratio)
+                                                settings.converging_tol, settings.converging_ratio, distances)
         if slow:
             period, repeat_distance = slow, slow_residual
             how = f"strobe residuals <= converging_tol = {settings.converging_tol:g} and shrinking"
     if period:
         if how.startswith("strobes repeat"):
-            repeat_distance = float(np.max(np.abs(points[period:] - points[:-period])))
+            repeat_distance = float(distances[period - 1])
         impacts_per_period = _impacts_per_period(impacts, strobe_times, period)
         m = impacts_per_period // 2
         mode = f"({m}, {period})" if impacts_per_period > 0 and impacts_per_period % 2 == 0 else ""

@@ -61,15 +61,14 @@ def repeat_distances(sequence: np.ndarray, max_period: int) -> np.ndarray:
     return distances
 
 
-def detect_period(sequence: np.ndarray, max_period: int, tol: float) -> tuple[int, float]:
-    """Smallest n <= max_period with D(n) <= tol (0 if none), and min over n of D(n).
+def period_within(distances: np.ndarray, tol: float) -> tuple[int, float]:
+    """From ``repeat_distances``: the smallest n with D(n) <= tol (0 if none), and min_n D(n).
 
-    The second value decides, for any other tolerance, whether some n <= max_period repeats:
-    that makes a stored result re-classifiable without the sequence.
+    The second value decides, for any other tolerance, whether some n <= max_period repeats.
     """
     if not tol >= 0.0:
         raise ValueError(f"`tol` must be >= 0 (got {tol!r})")
-    distances = repeat_distances(sequence, max_period)
+    distances = np.asarray(distances, dtype=np.float64)
     if np.isnan(distances).any():
         return 0, math.nan
     hits = np.flatnonzero(distances <= tol)
@@ -77,7 +76,13 @@ def detect_period(sequence: np.ndarray, max_period: int, tol: float) -> tuple[in
     return period, float(np.min(distances))
 
 
-def converging_period(sequence: np.ndarray, max_period: int, tol: float, ratio: float) -> tuple[int, float]:
+def detect_period(sequence: np.ndarray, max_period: int, tol: float) -> tuple[int, float]:
+    """Smallest n <= max_period at which the sequence repeats within ``tol``, and min_n D(n)."""
+    return period_within(repeat_distances(sequence, max_period), tol)
+
+
+def converging_period(sequence: np.ndarray, max_period: int, tol: float, ratio: float,
+                      distances: np.ndarray | None = None) -> tuple[int, float]:
     """Smallest n <= max_period at which the sequence converges onto a period-n orbit (0 if none).
 
     For a sequence attracted by a period-n orbit the residuals r_k = max|x[k + n] - x[k]| fall
@@ -87,6 +92,8 @@ def converging_period(sequence: np.ndarray, max_period: int, tol: float, ratio: 
     the residual shrinks. Residuals that merely stay small (a quasi-periodic orbit near a
     periodic one) do not shrink and are refused. Returns (n, max_k r_k at that n) or (0, NaN).
     Meaningful for dissipative maps only: an area-preserving map has no attracting orbit.
+    ``distances``, the ``repeat_distances`` of the sequence if already at hand, spares the
+    residuals of every n with D(n) > tol, which cannot qualify.
     """
     points = _as_points(sequence)
     if not (tol >= 0.0 and 0.0 < ratio < 1.0):
@@ -97,6 +104,8 @@ def converging_period(sequence: np.ndarray, max_period: int, tol: float, ratio: 
     for n in range(1, int(max_period) + 1):
         if 3 * n > size:
             break
+        if distances is not None and not distances[n - 1] <= tol:
+            continue
         residual = np.max(np.abs(points[n:] - points[:-n]), axis=1)
         largest = float(residual.max())
         if largest > tol:
@@ -142,7 +151,8 @@ def zero_one_test(sequence: np.ndarray, n_c: int = ZERO_ONE_N_C, seed: int = ZER
     counts = size - lags
     leading = total - head[:, lags - 1]      # sum over j >= n of |z_j|^2
     trailing = head[:, size - lags - 1]      # sum over j < N - n of |z_j|^2
-    n_fft = 1 << (2 * size - 1).bit_length()
+    # lags up to n_cut only: a transform of N + n_cut points has no wrap-around there
+    n_fft = scipy.fft.next_fast_len(size + n_cut + 1)
     spectrum = scipy.fft.fft(z, n_fft, axis=1)
     cross = scipy.fft.ifft(spectrum * np.conj(spectrum), axis=1)[:, lags].real
     displacement = (leading + trailing - 2.0 * cross) / counts

@@ -45,6 +45,8 @@ METHOD_PAPER = 1
 
 # Post-impact speed below which a chattering sequence is summed analytically and the block rests.
 VELOCITY_FLOOR = 1e-9
+# A chattering sequence whose excursions are below this many atol (in Theta) is summed analytically.
+CHATTER_AMPLITUDE_PER_ATOL = 100.0
 # Strictest first-step fraction of a short excursion (its estimated duration 2|V|/|Theta''|).
 FIRST_STEP_FRACTION = 0.25
 # Batches for the standard error of the exponent.
@@ -75,6 +77,26 @@ def _chatter_rest_time(t_impact, speed, e, par, new_side):
     if a_new >= 0.0 or a_old >= 0.0 or e >= 1.0 or speed == 0.0:
         return t_impact
     return t_impact + 2.0 * speed * (1.0 / -a_new + e / -a_old) / (1.0 - e * e)
+
+
+@njit(cache=True)
+def _chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extremes):
+    """True when a chattering sequence will surely accumulate: both sides pull back to the base,
+    the excursions are already below ``amplitude`` in Theta, and no uplift can start before the
+    accumulation time. Then the rest of the Zeno sequence changes Theta by less than ``amplitude``
+    and is summed analytically instead of being integrated impact by impact.
+    """
+    if e >= 1.0:
+        return False
+    a_new = new_side * acceleration(t_impact, 0.0, new_side, par)
+    a_old = -new_side * acceleration(t_impact, 0.0, -new_side, par)
+    if a_new >= 0.0 or a_old >= 0.0:
+        return False
+    if speed * speed / (2.0 * min(-a_new, -a_old)) > amplitude:
+        return False
+    t_rest = _chatter_rest_time(t_impact, speed, e, par, new_side)
+    t_up, _ = find_uplift(t_impact, t_impact + 1.5 * (t_rest - t_impact), par, force_extremes)
+    return t_up > t_impact + 1.5 * (t_rest - t_impact)
 
 
 @njit(cache=True)
@@ -132,6 +154,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     psi = par[I_PSI]
     e = par[I_E]
     n = 4 if want_lyapunov else 2
+    chatter_amplitude = CHATTER_AMPLITUDE_PER_ATOL * atol
     shortest, _ = forcing_periods(par)
     h_max = min(1.0, 0.25 * shortest)
 
@@ -421,7 +444,8 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                     y_new[3] /= norm
             speed = e * abs(dtheta_stop)
             tau = tau_stop
-            if speed <= VELOCITY_FLOOR:
+            if speed <= VELOCITY_FLOOR or _chatter_completes(tau, speed, e, par, new_side, chatter_amplitude,
+                                                             force_extremes):
                 t_rest = _chatter_rest_time(tau, speed, e, par, new_side)
                 tau = min(t_rest, t_end)
                 at_rest = True
@@ -470,11 +494,16 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             lyapunov_stderr = 0.0
         elif i_batch == LYAPUNOV_BATCHES + 1 and batch_t[LYAPUNOV_BATCHES] > batch_t[0]:
             lyapunov = (batch_log[LYAPUNOV_BATCHES] - batch_log[0]) / (batch_t[LYAPUNOV_BATCHES] - batch_t[0])
+            # batch means; a step longer than a batch leaves that batch empty
             rates = np.empty(LYAPUNOV_BATCHES)
+            n_rates = 0
             for b in range(LYAPUNOV_BATCHES):
-                rates[b] = (batch_log[b + 1] - batch_log[b]) / (batch_t[b + 1] - batch_t[b])
-            lyapunov_stderr = np.std(rates) * math.sqrt(LYAPUNOV_BATCHES / (LYAPUNOV_BATCHES - 1.0)) \
-                / math.sqrt(LYAPUNOV_BATCHES)
+                if batch_t[b + 1] > batch_t[b]:
+                    rates[n_rates] = (batch_log[b + 1] - batch_log[b]) / (batch_t[b + 1] - batch_t[b])
+                    n_rates += 1
+            if n_rates >= 2:
+                lyapunov_stderr = np.std(rates[:n_rates]) * math.sqrt(n_rates / (n_rates - 1.0)) \
+                    / math.sqrt(n_rates)
     min_normal = force_extremes[0]
     mu_required = force_extremes[1]
     return (status, state, tau, theta_eval, dtheta_eval, impact_times[:n_impacts],

@@ -68,16 +68,14 @@ def free_rocking_period(theta0: float, psi: float) -> float:
         raise ValueError(f"`theta0` must lie in (0, 1) for a bounded free rocking (got {theta0!r})")
 
     def integrand(u: float) -> float:
-        theta = theta0 * (1.0 - u * u)
-        a = psi * (1.0 - theta0)
-        b = psi * (1.0 - theta)
-        cos_diff = 2.0 * math.sin(0.5 * (a + b)) * math.sin(0.5 * (b - a))  # cos a - cos b
-        if u == 0.0:
-            # limit: cos_diff ~ sin(a) psi theta0 u^2
-            return 2.0 * theta0 / math.sqrt(2.0 * math.sin(a) * theta0 / psi)
-        return 2.0 * theta0 * u / math.sqrt(2.0 * cos_diff / psi ** 2)
+        half_sum = psi * (1.0 - theta0 + 0.5 * theta0 * u * u)   # (a + b)/2, a = psi(1 - Theta0)
+        half_diff = 0.5 * psi * theta0 * u * u                  # (b - a)/2, b = psi(1 - Theta)
+        if u == 0.0:  # limit of u / sqrt(sin(half_diff))
+            return 2.0 * theta0 * psi / math.sqrt(4.0 * math.sin(half_sum) * 0.5 * psi * theta0)
+        cos_diff = 2.0 * math.sin(half_sum) * math.sin(half_diff)  # cos a - cos b
+        return 2.0 * theta0 * psi * u / math.sqrt(2.0 * cos_diff)
 
-    quarter, _ = quad(integrand, 0.0, 1.0, epsabs=0.0, epsrel=2e-14, limit=200)
+    quarter, _ = quad(integrand, 0.0, 1.0, epsabs=0.0, epsrel=1e-13, limit=200)
     return 4.0 * quarter
 
 

@@ -37,9 +37,9 @@ from rocksweep.regimes import REGIMES
 # Open MPI, PMIx): their presence is what makes `run` import mpi4py.
 MPI_ENVIRONMENT = ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK")
 MAX_CHUNK = 64            # cells per chunk at most, when the job does not set `sweep.chunk_size`
-CHUNKS_PER_WORKER = 8     # at least this many chunks per worker, for load balance
+CHUNKS_PER_WORKER = 32    # at least this many chunks per worker: the last chunks finish close together
 QUEUED_PER_WORKER = 2     # chunks submitted ahead per worker, so none waits for the master
-MAX_PENDING_CELLS = 65_536  # results held before a write even if `flush_seconds` has not passed
+MAX_PENDING_CELLS = 8192  # results held before a write even if `flush_seconds` has not passed
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,8 @@ def record_fields() -> dict[str, tuple[str, str, str]]:
     return dict(RECORD_FIELDS)
 
 
-def _empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
+def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
+    """Results for cells ``cols`` of row ``lead`` with every value missing and status "not computed"."""
     n = int(cols.size)
     columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
                              else np.dtype(dtype))
@@ -100,7 +101,7 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
     """Classify cells ``cols`` of grid row ``lead``. Runs on a worker (or on the only rank)."""
     from rocksweep.classify import classify_cell
 
-    out = _empty_results(recipe, lead, cols)
+    out = empty_results(recipe, lead, cols)
     k = recipe.strobe_points
     for j, col in enumerate(out.cols):
         start = time.process_time()
@@ -115,7 +116,7 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
                 out.strobe_theta[j] = _last(result.strobe_theta, k)
                 out.strobe_dtheta[j] = _last(result.strobe_dtheta, k)
         except Exception as exc:  # one cell's error is that cell's result, not the sweep's end
-            failed = _empty_results(recipe, lead, cols[j:j + 1])
+            failed = empty_results(recipe, lead, cols[j:j + 1])
             for name, column in out.columns.items():
                 column[j] = failed.columns[name][0]
             if k:
@@ -130,7 +131,7 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
 def failed_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray, exc: BaseException) -> CellResults:
     """Every cell of a chunk whose evaluation raised as a whole (e.g. on a worker that lost its
     environment), recorded as failed with the message."""
-    out = _empty_results(recipe, lead, cols)
+    out = empty_results(recipe, lead, cols)
     out.columns["regime"][:] = REGIMES["failed"]
     out.status = [failure_message(exc)] * len(out)
     return out
@@ -218,8 +219,9 @@ class RunSummary:
     chunks: int
     chunk_size: int
     ranks: int
-    wall_seconds: float
-    master_cpu_seconds: float      # process time of the master (all its threads)
+    wall_seconds: float            # the whole run, skeleton and final flush included
+    loop_seconds: float            # from the first chunk handed out to the last result written
+    master_cpu_seconds: float      # process time of the master (all its threads) over the loop
     master_busy_seconds: float     # time the master spent handling results (buffer, write, progress)
 
     @property
@@ -235,9 +237,13 @@ class RunSummary:
         return self.master_busy_seconds / self.chunks if self.chunks else math.nan
 
     @property
+    def master_cpu_per_chunk(self) -> float:
+        return self.master_cpu_seconds / self.chunks if self.chunks else math.nan
+
+    @property
     def master_idle_fraction(self) -> float:
-        """1 - master CPU / wall time: how much of its core the master left to others."""
-        return 1.0 - self.master_cpu_seconds / self.wall_seconds if self.wall_seconds > 0 else math.nan
+        """1 - master CPU / loop time: how much of its core the master left to others."""
+        return 1.0 - self.master_cpu_seconds / self.loop_seconds if self.loop_seconds > 0 else math.nan
 
 
 def mpi_world() -> Any:
@@ -329,7 +335,6 @@ def _master(job: JobSpec, path: Path, restart: bool, command: str, ranks: int, w
             recipe: CellRecipe, progress: bool, stream: TextIO | None,
             mapper: Callable[[Iterable[tuple[tuple[int, ...], np.ndarray]]], Iterator[CellResults]]) -> RunSummary:
     wall_start = time.perf_counter()
-    cpu_start = time.process_time()
     with AtlasWriter.open(path, job, record_fields(), restart=restart) as atlas:
         atlas.begin_run(command, ranks)
         todo = atlas.count_todo()
@@ -341,6 +346,7 @@ def _master(job: JobSpec, path: Path, restart: bool, command: str, ranks: int, w
         pending_cells = computed = failed = chunks = 0
         busy = 0.0
         last_write = time.monotonic()
+        loop_start, cpu_start = time.perf_counter(), time.process_time()
         try:
             for result in mapper(atlas.todo_chunks(chunk_size)):
                 started = time.perf_counter()
@@ -358,11 +364,12 @@ def _master(job: JobSpec, path: Path, restart: bool, command: str, ranks: int, w
             started = time.perf_counter()
             atlas.write(pending)
             busy += time.perf_counter() - started
+            loop_seconds, cpu_seconds = time.perf_counter() - loop_start, time.process_time() - cpu_start
             atlas.end_run(computed)
         bar.close()
         if failed:
             bar.message(f"{failed} cell(s) failed; their messages are in the `status` variable")
     return RunSummary(path=path, cells_total=job.n_cells, cells_done_before=job.n_cells - todo,
                       cells_computed=computed, cells_failed=failed, chunks=chunks, chunk_size=chunk_size,
-                      ranks=ranks, wall_seconds=time.perf_counter() - wall_start,
-                      master_cpu_seconds=time.process_time() - cpu_start, master_busy_seconds=busy)
+                      ranks=ranks, wall_seconds=time.perf_counter() - wall_start, loop_seconds=loop_seconds,
+                      master_cpu_seconds=cpu_seconds, master_busy_seconds=busy)
