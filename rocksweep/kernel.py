@@ -409,6 +409,12 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 log_growth += math.log(norm)
                 y_new[2] /= norm
                 y_new[3] /= norm
+                # the tangent is linear: its derivative, reused as the next step's first stage,
+                # scales with it
+                K[dop853.N_STAGES, 2] /= norm
+                K[dop853.N_STAGES, 3] /= norm
+                f_paper_new[2] /= norm
+                f_paper_new[3] /= norm
             while i_batch <= LYAPUNOV_BATCHES and tau_stop >= batch_edges[i_batch]:
                 batch_t[i_batch] = tau_stop
                 batch_log[i_batch] = log_growth
