@@ -116,9 +116,8 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
                 out.strobe_theta[j] = _last(result.strobe_theta, k)
                 out.strobe_dtheta[j] = _last(result.strobe_dtheta, k)
         except Exception as exc:  # one cell's error is that cell's result, not the sweep's end
-            failed = empty_results(recipe, lead, cols[j:j + 1])
-            for name, column in out.columns.items():
-                column[j] = failed.columns[name][0]
+            for column in out.columns.values():  # drop what a half-finished record left
+                column[j] = missing_value(column.dtype)
             if k:
                 out.strobe_theta[j] = np.nan
                 out.strobe_dtheta[j] = np.nan

@@ -1,5 +1,4 @@
 """The atlas file: skeleton, partial fill, CF attributes, resume, refusal of another job's atlas."""
-import math
 import subprocess
 import sys
 

@@ -42,7 +42,7 @@ def test_mpiexec_run_equals_the_serial_run(tmp_path, serial_atlas, ranks):
     done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", "-m", "rocksweep", "run",
                            str(job_file), "--out", str(out)], capture_output=True, text=True, timeout=300, env=env)
     assert done.returncode == 0, done.stderr
-    assert f"24 cell(s) computed (12 failed), 0 left" in done.stdout
+    assert "24 cell(s) computed (12 failed), 0 left" in done.stdout
     assert f"on {ranks - 1} worker(s)" in done.stdout
     assert done.stdout.count("cell(s) computed") == 1  # only the master reports
     same_cells(out, serial_atlas)

@@ -9,7 +9,6 @@ import time
 
 import h5py
 import numpy as np
-import pytest
 import xarray as xr
 
 from rocksweep import sweep
