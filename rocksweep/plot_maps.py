@@ -78,7 +78,10 @@ def _scalar_note(ds: Any, skip: Sequence[str]) -> str:
     parts = []
     for name in ("e", "Omega", "Omega_v", "A_h", "A_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0"):
         if name in ds.coords and name not in skip and ds[name].ndim == 0:
-            parts.append(f"{name} = {float(ds[name]):.6g}")
+            value = float(ds[name])
+            if value == 0.0 and name in ("Phi_h", "Phi_v", "theta0", "dtheta0"):
+                continue  # the defaults: in phase, from rest
+            parts.append(f"{name} = {value:.6g}")
     return ", ".join(parts)
 
 
