@@ -48,9 +48,7 @@ and the standard map's chaotic sea and <= 0.26 on circle rotations and KAM tori;
 the chaotic ones seen gave K >= 0.51 on Theta^2 (sticky orbits near islands at e = 1 lower it:
 Theta itself, whose sign follows the pivot, gave K down to 0.004 on chaotic cells) and the
 quasi-periodic ones K <= 0.19. Exponents of quasi-periodic cells over the default window were
-|lambda| <= 0.021 per tau, chaotic ones 0.19-0.92 per tau (with the tangent vector's stale
-derivative after renormalisation fixed in the kernel; without the fix free rocking at e = 1
-gives 0.029 +- 0.010 instead of 0.001-0.005).
+|lambda| <= 0.021 per tau (free rocking at e = 1: 0.001-0.005), chaotic ones 0.19-0.92 per tau.
 """
 from __future__ import annotations
 

@@ -18,8 +18,6 @@ from rocksweep.simulate import Response
 OMEGA = 15.708
 PSI = math.atan(0.25)
 SETTINGS = ClassifySettings()
-FSAL_REASON = ("kernel.py renormalises the tangent vector after each step but reuses the step's last "
-               "stage (FSAL) unscaled: the next step integrates the tangent with a stale derivative")
 
 
 # --- synthetic responses -------------------------------------------------------------------------------
@@ -248,7 +246,6 @@ def test_exhausted_budget_is_undecided():
 
 # --- the exponent's oracles --------------------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=FSAL_REASON)
 def test_free_undamped_rocking_exponent_tends_to_zero():
     # an integrable flow: tangent vectors grow linearly, lambda(T) ~ ln(T)/T
     rates = [simulate(A_h=0.0, A_v=0.0, e=1.0, Omega=OMEGA, theta0=0.5, t_end=T, lyapunov=True,
@@ -315,7 +312,6 @@ def test_saltation_matrix_against_two_nearby_trajectories():
     assert not np.allclose(plain, measured, rtol=1e-2)
 
 
-@pytest.mark.xfail(strict=True, reason=FSAL_REASON)
 def test_kernel_tangent_growth_across_an_impact_matches_nearby_trajectories():
     # The kernel's exponent over [0, T] is (G(T) - G(t1)) / (T - t1), G the log growth of the tangent
     # vector (1, 1)/sqrt(2) and t1 the end of its first step. Fit (t1, G(t1)) to three end times
@@ -336,7 +332,7 @@ def test_kernel_tangent_growth_across_an_impact_matches_nearby_trajectories():
     (t1, g1), residual, _, _ = np.linalg.lstsq(matrix, rhs, rcond=None)
     assert 0.0 < t1 < 0.05
     assert rates[3] * (ends[3] - t1) == pytest.approx(growth[3] - g1, abs=1e-6)
-    assert np.sqrt(residual.sum()) < 1e-6 if residual.size else True
+    assert residual.size == 1 and math.sqrt(residual[0]) < 1e-6  # the three fitted ends agree too
 
 
 # --- records, settings, re-classification -----------------------------------------------------------------
