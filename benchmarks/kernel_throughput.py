@@ -138,18 +138,19 @@ def parameter_vector(cell: dict[str, Any]) -> np.ndarray:
     return par
 
 
-def per_call(loop: Callable[..., float], args: tuple, count: int, repeats: int) -> float:
-    """Median seconds per call of a tight loop over ``count`` calls."""
+def per_call(loop: Callable[..., float], args: tuple, count: int, repeats: int) -> tuple[float, float]:
+    """(median, fastest) seconds per call of a tight loop over ``count`` calls."""
     loop(*args[:2], 10, *args[2:])  # compile or load, outside the timing
     samples = []
     for _ in range(repeats):
         start = time.perf_counter()
         loop(*args[:2], count, *args[2:])
         samples.append((time.perf_counter() - start) / count)
-    return statistics.median(samples)
+    return statistics.median(samples), min(samples)
 
 
-def raw_costs(cell: dict[str, Any], count: int, repeats: int) -> dict[str, float]:
+def raw_costs(cell: dict[str, Any], count: int, repeats: int) -> dict[str, tuple[float, float]]:
+    """(median, fastest) seconds of one rhs, one DOP853 step and one dense output, n = 2 and 4."""
     par = parameter_vector(cell)
     out = {}
     for n in (2, 4):
@@ -162,52 +163,74 @@ def raw_costs(cell: dict[str, Any], count: int, repeats: int) -> dict[str, float
 # --- cells
 
 def run_cell(cell: dict[str, Any], method: str, lyapunov: bool, **kwargs: Any) -> rocksweep.Response:
-    max_steps = int(2 * T_END / PAPER_STEP) + 100_000  # a stalled paper run ends instead of crawling
     t_end = kwargs.pop("t_end", T_END)
+    if method == "paper":
+        # the paper's scheme can crawl at a cut step (it does on the grazing cell): bound it
+        kwargs.setdefault("max_steps", int(2 * t_end / PAPER_STEP) + 100_000)
     return rocksweep.simulate(**cell, psi=PAPER_PSI, t_end=t_end,
                               strobe_from=kwargs.pop("strobe_from", WINDOW_FROM), lyapunov=lyapunov,
                               lyapunov_from=min(WINDOW_FROM, 0.75 * t_end) if lyapunov else None, method=method,
-                              max_steps=max_steps, **kwargs)
+                              **kwargs)
 
 
-def median_seconds(run: Callable[[], Any], min_repeats: int, min_seconds: float) -> tuple[float, Any, int, float]:
-    """(median seconds, last result, repeats, fastest seconds) over >= min_repeats calls and >= min_seconds."""
+def median_seconds(run: Callable[[], Any], min_repeats: int, min_seconds: float,
+                   slow: float = 0.5) -> tuple[float, Any, int, float]:
+    """(median seconds, last result, repeats, fastest seconds) over >= min_repeats calls and >= min_seconds.
+
+    A cell slower than ``slow`` seconds is repeated 3 times only.
+    """
     times: list[float] = []
     result = None
     while len(times) < min_repeats or sum(times) < min_seconds:
         start = time.perf_counter()
         result = run()
         times.append(time.perf_counter() - start)
+        if times[0] > slow and len(times) >= 3:
+            break
     return statistics.median(times), result, len(times), min(times)
 
 
-def time_cells(names: list[str], all_costs: dict[str, dict[str, float]], min_repeats: int,
-               min_seconds: float) -> list[dict[str, Any]]:
+def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: int,
+               cost_repeats: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Time every cell x method x exponent; the raw costs are measured just before each cell's runs.
+
+    Overheads are given twice: ratio of medians (the quoted figure) and ratio of fastest runs (the
+    least disturbed by other load on a shared machine).
+    """
     rows = []
+    all_costs = {}
     for name in names:
         cell = CELLS[name]
-        costs = all_costs[name]
+        costs = raw_costs(cell, count, cost_repeats)
+        all_costs[name] = costs
+        print(f"  raw costs (median/fastest) {name}: "
+              + ", ".join(f"{k} {v[0] * 1e9:.1f}/{v[1] * 1e9:.1f} ns" for k, v in costs.items()), flush=True)
         for method in ("dop853", "paper"):
             for lyapunov in (False, True):
                 seconds, r, repeats, best = median_seconds(lambda: run_cell(cell, method, lyapunov), min_repeats,
                                                            min_seconds)
                 n = 4 if lyapunov else 2
-                segments = 1 + r.n_impacts + r.n_rest
                 row = dict(cell=name, method=method, lyapunov=lyapunov, seconds=seconds, cells_per_second=1.0 / seconds,
-                           repeats=repeats, best_seconds=best, status=r.status, n_rhs=r.n_rhs, n_steps=r.n_steps, n_impacts=r.n_impacts,
-                           n_rest=r.n_rest, exponent=r.lyapunov if lyapunov else None,
-                           overhead_vs_rhs=seconds / (r.n_rhs * costs[f"rhs_n{n}"]))
+                           best_seconds=best, repeats=repeats, status=r.status, n_rhs=r.n_rhs, n_steps=r.n_steps,
+                           n_impacts=r.n_impacts, n_rest=r.n_rest, exponent=r.lyapunov if lyapunov else None)
+                for i, tag in ((0, ""), (1, "_best")):
+                    row[f"overhead_vs_rhs{tag}"] = (seconds, best)[i] / (r.n_rhs * costs[f"rhs_n{n}"][i])
                 if method == "dop853":
+                    segments = 1 + r.n_impacts + r.n_rest
                     n_dense = max(0, round((r.n_rhs - dop853.N_STAGES * r.n_steps - segments) / 3))
-                    ideal = r.n_steps * costs[f"step_n{n}"] + n_dense * costs[f"dense_n{n}"]
-                    row.update(n_dense=n_dense, overhead_vs_steps=seconds / ideal)
+                    row["n_dense"] = n_dense
+                    for i, tag in ((0, ""), (1, "_best")):
+                        ideal = r.n_steps * costs[f"step_n{n}"][i] + n_dense * costs[f"dense_n{n}"][i]
+                        row[f"overhead_vs_steps{tag}"] = (seconds, best)[i] / ideal
                 rows.append(row)
                 print(f"  {name:32} {method:6} exponent {'on ' if lyapunov else 'off'} {seconds * 1e3:8.2f} ms "
-                      f"{1.0 / seconds:7.1f} cells/s (best {best * 1e3:6.2f} ms)  rhs {r.n_rhs:8d} steps {r.n_steps:7d} impacts {r.n_impacts:5d}  "
-                      f"overhead x{row['overhead_vs_rhs']:.2f} vs rhs"
-                      + (f", x{row['overhead_vs_steps']:.2f} vs steps+dense" if method == "dop853" else "")
+                      f"{1.0 / seconds:6.1f} cells/s (fastest {best * 1e3:7.2f} ms)  rhs {r.n_rhs:8d} steps "
+                      f"{r.n_steps:7d} impacts {r.n_impacts:6d}  overhead x{row['overhead_vs_rhs']:.2f} "
+                      f"(fastest x{row['overhead_vs_rhs_best']:.2f}) vs rhs"
+                      + (f", x{row['overhead_vs_steps']:.2f} (x{row['overhead_vs_steps_best']:.2f}) vs steps+dense"
+                         if method == "dop853" else "")
                       + ("" if r.status_code == 0 else f"  [{r.status}]"), flush=True)
-    return rows
+    return rows, all_costs
 
 
 def strobe_period(theta: np.ndarray, dtheta: np.ndarray, tol: float = 1e-6, longest: int = 64) -> int | None:
@@ -278,15 +301,12 @@ def main(argv: list[str] | None = None) -> int:
     for method in ("dop853", "paper"):  # warm numba: both methods, both dimensions
         for lyapunov in (False, True):
             run_cell(CELLS[names[0]], method, lyapunov, t_end=1.0, strobe_from=0.5)
-    count, repeats = (2_000_000, 3) if args.quick else (10_000_000, 5)
-    # per cell: a zero amplitude costs no sine, so the raw costs differ between cells
-    costs = {name: raw_costs(CELLS[name], count, repeats) for name in names}
-    for name in names:
-        print(f"raw costs (median per call) {name:32}: "
-              + ", ".join(f"{k} {v * 1e9:.1f} ns" for k, v in costs[name].items()), flush=True)
-
     print(f"cells (tau = {T_END:g}, strobes from {WINDOW_FROM:g}, exponent over the same window):")
-    rows = time_cells(names, costs, *((3, 0.05) if args.quick else (7, 1.0)))
+    # per cell, just before its runs: a zero amplitude costs no sine, and the load on a shared machine drifts
+    if args.quick:
+        rows, costs = time_cells(names, 3, 0.05, 500_000, 3)
+    else:
+        rows, costs = time_cells(names, 7, 0.5, 1_000_000, 5)
     print("which rtol gives which error:")
     if args.quick:
         tolerances = tolerance_table(QUICK_RTOLS, 100.0, 75.0)
@@ -298,8 +318,9 @@ def main(argv: list[str] | None = None) -> int:
 
     head = [r for r in rows if r["cell"] == names[0]]
     summary = {f"{r['method']} exponent {'on' if r['lyapunov'] else 'off'}":
-               dict(seconds=r["seconds"], cells_per_second=r["cells_per_second"], best_seconds=r["best_seconds"],
-                    overhead_vs_rhs=r["overhead_vs_rhs"], overhead_vs_steps=r.get("overhead_vs_steps")) for r in head}
+               {k: r.get(k) for k in ("seconds", "cells_per_second", "best_seconds", "overhead_vs_rhs",
+                                      "overhead_vs_rhs_best", "overhead_vs_steps", "overhead_vs_steps_best")}
+               for r in head}
     for method in ("dop853", "paper"):
         for lyapunov in (False, True):
             mine = [r["cells_per_second"] for r in rows if r["method"] == method and r["lyapunov"] == lyapunov]
@@ -308,12 +329,13 @@ def main(argv: list[str] | None = None) -> int:
     info["load_average_end"] = machine()["load_average"]
     info["wall_seconds"] = time.perf_counter() - started
     payload = dict(mode="quick" if args.quick else "full", machine=info, t_end=T_END, window_from=WINDOW_FROM,
-                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs, rows=rows, summary=summary,
+                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs, raw_costs_are="(median, fastest) per call", rows=rows, summary=summary,
                    tolerance_table=tolerances, sensitivity_table=sensitivity)
     with open(args.out / f"{stem}.json", "w") as f:
         json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
-    fields = ["cell", "method", "lyapunov", "seconds", "cells_per_second", "best_seconds", "repeats", "n_rhs", "n_steps", "n_dense",
-              "n_impacts", "n_rest", "exponent", "overhead_vs_rhs", "overhead_vs_steps", "status"]
+    fields = ["cell", "method", "lyapunov", "seconds", "cells_per_second", "best_seconds", "repeats", "n_rhs",
+              "n_steps", "n_dense", "n_impacts", "n_rest", "exponent", "overhead_vs_rhs", "overhead_vs_rhs_best",
+              "overhead_vs_steps", "overhead_vs_steps_best", "status"]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
@@ -322,9 +344,12 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"\nheadline cell {names[0]}:")
     for key, s in summary.items():
-        print(f"  {key:20} {s['seconds'] * 1e3:7.2f} ms  {s['cells_per_second']:6.1f} cells/s/core  "
-              f"(median over the cells {s['median_cells_per_second_over_cells']:.1f})  overhead x{s['overhead_vs_rhs']:.2f}"
-              f" vs n_rhs x rhs" + (f", x{s['overhead_vs_steps']:.2f} vs steps + dense" if s["overhead_vs_steps"] else ""))
+        print(f"  {key:20} {s['seconds'] * 1e3:7.2f} ms (fastest {s['best_seconds'] * 1e3:.2f})  "
+              f"{s['cells_per_second']:6.1f} cells/s/core  (median over the cells "
+              f"{s['median_cells_per_second_over_cells']:.1f})  overhead x{s['overhead_vs_rhs']:.2f} "
+              f"(fastest x{s['overhead_vs_rhs_best']:.2f}) vs n_rhs x rhs"
+              + (f", x{s['overhead_vs_steps']:.2f} (x{s['overhead_vs_steps_best']:.2f}) vs steps + dense"
+                 if s["overhead_vs_steps"] else ""))
     print(f"wrote {args.out / stem}.{{json,csv}} in {info['wall_seconds']:.0f} s; load average "
           f"{info['load_average']} -> {info['load_average_end']}")
     return 0

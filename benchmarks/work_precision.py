@@ -257,6 +257,12 @@ def summarise(rows: list[dict[str, Any]], refs: dict[str, Reference]) -> dict[st
                                                   "impacts_ok")}
             if own["impacts_ok"] and math.isfinite(own["error"]):
                 levels.append(("paper's own error", own["error"]))
+        valid = [r for r in paper_rows if r["impacts_ok"] and math.isfinite(r["error"])]
+        if valid:
+            best = min(valid, key=lambda r: r["error"])
+            entry["paper_best"] = {k: best[k] for k in ("value", "error", "seconds")}
+            if own is None or not math.isclose(best["value"], PAPER_STEP):
+                levels.append(("paper's best error", best["error"]))
         levels += [(f"{t:.0e}", t) for t in TARGETS]
         kernel = curve("rocksweep dop853")
         for label, target in levels:
@@ -353,14 +359,20 @@ def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> 
         ax.set_ylabel("error", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(True, which="major", alpha=0.3)
-    for ax in list(axes.flat)[len(names):]:
+    spare = list(axes.flat)[len(names):]
+    for ax in spare:
         ax.axis("off")
-    handles, labels = {}, {}
+    handles: dict[str, Any] = {}
     for ax in axes.flat:
         for h, l in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(l, h)
-    fig.legend(list(handles.values()), list(handles.keys()), loc="lower right", fontsize=8, frameon=False)
-    fig.tight_layout()
+    if spare:
+        spare[0].legend(list(handles.values()), list(handles.keys()), loc="center", fontsize=8, frameon=False)
+        fig.tight_layout()
+    else:
+        fig.tight_layout(rect=(0, 0.12, 1, 1))
+        fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=4, fontsize=8,
+                   frameon=False)
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
@@ -382,12 +394,16 @@ def print_summary(summary: dict[str, Any]) -> None:
             p = entry["paper"]
             print(f"  paper scheme at 0.004: error {p['error']:.2e} in {p['seconds'] * 1e3:.2f} ms, "
                   f"impacts {p['impacts_found']}/{p['impacts_ref']}" + (f" [{p['failed']}]" if p["failed"] else ""))
+        if "paper_best" in entry:
+            b = entry["paper_best"]
+            print(f"  paper scheme's smallest error over steps {b['error']:.2e} at step {b['value']:.3g} "
+                  f"({b['seconds'] * 1e3:.2f} ms)")
         if "default_tolerance" in entry:
             d = entry["default_tolerance"]
             print(f"  rocksweep default (rtol 1e-10, atol 1e-12): error {d['error']:.2e} in {d['seconds'] * 1e3:.3f} ms")
         for lv in entry["levels"]:
             flag = "" if lv["measurable"] else "  [below 3x the reference floor: not measurable]"
-            print(f"  at {lv['level']:>17} ({lv['error']:.1e}): rocksweep {fmt(lv['rocksweep_seconds'], '.2e')} s "
+            print(f"  at {lv['level']:>18} ({lv['error']:.1e}): rocksweep {fmt(lv['rocksweep_seconds'], '.2e')} s "
                   f"({lv['rocksweep_how']}); speed-up vs scipy DOP853 {speed(lv, 'scipy_dop853')}, "
                   f"vs RK45 {speed(lv, 'scipy_rk45')}, vs paper {speed(lv, 'paper')}{flag}")
 

@@ -59,7 +59,8 @@ def test_kernel_throughput_quick_writes_parsable_results(tmp_path):
     payload = json.loads((tmp_path / "kernel_throughput_quick.json").read_text())
     for key in ("rhs_n2", "rhs_n4", "step_n2", "step_n4", "dense_n2", "dense_n4"):
         for costs in payload["raw_costs_seconds"].values():
-            assert 0.0 < costs[key] < 1e-4, (key, costs[key])
+            median, fastest = costs[key]
+            assert 0.0 < fastest <= median < 1e-4, (key, costs[key])
     assert set(payload["summary"]) == {f"{m} exponent {s}" for m in ("dop853", "paper") for s in ("on", "off")}
     for entry in payload["summary"].values():
         assert entry["cells_per_second"] > 0.0 and entry["overhead_vs_rhs"] > 0.0
