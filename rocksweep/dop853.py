@@ -48,13 +48,13 @@ def step(tau, y, h, side, par, n, K, y_new, y_stage, rtol, atol):
             for j in range(s):
                 acc += A[s, j] * K[j, i]
             y_stage[i] = y[i] + h * acc
-        rhs(tau + C[s] * h, y_stage, side, par, n, K[s])
+        rhs(tau + C[s] * h, y_stage, side, par, n, K, s)
     for i in range(n):
         acc = 0.0
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    rhs(tau + h, y_new, side, par, n, K[N_STAGES])
+    rhs(tau + h, y_new, side, par, n, K, N_STAGES)
     err5 = 0.0
     err3 = 0.0
     for i in range(2):
@@ -83,7 +83,8 @@ def step_factor(err_norm):
 
 @njit(cache=True)
 def dense_polynomials(tau, y, y_new, h, side, par, n, K, y_stage, poly):
-    """Build the dense output of the last step as monomials: poly[i, k] x^k for component i.
+    """Build the dense output of the last step as monomials: poly[i, k] x^k for component i < n
+    (``poly`` has one more row, used as workspace).
 
     Costs the three extra stages of DOP853's interpolant (K[13..15]); called only for steps
     that hold an event, a strobe time or a sample time.
@@ -94,8 +95,8 @@ def dense_polynomials(tau, y, y_new, h, side, par, n, K, y_stage, poly):
             for j in range(s):
                 acc += A[s, j] * K[j, i]
             y_stage[i] = y[i] + h * acc
-        rhs(tau + C[s] * h, y_stage, side, par, n, K[s])
-    F = np.empty(DEGREE)
+        rhs(tau + C[s] * h, y_stage, side, par, n, K, s)
+    F = poly[n]  # spare row used as workspace
     for i in range(n):
         dy = y_new[i] - y[i]
         F[0] = dy

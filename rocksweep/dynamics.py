@@ -15,6 +15,9 @@ from numba import njit
 
 I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, I_E = range(8)
 N_PAR = 8
+# auxiliary outputs of ``rhs`` after the n derivatives
+AUX_SIN_PHI, AUX_COS_PHI, AUX_HORIZONTAL, AUX_GRAVITY = range(4)
+N_AUX = 4
 
 
 @njit(cache=True)
@@ -44,23 +47,31 @@ def acceleration(tau, theta, side, par):
 
 
 @njit(cache=True)
-def rhs(tau, y, side, par, n, out):
-    """First-order system: y = (Theta, Theta'[, dTheta, dTheta']) -> out.
+def rhs(tau, y, side, par, n, out, row):
+    """First-order system: y = (Theta, Theta'[, dTheta, dTheta']) -> out[row].
 
     With ``n == 4`` the tangent dynamics dx' = J dx is appended, J = [[0, 1], [dTheta''/dTheta, 0]].
     The slope reuses the sine and cosine of the state equation, so the exponent costs a few
-    multiplications per stage.
+    multiplications per stage. Writing into a row of a 2-D array (not a view of it) spares a
+    reference count per stage. If ``out`` has N_AUX more columns, sin(phi), cos(phi) and the two
+    excitation terms are stored there (see ``forces_from_terms``).
     """
     horizontal, gravity = excitation(tau, par)
     psi = par[I_PSI]
     phi = psi * (1.0 - side * y[0])
     sin_phi = math.sin(phi)
     cos_phi = math.cos(phi)
-    out[0] = y[1]
-    out[1] = -horizontal * cos_phi - side * gravity * sin_phi / psi
+    out[row, 0] = y[1]
+    out[row, 1] = -horizontal * cos_phi - side * gravity * sin_phi / psi
     if n == 4:
-        out[2] = y[3]
-        out[3] = (gravity * cos_phi - side * psi * horizontal * sin_phi) * y[2]
+        out[row, 2] = y[3]
+        out[row, 3] = (gravity * cos_phi - side * psi * horizontal * sin_phi) * y[2]
+    if out.shape[1] >= n + N_AUX:
+        # kept for the contact forces at the step's end, which then cost no trigonometry
+        out[row, n + AUX_SIN_PHI] = sin_phi
+        out[row, n + AUX_COS_PHI] = cos_phi
+        out[row, n + AUX_HORIZONTAL] = horizontal
+        out[row, n + AUX_GRAVITY] = gravity
 
 
 @njit(cache=True)
@@ -69,8 +80,12 @@ def contact_forces(tau, theta, dtheta, side, par):
     horizontal, gravity = excitation(tau, par)
     psi = par[I_PSI]
     phi = psi * (1.0 - side * theta)
-    sin_phi = math.sin(phi)
-    cos_phi = math.cos(phi)
+    return forces_from_terms(math.sin(phi), math.cos(phi), horizontal, gravity, dtheta, side, psi)
+
+
+@njit(cache=True)
+def forces_from_terms(sin_phi, cos_phi, horizontal, gravity, dtheta, side, psi):
+    """``contact_forces`` from the terms ``rhs`` already computed at the same state."""
     w2 = psi * psi * dtheta * dtheta
     normal = (gravity * (1.0 - 0.75 * sin_phi * sin_phi)
               - 0.75 * side * psi * horizontal * sin_phi * cos_phi

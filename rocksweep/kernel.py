@@ -16,7 +16,8 @@ import numpy as np
 from numba import njit
 
 from rocksweep import dop853
-from rocksweep.dynamics import I_E, I_PSI, N_PAR, acceleration, contact_forces, rhs
+from rocksweep.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_E, I_PSI, N_AUX,
+                                acceleration, contact_forces, forces_from_terms, rhs)
 from rocksweep.rest import find_uplift, forcing_periods
 
 # --- what the block is doing when the cell ends
@@ -49,6 +50,8 @@ VELOCITY_FLOOR = 1e-9
 CHATTER_AMPLITUDE_PER_ATOL = 100.0
 # Strictest first-step fraction of a short excursion (its estimated duration 2|V|/|Theta''|).
 FIRST_STEP_FRACTION = 0.25
+# The tangent vector is renormalised when a component passes this size (or its inverse).
+TANGENT_RESCALE = 1e100
 # Batches for the standard error of the exponent.
 LYAPUNOV_BATCHES = 10
 # The paper's scheme: Ralston RK2 at a fixed step, cut by 10 at an impact until |Theta| <= tol.
@@ -191,10 +194,10 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     y = np.zeros(n)
     y_new = np.zeros(n)
     y_stage = np.zeros(n)
-    K = np.zeros((dop853.N_STAGES + 4, n))
-    poly = np.zeros((n, dop853.DEGREE + 1))
+    K = np.zeros((dop853.N_STAGES + 4, n + N_AUX))
+    poly = np.zeros((n + 1, dop853.DEGREE + 1))
     f_paper = np.zeros(n)
-    f_paper_new = np.zeros(n)
+    f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
 
     tau = 0.0
     at_rest = False
@@ -258,7 +261,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
         if tau >= t_end:
             break
         if need_rhs:
-            rhs(tau, y, side, par, n, K[0])
+            rhs(tau, y, side, par, n, K, 0)
             n_rhs += 1
             need_rhs = False
 
@@ -350,7 +353,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe,
                                        strobe_theta, strobe_dtheta)
         else:
-            rhs(tau_new, y_new, side, par, n, f_paper_new)
+            rhs(tau_new, y_new, side, par, n, f_paper_new, 0)
             n_rhs += 1
             if f1 <= 0.0:
                 if segment_start and h_try > PAPER_MIN_STEP:
@@ -375,16 +378,23 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             for k in range(n):
                 f_paper[k] = K[0, k]
             tau_stop = tau_new
-            i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new, tau_stop, t_eval, i_eval,
+            i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, t_eval, i_eval,
                                    theta_eval, dtheta_eval)
-            i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new, tau_stop, strobe_times,
+            i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, strobe_times,
                                      i_strobe, strobe_theta, strobe_dtheta)
         tau_stop = tau + x_stop * h_try if event != 0 else tau_new
         if method == METHOD_PAPER and event == 1:
             tau_stop = tau
 
         max_abs_theta = max(max_abs_theta, abs(theta_stop))
-        normal, friction = contact_forces(tau_stop, theta_stop, dtheta_stop, side, par)
+        if event != 0:
+            normal, friction = contact_forces(tau_stop, theta_stop, dtheta_stop, side, par)
+        else:
+            # the last stage was evaluated at this very state: reuse its trigonometry
+            terms = K[dop853.N_STAGES] if method == METHOD_DOP853 else f_paper_new[0]
+            normal, friction = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
+                                                 terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
+                                                 dtheta_stop, side, psi)
         force_extremes[0] = min(force_extremes[0], normal)
         if normal > 0.0:
             force_extremes[1] = max(force_extremes[1], abs(friction) / normal)
@@ -404,20 +414,23 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
 
         # --- tangent vector: renormalise, accumulate, sample at batch edges
         if n == 4:
-            norm = math.hypot(y_new[2], y_new[3])
-            if norm > 0.0:
-                log_growth += math.log(norm)
-                y_new[2] /= norm
-                y_new[3] /= norm
-                # the tangent is linear: its derivative, reused as the next step's first stage,
-                # scales with it
-                K[dop853.N_STAGES, 2] /= norm
-                K[dop853.N_STAGES, 3] /= norm
-                f_paper_new[2] /= norm
-                f_paper_new[3] /= norm
+            # The tangent is linear: it is rescaled only when it nears over- or underflow, and its
+            # log growth is read off at the batch edges.
+            size = max(abs(y_new[2]), abs(y_new[3]))
+            if size > TANGENT_RESCALE or size < 1.0 / TANGENT_RESCALE:
+                norm = math.hypot(y_new[2], y_new[3])
+                if norm > 0.0:
+                    log_growth += math.log(norm)
+                    y_new[2] /= norm
+                    y_new[3] /= norm
+                    # the derivative reused as the next step's first stage scales with it
+                    K[dop853.N_STAGES, 2] /= norm
+                    K[dop853.N_STAGES, 3] /= norm
+                    f_paper_new[0, 2] /= norm
+                    f_paper_new[0, 3] /= norm
             while i_batch <= LYAPUNOV_BATCHES and tau_stop >= batch_edges[i_batch]:
                 batch_t[i_batch] = tau_stop
-                batch_log[i_batch] = log_growth
+                batch_log[i_batch] = log_growth + math.log(math.hypot(y_new[2], y_new[3]))
                 i_batch += 1
 
         if event == 1:
@@ -486,7 +499,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 K[0, k] = K[dop853.N_STAGES, k]
         else:
             for k in range(n):
-                K[0, k] = f_paper_new[k]
+                K[0, k] = f_paper_new[0, k]
         segment_start = False
         h = h_next
         if last_step:
@@ -523,6 +536,6 @@ def _ralston_step(tau, y, h, side, par, n, K, y_new, y_stage):
     """Ralston's second-order Runge-Kutta step; K[0] holds f(tau, y)."""
     for i in range(n):
         y_stage[i] = y[i] + (2.0 / 3.0) * h * K[0, i]
-    rhs(tau + (2.0 / 3.0) * h, y_stage, side, par, n, K[1])
+    rhs(tau + (2.0 / 3.0) * h, y_stage, side, par, n, K, 1)
     for i in range(n):
         y_new[i] = y[i] + h * (0.25 * K[0, i] + 0.75 * K[1, i])
