@@ -91,8 +91,8 @@ CASES: tuple[Case, ...] = (
         theta0=0.0, dtheta0=0.0,
         horizon=2.0 * FORCING_PERIOD, quick_horizon=FORCING_PERIOD,
         why="every cycle the block lifts with a grazing excursion (max |Theta| ~ 1e-6, excursions "
-            "shorter than the paper's step 0.004) and chatters back to rest through ~290 impacts: the "
-            "impact times are the error; two forcing cycles",
+            "shorter than the paper's step 0.004) and chatters back to rest through ~190 impacts a cycle: the "
+            "impact times and the time at rest are the error; two forcing cycles",
     ),
     Case(
         name="free_rocking",

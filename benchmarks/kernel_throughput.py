@@ -42,7 +42,8 @@ from work_precision import _finite_json, machine  # noqa: E402
 
 import rocksweep  # noqa: E402
 from rocksweep import dop853  # noqa: E402
-from rocksweep.dynamics import I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_PAR, rhs  # noqa: E402
+from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
+                                N_PAR, rhs)
 
 T_END = 800.0
 WINDOW_FROM = 600.0
@@ -72,24 +73,24 @@ QUICK_RTOLS = [1e-6, 1e-10]
 @njit(cache=True)
 def _rhs_loop(par, n, count, side):
     y = np.zeros(n)
-    out = np.zeros(n)
+    out = np.zeros((1, n + N_AUX))  # the kernel's stage rows also carry the trigonometry (N_AUX)
     y[0], y[1] = 0.05, 0.3
     if n == 4:
         y[2], y[3] = 0.7, 0.7
     tau = 0.0
     acc = 0.0
     for _ in range(count):
-        rhs(tau, y, side, par, n, out)
+        rhs(tau, y, side, par, n, out, 0)
         # feed the result back, as Runge-Kutta stages are chained: no evaluation can be hoisted
-        y[0] = 0.05 + 1e-9 * out[1]
+        y[0] = 0.05 + 1e-9 * out[0, 1]
         tau += 1e-6
-        acc += out[1]
+        acc += out[0, 1]
     return acc
 
 
 @njit(cache=True)
 def _step_loop(par, n, count, h, side):
-    K = np.zeros((dop853.N_STAGES + 4, n))
+    K = np.zeros((dop853.N_STAGES + 4, n + N_AUX))
     y0 = np.zeros(n)
     y0[0], y0[1] = 0.05, 0.3
     if n == 4:
@@ -97,7 +98,7 @@ def _step_loop(par, n, count, h, side):
     y = y0.copy()
     y_new = np.zeros(n)
     y_stage = np.zeros(n)
-    rhs(0.0, y, side, par, n, K[0])
+    rhs(0.0, y, side, par, n, K, 0)
     tau = 0.0
     acc = 0.0
     for _ in range(count):
@@ -111,15 +112,15 @@ def _step_loop(par, n, count, h, side):
 
 @njit(cache=True)
 def _dense_loop(par, n, count, h, side):
-    K = np.zeros((dop853.N_STAGES + 4, n))
+    K = np.zeros((dop853.N_STAGES + 4, n + N_AUX))
     y = np.zeros(n)
     y[0], y[1] = 0.05, 0.3
     if n == 4:
         y[2], y[3] = 0.7, 0.7
     y_new = np.zeros(n)
     y_stage = np.zeros(n)
-    poly = np.zeros((n, dop853.DEGREE + 1))
-    rhs(0.0, y, side, par, n, K[0])
+    poly = np.zeros((n + 1, dop853.DEGREE + 1))  # one spare row: the kernel's workspace
+    rhs(0.0, y, side, par, n, K, 0)
     dop853.step(0.0, y, h, side, par, n, K, y_new, y_stage, 1e-10, 1e-12)
     acc = 0.0
     tau = 0.0

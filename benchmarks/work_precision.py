@@ -10,10 +10,12 @@ restart at every impact, ``_scipy_route``), and every contender is run at a rang
     rocksweep  method="paper"   Ralston RK2 at fixed steps 0.016 ... 0.004/64 (the paper's is 0.004)
     scipy      solve_ivp DOP853 and RK45 with terminal events and restarts, across rtol (atol = rtol/100)
 
-Error = max(|dTheta|, |dTheta'|) at the case's horizon, and max |d tau| over the impact times up to
-it, whichever is larger. Impacts are matched in order; a run that finds a different number of
-impacts than the reference (counting impacts faster than ``COUNTED_SPEED``) is marked as missing
-impacts and is not credited with any error level. Times are medians over repeats, numba warmed.
+Error = the largest of max(|dTheta|, |dTheta'|) at the case's horizon, max |d tau| over the impact
+times up to it, and |d tau| of the total time at rest. Each reference impact is paired with the
+run's nearest one within half the gap to its neighbours. A run that misses a reference impact
+(faster than ``COUNTED_SPEED``, and not inside a chattering tail that the run sums analytically by
+its own stated rule) or finds a spurious one is marked as such and is credited with no error
+level: a missed impact is an error, not a saving. Times are medians over repeats, numba warmed.
 
 Writes ``work_precision.csv``, ``work_precision.json`` and ``work_precision.png`` into ``--out``
 (default ``benchmarks/results``) and prints the speed ratios at equal error.
@@ -41,6 +43,7 @@ import _scipy_route  # noqa: E402
 from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
 
 import rocksweep  # noqa: E402
+from rocksweep.kernel import CHATTER_AMPLITUDE_PER_ATOL  # noqa: E402
 
 # Impacts slower than this (pre-impact |Theta'|) are the tail of a chattering sequence, within
 # ~1e-6 tau of its accumulation point; they are neither counted nor timed.
@@ -78,7 +81,11 @@ class Outcome:
     impact_times: np.ndarray
     impact_velocities: np.ndarray
     n_rhs: int
+    time_at_rest: float
     failed: str = ""
+    # a chattering tail whose excursions are below this (in Theta) may be summed analytically
+    # instead of listed impact by impact (rocksweep: CHATTER_AMPLITUDE_PER_ATOL x atol)
+    summed_amplitude: float = 0.0
 
 
 @dataclass
@@ -109,30 +116,56 @@ def median_time(run: Callable[[], Any], min_repeats: int, min_seconds: float = 0
     return statistics.median(times), result, len(times)
 
 
-def counted(times: np.ndarray, velocities: np.ndarray) -> np.ndarray:
-    return times[np.abs(velocities) > COUNTED_SPEED]
+def excursion_amplitudes(cell: _scipy_route.Cell, times: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    """Amplitude in Theta of the excursion that follows each impact, (e v)^2 / (2 min |Theta''(0)|),
+    while both sides pull the block back to the base; inf otherwise (no chattering there)."""
+    out = np.full(times.size, math.inf)
+    for k, (t, v) in enumerate(zip(times, velocities)):
+        new_side = -math.copysign(1.0, v)  # Theta' < 0 at the impact: the block lands on the left corner
+        a_new = new_side * cell.theta_ddot(t, 0.0, new_side)
+        a_old = -new_side * cell.theta_ddot(t, 0.0, -new_side)
+        if a_new < 0.0 and a_old < 0.0:
+            out[k] = (cell.e * v) ** 2 / (2.0 * min(-a_new, -a_old))
+    return out
 
 
-def measure(ref: Outcome, run: Outcome) -> dict[str, Any]:
-    """Error of ``run`` against ``ref``: state at the horizon, impact times, impacts missed/spurious."""
-    ref_t = counted(ref.impact_times, ref.impact_velocities)
-    run_t = counted(run.impact_times, run.impact_velocities)
-    n = min(ref_t.size, run_t.size)
-    impact_error = float(np.max(np.abs(ref_t[:n] - run_t[:n]))) if n else 0.0
+def counted(cell: _scipy_route.Cell, outcome: Outcome, summed_amplitude: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, velocities) of the impacts that count: faster than COUNTED_SPEED, and outside a
+    chattering tail that the run may sum analytically (excursions above 4 x its summed amplitude)."""
+    keep = np.abs(outcome.impact_velocities) > COUNTED_SPEED
+    if summed_amplitude > 0.0:
+        keep &= excursion_amplitudes(cell, outcome.impact_times, outcome.impact_velocities) > 4.0 * summed_amplitude
+    return outcome.impact_times[keep], outcome.impact_velocities[keep]
+
+
+def measure(cell: _scipy_route.Cell, ref: Outcome, run: Outcome) -> dict[str, Any]:
+    """Error of ``run`` against ``ref``: state at the horizon, impact times, time at rest, impacts.
+
+    The impacts that count (``counted``, with the run's own summed amplitude applied to both lists)
+    are compared in order; a different count, or a velocity of the wrong sign, is a missed or
+    spurious impact. The run's total time at rest checks the chattering tails it summed.
+    """
+    t_ref, v_ref = counted(cell, ref, run.summed_amplitude)
+    t_run, v_run = counted(cell, run, run.summed_amplitude)
+    n = min(t_ref.size, t_run.size)
+    impact_error = float(np.max(np.abs(t_ref[:n] - t_run[:n]))) if n else 0.0
+    wrong_sign = int(np.sum(np.sign(v_ref[:n]) != np.sign(v_run[:n])))
     state_error = max(abs(run.theta - ref.theta), abs(run.dtheta - ref.dtheta))
     if run.failed or not math.isfinite(state_error):
         state_error = math.inf
-    return dict(state_error=state_error, impact_time_error=impact_error,
-                error=max(state_error, impact_error), impacts_ref=int(ref_t.size), impacts_found=int(run_t.size),
-                impacts_missed=max(0, int(ref_t.size - run_t.size)),
-                impacts_spurious=max(0, int(run_t.size - ref_t.size)))
+    rest_error = float(abs(run.time_at_rest - ref.time_at_rest))
+    return dict(state_error=float(state_error), impact_time_error=impact_error, rest_time_error=rest_error,
+                error=max(state_error, impact_error, rest_error), impacts_ref=int(t_ref.size),
+                impacts_found=int(t_run.size), impacts_missed=max(0, int(t_ref.size - t_run.size)) + wrong_sign,
+                impacts_spurious=max(0, int(t_run.size - t_ref.size)))
 
 
 def scipy_outcome(case: Case, horizon: float, method: str, rtol: float, atol: float, **kwargs: Any) -> Outcome:
     cell = _scipy_route.Cell(psi=PAPER_PSI, **case.params)
     run = _scipy_route.integrate(cell, case.theta0, case.dtheta0, horizon, method=method, rtol=rtol,
                                  atol=atol, **kwargs)
-    return Outcome(run.theta, run.dtheta, run.impact_times, run.impact_velocities, run.n_rhs, run.failed)
+    at_rest = sum(end - start for start, end in run.rest_times)
+    return Outcome(run.theta, run.dtheta, run.impact_times, run.impact_velocities, run.n_rhs, at_rest, run.failed)
 
 
 def kernel_outcome(case: Case, horizon: float, method: str, rtol: float = 1e-10, atol: float = 1e-12,
@@ -141,7 +174,8 @@ def kernel_outcome(case: Case, horizon: float, method: str, rtol: float = 1e-10,
     r = rocksweep.simulate(**case.simulate_kwargs(), t_end=horizon, t_eval=[horizon], method=method, rtol=rtol,
                            atol=atol, paper_step=paper_step, max_steps=max_steps)
     failed = "" if r.status_code == 0 else r.status
-    return Outcome(float(r.theta[0]), float(r.dtheta[0]), r.impact_times, r.impact_velocities, r.n_rhs, failed)
+    return Outcome(float(r.theta[0]), float(r.dtheta[0]), r.impact_times, r.impact_velocities, r.n_rhs,
+                   r.time_at_rest, failed, summed_amplitude=CHATTER_AMPLITUDE_PER_ATOL * atol)
 
 
 def reference(case: Case, horizon: float) -> Reference:
@@ -156,15 +190,16 @@ def reference(case: Case, horizon: float) -> Reference:
     seconds = time.perf_counter() - start
     if tight.failed:
         raise RuntimeError(f"reference for case `{case.name}` failed: {tight.failed}")
+    cell = _scipy_route.Cell(psi=PAPER_PSI, **case.params)
     looser = scipy_outcome(case, horizon, "DOP853", 1e-13, 1e-15)
     capped = scipy_outcome(case, horizon, "DOP853", _scipy_route.TIGHTEST_RTOL, _scipy_route.TIGHTEST_ATOL,
                            max_step=FORCING_PERIOD / 40.0)
-    checks = {"rtol=1e-13": measure(tight, looser)["error"],
-              "max_step=T/40": measure(tight, capped)["error"]}
+    checks = {"rtol=1e-13": measure(cell, tight, looser)["error"],
+              "max_step=T/40": measure(cell, tight, capped)["error"]}
     if case.kind == "exact":
         theta, dtheta, times, velocities = exact_free_rocking(case, horizon)
-        exact = Outcome(theta, dtheta, np.array(times), np.array(velocities), 0)
-        checks["scipy reference vs exact"] = measure(exact, tight)["error"]
+        exact = Outcome(theta, dtheta, np.array(times), np.array(velocities), 0, 0.0)
+        checks["scipy reference vs exact"] = measure(cell, exact, tight)["error"]
         return Reference(exact, "exact (quadrature of the energy integral)", 0.0, seconds, checks)
     floor = max(checks.values())
     return Reference(tight, f"scipy DOP853 rtol={_scipy_route.TIGHTEST_RTOL:.3g} atol={_scipy_route.TIGHTEST_ATOL:g}",
@@ -449,13 +484,13 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 seconds, outcome, repeats = median_time(lambda: run(case, horizon), settings["scipy_repeats"],
                                                         single_above=settings["scipy_single_above"])
-            m = measure(ref.outcome, outcome)
+            m = measure(_scipy_route.Cell(psi=PAPER_PSI, **case.params), ref.outcome, outcome)
             row = dict(case=case.name, method=method, setting=label, value=value, horizon=horizon,
                        seconds=seconds, repeats=repeats, n_rhs=outcome.n_rhs, failed=outcome.failed, **m)
             row["impacts_ok"] = m["impacts_missed"] == 0 and m["impacts_spurious"] == 0 and not outcome.failed
             rows.append(row)
             print(f"  {method:17} {label:12} error {m['error']:.2e} (state {m['state_error']:.1e}, impacts "
-                  f"{m['impact_time_error']:.1e}) {seconds * 1e3:9.3f} ms  rhs {outcome.n_rhs:9d}  "
+                  f"{m['impact_time_error']:.1e}, rest {m['rest_time_error']:.1e}) {seconds * 1e3:9.3f} ms  rhs {outcome.n_rhs:9d}  "
                   f"impacts {m['impacts_found']}/{m['impacts_ref']}{'  ' + outcome.failed if outcome.failed else ''}",
                   flush=True)
 
@@ -465,6 +500,7 @@ def main(argv: list[str] | None = None) -> int:
     info["wall_seconds"] = time.perf_counter() - started
 
     fields = ["case", "method", "setting", "value", "horizon", "error", "state_error", "impact_time_error",
+              "rest_time_error",
               "seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found", "impacts_missed", "impacts_spurious",
               "impacts_ok", "failed"]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
@@ -474,8 +510,9 @@ def main(argv: list[str] | None = None) -> int:
             writer.writerow({k: row[k] for k in fields})
     payload = dict(
         mode="quick" if args.quick else "full", machine=info,
-        error_measure="max(|dTheta|, |dTheta'|) at the horizon and max |dtau| of impacts faster than "
-                      f"{COUNTED_SPEED:g}, matched in order",
+        error_measure="max of |dTheta|, |dTheta'| at the horizon, |dtau| of the impacts (faster than "
+                      f"{COUNTED_SPEED:g}, outside analytically summed chattering tails) and |dtau| of the "
+                      "total time at rest",
         cases={c.name: dict(label=c.label, kind=c.kind, params=c.params, theta0=c.theta0, dtheta0=c.dtheta0,
                             horizon=c.quick_horizon if args.quick else c.horizon, why=c.why,
                             reference=refs[c.name].source, reference_floor=refs[c.name].floor,

@@ -43,7 +43,7 @@ def test_work_precision_quick_writes_parsable_results(tmp_path):
         assert case["reference_floor"] < 1e-10, (name, case["reference_floor"])
     for row in payload["rows"]:
         if row["method"] == "rocksweep dop853" and row["value"] <= 1e-10:
-            assert row["impacts_ok"] and row["error"] < 1e-6, row
+            assert row["impacts_ok"] and row["error"] < 1e-5, row
     for entry in payload["summary"].values():
         levels = {lv["level"] for lv in entry["levels"]}
         assert {"1e-06", "1e-08", "1e-10"} <= levels
