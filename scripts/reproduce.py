@@ -1,0 +1,596 @@
+#!/usr/bin/env python
+"""Regenerate the figures and the numbers of REPRODUCTION.md (the paper's Figs. 2-21 and the atlases).
+
+    python scripts/reproduce.py figures [--quick] [--only fig03,fig18] [--mpi N]
+    python scripts/reproduce.py cells [--quick] [--only ...]   # response figures: label, exponent, checks
+    python scripts/reproduce.py sensitivity [--quick]           # Figs. 20-21: divergence time vs 1/exponent
+    python scripts/reproduce.py atlases [--quick]               # regime fractions, overturning boundary
+    python scripts/reproduce.py all [--quick]
+    python scripts/reproduce.py list                            # every figure and its command
+
+Each figure is one ``rocksweep`` command (printed by ``list`` and quoted in REPRODUCTION.md); this
+script runs those commands and copies their images, shrunk to about 90 dpi, into docs/figures/.
+With ``--quick`` every job runs on a grid 5x coarser per axis with transient 300 and window 100,
+every response cell to tau = 300, and the images go to out/quick/figures/ instead (docs/figures/
+keeps the full runs); use it to check that the pipeline works, not for conclusions.
+
+All quantities are normalised as in PHYSICS.md: Theta = theta/psi, tau = p t, Omega = omega/p,
+amplitudes A in units of psi g. Every run is from rest unless a theta0 is given; B/H = 1/4.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shlex
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+FIGURE_DIR = ROOT / "docs" / "figures"
+OUT_DIR = Path("out") / "repro"            # relative to ROOT: the commands quote it so
+QUICK_DIR = Path("out") / "quick"
+FIGURE_WIDTH_PX = 1100                    # response figures: 15 in wide at about 73 dpi
+MAP_WIDTH_PX = 760                        # maps and diagrams: about 95 dpi
+QUICK_COARSEN = 5                         # --quick: grid steps times this
+QUICK_TRANSIENT, QUICK_WINDOW = 300.0, 100.0
+OMEGA = 15.708
+# The convergence checks of `cells`: each changes one thing against the default run
+# (dop853, rtol 1e-10, atol 1e-12, transient 600, window 200).
+CHECK_TIGHT = dict(rtol=1e-12, atol=1e-14)
+CHECK_LONG = (1800.0, 200.0)               # transient, window
+PAPER_STEP = 0.004
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure of REPRODUCTION.md: how it is made and what the paper says of it."""
+
+    name: str
+    kind: str                      # "bifurcation" | "cell" | "atlas" | "sensitivity"
+    job: str = ""                  # jobs/*.toml for bifurcation and atlas figures
+    cell: dict[str, float] = field(default_factory=dict)   # rocksweep cell parameters
+    paper: str = ""                # the paper's stated result, in brief
+    alternatives: tuple[tuple[str, dict[str, float]], ...] = ()  # other readings of a caption
+
+    def png(self, quick: bool) -> Path:
+        return (QUICK_DIR / "figures" if quick else FIGURE_DIR.relative_to(ROOT)) / f"{self.name}.png"
+
+
+def _cell(A_h: float, A_v: float, e: float, **extra: float) -> dict[str, float]:
+    return dict(A_h=A_h, A_v=A_v, e=e, **extra)
+
+
+FIGURES: dict[str, Figure] = {f.name: f for f in [
+    Figure("fig02", "bifurcation", job="jobs/fig02.toml",
+           paper="e = 1, horizontal only: no stable periodic response, quasi-periodic / chaotic / overturning; "
+                 "amplitude < 0.1 for A_h < 3.8; overturning likely above A_h = 10"),
+    Figure("fig03", "cell", cell=_cell(2.0, 0.0, 1.0), paper="chaotic, exponent 1.5, |Theta| about 0.1"),
+    Figure("fig04", "cell", cell=_cell(3.0, 0.0, 1.0), paper="chaotic, exponent 0.95, |Theta| about 0.1"),
+    Figure("fig05", "cell", cell=_cell(3.3957, 0.0, 1.0), paper="chaotic, exponent 0.9; overturns (contrast with Fig. 6)"),
+    Figure("fig06", "cell", cell=_cell(3.3958, 0.0, 1.0),
+           paper="does not overturn; goes out to an outer trajectory and comes back"),
+    Figure("fig07", "cell", cell=_cell(3.959, 0.0, 1.0), paper="quasi-periodic, exponent 0"),
+    Figure("fig08", "bifurcation", job="jobs/fig08.toml",
+           paper="A_h = 2, e = 1: chaotic; overturning for A_v > 1.25"),
+    Figure("fig09", "bifurcation", job="jobs/fig09.toml",
+           paper="A_h = 3, e = 1: chaotic; overturning for A_v > 1.25"),
+    Figure("fig10", "cell", cell=_cell(2.0, 0.15, 1.0),
+           paper="caption A_v = 15; chaotic, four interconnected whirling domains, exponent 1.1",
+           alternatives=(("A_v = 1.5", _cell(2.0, 1.5, 1.0)),)),
+    Figure("fig11", "cell", cell=_cell(3.0, 0.35, 1.0),
+           paper="caption A_h = 2, A_v = 35, text A_h = 3, A_v = 0.35; chaotic, spreads over phase space "
+                 "(overturning), exponent 0.31",
+           alternatives=(("A_h = 2, A_v = 0.35", _cell(2.0, 0.35, 1.0)), ("A_h = 2, A_v = 3.5", _cell(2.0, 3.5, 1.0)))),
+    Figure("fig12", "bifurcation", job="jobs/fig12.toml",
+           paper="e = 0.912, horizontal only: all periodic, (1, 1) or (1, 3), no chaos or quasi-periodicity"),
+    Figure("fig13", "bifurcation", job="jobs/fig13.toml",
+           paper="A_h = 3: period doubling below A_v = 2.15, intermittency into chaos 2.15-2.6, "
+                 "chaos coexisting with periodic responses"),
+    Figure("fig14", "bifurcation", job="jobs/fig14.toml",
+           paper="A_h = 4: chaotic above A_v = 2.7; periodic, chaotic and overturning coexist"),
+    Figure("fig15", "cell", cell=_cell(3.0, 1.7, 0.912), paper="periodic, exponent 0"),
+    Figure("fig16", "cell", cell=_cell(4.0, 0.3, 0.912),
+           paper="long transient, then periodic (1, 2), two neighbouring fixed points; exponent 0"),
+    Figure("fig17", "cell", cell=_cell(4.0, 0.85, 0.912), paper="periodic, two separate fixed points; exponent 0"),
+    Figure("fig18", "cell", cell=_cell(3.0, 2.3, 0.912), paper="chaotic, six attraction domains, exponent 1.52"),
+    Figure("fig19", "cell", cell=_cell(4.0, 2.8, 0.912), paper="chaotic, more domains than Fig. 18, exponent 0.98"),
+    Figure("fig20", "cell", cell=_cell(4.0, 2.8, 0.912, theta0=4e-5),
+           paper="as Fig. 19 from Theta0 = 0.00004: differs after tau = 3, same attractor"),
+    Figure("fig21", "cell", cell=_cell(4.0, 2.8, 0.912, theta0=1e-5),
+           paper="as Fig. 19 from Theta0 = 0.00001 (text: 0.0001): differs after tau = 3, same attractor"),
+    Figure("sensitivity", "sensitivity", cell=_cell(4.0, 2.8, 0.912),
+           paper="nearby initial conditions diverge (Figs. 20-21)"),
+    Figure("atlas_ah_av_e1", "atlas", job="jobs/atlas_ah_av_e1.toml"),
+    Figure("atlas_ah_av_e0912", "atlas", job="jobs/atlas_ah_av_e0912.toml"),
+    Figure("atlas_ah_omega", "atlas", job="jobs/atlas_ah_omega.toml"),
+]}
+
+
+# --- commands ----------------------------------------------------------------------------------------
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+def cell_command(figure: Figure, quick: bool = False, png: Path | None = None) -> list[str]:
+    """The ``rocksweep cell`` command of a response figure (Omega_h = Omega_v = 15.708)."""
+    argv = ["rocksweep", "cell"]
+    for key, value in figure.cell.items():
+        argv += [f"--{key}", _number(value)]
+    if quick:
+        argv += ["--t-end", _number(QUICK_TRANSIENT)]
+    argv += ["--lyapunov", "--plot", str(png if png is not None else _raw_png(figure, quick))]
+    return argv
+
+
+def _raw_png(figure: Figure, quick: bool) -> Path:
+    return (QUICK_DIR if quick else OUT_DIR) / f"{figure.name}.png"
+
+
+def _atlas_path(figure: Figure, quick: bool) -> Path:
+    return (QUICK_DIR if quick else OUT_DIR) / f"{figure.name}.nc"
+
+
+def run_command(figure: Figure, quick: bool, mpi: int) -> list[str]:
+    """``rocksweep run`` of a job figure (under mpiexec with --mpi N > 1)."""
+    job = _quick_job(figure) if quick else Path(figure.job)
+    argv = ["rocksweep", "run", str(job), "--out", str(_atlas_path(figure, quick))]
+    if mpi > 1:
+        argv = ["mpiexec", "-n", str(mpi), "python", "-m", "mpi4py", "-m"] + argv
+    return argv
+
+
+def plot_command(figure: Figure, quick: bool) -> list[str]:
+    return ["rocksweep", "plot", str(_atlas_path(figure, quick)), "--out", str(_raw_png(figure, quick))]
+
+
+def commands(figure: Figure, quick: bool = False, mpi: int = 1) -> list[list[str]]:
+    """Every command that makes ``figure``'s raw image (before it is shrunk into docs/figures)."""
+    if figure.kind == "cell":
+        return [cell_command(figure, quick)]
+    if figure.kind in ("bifurcation", "atlas"):
+        return [run_command(figure, quick, mpi), plot_command(figure, quick)]
+    if figure.kind == "sensitivity":
+        argv = ["python", "scripts/reproduce.py", "sensitivity"]
+        return [argv + (["--quick"] if quick else [])]
+    raise ValueError(f"unknown figure kind {figure.kind!r} of {figure.name}")
+
+
+def _quick_job(figure: Figure) -> Path:
+    """A coarse, short copy of the figure's job under out/quick/jobs/ (written when first asked for)."""
+    from rocksweep.jobspec import dumps_toml
+
+    document = tomllib.loads((ROOT / figure.job).read_text(encoding="utf-8"))
+    for axis in document["grid"].values():
+        if isinstance(axis, dict) and "step" in axis:
+            axis["step"] = axis["step"] * QUICK_COARSEN
+    document["settings"] = {**document.get("settings", {}), "transient": QUICK_TRANSIENT, "window": QUICK_WINDOW}
+    if document["output"].get("strobe_points"):
+        document["output"]["strobe_points"] = int(QUICK_WINDOW * OMEGA / (2 * math.pi)) + 1
+    document["name"] = f"{document['name']}_quick"
+    document["output"]["path"] = str(_atlas_path(figure, True))
+    path = QUICK_DIR / "jobs" / f"{figure.name}.toml"
+    (ROOT / path).parent.mkdir(parents=True, exist_ok=True)
+    (ROOT / path).write_text(dumps_toml(document), encoding="utf-8")
+    return path
+
+
+def _resolve(argv: list[str]) -> list[str]:
+    """The documented command with `rocksweep`, `python` and `mpiexec` taken from this interpreter's
+    environment, so that the script works without an activated venv."""
+    bin_dir = Path(sys.executable).parent
+    out: list[str] = []
+    for word in argv:
+        if word == "rocksweep" and not out[-1:] == ["-m"]:
+            out += [sys.executable, "-m", "rocksweep"]
+        elif word == "python":
+            out.append(sys.executable)
+        elif word == "mpiexec" and (bin_dir / "mpiexec").exists():
+            out.append(str(bin_dir / "mpiexec"))
+        else:
+            out.append(word)
+    return out
+
+
+def _run(argv: list[str]) -> None:
+    print("$", shlex.join(argv), flush=True)
+    started = time.monotonic()
+    subprocess.run(_resolve(argv), cwd=ROOT, check=True)
+    print(f"  ({time.monotonic() - started:.1f} s)", flush=True)
+
+
+def shrink(source: Path, target: Path, width: int) -> int:
+    """Resample ``source`` to ``width`` pixels wide, 128 colours, into ``target``; returns its bytes."""
+    from PIL import Image
+
+    image = Image.open(source).convert("RGB")
+    if image.width > width:
+        image = image.resize((width, round(image.height * width / image.width)), Image.LANCZOS)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    image.quantize(colors=128, method=Image.Quantize.MEDIANCUT).save(target, optimize=True)
+    return target.stat().st_size
+
+
+def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
+    for argv in commands(figure, quick, mpi):
+        _run(argv)
+    width = FIGURE_WIDTH_PX if figure.kind == "cell" else MAP_WIDTH_PX
+    size = shrink(ROOT / _raw_png(figure, quick), ROOT / figure.png(quick), width)
+    print(f"  -> {figure.png(quick)} ({size / 1024:.0f} kB)", flush=True)
+    if figure.kind == "atlas":
+        raw = _raw_png(figure, quick).with_name(f"{figure.name}_reading.png")
+        reading_map(_atlas_path(figure, quick), raw)
+        target = figure.png(quick).with_name(f"{figure.name}_reading.png")
+        size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
+        print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
+
+
+# --- numbers: the response figures ----------------------------------------------------------------
+
+def _settings(transient: float = 600.0, window: float = 200.0) -> Any:
+    from rocksweep.classify import ClassifySettings
+
+    return ClassifySettings(transient=transient, window=window)
+
+
+def _label(c: Any) -> str:
+    """regime [period, mode] lambda +- stderr, or where it left the model."""
+    if c.regime == "periodic":
+        text = f"periodic P{c.period} {c.mode or '(impacts ' + str(c.impacts_per_period) + ')'}"
+    elif c.regime in ("invalid", "overturned"):
+        when = f", first |Theta|>1 at {c.t_unstable:.0f}" if math.isfinite(c.t_unstable) else ", never |Theta|>1"
+        return f"{c.regime}{when}"
+    else:
+        text = c.regime
+        if math.isfinite(c.zero_one_K):
+            text += f" K={c.zero_one_K:.2f}"
+    if math.isfinite(c.lyapunov):
+        text += f", {c.lyapunov:+.3f} ± {c.lyapunov_stderr:.3f}"
+    return text
+
+
+def classify_figure(params: dict[str, float], quick: bool, **extra: Any) -> Any:
+    from rocksweep.classify import classify_cell
+
+    transient, window = extra.pop("window", (QUICK_TRANSIENT, QUICK_WINDOW) if quick else (600.0, 200.0))
+    return classify_cell(settings=_settings(transient, window), Omega=OMEGA, **params, **extra)
+
+
+def cells_table(names: list[str], quick: bool) -> None:
+    """Markdown table: each response figure at the default settings and under the three checks."""
+    print("| fig | parameters | ours (rtol 1e-10, 600-800) | max abs Theta | min N/mg | rtol 1e-12 "
+          f"| window {CHECK_LONG[0]:g}-{sum(CHECK_LONG):g} | paper scheme, h = {PAPER_STEP:g} |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name in names:
+        figure = FIGURES[name]
+        variants = [("", figure.cell)] + list(figure.alternatives)
+        for alt, params in variants:
+            started = time.monotonic()
+            base = classify_figure(params, quick)
+            tight = classify_figure(params, quick, **CHECK_TIGHT)
+            long_window = classify_figure(params, quick, window=CHECK_LONG if not quick else (600.0, 100.0))
+            paper = classify_figure(params, quick, method="paper", paper_step=PAPER_STEP)
+            described = ", ".join(f"{k}={_number(v)}" for k, v in params.items())
+            print(f"| {name[3:]}{' (' + alt + ')' if alt else ''} | {described} | {_label(base)} "
+                  f"| {base.max_abs_theta:.3g} | {base.min_normal_force:.3f} | {_label(tight)} "
+                  f"| {_label(long_window)} | {_label(paper)} |", flush=True)
+            print(f"<!-- {name} {alt}: {time.monotonic() - started:.1f} s -->", flush=True)
+
+
+# --- numbers: sensitivity to initial conditions (Figs. 20-21) -------------------------------------
+
+def _history(params: dict[str, float], t_end: float, samples: int, **extra: Any) -> tuple[np.ndarray, np.ndarray]:
+    from rocksweep import simulate
+
+    t = np.linspace(0.0, t_end, samples)
+    r = simulate(Omega=OMEGA, t_end=t_end, t_eval=t, **params, **extra)
+    return t, r.theta
+
+
+def divergence_time(t: np.ndarray, a: np.ndarray, b: np.ndarray, threshold: float) -> float:
+    """First tau at which |a - b| exceeds ``threshold`` (NaN if never, or where either is undefined)."""
+    gap = np.abs(a - b)
+    over = np.flatnonzero(~(gap <= threshold))   # NaN (left the model) counts as diverged
+    return float(t[over[0]]) if over.size else math.nan
+
+
+def sensitivity(quick: bool, plot: bool = True) -> None:
+    """Two experiments on the cell of Figs. 19-21 (A_h = 4, A_v = 2.8, e = 0.912).
+
+    (1) From the paper's initial tilts (Theta0 = 0, 1e-5, 4e-5, 1e-4, and a ball of 8 tilts of
+        size 1e-5 around 0): when |Delta Theta| first exceeds 0.01 and 0.1.
+    (2) On the attractor: the state at tau = 600 (after the transient), perturbed in Theta by
+        delta0 = 1e-10 ... 1e-4, restarted with the excitation phase of tau = 600; divergence time
+        to |Delta Theta| > 0.1 against the prediction ln(0.1 / delta0) / lambda, lambda the largest
+        exponent over 600-800.
+    """
+    from rocksweep import simulate
+
+    params = dict(FIGURES["sensitivity"].cell)
+    horizon = 150.0 if quick else 300.0
+    samples = int(horizon * 200) + 1
+    t, reference = _history(params, horizon, samples)
+    print("(1) from rest and from the paper's tilts; divergence from Theta0 = 0:")
+    print("| Theta0 | tau at abs(dTheta) > 0.01 | tau at abs(dTheta) > 0.1 |")
+    print("| --- | --- | --- |")
+    rng = np.random.default_rng(20)
+    ball = rng.uniform(-1e-5, 1e-5, 4 if quick else 8)
+    tilts = [1e-5, 4e-5, 1e-4] + sorted(ball.tolist())
+    histories = {}
+    for theta0 in tilts:
+        _, theta = _history({**params, "theta0": theta0}, horizon, samples)
+        histories[theta0] = theta
+        print(f"| {theta0:.3g} | {divergence_time(t, reference, theta, 0.01):.2f} "
+              f"| {divergence_time(t, reference, theta, 0.1):.2f} |")
+    start = 300.0 if quick else 600.0
+    window = 100.0 if quick else 200.0
+    restarts = [start + 20.0 * k for k in range(3 if quick else 6)]
+    ref = simulate(Omega=OMEGA, t_end=start + window, t_eval=np.array(restarts), lyapunov=True,
+                   lyapunov_from=start, **params)
+    lam, err = ref.lyapunov, ref.lyapunov_stderr
+    print(f"\n(2) on the attractor: restarts from the states at tau = {restarts[0]:g}, {restarts[1]:g}, ..., "
+          f"{restarts[-1]:g}, Theta perturbed by delta0; largest exponent over {start:g}-{start + window:g}: "
+          f"{lam:.4f} ± {err:.4f} per tau (1/lambda = {1 / lam:.3f} tau)")
+    print("| delta0 | divergence time to abs(dTheta) > 0.1, mean ± sd over restarts (tau) | ln(0.1/delta0)/lambda (tau) |")
+    print("| --- | --- | --- |")
+    span = 120.0
+    ts = np.linspace(0.0, span, int(span * 200) + 1)
+    deltas = [1e-12, 1e-10, 1e-8, 1e-6, 1e-4]
+    growth: dict[float, np.ndarray] = {}
+    xs, ys = [], []
+    times = {d: [] for d in deltas}
+    for k, tau0 in enumerate(restarts):
+        theta_s, dtheta_s = float(ref.theta[k]), float(ref.dtheta[k])
+        phase = (OMEGA * tau0) % (2 * math.pi)
+        restart = dict(params, Phi_h=phase, Phi_v=phase, dtheta0=dtheta_s)
+        base = simulate(Omega=OMEGA, t_end=span, t_eval=ts, **{**restart, "theta0": theta_s})
+        for delta0 in deltas:
+            other = simulate(Omega=OMEGA, t_end=span, t_eval=ts, **{**restart, "theta0": theta_s + delta0})
+            if k == 0:
+                growth[delta0] = np.abs(other.theta - base.theta)
+            td = divergence_time(ts, base.theta, other.theta, 0.1)
+            times[delta0].append(td)
+            if math.isfinite(td):
+                xs.append(math.log(0.1 / delta0))
+                ys.append(td)
+    for delta0 in deltas:
+        values = np.array(times[delta0])
+        tp = math.log(0.1 / delta0) / lam if lam > 0 else math.nan
+        print(f"| {delta0:.0e} | {np.nanmean(values):.2f} ± {np.nanstd(values):.2f} | {tp:.2f} |")
+    if len(xs) >= 3:
+        (slope, _), cov = np.polyfit(xs, ys, 1, cov=True)
+        print(f"fit: divergence time = a + b ln(0.1/delta0), b = {slope:.3f} ± {math.sqrt(cov[0, 0]):.3f} tau "
+              f"over {len(xs)} runs; 1/lambda = {1 / lam:.3f} ± {err / lam ** 2:.3f} tau")
+    if plot:
+        _plot_sensitivity(t, reference, histories, ts, growth, lam, quick)
+
+
+def _plot_sensitivity(t, reference, histories, ts, growth, lam, quick: bool) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.0))
+    shown = t <= 20.0
+    a.plot(t[shown], reference[shown], color="k", lw=0.8, label=r"$\Theta_0 = 0$")
+    for theta0, colour in zip((1e-5, 4e-5, 1e-4), ("tab:blue", "tab:orange", "tab:red")):
+        a.plot(t[shown], histories[theta0][shown], color=colour, lw=0.6, label=rf"$\Theta_0$ = {theta0:g}")
+    a.set_xlabel(r"$\tau$")
+    a.set_ylabel(r"$\Theta$")
+    a.set_title("(a) from rest and from the paper's tilts")
+    a.legend(fontsize="small", loc="upper left")
+    for delta0, g in growth.items():
+        positive = g > 0
+        b.semilogy(ts[positive], g[positive], lw=0.6, label=rf"$\delta_0$ = {delta0:.0e}")
+        if lam > 0:
+            b.semilogy(ts, delta0 * np.exp(lam * ts), color="grey", lw=0.5, ls=":")
+    b.axhline(0.1, color="k", lw=0.5, ls="--")
+    b.set_ylim(1e-13, 1.0)
+    b.set_xlim(0.0, 60.0)
+    b.set_xlabel(r"$\tau$ after the restart at $\tau = 600$")
+    b.set_ylabel(r"$|\Delta\Theta|$")
+    b.set_title(rf"(b) on the attractor; dotted: $\delta_0 e^{{\lambda\tau}}$, $\lambda$ = {lam:.3f}")
+    b.legend(fontsize="small", loc="lower right")
+    fig.suptitle(r"$A_h$ = 4, $A_v$ = 2.8, e = 0.912, $\Omega_h = \Omega_v$ = 15.708")
+    fig.tight_layout()
+    raw = ROOT / _raw_png(FIGURES["sensitivity"], quick)
+    raw.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(raw, dpi=100)
+    plt.close(fig)
+    print(f"figure: {raw.relative_to(ROOT)}")
+
+
+# --- numbers: the atlases ---------------------------------------------------------------------------
+
+FELL = "fell (over the pivot, then lifted off)"
+
+
+def reading(ds: Any) -> np.ndarray:
+    """Regime names per cell, with ``invalid`` split by t_unstable: a block that passed |Theta| > 1
+    before its normal force reached zero fell over (it lifts off while falling, before it lies
+    flat), one that never did lifted off while rocking."""
+    from rocksweep.regimes import REGIME_NAMES
+
+    names = np.vectorize(REGIME_NAMES.get)(ds["regime"].values.astype(int)).astype(object)
+    invalid = names == "invalid"
+    went_over = np.isfinite(ds["t_unstable"].values)
+    names[invalid & went_over] = FELL
+    names[invalid & ~went_over] = "lifted off while rocking"
+    return names
+
+
+def atlas_fractions(path: Path) -> None:
+    from rocksweep.atlas import open_atlas
+
+    ds = open_atlas(ROOT / path)
+    try:
+        names = reading(ds)
+        total = names.size
+        done = int(np.count_nonzero(names != "not_computed"))
+        print(f"\n{path}: {done} of {total} cells computed, axes "
+              + " x ".join(f"{d} ({ds[d].size}: {float(ds[d][0]):g}..{float(ds[d][-1]):g})" for d in ds["regime"].dims))
+        print("| reading | cells | fraction |")
+        print("| --- | --- | --- |")
+        values, counts = np.unique(names[names != "not_computed"], return_counts=True)
+        for value, count in sorted(zip(values, counts), key=lambda vc: -vc[1]):
+            print(f"| {value} | {count} | {count / max(done, 1):.3f} |")
+        periods = ds["period"].values[names == "periodic"]
+        if periods.size:
+            p, n = np.unique(periods, return_counts=True)
+            top = sorted(zip(p, n), key=lambda pn: -pn[1])[:6]
+            print("periodic cells by period: " + ", ".join(f"P{int(a)}: {b}" for a, b in top))
+        _boundary(ds, names)
+    finally:
+        ds.close()
+
+
+def _boundary(ds: Any, names: np.ndarray) -> None:
+    """Along the second axis: the largest A_h at rest (against the uplift threshold), the smallest A_h
+    at which the block falls (overturned, or invalid after |Theta| > 1), and the smallest A_h above
+    which every cell falls or lifts off."""
+    dims = ds["regime"].dims
+    if "A_h" not in dims or len(dims) != 2:
+        return
+    other = dims[1] if dims[0] == "A_h" else dims[0]
+    grid = names if dims[0] == "A_h" else names.T          # (A_h, other)
+    falls = (grid == "overturned") | (grid == FELL)
+    leaves = falls | (grid == "lifted off while rocking")
+    A_h = ds["A_h"].values
+    values = ds[other].values
+    psi = float(ds["psi"]) if "psi" in ds.coords else math.atan(0.25)
+    rows = []
+    for j, value in enumerate(values):
+        if (grid[:, j] == "not_computed").any():
+            continue
+        rest = A_h[grid[:, j] == "rest"]
+        first = A_h[np.argmax(falls[:, j])] if falls[:, j].any() else math.nan
+        stays = np.flatnonzero(~leaves[:, j])
+        every = math.nan if stays.size and stays[-1] == A_h.size - 1 else A_h[stays[-1] + 1 if stays.size else 0]
+        A_v = value if other == "A_v" else 0.0
+        uplift = (1 - psi * A_v) * math.tan(psi) / psi
+        rows.append((value, rest.max() if rest.size else math.nan, uplift, first, every))
+    if not rows:
+        return
+    pick = np.unique(np.linspace(0, len(rows) - 1, min(len(rows), 11)).round().astype(int))
+    print(f"boundaries along {other}:")
+    print(f"| {other} | largest A_h at rest | uplift threshold (1 - psi A_v) tan(psi)/psi "
+          "| first A_h that falls | every cell falls or lifts off above A_h |")
+    print("| --- | --- | --- | --- | --- |")
+    for i in pick:
+        value, rest, uplift, first, every = rows[i]
+        print(f"| {value:g} | {rest:g} | {uplift:.3f} | {first:g} | {every:g} |")
+
+
+READING_COLOURS = {"rest": "#f2f2f2", "periodic": "#2166ac", "quasi_periodic": "#4dac26", "chaotic": "#d7301f",
+                   "undecided": "#f1a340", "overturned": "#000000", FELL: "#7b3294",
+                   "lifted off while rocking": "#c2a5cf", "failed": "#e7298a", "not_computed": "#dddddd"}
+
+
+def reading_map(path: Path, out: Path) -> None:
+    """The atlas's regimes with ``invalid`` split into fell / lifted off, and the uplift line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from rocksweep.atlas import open_atlas
+
+    ds = open_atlas(ROOT / path)
+    try:
+        names = reading(ds)
+        x, y = ds["regime"].dims
+        keys = list(READING_COLOURS)
+        codes = np.vectorize(keys.index)(names).T          # (y, x)
+        fig, ax = plt.subplots(figsize=(8.6, 5.0))
+        ax.pcolormesh(ds[x].values, ds[y].values, codes, cmap=ListedColormap(list(READING_COLOURS.values())),
+                      vmin=-0.5, vmax=len(keys) - 0.5, shading="nearest")
+        psi = float(ds["psi"]) if "psi" in ds.coords else math.atan(0.25)
+        if (x, y) == ("A_h", "A_v"):
+            A_v = ds["A_v"].values
+            ax.plot((1 - psi * A_v) * math.tan(psi) / psi, A_v, color="k", lw=0.8, ls="--",
+                    label="uplift threshold")
+        elif x == "A_h":
+            ax.axvline(math.tan(psi) / psi, color="k", lw=0.8, ls="--", label="uplift threshold")
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        present = [k for k in keys if (names == k).any()]
+        handles = [Patch(facecolor=READING_COLOURS[k], edgecolor="#777777", label=k) for k in present]
+        ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize="small",
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        note = ", ".join(f"{k} = {float(ds[k]):g}" for k in ("e", "Omega", "A_v") if k in ds.coords and ds[k].ndim == 0)
+        ax.set_title(f"{ds.attrs.get('rocksweep_job_name', path.stem)}: {note}; invalid split by t_unstable",
+                     fontsize="small")
+        fig.tight_layout()
+        (ROOT / out).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(ROOT / out, dpi=90)
+        plt.close(fig)
+    finally:
+        ds.close()
+
+
+def atlases(quick: bool) -> None:
+    for name in ("fig02", "fig12", "atlas_ah_av_e1", "atlas_ah_av_e0912", "atlas_ah_omega"):
+        path = _atlas_path(FIGURES[name], quick)
+        if (ROOT / path).exists():
+            atlas_fractions(path)
+        else:
+            print(f"\n{path}: not computed (run `python scripts/reproduce.py figures --only {name}`)")
+
+
+# --- command line --------------------------------------------------------------------------------------
+
+def _selected(only: str | None, kinds: tuple[str, ...]) -> list[str]:
+    names = [n for n, f in FIGURES.items() if f.kind in kinds]
+    if only is None:
+        return names
+    wanted = [w.strip() for w in only.split(",") if w.strip()]
+    unknown = [w for w in wanted if w not in FIGURES]
+    if unknown:
+        raise SystemExit(f"reproduce.py: unknown figure {unknown[0]!r}; known: {', '.join(FIGURES)}")
+    return [w for w in wanted if FIGURES[w].kind in kinds]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="reproduce.py", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="\n".join(__doc__.splitlines()[1:]))
+    parser.add_argument("what", choices=("figures", "cells", "sensitivity", "atlases", "all", "list"))
+    parser.add_argument("--quick", action="store_true", help="coarse grids, short runs, images to out/quick/")
+    parser.add_argument("--only", default=None, help="comma-separated figure names (fig02, ..., atlas_ah_omega)")
+    parser.add_argument("--mpi", type=int, default=1, help="ranks for the job figures (mpiexec -n N; 1: serial)")
+    args = parser.parse_args(argv)
+    os.chdir(ROOT)
+    if args.what == "list":
+        for figure in FIGURES.values():
+            print(f"{figure.name}:")
+            for command in commands(figure, mpi=args.mpi):
+                print("   ", shlex.join(command))
+        return 0
+    if args.what in ("figures", "all"):
+        for name in _selected(args.only, ("bifurcation", "cell", "atlas")):
+            make_figure(FIGURES[name], args.quick, args.mpi)
+    if args.what in ("cells", "all"):
+        cells_table(_selected(args.only, ("cell",)), args.quick)
+    if args.what in ("sensitivity", "all") or (args.what == "figures" and "sensitivity" in _selected(args.only, ("sensitivity",))):
+        sensitivity(args.quick)
+        figure = FIGURES["sensitivity"]
+        size = shrink(ROOT / _raw_png(figure, args.quick), ROOT / figure.png(args.quick), FIGURE_WIDTH_PX)
+        print(f"  -> {figure.png(args.quick)} ({size / 1024:.0f} kB)")
+    if args.what in ("atlases", "all"):
+        atlases(args.quick)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
