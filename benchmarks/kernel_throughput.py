@@ -132,11 +132,10 @@ def _dense_loop(par, n, count, h, side):
 
 
 def parameter_vector(cell: dict[str, Any]) -> np.ndarray:
-    par = np.empty(N_PAR)
-    par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = cell["A_h"], cell["A_v"], cell["e"], PAPER_PSI
-    par[I_OMEGA_H] = par[I_OMEGA_V] = cell["Omega"]
-    par[I_PHI_H] = par[I_PHI_V] = 0.0
-    return par
+    from rocksweep.simulate import parameter_vector
+
+    return parameter_vector(cell["A_h"], cell["A_v"], cell["e"], cell["Omega"], cell["Omega"], 0.0, 0.0,
+                            PAPER_PSI)
 
 
 def per_call(loop: Callable[..., float], args: tuple, count: int, repeats: int) -> tuple[float, float]:

@@ -13,8 +13,8 @@ import math
 
 from numba import njit
 
-I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, I_E = range(8)
-N_PAR = 8
+I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, I_E, I_IN_PHASE = range(9)
+N_PAR = 9  # I_IN_PHASE: 1.0 when Omega_v = Omega_h and Phi_v = Phi_h (one sine serves both)
 # auxiliary outputs of ``rhs`` after the n derivatives
 AUX_SIN_PHI, AUX_COS_PHI, AUX_HORIZONTAL, AUX_GRAVITY = range(4)
 N_AUX = 4
@@ -25,11 +25,15 @@ def excitation(tau, par):
     """Return (A_h sin(Omega_h tau + Phi_h), 1 + A_v psi sin(Omega_v tau + Phi_v)).
 
     The first is the horizontal base acceleration in units of psi g, the second the effective
-    gravity (1 + a_v/g). A zero amplitude costs no sine: a cell pays only for the terms it has.
+    gravity (1 + a_v/g). A zero amplitude costs no sine, and in-phase excitation at one frequency
+    (the paper's) costs one: a cell pays only for the terms it has.
     """
     a_h = par[I_A_H]
-    horizontal = a_h * math.sin(par[I_OMEGA_H] * tau + par[I_PHI_H]) if a_h != 0.0 else 0.0
     a_v = par[I_A_V]
+    if par[I_IN_PHASE] != 0.0:
+        wave = math.sin(par[I_OMEGA_H] * tau + par[I_PHI_H])
+        return a_h * wave, 1.0 + a_v * par[I_PSI] * wave
+    horizontal = a_h * math.sin(par[I_OMEGA_H] * tau + par[I_PHI_H]) if a_h != 0.0 else 0.0
     if a_v != 0.0:
         gravity = 1.0 + a_v * par[I_PSI] * math.sin(par[I_OMEGA_V] * tau + par[I_PHI_V])
     else:

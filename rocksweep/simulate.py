@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from rocksweep import kernel
-from rocksweep.dynamics import N_PAR, I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
+from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
+                                N_PAR)
 from rocksweep.model import housner_restitution
 
 METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
@@ -105,6 +106,17 @@ def _strobe_times(Omega: float, Phi: float, start: float, t_end: float) -> np.nd
     return times[(times >= start - 1e-12) & (times <= t_end)]
 
 
+def parameter_vector(A_h: float, A_v: float, e: float, Omega: float, Omega_v: float, Phi_h: float,
+                     Phi_v: float, psi: float) -> np.ndarray:
+    """The kernel's parameter vector (layout: the ``I_*`` indices of ``rocksweep.dynamics``)."""
+    par = np.zeros(N_PAR)
+    par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = A_h, A_v, e, psi
+    par[I_OMEGA_H], par[I_OMEGA_V], par[I_PHI_H], par[I_PHI_V] = Omega, Omega_v, Phi_h, Phi_v
+    both = A_h != 0.0 and A_v != 0.0
+    par[I_IN_PHASE] = 1.0 if both and Omega_v == Omega and Phi_v == Phi_h else 0.0
+    return par
+
+
 def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega: float = 15.708,
              t_end: float = 800.0, Omega_v: float | None = None, Phi_h: float = 0.0, Phi_v: float = 0.0,
              psi: float = PAPER_PSI, theta0: float = 0.0, dtheta0: float = 0.0, t_eval: Any = None,
@@ -191,9 +203,7 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     if lyapunov and not 0.0 <= lyapunov_from < t_end:
         raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
 
-    par = np.empty(N_PAR)
-    par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = A_h, A_v, e, psi
-    par[I_OMEGA_H], par[I_OMEGA_V], par[I_PHI_H], par[I_PHI_V] = Omega, Omega_v, Phi_h, Phi_v
+    par = parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi)
     parameters = dict(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
                       psi=psi, theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol,
                       method=method, overturn_angle=overturn_angle, paper_step=paper_step)
