@@ -3,6 +3,7 @@
 
     python scripts/reproduce.py figures [--quick] [--only fig03,fig18] [--mpi N]
     python scripts/reproduce.py cells [--quick] [--only ...]   # response figures: label, exponent, checks
+    python scripts/reproduce.py fig18 [--quick]                 # Fig. 18: transient chaos vs tolerance
     python scripts/reproduce.py sensitivity [--quick]           # Figs. 20-21: divergence time vs 1/exponent
     python scripts/reproduce.py atlases [--quick]               # regime fractions, overturning boundary
     python scripts/reproduce.py all [--quick]
@@ -47,6 +48,10 @@ OMEGA = 15.708
 CHECK_TIGHT = dict(rtol=1e-12, atol=1e-14)
 CHECK_LONG = (1800.0, 200.0)               # transient, window
 PAPER_STEP = 0.004
+# The paper's fixed-step scheme places impacts only to within its step-cutting tolerance: its strobe
+# points of a converged periodic orbit jitter by about 2e-6 (Figs. 15-17), above the default
+# period_tol of 1e-8, so its column is classified with this looser tolerance.
+PAPER_PERIOD_TOL = 1e-5
 
 
 @dataclass(frozen=True)
@@ -71,7 +76,8 @@ def _cell(A_h: float, A_v: float, e: float, **extra: float) -> dict[str, float]:
 FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig02", "bifurcation", job="jobs/fig02.toml",
            paper="e = 1, horizontal only: no stable periodic response, quasi-periodic / chaotic / overturning; "
-                 "amplitude < 0.1 for A_h < 3.8; overturning likely above A_h = 10"),
+                 "amplitude < 0.1 for A_h < 3.8; overturning likely above A_h = 10",
+           alternatives=tuple((f"A_h = {a:g}", _cell(a, 0.0, 1.0)) for a in (4.85, 6.5, 9.0))),
     Figure("fig03", "cell", cell=_cell(2.0, 0.0, 1.0), paper="chaotic, exponent 1.5, |Theta| about 0.1"),
     Figure("fig04", "cell", cell=_cell(3.0, 0.0, 1.0), paper="chaotic, exponent 0.95, |Theta| about 0.1"),
     Figure("fig05", "cell", cell=_cell(3.3957, 0.0, 1.0), paper="chaotic, exponent 0.9; overturns (contrast with Fig. 6)"),
@@ -79,7 +85,8 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
            paper="does not overturn; goes out to an outer trajectory and comes back"),
     Figure("fig07", "cell", cell=_cell(3.959, 0.0, 1.0), paper="quasi-periodic, exponent 0"),
     Figure("fig08", "bifurcation", job="jobs/fig08.toml",
-           paper="A_h = 2, e = 1: chaotic; overturning for A_v > 1.25"),
+           paper="A_h = 2, e = 1: chaotic; overturning for A_v > 1.25",
+           alternatives=tuple((f"A_v = {a:g}", _cell(2.0, a, 1.0)) for a in (0.44, 2.5))),
     Figure("fig09", "bifurcation", job="jobs/fig09.toml",
            paper="A_h = 3, e = 1: chaotic; overturning for A_v > 1.25"),
     Figure("fig10", "cell", cell=_cell(2.0, 0.15, 1.0),
@@ -95,7 +102,8 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
            paper="A_h = 3: period doubling below A_v = 2.15, intermittency into chaos 2.15-2.6, "
                  "chaos coexisting with periodic responses"),
     Figure("fig14", "bifurcation", job="jobs/fig14.toml",
-           paper="A_h = 4: chaotic above A_v = 2.7; periodic, chaotic and overturning coexist"),
+           paper="A_h = 4: chaotic above A_v = 2.7; periodic, chaotic and overturning coexist",
+           alternatives=(("A_v = 2.9", _cell(4.0, 2.9, 0.912)),)),
     Figure("fig15", "cell", cell=_cell(3.0, 1.7, 0.912), paper="periodic, exponent 0"),
     Figure("fig16", "cell", cell=_cell(4.0, 0.3, 0.912),
            paper="long transient, then periodic (1, 2), two neighbouring fixed points; exponent 0"),
@@ -164,10 +172,9 @@ def commands(figure: Figure, quick: bool = False, mpi: int = 1) -> list[list[str
     raise ValueError(f"unknown figure kind {figure.kind!r} of {figure.name}")
 
 
-def _quick_job(figure: Figure) -> Path:
-    """A coarse, short copy of the figure's job under out/quick/jobs/ (written when first asked for)."""
-    from rocksweep.jobspec import dumps_toml
-
+def quick_document(figure: Figure) -> dict[str, Any]:
+    """The figure's job document made coarse and short for --quick (grid steps x QUICK_COARSEN,
+    transient QUICK_TRANSIENT, window QUICK_WINDOW, atlas under out/quick/)."""
     document = tomllib.loads((ROOT / figure.job).read_text(encoding="utf-8"))
     for axis in document["grid"].values():
         if isinstance(axis, dict) and "step" in axis:
@@ -177,9 +184,16 @@ def _quick_job(figure: Figure) -> Path:
         document["output"]["strobe_points"] = int(QUICK_WINDOW * OMEGA / (2 * math.pi)) + 1
     document["name"] = f"{document['name']}_quick"
     document["output"]["path"] = str(_atlas_path(figure, True))
+    return document
+
+
+def _quick_job(figure: Figure) -> Path:
+    """``quick_document`` written to out/quick/jobs/NAME.toml; returns its path (relative to ROOT)."""
+    from rocksweep.jobspec import dumps_toml
+
     path = QUICK_DIR / "jobs" / f"{figure.name}.toml"
     (ROOT / path).parent.mkdir(parents=True, exist_ok=True)
-    (ROOT / path).write_text(dumps_toml(document), encoding="utf-8")
+    (ROOT / path).write_text(dumps_toml(quick_document(figure)), encoding="utf-8")
     return path
 
 
@@ -235,10 +249,10 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
 
 # --- numbers: the response figures ----------------------------------------------------------------
 
-def _settings(transient: float = 600.0, window: float = 200.0) -> Any:
+def _settings(transient: float = 600.0, window: float = 200.0, **more: Any) -> Any:
     from rocksweep.classify import ClassifySettings
 
-    return ClassifySettings(transient=transient, window=window)
+    return ClassifySettings(transient=transient, window=window, **more)
 
 
 def _label(c: Any) -> str:
@@ -246,7 +260,7 @@ def _label(c: Any) -> str:
     if c.regime == "periodic":
         text = f"periodic P{c.period} {c.mode or '(impacts ' + str(c.impacts_per_period) + ')'}"
     elif c.regime in ("invalid", "overturned"):
-        when = f", first |Theta|>1 at {c.t_unstable:.0f}" if math.isfinite(c.t_unstable) else ", never |Theta|>1"
+        when = f", over the pivot at tau {c.t_unstable:.0f}" if math.isfinite(c.t_unstable) else ", never over the pivot"
         return f"{c.regime}{when}"
     else:
         text = c.regime
@@ -254,24 +268,25 @@ def _label(c: Any) -> str:
             text += f" K={c.zero_one_K:.2f}"
     if math.isfinite(c.lyapunov):
         text += f", {c.lyapunov:+.3f} ± {c.lyapunov_stderr:.3f}"
-    return text
+    return text.replace("|", "\\|")
 
 
 def classify_figure(params: dict[str, float], quick: bool, **extra: Any) -> Any:
     from rocksweep.classify import classify_cell
 
     transient, window = extra.pop("window", (QUICK_TRANSIENT, QUICK_WINDOW) if quick else (600.0, 200.0))
-    return classify_cell(settings=_settings(transient, window), Omega=OMEGA, **params, **extra)
+    more = {"period_tol": PAPER_PERIOD_TOL} if extra.get("method") == "paper" else {}
+    return classify_cell(settings=_settings(transient, window, **more), Omega=OMEGA, **params, **extra)
 
 
 def cells_table(names: list[str], quick: bool) -> None:
     """Markdown table: each response figure at the default settings and under the three checks."""
     print("| fig | parameters | ours (rtol 1e-10, 600-800) | max abs Theta | min N/mg | rtol 1e-12 "
-          f"| window {CHECK_LONG[0]:g}-{sum(CHECK_LONG):g} | paper scheme, h = {PAPER_STEP:g} |")
+          f"| window {CHECK_LONG[0]:g}-{sum(CHECK_LONG):g} | paper scheme, h = {PAPER_STEP:g}, period_tol {PAPER_PERIOD_TOL:g} |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in names:
         figure = FIGURES[name]
-        variants = [("", figure.cell)] + list(figure.alternatives)
+        variants = ([("", figure.cell)] if figure.cell else []) + list(figure.alternatives)
         for alt, params in variants:
             started = time.monotonic()
             base = classify_figure(params, quick)
@@ -283,6 +298,32 @@ def cells_table(names: list[str], quick: bool) -> None:
                   f"| {base.max_abs_theta:.3g} | {base.min_normal_force:.3f} | {_label(tight)} "
                   f"| {_label(long_window)} | {_label(paper)} |", flush=True)
             print(f"<!-- {name} {alt}: {time.monotonic() - started:.1f} s -->", flush=True)
+
+
+def fig18_transient(quick: bool) -> None:
+    """Fig. 18's cell (A_h = 3, A_v = 2.3, e = 0.912) under several tolerances and the paper's scheme at
+    three steps: the label over 600-800 and over 1800-2000, and the tau after which the strobe
+    points repeat every 8 cycles to within 1e-3 (the end of the chaotic transient)."""
+    from rocksweep import simulate
+
+    params = dict(FIGURES["fig18"].cell)
+    t_long = 1000.0 if quick else 2000.0
+    windows = [(600.0, 200.0), (t_long - 200.0, 200.0)]
+    print("| integration | label, window 600-800 | label, window "
+          f"{windows[1][0]:g}-{t_long:g} | final period P: residual < 1e-3 from tau | P residual at the end |")
+    print("| --- | --- | --- | --- | --- |")
+    tolerances = ((1e-9, 1e-11), (1e-10, 1e-12), (1e-11, 1e-13), (1e-12, 1e-14), (1e-13, 1e-15))
+    runs = [(f"dop853 rtol {rtol:g}, atol {atol:g}", dict(rtol=rtol, atol=atol)) for rtol, atol in tolerances]
+    runs += [(f"paper scheme h = {h:g}", dict(method="paper", paper_step=h)) for h in (0.004, 0.002, 0.001)]
+    for label, extra in runs:
+        cells = [classify_figure(params, quick, window=w, **extra) for w in windows]
+        r = simulate(Omega=OMEGA, t_end=t_long, strobe_from=0.0, **params, **extra)
+        period = cells[1].period or 8
+        gap = np.abs(r.strobe_theta[period:] - r.strobe_theta[:-period])
+        late = np.flatnonzero(~(gap < 1e-3))
+        settled = r.strobe_times[late[-1] + period] if late.size else 0.0
+        print(f"| {label} | {_label(cells[0])} | {_label(cells[1])} | {settled:.0f} | {np.max(gap[-100:]):.1e} |",
+              flush=True)
 
 
 # --- numbers: sensitivity to initial conditions (Figs. 20-21) -------------------------------------
@@ -305,8 +346,9 @@ def divergence_time(t: np.ndarray, a: np.ndarray, b: np.ndarray, threshold: floa
 def sensitivity(quick: bool, plot: bool = True) -> None:
     """Two experiments on the cell of Figs. 19-21 (A_h = 4, A_v = 2.8, e = 0.912).
 
-    (1) From the paper's initial tilts (Theta0 = 0, 1e-5, 4e-5, 1e-4, and a ball of 8 tilts of
-        size 1e-5 around 0): when |Delta Theta| first exceeds 0.01 and 0.1.
+    (1) From the paper's initial tilts (Theta0 = 0, 1e-5, 4e-5, 1e-4; 1e-5/psi and 4e-5/psi, the
+        tilts read in rad; and a ball of 8 tilts within 1e-5 of 0): when |Delta Theta| from the
+        run at Theta0 = 0 first exceeds 0.01 and 0.1.
     (2) On the attractor: the state at tau = 600 (after the transient), perturbed in Theta by
         delta0 = 1e-10 ... 1e-4, restarted with the excitation phase of tau = 600; divergence time
         to |Delta Theta| > 0.1 against the prediction ln(0.1 / delta0) / lambda, lambda the largest
@@ -323,7 +365,9 @@ def sensitivity(quick: bool, plot: bool = True) -> None:
     print("| --- | --- | --- |")
     rng = np.random.default_rng(20)
     ball = rng.uniform(-1e-5, 1e-5, 4 if quick else 8)
-    tilts = [1e-5, 4e-5, 1e-4] + sorted(ball.tolist())
+    psi = math.atan(0.25)
+    # The paper's tilts read as Theta0 (normalised, our choice), then as theta0 in rad (Theta0 = theta0/psi).
+    tilts = [1e-5, 4e-5, 1e-4, 1e-5 / psi, 4e-5 / psi] + sorted(ball.tolist())
     histories = {}
     for theta0 in tilts:
         _, theta = _history({**params, "theta0": theta0}, horizon, samples)
@@ -443,14 +487,48 @@ def atlas_fractions(path: Path) -> None:
         values, counts = np.unique(names[names != "not_computed"], return_counts=True)
         for value, count in sorted(zip(values, counts), key=lambda vc: -vc[1]):
             print(f"| {value} | {count} | {count / max(done, 1):.3f} |")
+        rocking = np.isin(names, ("periodic", "quasi_periodic", "chaotic", "undecided"))
+        if rocking.any():
+            shares = ", ".join(f"{k} {np.count_nonzero(names == k) / rocking.sum():.3f}"
+                               for k in ("chaotic", "periodic", "quasi_periodic", "undecided"))
+            print(f"of the {int(rocking.sum())} cells that rock through the window: {shares}")
         periods = ds["period"].values[names == "periodic"]
         if periods.size:
             p, n = np.unique(periods, return_counts=True)
             top = sorted(zip(p, n), key=lambda pn: -pn[1])[:6]
             print("periodic cells by period: " + ", ".join(f"P{int(a)}: {b}" for a, b in top))
+        if len(ds["regime"].dims) == 1:
+            _runs(ds, names)
         _boundary(ds, names)
     finally:
         ds.close()
+
+
+SHORT = {FELL: "fell", "lifted off while rocking": "lifted off", "quasi_periodic": "quasi-periodic"}
+
+
+def _runs(ds: Any, names: np.ndarray) -> None:
+    """A 1-axis atlas as runs of equal readings (periodic ones with their period and mode), and where
+    the strobe amplitude first exceeds 0.1."""
+    axis = ds["regime"].dims[0]
+    x = ds[axis].values
+    labels = []
+    for i, name in enumerate(names):
+        if name == "periodic":
+            period, impacts = int(ds["period"][i]), int(ds["impacts_per_period"][i])
+            labels.append(f"P{period} ({impacts // 2}, {period})" if impacts % 2 == 0 else f"P{period}")
+        else:
+            labels.append(SHORT.get(name, name))
+    runs, start = [], 0
+    for i in range(1, len(labels) + 1):
+        if i == len(labels) or labels[i] != labels[start]:
+            span = f"{x[start]:g}" if i - 1 == start else f"{x[start]:g}-{x[i - 1]:g}"
+            runs.append(f"{span} {labels[start]}")
+            start = i
+    print(f"along {axis}: " + "; ".join(runs))
+    big = np.flatnonzero(ds["max_abs_theta"].values > 0.1)
+    if big.size:
+        print(f"max abs Theta first exceeds 0.1 at {axis} = {x[big[0]]:g}")
 
 
 def _boundary(ds: Any, names: np.ndarray) -> None:
@@ -480,6 +558,10 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
         rows.append((value, rest.max() if rest.size else math.nan, uplift, first, every))
     if not rows:
         return
+    gaps = [uplift - rest for _, rest, uplift, _, _ in rows if math.isfinite(rest)]
+    if gaps:
+        print(f"uplift threshold minus largest A_h at rest, over all {len(gaps)} rows: "
+              f"{min(gaps):.3f} to {max(gaps):.3f}")
     pick = np.unique(np.linspace(0, len(rows) - 1, min(len(rows), 11)).round().astype(int))
     print(f"boundaries along {other}:")
     print(f"| {other} | largest A_h at rest | uplift threshold (1 - psi A_v) tan(psi)/psi "
@@ -540,7 +622,7 @@ def reading_map(path: Path, out: Path) -> None:
 
 
 def atlases(quick: bool) -> None:
-    for name in ("fig02", "fig12", "atlas_ah_av_e1", "atlas_ah_av_e0912", "atlas_ah_omega"):
+    for name in ("fig02", "fig08", "fig09", "fig12", "fig13", "fig14", "atlas_ah_av_e1", "atlas_ah_av_e0912", "atlas_ah_omega"):
         path = _atlas_path(FIGURES[name], quick)
         if (ROOT / path).exists():
             atlas_fractions(path)
@@ -565,7 +647,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="reproduce.py", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog="\n".join(__doc__.splitlines()[1:]))
-    parser.add_argument("what", choices=("figures", "cells", "sensitivity", "atlases", "all", "list"))
+    parser.add_argument("what", choices=("figures", "cells", "fig18", "sensitivity", "atlases", "all", "list"))
     parser.add_argument("--quick", action="store_true", help="coarse grids, short runs, images to out/quick/")
     parser.add_argument("--only", default=None, help="comma-separated figure names (fig02, ..., atlas_ah_omega)")
     parser.add_argument("--mpi", type=int, default=1, help="ranks for the job figures (mpiexec -n N; 1: serial)")
@@ -581,7 +663,10 @@ def main(argv: list[str] | None = None) -> int:
         for name in _selected(args.only, ("bifurcation", "cell", "atlas")):
             make_figure(FIGURES[name], args.quick, args.mpi)
     if args.what in ("cells", "all"):
-        cells_table(_selected(args.only, ("cell",)), args.quick)
+        names = [n for n in _selected(args.only, ("cell", "bifurcation")) if FIGURES[n].kind == "cell" or FIGURES[n].alternatives]
+        cells_table(names, args.quick)
+    if args.what in ("fig18", "all"):
+        fig18_transient(args.quick)
     if args.what in ("sensitivity", "all") or (args.what == "figures" and "sensitivity" in _selected(args.only, ("sensitivity",))):
         sensitivity(args.quick)
         figure = FIGURES["sensitivity"]
