@@ -4,6 +4,7 @@
     python scripts/reproduce.py figures [--quick] [--only fig03,fig18] [--mpi N]
     python scripts/reproduce.py cells [--quick] [--only ...]   # response figures: label, exponent, checks
     python scripts/reproduce.py fig18 [--quick]                 # Fig. 18: transient chaos vs tolerance
+    python scripts/reproduce.py twotrajectory [--quick]         # the paper's kind of exponent, both schemes
     python scripts/reproduce.py sensitivity [--quick]           # Figs. 20-21: divergence time vs 1/exponent
     python scripts/reproduce.py atlases [--quick]               # regime fractions, overturning boundary
     python scripts/reproduce.py all [--quick]
@@ -324,6 +325,55 @@ def fig18_transient(quick: bool) -> None:
         settled = r.strobe_times[late[-1] + period] if late.size else 0.0
         print(f"| {label} | {_label(cells[0])} | {_label(cells[1])} | {settled:.0f} | {np.max(gap[-100:]):.1e} |",
               flush=True)
+
+
+def two_trajectory(params: dict[str, float], d0: float, start: float, window: float, **extra: Any) -> float:
+    """The largest exponent (per tau) by the two-trajectory method: a copy of the trajectory
+    displaced by ``d0`` (Euclidean, in (Theta, Theta')), both advanced one forcing period, the
+    log of their separation over d0 summed, the copy put back at distance d0 along the
+    separation; from ``start`` for ``window``. ``extra`` goes to simulate (method, paper_step, rtol).
+    NaN if either trajectory leaves the model."""
+    from rocksweep import simulate
+
+    period = 2 * math.pi / OMEGA
+    ref = simulate(Omega=OMEGA, t_end=start, t_eval=np.array([start]), **params, **extra)
+    a = np.array([ref.theta[0], ref.dtheta[0]])
+    b = a + np.array([d0, 0.0])
+    base = {k: v for k, v in params.items() if k not in ("theta0", "dtheta0")}
+    total, steps = 0.0, int(round(window / period))
+    for k in range(steps):
+        phase = (OMEGA * (start + k * period)) % (2 * math.pi)
+        ends = []
+        for state in (a, b):
+            r = simulate(Omega=OMEGA, t_end=period, t_eval=np.array([period]), theta0=float(state[0]),
+                         dtheta0=float(state[1]), Phi_h=phase, Phi_v=phase, **base, **extra)
+            if r.state in ("invalid", "overturned"):
+                return math.nan
+            ends.append(np.array([r.theta[0], r.dtheta[0]]))
+        a, b = ends
+        gap = float(np.hypot(*(b - a)))
+        if gap == 0.0:
+            return -math.inf
+        total += math.log(gap / d0)
+        b = a + (b - a) * (d0 / gap)
+    return total / (steps * period)
+
+
+def two_trajectory_table(quick: bool) -> None:
+    """The paper's kind of exponent: two trajectories d0 apart, renormalised every forcing period,
+    over 600-800, on our integrator and on the paper's scheme, for a (1, 1) orbit (Fig. 16), the
+    period-8 cell (Fig. 18) and a chaotic cell (Fig. 19); beside the tangent-dynamics exponent."""
+    start, window = (300.0, 50.0) if quick else (600.0, 200.0)
+    d0s = (1e-4, 1e-6, 1e-8)
+    print("| fig | tangent exponent (dop853) | integration | " + " | ".join(f"d0 = {d:.0e}" for d in d0s) + " |")
+    print("| --- | --- | --- | " + " | ".join("---" for _ in d0s) + " |")
+    for name in ("fig16", "fig18", "fig19"):
+        params = dict(FIGURES[name].cell)
+        tangent = classify_figure(params, quick)
+        for label, extra in (("dop853 rtol 1e-10", {}), ("paper scheme h = 0.004", dict(method="paper", paper_step=PAPER_STEP))):
+            values = [two_trajectory(params, d0, start, window, **extra) for d0 in d0s]
+            print(f"| {name[3:]} | {tangent.lyapunov:+.3f} ± {tangent.lyapunov_stderr:.3f} | {label} | "
+                  + " | ".join(f"{v:+.3f}" for v in values) + " |", flush=True)
 
 
 # --- numbers: sensitivity to initial conditions (Figs. 20-21) -------------------------------------
@@ -647,7 +697,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="reproduce.py", description=__doc__.splitlines()[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog="\n".join(__doc__.splitlines()[1:]))
-    parser.add_argument("what", choices=("figures", "cells", "fig18", "sensitivity", "atlases", "all", "list"))
+    parser.add_argument("what", choices=("figures", "cells", "fig18", "twotrajectory", "sensitivity", "atlases", "all",
+                                         "list"))
     parser.add_argument("--quick", action="store_true", help="coarse grids, short runs, images to out/quick/")
     parser.add_argument("--only", default=None, help="comma-separated figure names (fig02, ..., atlas_ah_omega)")
     parser.add_argument("--mpi", type=int, default=1, help="ranks for the job figures (mpiexec -n N; 1: serial)")
@@ -667,6 +718,8 @@ def main(argv: list[str] | None = None) -> int:
         cells_table(names, args.quick)
     if args.what in ("fig18", "all"):
         fig18_transient(args.quick)
+    if args.what in ("twotrajectory", "all"):
+        two_trajectory_table(args.quick)
     if args.what in ("sensitivity", "all") or (args.what == "figures" and "sensitivity" in _selected(args.only, ("sensitivity",))):
         sensitivity(args.quick)
         figure = FIGURES["sensitivity"]
