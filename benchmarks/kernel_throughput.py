@@ -279,7 +279,8 @@ def sensitivity_table(rtols: list[float]) -> dict[str, Any]:
     scipy_cell = _scipy_route.Cell(A_h=cell["A_h"], A_v=cell["A_v"], e=cell["e"], Omega=cell["Omega"], psi=PAPER_PSI)
     ref = _scipy_route.integrate(scipy_cell, cell["theta0"], cell["dtheta0"], T_END, t_eval=probe.strobe_times)
     rows.append(dict(method="scipy DOP853 (reference)", setting=_scipy_route.TIGHTEST_RTOL,
-                     impacts=int(ref.impact_times.size), strobe_period=strobe_period(ref.samples[:, 0], ref.samples[:, 1])))
+                     impacts=int(ref.impact_times.size),
+                     strobe_period=strobe_period(ref.samples[:, 0], ref.samples[:, 1])))
     for row in rows:
         print(f"  {row['method']:24} {row['setting']:<9.3g} impacts in [0, 800] {row['impacts']:5d}  "
               f"strobe period in 600-800: {row['strobe_period']}")
@@ -329,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
     info["load_average_end"] = machine()["load_average"]
     info["wall_seconds"] = time.perf_counter() - started
     payload = dict(mode="quick" if args.quick else "full", machine=info, t_end=T_END, window_from=WINDOW_FROM,
-                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs, raw_costs_are="(median, fastest) per call", rows=rows, summary=summary,
+                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs,
+                   raw_costs_are="(median, fastest) per call", rows=rows, summary=summary,
                    tolerance_table=tolerances, sensitivity_table=sensitivity)
     with open(args.out / f"{stem}.json", "w") as f:
         json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
@@ -350,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
               f"(fastest x{s['overhead_vs_rhs_best']:.2f}) vs n_rhs x rhs"
               + (f", x{s['overhead_vs_steps']:.2f} (x{s['overhead_vs_steps_best']:.2f}) vs steps + dense"
                  if s["overhead_vs_steps"] else ""))
-    print(f"wrote {args.out / stem}.{{json,csv}} in {info['wall_seconds']:.0f} s; load average "
+    print(f"wrote {args.out / stem}.{{json,csv}} in {info['wall_seconds']:.0f} s at commit {info['commit']}; "
+          "load average "
           f"{info['load_average']} -> {info['load_average_end']}")
     return 0
 

@@ -98,10 +98,10 @@ class Reference:
 
 
 def median_time(run: Callable[[], Any], min_repeats: int, min_seconds: float = 0.0,
-                single_above: float = math.inf) -> tuple[float, Any, int]:
-    """Median wall time of ``run()`` over at least ``min_repeats`` calls and ``min_seconds`` total.
-
-    A first call slower than ``single_above`` seconds is not repeated.
+                single_above: float = math.inf) -> tuple[float, Any, int, float]:
+    """(median wall time, last result, repeats, fastest time) of ``run()`` over at least
+    ``min_repeats`` calls and ``min_seconds`` total. A first call slower than ``single_above``
+    seconds is not repeated.
     """
     times: list[float] = []
     result = None
@@ -113,7 +113,7 @@ def median_time(run: Callable[[], Any], min_repeats: int, min_seconds: float = 0
             break
         if len(times) >= min_repeats and sum(times) >= min_seconds:
             break
-    return statistics.median(times), result, len(times)
+    return statistics.median(times), result, len(times), min(times)
 
 
 def excursion_amplitudes(cell: _scipy_route.Cell, times: np.ndarray, velocities: np.ndarray) -> np.ndarray:
@@ -351,11 +351,22 @@ def machine() -> dict[str, Any]:
             model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), "")
     except OSError:
         pass
+    import subprocess
+
     import numba
     import scipy
+    try:
+        root = Path(__file__).resolve().parent.parent
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=root, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "rocksweep"], capture_output=True, text=True,
+                               cwd=root, timeout=10).stdout.strip()
+        commit = commit + ("+modified rocksweep/" if dirty else "") if commit else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        commit = "unknown"
     return dict(cpu=model or platform.processor(), cores=os.cpu_count(), python=platform.python_version(),
                 numpy=np.__version__, scipy=scipy.__version__, numba=numba.__version__,
-                rocksweep=rocksweep.__version__, load_average=list(os.getloadavg()))
+                rocksweep=rocksweep.__version__, commit=commit, load_average=list(os.getloadavg()))
 
 
 def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> None:
@@ -372,16 +383,18 @@ def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> 
     for ax, name in zip(axes.flat, names):
         mine = [r for r in rows if r["case"] == name]
         for method, (color, marker, line) in styles.items():
-            pts = sorted((r["seconds"], r["error"], r["impacts_ok"]) for r in mine
-                         if r["method"] == method and math.isfinite(r["error"]) and r["error"] > 0)
-            ok = [(s, e) for s, e, good in pts if good]
-            bad = [(s, e) for s, e, good in pts if not good]
+            # in the order of the sweep (loosest setting first), so that timing noise shows as noise
+            pts = sorted(((r["value"], r["seconds"], r["error"], r["impacts_ok"]) for r in mine
+                          if r["method"] == method and math.isfinite(r["error"]) and r["error"] > 0), reverse=True)
+            ok = [(s, e) for _, s, e, good in pts if good]
+            bad = [(s, e) for _, s, e, good in pts if not good]
             if ok:
                 ax.plot(*zip(*ok), color=color, marker=marker, linestyle=line or "none", ms=5, label=method)
             if bad:
                 ax.plot(*zip(*bad), color=color, marker=marker, linestyle="none", ms=7, mfc="none",
                         label=f"{method}: impacts missed")
-        failed = [f"{r['method'].replace('rocksweep ', '')} {r['setting']}" for r in mine if not math.isfinite(r["error"])]
+        failed = [f"{r['method'].replace('rocksweep ', '')} {r['setting']}" for r in mine
+                  if not math.isfinite(r["error"])]
         if failed:
             ax.text(0.02, 0.02, "not drawn (no result): " + "; ".join(failed), transform=ax.transAxes, fontsize=6,
                     va="bottom", wrap=True)
@@ -435,7 +448,8 @@ def print_summary(summary: dict[str, Any]) -> None:
                   f"({b['seconds'] * 1e3:.2f} ms)")
         if "default_tolerance" in entry:
             d = entry["default_tolerance"]
-            print(f"  rocksweep default (rtol 1e-10, atol 1e-12): error {d['error']:.2e} in {d['seconds'] * 1e3:.3f} ms")
+            print(f"  rocksweep default (rtol 1e-10, atol 1e-12): error {d['error']:.2e} in "
+                  f"{d['seconds'] * 1e3:.3f} ms")
         for lv in entry["levels"]:
             flag = "" if lv["measurable"] else "  [below 3x the reference floor: not measurable]"
             print(f"  at {lv['level']:>18} ({lv['error']:.1e}): rocksweep {fmt(lv['rocksweep_seconds'], '.2e')} s "
@@ -479,18 +493,22 @@ def main(argv: list[str] | None = None) -> int:
               f"floor {ref.floor:.1e} {ref.checks}", flush=True)
         for method, label, value, run, kind in contenders(settings):
             if kind == "kernel":
-                seconds, outcome, repeats = median_time(lambda: run(case, horizon), settings["kernel_min_repeats"],
-                                                        settings["kernel_min_seconds"])
+                seconds, outcome, repeats, fastest = median_time(lambda: run(case, horizon),
+                                                                 settings["kernel_min_repeats"],
+                                                                 settings["kernel_min_seconds"])
             else:
-                seconds, outcome, repeats = median_time(lambda: run(case, horizon), settings["scipy_repeats"],
-                                                        single_above=settings["scipy_single_above"])
+                seconds, outcome, repeats, fastest = median_time(lambda: run(case, horizon),
+                                                                 settings["scipy_repeats"],
+                                                                 single_above=settings["scipy_single_above"])
             m = measure(_scipy_route.Cell(psi=PAPER_PSI, **case.params), ref.outcome, outcome)
             row = dict(case=case.name, method=method, setting=label, value=value, horizon=horizon,
-                       seconds=seconds, repeats=repeats, n_rhs=outcome.n_rhs, failed=outcome.failed, **m)
+                       seconds=seconds, fastest_seconds=fastest, repeats=repeats, n_rhs=outcome.n_rhs,
+                       failed=outcome.failed, **m)
             row["impacts_ok"] = m["impacts_missed"] == 0 and m["impacts_spurious"] == 0 and not outcome.failed
             rows.append(row)
             print(f"  {method:17} {label:12} error {m['error']:.2e} (state {m['state_error']:.1e}, impacts "
-                  f"{m['impact_time_error']:.1e}, rest {m['rest_time_error']:.1e}) {seconds * 1e3:9.3f} ms  rhs {outcome.n_rhs:9d}  "
+                  f"{m['impact_time_error']:.1e}, rest {m['rest_time_error']:.1e}) {seconds * 1e3:9.3f} ms  "
+                  f"rhs {outcome.n_rhs:9d}  "
                   f"impacts {m['impacts_found']}/{m['impacts_ref']}{'  ' + outcome.failed if outcome.failed else ''}",
                   flush=True)
 
@@ -500,9 +518,8 @@ def main(argv: list[str] | None = None) -> int:
     info["wall_seconds"] = time.perf_counter() - started
 
     fields = ["case", "method", "setting", "value", "horizon", "error", "state_error", "impact_time_error",
-              "rest_time_error",
-              "seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found", "impacts_missed", "impacts_spurious",
-              "impacts_ok", "failed"]
+              "rest_time_error", "seconds", "fastest_seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found",
+              "impacts_missed", "impacts_spurious", "impacts_ok", "failed"]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
@@ -527,7 +544,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {ev['cell']:40} lyapunov {ev['lyapunov']:+.3f} +- {ev['lyapunov_stderr']:.3f}  "
               f"strobe period {ev['strobe_period']}  state {ev['state']}  rests {ev['n_rest']}")
     print_summary(summary)
-    print(f"\nwrote {args.out / stem}.{{csv,json,png}} in {info['wall_seconds']:.0f} s; "
+    print(f"\nwrote {args.out / stem}.{{csv,json,png}} in {info['wall_seconds']:.0f} s at commit "
+          f"{info['commit']}; "
           f"load average {info['load_average']} -> {info['load_average_end']}")
     return 0
 
