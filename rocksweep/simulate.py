@@ -166,8 +166,9 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     theta0 = _finite("theta0", theta0)
     dtheta0 = _finite("dtheta0", dtheta0)
     overturn_angle = _finite("overturn_angle", overturn_angle)
-    if not psi < overturn_angle <= math.pi / 2 + psi:
-        raise ValueError(f"`overturn_angle` must lie in (psi, pi/2 + psi] rad (got {overturn_angle!r})")
+    if not psi < overturn_angle <= math.pi / 2:
+        # past psi the centre of mass is over the pivot; at pi/2 the block lies on its side
+        raise ValueError(f"`overturn_angle` must lie in (psi, pi/2] rad (got {overturn_angle!r})")
     rtol = _finite("rtol", rtol)
     atol = _finite("atol", atol)
     if method == "dop853" and not (1e-15 <= rtol < 1.0):
