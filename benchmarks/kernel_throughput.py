@@ -32,9 +32,14 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from numba import njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _numba_cache import use_cache_keyed_by_source  # noqa: E402
+
+NUMBA_CACHE_DIR = use_cache_keyed_by_source()  # before numba is imported: never time stale code
+
+from numba import njit  # noqa: E402
 
 import _scipy_route  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_OMEGA, PAPER_PSI  # noqa: E402

@@ -39,6 +39,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _numba_cache import use_cache_keyed_by_source  # noqa: E402
+
+NUMBA_CACHE_DIR = use_cache_keyed_by_source()  # before numba is imported: never time stale code
+
 import _scipy_route  # noqa: E402
 from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
 
@@ -366,7 +370,8 @@ def machine() -> dict[str, Any]:
         commit = "unknown"
     return dict(cpu=model or platform.processor(), cores=os.cpu_count(), python=platform.python_version(),
                 numpy=np.__version__, scipy=scipy.__version__, numba=numba.__version__,
-                rocksweep=rocksweep.__version__, commit=commit, load_average=list(os.getloadavg()))
+                rocksweep=rocksweep.__version__, commit=commit, numba_cache_dir=os.environ.get("NUMBA_CACHE_DIR"),
+                load_average=list(os.getloadavg()))
 
 
 def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> None:
