@@ -78,7 +78,10 @@ def register(subparsers: Any) -> None:
 
 
 def _fail(command: str, err: Exception) -> int:
-    print(f"rocksweep {command}: error: {err}", file=sys.stderr)
+    from rocksweep.sweep import launcher_rank
+
+    if launcher_rank() == 0:  # under mpiexec every rank meets the same bad job: say it once
+        print(f"rocksweep {command}: error: {err}", file=sys.stderr)
     return EXIT_UNUSABLE
 
 

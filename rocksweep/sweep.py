@@ -260,6 +260,16 @@ def mpi_world() -> Any:
     return comm if comm.Get_size() > 1 else None
 
 
+def launcher_rank() -> int:
+    """This process's rank as the MPI launcher set it (0 when not launched by one), read from the
+    environment so that asking does not start MPI."""
+    for name in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        value = os.environ.get(name, "")
+        if value.isdigit():
+            return int(value)
+    return 0
+
+
 def auto_chunk_size(todo: int, workers: int) -> int:
     """Cells per chunk: at least CHUNKS_PER_WORKER chunks per worker, at most MAX_CHUNK cells."""
     return int(max(1, min(MAX_CHUNK, todo // max(1, workers * CHUNKS_PER_WORKER))))
