@@ -246,6 +246,12 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
         target = figure.png(quick).with_name(f"{figure.name}_reading.png")
         size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
         print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
+        if "e1" not in figure.name:   # e = 1 has no periodic cells
+            raw = _raw_png(figure, quick).with_name(f"{figure.name}_periods.png")
+            period_map(_atlas_path(figure, quick), raw)
+            target = figure.png(quick).with_name(f"{figure.name}_periods.png")
+            size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
+            print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
 
 
 # --- numbers: the response figures ----------------------------------------------------------------
@@ -280,7 +286,13 @@ def classify_figure(params: dict[str, float], quick: bool, **extra: Any) -> Any:
     return classify_cell(settings=_settings(transient, window, **more), Omega=OMEGA, **params, **extra)
 
 
-def cells_table(names: list[str], quick: bool) -> None:
+# Cells of the atlases that the text discusses, checked as the response figures are.
+SPOT_CHECKS: tuple[tuple[str, dict[str, float]], ...] = (
+    ("atlas e = 0.912, undecided strip", _cell(4.4, 0.9, 0.912)),
+)
+
+
+def cells_table(names: list[str], quick: bool, spots: bool = True) -> None:
     """Markdown table: each response figure at the default settings and under the three checks."""
     print("| fig | parameters | ours (rtol 1e-10, 600-800) | max abs Theta | min N/mg | rtol 1e-12 "
           f"| window {CHECK_LONG[0]:g}-{sum(CHECK_LONG):g} | paper scheme, h = {PAPER_STEP:g}, period_tol {PAPER_PERIOD_TOL:g} |")
@@ -288,17 +300,24 @@ def cells_table(names: list[str], quick: bool) -> None:
     for name in names:
         figure = FIGURES[name]
         variants = ([("", figure.cell)] if figure.cell else []) + list(figure.alternatives)
-        for alt, params in variants:
-            started = time.monotonic()
-            base = classify_figure(params, quick)
-            tight = classify_figure(params, quick, **CHECK_TIGHT)
-            long_window = classify_figure(params, quick, window=CHECK_LONG if not quick else (600.0, 100.0))
-            paper = classify_figure(params, quick, method="paper", paper_step=PAPER_STEP)
-            described = ", ".join(f"{k}={_number(v)}" for k, v in params.items())
-            print(f"| {name[3:]}{' (' + alt + ')' if alt else ''} | {described} | {_label(base)} "
-                  f"| {base.max_abs_theta:.3g} | {base.min_normal_force:.3f} | {_label(tight)} "
-                  f"| {_label(long_window)} | {_label(paper)} |", flush=True)
-            print(f"<!-- {name} {alt}: {time.monotonic() - started:.1f} s -->", flush=True)
+        _rows(name[3:], variants, quick)
+    if spots:
+        _rows("", SPOT_CHECKS, quick)
+
+
+def _rows(number: str, variants: Any, quick: bool) -> None:
+    """One table row per (label, parameters): the default run and the three checks."""
+    for alt, params in variants:
+        started = time.monotonic()
+        base = classify_figure(params, quick)
+        tight = classify_figure(params, quick, **CHECK_TIGHT)
+        long_window = classify_figure(params, quick, window=CHECK_LONG if not quick else (600.0, 100.0))
+        paper = classify_figure(params, quick, method="paper", paper_step=PAPER_STEP)
+        described = ", ".join(f"{k}={_number(v)}" for k, v in params.items())
+        row = f"{number} ({alt})" if number and alt else (number or alt)
+        print(f"| {row} | {described} | {_label(base)} | {base.max_abs_theta:.3g} | {base.min_normal_force:.3f} "
+              f"| {_label(tight)} | {_label(long_window)} | {_label(paper)} |", flush=True)
+        print(f"<!-- {row}: {time.monotonic() - started:.1f} s -->", flush=True)
 
 
 def fig18_transient(quick: bool) -> None:
@@ -542,10 +561,18 @@ def atlas_fractions(path: Path) -> None:
             shares = ", ".join(f"{k} {np.count_nonzero(names == k) / rocking.sum():.3f}"
                                for k in ("chaotic", "periodic", "quasi_periodic", "undecided"))
             print(f"of the {int(rocking.sum())} cells that rock through the window: {shares}")
+        dims = ds["regime"].dims
+        if len(dims) == 2:
+            for kind in ("chaotic", "undecided", "quasi_periodic", "lifted off while rocking", FELL):
+                i, j = np.nonzero(names == kind)
+                if i.size:
+                    a, b = ds[dims[0]].values, ds[dims[1]].values
+                    print(f"{kind}: {i.size} cells within {dims[0]} {a[i].min():g}-{a[i].max():g}, "
+                          f"{dims[1]} {b[j].min():g}-{b[j].max():g}")
         periods = ds["period"].values[names == "periodic"]
         if periods.size:
             p, n = np.unique(periods, return_counts=True)
-            top = sorted(zip(p, n), key=lambda pn: -pn[1])[:6]
+            top = sorted(zip(p, n), key=lambda pn: -pn[1])[:8]
             print("periodic cells by period: " + ", ".join(f"P{int(a)}: {b}" for a, b in top))
         if len(ds["regime"].dims) == 1:
             _runs(ds, names)
@@ -671,6 +698,54 @@ def reading_map(path: Path, out: Path) -> None:
         ds.close()
 
 
+PERIOD_COLOURS = {"P1": "#2166ac", "P2": "#67a9cf", "P3": "#1b7837", "P4": "#d1e5f0", "P5": "#a6dba0",
+                  "P6": "#e08214", "P8": "#fee0b6", "other period": "#8c510a", "chaotic": "#d7301f",
+                  "other": "#bbbbbb", "rest": "#f7f7f7"}
+
+
+def period_map(path: Path, out: Path) -> None:
+    """The periodic cells of an atlas coloured by their period (other regimes grey, chaos red)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from rocksweep.atlas import open_atlas
+
+    ds = open_atlas(ROOT / path)
+    try:
+        names = reading(ds)
+        period = ds["period"].values
+        keys = list(PERIOD_COLOURS)
+        label = np.full(names.shape, "other", dtype=object)
+        label[names == "rest"] = "rest"
+        label[names == "chaotic"] = "chaotic"
+        periodic = names == "periodic"
+        label[periodic] = "other period"
+        for p in (1, 2, 3, 4, 5, 6, 8):
+            label[periodic & (period == p)] = f"P{p}"
+        x, y = ds["regime"].dims
+        codes = np.vectorize(keys.index)(label).T
+        fig, ax = plt.subplots(figsize=(8.6, 5.0))
+        ax.pcolormesh(ds[x].values, ds[y].values, codes, cmap=ListedColormap(list(PERIOD_COLOURS.values())),
+                      vmin=-0.5, vmax=len(keys) - 0.5, shading="nearest")
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        present = [k for k in keys if (label == k).any()]
+        ax.legend(handles=[Patch(facecolor=PERIOD_COLOURS[k], edgecolor="#777777", label=k) for k in present],
+                  fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        ax.set_title(f"{ds.attrs.get('rocksweep_job_name', path.stem)}: period of the periodic cells "
+                     "(forcing cycles); other: fell, lifted off, undecided, quasi-periodic", fontsize="small")
+        fig.tight_layout()
+        (ROOT / out).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(ROOT / out, dpi=90)
+        plt.close(fig)
+    finally:
+        ds.close()
+
+
 def atlases(quick: bool) -> None:
     for name in ("fig02", "fig08", "fig09", "fig12", "fig13", "fig14", "atlas_ah_av_e1", "atlas_ah_av_e0912", "atlas_ah_omega"):
         path = _atlas_path(FIGURES[name], quick)
@@ -715,7 +790,7 @@ def main(argv: list[str] | None = None) -> int:
             make_figure(FIGURES[name], args.quick, args.mpi)
     if args.what in ("cells", "all"):
         names = [n for n in _selected(args.only, ("cell", "bifurcation")) if FIGURES[n].kind == "cell" or FIGURES[n].alternatives]
-        cells_table(names, args.quick)
+        cells_table(names, args.quick, spots=args.only is None)
     if args.what in ("fig18", "all"):
         fig18_transient(args.quick)
     if args.what in ("twotrajectory", "all"):
