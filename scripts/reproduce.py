@@ -315,8 +315,11 @@ def _rows(number: str, variants: Any, quick: bool) -> None:
         paper = classify_figure(params, quick, method="paper", paper_step=PAPER_STEP)
         described = ", ".join(f"{k}={_number(v)}" for k, v in params.items())
         row = f"{number} ({alt})" if number and alt else (number or alt)
+        paper_text = _label(paper)
+        if paper.regime == "periodic":   # how far the scheme's strobe points are from repeating
+            paper_text += f", residual {paper.repeat_distance:.0e}"
         print(f"| {row} | {described} | {_label(base)} | {base.max_abs_theta:.3g} | {base.min_normal_force:.3f} "
-              f"| {_label(tight)} | {_label(long_window)} | {_label(paper)} |", flush=True)
+              f"| {_label(tight)} | {_label(long_window)} | {paper_text} |", flush=True)
         print(f"<!-- {row}: {time.monotonic() - started:.1f} s -->", flush=True)
 
 
@@ -574,6 +577,12 @@ def atlas_fractions(path: Path) -> None:
             p, n = np.unique(periods, return_counts=True)
             top = sorted(zip(p, n), key=lambda pn: -pn[1])[:8]
             print("periodic cells by period: " + ", ".join(f"P{int(a)}: {b}" for a, b in top))
+            if len(dims) == 2:
+                a_axis, b_axis = ds[dims[0]].values, ds[dims[1]].values
+                for value, _ in top:
+                    i, j = np.nonzero((names == "periodic") & (ds["period"].values == value))
+                    print(f"  P{int(value)} within {dims[0]} {a_axis[i].min():g}-{a_axis[i].max():g}, "
+                          f"{dims[1]} {b_axis[j].min():g}-{b_axis[j].max():g}")
         if len(ds["regime"].dims) == 1:
             _runs(ds, names)
         _boundary(ds, names)
