@@ -2,6 +2,7 @@
 
     python benchmarks/kernel_throughput.py [--quick] [--out DIR]
 
+Times are CPU seconds of this process (``work_precision.CLOCK``), medians over repeats.
 A paper-standard cell runs to tau = 800 with strobes kept over 600-800 (the paper's window, 500
 strobe points at Omega = 15.708) and, with the exponent on, the largest Lyapunov exponent over the
 same window. Measured, one process, medians over repeats after numba is warm:
@@ -43,7 +44,7 @@ from numba import njit  # noqa: E402
 
 import _scipy_route  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_OMEGA, PAPER_PSI  # noqa: E402
-from work_precision import _finite_json, machine  # noqa: E402
+from work_precision import CLOCK, _finite_json, machine  # noqa: E402
 
 import rocksweep  # noqa: E402
 from rocksweep import dop853  # noqa: E402
@@ -144,13 +145,13 @@ def parameter_vector(cell: dict[str, Any]) -> np.ndarray:
 
 
 def per_call(loop: Callable[..., float], args: tuple, count: int, repeats: int) -> tuple[float, float]:
-    """(median, fastest) seconds per call of a tight loop over ``count`` calls."""
+    """(median, fastest) CPU seconds per call of a tight loop over ``count`` calls."""
     loop(*args[:2], 10, *args[2:])  # compile or load, outside the timing
     samples = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = CLOCK()
         loop(*args[:2], count, *args[2:])
-        samples.append((time.perf_counter() - start) / count)
+        samples.append((CLOCK() - start) / count)
     return statistics.median(samples), min(samples)
 
 
@@ -180,16 +181,16 @@ def run_cell(cell: dict[str, Any], method: str, lyapunov: bool, **kwargs: Any) -
 
 def median_seconds(run: Callable[[], Any], min_repeats: int, min_seconds: float,
                    slow: float = 0.5) -> tuple[float, Any, int, float]:
-    """(median seconds, last result, repeats, fastest seconds) over >= min_repeats calls and >= min_seconds.
+    """(median CPU seconds, last result, repeats, fastest) over >= min_repeats calls and >= min_seconds.
 
     A cell slower than ``slow`` seconds is repeated 3 times only.
     """
     times: list[float] = []
     result = None
     while len(times) < min_repeats or sum(times) < min_seconds:
-        start = time.perf_counter()
+        start = CLOCK()
         result = run()
-        times.append(time.perf_counter() - start)
+        times.append(CLOCK() - start)
         if times[0] > slow and len(times) >= 3:
             break
     return statistics.median(times), result, len(times), min(times)

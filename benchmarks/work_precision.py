@@ -6,16 +6,17 @@ For each cell of ``_cases.CASES`` a reference is computed (the exact answer for 
 otherwise scipy's DOP853 at the tightest tolerance it accepts, with located terminal events and a
 restart at every impact, ``_scipy_route``), and every contender is run at a range of settings:
 
-    rocksweep  method="dop853", rtol 1e-4 ... 1e-13 (atol = rtol/100)
+    rocksweep  method="dop853", rtol 1e-3 ... 1e-13 (atol = rtol/100)
     rocksweep  method="paper"   Ralston RK2 at fixed steps 0.016 ... 0.004/64 (the paper's is 0.004)
     scipy      solve_ivp DOP853 and RK45 with terminal events and restarts, across rtol (atol = rtol/100)
 
 Error = the largest of max(|dTheta|, |dTheta'|) at the case's horizon, max |d tau| over the impact
-times up to it, and |d tau| of the total time at rest. Each reference impact is paired with the
-run's nearest one within half the gap to its neighbours. A run that misses a reference impact
-(faster than ``COUNTED_SPEED``, and not inside a chattering tail that the run sums analytically by
-its own stated rule) or finds a spurious one is marked as such and is credited with no error
-level: a missed impact is an error, not a saving. Times are medians over repeats, numba warmed.
+times up to it, and |d tau| of the total time at rest. The impacts that count (faster than
+``COUNTED_SPEED``, and outside a chattering tail that the run sums analytically by its own stated
+rule) are compared in order; a run with a different count, or an impact of the wrong sign, has
+missed or spurious impacts and is credited with no error level: a missed impact is an error, not
+a saving. Times are CPU-time medians over repeats (``CLOCK``),
+numba warmed.
 
 Writes ``work_precision.csv``, ``work_precision.json`` and ``work_precision.png`` into ``--out``
 (default ``benchmarks/results``) and prints the speed ratios at equal error.
@@ -55,6 +56,9 @@ COUNTED_SPEED = 1e-7
 # An error level is only claimed where it is this far above the reference's own uncertainty.
 FLOOR_MARGIN = 3.0
 TARGETS = (1e-6, 1e-8, 1e-10)
+# Timings are CPU seconds of this (single-threaded) process: on a machine shared with other jobs,
+# wall time also counts the time the scheduler gave to them. Wall-clock medians are kept beside.
+CLOCK = time.process_time
 PAPER_STEP = rocksweep.kernel.PAPER_STEP  # 0.004, the step the paper's scheme runs at
 # Step budget of a kernel run, per unit of horizon / step: generous for any run that does not
 # stall, small enough that one that does (crawling at a cut step) ends in a fraction of a second.
@@ -102,22 +106,24 @@ class Reference:
 
 
 def median_time(run: Callable[[], Any], min_repeats: int, min_seconds: float = 0.0,
-                single_above: float = math.inf) -> tuple[float, Any, int, float]:
-    """(median wall time, last result, repeats, fastest time) of ``run()`` over at least
-    ``min_repeats`` calls and ``min_seconds`` total. A first call slower than ``single_above``
-    seconds is not repeated.
+                single_above: float = math.inf) -> tuple[float, Any, int, float, float]:
+    """(median CPU seconds, last result, repeats, fastest CPU seconds, median wall seconds) of
+    ``run()`` over at least ``min_repeats`` calls and ``min_seconds`` of CPU time. A first call
+    slower than ``single_above`` seconds is not repeated.
     """
     times: list[float] = []
+    walls: list[float] = []
     result = None
     while True:
-        start = time.perf_counter()
+        wall, start = time.perf_counter(), CLOCK()
         result = run()
-        times.append(time.perf_counter() - start)
+        times.append(CLOCK() - start)
+        walls.append(time.perf_counter() - wall)
         if len(times) == 1 and times[0] > single_above:
             break
         if len(times) >= min_repeats and sum(times) >= min_seconds:
             break
-    return statistics.median(times), result, len(times), min(times)
+    return statistics.median(times), result, len(times), min(times), statistics.median(walls)
 
 
 def excursion_amplitudes(cell: _scipy_route.Cell, times: np.ndarray, velocities: np.ndarray) -> np.ndarray:
@@ -408,7 +414,7 @@ def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> 
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_title(name, fontsize=9)
-        ax.set_xlabel("seconds (median)", fontsize=8)
+        ax.set_xlabel("CPU seconds (median)", fontsize=8)
         ax.set_ylabel("error", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(True, which="major", alpha=0.3)
@@ -498,16 +504,17 @@ def main(argv: list[str] | None = None) -> int:
               f"floor {ref.floor:.1e} {ref.checks}", flush=True)
         for method, label, value, run, kind in contenders(settings):
             if kind == "kernel":
-                seconds, outcome, repeats, fastest = median_time(lambda: run(case, horizon),
-                                                                 settings["kernel_min_repeats"],
-                                                                 settings["kernel_min_seconds"])
+                seconds, outcome, repeats, fastest, wall = median_time(lambda: run(case, horizon),
+                                                                       settings["kernel_min_repeats"],
+                                                                       settings["kernel_min_seconds"])
             else:
-                seconds, outcome, repeats, fastest = median_time(lambda: run(case, horizon),
-                                                                 settings["scipy_repeats"],
-                                                                 single_above=settings["scipy_single_above"])
+                seconds, outcome, repeats, fastest, wall = median_time(lambda: run(case, horizon),
+                                                                       settings["scipy_repeats"],
+                                                                       single_above=settings["scipy_single_above"])
             m = measure(_scipy_route.Cell(psi=PAPER_PSI, **case.params), ref.outcome, outcome)
             row = dict(case=case.name, method=method, setting=label, value=value, horizon=horizon,
-                       seconds=seconds, fastest_seconds=fastest, repeats=repeats, n_rhs=outcome.n_rhs,
+                       seconds=seconds, fastest_seconds=fastest, wall_seconds=wall, repeats=repeats,
+                       n_rhs=outcome.n_rhs,
                        failed=outcome.failed, **m)
             row["impacts_ok"] = m["impacts_missed"] == 0 and m["impacts_spurious"] == 0 and not outcome.failed
             rows.append(row)
@@ -523,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
     info["wall_seconds"] = time.perf_counter() - started
 
     fields = ["case", "method", "setting", "value", "horizon", "error", "state_error", "impact_time_error",
-              "rest_time_error", "seconds", "fastest_seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found",
+              "rest_time_error", "seconds", "fastest_seconds", "wall_seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found",
               "impacts_missed", "impacts_spurious", "impacts_ok", "failed"]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
@@ -532,6 +539,8 @@ def main(argv: list[str] | None = None) -> int:
             writer.writerow({k: row[k] for k in fields})
     payload = dict(
         mode="quick" if args.quick else "full", machine=info,
+        timing="seconds: median CPU time of the process over repeats (time.process_time), numba warm; "
+               "fastest_seconds: the fastest repeat; wall_seconds: median wall-clock time",
         error_measure="max of |dTheta|, |dTheta'| at the horizon, |dtau| of the impacts (faster than "
                       f"{COUNTED_SPEED:g}, outside analytically summed chattering tails) and |dtau| of the "
                       "total time at rest",
