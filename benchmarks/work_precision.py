@@ -329,6 +329,16 @@ def summarise(rows: list[dict[str, Any]], refs: dict[str, Reference]) -> dict[st
     return summary
 
 
+def cost_per_rhs(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Median CPU seconds per right-hand-side evaluation, per case and method (over its settings):
+    at similar evaluation counts, the ratio between two methods is their speed ratio."""
+    out: dict[str, dict[str, float]] = {}
+    for r in rows:
+        if r["n_rhs"] > 0 and not r["failed"]:
+            out.setdefault(r["case"], {}).setdefault(r["method"], []).append(r["seconds"] / r["n_rhs"])
+    return {case: {m: statistics.median(v) for m, v in per.items()} for case, per in out.items()}
+
+
 def label_evidence() -> list[dict[str, Any]]:
     """The kernel's exponent and strobe period for each case's cell and for (A_h, A_v) = (3, 2.3)."""
     cells = [(c.name, c.simulate_kwargs()) for c in CASES if c.kind != "exact"]
@@ -468,6 +478,12 @@ def print_summary(summary: dict[str, Any]) -> None:
                   f"vs RK45 {speed(lv, 'scipy_rk45')}, vs paper {speed(lv, 'paper')}{flag}")
 
 
+def print_cost_per_rhs(per_rhs: dict[str, dict[str, float]]) -> None:
+    print("\nmedian CPU time per rhs evaluation (all costs of a run / its evaluations):")
+    for case, per in per_rhs.items():
+        print(f"  {case:17} " + ", ".join(f"{m} {v * 1e9:.0f} ns" for m, v in per.items()))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short horizons and few settings (smoke test)")
@@ -525,6 +541,7 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
 
     summary = summarise(rows, refs)
+    per_rhs = cost_per_rhs(rows)
     evidence = label_evidence()
     info["load_average_end"] = list(os.getloadavg())
     info["wall_seconds"] = time.perf_counter() - started
@@ -548,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
                             horizon=c.quick_horizon if args.quick else c.horizon, why=c.why,
                             reference=refs[c.name].source, reference_floor=refs[c.name].floor,
                             reference_checks=refs[c.name].checks) for c in cases},
-        label_evidence=evidence, rows=rows, summary=summary)
+        label_evidence=evidence, rows=rows, summary=summary, cpu_seconds_per_rhs=per_rhs)
     with open(args.out / f"{stem}.json", "w") as f:
         json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
     plot(rows, refs, args.out / f"{stem}.png")
@@ -558,6 +575,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {ev['cell']:40} lyapunov {ev['lyapunov']:+.3f} +- {ev['lyapunov_stderr']:.3f}  "
               f"strobe period {ev['strobe_period']}  state {ev['state']}  rests {ev['n_rest']}")
     print_summary(summary)
+    print_cost_per_rhs(per_rhs)
     print(f"\nwrote {args.out / stem}.{{csv,json,png}} in {info['wall_seconds']:.0f} s at commit "
           f"{info['commit']}; "
           f"load average {info['load_average']} -> {info['load_average_end']}")
