@@ -1,0 +1,34 @@
+"""Where numba keeps the compiled kernel: a folder keyed by a hash of the kernel's sources.
+
+numba's ``cache=True`` checks only the timestamp of the file that holds a compiled function, so a
+cached ``kernel.simulate_cell`` would be loaded again after ``dynamics.py`` or ``dop853.py`` changed
+(an update pulled into a checkout, say) and run code that no longer exists. Keying the folder by
+the sources makes any change compile afresh. An explicit NUMBA_CACHE_DIR is respected. This module
+imports nothing of numba's and must run before the kernel's modules are imported.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+KERNEL_SOURCES = ("dynamics.py", "dop853.py", "rest.py", "kernel.py")
+
+
+def kernel_cache_dir() -> str:
+    """Set NUMBA_CACHE_DIR (unless the user did) to the folder for these sources; return it."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return os.environ["NUMBA_CACHE_DIR"]
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        digest.update(name.encode())
+        digest.update((here / name).read_bytes())
+    folder = str(Path(tempfile.gettempdir()) / f"rocksweep-numba-{digest.hexdigest()[:16]}")
+    os.environ["NUMBA_CACHE_DIR"] = folder
+    config = sys.modules.get("numba.core.config")
+    if config is not None:  # numba already imported: it read the variable at import time
+        config.CACHE_DIR = folder
+    return folder
