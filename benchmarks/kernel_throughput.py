@@ -36,17 +36,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _numba_cache import use_cache_keyed_by_source  # noqa: E402
-
-NUMBA_CACHE_DIR = use_cache_keyed_by_source()  # before numba is imported: never time stale code
-
-from numba import njit  # noqa: E402
-
 import _scipy_route  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_OMEGA, PAPER_PSI  # noqa: E402
 from work_precision import CLOCK, _finite_json, machine  # noqa: E402
 
-import rocksweep  # noqa: E402
+import rocksweep  # noqa: E402  (first: it points numba's cache at a folder keyed by the kernel's sources)
+from numba import njit  # noqa: E402
 from rocksweep import dop853  # noqa: E402
 from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
                                 N_PAR, rhs)

@@ -40,10 +40,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _numba_cache import use_cache_keyed_by_source  # noqa: E402
-
-NUMBA_CACHE_DIR = use_cache_keyed_by_source()  # before numba is imported: never time stale code
-
 import _scipy_route  # noqa: E402
 from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
 
