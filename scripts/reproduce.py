@@ -648,7 +648,15 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
     if gaps:
         print(f"uplift threshold minus largest A_h at rest, over all {len(gaps)} rows: "
               f"{min(gaps):.3f} to {max(gaps):.3f}")
-    pick = np.unique(np.linspace(0, len(rows) - 1, min(len(rows), 11)).round().astype(int))
+    falling = [i for i, row in enumerate(rows) if math.isfinite(row[3])]
+    if falling and len(falling) < len(rows):
+        print(f"rows with a fall: {len(falling)} of {len(rows)}, {other} {rows[falling[0]][0]:g} to "
+              f"{rows[falling[-1]][0]:g}; shown: those rows, and the first row without a fall")
+        shown = [falling[i] for i in np.unique(np.linspace(0, len(falling) - 1, min(len(falling), 12)).round().astype(int))]
+        after = [i for i in range(len(rows)) if i > falling[-1]]
+        pick = np.array(shown + after[:1])
+    else:
+        pick = np.unique(np.linspace(0, len(rows) - 1, min(len(rows), 11)).round().astype(int))
     print(f"boundaries along {other}:")
     print(f"| {other} | largest A_h at rest | uplift threshold (1 - psi A_v) tan(psi)/psi "
           "| first A_h that falls | every cell falls or lifts off above A_h |")
