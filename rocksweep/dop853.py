@@ -34,17 +34,6 @@ ORDER_EXPONENT = 1.0 / 8.0
 
 
 @njit(cache=True)
-def _stage(s, tau, y, h, side, par, n, K, y_stage):
-    """Stage s of the tableau: K[s] = f(tau + c_s h, y + h sum_j a_sj K[j])."""
-    for i in range(n):
-        acc = 0.0
-        for j in range(s):
-            acc += A[s, j] * K[j, i]
-        y_stage[i] = y[i] + h * acc
-    rhs(tau + C[s] * h, y_stage, side, par, n, K, s)
-
-
-@njit(cache=True)
 def step(tau, y, h, side, par, n, K, y_new, y_stage, rtol, atol):
     """One DOP853 step of size h from (tau, y); K[0] must hold f(tau, y) on entry.
 
@@ -53,8 +42,13 @@ def step(tau, y, h, side, par, n, K, y_new, y_stage, rtol, atol):
     vector follows the steps the state chooses, so that asking for an exponent does not change
     the trajectory).
     """
-    for s in range(1, N_STAGES):
-        _stage(s, tau, y, h, side, par, n, K, y_stage)
+    for s in range(1, N_STAGES):  # written out here, not in a helper: numba then unrolls it
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            y_stage[i] = y[i] + h * acc
+        rhs(tau + C[s] * h, y_stage, side, par, n, K, s)
     for i in range(n):
         acc = 0.0
         for j in range(N_STAGES):
@@ -96,7 +90,12 @@ def dense_polynomials(tau, y, y_new, h, side, par, n, K, y_stage, poly):
     that hold an event, a strobe time or a sample time.
     """
     for s in range(N_STAGES + 1, N_STAGES + 4):
-        _stage(s, tau, y, h, side, par, n, K, y_stage)
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            y_stage[i] = y[i] + h * acc
+        rhs(tau + C[s] * h, y_stage, side, par, n, K, s)
     F = poly[n]  # spare row used as workspace
     for i in range(n):
         dy = y_new[i] - y[i]
