@@ -16,8 +16,9 @@ import numpy as np
 from numba import njit
 
 from rocksweep import dop853
-from rocksweep.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_E, I_PSI, N_AUX,
-                                acceleration, contact_forces, forces_from_terms, rhs)
+from rocksweep.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_A_H, I_A_V, I_E,
+                                I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX, acceleration, contact_forces,
+                                forces_from_terms, rhs)
 from rocksweep.rest import find_uplift, forcing_periods
 
 # --- what the block is doing when the cell ends
@@ -48,6 +49,8 @@ METHOD_PAPER = 1
 VELOCITY_FLOOR = 1e-9
 # A chattering sequence whose excursions are below this many atol (in Theta) is summed analytically.
 CHATTER_AMPLITUDE_PER_ATOL = 100.0
+# An excursion after an impact shorter than MICRO_PHASE / Omega is taken by its Taylor polynomial.
+MICRO_PHASE = 1e-2
 # Strictest first-step fraction of a short excursion (its estimated duration 2|V|/|Theta''|).
 FIRST_STEP_FRACTION = 0.25
 # The tangent vector is renormalised when a component passes this size (or its inverse).
@@ -100,6 +103,78 @@ def _chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extre
     t_rest = _chatter_rest_time(t_impact, speed, e, par, new_side)
     t_up, _ = find_uplift(t_impact, t_impact + 1.5 * (t_rest - t_impact), par, force_extremes)
     return t_up > t_impact + 1.5 * (t_rest - t_impact)
+
+
+@njit(cache=True)
+def _micro_terms(tau0, speed, side, par):
+    """Taylor coefficients of u = side * Theta after an impact at tau0 with du/dtau = speed > 0:
+    u = speed d + c2 d^2/2 + c3 d^3/6 + c4 d^4/24, from u'' = g(tau, u), the pivot's equation
+    written for the distance from the base, and its partial derivatives at (tau0, 0)."""
+    psi = par[I_PSI]
+    a_h, a_v = par[I_A_H], par[I_A_V]
+    phase_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
+    phase_v = par[I_OMEGA_V] * tau0 + par[I_PHI_V]
+    H = a_h * math.sin(phase_h)
+    H1 = a_h * par[I_OMEGA_H] * math.cos(phase_h)
+    H2 = -par[I_OMEGA_H] ** 2 * H
+    G = 1.0 + a_v * psi * math.sin(phase_v)
+    G1 = a_v * psi * par[I_OMEGA_V] * math.cos(phase_v)
+    G2 = -par[I_OMEGA_V] ** 2 * (G - 1.0)
+    c = math.cos(psi)
+    s = math.sin(psi)
+    # g = -side H cos(psi (1 - u)) - G sin(psi (1 - u)) / psi
+    g = -side * H * c - G * s / psi
+    g_t = -side * H1 * c - G1 * s / psi
+    g_u = -side * H * psi * s + G * c
+    g_tt = -side * H2 * c - G2 * s / psi
+    g_tu = -side * H1 * psi * s + G1 * c
+    g_uu = -side * H * psi * psi * c - G * psi * s
+    c3 = g_t + g_u * speed
+    c4 = g_tt + 2.0 * g_tu * speed + g_uu * speed * speed + g_u * g
+    return g, c3, c4
+
+
+@njit(cache=True)
+def _micro_excursion(tau0, speed, side, par):
+    """Return (duration, peak u, return du/dtau) of an excursion from Theta = 0 with du/dtau = speed.
+
+    Used only when the duration is below MICRO_PHASE / Omega: the neglected d^5 term of the
+    Taylor polynomial is then about A Omega^3 d^5 / 120, of order 1e-14 in Theta at the paper
+    frequency, below any tolerance, for a few multiplications instead of two steps. Returns a
+    duration of -1 if the polynomial has no return root (then the excursion is integrated).
+    """
+    c2, c3, c4 = _micro_terms(tau0, speed, side, par)
+    if c2 >= 0.0:
+        return -1.0, 0.0, 0.0
+    d = 2.0 * speed / -c2
+    for _ in range(12):  # Newton on u/d = speed + c2 d/2 + c3 d^2/6 + c4 d^3/24 = 0
+        value = speed + 0.5 * c2 * d + c3 * d * d / 6.0 + c4 * d ** 3 / 24.0
+        slope = 0.5 * c2 + c3 * d / 3.0 + c4 * d * d / 8.0
+        if slope >= 0.0:
+            return -1.0, 0.0, 0.0
+        d -= value / slope
+    if not d > 0.0:
+        return -1.0, 0.0, 0.0
+    d_peak = speed / -c2
+    for _ in range(12):  # Newton on du/dd = 0
+        value = speed + c2 * d_peak + 0.5 * c3 * d_peak ** 2 + c4 * d_peak ** 3 / 6.0
+        slope = c2 + c3 * d_peak + 0.5 * c4 * d_peak ** 2
+        if slope >= 0.0:
+            break
+        d_peak -= value / slope
+    peak = speed * d_peak + 0.5 * c2 * d_peak ** 2 + c3 * d_peak ** 3 / 6.0 + c4 * d_peak ** 4 / 24.0
+    return d, peak, speed + c2 * d + 0.5 * c3 * d * d + c4 * d ** 3 / 6.0
+
+
+@njit(cache=True)
+def _emit_micro(tau0, speed, side, par, tau_stop, times, index, out_theta, out_dtheta):
+    c2, c3, c4 = _micro_terms(tau0, speed, side, par)
+    while index < times.size and times[index] <= tau_stop:
+        d = max(0.0, times[index] - tau0)
+        out_theta[index] = side * (speed * d + 0.5 * c2 * d * d + c3 * d ** 3 / 6.0 + c4 * d ** 4 / 24.0)
+        out_dtheta[index] = side * (speed + c2 * d + 0.5 * c3 * d * d + c4 * d ** 3 / 6.0)
+        index += 1
+    return index
 
 
 @njit(cache=True)
@@ -160,6 +235,8 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     chatter_amplitude = CHATTER_AMPLITUDE_PER_ATOL * atol
     shortest, _ = forcing_periods(par)
     h_max = min(1.0, 0.25 * shortest)
+    omega_max = 2.0 * math.pi / shortest if shortest < math.inf else 1.0
+    micro = False
 
     theta_eval = np.full(t_eval.size, np.nan)
     dtheta_eval = np.full(t_eval.size, np.nan)
@@ -260,128 +337,150 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             break
         if tau >= t_end:
             break
-        if need_rhs:
-            rhs(tau, y, side, par, n, K, 0)
-            n_rhs += 1
-            need_rhs = False
-
-        if method == METHOD_DOP853:
-            h_try = min(h, h_max, t_end - tau)
-            if segment_start:
-                h_try = min(h_try, h_first)
-            last_step = h_try >= t_end - tau
-            if last_step:
-                h_try = t_end - tau
-            err = dop853.step(tau, y, h_try, side, par, n, K, y_new, y_stage, rtol, atol)
-            n_rhs += dop853.N_STAGES
+        micro_now = micro
+        micro = False
+        if micro_now:
+            # A brief excursion after an impact, far shorter than the forcing period: its
+            # Taylor polynomial is exact to far below the tolerance (see _micro_excursion).
+            delta, u_peak, u_return = _micro_excursion(tau, side * y[1], side, par)
+            micro_now = delta > 0.0 and tau + delta < t_end
+        if micro_now:
             n_steps += 1
-            if err > 1.0:
-                h = h_try * max(dop853.MIN_FACTOR, dop853.SAFETY * err ** -dop853.ORDER_EXPONENT)
-                if h < 1e-15 * max(1.0, tau):
-                    status = STATUS_STEP_UNDERFLOW
-                    break
-                continue
-            if segment_start and side * y_new[0] <= 0.0:
-                # The first step of a segment must end on the segment's side (PHYSICS.md §4):
-                # a shorter one resolves an excursion briefer than the step.
-                h_first = 0.5 * h_try
-                if h_first < 1e-15 * max(1.0, tau):
-                    at_rest = True
-                    n_rest += 1
-                    continue
-                continue
-            h_next = h_try * dop853.step_factor(err)
+            n_rhs += 2
+            h_try = delta
+            x_stop = 1.0
+            event = 1
+            last_step = False
+            tau_new = tau + delta
+            theta_stop = 0.0
+            dtheta_stop = side * u_return
+            max_abs_theta = max(max_abs_theta, u_peak)
+            i_eval = _emit_micro(tau, side * y[1], side, par, tau_new, t_eval, i_eval, theta_eval, dtheta_eval)
+            i_strobe = _emit_micro(tau, side * y[1], side, par, tau_new, strobe_times, i_strobe, strobe_theta,
+                                   strobe_dtheta)
         else:
-            # The paper's scheme: Ralston's RK2 at a fixed step; an impact is approached by
-            # cutting the step by 10 until |Theta| <= PAPER_IMPACT_TOL.
-            h_try = min(h, t_end - tau)
-            last_step = h_try >= t_end - tau
-            if last_step:
-                h_try = t_end - tau
-            _ralston_step(tau, y, h_try, side, par, n, K, y_new, y_stage)
-            n_rhs += 1
-            n_steps += 1
-            h_next = h
-        tau_new = tau + h_try if not last_step else t_end
+            if need_rhs:
+                rhs(tau, y, side, par, n, K, 0)
+                n_rhs += 1
+                need_rhs = False
 
-        # --- which events can lie inside this step?
-        f0 = side * y[0]
-        f1 = side * y_new[0]
-        v0 = side * y[1]
-        v1 = side * y_new[1]
-        reach = h_try * max(abs(v0), abs(v1))
-        event = 0  # 0 none, 1 impact, 2 overturn
-        x_stop = 1.0
-        theta_stop = y_new[0]
-        dtheta_stop = y_new[1]
+            if method == METHOD_DOP853:
+                h_try = min(h, h_max, t_end - tau)
+                if segment_start:
+                    h_try = min(h_try, h_first)
+                last_step = h_try >= t_end - tau
+                if last_step:
+                    h_try = t_end - tau
+                err = dop853.step(tau, y, h_try, side, par, n, K, y_new, y_stage, rtol, atol)
+                n_rhs += dop853.N_STAGES
+                n_steps += 1
+                if err > 1.0:
+                    h = h_try * max(dop853.MIN_FACTOR, dop853.SAFETY * err ** -dop853.ORDER_EXPONENT)
+                    if h < 1e-15 * max(1.0, tau):
+                        status = STATUS_STEP_UNDERFLOW
+                        break
+                    continue
+                if segment_start and side * y_new[0] <= 0.0:
+                    # The first step of a segment must end on the segment's side (PHYSICS.md §4):
+                    # a shorter one resolves an excursion briefer than the step.
+                    h_first = 0.5 * h_try
+                    if h_first < 1e-15 * max(1.0, tau):
+                        at_rest = True
+                        n_rest += 1
+                        continue
+                    continue
+                h_next = h_try * dop853.step_factor(err)
+            else:
+                # The paper's scheme: Ralston's RK2 at a fixed step; an impact is approached by
+                # cutting the step by 10 until |Theta| <= PAPER_IMPACT_TOL.
+                h_try = min(h, t_end - tau)
+                last_step = h_try >= t_end - tau
+                if last_step:
+                    h_try = t_end - tau
+                _ralston_step(tau, y, h_try, side, par, n, K, y_new, y_stage)
+                n_rhs += 1
+                n_steps += 1
+                h_next = h
+            tau_new = tau + h_try if not last_step else t_end
 
-        if method == METHOD_DOP853:
-            maybe_impact = f1 <= 0.0 or (v0 < 0.0 and v1 > 0.0 and min(f0, f1) < reach)
-            peak_inside = v0 > 0.0 and v1 < 0.0
-            maybe_overturn = f1 >= theta_overturn or (peak_inside and max(f0, f1) > theta_overturn - reach)
-            maybe_unstable = math.isnan(t_unstable) and (f1 > 1.0 or (peak_inside and max(f0, f1) > 1.0 - reach))
-            need_output = ((i_eval < t_eval.size and t_eval[i_eval] <= tau_new)
-                           or (i_strobe < strobe_times.size and strobe_times[i_strobe] <= tau_new))
-            if maybe_impact or maybe_overturn or maybe_unstable or need_output or peak_inside:
-                dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
-                n_rhs += 3
-                if maybe_impact:
-                    x = dop853.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
-                    if x >= 0.0:
-                        event = 1
-                        x_stop = x
-                if maybe_overturn:
-                    x = dop853.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
-                    if x >= 0.0:
-                        event = 2
-                        x_stop = x
-                if maybe_unstable:
-                    x = dop853.first_crossing(poly, 0, -side, -1.0, x_stop, True)
-                    if x >= 0.0:
-                        t_unstable = tau + x * h_try
-                if peak_inside:
-                    x_peak = dop853.slope_root(poly, 0, -side, 0.0, x_stop)
-                    max_abs_theta = max(max_abs_theta, abs(dop853.poly_value(poly, 0, x_peak)))
-                tau_stop = tau + x_stop * h_try if event != 0 else tau_new
-                if event != 0:
-                    theta_stop = dop853.poly_value(poly, 0, x_stop)
-                    dtheta_stop = dop853.poly_value(poly, 1, x_stop)
-                    if n == 4:
-                        y_new[2] = dop853.poly_value(poly, 2, x_stop)
-                        y_new[3] = dop853.poly_value(poly, 3, x_stop)
-                i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
-                i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe,
-                                       strobe_theta, strobe_dtheta)
-        else:
-            rhs(tau_new, y_new, side, par, n, f_paper_new, 0)
-            n_rhs += 1
-            if f1 <= 0.0:
-                if segment_start and h_try > PAPER_MIN_STEP:
-                    h = h_try / 10.0  # the excursion is shorter than the step: shorten it
-                    continue
-                if abs(y[0]) <= PAPER_IMPACT_TOL or h_try <= PAPER_MIN_STEP:
-                    event = 1  # impact declared at the last point before the crossing
-                    x_stop = 0.0
-                    theta_stop = 0.0
-                    dtheta_stop = y[1]
-                    tau_new = tau
-                    y_new[:] = y
-                else:
-                    h = h_try / 10.0  # retry the step from the same point, ten times shorter
-                    continue
-            if f1 >= theta_overturn and event == 0:
-                event = 2
-                theta_stop = y_new[0]
-                dtheta_stop = y_new[1]
-            if math.isnan(t_unstable) and f1 > 1.0 and event != 1:
-                t_unstable = tau_new
-            for k in range(n):
-                f_paper[k] = K[0, k]
-            tau_stop = tau_new
-            i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, t_eval, i_eval,
-                                   theta_eval, dtheta_eval)
-            i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, strobe_times,
-                                     i_strobe, strobe_theta, strobe_dtheta)
+            # --- which events can lie inside this step?
+            f0 = side * y[0]
+            f1 = side * y_new[0]
+            v0 = side * y[1]
+            v1 = side * y_new[1]
+            reach = h_try * max(abs(v0), abs(v1))
+            event = 0  # 0 none, 1 impact, 2 overturn
+            x_stop = 1.0
+            theta_stop = y_new[0]
+            dtheta_stop = y_new[1]
+
+            if method == METHOD_DOP853:
+                maybe_impact = f1 <= 0.0 or (v0 < 0.0 and v1 > 0.0 and min(f0, f1) < reach)
+                peak_inside = v0 > 0.0 and v1 < 0.0
+                maybe_overturn = f1 >= theta_overturn or (peak_inside and max(f0, f1) > theta_overturn - reach)
+                maybe_unstable = math.isnan(t_unstable) and (f1 > 1.0 or (peak_inside and max(f0, f1) > 1.0 - reach))
+                need_output = ((i_eval < t_eval.size and t_eval[i_eval] <= tau_new)
+                               or (i_strobe < strobe_times.size and strobe_times[i_strobe] <= tau_new))
+                if maybe_impact or maybe_overturn or maybe_unstable or need_output or peak_inside:
+                    dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
+                    n_rhs += 3
+                    if maybe_impact:
+                        x = dop853.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
+                        if x >= 0.0:
+                            event = 1
+                            x_stop = x
+                    if maybe_overturn:
+                        x = dop853.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
+                        if x >= 0.0:
+                            event = 2
+                            x_stop = x
+                    if maybe_unstable:
+                        x = dop853.first_crossing(poly, 0, -side, -1.0, x_stop, True)
+                        if x >= 0.0:
+                            t_unstable = tau + x * h_try
+                    if peak_inside:
+                        x_peak = dop853.slope_root(poly, 0, -side, 0.0, x_stop)
+                        max_abs_theta = max(max_abs_theta, abs(dop853.poly_value(poly, 0, x_peak)))
+                    tau_stop = tau + x_stop * h_try if event != 0 else tau_new
+                    if event != 0:
+                        theta_stop = dop853.poly_value(poly, 0, x_stop)
+                        dtheta_stop = dop853.poly_value(poly, 1, x_stop)
+                        if n == 4:
+                            y_new[2] = dop853.poly_value(poly, 2, x_stop)
+                            y_new[3] = dop853.poly_value(poly, 3, x_stop)
+                    i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
+                    i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe,
+                                           strobe_theta, strobe_dtheta)
+            else:
+                rhs(tau_new, y_new, side, par, n, f_paper_new, 0)
+                n_rhs += 1
+                if f1 <= 0.0:
+                    if segment_start and h_try > PAPER_MIN_STEP:
+                        h = h_try / 10.0  # the excursion is shorter than the step: shorten it
+                        continue
+                    if abs(y[0]) <= PAPER_IMPACT_TOL or h_try <= PAPER_MIN_STEP:
+                        event = 1  # impact declared at the last point before the crossing
+                        x_stop = 0.0
+                        theta_stop = 0.0
+                        dtheta_stop = y[1]
+                        tau_new = tau
+                        y_new[:] = y
+                    else:
+                        h = h_try / 10.0  # retry the step from the same point, ten times shorter
+                        continue
+                if f1 >= theta_overturn and event == 0:
+                    event = 2
+                    theta_stop = y_new[0]
+                    dtheta_stop = y_new[1]
+                if math.isnan(t_unstable) and f1 > 1.0 and event != 1:
+                    t_unstable = tau_new
+                for k in range(n):
+                    f_paper[k] = K[0, k]
+                tau_stop = tau_new
+                i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, t_eval, i_eval,
+                                       theta_eval, dtheta_eval)
+                i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, strobe_times,
+                                         i_strobe, strobe_theta, strobe_dtheta)
         tau_stop = tau + x_stop * h_try if event != 0 else tau_new
         if method == METHOD_PAPER and event == 1:
             tau_stop = tau
@@ -484,6 +583,8 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             segment_start = True
             a_start = side * acceleration(tau, 0.0, side, par)
             h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 else math.inf
+            micro = (method == METHOD_DOP853 and n == 2 and a_start < 0.0
+                     and 2.0 * speed / -a_start < MICRO_PHASE / omega_max)
             h = h_next
             need_rhs = True
             if method == METHOD_PAPER:
