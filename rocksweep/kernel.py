@@ -49,7 +49,8 @@ METHOD_PAPER = 1
 VELOCITY_FLOOR = 1e-9
 # A chattering sequence whose excursions are below this many atol (in Theta) is summed analytically.
 CHATTER_AMPLITUDE_PER_ATOL = 100.0
-# An excursion after an impact shorter than MICRO_PHASE / Omega is taken by its Taylor polynomial.
+# An excursion after an impact shorter than MICRO_PHASE / Omega (at atol = 1e-12; less at smaller atol)
+# is taken by its Taylor polynomial.
 MICRO_PHASE = 1e-2
 # Strictest first-step fraction of a short excursion (its estimated duration 2|V|/|Theta''|).
 FIRST_STEP_FRACTION = 0.25
@@ -138,9 +139,10 @@ def _micro_terms(tau0, speed, side, par):
 def _micro_excursion(tau0, speed, side, par):
     """Return (duration, peak u, return du/dtau) of an excursion from Theta = 0 with du/dtau = speed.
 
-    Used only when the duration is below MICRO_PHASE / Omega: the neglected d^5 term of the
-    Taylor polynomial is then about A Omega^3 d^5 / 120, of order 1e-14 in Theta at the paper
-    frequency, below any tolerance, for a few multiplications instead of two steps. Returns a
+    Used only when the duration d is below MICRO_PHASE / Omega: the neglected d^5 term of the
+    Taylor polynomial, about A Omega^3 d^5 / 120, moves the return by ~ Omega^3 d^4 / 60, about
+    1e-11 at the paper frequency and atol = 1e-12 (the threshold shrinks with atol^(1/4)), for a
+    few multiplications instead of two steps. Returns a
     duration of -1 if the polynomial has no return root (then the excursion is integrated).
     """
     c2, c3, c4 = _micro_terms(tau0, speed, side, par)
@@ -237,6 +239,8 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     h_max = min(1.0, 0.25 * shortest)
     omega_max = 2.0 * math.pi / shortest if shortest < math.inf else 1.0
     micro = False
+    # the Taylor excursion's timing error ~ Omega^3 d^4 / 60 follows atol: 1e-2 of a period at 1e-12
+    micro_phase = MICRO_PHASE * min(1.0, (atol / 1e-12) ** 0.25)
 
     theta_eval = np.full(t_eval.size, np.nan)
     dtheta_eval = np.full(t_eval.size, np.nan)
@@ -584,7 +588,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             a_start = side * acceleration(tau, 0.0, side, par)
             h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 else math.inf
             micro = (method == METHOD_DOP853 and n == 2 and a_start < 0.0
-                     and 2.0 * speed / -a_start < MICRO_PHASE / omega_max)
+                     and 2.0 * speed / -a_start < micro_phase / omega_max)
             h = h_next
             need_rhs = True
             if method == METHOD_PAPER:

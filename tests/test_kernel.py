@@ -296,3 +296,16 @@ def test_bad_sample_times_are_refused():
         rocksweep.simulate(t_end=10.0, t_eval=[5.0, 1.0])
     with pytest.raises(ValueError, match="t_eval"):
         rocksweep.simulate(t_end=10.0, t_eval=[11.0])
+
+
+def test_brief_excursions_after_impacts_agree_with_the_reference():
+    # A forced chattering sequence: after the first impact every excursion is shorter than
+    # 1e-2/Omega and is taken by its Taylor polynomial; the impacts must still be where a tight
+    # scipy integration puts them.
+    kw = dict(A_h=1.0, A_v=0.5, e=0.9, Omega=OMEGA, Phi_h=0.4, Phi_v=1.1)
+    _, _, impacts, velocities, _ = reference_solution(kw["A_h"], kw["A_v"], kw["e"], OMEGA, 2e-3, dtheta0=2e-4,
+                                                      Phi_h=0.4, Phi_v=1.1, max_step=1e-6, atol=1e-22)
+    r = rocksweep.simulate(t_end=2e-3, dtheta0=2e-4, rtol=1e-12, atol=1e-15, **kw)
+    assert impacts.size >= 5 and r.n_impacts == impacts.size
+    assert np.max(np.abs(r.impact_times - impacts)) < 1e-12
+    assert np.max(np.abs(r.impact_velocities - velocities)) < 1e-11
