@@ -4,7 +4,7 @@
     python benchmarks/sweep_scaling.py --quick    # smaller grids, for a smoke run
 
 What it measures, each in a fresh process (so that numba's cache load is counted alike):
-1. Throughput of one job (a coarse A_h x A_v grid at the paper's settings: e = 0.912,
+1. Throughput of one job, best of two runs, (a coarse A_h x A_v grid at the paper's settings: e = 0.912,
    Omega = 15.708, transient 600, window 200, exponent on) serially, with -n 2 (master + one
    worker) and -n 3 (master + two workers). Parallel efficiency is cells/s divided by the serial
    cells/s times the number of workers (cores doing cells). The three atlases must be equal cell
@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+REPEATS = 2
 RESULTS = HERE / "results"
 
 THROUGHPUT_JOB = """\
@@ -96,6 +97,7 @@ def child_run(job_path: str, out: str, result: str, instant: bool) -> None:
     summary = sweep.run(job, out=out, restart=True, progress=False, **kwargs)
     if summary is None:
         return
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # before reading the atlas back
     import h5py
 
     with h5py.File(out, "r") as h5:
@@ -108,7 +110,7 @@ def child_run(job_path: str, out: str, result: str, instant: bool) -> None:
         "master_busy_per_chunk": summary.master_seconds_per_chunk,
         "master_cpu_per_chunk": summary.master_cpu_per_chunk, "loop_seconds": summary.loop_seconds,
         "master_idle_fraction": summary.master_idle_fraction, "cell_cpu_seconds": cell_cpu,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_rss_mb": peak,
         "rss_before_sweep_mb": baseline,
     }
     Path(result).write_text(json.dumps(record))
@@ -174,8 +176,11 @@ def run_benchmark(work: Path, quick: bool) -> dict:
     job.write_text(THROUGHPUT_JOB.format(A_h_stop=2.5 if quick else 5.5))
     runs = {}
     for ranks in (1, 2, 3):
-        runs[ranks] = launch(ranks, job, work / f"t{ranks}.nc", work / f"t{ranks}.json")
-        print(f"throughput, {ranks} rank(s): {runs[ranks]['cells_per_second']:.2f} cells/s", flush=True)
+        # best of REPEATS: on a shared machine the other users only ever slow a run down
+        tries = [launch(ranks, job, work / f"t{ranks}.nc", work / f"t{ranks}.json") for _ in range(REPEATS)]
+        runs[ranks] = max(tries, key=lambda r: r["cells_per_second"])
+        runs[ranks]["tries_cells_per_second"] = [r["cells_per_second"] for r in tries]
+        print(f"throughput, {ranks} rank(s): {runs[ranks]['tries_cells_per_second']} cells/s", flush=True)
     serial = runs[1]["cells_per_second"]
     for ranks, record in runs.items():
         record["parallel_efficiency"] = record["cells_per_second"] / (serial * record["workers"])
@@ -227,7 +232,10 @@ def render(report: dict) -> str:
         lines.append(f"| {ranks} | {r['workers']} | {r['cells']} | {r['chunk_size']} | {r['cells_per_second']:.2f} | "
                      f"{r['parallel_efficiency']:.3f} | {r['master_idle_fraction']:.3f} | {r['wall_seconds']:.2f} | "
                      f"{r['command_wall_seconds']:.2f} |")
-    lines += ["", f"Atlases identical cell for cell (serial, -n 2, -n 3): {report['identical_cells']}.",
+    lines += ["", "Best of " + str(REPEATS) + " runs each; all runs (cells/s): " + "; ".join(
+        f"{ranks} rank(s): {', '.join(f'{v:.2f}' for v in r['tries_cells_per_second'])}"
+        for ranks, r in report["throughput"].items()) + ".",
+              "", f"Atlases identical cell for cell (serial, -n 2, -n 3): {report['identical_cells']}.",
               "'master idle' is 1 - master CPU time / time from the first chunk to the last write (with 1 rank "
               "the master computes the cells).",
               "", "## The master's cost per chunk (-n 3, cells that end at once)", ""]
@@ -243,7 +251,7 @@ def render(report: dict) -> str:
               f"- with 64-cell chunks (the default cap for large jobs): {ceiling['chunk_of_64_cells']['seconds']:.2f} s "
               f"per chunk -> {ceiling['chunk_of_64_cells']['ranks']:.0f} ranks",
               "", "## The master's peak memory (-n 3, cells that end at once)", "",
-              "| cells | master RSS before the sweep (MB) | master peak RSS (MB) | atlas file (MB) | wall (s) |",
+              "| cells | master RSS before the sweep (MiB) | master peak RSS (MiB) | atlas file (MiB) | wall (s) |",
               "|---|---|---|---|---|"]
     for r in report["memory"]:
         lines.append(f"| {r['grid_cells']} | {r['rss_before_sweep_mb']:.1f} | {r['peak_rss_mb']:.1f} | "

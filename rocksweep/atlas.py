@@ -41,7 +41,7 @@ ATLAS_FORMAT = 1
 STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
 STRING_DIM = "status_length"
 STROBE_DIM = "strobe"
-SLAB_BYTES = 8 << 20         # largest block written or read at once: keeps the master's memory flat
+SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
 BLOCK_PARAMETERS = {"B": ("m", "full width of the block"), "H": ("m", "full height of the block")}
 
 
