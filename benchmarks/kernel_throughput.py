@@ -133,7 +133,7 @@ def _dense_loop(par, n, count, h, side):
 
 
 def parameter_vector(cell: dict[str, Any]) -> np.ndarray:
-    from rocksweep.simulate import parameter_vector
+    from rocksweep.cell import parameter_vector
 
     return parameter_vector(cell["A_h"], cell["A_v"], cell["e"], cell["Omega"], cell["Omega"], 0.0, 0.0,
                             PAPER_PSI)

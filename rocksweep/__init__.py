@@ -4,7 +4,7 @@ from rocksweep.numba_cache import kernel_cache_dir
 kernel_cache_dir()  # before any kernel module is compiled or loaded
 
 from rocksweep.model import Block, PAPER_BLOCK, housner_restitution
-from rocksweep.simulate import Response, simulate
+# eager: the module and the function share the name `classify`; the classifier itself is light
 from rocksweep.classify import Classification, ClassifySettings, classify, classify_cell
 
 __version__ = "0.1.0"
@@ -14,10 +14,17 @@ __all__ += ["Classification", "ClassifySettings", "classify", "classify_cell"]
 __all__ += ["open_atlas"]
 
 
-def __getattr__(name: str):
-    # the atlas reader pulls in h5py and xarray: loaded on first use, not with every import
-    if name == "open_atlas":
-        from rocksweep.atlas import open_atlas
+# Loaded on first use, not with every import: the kernel brings numba (and LLVM), the atlas h5py
+# and xarray; an MPI master that only hands out cells and writes the atlas never loads numba.
+_LAZY = {
+    "simulate": "rocksweep.cell", "Response": "rocksweep.cell",
+    "open_atlas": "rocksweep.atlas",
+}
 
-        return open_atlas
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'rocksweep' has no attribute {name!r}")

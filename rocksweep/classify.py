@@ -55,13 +55,15 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
 from rocksweep.indicators import converging_period, period_within, repeat_distances, zero_one_test
 from rocksweep.regimes import REGIMES, REGIME_NAMES
-from rocksweep.simulate import Response, simulate
+
+if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
+    from rocksweep.cell import Response
 
 # Kernel status messages that mean "a budget ran out" rather than "the physics ended the run".
 BUDGET_STATUSES = ("stopped: max_steps budget exhausted", "stopped: max_events budget exhausted",
@@ -359,6 +361,8 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
     if clash:
         raise ValueError(f"`{clash[0]}` is set by the ClassifySettings (transient, window, lyapunov); "
                          f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
+    from rocksweep.cell import simulate
+
     response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
                         lyapunov_from=settings.transient, **simulate_kwargs)
     return classify(response, settings)

@@ -13,7 +13,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from rocksweep.simulate import PAPER_PSI, simulate
 
 CELL_FLOATS = ("A_h", "A_v", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0")
 
@@ -29,7 +28,7 @@ def _add_cell_parser(subparsers) -> None:
     p.add_argument("--Omega_v", type=float, default=None, help="vertical frequency (default: Omega)")
     p.add_argument("--Phi_h", type=float, default=0.0)
     p.add_argument("--Phi_v", type=float, default=0.0)
-    p.add_argument("--psi", type=float, default=PAPER_PSI, help="slenderness atan(B/H), rad")
+    p.add_argument("--psi", type=float, default=None, help="slenderness atan(B/H), rad (default atan(1/4))")
     p.add_argument("--theta0", type=float, default=0.0, help="initial Theta")
     p.add_argument("--dtheta0", type=float, default=0.0, help="initial dTheta/dtau")
     p.add_argument("--t-end", dest="t_end", type=float, default=800.0)
@@ -53,7 +52,9 @@ def _run_cell(args: argparse.Namespace) -> int:
     if samples is None:
         samples = int(20 * args.t_end * args.Omega / (2 * math.pi)) + 1 if (args.plot or args.json) else 0
     t_eval = np.linspace(0.0, args.t_end, samples) if samples > 0 else None
-    kwargs = {name: getattr(args, name) for name in CELL_FLOATS}
+    from rocksweep.cell import simulate  # the kernel (numba) only where a cell is simulated
+
+    kwargs = {name: getattr(args, name) for name in CELL_FLOATS if getattr(args, name) is not None}
     r = simulate(e=args.e, t_end=args.t_end, t_eval=t_eval, strobe_from=transient, lyapunov=args.lyapunov,
                  lyapunov_from=transient, rtol=args.rtol, atol=args.atol, method=args.method, **kwargs)
     if args.plot:

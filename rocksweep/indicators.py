@@ -18,8 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.fft
-from scipy.signal import welch
 
 # c values of the 0-1 test: drawn in (pi/5, 4 pi/5), away from the resonances c = 0 and c = pi.
 ZERO_ONE_C_RANGE = (math.pi / 5.0, 4.0 * math.pi / 5.0)
@@ -152,6 +150,8 @@ def zero_one_test(sequence: np.ndarray, n_c: int = ZERO_ONE_N_C, seed: int = ZER
     leading = total - head[:, lags - 1]      # sum over j >= n of |z_j|^2
     trailing = head[:, size - lags - 1]      # sum over j < N - n of |z_j|^2
     # lags up to n_cut only: a transform of N + n_cut points has no wrap-around there
+    import scipy.fft  # scipy on first use: an MPI master that never classifies does not load it
+
     n_fft = scipy.fft.next_fast_len(size + n_cut + 1)
     spectrum = scipy.fft.fft(z, n_fft, axis=1)
     cross = scipy.fft.ifft(spectrum * np.conj(spectrum), axis=1)[:, lags].real
@@ -225,6 +225,8 @@ def theta_psd(t: np.ndarray, theta: np.ndarray, t_from: float = 0.0, nperseg: in
     grid = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
     uniform = np.interp(grid, t, theta)
     segment = max(16, grid.size // 4) if nperseg is None else int(nperseg)
+    from scipy.signal import welch
+
     frequency, density = welch(uniform, fs=1.0 / dt, nperseg=min(segment, grid.size))
     # welch's density is per cycle per tau; per rad per tau it is 2 pi smaller.
     return 2.0 * math.pi * frequency, density / (2.0 * math.pi)

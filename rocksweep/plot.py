@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from rocksweep.simulate import Response
+from rocksweep.cell import Response
 
 
 def power_spectrum(response: Response, start: float) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from reference import reference_solution
 from rocksweep import Classification, ClassifySettings, classify, classify_cell, simulate
 from rocksweep.classify import RECORD_FIELDS, decide_irregular, reclassify
 from rocksweep.regimes import REGIMES
-from rocksweep.simulate import Response
+from rocksweep.cell import Response
 
 OMEGA = 15.708
 PSI = math.atan(0.25)

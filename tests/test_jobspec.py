@@ -63,7 +63,7 @@ def test_block_from_B_and_H():
 
 
 def test_every_simulate_keyword_has_a_place():
-    from rocksweep.simulate import simulate
+    from rocksweep.cell import simulate
 
     for name in inspect.signature(simulate).parameters:
         assert name in PARAMETERS or name in RUN_SETTINGS or name in CLASSIFIER_CONTROLLED, name

@@ -1,4 +1,4 @@
-"""``rocksweep.simulate``: one cell, checked parameters in, a ``Response`` out.
+"""One cell: ``rocksweep.simulate``, checked parameters in, a ``Response`` out.
 
 A thin layer over ``rocksweep.kernel.simulate_cell``: it validates, builds the parameter vector,
 the sample and strobe times, and names what the kernel returns. All quantities are normalised as
