@@ -83,27 +83,34 @@ def _chatter_rest_time(t_impact, speed, e, par, new_side):
     a_old = -new_side * acceleration(t_impact, 0.0, -new_side, par)
     if a_new >= 0.0 or a_old >= 0.0 or e >= 1.0 or speed == 0.0:
         return t_impact
+    return _accumulation_time(t_impact, speed, e, a_new, a_old)
+
+
+@njit(cache=True)
+def _accumulation_time(t_impact, speed, e, a_new, a_old):
+    """Sum of the excursions 2 V_k / |a| alternating between the two (restoring) sides."""
     return t_impact + 2.0 * speed * (1.0 / -a_new + e / -a_old) / (1.0 - e * e)
 
 
 @njit(cache=True)
 def _chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extremes):
-    """True when a chattering sequence will surely accumulate: both sides pull back to the base,
-    the excursions are already below ``amplitude`` in Theta, and no uplift can start before the
-    accumulation time. Then the rest of the Zeno sequence changes Theta by less than ``amplitude``
-    and is summed analytically instead of being integrated impact by impact.
+    """The accumulation time when a chattering sequence will surely accumulate, else -1: both
+    sides pull back to the base, the excursions are already below ``amplitude`` in Theta, and no
+    uplift can start before the accumulation time. Then the rest of the Zeno sequence changes
+    Theta by less than ``amplitude`` and is summed analytically instead of integrated impact by
+    impact.
     """
     if e >= 1.0:
-        return False
+        return -1.0
     a_new = new_side * acceleration(t_impact, 0.0, new_side, par)
     a_old = -new_side * acceleration(t_impact, 0.0, -new_side, par)
     if a_new >= 0.0 or a_old >= 0.0:
-        return False
+        return -1.0
     if speed * speed / (2.0 * min(-a_new, -a_old)) > amplitude:
-        return False
-    t_rest = _chatter_rest_time(t_impact, speed, e, par, new_side)
+        return -1.0
+    t_rest = _accumulation_time(t_impact, speed, e, a_new, a_old)
     t_up, _ = find_uplift(t_impact, t_impact + 1.5 * (t_rest - t_impact), par, force_extremes)
-    return t_up > t_impact + 1.5 * (t_rest - t_impact)
+    return t_rest if t_up > t_impact + 1.5 * (t_rest - t_impact) else -1.0
 
 
 @njit(cache=True)
@@ -566,9 +573,9 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                     y_new[3] /= norm
             speed = e * abs(dtheta_stop)
             tau = tau_stop
-            if speed <= VELOCITY_FLOOR or _chatter_completes(tau, speed, e, par, new_side, chatter_amplitude,
-                                                             force_extremes):
-                t_rest = _chatter_rest_time(tau, speed, e, par, new_side)
+            t_rest = _chatter_rest_time(tau, speed, e, par, new_side) if speed <= VELOCITY_FLOOR else \
+                _chatter_completes(tau, speed, e, par, new_side, chatter_amplitude, force_extremes)
+            if t_rest >= 0.0:
                 tau = min(t_rest, t_end)
                 at_rest = True
                 n_rest += 1

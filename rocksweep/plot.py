@@ -4,30 +4,10 @@ matplotlib is imported here only, with the Agg backend, so that nothing else nee
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from rocksweep.cell import Response
-
-
-def power_spectrum(response: Response, start: float) -> tuple[np.ndarray, np.ndarray]:
-    """Welch estimate of the power spectral density of Theta(tau) sampled uniformly after ``start``.
-
-    Returns (angular frequency in units of p, PSD of Theta per unit angular frequency). The samples
-    are the response's ``t_eval`` values, which must be uniformly spaced.
-    """
-    from scipy.signal import welch
-
-    keep = (response.t_eval >= start) & np.isfinite(response.theta)
-    t = response.t_eval[keep]
-    if t.size < 16:
-        return np.empty(0), np.empty(0)
-    dt = float(np.median(np.diff(t)))
-    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12):
-        raise ValueError("`t_eval` must be uniformly spaced for a power spectrum")
-    freq, psd = welch(response.theta[keep], fs=1.0 / dt, nperseg=min(t.size, 4096))
-    return 2.0 * math.pi * freq, psd / (2.0 * math.pi)
+from rocksweep.indicators import theta_psd
 
 
 def plot_cell(response: Response, path: str, transient: float) -> None:
@@ -45,8 +25,9 @@ def plot_cell(response: Response, path: str, transient: float) -> None:
     ax.set_ylabel(r"$\Theta$")
     ax.set_title("(a) time history")
     ax = axes[1]
-    omega, psd = power_spectrum(response, transient)
-    if omega.size:
+    finite = np.isfinite(response.theta) & (response.t_eval >= transient)
+    if finite.sum() >= 16:
+        omega, psd = theta_psd(response.t_eval, response.theta, t_from=transient)
         positive = psd > 0
         ax.semilogy(omega[positive], psd[positive], lw=0.7, color="k")
         ax.axvline(p["Omega"], color="tab:red", lw=0.6, ls=":", label=r"$\Omega$")
