@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from rocksweep import kernel
+from rocksweep import kernel, status as statuses
 from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
 from rocksweep.model import housner_restitution
@@ -20,6 +20,10 @@ from rocksweep.model import housner_restitution
 METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
 PAPER_PSI = math.atan(0.25)
 STROBE_ON = ("horizontal", "vertical")
+# "fall": the block lies flat (|theta| = overturn_angle) or loses contact while falling (PHYSICS.md §5);
+# "over_pivot": the first |Theta| > 1 (centre of mass over the pivot), the criterion of much of the
+# engineering literature on overturning spectra.
+OVERTURN_CRITERIA = ("fall", "over_pivot")
 
 
 @dataclass
@@ -28,7 +32,7 @@ class Response:
 
     state: str                   # "rest" | "rocking" | "overturned" | "invalid", at the end
     status: str                  # how the integration ended, in words
-    status_code: int
+    status_code: int             # rocksweep.status.STATUS_* (decisions use the code, not the words)
     t_end: float                 # the requested end time
     t_final: float               # where the integration stopped
     t_eval: np.ndarray
@@ -39,11 +43,12 @@ class Response:
     strobe_times: np.ndarray
     strobe_theta: np.ndarray
     strobe_dtheta: np.ndarray
-    t_overturn: float            # NaN if it did not overturn
+    t_overturn: float            # NaN if it did not overturn (a fall: when it lost contact)
     t_unstable: float            # first |Theta| > 1 (centre of mass over the pivot), NaN if never
+    t_liftoff: float             # when the normal force reached zero (a fall or lift-off), NaN if never
     max_abs_theta: float
-    min_normal_force: float      # min N/(m g) seen (rocking and rest)
-    mu_required: float           # max |F|/N seen: friction coefficient needed not to slide
+    min_normal_force: float      # min N/(m g) over the continuous trajectory (rocking and rest)
+    mu_required: float           # max |F|/N over it: friction coefficient needed not to slide
     lyapunov: float              # largest exponent per unit tau over the window (NaN if not asked)
     lyapunov_stderr: float
     lyapunov_from: float
@@ -122,7 +127,7 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
              psi: float = PAPER_PSI, theta0: float = 0.0, dtheta0: float = 0.0, t_eval: Any = None,
              strobe_from: float | None = None, lyapunov: bool = False, lyapunov_from: float | None = None,
              rtol: float = 1e-10, atol: float = 1e-12, method: str = "dop853",
-             overturn_angle: float = math.pi / 2, strobe_on: str = "horizontal",
+             overturn_angle: float = math.pi / 2, overturn_criterion: str = "fall", strobe_on: str = "horizontal",
              paper_step: float = kernel.PAPER_STEP, max_steps: int = 20_000_000,
              max_events: int = 2_000_000) -> Response:
     """Integrate one cell of the rocking block under two-dimensional harmonic excitation.
@@ -143,6 +148,10 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
                 step ``paper_step``, 0.004 in the paper, cut by 10 at an impact until |Theta| <= 1e-6)
     max_steps, max_events  budgets: a cell that exhausts one ends with a status that says so
     overturn_angle  |theta| (rad) at which the block counts as overturned (pi/2: on its side)
+    overturn_criterion  "fall" (default): overturned when |theta| reaches ``overturn_angle`` or
+                the block loses contact while past the pivot and moving away (PHYSICS.md §5);
+                "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
+                the pivot), as in much of the engineering literature
     """
     A_h = _finite("A_h", A_h)
     A_v = _finite("A_v", A_v)
@@ -175,6 +184,8 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
         raise ValueError(f"`rtol` must lie in [1e-15, 1) (got {rtol!r})")
     if method == "dop853" and not (0.0 < atol < 1.0):
         raise ValueError(f"`atol` must lie in (0, 1) (got {atol!r})")
+    if overturn_criterion not in OVERTURN_CRITERIA:
+        raise ValueError(f"`overturn_criterion` must be one of {OVERTURN_CRITERIA} (got {overturn_criterion!r})")
     if method not in METHODS:
         raise ValueError(f"`method` must be one of {sorted(METHODS)} (got {method!r})")
     if strobe_on not in STROBE_ON:
@@ -207,30 +218,42 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     par = parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi)
     parameters = dict(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
                       psi=psi, theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol,
-                      method=method, overturn_angle=overturn_angle, paper_step=paper_step)
+                      method=method, overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
+                      paper_step=paper_step)
 
-    if A_v * psi >= 1.0:
+    if abs(A_v) * psi >= 1.0:
         # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
         return _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from)
 
+    over_pivot = overturn_criterion == "over_pivot"
+    theta_overturn = 1.0 if over_pivot else overturn_angle / psi
     out = kernel.simulate_cell(par, theta0, dtheta0, t_end, times, strobes, lyapunov_from, bool(lyapunov),
-                               rtol, atol, overturn_angle / psi, int(max_steps), int(max_events),
+                               rtol, atol, theta_overturn, over_pivot, int(max_steps), int(max_events),
                                METHODS[method], paper_step)
     (status, state, t_final, theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta,
-     t_overturn, t_unstable, max_abs_theta, min_normal, mu_required, lyap, lyap_err, n_steps, n_rhs,
+     t_overturn, t_unstable, t_liftoff, max_abs_theta, min_normal, mu_required, lyap, lyap_err, n_steps, n_rhs,
      n_rest, time_at_rest) = out
     return Response(
-        state=kernel.STATE_NAMES[state], status=kernel.STATUS_MESSAGES[status], status_code=int(status),
+        state=statuses.STATE_NAMES[state], status=statuses.STATUS_MESSAGES[status], status_code=int(status),
         t_end=t_end, t_final=float(t_final), t_eval=times, theta=theta, dtheta=dtheta,
         impact_times=impact_times, impact_velocities=impact_velocities, strobe_times=strobes,
         strobe_theta=strobe_theta, strobe_dtheta=strobe_dtheta, t_overturn=float(t_overturn),
-        t_unstable=float(t_unstable), max_abs_theta=float(max_abs_theta), min_normal_force=float(min_normal),
+        t_unstable=float(t_unstable), t_liftoff=float(t_liftoff), max_abs_theta=float(max_abs_theta),
+        min_normal_force=float(min_normal),
         mu_required=float(mu_required), lyapunov=float(lyap), lyapunov_stderr=float(lyap_err),
         lyapunov_from=lyapunov_from, n_steps=int(n_steps), n_rhs=int(n_rhs), n_rest=int(n_rest),
         time_at_rest=float(time_at_rest), parameters=parameters)
 
 
-LIFTOFF_PRECHECK_MESSAGE = "left the model: A_v psi >= 1, the base falls faster than gravity (lift-off)"
+def _gravity_vanishes(par: np.ndarray) -> float:
+    """First tau at which 1 + A_v psi sin(Omega_v tau + Phi_v) reaches 0: the base falls faster than
+    gravity there, and no contact can hold whatever the block does (|A_v| psi >= 1)."""
+    c = -1.0 / (par[I_A_V] * par[I_PSI])        # sin(phase) = c, |c| <= 1
+    base = math.asin(c)                         # the two phases of one period where the sine equals c
+    phase0 = par[I_PHI_V]
+    two_pi = 2.0 * math.pi
+    first = min(((root - phase0) % two_pi) for root in (base, math.pi - base))
+    return first / par[I_OMEGA_V]
 
 
 def _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from) -> Response:
@@ -238,10 +261,12 @@ def _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from) ->
     empty = np.empty(0)
     psi, A_v = par[I_PSI], par[I_A_V]
     return Response(
-        state="invalid", status=LIFTOFF_PRECHECK_MESSAGE, status_code=kernel.STATUS_LIFTOFF, t_end=t_end,
+        state="invalid", status=statuses.STATUS_MESSAGES[statuses.STATUS_LIFTOFF_PRECHECK],
+        status_code=statuses.STATUS_LIFTOFF_PRECHECK, t_end=t_end,
         t_final=0.0, t_eval=times, theta=np.full(times.size, nan), dtheta=np.full(times.size, nan),
         impact_times=empty, impact_velocities=empty, strobe_times=strobes,
         strobe_theta=np.full(strobes.size, nan), strobe_dtheta=np.full(strobes.size, nan), t_overturn=nan,
-        t_unstable=nan, max_abs_theta=abs(parameters["theta0"]), min_normal_force=1.0 - A_v * psi,
+        t_unstable=nan, t_liftoff=_gravity_vanishes(par), max_abs_theta=abs(parameters["theta0"]),
+        min_normal_force=1.0 - abs(A_v) * psi,
         mu_required=nan, lyapunov=nan, lyapunov_stderr=nan, lyapunov_from=lyapunov_from, n_steps=0, n_rhs=0,
         n_rest=0, time_at_rest=0.0, parameters=parameters)

@@ -61,13 +61,11 @@ import numpy as np
 
 from rocksweep.indicators import converging_period, period_within, repeat_distances, zero_one_test
 from rocksweep.regimes import REGIMES, REGIME_NAMES
+from rocksweep.status import BUDGET_STATUSES, STATUS_NONE
 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
     from rocksweep.cell import Response
 
-# Kernel status messages that mean "a budget ran out" rather than "the physics ended the run".
-BUDGET_STATUSES = ("stopped: max_steps budget exhausted", "stopped: max_events budget exhausted",
-                   "stopped: step size underflow")
 # The 0-1 test needs this many strobe points (Gottwald & Melbourne recommend thousands; 100 is
 # the least at which its correlation over N/10 lags means anything).
 MIN_STROBES_ZERO_ONE = 100
@@ -154,11 +152,13 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "repeat_distance": ("float64", "1",
                         "strobe repeat residual at the period, or its minimum over periods if not periodic"),
     "max_abs_theta": ("float64", "1", "largest |Theta| = |theta|/psi reached"),
-    "t_overturn": ("float64", "1", "normalised time tau of overturning (NaN: never)"),
+    "t_overturn": ("float64", "1", "normalised time tau of overturning (NaN: never); a fall: when contact was lost"),
     "t_unstable": ("float64", "1", "first normalised time tau with |Theta| > 1 (NaN: never)"),
+    "t_liftoff": ("float64", "1", "normalised time tau at which the normal force reached zero (NaN: never)"),
     "n_impacts": ("int32", "1", "impacts over the whole run"),
     "mu_required": ("float64", "1", "largest |F|/N seen: friction coefficient needed not to slide"),
     "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(m g)"),
+    "status_code": ("int8", "1", "how the integration ended (rocksweep.status.STATUS_MESSAGES; -1: none)"),
 }
 
 
@@ -181,10 +181,12 @@ class Classification:
     max_abs_theta: float = math.nan
     t_overturn: float = math.nan
     t_unstable: float = math.nan
+    t_liftoff: float = math.nan
     n_impacts: int = 0
     mu_required: float = math.nan
     min_normal_force: float = math.nan
     status: str = ""
+    status_code: int = STATUS_NONE
     settings: ClassifySettings = field(default_factory=ClassifySettings)
 
     def as_record(self) -> dict[str, Any]:
@@ -278,9 +280,9 @@ def _impacts_per_period(impact_times: np.ndarray, strobe_times: np.ndarray, peri
 
 def _summary(response: Response) -> dict[str, Any]:
     return dict(max_abs_theta=response.max_abs_theta, t_overturn=response.t_overturn,
-                t_unstable=response.t_unstable, n_impacts=response.n_impacts,
+                t_unstable=response.t_unstable, t_liftoff=response.t_liftoff, n_impacts=response.n_impacts,
                 mu_required=response.mu_required, min_normal_force=response.min_normal_force,
-                status=response.status)
+                status=response.status, status_code=response.status_code)
 
 
 def classify(response: Response, settings: ClassifySettings = ClassifySettings()) -> Classification:
@@ -305,7 +307,7 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
 
     if response.state in ("overturned", "invalid"):
         return result(response.state, response.status)
-    if response.status in BUDGET_STATUSES:
+    if response.status_code in BUDGET_STATUSES:
         return result("undecided", response.status)
 
     impacts = response.impact_times[response.impact_times >= settings.transient]

@@ -112,6 +112,8 @@ RUN_SETTINGS: dict[str, RunSetting] = {
     "atol": RunSetting(float, lambda v: None if 0.0 < v < 1.0 else "a number in (0, 1)"),
     "method": RunSetting(str, lambda v: None if v in ("dop853", "paper") else 'one of "dop853", "paper"'),
     "overturn_angle": RunSetting(float, lambda v: None if 0.0 < v <= math.pi else "an angle in (0, pi] rad"),
+    "overturn_criterion": RunSetting(str, lambda v: None if v in ("fall", "over_pivot")
+                                     else 'one of "fall", "over_pivot"'),
     "strobe_on": RunSetting(str, lambda v: None if v in ("horizontal", "vertical")
                             else 'one of "horizontal", "vertical"'),
     "paper_step": RunSetting(float, lambda v: None if v > 0.0 else "a step > 0"),

@@ -2,7 +2,9 @@
 
 The trajectory is a chain of segments. A rocking segment integrates one pivot's smooth equation
 with DOP853 (``rocksweep.dop853``) until an event located on the dense output ends it: an impact
-(Theta = 0), overturning (|Theta| = overturn angle / psi), lift-off (N <= 0) or the end time. A
+(Theta = 0), overturning (|Theta| = overturn angle / psi), contact lost (N = 0, located on the
+continuous trajectory by ``rocksweep.contact``; a fall if the block is past the pivot and moving
+away, lift-off otherwise) or the end time. A
 rest segment waits, analytically, for the uplift condition (``rocksweep.rest``). Impacts apply
 the restitution law and, when the exponent is asked for, the saltation matrix to the tangent
 vector. Chattering (a Zeno sequence of impacts) ends at a velocity floor with the sum of the
@@ -15,31 +17,19 @@ import math
 import numpy as np
 from numba import njit
 
-from rocksweep import dop853
+from rocksweep import contact, dop853
 from rocksweep.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_A_H, I_A_V, I_E,
                                 I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX, acceleration, contact_forces,
                                 forces_from_terms, rhs)
 from rocksweep.rest import find_uplift, forcing_periods
 
-# --- what the block is doing when the cell ends
-STATE_REST, STATE_ROCKING, STATE_OVERTURNED, STATE_INVALID = 0, 1, 2, 3
-STATE_NAMES = ("rest", "rocking", "overturned", "invalid")
+# Status codes and their messages live in rocksweep.status (numba-free, read by the classifier).
+from rocksweep.status import (STATE_INVALID, STATE_NAMES, STATE_OVERTURNED, STATE_REST, STATE_ROCKING,  # noqa: E402
+                              STATUS_FELL, STATUS_FINISHED, STATUS_LIFTOFF, STATUS_MAX_EVENTS, STATUS_MAX_STEPS,
+                              STATUS_MESSAGES, STATUS_OVER_PIVOT, STATUS_OVERTURNED, STATUS_STEP_UNDERFLOW)
 
-# --- how the cell ended
-STATUS_FINISHED = 0
-STATUS_OVERTURNED = 1
-STATUS_LIFTOFF = 2
-STATUS_MAX_STEPS = 3
-STATUS_MAX_EVENTS = 4
-STATUS_STEP_UNDERFLOW = 5
-STATUS_MESSAGES = (
-    "reached t_end",
-    "overturned: |theta| reached the overturn angle",
-    "left the model: the normal force on the pivot fell to zero (lift-off)",
-    "stopped: max_steps budget exhausted",
-    "stopped: max_events budget exhausted",
-    "stopped: step size underflow",
-)
+# --- events that end a step early (located on the step's polynomial)
+EVENT_NONE, EVENT_IMPACT, EVENT_OVERTURN, EVENT_CONTACT_LOST = 0, 1, 2, 3
 
 # --- integration methods
 METHOD_DOP853 = 0
@@ -117,7 +107,10 @@ def _chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extre
 def _micro_terms(tau0, speed, side, par):
     """Taylor coefficients of u = side * Theta after an impact at tau0 with du/dtau = speed > 0:
     u = speed d + c2 d^2/2 + c3 d^3/6 + c4 d^4/24, from u'' = g(tau, u), the pivot's equation
-    written for the distance from the base, and its partial derivatives at (tau0, 0)."""
+    written for the distance from the base, and its partial derivatives at (tau0, 0).
+
+    Returns (c2, c3, c4, k0, k1): also the tangent slope k = dTheta''/dTheta = g_u along the
+    excursion, k0 + k1 d, for the tangent map of the excursion."""
     psi = par[I_PSI]
     a_h, a_v = par[I_A_H], par[I_A_V]
     phase_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
@@ -130,16 +123,16 @@ def _micro_terms(tau0, speed, side, par):
     G2 = -par[I_OMEGA_V] ** 2 * (G - 1.0)
     c = math.cos(psi)
     s = math.sin(psi)
-    # g = -side H cos(psi (1 - u)) - G sin(psi (1 - u)) / psi
+    # g = -side H cos(psi (1 - u)) - G sin(psi (1 - u)) / psi, and d/du cos(psi (1 - u)) = psi sin(psi (1 - u))
     g = -side * H * c - G * s / psi
     g_t = -side * H1 * c - G1 * s / psi
     g_u = -side * H * psi * s + G * c
     g_tt = -side * H2 * c - G2 * s / psi
     g_tu = -side * H1 * psi * s + G1 * c
-    g_uu = -side * H * psi * psi * c - G * psi * s
+    g_uu = side * H * psi * psi * c + G * psi * s
     c3 = g_t + g_u * speed
     c4 = g_tt + 2.0 * g_tu * speed + g_uu * speed * speed + g_u * g
-    return g, c3, c4
+    return g, c3, c4, g_u, g_tu + g_uu * speed
 
 
 @njit(cache=True)
@@ -152,7 +145,7 @@ def _micro_excursion(tau0, speed, side, par):
     few multiplications instead of two steps. Returns a
     duration of -1 if the polynomial has no return root (then the excursion is integrated).
     """
-    c2, c3, c4 = _micro_terms(tau0, speed, side, par)
+    c2, c3, c4, _, _ = _micro_terms(tau0, speed, side, par)
     if c2 >= 0.0:
         return -1.0, 0.0, 0.0
     d = 2.0 * speed / -c2
@@ -176,14 +169,34 @@ def _micro_excursion(tau0, speed, side, par):
 
 
 @njit(cache=True)
-def _emit_micro(tau0, speed, side, par, tau_stop, times, index, out_theta, out_dtheta):
-    c2, c3, c4 = _micro_terms(tau0, speed, side, par)
-    while index < times.size and times[index] <= tau_stop:
-        d = max(0.0, times[index] - tau0)
-        out_theta[index] = side * (speed * d + 0.5 * c2 * d * d + c3 * d ** 3 / 6.0 + c4 * d ** 4 / 24.0)
-        out_dtheta[index] = side * (speed + c2 * d + 0.5 * c3 * d * d + c4 * d ** 3 / 6.0)
-        index += 1
-    return index
+def _micro_polynomial(tau0, speed, side, par, d, poly):
+    """The excursion's Taylor polynomial as a dense polynomial in x = (tau - tau0)/d (rows Theta,
+    Theta'), so that samples, strobes and the contact forces read it as they read a DOP853 step."""
+    c2, c3, c4, _, _ = _micro_terms(tau0, speed, side, par)
+    for i in range(2):
+        for k in range(dop853.DEGREE + 1):
+            poly[i, k] = 0.0
+    poly[0, 1] = side * speed * d
+    poly[0, 2] = side * 0.5 * c2 * d * d
+    poly[0, 3] = side * c3 * d ** 3 / 6.0
+    poly[0, 4] = side * c4 * d ** 4 / 24.0
+    poly[1, 0] = side * speed
+    poly[1, 1] = side * c2 * d
+    poly[1, 2] = side * 0.5 * c3 * d * d
+    poly[1, 3] = side * c4 * d ** 3 / 6.0
+
+
+@njit(cache=True)
+def _micro_tangent(tau0, speed, side, par, d, dx, dv):
+    """The tangent vector (dTheta, dTheta') carried over the excursion of duration d: the series
+    of dx'' = k(tau) dx with k = k0 + k1 (tau - tau0), to d^4 but for the k'' term (~ k'' dx d^4/24,
+    below 1e-10 relative at the excursions' d < 1e-2 / Omega)."""
+    _, _, _, k0, k1 = _micro_terms(tau0, speed, side, par)
+    third = k1 * dx + k0 * dv           # third derivative of dx
+    fourth = 2.0 * k1 * dv + k0 * k0 * dx
+    x_end = dx + dv * d + 0.5 * k0 * dx * d * d + third * d ** 3 / 6.0 + fourth * d ** 4 / 24.0
+    v_end = dv + k0 * dx * d + 0.5 * third * d * d + fourth * d ** 3 / 6.0
+    return x_end, v_end
 
 
 @njit(cache=True)
@@ -223,19 +236,21 @@ def _emit_hermite(tau0, y0, f0, tau1, y1, f1, tau_stop, times, index, out_theta,
 
 @njit(cache=True)
 def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_from, want_lyapunov,
-                  rtol, atol, theta_overturn, max_steps, max_events, method, paper_step):
+                  rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step):
     """Integrate one cell from tau = 0 to ``t_end``.
 
     par           float64[N_PAR], see ``rocksweep.dynamics``; theta0, dtheta0: initial Theta, Theta'
     t_eval        sorted sample times; strobe_times: sorted Poincare times
     lyapunov_from start of the exponent's window (tau); the window ends at t_end
     theta_overturn overturn angle / psi (Theta at which the block lies on its side)
+    over_pivot    the other overturning criterion: the first |Theta| = theta_overturn (1.0, the
+                  centre of mass over the pivot) ends the cell as overturned, with its own status
     method        METHOD_DOP853 (adaptive, rtol/atol) or METHOD_PAPER (Ralston RK2, fixed step)
     paper_step    the fixed step of METHOD_PAPER (the paper's is PAPER_STEP = 0.004)
 
     Returns a tuple, unpacked by ``rocksweep.simulate``:
     (status, state, tau_final, theta_eval, dtheta_eval, impact_times, impact_velocities,
-     strobe_theta, strobe_dtheta, t_overturn, t_unstable, max_abs_theta, min_normal_force,
+     strobe_theta, strobe_dtheta, t_overturn, t_unstable, t_liftoff, max_abs_theta, min_normal_force,
      mu_required, lyapunov, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest)
     """
     psi = par[I_PSI]
@@ -248,6 +263,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     micro = False
     # the Taylor excursion's timing error ~ Omega^3 d^4 / 60 follows atol: 1e-2 of a period at 1e-12
     micro_phase = MICRO_PHASE * min(1.0, (atol / 1e-12) ** 0.25)
+    a_bound = contact.acceleration_bound(par)
 
     theta_eval = np.full(t_eval.size, np.nan)
     dtheta_eval = np.full(t_eval.size, np.nan)
@@ -262,6 +278,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     force_extremes = np.array([math.inf, 0.0])  # min N, max |F|/N
     t_overturn = math.nan
     t_unstable = math.nan
+    t_liftoff = math.nan
     max_abs_theta = abs(theta0)
     n_steps = 0
     n_rhs = 0
@@ -269,6 +286,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     time_at_rest = 0.0
     status = STATUS_FINISHED
     state = STATE_ROCKING
+    overturn_status = STATUS_OVER_PIVOT if over_pivot else STATUS_OVERTURNED
 
     # Lyapunov bookkeeping: log growth accumulated at every accepted step, sampled at batch edges.
     log_growth = 0.0
@@ -290,13 +308,16 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     tau = 0.0
     at_rest = False
     side = 1.0
+    alive = True
+    normal_start = 1.0    # the forces at the start of the current step
+    friction_start = 0.0
     if abs(theta0) >= theta_overturn:
         t_overturn = 0.0
-        status = STATUS_OVERTURNED
+        if over_pivot:
+            t_unstable = 0.0
+        status = overturn_status
         state = STATE_OVERTURNED
-        return (status, state, 0.0, theta_eval, dtheta_eval, impact_times[:0], impact_velocities[:0],
-                strobe_theta, strobe_dtheta, t_overturn, t_unstable, max_abs_theta, math.nan, math.nan,
-                math.nan, math.nan, 0, 0, 0, 0.0)
+        alive = False
     if abs(theta0) > 1.0:
         t_unstable = 0.0
     if theta0 == 0.0 and dtheta0 == 0.0:
@@ -305,6 +326,17 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
         side = 1.0 if (theta0 > 0.0 or (theta0 == 0.0 and dtheta0 > 0.0)) else -1.0
         y[0] = theta0
         y[1] = dtheta0
+        normal_start, friction_start = contact_forces(0.0, theta0, dtheta0, side, par)
+        if alive and not contact.record_forces(normal_start, friction_start, force_extremes):
+            alive = False
+            t_liftoff = 0.0
+            if contact.is_falling(theta0, dtheta0):
+                t_overturn = 0.0
+                status = STATUS_FELL
+                state = STATE_OVERTURNED
+            else:
+                status = STATUS_LIFTOFF
+                state = STATE_INVALID
     # A segment that starts on the surface must not see its own start as an impact.
     segment_start = theta0 == 0.0
     h_first = math.inf
@@ -316,9 +348,10 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
         if a_start < 0.0:
             h_first = FIRST_STEP_FRACTION * 2.0 * abs(dtheta0) / -a_start
     h = 0.01 * min(1.0, shortest) if method == METHOD_DOP853 else paper_step
+    h_next = h
     need_rhs = True
 
-    while True:
+    while alive:
         if at_rest:
             t_up, side_up = find_uplift(tau, t_end, par, force_extremes)
             t_leave = min(t_up, t_end)
@@ -333,6 +366,13 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 break
             at_rest = False
             side = side_up
+            # uplift: the block pivots on side_up with no speed; N can already be <= 0 there
+            normal_start, friction_start = contact_forces(tau, 0.0, 0.0, side, par)
+            if not contact.record_forces(normal_start, friction_start, force_extremes):
+                t_liftoff = tau
+                status = STATUS_LIFTOFF
+                state = STATE_INVALID
+                break
             y[0] = 0.0
             y[1] = 0.0
             if n == 4:
@@ -350,6 +390,10 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             break
         micro_now = micro
         micro = False
+        have_poly = False
+        maybe_unstable = False
+        peak_inside = False
+        v_max = 0.0
         if micro_now:
             # A brief excursion after an impact, far shorter than the forcing period: its
             # Taylor polynomial is exact to far below the tolerance (see _micro_excursion).
@@ -360,15 +404,19 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             n_rhs += 2
             h_try = delta
             x_stop = 1.0
-            event = 1
+            event = EVENT_IMPACT
             last_step = False
             tau_new = tau + delta
             theta_stop = 0.0
             dtheta_stop = side * u_return
+            h_next = h
             max_abs_theta = max(max_abs_theta, u_peak)
-            i_eval = _emit_micro(tau, side * y[1], side, par, tau_new, t_eval, i_eval, theta_eval, dtheta_eval)
-            i_strobe = _emit_micro(tau, side * y[1], side, par, tau_new, strobe_times, i_strobe, strobe_theta,
-                                   strobe_dtheta)
+            _micro_polynomial(tau, side * y[1], side, par, delta, poly)
+            have_poly = True
+            if n == 4:
+                y_new[2], y_new[3] = _micro_tangent(tau, side * y[1], side, par, delta, y[2], y[3])
+            normal_end, friction_end = contact_forces(tau_new, 0.0, dtheta_stop, side, par)
+            v_max = abs(y[1]) + 0.5 * delta * a_bound
         else:
             if need_rhs:
                 rhs(tau, y, side, par, n, K, 0)
@@ -420,7 +468,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             v0 = side * y[1]
             v1 = side * y_new[1]
             reach = h_try * max(abs(v0), abs(v1))
-            event = 0  # 0 none, 1 impact, 2 overturn
+            event = EVENT_NONE
             x_stop = 1.0
             theta_stop = y_new[0]
             dtheta_stop = y_new[1]
@@ -435,33 +483,26 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 if maybe_impact or maybe_overturn or maybe_unstable or need_output or peak_inside:
                     dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
                     n_rhs += 3
+                    have_poly = True
                     if maybe_impact:
                         x = dop853.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
                         if x >= 0.0:
-                            event = 1
+                            event = EVENT_IMPACT
                             x_stop = x
                     if maybe_overturn:
                         x = dop853.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
                         if x >= 0.0:
-                            event = 2
+                            event = EVENT_OVERTURN
                             x_stop = x
-                    if maybe_unstable:
-                        x = dop853.first_crossing(poly, 0, -side, -1.0, x_stop, True)
-                        if x >= 0.0:
-                            t_unstable = tau + x * h_try
-                    if peak_inside:
-                        x_peak = dop853.slope_root(poly, 0, -side, 0.0, x_stop)
-                        max_abs_theta = max(max_abs_theta, abs(dop853.poly_value(poly, 0, x_peak)))
-                    tau_stop = tau + x_stop * h_try if event != 0 else tau_new
-                    if event != 0:
-                        theta_stop = dop853.poly_value(poly, 0, x_stop)
-                        dtheta_stop = dop853.poly_value(poly, 1, x_stop)
-                        if n == 4:
-                            y_new[2] = dop853.poly_value(poly, 2, x_stop)
-                            y_new[3] = dop853.poly_value(poly, 3, x_stop)
-                    i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
-                    i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe,
-                                           strobe_theta, strobe_dtheta)
+                if event != EVENT_NONE:
+                    normal_end, friction_end = contact.forces_at(poly, tau, h_try, x_stop, side, par)
+                else:
+                    # the last stage was evaluated at this very state: reuse its trigonometry
+                    terms = K[dop853.N_STAGES]
+                    normal_end, friction_end = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
+                                                                 terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
+                                                                 y_new[1], side, psi)
+                v_max = max(abs(v0), abs(v1)) + 0.5 * h_try * a_bound
             else:
                 rhs(tau_new, y_new, side, par, n, f_paper_new, 0)
                 n_rhs += 1
@@ -470,7 +511,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                         h = h_try / 10.0  # the excursion is shorter than the step: shorten it
                         continue
                     if abs(y[0]) <= PAPER_IMPACT_TOL or h_try <= PAPER_MIN_STEP:
-                        event = 1  # impact declared at the last point before the crossing
+                        event = EVENT_IMPACT  # impact declared at the last point before the crossing
                         x_stop = 0.0
                         theta_stop = 0.0
                         dtheta_stop = y[1]
@@ -479,46 +520,93 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                     else:
                         h = h_try / 10.0  # retry the step from the same point, ten times shorter
                         continue
-                if f1 >= theta_overturn and event == 0:
-                    event = 2
+                if f1 >= theta_overturn and event == EVENT_NONE:
+                    event = EVENT_OVERTURN
                     theta_stop = y_new[0]
                     dtheta_stop = y_new[1]
-                if math.isnan(t_unstable) and f1 > 1.0 and event != 1:
+                if math.isnan(t_unstable) and f1 > 1.0 and event != EVENT_IMPACT:
                     t_unstable = tau_new
                 for k in range(n):
                     f_paper[k] = K[0, k]
-                tau_stop = tau_new
-                i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, t_eval, i_eval,
+                i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, t_eval, i_eval,
                                        theta_eval, dtheta_eval)
-                i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_stop, strobe_times,
+                i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, strobe_times,
                                          i_strobe, strobe_theta, strobe_dtheta)
-        tau_stop = tau + x_stop * h_try if event != 0 else tau_new
-        if method == METHOD_PAPER and event == 1:
-            tau_stop = tau
+                # the paper's scheme reads the forces at its points only
+                if event == EVENT_NONE:
+                    terms = f_paper_new[0]
+                    normal_end, friction_end = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
+                                                                 terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
+                                                                 dtheta_stop, side, psi)
+                else:
+                    normal_end, friction_end = contact_forces(tau_new, theta_stop, dtheta_stop, side, par)
+
+        if method == METHOD_DOP853:
+            # --- the normal force between the step's ends (rocksweep.contact)
+            span = x_stop * h_try
+            curv_normal, curv_friction = contact.force_curvature_bounds(par, v_max)
+            if contact.step_needs_scan(normal_start, friction_start, normal_end, friction_end, span,
+                                       curv_normal, curv_friction, force_extremes):
+                if not have_poly:
+                    dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
+                    n_rhs += 3
+                    have_poly = True
+                x_lost = contact.scan_step(poly, tau, h_try, x_stop, side, par, curv_normal, curv_friction,
+                                           force_extremes)
+                if x_lost >= 0.0:
+                    event = EVENT_CONTACT_LOST
+                    x_stop = x_lost
+                    normal_end, friction_end = contact.forces_at(poly, tau, h_try, x_stop, side, par)
+            if have_poly and not micro_now:
+                if maybe_unstable:
+                    x = dop853.first_crossing(poly, 0, -side, -1.0, x_stop, True)
+                    if x >= 0.0:
+                        t_unstable = tau + x * h_try
+                if peak_inside:
+                    x_peak = dop853.slope_root(poly, 0, -side, 0.0, x_stop)
+                    max_abs_theta = max(max_abs_theta, abs(dop853.poly_value(poly, 0, x_peak)))
+                if event != EVENT_NONE:
+                    theta_stop = dop853.poly_value(poly, 0, x_stop)
+                    dtheta_stop = dop853.poly_value(poly, 1, x_stop)
+                    if n == 4:
+                        y_new[2] = dop853.poly_value(poly, 2, x_stop)
+                        y_new[3] = dop853.poly_value(poly, 3, x_stop)
+            elif micro_now and event == EVENT_CONTACT_LOST:
+                theta_stop = dop853.poly_value(poly, 0, x_stop)
+                dtheta_stop = dop853.poly_value(poly, 1, x_stop)
+            tau_stop = tau + x_stop * h_try if event != EVENT_NONE else tau_new
+            if have_poly:
+                i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
+                i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe, strobe_theta,
+                                       strobe_dtheta)
+        else:
+            tau_stop = tau if event == EVENT_IMPACT else tau_new
 
         max_abs_theta = max(max_abs_theta, abs(theta_stop))
-        if event != 0:
-            normal, friction = contact_forces(tau_stop, theta_stop, dtheta_stop, side, par)
-        else:
-            # the last stage was evaluated at this very state: reuse its trigonometry
-            terms = K[dop853.N_STAGES] if method == METHOD_DOP853 else f_paper_new[0]
-            normal, friction = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
-                                                 terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
-                                                 dtheta_stop, side, psi)
-        force_extremes[0] = min(force_extremes[0], normal)
-        if normal > 0.0:
-            force_extremes[1] = max(force_extremes[1], abs(friction) / normal)
-        else:
+        in_contact = contact.record_forces(normal_end, friction_end, force_extremes)
+        if event == EVENT_CONTACT_LOST or not in_contact:
+            # N reached zero: a fall if past the pivot and moving away, else lift-off (PHYSICS.md §5).
+            # As N falls continuously to 0+ with F != 0, |F|/N is unbounded: no friction coefficient
+            # holds the block until it lifts off.
+            force_extremes[1] = math.inf
             tau = tau_stop
-            status = STATUS_LIFTOFF
-            state = STATE_INVALID
+            t_liftoff = tau_stop
+            if contact.is_falling(theta_stop, dtheta_stop):
+                t_overturn = tau_stop
+                status = STATUS_FELL
+                state = STATE_OVERTURNED
+            else:
+                status = STATUS_LIFTOFF
+                state = STATE_INVALID
             break
 
-        if event == 2:
+        if event == EVENT_OVERTURN:
             tau = tau_stop
             t_overturn = tau_stop
+            if over_pivot and math.isnan(t_unstable):
+                t_unstable = tau_stop
             max_abs_theta = max(max_abs_theta, theta_overturn)
-            status = STATUS_OVERTURNED
+            status = overturn_status
             state = STATE_OVERTURNED
             break
 
@@ -543,7 +631,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 batch_log[i_batch] = log_growth + math.log(math.hypot(y_new[2], y_new[3]))
                 i_batch += 1
 
-        if event == 1:
+        if event == EVENT_IMPACT:
             if n_impacts >= max_events:
                 tau = tau_stop
                 status = STATUS_MAX_EVENTS
@@ -555,6 +643,14 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             impact_velocities[n_impacts] = dtheta_stop
             n_impacts += 1
             new_side = -side
+            tau = tau_stop
+            # N jumps at an impact: on the new pivot, with the post-impact speed, it can be <= 0 at once
+            normal_start, friction_start = contact_forces(tau, 0.0, e * dtheta_stop, new_side, par)
+            if not contact.record_forces(normal_start, friction_start, force_extremes):
+                t_liftoff = tau
+                status = STATUS_LIFTOFF
+                state = STATE_INVALID
+                break
             if n == 4:
                 # Saltation matrix S = [[e, 0], [(a_new - e a_old)/v, e]] (PHYSICS.md §6).
                 a_old = acceleration(tau_stop, 0.0, side, par)
@@ -572,7 +668,6 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                     y_new[2] /= norm
                     y_new[3] /= norm
             speed = e * abs(dtheta_stop)
-            tau = tau_stop
             t_rest = _chatter_rest_time(tau, speed, e, par, new_side) if speed <= VELOCITY_FLOOR else \
                 _chatter_completes(tau, speed, e, par, new_side, chatter_amplitude, force_extremes)
             if t_rest >= 0.0:
@@ -594,7 +689,9 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             segment_start = True
             a_start = side * acceleration(tau, 0.0, side, par)
             h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 else math.inf
-            micro = (method == METHOD_DOP853 and n == 2 and a_start < 0.0
+            # the excursion's own tangent map (_micro_tangent) keeps the trajectory the same with
+            # and without the exponent
+            micro = (method == METHOD_DOP853 and a_start < 0.0
                      and 2.0 * speed / -a_start < micro_phase / omega_max)
             h = h_next
             need_rhs = True
@@ -604,6 +701,8 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
 
         # --- plain accepted step
         tau = tau_new
+        normal_start = normal_end
+        friction_start = friction_end
         for k in range(n):
             y[k] = y_new[k]
         if method == METHOD_DOP853:
@@ -638,7 +737,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     min_normal = force_extremes[0]
     mu_required = force_extremes[1]
     return (status, state, tau, theta_eval, dtheta_eval, impact_times[:n_impacts],
-            impact_velocities[:n_impacts], strobe_theta, strobe_dtheta, t_overturn, t_unstable,
+            impact_velocities[:n_impacts], strobe_theta, strobe_dtheta, t_overturn, t_unstable, t_liftoff,
             max_abs_theta, min_normal, mu_required, lyapunov, lyapunov_stderr, n_steps, n_rhs, n_rest,
             time_at_rest)
 

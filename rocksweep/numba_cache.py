@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-KERNEL_SOURCES = ("dynamics.py", "dop853.py", "rest.py", "kernel.py")
+KERNEL_SOURCES = ("status.py", "dynamics.py", "dop853.py", "contact.py", "rest.py", "kernel.py")
 
 
 def kernel_cache_dir() -> str:

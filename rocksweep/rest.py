@@ -14,6 +14,9 @@ from rocksweep.dynamics import (I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, rest_
                                 uplift_drive, uplift_drive_rate)
 
 GRID_PER_PERIOD = 32
+# golden-section search for the force extremes at rest (0.618^30 ~ 5e-7 of a grid interval)
+REST_GOLDEN_ITERATIONS = 30
+GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
 
 
 @njit(cache=True)
@@ -119,13 +122,67 @@ def find_uplift(t_start, t_end, par, force_extremes):
 
 
 @njit(cache=True)
+def _rest_objective(t, par, which):
+    """N = 1 + a_v/g (which = 0) or -|F|/N = -|a_h/g| / (1 + a_v/g) (which = 1) at rest: both minimised."""
+    normal, friction = rest_forces(t, par)
+    if which == 0:
+        return normal
+    if normal <= 0.0:
+        return -math.inf
+    return -abs(friction) / normal
+
+
+@njit(cache=True)
+def _rest_golden(ta, tb, par, which):
+    """Smallest objective on [ta, tb] by golden-section search (the ends included)."""
+    best = min(_rest_objective(ta, par, which), _rest_objective(tb, par, which))
+    a, b = ta, tb
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc = _rest_objective(c, par, which)
+    fd = _rest_objective(d, par, which)
+    for _ in range(REST_GOLDEN_ITERATIONS):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - GOLDEN * (b - a)
+            fc = _rest_objective(c, par, which)
+        else:
+            a, c, fc = c, d, fd
+            d = a + GOLDEN * (b - a)
+            fd = _rest_objective(d, par, which)
+    return min(best, fc, fd)
+
+
+@njit(cache=True)
 def _update_rest_forces(ta, tb, dt, par, force_extremes):
+    """Extremes of N and |F|/N at rest over [ta, tb], continuous, not grid values.
+
+    The forces at rest are the excitation itself (N = 1 + a_v/g, F = a_h/g). On each grid
+    interval of width w, |N''| <= psi |A_v| Omega_v^2 and |F''| <= psi |A_h| Omega_h^2 bound how far
+    the forces can stray from their end values (by M w^2 / 8); where that leaves room for a new
+    extreme, it is found by golden-section search.
+    """
+    psi = par[I_PSI]
+    curv_normal = psi * abs(par[I_A_V]) * par[I_OMEGA_V] ** 2
+    curv_friction = psi * abs(par[I_A_H]) * par[I_OMEGA_H] ** 2
     t = ta
-    while True:
-        normal, friction = rest_forces(t, par)
-        force_extremes[0] = min(force_extremes[0], normal)
-        if normal > 0.0:
-            force_extremes[1] = max(force_extremes[1], abs(friction) / normal)
-        if t >= tb:
-            break
-        t = min(t + dt, tb)
+    n_prev, f_prev = rest_forces(t, par)
+    force_extremes[0] = min(force_extremes[0], n_prev)
+    if n_prev > 0.0:
+        force_extremes[1] = max(force_extremes[1], abs(f_prev) / n_prev)
+    while t < tb:
+        t_next = min(t + dt, tb)
+        n_next, f_next = rest_forces(t_next, par)
+        width = t_next - t
+        n_low = min(n_prev, n_next) - curv_normal * width * width / 8.0
+        if n_low < force_extremes[0]:
+            n_low = _rest_golden(t, t_next, par, 0)
+            force_extremes[0] = min(force_extremes[0], n_low)
+        force_extremes[0] = min(force_extremes[0], n_next)
+        if n_next > 0.0:
+            force_extremes[1] = max(force_extremes[1], abs(f_next) / n_next)
+        f_high = max(abs(f_prev), abs(f_next)) + curv_friction * width * width / 8.0
+        if n_low <= 0.0 or f_high / n_low > force_extremes[1]:
+            force_extremes[1] = max(force_extremes[1], -_rest_golden(t, t_next, par, 1))
+        t = t_next
+        n_prev, f_prev = n_next, f_next

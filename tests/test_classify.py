@@ -3,6 +3,7 @@ regime is not in doubt, the exponent's oracles and a finite-difference check of 
 
 Rocking cells run at Omega = 15.708 and psi = atan(0.25) over the default window (600-800 tau).
 """
+import dataclasses
 import math
 
 import numpy as np
@@ -14,6 +15,7 @@ from rocksweep import Classification, ClassifySettings, classify, classify_cell,
 from rocksweep.classify import RECORD_FIELDS, decide_irregular, reclassify
 from rocksweep.regimes import REGIMES
 from rocksweep.cell import Response
+from rocksweep.status import STATUS_FELL, STATUS_LIFTOFF, STATUS_MAX_STEPS
 
 OMEGA = 15.708
 PSI = math.atan(0.25)
@@ -36,7 +38,8 @@ def synthetic(points, lyapunov=math.nan, stderr=math.nan, e=0.912, impacts_per_c
         state=state, status=status, status_code=0, t_end=t_end, t_final=t_end, t_eval=empty, theta=empty,
         dtheta=empty, impact_times=impact_times, impact_velocities=np.ones(n_impacts),
         strobe_times=strobe_times, strobe_theta=points[:, 0].copy(), strobe_dtheta=OMEGA * points[:, 1],
-        t_overturn=math.nan, t_unstable=math.nan, max_abs_theta=float(np.max(np.abs(points[:, 0]))),
+        t_overturn=math.nan, t_unstable=math.nan, t_liftoff=math.nan,
+        max_abs_theta=float(np.max(np.abs(points[:, 0]))),
         min_normal_force=0.5, mu_required=0.2, lyapunov=lyapunov, lyapunov_stderr=stderr,
         lyapunov_from=SETTINGS.transient, n_steps=1, n_rhs=1, n_rest=0, time_at_rest=0.0,
         parameters=dict(A_h=3.0, A_v=A_v, e=e, Omega=OMEGA, Omega_v=Omega_v, psi=PSI))
@@ -234,8 +237,24 @@ def test_lift_off_cells_are_invalid():
     beyond = classify_cell(A_h=3.0, A_v=4.5, e=0.912, Omega=OMEGA)  # A_v psi = 1.10 > 1
     assert beyond.regime == "invalid"
     assert beyond.min_normal_force < 0.0
-    rocked_off = classify_cell(A_h=6.0, A_v=0.0, e=1.0, Omega=OMEGA)  # N < 0 while rocking
-    assert rocked_off.regime == "invalid"
+    # N < 0 right after the impact at tau 7.497, on the new pivot (PHYSICS.md §5): lift-off while rocking
+    rocked_off = classify_cell(A_h=6.0, A_v=2.94, e=0.912, Omega=OMEGA)
+    assert rocked_off.regime == "invalid" and rocked_off.status_code == STATUS_LIFTOFF
+    assert rocked_off.t_liftoff == pytest.approx(7.49746, abs=1e-5)
+
+
+def test_a_fall_is_overturned_not_invalid():
+    # past the pivot and moving away when N reaches zero: the block falls (PHYSICS.md §5)
+    fell = classify_cell(A_h=6.0, A_v=0.0, e=1.0, Omega=OMEGA)
+    assert fell.regime == "overturned" and fell.status_code == STATUS_FELL
+    assert fell.t_overturn == fell.t_liftoff and fell.t_unstable < fell.t_overturn
+
+
+def test_the_classifier_decides_on_status_codes_not_on_their_words():
+    reworded = synthetic(np.tile([[0.1, 0.02]], (200, 1)), status="ran out of steps (reworded)")
+    budget = dataclasses.replace(reworded, status_code=STATUS_MAX_STEPS)
+    assert classify(budget, SETTINGS).regime == "undecided"
+    assert classify(reworded, SETTINGS).regime == "periodic"
 
 
 def test_exhausted_budget_is_undecided():

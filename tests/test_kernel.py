@@ -7,6 +7,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
 import rocksweep
+from rocksweep import status
 from rocksweep.model import free_rocking_period, uplift_threshold
 from reference import reference_solution
 
@@ -238,12 +239,13 @@ def test_free_topple_from_the_top_keeps_the_normal_force_just_positive():
     assert 0.0 <= r.min_normal_force < 1e-2
 
 
-def test_a_block_thrown_over_the_pivot_lifts_off_while_it_falls():
-    # With speed to spare at the top, N turns negative before the block lies on its side:
-    # the cell leaves the model (invalid), after its first |Theta| > 1.
+def test_a_block_thrown_over_the_pivot_loses_contact_while_it_falls_and_is_overturned():
+    # With speed to spare at the top, N turns negative before the block lies on its side: past the
+    # pivot and moving away, that is a fall (PHYSICS.md §5), overturned at the contact loss.
     r = rocksweep.simulate(A_h=12.0, A_v=0.0, e=0.912, Omega=5.0, t_end=50.0)
-    assert r.state == "invalid" and r.min_normal_force <= 0.0
-    assert 0.0 < r.t_unstable < r.t_final < 50.0
+    assert r.state == "overturned" and r.status_code == status.STATUS_FELL
+    assert r.min_normal_force <= 0.0
+    assert 0.0 < r.t_unstable < r.t_overturn == r.t_liftoff == r.t_final < 50.0
 
 
 def test_lift_off_is_flagged_not_simulated():

@@ -1,0 +1,196 @@
+"""The normal force N(tau) as an event of the continuous trajectory, and the extremes of N and |F|/N.
+
+Pure numba (PHYSICS.md §5). Lift-off (N = 0) hides where step ends do not look: in a dip of N
+between two step ends with N > 0, and right after an impact, on the new pivot. The extremes that
+users mask atlases by (``min_normal_force``, ``mu_required``) are extremes of the continuous
+trajectory, not of the step ends.
+
+Reading N on a step's dense output costs a force evaluation per point, so it is done only in
+the steps that need it. Each step is screened first by a bound: with ``|N''| <= M`` on the step,
+``N >= min(N_start, N_end) - M h^2 / 8`` anywhere on it (the linear interpolant's error). M is a
+rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
+(``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
+for a new extreme; on the paper's cells it is a small fraction of the steps (the extremes, once
+found, are rarely approached again). A scanned step is sampled at ``SCAN_POINTS`` + 1 points
+and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
+could beat the running extreme; there it is refined by golden-section search on the polynomial,
+and a zero of N is bracketed and bisected to machine precision in the step fraction.
+"""
+import math
+
+from numba import njit
+
+from rocksweep import dop853
+from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
+
+SCAN_POINTS = 8
+# Golden-section iterations on a sub-interval: it shrinks to 0.618^30 ~ 5e-7 of its width, so the
+# extreme's value is exact to ~ M (5e-7 h / 8)^2, far below 1e-12.
+GOLDEN_ITERATIONS = 30
+GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
+# N below this is "not positive" when computing |F|/N: the ratio there is unbounded.
+TINY_NORMAL = 1e-300
+
+
+@njit(cache=True)
+def acceleration_bound(par):
+    """A bound on |Theta''| on either pivot at any angle: |A_h| + (1 + psi |A_v|) / psi."""
+    psi = par[I_PSI]
+    return abs(par[I_A_H]) + (1.0 + psi * abs(par[I_A_V])) / psi
+
+
+@njit(cache=True)
+def force_curvature_bounds(par, v_max):
+    """Bounds on |d^2 N/dtau^2| and |d^2 F/dtau^2| (per unit weight) while rocking with |Theta'| <= v_max.
+
+    From the terms of PHYSICS.md §5, each a product of a forcing term (G = 1 + psi A_v s_v,
+    H = A_h s_h, their derivatives bounded by the amplitudes times powers of Omega), a function
+    of phi = psi (1 - s Theta) (|phi'| <= psi v_max, |phi''| <= psi |Theta''|) and of Theta'^2.
+    """
+    psi = par[I_PSI]
+    G0 = 1.0 + psi * abs(par[I_A_V])
+    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
+    G2 = G1 * par[I_OMEGA_V]
+    H0 = abs(par[I_A_H])
+    H1 = H0 * par[I_OMEGA_H]
+    H2 = H1 * par[I_OMEGA_H]
+    A0 = H0 + G0 / psi                                       # |Theta''|
+    A1 = H1 + H0 * psi * v_max + G1 / psi + G0 * v_max       # |Theta'''|
+    p1 = psi * v_max                                         # |phi'|
+    p2 = psi * A0                                            # |phi''|
+    trig2 = 2.0 * p1 * p1 + p2                               # |(sin^2)''|, |(sin cos)''|, |(cos^2)''| <=
+    W0 = v_max * v_max                                       # Theta'^2 and its derivatives
+    W1 = 2.0 * v_max * A0
+    W2 = 2.0 * (A0 * A0 + v_max * A1)
+    w2_term = 0.75 * psi * psi * (W2 + 2.0 * W1 * p1 + W0 * (p1 * p1 + p2))
+    # N = G (1 - 3/4 sin^2) - 3/4 s psi H sin cos - 3/4 psi^2 W cos
+    curv_normal = (G2 + 1.5 * G1 * p1 + 0.75 * G0 * trig2
+                   + 0.75 * psi * (0.5 * H2 + 2.0 * H1 * p1 + H0 * trig2) + w2_term)
+    # F = psi H (1 - 3/4 cos^2) - 3/4 s G sin cos + 3/4 s psi^2 W sin
+    curv_friction = (psi * (H2 + 1.5 * H1 * p1 + 0.75 * H0 * trig2)
+                     + 0.75 * (0.5 * G2 + 2.0 * G1 * p1 + G0 * trig2) + w2_term)
+    return curv_normal, curv_friction
+
+
+@njit(cache=True)
+def forces_at(poly, tau0, h, x, side, par):
+    """N/(m g) and F/(m g) at step fraction x of the dense polynomial ``poly``."""
+    return contact_forces(tau0 + x * h, dop853.poly_value(poly, 0, x), dop853.poly_value(poly, 1, x), side, par)
+
+
+@njit(cache=True)
+def step_needs_scan(n_start, f_start, n_end, f_end, span, curv_normal, curv_friction, extremes):
+    """Whether N could reach 0, or N or |F|/N a new extreme, on a step of ``span`` tau whose ends
+    have the forces (n_start, f_start), (n_end, f_end). ``extremes`` = [min N, max |F|/N]."""
+    slack_n = curv_normal * span * span / 8.0
+    n_low = min(n_start, n_end) - slack_n
+    if n_low <= 0.0 or n_low < extremes[0]:
+        return True
+    f_high = max(abs(f_start), abs(f_end)) + curv_friction * span * span / 8.0
+    return f_high / n_low > extremes[1]
+
+
+@njit(cache=True)
+def _objective(poly, tau0, h, x, side, par, which):
+    """N (which = 0) or -|F|/N (which = 1) at x: both are minimised."""
+    normal, friction = forces_at(poly, tau0, h, x, side, par)
+    if which == 0:
+        return normal
+    if normal <= TINY_NORMAL:
+        return -math.inf
+    return -abs(friction) / normal
+
+
+@njit(cache=True)
+def golden_minimum(poly, tau0, h, xa, xb, side, par, which):
+    """(x, value) of the smallest objective on [xa, xb] by golden-section search (the ends included)."""
+    fa = _objective(poly, tau0, h, xa, side, par, which)
+    fb = _objective(poly, tau0, h, xb, side, par, which)
+    best_x, best = (xa, fa) if fa <= fb else (xb, fb)
+    a, b = xa, xb
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc = _objective(poly, tau0, h, c, side, par, which)
+    fd = _objective(poly, tau0, h, d, side, par, which)
+    for _ in range(GOLDEN_ITERATIONS):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - GOLDEN * (b - a)
+            fc = _objective(poly, tau0, h, c, side, par, which)
+        else:
+            a, c, fc = c, d, fd
+            d = a + GOLDEN * (b - a)
+            fd = _objective(poly, tau0, h, d, side, par, which)
+    x_mid, f_mid = (c, fc) if fc < fd else (d, fd)
+    if f_mid < best:
+        best_x, best = x_mid, f_mid
+    return best_x, best
+
+
+@njit(cache=True)
+def normal_root(poly, tau0, h, xa, xb, side, par):
+    """The x in [xa, xb] where N falls to 0, given N(xa) > 0 >= N(xb): bisection to machine
+    precision; returns the right end, where N <= 0 (the block has just lost contact)."""
+    for _ in range(200):
+        xm = 0.5 * (xa + xb)
+        if xm <= xa or xm >= xb:
+            break
+        normal, _ = forces_at(poly, tau0, h, xm, side, par)
+        if normal > 0.0:
+            xa = xm
+        else:
+            xb = xm
+    return xb
+
+
+@njit(cache=True)
+def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes):
+    """Scan N and |F|/N on the step fraction [0, x_hi] of ``poly``: update ``extremes`` (= [min N,
+    max |F|/N]) with the extremes of the continuous trajectory there, and return the first x where
+    N falls to zero (contact lost), or -1.0 if it stays positive."""
+    x_prev = 0.0
+    n_prev, f_prev = forces_at(poly, tau0, h, 0.0, side, par)
+    if n_prev <= 0.0:
+        return 0.0
+    width = x_hi / SCAN_POINTS
+    slack_n = curv_normal * (width * h) ** 2 / 8.0
+    slack_f = curv_friction * (width * h) ** 2 / 8.0
+    for j in range(1, SCAN_POINTS + 1):
+        x = x_hi * j / SCAN_POINTS
+        n_next, f_next = forces_at(poly, tau0, h, x, side, par)
+        if n_next <= 0.0:
+            return normal_root(poly, tau0, h, x_prev, x, side, par)
+        n_low = min(n_prev, n_next) - slack_n
+        if n_low <= 0.0 or n_low < extremes[0]:
+            x_min, n_min = golden_minimum(poly, tau0, h, x_prev, x, side, par, 0)
+            if n_min <= 0.0:
+                return normal_root(poly, tau0, h, x_prev, x_min, side, par)
+            extremes[0] = min(extremes[0], n_min)
+            n_low = n_min
+        extremes[0] = min(extremes[0], n_next)
+        ratio_next = abs(f_next) / n_next
+        extremes[1] = max(extremes[1], ratio_next)
+        f_high = max(abs(f_prev), abs(f_next)) + slack_f
+        if n_low <= TINY_NORMAL or f_high / n_low > extremes[1]:
+            _, neg_ratio = golden_minimum(poly, tau0, h, x_prev, x, side, par, 1)
+            extremes[1] = max(extremes[1], -neg_ratio)
+        x_prev = x
+        n_prev = n_next
+        f_prev = f_next
+    return -1.0
+
+
+@njit(cache=True)
+def record_forces(normal, friction, extremes):
+    """Add one state's forces to ``extremes``; False when N <= 0 (contact lost there)."""
+    extremes[0] = min(extremes[0], normal)
+    if normal <= 0.0:
+        return False
+    extremes[1] = max(extremes[1], abs(friction) / normal)
+    return True
+
+
+@njit(cache=True)
+def is_falling(theta, dtheta):
+    """Past the point of no return and moving away from the upright (PHYSICS.md §5)."""
+    return abs(theta) > 1.0 and theta * dtheta > 0.0
