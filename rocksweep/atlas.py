@@ -580,4 +580,27 @@ def _register_accessor() -> None:
             done = sum(n for name, n in counts.items() if name != "not_computed")
             return {name: (n / done if done else math.nan) for name, n in counts.items() if name != "not_computed"}
 
+        def outcomes(self) -> xr.DataArray:
+            """Regime names with overturned and invalid cells told apart by how they ended
+            (``rocksweep.falls.OUTCOMES``: lay flat, lost contact while falling, lifted off ...)."""
+            from rocksweep.falls import outcome_names
+
+            return xr.DataArray(outcome_names(self._ds), dims=self._ds["regime"].dims,
+                                coords=self._ds["regime"].coords, name="outcome")
+
+        def outcome_fractions(self) -> dict[str, float]:
+            """Fractions of the computed cells by outcome (``outcomes``), largest first."""
+            names = self.outcomes().values.ravel()
+            names = names[names != "not_computed"]
+            values, counts = np.unique(names.astype(str), return_counts=True)
+            order = np.argsort(-counts, kind="stable")
+            return {str(values[i]): float(counts[i] / names.size) for i in order}
+
+        def overturning_spectrum(self, along: str = "A_h", criterion: str = "fall") -> xr.Dataset:
+            """The smallest ``along`` that overturns the block, per value of the other axis
+            (``rocksweep.falls.overturning_spectrum``)."""
+            from rocksweep.falls import overturning_spectrum
+
+            return overturning_spectrum(self._ds, along, criterion)
+
     _ACCESSOR_REGISTERED = True

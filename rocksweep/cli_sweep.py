@@ -45,6 +45,10 @@ def register(subparsers: Any) -> None:
     plot.add_argument("--x", default=None, help="axis along x (default: the first)")
     plot.add_argument("--y", default=None, help="axis along y (default: the second)")
     plot.add_argument("--by", default=None, help="axis with one map per value (default: the third)")
+    plot.add_argument("--kind", default="regimes", choices=("regimes", "outcomes", "spectrum"),
+                      help="regimes (default); outcomes: overturned and invalid split by how the cells ended "
+                           "(lay flat, lost contact while falling, lifted off while rocking); spectrum: the "
+                           "smallest A_h (or --y) that overturns the block against the other axis")
     plot.set_defaults(handler=plot_command)
 
     bif = subparsers.add_parser(
@@ -111,7 +115,7 @@ def plot_command(args: argparse.Namespace) -> int:
     from rocksweep.plot_maps import plot_atlas
 
     try:
-        out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by)
+        out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by, kind=args.kind)
     except (AtlasError, ValueError) as err:
         return _fail("plot", err)
     print(out)

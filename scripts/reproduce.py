@@ -246,6 +246,11 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
         target = figure.png(quick).with_name(f"{figure.name}_reading.png")
         size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
         print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
+        raw = _raw_png(figure, quick).with_name(f"{figure.name}_spectrum.png")
+        _run(["rocksweep", "plot", str(_atlas_path(figure, quick)), "--kind", "spectrum", "--out", str(raw)])
+        target = figure.png(quick).with_name(f"{figure.name}_spectrum.png")
+        size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
+        print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
         if "e1" not in figure.name:   # e = 1 has no periodic cells
             raw = _raw_png(figure, quick).with_name(f"{figure.name}_periods.png")
             period_map(_atlas_path(figure, quick), raw)
@@ -527,21 +532,16 @@ def _plot_sensitivity(t, reference, histories, ts, growth, lam, quick: bool) -> 
 
 # --- numbers: the atlases ---------------------------------------------------------------------------
 
-FELL = "fell (over the pivot, then lifted off)"
+FELL = "overturned (lost contact while falling)"
+LIFTED = "invalid (lifted off while rocking)"
 
 
 def reading(ds: Any) -> np.ndarray:
-    """Regime names per cell, with ``invalid`` split by t_unstable: a block that passed |Theta| > 1
-    before its normal force reached zero fell over (it lifts off while falling, before it lies
-    flat), one that never did lifted off while rocking."""
-    from rocksweep.regimes import REGIME_NAMES
+    """Regime names per cell with overturned and invalid split by how the cells ended (the
+    package's reading, ``rocksweep.falls.outcome_names``)."""
+    from rocksweep.falls import outcome_names
 
-    names = np.vectorize(REGIME_NAMES.get)(ds["regime"].values.astype(int)).astype(object)
-    invalid = names == "invalid"
-    went_over = np.isfinite(ds["t_unstable"].values)
-    names[invalid & went_over] = FELL
-    names[invalid & ~went_over] = "lifted off while rocking"
-    return names
+    return outcome_names(ds)
 
 
 def atlas_fractions(path: Path) -> None:
@@ -566,7 +566,7 @@ def atlas_fractions(path: Path) -> None:
             print(f"of the {int(rocking.sum())} cells that rock through the window: {shares}")
         dims = ds["regime"].dims
         if len(dims) == 2:
-            for kind in ("chaotic", "undecided", "quasi_periodic", "lifted off while rocking", FELL):
+            for kind in ("chaotic", "undecided", "quasi_periodic", LIFTED, FELL, "overturned (lay flat)"):
                 i, j = np.nonzero(names == kind)
                 if i.size:
                     a, b = ds[dims[0]].values, ds[dims[1]].values
@@ -590,7 +590,7 @@ def atlas_fractions(path: Path) -> None:
         ds.close()
 
 
-SHORT = {FELL: "fell", "lifted off while rocking": "lifted off", "quasi_periodic": "quasi-periodic"}
+SHORT = {FELL: "fell", "overturned (lay flat)": "lay flat", LIFTED: "lifted off", "quasi_periodic": "quasi-periodic"}
 
 
 def _runs(ds: Any, names: np.ndarray) -> None:
@@ -626,8 +626,11 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
         return
     other = dims[1] if dims[0] == "A_h" else dims[0]
     grid = names if dims[0] == "A_h" else names.T          # (A_h, other)
-    falls = (grid == "overturned") | (grid == FELL)
-    leaves = falls | (grid == "lifted off while rocking")
+    falls = np.char.startswith(grid.astype(str), "overturned")
+    leaves = falls | np.char.startswith(grid.astype(str), "invalid")
+    from rocksweep.falls import overturning_spectrum
+
+    over_pivot = overturning_spectrum(ds, "A_h", "over_pivot")["onset"].values
     A_h = ds["A_h"].values
     values = ds[other].values
     psi = float(ds["psi"]) if "psi" in ds.coords else math.atan(0.25)
@@ -641,10 +644,10 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
         every = math.nan if stays.size and stays[-1] == A_h.size - 1 else A_h[stays[-1] + 1 if stays.size else 0]
         A_v = value if other == "A_v" else 0.0
         uplift = (1 - psi * A_v) * math.tan(psi) / psi
-        rows.append((value, rest.max() if rest.size else math.nan, uplift, first, every))
+        rows.append((value, rest.max() if rest.size else math.nan, uplift, first, every, over_pivot[j]))
     if not rows:
         return
-    gaps = [uplift - rest for _, rest, uplift, _, _ in rows if math.isfinite(rest)]
+    gaps = [row[2] - row[1] for row in rows if math.isfinite(row[1])]
     if gaps:
         print(f"uplift threshold minus largest A_h at rest, over all {len(gaps)} rows: "
               f"{min(gaps):.3f} to {max(gaps):.3f}")
@@ -659,58 +662,24 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
         pick = np.unique(np.linspace(0, len(rows) - 1, min(len(rows), 11)).round().astype(int))
     print(f"boundaries along {other}:")
     print(f"| {other} | largest A_h at rest | uplift threshold (1 - psi A_v) tan(psi)/psi "
-          "| first A_h that falls | every cell falls or lifts off above A_h |")
-    print("| --- | --- | --- | --- | --- |")
+          "| first A_h over the pivot | first A_h that falls | every cell falls or lifts off above A_h |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for i in pick:
-        value, rest, uplift, first, every = rows[i]
-        print(f"| {value:g} | {rest:g} | {uplift:.3f} | {first:g} | {every:g} |")
-
-
-READING_COLOURS = {"rest": "#f2f2f2", "periodic": "#2166ac", "quasi_periodic": "#4dac26", "chaotic": "#d7301f",
-                   "undecided": "#f1a340", "overturned": "#000000", FELL: "#7b3294",
-                   "lifted off while rocking": "#c2a5cf", "failed": "#e7298a", "not_computed": "#dddddd"}
+        value, rest, uplift, first, every, over = rows[i]
+        print(f"| {value:g} | {rest:g} | {uplift:.3f} | {over:g} | {first:g} | {every:g} |")
 
 
 def reading_map(path: Path, out: Path) -> None:
-    """The atlas's regimes with ``invalid`` split into fell / lifted off, and the uplift line."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
-
+    """The atlas's regimes with overturned and invalid split by how the cells ended, and the uplift
+    line (``rocksweep plot ATLAS --kind outcomes``)."""
     from rocksweep.atlas import open_atlas
+    from rocksweep.plot_maps import outcome_map
 
     ds = open_atlas(ROOT / path)
     try:
-        names = reading(ds)
         x, y = ds["regime"].dims
-        keys = list(READING_COLOURS)
-        codes = np.vectorize(keys.index)(names).T          # (y, x)
-        fig, ax = plt.subplots(figsize=(8.6, 5.0))
-        ax.pcolormesh(ds[x].values, ds[y].values, codes, cmap=ListedColormap(list(READING_COLOURS.values())),
-                      vmin=-0.5, vmax=len(keys) - 0.5, shading="nearest")
-        psi = float(ds["psi"]) if "psi" in ds.coords else math.atan(0.25)
-        if (x, y) == ("A_h", "A_v"):
-            A_v = ds["A_v"].values
-            ax.plot((1 - psi * A_v) * math.tan(psi) / psi, A_v, color="k", lw=0.8, ls="--",
-                    label="uplift threshold")
-        elif x == "A_h":
-            ax.axvline(math.tan(psi) / psi, color="k", lw=0.8, ls="--", label="uplift threshold")
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
-        present = [k for k in keys if (names == k).any()]
-        handles = [Patch(facecolor=READING_COLOURS[k], edgecolor="#777777", label=k) for k in present]
-        ax.legend(handles=handles + ax.get_legend_handles_labels()[0], fontsize="small",
-                  loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        note = ", ".join(f"{k} = {float(ds[k]):g}" for k in ("e", "Omega", "A_v") if k in ds.coords and ds[k].ndim == 0)
-        ax.set_title(f"{ds.attrs.get('rocksweep_job_name', path.stem)}: {note}; invalid split by t_unstable",
-                     fontsize="small")
-        fig.tight_layout()
         (ROOT / out).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(ROOT / out, dpi=90)
-        plt.close(fig)
+        outcome_map(ds, x, y, ROOT / out)
     finally:
         ds.close()
 
@@ -754,7 +723,7 @@ def period_map(path: Path, out: Path) -> None:
         ax.legend(handles=[Patch(facecolor=PERIOD_COLOURS[k], edgecolor="#777777", label=k) for k in present],
                   fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         ax.set_title(f"{ds.attrs.get('rocksweep_job_name', path.stem)}: period of the periodic cells "
-                     "(forcing cycles); other: fell, lifted off, undecided, quasi-periodic", fontsize="small")
+                     "(forcing cycles); other: overturned, lifted off, undecided, quasi-periodic", fontsize="small")
         fig.tight_layout()
         (ROOT / out).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(ROOT / out, dpi=90)

@@ -96,11 +96,11 @@ def test_quick_jobs_validate_and_are_coarser(reproduce):
         assert quick.classify_settings().t_end < full.classify_settings().t_end
 
 
-def test_invalid_cells_are_read_by_t_unstable(reproduce):
+def test_the_script_reads_falls_and_lift_off_as_the_package_does(reproduce):
     import xarray as xr
 
-    regime = np.array([6, 6, 5, 2], dtype="int8")
-    t_unstable = np.array([12.5, np.nan, 3.0, np.nan])
-    ds = xr.Dataset({"regime": ("A_h", regime), "t_unstable": ("A_h", t_unstable)},
+    regime = np.array([5, 6, 5, 2], dtype="int8")
+    status_code = np.array([6, 2, 1, 0], dtype="int8")          # fell, lifted off, lay flat, finished
+    ds = xr.Dataset({"regime": ("A_h", regime), "status_code": ("A_h", status_code)},
                     coords={"A_h": [1.0, 2.0, 3.0, 4.0]})
-    assert list(reproduce.reading(ds)) == [reproduce.FELL, "lifted off while rocking", "overturned", "periodic"]
+    assert list(reproduce.reading(ds)) == [reproduce.FELL, reproduce.LIFTED, "overturned (lay flat)", "periodic"]
