@@ -51,7 +51,8 @@ def outcome_names(ds: Any) -> np.ndarray:
     names = lookup[codes]
     ended = (codes == REGIMES["overturned"]) | (codes == REGIMES["invalid"])
     if "status_code" in ds:
-        status = np.asarray(ds["status_code"].values).astype(np.intp)
+        raw = np.asarray(ds["status_code"].values, dtype=float)      # NaN where not computed yet
+        status = np.where(np.isfinite(raw), raw, -1).astype(np.intp)
         for code, name in _BY_STATUS.items():
             names[ended & (status == code)] = name
     elif "t_unstable" in ds:

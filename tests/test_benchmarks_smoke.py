@@ -71,3 +71,17 @@ def test_kernel_throughput_quick_writes_parsable_results(tmp_path):
     with open(tmp_path / "kernel_throughput_quick.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == len(payload["rows"]) and all(math.isfinite(float(r["seconds"])) for r in rows)
+
+
+@pytest.mark.slow
+def test_compare_revisions_quick_times_two_trees_and_checks_their_answers(tmp_path):
+    # HEAD against the working tree: in CI the same sources, so every answer must agree
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "compare_revisions.py"), "HEAD", "--quick",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=600, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    payload = json.loads((tmp_path / "compare_revisions_quick.json").read_text())
+    assert len(payload["cases"]) == 2
+    for case in payload["cases"].values():
+        for entry in case.values():
+            assert entry["ratio_median"] > 0.0 and entry["base"]["n_steps"] > 0
+            assert entry["base"]["state"] == entry["head"]["state"]
