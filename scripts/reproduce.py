@@ -272,8 +272,9 @@ def _label(c: Any) -> str:
     if c.regime == "periodic":
         text = f"periodic P{c.period} {c.mode or '(impacts ' + str(c.impacts_per_period) + ')'}"
     elif c.regime in ("invalid", "overturned"):
-        when = f", over the pivot at tau {c.t_unstable:.0f}" if math.isfinite(c.t_unstable) else ", never over the pivot"
-        return f"{c.regime}{when}"
+        over = f"over the pivot at tau {c.t_unstable:.0f}" if math.isfinite(c.t_unstable) else "never over the pivot"
+        lost = f", contact lost at {c.t_liftoff:.0f}" if math.isfinite(c.t_liftoff) else ""
+        return f"{c.regime}, {over}{lost}"
     else:
         text = c.regime
         if math.isfinite(c.zero_one_K):
