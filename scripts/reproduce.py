@@ -234,6 +234,18 @@ def shrink(source: Path, target: Path, width: int) -> int:
     return target.stat().st_size
 
 
+def _any_fall(path: Path) -> bool:
+    """Whether any cell of the atlas overturned (else its overturning spectrum is empty)."""
+    from rocksweep.atlas import open_atlas
+    from rocksweep.regimes import REGIMES
+
+    ds = open_atlas(ROOT / path)
+    try:
+        return bool((ds["regime"].values == REGIMES["overturned"]).any())
+    finally:
+        ds.close()
+
+
 def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
     for argv in commands(figure, quick, mpi):
         _run(argv)
@@ -246,11 +258,12 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
         target = figure.png(quick).with_name(f"{figure.name}_reading.png")
         size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
         print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
-        raw = _raw_png(figure, quick).with_name(f"{figure.name}_spectrum.png")
-        _run(["rocksweep", "plot", str(_atlas_path(figure, quick)), "--kind", "spectrum", "--out", str(raw)])
-        target = figure.png(quick).with_name(f"{figure.name}_spectrum.png")
-        size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
-        print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
+        if _any_fall(_atlas_path(figure, quick)):
+            raw = _raw_png(figure, quick).with_name(f"{figure.name}_spectrum.png")
+            _run(["rocksweep", "plot", str(_atlas_path(figure, quick)), "--kind", "spectrum", "--out", str(raw)])
+            target = figure.png(quick).with_name(f"{figure.name}_spectrum.png")
+            size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
+            print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
         if "e1" not in figure.name:   # e = 1 has no periodic cells
             raw = _raw_png(figure, quick).with_name(f"{figure.name}_periods.png")
             period_map(_atlas_path(figure, quick), raw)
