@@ -15,7 +15,7 @@ import numpy as np
 from rocksweep import kernel, status as statuses
 from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
-from rocksweep.model import housner_restitution
+from rocksweep.validation import check_cell
 
 METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
 PAPER_PSI = math.atan(0.25)
@@ -153,48 +153,14 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """
-    A_h = _finite("A_h", A_h)
-    A_v = _finite("A_v", A_v)
-    Omega = _finite("Omega", Omega)
-    psi = _finite("psi", psi)
-    if not 0.0 < psi < math.pi / 2:
-        raise ValueError(f"`psi` must lie in (0, pi/2) rad (got {psi!r})")
-    e = housner_restitution(psi) if e is None else _finite("e", e)
-    if not 0.0 <= e <= 1.0:
-        raise ValueError(f"`e` must lie in [0, 1] (got {e!r})")
-    Omega_v = Omega if Omega_v is None else _finite("Omega_v", Omega_v)
-    if Omega <= 0.0:
-        raise ValueError(f"`Omega` must be > 0 (got {Omega!r})")
-    if Omega_v <= 0.0:
-        raise ValueError(f"`Omega_v` must be > 0 (got {Omega_v!r})")
-    Phi_h = _finite("Phi_h", Phi_h)
-    Phi_v = _finite("Phi_v", Phi_v)
-    t_end = _finite("t_end", t_end)
-    if t_end <= 0.0:
-        raise ValueError(f"`t_end` must be > 0 (got {t_end!r})")
-    theta0 = _finite("theta0", theta0)
-    dtheta0 = _finite("dtheta0", dtheta0)
-    overturn_angle = _finite("overturn_angle", overturn_angle)
-    if not psi < overturn_angle <= math.pi / 2:
-        # past psi the centre of mass is over the pivot; at pi/2 the block lies on its side
-        raise ValueError(f"`overturn_angle` must lie in (psi, pi/2] rad (got {overturn_angle!r})")
-    rtol = _finite("rtol", rtol)
-    atol = _finite("atol", atol)
-    if method == "dop853" and not (1e-15 <= rtol < 1.0):
-        raise ValueError(f"`rtol` must lie in [1e-15, 1) (got {rtol!r})")
-    if method == "dop853" and not (0.0 < atol < 1.0):
-        raise ValueError(f"`atol` must lie in (0, 1) (got {atol!r})")
-    if overturn_criterion not in OVERTURN_CRITERIA:
-        raise ValueError(f"`overturn_criterion` must be one of {OVERTURN_CRITERIA} (got {overturn_criterion!r})")
-    if method not in METHODS:
-        raise ValueError(f"`method` must be one of {sorted(METHODS)} (got {method!r})")
-    if strobe_on not in STROBE_ON:
-        raise ValueError(f"`strobe_on` must be one of {STROBE_ON} (got {strobe_on!r})")
-    paper_step = _finite("paper_step", paper_step)
-    if not 0.0 < paper_step <= 1.0:
-        raise ValueError(f"`paper_step` must lie in (0, 1] (got {paper_step!r})")
-    if int(max_steps) < 1 or int(max_events) < 0:
-        raise ValueError(f"`max_steps` must be >= 1 and `max_events` >= 0 (got {max_steps!r}, {max_events!r})")
+    checked = check_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v, psi=psi,
+                         theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol, method=method,
+                         overturn_angle=overturn_angle, overturn_criterion=overturn_criterion, strobe_on=strobe_on,
+                         paper_step=paper_step, max_steps=max_steps, max_events=max_events)  # the parser's rules too
+    (A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi, theta0, dtheta0, t_end, rtol, atol, overturn_angle,
+     paper_step, max_steps, max_events) = (checked[k] for k in (
+        "A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0", "t_end", "rtol",
+        "atol", "overturn_angle", "paper_step", "max_steps", "max_events"))
 
     if t_eval is None:
         times = np.empty(0)

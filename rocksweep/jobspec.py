@@ -47,6 +47,7 @@ from typing import Any, Callable
 import numpy as np
 
 from rocksweep.model import Block, housner_restitution
+from rocksweep.validation import RULES, RUN_RULES, problem
 
 SCHEMA_VERSION = 1
 TOP_LEVEL_KEYS = ("schema_version", "name", "description", "block", "parameters", "grid", "settings",
@@ -60,20 +61,10 @@ class JobError(ValueError):
     """A job file that cannot run; the message names the file, the key, the value and the rule."""
 
 
-def _any_real(value: float) -> str | None:
-    return None
-
-
-def _in_unit_interval(value: float) -> str | None:
-    return None if 0.0 <= value <= 1.0 else "a number in [0, 1]"
-
-
-def _positive(value: float) -> str | None:
-    return None if value > 0.0 else "a number > 0"
-
-
-def _slenderness(value: float) -> str | None:
-    return None if 0.0 < value < math.pi / 2 else "an angle in (0, pi/2) rad"
+def _rule(name: str) -> Callable[[Any], str | None]:
+    """The check of ``name`` from the one table of rules (rocksweep.validation), which simulate
+    applies too; rules that depend on psi are checked once the job's psi is known."""
+    return lambda value: problem(name, value)
 
 
 @dataclass(frozen=True)
@@ -86,16 +77,16 @@ class Parameter:
 
 
 PARAMETERS: dict[str, Parameter] = {
-    "A_h": Parameter("1", "horizontal acceleration amplitude a_h / (psi g)", _any_real),
-    "A_v": Parameter("1", "vertical acceleration amplitude a_v / (psi g)", _any_real),
-    "e": Parameter("1", "coefficient of restitution", _in_unit_interval),
-    "Omega": Parameter("1", "horizontal forcing frequency omega_h / p", _positive),
-    "Omega_v": Parameter("1", "vertical forcing frequency omega_v / p", _positive),
-    "Phi_h": Parameter("rad", "phase of the horizontal excitation", _any_real),
-    "Phi_v": Parameter("rad", "phase of the vertical excitation", _any_real),
-    "psi": Parameter("rad", "slenderness atan(B/H)", _slenderness),
-    "theta0": Parameter("1", "initial tilt Theta(0) = theta(0) / psi", _any_real),
-    "dtheta0": Parameter("1", "initial rate dTheta/dtau at tau = 0", _any_real),
+    "A_h": Parameter("1", "horizontal acceleration amplitude a_h / (psi g)", _rule("A_h")),
+    "A_v": Parameter("1", "vertical acceleration amplitude a_v / (psi g)", _rule("A_v")),
+    "e": Parameter("1", "coefficient of restitution", _rule("e")),
+    "Omega": Parameter("1", "horizontal forcing frequency omega_h / p", _rule("Omega")),
+    "Omega_v": Parameter("1", "vertical forcing frequency omega_v / p", _rule("Omega_v")),
+    "Phi_h": Parameter("rad", "phase of the horizontal excitation", _rule("Phi_h")),
+    "Phi_v": Parameter("rad", "phase of the vertical excitation", _rule("Phi_v")),
+    "psi": Parameter("rad", "slenderness atan(B/H)", _rule("psi")),
+    "theta0": Parameter("1", "initial tilt Theta(0) = theta(0) / psi", _rule("theta0")),
+    "dtheta0": Parameter("1", "initial rate dTheta/dtau at tau = 0", _rule("dtheta0")),
 }
 
 
@@ -108,17 +99,9 @@ class RunSetting:
 
 
 RUN_SETTINGS: dict[str, RunSetting] = {
-    "rtol": RunSetting(float, lambda v: None if 1e-15 <= v < 1.0 else "a number in [1e-15, 1)"),
-    "atol": RunSetting(float, lambda v: None if 0.0 < v < 1.0 else "a number in (0, 1)"),
-    "method": RunSetting(str, lambda v: None if v in ("dop853", "paper") else 'one of "dop853", "paper"'),
-    "overturn_angle": RunSetting(float, lambda v: None if 0.0 < v <= math.pi else "an angle in (0, pi] rad"),
-    "overturn_criterion": RunSetting(str, lambda v: None if v in ("fall", "over_pivot")
-                                     else 'one of "fall", "over_pivot"'),
-    "strobe_on": RunSetting(str, lambda v: None if v in ("horizontal", "vertical")
-                            else 'one of "horizontal", "vertical"'),
-    "paper_step": RunSetting(float, lambda v: None if v > 0.0 else "a step > 0"),
-    "max_steps": RunSetting(int, lambda v: None if v >= 1 else "an integer >= 1"),
-    "max_events": RunSetting(int, lambda v: None if v >= 0 else "an integer >= 0"),
+    name: RunSetting(RUN_RULES[name].kind, _rule(name)) for name in
+    ("rtol", "atol", "method", "overturn_angle", "overturn_criterion", "strobe_on", "paper_step", "max_steps",
+     "max_events")
 }
 # What a job gets for a parameter it neither fixes nor sweeps (simulate's own defaults, e.g.
 # A_v = 2.3, are for single cells, not for atlases); e defaults to Housner's value, Omega_v to Omega.
@@ -419,6 +402,27 @@ def _typed(reader: _Reader, key: str, value: Any, kind: type) -> Any:
     raise reader.fail(key, value, f"of type {kind.__name__}")
 
 
+def _check_with_psi(reader: _Reader, axes: tuple[Axis, ...], fixed: dict[str, Any], run: tuple[tuple[str, Any], ...],
+                    settings: tuple[tuple[str, Any], ...]) -> None:
+    """The rules that tie an input to psi, at the job's largest psi (where they are strictest),
+    and the run length the classifier will ask of simulate: what simulate would refuse in some
+    cell is refused here, before any work starts."""
+    from rocksweep.classify import ClassifySettings
+
+    grid = {axis.name: axis.values for axis in axes}
+    psi_max = max(grid["psi"]) if "psi" in grid else fixed["psi"]
+    where = f"the job's largest psi, {psi_max!r}" if "psi" in grid else f"psi = {psi_max!r}"
+    candidates = [(f"grid.{name}", name, max(grid[name], key=abs)) if name in grid
+                  else (f"parameters.{name}", name, fixed.get(name)) for name in ("theta0",)]
+    candidates += [(f"settings.{name}", name, value) for name, value in run if RULES[name].needs_psi]
+    for key, name, value in candidates:
+        if value is not None and problem(name, value, psi_max) is not None:
+            raise reader.fail(key, value, f"{RULES[name].expected}, at {where}")
+    t_end = ClassifySettings(**dict(settings)).t_end
+    if problem("t_end", t_end) is not None:
+        raise reader.fail("settings.transient + settings.window", t_end, RULES["t_end"].expected)
+
+
 def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> JobSpec:
     """Validate the TOML ``text`` of a job; ``source`` names it in errors."""
     reader = _Reader(source)
@@ -473,6 +477,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
         fixed["e"] = None if psi is None else housner_restitution(psi)
 
     run, settings = _settings(reader, doc)
+    _check_with_psi(reader, axes, fixed, run, settings)
 
     output = reader.table(doc, "output")
     reader.known(output, "output.", ("path", "lyapunov", "strobe_points"))

@@ -85,7 +85,7 @@ def test_fingerprint_ignores_name_path_and_chunking_but_not_settings():
     ("[grid]\nA_v = { start = 0.0, stop = 1.0 }\n", ["`grid.A_v`", "exactly one of"]),
     ("[grid]\nA_v = [0.0, 1.0, 1.0]\n", ["`grid.A_v.values` must be strictly increasing", "1.0"]),
     ("[grid]\ne = [0.5, 1.5]\n", ["`grid.e`", "[0, 1]", "1.5"]),
-    ("[grid]\nOmega_v = [0.0]\n", ["`grid.Omega_v`", "> 0"]),
+    ("[grid]\nOmega_v = [0.0]\n", ["`grid.Omega_v`", "a frequency in [0.001, 10000]", "0.0"]),
     ("[grid]\nfoo = [1.0]\n", ["unknown key `grid.foo`", "A_h"]),
     ("[parameters]\ne = 1.2\n", ["`parameters.e`", "[0, 1]", "1.2"]),
     ("[parameters]\nA_h = 2.0\n", ["`parameters.A_h` is also the axis `grid.A_h`"]),

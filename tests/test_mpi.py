@@ -1,4 +1,5 @@
 """The same job under mpiexec with 2 and 3 ranks gives the serial atlas, cell for cell."""
+import importlib
 import importlib.util
 import os
 import shutil
@@ -19,16 +20,55 @@ MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.e
 if MPIEXEC is None or importlib.util.find_spec("mpi4py") is None:
     pytest.skip("needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')", allow_module_level=True)
 
-# one cell raises on every path (overturn_angle below psi = 0.3), so failures travel through MPI too
 MPI_JOB = TINY.replace("A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 2.3, 4.5]\npsi = [0.24497866312686414, 0.3]").replace(
-    "[block]\npsi = 0.24497866312686414\n", "").replace("[settings]", "[settings]\noverturn_angle = 0.29") \
-    + "chunk_size = 2\n"
+    "[block]\npsi = 0.24497866312686414\n", "") + "chunk_size = 2\n"
+
+# The cells at psi = 0.3 raise, injected on every rank (a job that parses has no cell simulate
+# refuses), so that failures travel through MPI too.
+FLAKY = """
+import importlib
+import sys
+
+classify = importlib.import_module("rocksweep.classify")  # the package's `classify` is the function
+
+original = classify.classify_cell
+
+
+def flaky(settings=None, **kwargs):
+    if kwargs["psi"] == 0.3:
+        raise RuntimeError("injected failure at psi = 0.3")
+    return original(settings, **kwargs)
+
+
+classify.classify_cell = flaky
+from rocksweep.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def inject_failures(monkeypatch):
+    classify = importlib.import_module("rocksweep.classify")
+    original = classify.classify_cell
+
+    def flaky(settings=None, **kwargs):
+        if kwargs["psi"] == 0.3:
+            raise RuntimeError("injected failure at psi = 0.3")
+        return original(settings, **kwargs)
+
+    monkeypatch.setattr(classify, "classify_cell", flaky)
+
+
+def mpi_env():
+    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
 
 
 @pytest.fixture(scope="module")
 def serial_atlas(tmp_path_factory):
     path = tmp_path_factory.mktemp("serial") / "serial.nc"
-    summary = sweep.run(parse_job(MPI_JOB), out=path, comm=None, progress=False)
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        inject_failures(monkeypatch)
+        summary = sweep.run(parse_job(MPI_JOB), out=path, comm=None, progress=False)
     assert summary.cells_failed == 12
     return path
 
@@ -38,9 +78,11 @@ def test_mpiexec_run_equals_the_serial_run(tmp_path, serial_atlas, ranks):
     job_file = tmp_path / "mpi.toml"
     job_file.write_text(MPI_JOB)
     out = tmp_path / f"mpi{ranks}.nc"
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
-    done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", "-m", "rocksweep", "run",
-                           str(job_file), "--out", str(out)], capture_output=True, text=True, timeout=300, env=env)
+    flaky = tmp_path / "flaky.py"
+    flaky.write_text(FLAKY)
+    done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", str(flaky), "run",
+                           str(job_file), "--out", str(out)], capture_output=True, text=True, timeout=300,
+                          env=mpi_env())
     assert done.returncode == 0, done.stderr
     assert "24 cell(s) computed (12 failed), 0 left" in done.stdout
     assert f"on {ranks - 1} worker(s)" in done.stdout

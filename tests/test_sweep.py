@@ -114,17 +114,16 @@ def test_a_raising_cell_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path, mo
     ds.close()
 
 
-def test_a_cell_the_kernel_refuses_fails_alone(tmp_path):
-    # overturn_angle must exceed psi: valid for psi = 0.15, refused by simulate for psi = 0.3
+def test_a_job_simulate_would_refuse_in_some_cell_is_refused_before_any_work(tmp_path, capsys):
+    # overturn_angle must exceed psi: valid for psi = 0.15, refused by simulate for psi = 0.3, so the
+    # parser refuses it (this job used to run and record every psi = 0.3 cell as failed)
     text = TINY.replace("[block]\npsi = 0.24497866312686414\n", "").replace(
         "A_v = [0.0, 2.3, 4.5]", "psi = [0.15, 0.3]").replace("[settings]", "[settings]\noverturn_angle = 0.2")
-    summary = sweep.run(parse_job(text), out=tmp_path / "k.nc", comm=None, progress=False)
-    assert summary.cells_failed == 4
-    ds = open_atlas(tmp_path / "k.nc")
-    assert (ds["regime"].sel(psi=0.3).values == REGIMES["failed"]).all()
-    assert all("overturn_angle" in s for s in ds["status"].sel(psi=0.3).values)
-    assert (ds["regime"].sel(psi=0.15).values != REGIMES["failed"]).all()
-    ds.close()
+    job_file = tmp_path / "k.toml"
+    job_file.write_text(text)
+    assert cli(["run", str(job_file), "--out", str(tmp_path / "k.nc"), "--quiet"]) == 2
+    assert "`settings.overturn_angle` must be an angle in (psi, pi/2] rad" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.nc")) and not list(tmp_path.glob(".*"))
 
 
 SLOW = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 2.0, stop = 5.0, num = 10 }").replace(
