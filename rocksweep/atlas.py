@@ -8,24 +8,36 @@ extra ``strobe`` dimension. The global attributes hold the provenance: the job f
 fingerprint, software versions, command, start and end times and ranks of every run.
 
 Why the file stays readable at every moment, and survives SIGKILL:
-- the skeleton is written in full (every cell at its fill value, so every byte of every variable
-  is allocated, contiguously) into a temporary file that is renamed into place; after that a run
-  changes no HDF5 metadata, only raw data at fixed offsets, apart from the provenance attributes
-  written once when a run begins and once when it ends;
+- the skeleton is written in full (every cell at its fill value, so every chunk of every variable
+  is allocated) into a temporary file that is renamed into place; after that a run changes no
+  HDF5 metadata, only raw data at fixed offsets, apart from the provenance attributes written
+  once when a run begins and once when it ends. Chunks carry a Fletcher-32 checksum, which keeps
+  a chunk's size fixed (its bytes + 4), so a rewritten chunk stays where it was;
 - results are committed in two phases: all values of a batch of cells, flush, then their
   ``regime`` codes, flush. A cell counts as done when its regime is not 0, so a kill between the
   phases only loses the batch, which the next run computes again;
 - the writer opens the file without HDF5 file locking, so that readers (``xarray.open_dataset``,
-  ``open_atlas``) can open it while a sweep runs.
+  ``open_atlas``) can open it while a sweep runs; one writer at a time is ``atlas_lock``'s job.
+
+Why the skeleton is written by a forked child: HDF5 cannot close a file whose writes failed
+(a full disk gave a cascade of errors, then a segfault). The child writes, reports an OS error
+through a pipe and exits without closing; the master never holds a half-written HDF5 file, and
+the atlas at the path is the one that was there before.
+
+Damage (bytes changed on disk) is found and repaired by ``atlas_check``, which shares this
+module's HDF5 access; ``atlas_lock`` and ``sizing`` do not touch HDF5.
 """
 from __future__ import annotations
 
+import contextlib
 import datetime
 import json
 import math
 import os
 import platform
 import sys
+import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
@@ -34,14 +46,18 @@ import h5netcdf
 import h5py
 import numpy as np
 
+from rocksweep import atlas_check
+from rocksweep.atlas_lock import AtlasBusy, WriterLock
 from rocksweep.jobspec import PARAMETERS, JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
 
-ATLAS_FORMAT = 1
+ATLAS_FORMAT = 2             # 2: chunked, a Fletcher-32 checksum on every chunk; 1: contiguous
 STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
 STRING_DIM = "status_length"
 STROBE_DIM = "strobe"
 SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
+CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
+                             # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
 BLOCK_PARAMETERS = {"B": ("m", "full width of the block"), "H": ("m", "full height of the block")}
 
 
@@ -51,6 +67,38 @@ class AtlasError(RuntimeError):
 
 class AtlasMismatch(AtlasError):
     """An atlas made by a different job than the one asked to resume it."""
+
+
+class AtlasDamaged(AtlasError):
+    """An atlas with cells whose bytes changed on disk (``rocksweep verify`` lists them)."""
+
+
+class AtlasWriteError(AtlasError):
+    """The file system refused a write (full, read-only, ...): the message names path and cause."""
+
+
+def os_cause(err: OSError) -> str:
+    """The operating system's words for an error, without HDF5's page of context."""
+    if err.errno:
+        return os.strerror(err.errno)
+    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return text[:200]
+
+
+def open_h5(path: Path, mode: str = "r") -> h5py.File:
+    """``h5py.File`` without HDF5 file locking, or with the locking an open handle in this process
+    already uses (HDF5 refuses to open one file twice with different settings), with an error that
+    says so instead of HDF5's."""
+    try:
+        return h5py.File(path, mode, locking=False)
+    except OSError as err:
+        text = str(err)
+        if "file locking flag values don't match" in text and mode == "r":
+            return h5py.File(path, mode)
+        if "locking flag" in text or "already open" in text:
+            raise AtlasError(f"{path} is already open in this process (an xarray dataset or h5py file not "
+                             "closed?): close it (ds.close()) and try again; the file itself is fine") from None
+        raise
 
 
 @dataclass
@@ -172,6 +220,29 @@ def software_versions() -> str:
     return "; ".join(parts)
 
 
+def chunk_shape(shape: tuple[int, ...], cell_bytes: int) -> tuple[int, ...]:
+    """Chunks of about CHUNK_BYTES over the grid ``shape``, whole along the last axes first, so
+    that a row of cells (what a batch writes) touches as few chunks as it can."""
+    chunks = [1] * len(shape)
+    budget = max(1, CHUNK_BYTES // max(1, cell_bytes))
+    for axis in reversed(range(len(shape))):
+        take = max(1, min(shape[axis], budget))
+        chunks[axis] = take
+        budget //= take
+        if budget <= 1:
+            break
+    return tuple(chunks)
+
+
+def skeleton_bytes(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> int:
+    """Bytes of ``job``'s skeleton on disk: every cell's variables (a few KiB of metadata aside)."""
+    per_cell = sum(spec.dtype.itemsize * (STATUS_LENGTH if spec.name == "status" else
+                                          job.output.strobe_points if spec.trailing else 1)
+                   for spec in cell_variables(record_fields, job.output.strobe_points))
+    data = job.n_cells * per_cell
+    return data + data // 64 + (1 << 20)  # chunk index and checksums (~1.5 %), metadata
+
+
 def _slabs(shape: tuple[int, ...], cell_bytes: int) -> Iterator[tuple[slice | int, ...]]:
     """Index tuples covering an array of ``shape`` in C order, each block at most SLAB_BYTES."""
     if not shape:
@@ -216,64 +287,144 @@ def job_differences(stored: dict[str, Any], wanted: dict[str, Any]) -> list[str]
 class AtlasWriter:
     """The master's handle on an atlas during a run. Create or resume with ``AtlasWriter.open``."""
 
-    def __init__(self, path: Path, h5: h5py.File, nc: h5netcdf.File, job: JobSpec) -> None:
+    def __init__(self, path: Path, h5: h5py.File, nc: h5netcdf.File, job: JobSpec, lock: WriterLock | None) -> None:
         self.path = path
         self._h5 = h5
         self._nc = nc
         self.job = job
         self.shape = job.shape
+        self.lock = lock
+        self.notes: list[str] = []      # what opening did besides opening (repairs, leftovers, takeover)
+        self.repaired = 0               # cells found damaged and reset to not computed
+        self.retried = 0                # failed cells reset to not computed by retry_failed
+        self._broken = False
         # raw data goes straight to the h5py datasets: h5netcdf's checks cost milliseconds a write
         self._variables = {name: h5[name] for name in nc.variables}
 
     # --- opening ---------------------------------------------------------------------------------
     @classmethod
     def open(cls, path: str | Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
-             restart: bool = False) -> "AtlasWriter":
+             restart: bool = False, retry_failed: bool = False, command: str = "",
+             before_create: Any = None) -> "AtlasWriter":
         """Resume the atlas at ``path`` if it exists and was made by ``job`` (AtlasMismatch if it
-        was not); create its skeleton if it does not exist, or when ``restart`` is set."""
-        path = Path(path)
-        if restart or not path.exists():
-            create_skeleton(path, job, record_fields)
-        else:
-            check_matches(path, job)
-        h5 = h5py.File(path, "r+", locking=False)
-        nc = h5netcdf.File(h5, "r+")
-        return cls(path, h5, nc, job)
+        was not); create its skeleton if it does not exist, or when ``restart`` is set.
+
+        The writer holds the atlas's lock until ``close`` (AtlasBusy if another run holds it).
+        Leftover skeletons of killed runs are removed; damaged cells are reset to not computed
+        (by a rebuild, ``atlas_check``); with ``retry_failed`` the failed cells are too.
+        ``before_create(path)`` runs just before a skeleton is written (the size and disk checks).
+        """
+        path = writable_path(Path(path))
+        lock = WriterLock(path, command)
+        try:
+            lock.acquire()
+        except OSError as err:
+            raise AtlasWriteError(f"{lock.path}: cannot create the atlas's lock file: {os_cause(err)}") from None
+        notes = [f"took over the lock of a run that is gone ({lock.taken_over})"] if lock.taken_over else []
+        try:
+            notes += remove_leftover_skeletons(path)
+            repaired = 0
+            if restart or not path.exists():
+                if before_create is not None:
+                    before_create(path)
+                create_skeleton(path, job, record_fields)
+            else:
+                fmt = check_matches(path, job)
+                repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT)
+                notes += note
+            h5 = open_h5(path, "r+")
+            nc = h5netcdf.File(h5, "r+")
+        except BaseException:
+            lock.release()
+            raise
+        writer = cls(path, h5, nc, job, lock)
+        writer.notes, writer.repaired = notes, repaired
+        if retry_failed:
+            writer.retried = writer._reset_failed()
+        return writer
 
     def begin_run(self, command: str, ranks: int) -> None:
         """Record a run's start in the provenance (one metadata write, flushed at once)."""
-        attrs = self._nc.attrs
-        start = _now()
-        runs = int(_scalar(attrs.get("rocksweep_runs", 0))) + 1
-        attrs["rocksweep_runs"] = runs
-        attrs["rocksweep_command"] = command
-        attrs["rocksweep_ranks"] = int(ranks)
-        attrs["rocksweep_start_time"] = start
-        attrs["rocksweep_end_time"] = "running"
-        attrs["source"] = software_versions()
-        attrs["history"] = f"{attrs.get('history', '')}{start} run {runs}: {command} ({ranks} rank(s))\n"
-        self._h5.flush()
+        with self._guard("record the run's start in"):
+            attrs = self._nc.attrs
+            start = _now()
+            runs = int(_scalar(attrs.get("rocksweep_runs", 0))) + 1
+            attrs["rocksweep_runs"] = runs
+            attrs["rocksweep_command"] = command
+            attrs["rocksweep_ranks"] = int(ranks)
+            attrs["rocksweep_start_time"] = start
+            attrs["rocksweep_end_time"] = "running"
+            attrs["source"] = software_versions()
+            attrs["history"] = f"{attrs.get('history', '')}{start} run {runs}: {command} ({ranks} rank(s))\n"
+            if self.notes:
+                attrs["history"] = f"{attrs['history']}{start} run {runs}: " + "; ".join(self.notes) + "\n"
+            self._h5.flush()
 
-    def end_run(self, cells_done: int) -> None:
+    def end_run(self, cells_done: int, interrupted: str | None = None) -> None:
         """Record a run's end; the file is complete when ``cells_not_computed`` is 0."""
-        attrs = self._nc.attrs
-        end = _now()
-        remaining = self.count_todo()
-        attrs["rocksweep_end_time"] = end
-        attrs["history"] = (f"{attrs.get('history', '')}{end} run {_scalar(attrs.get('rocksweep_runs', 1))} ended: "
-                            f"{cells_done} cell(s) computed, {remaining} not computed\n")
-        self._h5.flush()
+        with self._guard("record the run's end in"):
+            attrs = self._nc.attrs
+            end = _now()
+            remaining = self.count_todo()
+            how = f"interrupted by {interrupted}" if interrupted else "ended"
+            attrs["rocksweep_end_time"] = end
+            attrs["history"] = (f"{attrs.get('history', '')}{end} run {_scalar(attrs.get('rocksweep_runs', 1))} {how}: "
+                                f"{cells_done} cell(s) computed, {remaining} not computed\n")
+            self._h5.flush()
 
     def close(self) -> None:
-        if self._h5.id.valid:
-            self._nc.close()
-            self._h5.close()
+        try:
+            if not self._broken and self._h5.id.valid:
+                self._nc.close()
+                self._h5.close()
+        finally:
+            if self.lock is not None:
+                self.lock.release()
+                self.lock = None
+
+    @property
+    def broken(self) -> bool:
+        """True after a write the file system refused: HDF5 cannot close such a file, the process
+        should end without closing it (the atlas is then as a SIGKILL leaves it: sound)."""
+        return self._broken
 
     def __enter__(self) -> "AtlasWriter":
         return self
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+    @contextlib.contextmanager
+    def _guard(self, what: str) -> Iterator[None]:
+        """An OSError of HDF5 (disk full, file system gone read-only) as one line naming the path and
+        the cause; the writer is ``broken`` after it."""
+        try:
+            yield
+        except AtlasError:
+            raise
+        except OSError as err:
+            self._broken = True
+            raise AtlasWriteError(f"{self.path}: cannot {what} the atlas: {os_cause(err)}; the cells written "
+                                  "before are kept, run again to resume") from None
+
+    def count_failed(self) -> int:
+        """Cells whose regime is ``failed``."""
+        return sum(int(np.count_nonzero(row == REGIMES["failed"])) for _, row, _ in self._regime_rows())
+
+    def _reset_failed(self) -> int:
+        """Mark every failed cell not computed, so that this run computes it again."""
+        regime = self._variables["regime"]
+        reset = 0
+        with self._guard("reset the failed cells of"):
+            for index in _slabs(self.shape, 1):
+                block = np.asarray(regime[index])
+                failed = block == REGIMES["failed"]
+                if failed.any():
+                    block[failed] = REGIMES["not_computed"]
+                    regime[index] = block
+                    reset += int(np.count_nonzero(failed))
+            self._h5.flush()
+        return reset
 
     # --- what is left ---------------------------------------------------------------------------
     def _regime_rows(self) -> Iterator[tuple[tuple[int, ...], np.ndarray, int]]:
@@ -308,6 +459,10 @@ class AtlasWriter:
     # --- writing --------------------------------------------------------------------------------
     def write(self, results: Sequence[CellResults]) -> None:
         """Commit a batch: values first (flushed), then regime codes (flushed)."""
+        with self._guard("write results into"):
+            self._write(results)
+
+    def _write(self, results: Sequence[CellResults]) -> None:
         merged = _merge_runs(results)
         for block in merged:
             index = block.lead + (_column_index(block.cols),)
@@ -366,30 +521,112 @@ def _contiguous(cols: np.ndarray) -> bool:
 
 # --- skeleton --------------------------------------------------------------------------------------
 
+def writable_path(path: Path) -> Path:
+    """Where the atlas for ``path`` goes: a symbolic link's target (a dangling link is made good,
+    not replaced by a file), refused with one line if it is a directory or its directory cannot
+    be made."""
+    if path.is_symlink():
+        path = path.resolve(strict=False)
+    if path.is_dir():
+        raise AtlasError(f"{path} is a directory: give the atlas a file name, e.g. {path / 'atlas.nc'}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise AtlasWriteError(f"{path.parent}: cannot create the atlas's directory: {os_cause(err)}") from None
+    return path
+
+
+def skeleton_name(path: Path, pid: int | None = None) -> Path:
+    return path.with_name(f".{path.name}.skeleton-{os.getpid() if pid is None else pid}")
+
+
+def remove_leftover_skeletons(path: Path) -> list[str]:
+    """Remove the temporary skeletons of ``path`` that killed runs left behind. Called with the
+    atlas's lock held: no live run of this atlas is writing one."""
+    notes = []
+    for leftover in sorted(path.parent.glob(f".{path.name}.skeleton-*")):
+        try:
+            size = leftover.stat().st_size
+            leftover.unlink()
+        except OSError:
+            continue
+        notes.append(f"removed {leftover.name} ({size} bytes), the skeleton of a killed run")
+    return notes
+
+
 def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
     """Write the complete skeleton of ``job``'s atlas (every cell not computed) into a temporary
-    file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.skeleton-{os.getpid()}")
+    file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton
+    (and keeps what it held if the write fails)."""
+    tmp = skeleton_name(path)
     try:
-        with h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest") as h5:
-            with h5netcdf.File(h5, "w") as nc:
-                _write_skeleton(nc, job, record_fields)
-            h5.flush()
+        _in_child(lambda: build_skeleton(tmp, job, record_fields))
         os.replace(tmp, path)
+    except OSError as err:
+        raise AtlasWriteError(f"{path}: cannot write the atlas's skeleton ({tmp.name}): {os_cause(err)}; "
+                              "nothing was changed") from None
     finally:
         if tmp.exists():
             tmp.unlink()
 
 
+def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    with h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest") as h5:
+        with h5netcdf.File(h5, "w") as nc:
+            _write_skeleton(nc, job, record_fields)
+        h5.flush()
+
+
+def _in_child(work: Any) -> None:
+    """Run ``work()`` in a forked child (see the module's rationale); an OSError it meets is raised
+    here with its errno. Without fork (not POSIX) it runs in this process."""
+    if not hasattr(os, "fork"):
+        work()
+        return
+    read_end, write_end = os.pipe()
+    with warnings.catch_warnings():
+        # Python >= 3.12 warns on fork in a threaded process; the child runs h5py only, whose lock
+        # no other thread of the master holds, and leaves with os._exit
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:  # the child: never returns
+        os.close(read_end)
+        code = 0
+        try:
+            work()
+        except BaseException as err:  # noqa: BLE001 - everything is reported to the parent
+            number = getattr(err, "errno", None) or 0
+            message = os_cause(err) if isinstance(err, OSError) else f"{type(err).__name__}: {err}"
+            os.write(write_end, f"{number}\t{message}".encode("utf-8", "replace")[:4000])
+            code = 1
+        os._exit(code)  # no HDF5 close after a failed write, no atexit handlers of the parent
+    os.close(write_end)
+    chunks = []
+    while True:
+        chunk = os.read(read_end, 4096)
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(read_end)
+    _, status = os.waitpid(pid, 0)
+    report = b"".join(chunks).decode("utf-8", "replace")
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
+        return
+    if report:
+        number, _, message = report.partition("\t")
+        raise OSError(int(number) if number.isdigit() else 0, message)
+    raise OSError(0, f"the skeleton writer ended with status {status}")
+
+
 def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    checksum = {"fletcher32": True}
     dims = {axis.name: axis.size for axis in job.axes}
     dims[STRING_DIM] = STATUS_LENGTH
     if job.output.strobe_points:
         dims[STROBE_DIM] = job.output.strobe_points
     nc.dimensions = dims
     for axis in job.axes:
-        coord = nc.create_variable(axis.name, (axis.name,), "f8")
+        coord = nc.create_variable(axis.name, (axis.name,), "f8", chunks=chunk_shape((axis.size,), 8), **checksum)
         coord[:] = np.asarray(axis.values)
         coord.attrs.update(units=axis.units, long_name=axis.long_name)
     scalar_names = []
@@ -408,7 +645,8 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
             var.attrs.update(units=units, long_name=long_name)
             scalar_names.append(name)
     if job.output.strobe_points:
-        strobe = nc.create_variable(STROBE_DIM, (STROBE_DIM,), "i4")
+        strobe = nc.create_variable(STROBE_DIM, (STROBE_DIM,), "i4",
+                                    chunks=chunk_shape((job.output.strobe_points,), 4), **checksum)
         strobe[:] = np.arange(job.output.strobe_points, dtype="i4")
         strobe.attrs.update(units="1", long_name="index of the strobe point among the last ones of the window")
 
@@ -416,7 +654,9 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
     for spec in cell_variables(record_fields, job.output.strobe_points):
         dims_of = axis_dims + spec.trailing
         fill = None if spec.name in ("regime", "status") else spec.fill
-        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill)
+        trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
+        chunks = chunk_shape(job.shape, spec.dtype.itemsize * math.prod(trailing)) + trailing
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **checksum)
         attrs = dict(spec.attrs)
         if scalar_names:
             attrs["coordinates"] = " ".join(scalar_names)
@@ -472,33 +712,92 @@ def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple
 def _atlas_attrs(path: Path) -> dict[str, Any]:
     """The global attributes of the atlas at ``path``; AtlasError if it is not one."""
     try:
-        with h5py.File(path, "r", locking=False) as h5:
+        with open_h5(path) as h5:
             attrs = dict(h5.attrs)
             has_regime = "regime" in h5
     except OSError as err:
-        raise AtlasError(f"{path}: cannot open as an atlas ({err}); use --restart to replace it") from None
+        raise AtlasError(f"{path}: cannot open as an atlas: {os_cause(err)}. If it is not an atlas, write "
+                         "elsewhere with --out, or move it away yourself") from None
     if "rocksweep_atlas_format" not in attrs or not has_regime:
         raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`); "
-                         "use --restart to replace it or --out to write elsewhere")
+                         "write elsewhere with --out, or move it away yourself")
     return attrs
 
 
-def check_matches(path: Path, job: JobSpec) -> None:
-    """AtlasMismatch unless the atlas at ``path`` was made by a job with ``job``'s canonical form."""
+def user_key(key: str) -> str:
+    """A key of ``JobSpec.canonical`` in the job file's words: ``grid.A_h``, ``parameters.e``."""
+    head, _, rest = key.partition(".")
+    if head == "axes":
+        return f"grid.{rest}"
+    if head == "fixed":
+        return "block (psi)" if rest == "psi" else f"parameters.{rest}"
+    if head == "run":
+        return f"settings.{rest}"
+    if head == "strobe_points":
+        return "output.strobe_points"
+    return key
+
+
+def check_matches(path: Path, job: JobSpec) -> int:
+    """The atlas format of ``path``; AtlasMismatch unless it was made by a job with ``job``'s
+    canonical form."""
     attrs = _atlas_attrs(path)
-    fmt = attrs["rocksweep_atlas_format"]
-    if int(_scalar(fmt)) != ATLAS_FORMAT:
-        raise AtlasMismatch(f"{path}: atlas format {_scalar(fmt)}, this rocksweep writes {ATLAS_FORMAT}; "
-                            "use --restart to start over")
+    fmt = int(_scalar(attrs["rocksweep_atlas_format"]))
+    if fmt not in (1, ATLAS_FORMAT):
+        raise AtlasMismatch(f"{path}: atlas format {fmt}, newer than this rocksweep reads ({ATLAS_FORMAT}): "
+                            "update rocksweep, or write elsewhere with --out")
     stored_fingerprint = _text(attrs.get("rocksweep_job_fingerprint", ""))
     if stored_fingerprint == job.fingerprint():
-        return
+        return fmt
     stored = json.loads(_text(attrs.get("rocksweep_job_canonical", "{}")))
-    differences = job_differences(stored, job.canonical())
+    differences = [user_key(line.split(":", 1)[0]) + ":" + line.split(":", 1)[1]
+                   for line in job_differences(stored, job.canonical())]
+    done = _cells_done(path)
     raise AtlasMismatch(
         f"{path} was made by a different job ({_text(attrs.get('rocksweep_job_source', '?'))}) than "
         f"{job.source}; they differ in: " + "; ".join(differences or ["the fingerprint"])
-        + ". Use --restart to start over, or --out to write elsewhere.")
+        + f". The atlas holds {done} computed cell(s): to keep them, restore the job file or write this job "
+        "elsewhere with --out; --restart discards them and starts over.")
+
+
+def _cells_done(path: Path) -> str:
+    try:
+        with open_h5(path) as h5:
+            return str(sum(int(np.count_nonzero(h5["regime"][r])) for r in atlas_check.regions(h5["regime"])))
+    except (OSError, AtlasError):
+        return "an unknown number of"
+
+
+def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+            upgrade: bool) -> tuple[int, list[str]]:
+    """Rebuild ``path`` when cells are damaged (or it is of format 1): the cells that read back
+    are kept, the damaged ones reset to not computed. (cells reset, notes for the history)."""
+    with open_h5(path) as h5:
+        report = atlas_check.scan(h5, path)
+    if not report.damaged and not upgrade:
+        return 0, []
+    tmp = skeleton_name(path)
+
+    def rebuild() -> None:
+        build_skeleton(tmp, job, record_fields)
+        with open_h5(path) as old, h5py.File(tmp, "r+", locking=False) as new:
+            atlas_check.copy_sound_chunks(old, new, report.mask)
+
+    try:
+        _in_child(rebuild)
+        os.replace(tmp, path)
+    except OSError as err:
+        raise AtlasWriteError(f"{path}: cannot rebuild the atlas ({tmp.name}): {os_cause(err)}; nothing was "
+                              "changed") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    notes = []
+    if report.damaged:
+        notes.append(f"{report.damaged} damaged cell(s) reset to not computed: " + "; ".join(report.describe(limit=3)))
+    if upgrade:
+        notes.append(f"rewritten as atlas format {ATLAS_FORMAT} (checksums on every chunk)")
+    return report.damaged, notes
 
 
 def _text(value: Any) -> str:
@@ -529,8 +828,24 @@ def open_atlas(path: str | Path) -> Any:
     if not path.exists():
         raise AtlasError(f"{path}: no such atlas")
     _atlas_attrs(path)
+    check_regime(path)
     _register_accessor()
     return xr.open_dataset(path, engine="h5netcdf")
+
+
+def check_regime(path: Path) -> None:
+    """AtlasDamaged if a chunk of ``regime`` fails its checksum or holds a code outside the flag
+    table: such cells are not read back as results. A read that races a write of the same chunk
+    can see it half-written: a second read decides."""
+    for attempt in range(2):
+        with open_h5(path) as h5:
+            report = atlas_check.scan(h5, path, only=("regime",))
+        if not report.damaged:
+            return
+        if attempt == 0:
+            time.sleep(0.5)
+    raise AtlasDamaged(f"{path}: {report.damaged} cell(s) damaged ({'; '.join(report.describe(limit=2))}); "
+                       f"`rocksweep verify {path}` lists them, running the atlas's job again recomputes them")
 
 
 def regime_mask(ds: Any, *names: str) -> Any:
@@ -566,19 +881,23 @@ def _register_accessor() -> None:
             return self._ds.where(regime_mask(self._ds, *names))
 
         def names(self) -> xr.DataArray:
-            lookup = np.array([REGIME_NAMES.get(code, "unknown") for code in range(max(REGIME_NAMES) + 1)],
-                              dtype=object)
-            return xr.apply_ufunc(lambda codes: lookup[codes.astype(np.intp)], self._ds["regime"])
+            lookup = np.array([REGIME_NAMES.get(code, "unknown") for code in range(256)], dtype=object)
+            return xr.apply_ufunc(lambda codes: lookup[codes.astype(np.intp) % 256], self._ds["regime"])
 
         def counts(self) -> dict[str, int]:
-            codes = np.asarray(self._ds["regime"].values).ravel()
-            tally = np.bincount(codes.astype(np.intp), minlength=max(REGIME_NAMES) + 1)
-            return {REGIME_NAMES[c]: int(tally[c]) for c in sorted(REGIME_NAMES)}
+            codes = np.asarray(self._ds["regime"].values).ravel().astype(np.intp)
+            known = np.isin(codes, sorted(REGIME_NAMES))
+            tally = np.bincount(codes[known], minlength=max(REGIME_NAMES) + 1)
+            counts = {REGIME_NAMES[c]: int(tally[c]) for c in sorted(REGIME_NAMES)}
+            if not known.all():  # never dropped: a code outside the table is damage, and counted
+                counts["unknown"] = int(np.count_nonzero(~known))
+            return counts
 
         def fractions(self) -> dict[str, float]:
             counts = self.counts()
             done = sum(n for name, n in counts.items() if name != "not_computed")
-            return {name: (n / done if done else math.nan) for name, n in counts.items() if name != "not_computed"}
+            return {name: (n / done if done else math.nan) for name, n in counts.items()
+                    if name not in ("not_computed", "unknown")}
 
         def outcomes(self) -> xr.DataArray:
             """Regime names with overturned and invalid cells told apart by how they ended

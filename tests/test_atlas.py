@@ -172,7 +172,7 @@ def test_atlas_of_another_job_is_refused_with_the_difference(tmp_path, job):
         AtlasWriter.open(path, other, FIELDS)
     message = str(err.value)
     assert "settings.transient: atlas 10.0, job 20.0" in message
-    assert "axes.A_h: atlas" in message and "--restart" in message
+    assert "grid.A_h: atlas" in message and "--restart" in message
     # a job that differs only in name, path or chunking is the same job
     same = parse_job(JOB.replace('name = "atlas-test"', 'name = "renamed"') + "[sweep]\nchunk_size = 2\n")
     AtlasWriter.open(path, same, FIELDS).close()
