@@ -1,10 +1,12 @@
-"""The sweep's subcommands: ``run``, ``plot`` and ``bifurcation``.
+"""The sweep's subcommands: ``run``, ``verify``, ``plot`` and ``bifurcation``.
 
 ``register(subparsers)`` adds them to the ``rocksweep`` command; each sets ``handler`` to a function
-that takes the parsed arguments and returns the exit status (0 done, 2 a job or atlas that cannot
-be used; the message goes to stderr).
+that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`` found damage,
+2 a job or atlas that cannot be used, the message on stderr; 128 + N a run stopped by signal N,
+130 for Ctrl-C, with every cell done kept).
 
-    rocksweep run [JOB.toml] [--out PATH] [--restart]      (no JOB: the embedded small job)
+    rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry-failed] [--yes]
+    rocksweep verify ATLAS
     mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml
     rocksweep plot ATLAS [--out PNG] [--x A_h] [--y A_v] [--by e]
     rocksweep bifurcation --param A_v --start 0 --stop 3 --step 0.02 --A_h 3 --e 0.912 \\
@@ -14,11 +16,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from typing import Any, Sequence
 
 from rocksweep.jobspec import PARAMETERS, JobError
 
+EXIT_DAMAGED = 1
 EXIT_UNUSABLE = 2
 
 
@@ -32,9 +36,22 @@ def register(subparsers: Any) -> None:
     run.add_argument("job", nargs="?", default=None, metavar="JOB.toml",
                      help="job file (default: the embedded small job, jobs/small.toml)")
     run.add_argument("--out", default=None, metavar="PATH", help="atlas path (default: the job's output.path)")
-    run.add_argument("--restart", action="store_true", help="start the atlas over instead of resuming it")
+    run.add_argument("--restart", action="store_true",
+                     help="start the atlas over instead of resuming it (discards every computed cell)")
+    run.add_argument("--retry-failed", action="store_true",
+                     help="compute the cells recorded as failed again (a resume skips them)")
+    run.add_argument("--yes", action="store_true",
+                     help="confirm a job above the size limit (10^6 cells or 4 GiB; or set sweep.max_cells)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
     run.set_defaults(handler=run_command)
+
+    verify = subparsers.add_parser(
+        "verify", help="check every chunk of an atlas against its checksum and every regime code",
+        description="Read every chunk of an atlas once and say which cells are damaged (bytes changed on "
+                    "disk, or regime codes outside the flag table). Exit status 0: sound, 1: damaged. "
+                    "Running the atlas's job again recomputes the damaged cells.")
+    verify.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
+    verify.set_defaults(handler=verify_command)
 
     plot = subparsers.add_parser(
         "plot", help="draw an atlas: regime map, maps per value of a third axis, or bifurcation diagram",
@@ -49,7 +66,7 @@ def register(subparsers: Any) -> None:
                       help="regimes (default); outcomes: overturned and invalid split by how the cells ended "
                            "(lay flat, lost contact while falling, lifted off while rocking); spectrum: the "
                            "smallest A_h (or --y) that overturns the block against the other axis")
-    plot.set_defaults(handler=plot_command)
+    plot.set_defaults(handler=plot_command)  # readers never wait for a run: plotting a live atlas is safe
 
     bif = subparsers.add_parser(
         "bifurcation", help="one-parameter bifurcation diagram: a 1-axis job with strobe points kept",
@@ -89,25 +106,75 @@ def _fail(command: str, err: Exception) -> int:
     return EXIT_UNUSABLE
 
 
-def run_command(args: argparse.Namespace) -> int:
+def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
+    """``sweep.run`` with the errors a user can meet as one line each: the summary, or the exit
+    status of the error."""
     from rocksweep import sweep
-    from rocksweep.atlas import AtlasError
+    from rocksweep.atlas import AtlasError, AtlasWriteError
+    from rocksweep.atlas_lock import AtlasBusy
+
+    try:
+        return sweep.run(job, **kwargs)
+    except AtlasWriteError as err:
+        code = _fail(command, err)
+        # HDF5 cannot close a file whose writes failed: leave as a kill would (the atlas is sound)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    except (JobError, AtlasError, AtlasBusy) as err:
+        return _fail(command, err)
+
+
+def run_command(args: argparse.Namespace) -> int:
     from rocksweep.jobspec import load_job
 
     try:
         job = load_job(args.job)
-        summary = sweep.run(job, out=args.out, restart=args.restart, progress=not args.quiet)
-    except (JobError, AtlasError) as err:
+    except JobError as err:
         return _fail("run", err)
-    if summary is not None:
-        _report(summary)
-    return 0
+    summary = _sweep("run", job, out=args.out, restart=args.restart, progress=not args.quiet,
+                     retry_failed=args.retry_failed, yes=args.yes)
+    if isinstance(summary, int):
+        return summary
+    if summary is None:  # a worker rank under mpiexec
+        return 0
+    _report(summary)
+    return summary.exit_status
 
 
 def _report(summary: Any) -> None:
-    print(f"{summary.path}: {summary.cells_computed} cell(s) computed ({summary.cells_failed} failed), "
-          f"{summary.cells_total - summary.cells_done_before - summary.cells_computed} left, "
-          f"{summary.cells_per_second:.1f} cells/s on {summary.workers} worker(s)")
+    extra = ""
+    if summary.cells_retried:
+        extra += f", {summary.cells_retried} failed cell(s) retried"
+    if summary.cells_repaired:
+        extra += f", {summary.cells_repaired} damaged cell(s) recomputed"
+    print(f"{summary.path}: {summary.cells_computed} cell(s) computed ({summary.cells_failed} failed{extra}), "
+          f"{summary.cells_left} left, {summary.cells_per_second:.1f} cells/s on {summary.workers} worker(s)"
+          + (f"; interrupted by {summary.interrupted}" if summary.interrupted else "")
+          + (f"; {summary.cells_failed_total} failed cell(s) in the atlas (--retry-failed computes them again)"
+             if summary.cells_failed_total else ""))
+
+
+def verify_command(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from rocksweep import atlas_check
+    from rocksweep.atlas import AtlasError, _atlas_attrs, open_h5
+
+    path = Path(args.atlas)
+    try:
+        if not path.exists():
+            raise AtlasError(f"{path}: no such atlas")
+        _atlas_attrs(path)
+        with open_h5(path) as h5:
+            report = atlas_check.scan(h5, path)
+            coordinates = atlas_check.coordinates(h5, report.axes)
+    except (AtlasError, OSError) as err:
+        return _fail("verify", err)
+    print(atlas_check.summary_line(report))
+    for line in report.describe(coordinates):
+        print(f"  {line}")
+    return EXIT_DAMAGED if report.damaged else 0
 
 
 def plot_command(args: argparse.Namespace) -> int:
@@ -181,19 +248,22 @@ def _window_strobes(args: argparse.Namespace, parameters: dict[str, Any], settin
 
 
 def bifurcation_command(args: argparse.Namespace) -> int:
-    from rocksweep import sweep
-    from rocksweep.atlas import AtlasError, open_atlas
+    from rocksweep.atlas import open_atlas
     from rocksweep.jobspec import job_from_mapping
     from rocksweep.plot_maps import bifurcation_diagram
 
     try:
         job = job_from_mapping(bifurcation_job(args), source="<rocksweep bifurcation>")
-        summary = sweep.run(job, restart=args.restart, progress=not args.quiet)
-    except (JobError, AtlasError) as err:
+    except JobError as err:
         return _fail("bifurcation", err)
+    summary = _sweep("bifurcation", job, restart=args.restart, progress=not args.quiet)
+    if isinstance(summary, int):
+        return summary
     if summary is None:  # a worker rank under mpiexec
         return 0
     _report(summary)
+    if summary.interrupted:
+        return summary.exit_status
     if args.plot:
         ds = open_atlas(summary.path)
         try:

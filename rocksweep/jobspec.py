@@ -26,6 +26,7 @@ settings of every cell, what to keep, and where the atlas goes::
     strobe_points = 0
     [sweep]                      # how the work is cut; never changes a result
     chunk_size = 8
+    max_cells = 2_000_000        # a new atlas above 10^6 cells must say so (or run with --yes)
 
 An axis is ``{start, stop, step}`` (``stop`` included when it falls on the grid),
 ``{start, stop, num}`` (evenly spaced, both ends included), ``{values = [...]}`` or a bare list;
@@ -143,10 +144,11 @@ class OutputSpec:
 @dataclass(frozen=True)
 class SweepSpec:
     """How the work is cut: cells per chunk (None: chosen from the job and the ranks), seconds between
-    flushes of the atlas. Neither changes a result."""
+    flushes of the atlas, the size this job is allowed to be. None changes a result."""
 
     chunk_size: int | None = None
     flush_seconds: float = 5.0
+    max_cells: int | None = None     # a new atlas above rocksweep.sizing.DEFAULT_MAX_CELLS needs it (or --yes)
 
 
 @dataclass(frozen=True)
@@ -490,7 +492,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
         raise reader.fail("output.strobe_points", strobe_points, "an integer in [0, 100000]")
 
     sweep = reader.table(doc, "sweep")
-    reader.known(sweep, "sweep.", ("chunk_size", "flush_seconds"))
+    reader.known(sweep, "sweep.", ("chunk_size", "flush_seconds", "max_cells"))
     chunk_size = sweep.get("chunk_size")
     if chunk_size is not None:
         chunk_size = reader.integer("sweep.chunk_size", chunk_size)
@@ -500,11 +502,18 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
     if flush_seconds <= 0.0:
         raise reader.fail("sweep.flush_seconds", flush_seconds, "a number of seconds > 0")
 
+    max_cells = sweep.get("max_cells")
+    if max_cells is not None:
+        max_cells = reader.integer("sweep.max_cells", max_cells)
+        if max_cells < 1:
+            raise reader.fail("sweep.max_cells", max_cells, "an integer >= 1")
+
     return JobSpec(
         schema_version=SCHEMA_VERSION, name=name, description=description, block=block,
         fixed=tuple(fixed.items()), axes=axes, run=run, settings=settings,
         output=OutputSpec(path=path, lyapunov=lyapunov, strobe_points=strobe_points),
-        sweep=SweepSpec(chunk_size=chunk_size, flush_seconds=flush_seconds), text=text, source=source)
+        sweep=SweepSpec(chunk_size=chunk_size, flush_seconds=flush_seconds, max_cells=max_cells), text=text,
+        source=source)
 
 
 def load_job(path: str | Path | None = None) -> JobSpec:

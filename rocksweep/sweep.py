@@ -14,7 +14,11 @@ workers. Cells are independent and every result is written at its grid index, so
 same, cell for cell, whatever the number of ranks or the order in which chunks finish (only
 ``cpu_seconds``, a measurement, differs).
 
-A cell that raises is recorded as ``failed`` with its message; the sweep goes on.
+A cell that raises is recorded as ``failed`` with its message; the sweep goes on (``retry_failed``
+computes those cells again). SIGINT and SIGTERM stop a run between cells on every rank
+(``rocksweep.interrupt``): what is done is written, the rest stays not computed, and the summary
+says which signal stopped it. Before a new atlas is written its size is checked against a limit
+and the free disk (``rocksweep.sizing``); the atlas's lock keeps a second run out.
 """
 from __future__ import annotations
 
@@ -29,7 +33,9 @@ from typing import Any, Callable, Iterable, Iterator, TextIO
 
 import numpy as np
 
-from rocksweep.atlas import AtlasWriter, CellResults, missing_value
+from rocksweep import sizing
+from rocksweep.atlas import AtlasWriter, CellResults, missing_value, writable_path
+from rocksweep.interrupt import STOP
 from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIMES
 
@@ -40,6 +46,9 @@ MAX_CHUNK = 64            # cells per chunk at most, when the job does not set `
 CHUNKS_PER_WORKER = 32    # at least this many chunks per worker: the last chunks finish close together
 QUEUED_PER_WORKER = 2     # chunks submitted ahead per worker, so none waits for the master
 MAX_PENDING_CELLS = 8192  # results held before a write even if `flush_seconds` has not passed
+POLL_SECONDS = 0.2        # how often the MPI master looks at the interrupt flag while it waits
+INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress after a signal; workers
+                          # that got it too return within a cell, others are stopped by MPI_Abort
 
 
 @dataclass(frozen=True)
@@ -104,6 +113,8 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
     out = empty_results(recipe, lead, cols)
     k = recipe.strobe_points
     for j, col in enumerate(out.cols):
+        if STOP.requested:  # the rest of the chunk stays not computed, as in the skeleton
+            break
         start = time.process_time()
         try:
             result = classify_cell(recipe.settings, **recipe.kwargs(tuple(lead) + (int(col),)))
@@ -222,6 +233,20 @@ class RunSummary:
     loop_seconds: float            # from the first chunk handed out to the last result written
     master_cpu_seconds: float      # process time of the master (all its threads) over the loop
     master_busy_seconds: float     # time the master spent handling results (buffer, write, progress)
+    interrupted: str = ""          # the signal that stopped the run ("" if it ran to its end)
+    cells_failed_total: int = 0    # failed cells in the atlas after the run (this run's and earlier ones)
+    cells_retried: int = 0         # failed cells of earlier runs computed again (retry_failed)
+    cells_repaired: int = 0        # damaged cells found on opening and computed again
+    abandoned_chunks: int = 0      # chunks still on workers when an interrupted master stopped waiting
+
+    @property
+    def cells_left(self) -> int:
+        return self.cells_total - self.cells_done_before - self.cells_computed
+
+    @property
+    def exit_status(self) -> int:
+        """0 when the run ended by itself, 128 + the signal's number when a signal stopped it."""
+        return STOP.exit_status if self.interrupted and STOP.signum else (130 if self.interrupted else 0)
 
     @property
     def workers(self) -> int:
@@ -280,105 +305,173 @@ Evaluate = Callable[[CellRecipe, tuple, np.ndarray], CellResults]
 
 def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, command: str | None = None,
         progress: bool = True, stream: TextIO | None = None, comm: Any = "auto",
-        evaluate: Evaluate = evaluate_chunk) -> RunSummary | None:
+        evaluate: Evaluate = evaluate_chunk, retry_failed: bool = False, yes: bool = False) -> RunSummary | None:
     """Compute every cell of ``job`` not yet in its atlas (``out`` overrides the job's path).
 
     ``comm="auto"``: MPI when launched by mpiexec with more than one rank, else serial; ``None``
     forces the serial path. Under MPI every rank calls ``run``: the master returns the summary,
     workers return None. Raises ``rocksweep.atlas.AtlasMismatch`` (on the master) when the file
-    at the path was made by another job, unless ``restart``.
+    at the path was made by another job, unless ``restart``; ``rocksweep.atlas.AtlasBusy`` when
+    another run writes it; ``rocksweep.sizing.TooLarge`` for a new atlas above the size limit
+    unless ``yes``. ``retry_failed`` computes the failed cells again. SIGINT and SIGTERM stop the
+    run between cells (``RunSummary.interrupted``; the master of an MPI run whose workers do not
+    come back within INTERRUPT_GRACE seconds ends the job with MPI_Abort, after the atlas is closed).
     """
     path = Path(out if out is not None else job.output.path)
     command = command or " ".join(["rocksweep"] + sys.argv[1:])
     recipe = CellRecipe.from_job(job)
     world = mpi_world() if comm == "auto" else comm
-    if world is None or world.Get_size() == 1:
-        return _master(job, path, restart, command, 1, 1, recipe, progress, stream,
-                       lambda chunks: _serial_map(evaluate, recipe, chunks))
-    from mpi4py.futures import MPICommExecutor
+    master = world is None or world.Get_rank() == 0
+    options = dict(restart=restart, retry_failed=retry_failed, yes=yes, command=command)
+    with STOP.install(announce=_announce if master and progress else None):
+        if world is None or world.Get_size() == 1:
+            return _master(job, path, 1, 1, recipe, progress, stream, options,
+                           lambda chunks: _serial_map(evaluate, recipe, chunks))
+        from mpi4py.futures import MPICommExecutor
 
-    with MPICommExecutor(world, root=0) as executor:
-        if executor is None:
-            return None
-        workers = world.Get_size() - 1
-        return _master(job, path, restart, command, world.Get_size(), workers, recipe, progress, stream,
-                       lambda chunks: _pool_map(executor, evaluate, recipe, chunks, workers))
+        with MPICommExecutor(world, root=0) as executor:
+            if executor is None:
+                return None
+            pool = _Pool(executor, evaluate, recipe, world.Get_size() - 1)
+            summary = _master(job, path, world.Get_size(), pool.workers, recipe, progress, stream, options, pool.map)
+            summary.abandoned_chunks = pool.abandoned
+            if summary.abandoned_chunks:
+                # the atlas is closed and sound; workers still computing would hold the job open
+                sys.stdout.flush()
+                sys.stderr.flush()
+                world.Abort(summary.exit_status)
+            return summary
+
+
+def _announce(text: str) -> None:
+    sys.stderr.write(f"\n[rocksweep {time.strftime('%H:%M:%S')}] {text}\n")
+    sys.stderr.flush()
 
 
 def _serial_map(evaluate: Evaluate, recipe: CellRecipe,
                 chunks: Iterable[tuple[tuple[int, ...], np.ndarray]]) -> Iterator[CellResults]:
     for lead, cols in chunks:
+        if STOP.requested:
+            return
         try:
             yield evaluate(recipe, lead, cols)
         except Exception as exc:
             yield failed_chunk(recipe, lead, cols, exc)
 
 
-def _pool_map(executor: Any, evaluate: Evaluate, recipe: CellRecipe,
-              chunks: Iterable[tuple[tuple[int, ...], np.ndarray]], workers: int) -> Iterator[CellResults]:
-    """Results as chunks finish, with QUEUED_PER_WORKER chunks per worker in flight: enough that no
-    worker waits while the master writes, few enough that the master's memory does not grow with
-    the job."""
-    source = iter(chunks)
-    in_flight: dict[Any, tuple[tuple[int, ...], np.ndarray]] = {}
+class _Pool:
+    """The MPI master's side of the executor: results as chunks finish, with QUEUED_PER_WORKER
+    chunks per worker in flight (enough that no worker waits while the master writes, few enough
+    that the master's memory does not grow with the job). ``abandoned`` counts the chunks still
+    on workers when an interrupted run stopped waiting for them."""
 
-    def submit() -> None:
-        for lead, cols in source:
-            in_flight[executor.submit(evaluate, recipe, lead, cols)] = (lead, cols)
-            return
+    def __init__(self, executor: Any, evaluate: Evaluate, recipe: CellRecipe, workers: int) -> None:
+        self.executor, self.evaluate, self.recipe, self.workers = executor, evaluate, recipe, workers
+        self.abandoned = 0
 
-    for _ in range(QUEUED_PER_WORKER * workers + 1):
-        submit()
-    while in_flight:
-        done, _ = wait(tuple(in_flight), return_when=FIRST_COMPLETED)
-        for future in done:
-            lead, cols = in_flight.pop(future)
+    def map(self, chunks: Iterable[tuple[tuple[int, ...], np.ndarray]]) -> Iterator[CellResults]:
+        source = iter(chunks)
+        in_flight: dict[Any, tuple[tuple[int, ...], np.ndarray]] = {}
+
+        def submit() -> None:
+            if STOP.requested:
+                return
+            for lead, cols in source:
+                in_flight[self.executor.submit(self.evaluate, self.recipe, lead, cols)] = (lead, cols)
+                return
+
+        for _ in range(QUEUED_PER_WORKER * self.workers + 1):
             submit()
-            try:
-                yield future.result()
-            except Exception as exc:
-                yield failed_chunk(recipe, lead, cols, exc)
+        grace_end = math.inf
+        while in_flight:
+            # with a timeout, so that a signal is seen while every worker is busy
+            done, _ = wait(tuple(in_flight), timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+            if STOP.requested and grace_end == math.inf:
+                grace_end = time.monotonic() + INTERRUPT_GRACE
+                for future in list(in_flight):
+                    if future.cancel():  # not handed to a worker yet
+                        in_flight.pop(future)
+            for future in done:
+                lead, cols = in_flight.pop(future)
+                submit()
+                try:
+                    yield future.result()
+                except Exception as exc:
+                    yield failed_chunk(self.recipe, lead, cols, exc)
+            if time.monotonic() > grace_end:
+                self.abandoned = len(in_flight)
+                return
 
 
-def _master(job: JobSpec, path: Path, restart: bool, command: str, ranks: int, workers: int,
-            recipe: CellRecipe, progress: bool, stream: TextIO | None,
+def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellRecipe, progress: bool,
+            stream: TextIO | None, options: dict[str, Any],
             mapper: Callable[[Iterable[tuple[tuple[int, ...], np.ndarray]]], Iterator[CellResults]]) -> RunSummary:
     wall_start = time.perf_counter()
-    with AtlasWriter.open(path, job, record_fields(), restart=restart) as atlas:
-        atlas.begin_run(command, ranks)
+    fields = record_fields()
+    est = sizing.estimate(job, fields)
+    if options["restart"] or not writable_path(path).exists():
+        sizing.check_size(est, job, confirmed=options["yes"])
+    with AtlasWriter.open(path, job, fields, restart=options["restart"], retry_failed=options["retry_failed"],
+                          command=options["command"], before_create=lambda p: sizing.check_disk(p, est)) as atlas:
+        bar = Progress(job.n_cells, 0, stream=stream, enabled=progress)
+        for note in atlas.notes:
+            bar.message(f"{atlas.path}: {note}")
+        if atlas.retried:
+            bar.message(f"{atlas.path}: {atlas.retried} failed cell(s) of earlier runs to compute again")
+        atlas.begin_run(options["command"], ranks)
         todo = atlas.count_todo()
         chunk_size = job.sweep.chunk_size or auto_chunk_size(todo, workers)
-        bar = Progress(job.n_cells, job.n_cells - todo, stream=stream, enabled=progress)
-        bar.message(f"{path}: {todo} of {job.n_cells} cells to compute on {workers} worker(s), "
-                    f"{chunk_size} cells per chunk")
+        bar.done_before = bar.done = job.n_cells - todo
+        left = sizing.Estimate(todo, est.skeleton_bytes, est.cpu_seconds * todo / max(1, job.n_cells))
+        bar.message(f"{atlas.path}: {todo} of {job.n_cells} cells to compute on {workers} worker(s), "
+                    f"{chunk_size} cells per chunk; about {sizing._hours(left.cpu_seconds)} of CPU")
         pending: list[CellResults] = []
         pending_cells = computed = failed = chunks = 0
         busy = 0.0
+        interrupted = ""
         last_write = time.monotonic()
         loop_start, cpu_start = time.perf_counter(), time.process_time()
         try:
             for result in mapper(atlas.todo_chunks(chunk_size)):
                 started = time.perf_counter()
                 pending.append(result)
+                regimes = result.columns["regime"]
+                done = int(np.count_nonzero(regimes != REGIMES["not_computed"]))
                 pending_cells += len(result)
                 chunks += 1
-                computed += len(result)
-                failed += int(np.count_nonzero(result.columns["regime"] == REGIMES["failed"]))
+                computed += done
+                failed += int(np.count_nonzero(regimes == REGIMES["failed"]))
                 if pending_cells >= MAX_PENDING_CELLS or time.monotonic() - last_write >= job.sweep.flush_seconds:
                     atlas.write(pending)
                     pending, pending_cells, last_write = [], 0, time.monotonic()
-                bar.update(len(result))
+                bar.update(done)
                 busy += time.perf_counter() - started
+                if done < len(result) and not interrupted:
+                    interrupted = STOP.name or "a signal to a worker"  # a worker stopped mid-chunk
+                if STOP.requested:
+                    interrupted = STOP.name
+                    if ranks == 1:
+                        break
         finally:
-            started = time.perf_counter()
-            atlas.write(pending)
-            busy += time.perf_counter() - started
-            loop_seconds, cpu_seconds = time.perf_counter() - loop_start, time.process_time() - cpu_start
-            atlas.end_run(computed)
+            if not atlas.broken:
+                started = time.perf_counter()
+                atlas.write(pending)
+                busy += time.perf_counter() - started
+                loop_seconds, cpu_seconds = time.perf_counter() - loop_start, time.process_time() - cpu_start
+                interrupted = interrupted or STOP.name
+                atlas.end_run(computed, interrupted=interrupted or None)
         bar.close()
-        if failed:
-            bar.message(f"{failed} cell(s) failed; their messages are in the `status` variable")
-    return RunSummary(path=path, cells_total=job.n_cells, cells_done_before=job.n_cells - todo,
-                      cells_computed=computed, cells_failed=failed, chunks=chunks, chunk_size=chunk_size,
-                      ranks=ranks, wall_seconds=time.perf_counter() - wall_start, loop_seconds=loop_seconds,
-                      master_cpu_seconds=cpu_seconds, master_busy_seconds=busy)
+        failed_total = atlas.count_failed()
+    summary = RunSummary(path=atlas.path, cells_total=job.n_cells, cells_done_before=job.n_cells - todo,
+                         cells_computed=computed, cells_failed=failed, chunks=chunks, chunk_size=chunk_size,
+                         ranks=ranks, wall_seconds=time.perf_counter() - wall_start, loop_seconds=loop_seconds,
+                         master_cpu_seconds=cpu_seconds, master_busy_seconds=busy, interrupted=interrupted,
+                         cells_failed_total=failed_total, cells_retried=atlas.retried,
+                         cells_repaired=atlas.repaired)
+    if interrupted:
+        bar.message(f"{atlas.path}: interrupted by {interrupted}: {computed} cell(s) computed, "
+                    f"{summary.cells_left} left; run the same command again to resume")
+    if failed_total:
+        bar.message(f"{atlas.path}: {failed_total} cell(s) failed in all (messages in the `status` variable); "
+                    "`rocksweep run JOB --retry-failed` computes them again")
+    return summary
