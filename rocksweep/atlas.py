@@ -35,6 +35,7 @@ import json
 import math
 import os
 import platform
+import re
 import sys
 import time
 import warnings
@@ -56,6 +57,7 @@ STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
 STRING_DIM = "status_length"
 STROBE_DIM = "strobe"
 SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
+CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
 CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
                              # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
 BLOCK_PARAMETERS = {"B": ("m", "full width of the block"), "H": ("m", "full height of the block")}
@@ -74,7 +76,10 @@ class AtlasDamaged(AtlasError):
 
 
 class AtlasWriteError(AtlasError):
-    """The file system refused a write (full, read-only, ...): the message names path and cause."""
+    """The file system refused a write (full, read-only, ...): the message names path and cause.
+    ``hdf5_open``: the refused write was to the open atlas, which HDF5 cannot close any more."""
+
+    hdf5_open = False
 
 
 def os_cause(err: OSError) -> str:
@@ -232,6 +237,11 @@ def chunk_shape(shape: tuple[int, ...], cell_bytes: int) -> tuple[int, ...]:
         if budget <= 1:
             break
     return tuple(chunks)
+
+
+def _chunks(shape: tuple[int, ...], cell_bytes: int, trailing: tuple[int, ...] = ()) -> tuple[int, ...] | None:
+    grid = chunk_shape(shape, cell_bytes)
+    return None if grid is None else grid + trailing  # None: contiguous (atlas format 1, in a test)
 
 
 def skeleton_bytes(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> int:
@@ -404,8 +414,10 @@ class AtlasWriter:
             raise
         except OSError as err:
             self._broken = True
-            raise AtlasWriteError(f"{self.path}: cannot {what} the atlas: {os_cause(err)}; the cells written "
-                                  "before are kept, run again to resume") from None
+            error = AtlasWriteError(f"{self.path}: cannot {what} the atlas: {os_cause(err)}; the cells written "
+                                    "before are kept, run again to resume")
+            error.hdf5_open = True
+            raise error from None
 
     def count_failed(self) -> int:
         """Cells whose regime is ``failed``."""
@@ -571,10 +583,13 @@ def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[
 
 
 def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
-    with h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest") as h5:
-        with h5netcdf.File(h5, "w") as nc:
-            _write_skeleton(nc, job, record_fields)
-        h5.flush()
+    # no `with`: after a failed write the files must stay unclosed (see _in_child)
+    h5 = h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest")
+    nc = h5netcdf.File(h5, "w")
+    _write_skeleton(nc, job, record_fields)
+    nc.close()
+    h5.flush()
+    h5.close()
 
 
 def _in_child(work: Any) -> None:
@@ -591,12 +606,16 @@ def _in_child(work: Any) -> None:
         pid = os.fork()
     if pid == 0:  # the child: never returns
         os.close(read_end)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)  # HDF5's complaints about the failed file: the pipe says what happened
         code = 0
         try:
             work()
         except BaseException as err:  # noqa: BLE001 - everything is reported to the parent
-            number = getattr(err, "errno", None) or 0
-            message = os_cause(err) if isinstance(err, OSError) else f"{type(err).__name__}: {err}"
+            # HDF5 wraps the OS's error in its own (a RuntimeError at a failed flush): find its errno
+            found = re.search(r"errno = (\d+)", str(err))
+            number = getattr(err, "errno", None) or (int(found.group(1)) if found else 0)
+            message = os.strerror(number) if number else f"{type(err).__name__}: {str(err)[:200]}"
             os.write(write_end, f"{number}\t{message}".encode("utf-8", "replace")[:4000])
             code = 1
         os._exit(code)  # no HDF5 close after a failed write, no atexit handlers of the parent
@@ -619,14 +638,13 @@ def _in_child(work: Any) -> None:
 
 
 def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
-    checksum = {"fletcher32": True}
     dims = {axis.name: axis.size for axis in job.axes}
     dims[STRING_DIM] = STATUS_LENGTH
     if job.output.strobe_points:
         dims[STROBE_DIM] = job.output.strobe_points
     nc.dimensions = dims
     for axis in job.axes:
-        coord = nc.create_variable(axis.name, (axis.name,), "f8", chunks=chunk_shape((axis.size,), 8), **checksum)
+        coord = nc.create_variable(axis.name, (axis.name,), "f8", chunks=_chunks((axis.size,), 8), **CHECKSUM)
         coord[:] = np.asarray(axis.values)
         coord.attrs.update(units=axis.units, long_name=axis.long_name)
     scalar_names = []
@@ -646,7 +664,7 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
             scalar_names.append(name)
     if job.output.strobe_points:
         strobe = nc.create_variable(STROBE_DIM, (STROBE_DIM,), "i4",
-                                    chunks=chunk_shape((job.output.strobe_points,), 4), **checksum)
+                                    chunks=_chunks((job.output.strobe_points,), 4), **CHECKSUM)
         strobe[:] = np.arange(job.output.strobe_points, dtype="i4")
         strobe.attrs.update(units="1", long_name="index of the strobe point among the last ones of the window")
 
@@ -655,8 +673,8 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
         dims_of = axis_dims + spec.trailing
         fill = None if spec.name in ("regime", "status") else spec.fill
         trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
-        chunks = chunk_shape(job.shape, spec.dtype.itemsize * math.prod(trailing)) + trailing
-        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **checksum)
+        chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM)
         attrs = dict(spec.attrs)
         if scalar_names:
             attrs["coordinates"] = " ".join(scalar_names)
@@ -774,14 +792,16 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
     are kept, the damaged ones reset to not computed. (cells reset, notes for the history)."""
     with open_h5(path) as h5:
         report = atlas_check.scan(h5, path)
-    if not report.damaged and not upgrade:
+    if not report.problems and not upgrade:
         return 0, []
     tmp = skeleton_name(path)
 
-    def rebuild() -> None:
+    def rebuild() -> None:  # in the child; no `with`, as in build_skeleton
         build_skeleton(tmp, job, record_fields)
-        with open_h5(path) as old, h5py.File(tmp, "r+", locking=False) as new:
-            atlas_check.copy_sound_chunks(old, new, report.mask)
+        old, new = open_h5(path), h5py.File(tmp, "r+", locking=False)
+        atlas_check.copy_sound_chunks(old, new, report.mask)
+        new.close()
+        old.close()
 
     try:
         _in_child(rebuild)
@@ -793,8 +813,9 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
         if tmp.exists():
             tmp.unlink()
     notes = []
-    if report.damaged:
-        notes.append(f"{report.damaged} damaged cell(s) reset to not computed: " + "; ".join(report.describe(limit=3)))
+    if report.problems:
+        notes.append(f"{report.damaged} damaged cell(s) reset to not computed, coordinates rewritten from the job: "
+                     + "; ".join(report.describe(limit=3)))
     if upgrade:
         notes.append(f"rewritten as atlas format {ATLAS_FORMAT} (checksums on every chunk)")
     return report.damaged, notes
@@ -840,7 +861,7 @@ def check_regime(path: Path) -> None:
     for attempt in range(2):
         with open_h5(path) as h5:
             report = atlas_check.scan(h5, path, only=("regime",))
-        if not report.damaged:
+        if not report.problems:
             return
         if attempt == 0:
             time.sleep(0.5)

@@ -51,20 +51,33 @@ class Report:
         return 0 if self.mask is None else int(np.count_nonzero(self.mask))
 
     def add(self, variable: str, region: tuple[slice, ...], reason: str, where: np.ndarray | None = None) -> None:
+        """Cells ``region`` damaged (or those of it where ``where`` is True); an empty ``region``
+        is a variable that is not per cell (a coordinate: rewritten from the job, no cell lost)."""
+        if not region:
+            self.problems.append(Damage(variable, (), reason, 0))
+            return
         if self.mask is None:
             self.mask = np.zeros(self.shape, dtype=bool)
         if where is None:
             self.mask[region] = True
-            cells = int(np.prod([s.stop - s.start for s in region]))
-        else:
-            self.mask[region] |= where
-            cells = int(np.count_nonzero(where))
-        self.problems.append(Damage(variable, region, reason, cells))
+            self.problems.append(Damage(variable, region, reason, int(np.prod([s.stop - s.start for s in region]))))
+            return
+        self.mask[region] |= where
+        cells = np.argwhere(where)
+        if len(cells) > 20:  # name the block, not every cell
+            self.problems.append(Damage(variable, region, reason, len(cells)))
+            return
+        for cell in cells:
+            single = tuple(slice(s.start + int(i), s.start + int(i) + 1) for s, i in zip(region, cell))
+            self.problems.append(Damage(variable, single, reason, 1))
 
     def describe(self, coordinates: Mapping[str, np.ndarray] | None = None, limit: int = 20) -> list[str]:
         """One line per problem (at most ``limit``), cells named by their grid values."""
         lines = []
         for damage in self.problems[:limit]:
+            if not damage.region:
+                lines.append(f"{damage.variable}: {damage.reason} (not per cell: rewritten from the job)")
+                continue
             where = ", ".join(_span(name, s, (coordinates or {}).get(name)) for name, s in zip(self.axes, damage.region))
             lines.append(f"{damage.variable}: {damage.cells} cell(s) at {where}: {damage.reason}")
         if len(self.problems) > limit:
@@ -115,12 +128,15 @@ def scan(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> Repo
     report = Report(path=path, axes=axis_names(h5), shape=shape, checksummed=regime.fletcher32)
     codes = np.asarray(regime.attrs.get("flag_values", sorted(REGIME_NAMES)), dtype=np.int64)
     n_axes = len(shape)
-    for name in cell_variables(h5):
+    per_cell = cell_variables(h5)
+    others = [name for name, obj in h5.items() if isinstance(obj, h5py.Dataset) and obj.chunks is not None
+              and name not in per_cell]
+    for name in per_cell + others:
         if only is not None and name not in only:
             continue
         dset = h5[name]
         for region in regions(dset):
-            cells = region[:n_axes]
+            cells = region[:n_axes] if name in per_cell else ()
             try:
                 block = dset[region]
             except OSError as err:
@@ -181,8 +197,8 @@ def copy_sound_chunks(old: h5py.File, new: h5py.File, mask: np.ndarray | None,
 
 
 def summary_line(report: Report) -> str:
-    if not report.damaged:
+    if not report.problems:
         return f"{report.path}: no damage found in {int(np.prod(report.shape))} cells" + (
             "" if report.checksummed else " (regime codes only: this atlas has no checksums)")
-    return (f"{report.path}: {report.damaged} damaged cell(s) in {len(report.problems)} place(s); "
-            "running its job again recomputes them")
+    return (f"{report.path}: {report.damaged} damaged cell(s), {len(report.problems)} damaged chunk(s) or "
+            "code(s); running its job again recomputes them")

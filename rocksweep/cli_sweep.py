@@ -117,10 +117,11 @@ def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
         return sweep.run(job, **kwargs)
     except AtlasWriteError as err:
         code = _fail(command, err)
-        # HDF5 cannot close a file whose writes failed: leave as a kill would (the atlas is sound)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+        if err.hdf5_open:  # HDF5 cannot close a file whose writes failed: leave as a kill would (sound)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        return code
     except (JobError, AtlasError, AtlasBusy) as err:
         return _fail(command, err)
 
@@ -174,7 +175,7 @@ def verify_command(args: argparse.Namespace) -> int:
     print(atlas_check.summary_line(report))
     for line in report.describe(coordinates):
         print(f"  {line}")
-    return EXIT_DAMAGED if report.damaged else 0
+    return EXIT_DAMAGED if report.problems else 0
 
 
 def plot_command(args: argparse.Namespace) -> int:
