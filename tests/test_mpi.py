@@ -3,6 +3,7 @@ import importlib
 import importlib.util
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,7 @@ import pytest
 
 from rocksweep import sweep
 from rocksweep.jobspec import parse_job
+from rocksweep.regimes import REGIMES
 
 from test_sweep import TINY, same_cells
 
@@ -93,3 +95,30 @@ def test_mpiexec_run_equals_the_serial_run(tmp_path, serial_atlas, ranks):
     with h5py.File(out, "r") as h5:
         assert h5.attrs["rocksweep_ranks"] == ranks
         assert "mpi4py" in h5.attrs["source"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_to_mpiexec_stops_every_rank_and_a_resume_is_exact(tmp_path, signum):
+    from test_safety import start_slow_run, wait_for_cells
+    from test_sweep import SLOW
+
+    out = tmp_path / "mpi.nc"
+    process = start_slow_run(tmp_path, out, MPIEXEC, "-n", "3")
+    wait_for_cells(process, out)
+    process.send_signal(signum)  # to mpiexec, which passes it on to every rank (as Ctrl-C or scancel)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 128 + signum, stderr
+    assert f"interrupted by {signal.Signals(signum).name}" in stderr + stdout
+    import h5py
+    import numpy as np
+
+    with h5py.File(out, "r") as h5:
+        codes = h5["regime"][...]
+    assert not (codes == REGIMES["failed"]).any()
+    done = int(np.count_nonzero(codes))
+    assert 0 < done < 40
+    summary = sweep.run(parse_job(SLOW), out=out, comm=None, progress=False)
+    assert summary.cells_computed == 40 - done
+    reference = tmp_path / "reference.nc"
+    sweep.run(parse_job(SLOW), out=reference, comm=None, progress=False)
+    same_cells(out, reference)
