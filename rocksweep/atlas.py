@@ -48,7 +48,7 @@ import h5py
 import numpy as np
 
 from rocksweep import atlas_check
-from rocksweep.atlas_lock import AtlasBusy, WriterLock
+from rocksweep.atlas_lock import WriterLock
 from rocksweep.jobspec import PARAMETERS, JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
 

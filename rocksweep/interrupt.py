@@ -16,7 +16,6 @@ the rest of their chunk not computed, which tells the master too.
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 from typing import Any, Callable
 
@@ -73,8 +72,3 @@ class Interrupts:
 
 # The process's one set of flags: evaluate_chunk reads it between cells on every rank.
 STOP = Interrupts()
-
-
-def _stderr(text: str) -> None:
-    sys.stderr.write(f"\nrocksweep: {text}\n")
-    sys.stderr.flush()

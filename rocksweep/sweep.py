@@ -34,7 +34,7 @@ from typing import Any, Callable, Iterable, Iterator, TextIO
 import numpy as np
 
 from rocksweep import sizing
-from rocksweep.atlas import AtlasWriter, CellResults, missing_value, writable_path
+from rocksweep.atlas import AtlasWriter, CellResults, missing_value
 from rocksweep.interrupt import STOP
 from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIMES
@@ -409,7 +409,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
     wall_start = time.perf_counter()
     fields = record_fields()
     est = sizing.estimate(job, fields)
-    if options["restart"] or not writable_path(path).exists():
+    if options["restart"] or not Path(os.path.realpath(path)).exists():  # a new atlas: its size first
         sizing.check_size(est, job, confirmed=options["yes"])
     with AtlasWriter.open(path, job, fields, restart=options["restart"], retry_failed=options["retry_failed"],
                           command=options["command"], before_create=lambda p: sizing.check_disk(p, est)) as atlas:
