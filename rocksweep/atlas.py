@@ -773,7 +773,7 @@ def check_matches(path: Path, job: JobSpec) -> int:
     done = _cells_done(path)
     raise AtlasMismatch(
         f"{path} was made by a different job ({_text(attrs.get('rocksweep_job_source', '?'))}) than "
-        f"{job.source}; they differ in: " + "; ".join(differences or ["the fingerprint"])
+        f"{job.source} (the job file changed since, or the atlas is another job's); they differ in: " + "; ".join(differences or ["the fingerprint"])
         + f". The atlas holds {done} computed cell(s): to keep them, restore the job file or write this job "
         "elsewhere with --out; --restart discards them and starts over.")
 

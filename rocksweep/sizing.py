@@ -38,8 +38,8 @@ class Estimate:
 
     def describe(self, workers: int = 1) -> str:
         wall = self.cpu_seconds / max(1, workers)
-        return (f"{self.cells} cells, a {_bytes(self.skeleton_bytes)} skeleton, about {_hours(self.cpu_seconds)} of "
-                f"CPU ({_hours(wall)} on {workers} worker(s))")
+        return (f"{self.cells} cells, a {byte_size(self.skeleton_bytes)} skeleton, about {hours(self.cpu_seconds)} of "
+                f"CPU ({hours(wall)} on {workers} worker(s))")
 
 
 def estimate(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> Estimate:
@@ -66,8 +66,8 @@ def check_size(est: Estimate, job: JobSpec, confirmed: bool) -> None:
                        f"grid's steps; to run it, confirm with --yes or set `sweep.max_cells = {est.cells}` in the "
                        "job. Nothing was written")
     if est.skeleton_bytes > MAX_SKELETON_BYTES:
-        raise TooLarge(f"{job.source}: the atlas would take {_bytes(est.skeleton_bytes)} ({est.describe()}), above "
-                       f"{_bytes(MAX_SKELETON_BYTES)}: check `output.strobe_points` and the grid; to run it, confirm "
+        raise TooLarge(f"{job.source}: the atlas would take {byte_size(est.skeleton_bytes)} ({est.describe()}), above "
+                       f"{byte_size(MAX_SKELETON_BYTES)}: check `output.strobe_points` and the grid; to run it, confirm "
                        "with --yes. Nothing was written")
 
 
@@ -79,12 +79,12 @@ def check_disk(path: Path, est: Estimate) -> None:
         return  # no answer is not a refusal: the write itself will say
     needed = est.skeleton_bytes + FREE_MARGIN
     if free < needed:
-        raise AtlasWriteError(f"{path}: no room for the atlas: its skeleton needs {_bytes(needed)} and "
-                              f"{path.parent} has {_bytes(free)} free; free space or write elsewhere with --out. "
+        raise AtlasWriteError(f"{path}: no room for the atlas: its skeleton needs {byte_size(needed)} and "
+                              f"{path.parent} has {byte_size(free)} free; free space or write elsewhere with --out. "
                               "Nothing was written")
 
 
-def _bytes(n: float) -> str:
+def byte_size(n: float) -> str:
     for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
         if n < 1024 or unit == "TiB":
             return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
@@ -92,7 +92,7 @@ def _bytes(n: float) -> str:
     return f"{n:.1f} TiB"
 
 
-def _hours(seconds: float) -> str:
+def hours(seconds: float) -> str:
     if seconds < 120:
         return f"{seconds:.0f} s"
     if seconds < 7200:

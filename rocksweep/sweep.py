@@ -422,9 +422,9 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
         todo = atlas.count_todo()
         chunk_size = job.sweep.chunk_size or auto_chunk_size(todo, workers)
         bar.done_before = bar.done = job.n_cells - todo
-        left = sizing.Estimate(todo, est.skeleton_bytes, est.cpu_seconds * todo / max(1, job.n_cells))
+        cpu_left = est.cpu_seconds * todo / max(1, job.n_cells)
         bar.message(f"{atlas.path}: {todo} of {job.n_cells} cells to compute on {workers} worker(s), "
-                    f"{chunk_size} cells per chunk; about {sizing._hours(left.cpu_seconds)} of CPU")
+                    f"{chunk_size} cells per chunk; about {sizing.hours(cpu_left)} of CPU")
         pending: list[CellResults] = []
         pending_cells = computed = failed = chunks = 0
         busy = 0.0

@@ -168,11 +168,14 @@ def test_the_lock_of_a_killed_run_is_taken_over(tmp_path):
 
 def test_a_grid_one_digit_short_is_refused_before_anything_is_written(tmp_path, capsys):
     job_file = tmp_path / "typo.toml"
-    job_file.write_text(TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 0.0, stop = 10.0, step = 0.00001 }")
-                        .replace("A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 1.0, 2.0, 2.3, 4.5, 5.0, 6.0, 7.0, 8.0, 9.0]"))
+    text = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 0.0, stop = 10.0, step = 0.00001 }").replace(
+        "A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 1.0, 2.0, 2.3, 4.5, 5.0, 6.0, 7.0, 8.0, 9.0]")
+    job_file.write_text(text)
     assert cli(["run", str(job_file), "--out", str(tmp_path / "typo.nc"), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "10000010 cells, a 2.7 GiB skeleton" in err and "above the default limit of 1000000 cells" in err
+    gib = sizing.estimate(parse_job(text), sweep.record_fields()).skeleton_bytes / 2 ** 30
+    assert gib > 2.0  # what the typo would have written
+    assert f"10000010 cells, a {gib:.1f} GiB skeleton" in err and "above the default limit of 1000000 cells" in err
     assert "--yes" in err and "sweep.max_cells = 10000010" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["typo.toml"]
 
