@@ -4,7 +4,8 @@ atlas of a 500 x 500 job (250 000 cells, 55 MB), in three layouts: contiguous wi
 
     python benchmarks/atlas_checksum_cost.py [--cells-per-axis 500] [--repeat 3]
 
-Prints one line per layout (best of ``--repeat``, wall seconds) and writes
+Prints one line per layout (best of ``--repeat`` interleaved runs; the skeleton in wall seconds,
+as a forked child writes it, the rest in the master's CPU seconds) and writes
 benchmarks/results/atlas_checksum_cost.json.
 """
 from __future__ import annotations
@@ -68,20 +69,20 @@ def measure(layout: str, job, fields, workdir: Path) -> dict[str, float]:
         writer = AtlasWriter.open(path, job, fields, restart=True)
         skeleton = time.perf_counter() - start
         work = list(batches(job, fields))
-        start = time.perf_counter()
+        start = time.process_time()  # CPU time: the machine is shared, wall time swings with its load
         for batch in work:
             writer.write(batch)
-        write = time.perf_counter() - start
+        write = time.process_time() - start
         writer.close()
-        start = time.perf_counter()
+        start = time.process_time()
         with h5py.File(path, "r") as h5:
             for name in atlas_check.cell_variables(h5):
                 h5[name][...]
-        read = time.perf_counter() - start
-        start = time.perf_counter()
+        read = time.process_time() - start
+        start = time.process_time()
         with h5py.File(path, "r") as h5:
             report = atlas_check.scan(h5, path)
-        verify = time.perf_counter() - start
+        verify = time.process_time() - start
         assert not report.problems
         return {"skeleton": skeleton, "write": write, "read": read, "verify": verify,
                 "bytes": path.stat().st_size, "writes": len(work)}
@@ -100,9 +101,13 @@ def main() -> None:
     fields = record_fields()
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for layout in ("contiguous", "chunked", "chunked+fletcher32"):
-            runs = [measure(layout, job, fields, Path(tmp)) for _ in range(args.repeat)]
-            best = {key: min(run[key] for run in runs) for key in runs[0]}
+        layouts = ("contiguous", "chunked", "chunked+fletcher32")
+        runs: dict[str, list[dict[str, float]]] = {layout: [] for layout in layouts}
+        for _ in range(args.repeat):  # interleaved, so that a change of the machine's load hits all alike
+            for layout in layouts:
+                runs[layout].append(measure(layout, job, fields, Path(tmp)))
+        for layout in layouts:
+            best = {key: min(run[key] for run in runs[layout]) for key in runs[layout][0]}
             results[layout] = best
             print(f"{layout:20s} skeleton {best['skeleton']:.3f} s  {best['writes']} writes {best['write']:.3f} s "
                   f"({1e3 * best['write'] / best['writes']:.2f} ms each)  read {best['read']:.3f} s  "
