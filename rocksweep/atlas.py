@@ -1,4 +1,6 @@
-"""The regime atlas: one netCDF-4 file (through h5netcdf) per job; the only module touching HDF5.
+"""The regime atlas: one netCDF-4 file (through h5netcdf) per job.
+
+This module, ``atlas_check`` and ``atlas_files`` are the only ones that touch HDF5.
 
 Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
 fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is
@@ -19,13 +21,11 @@ Why the file stays readable at every moment, and survives SIGKILL:
 - the writer opens the file without HDF5 file locking, so that readers (``xarray.open_dataset``,
   ``open_atlas``) can open it while a sweep runs; one writer at a time is ``atlas_lock``'s job.
 
-Why the skeleton is written by a forked child: HDF5 cannot close a file whose writes failed
-(a full disk gave a cascade of errors, then a segfault). The child writes, reports an OS error
-through a pipe and exits without closing; the master never holds a half-written HDF5 file, and
-the atlas at the path is the one that was there before.
+The skeleton (and a repair) is written by a forked child, so that a full disk is an error and
+not a segfault: ``atlas_files``, with the paths, leftovers and one-line errors.
 
-Damage (bytes changed on disk) is found and repaired by ``atlas_check``, which shares this
-module's HDF5 access; ``atlas_lock`` and ``sizing`` do not touch HDF5.
+Damage (bytes changed on disk) is found and repaired by ``atlas_check``; ``atlas_lock`` (one
+writer at a time) and ``sizing`` (the size guard) do not touch HDF5.
 """
 from __future__ import annotations
 
@@ -35,10 +35,8 @@ import json
 import math
 import os
 import platform
-import re
 import sys
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
@@ -48,6 +46,8 @@ import h5py
 import numpy as np
 
 from rocksweep import atlas_check
+from rocksweep.atlas_files import (AtlasError, AtlasWriteError, in_child, open_h5, os_cause, remove_leftover_skeletons,
+                                   skeleton_name, writable_path)
 from rocksweep.atlas_lock import WriterLock
 from rocksweep.jobspec import PARAMETERS, JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
@@ -63,47 +63,12 @@ CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this mu
 BLOCK_PARAMETERS = {"B": ("m", "full width of the block"), "H": ("m", "full height of the block")}
 
 
-class AtlasError(RuntimeError):
-    """A file that is not a rocksweep atlas, or cannot be used as one."""
-
-
 class AtlasMismatch(AtlasError):
     """An atlas made by a different job than the one asked to resume it."""
 
 
 class AtlasDamaged(AtlasError):
     """An atlas with cells whose bytes changed on disk (``rocksweep verify`` lists them)."""
-
-
-class AtlasWriteError(AtlasError):
-    """The file system refused a write (full, read-only, ...): the message names path and cause.
-    ``hdf5_open``: the refused write was to the open atlas, which HDF5 cannot close any more."""
-
-    hdf5_open = False
-
-
-def os_cause(err: OSError) -> str:
-    """The operating system's words for an error, without HDF5's page of context."""
-    if err.errno:
-        return os.strerror(err.errno)
-    text = str(err).splitlines()[0] if str(err) else type(err).__name__
-    return text[:200]
-
-
-def open_h5(path: Path, mode: str = "r") -> h5py.File:
-    """``h5py.File`` without HDF5 file locking, or with the locking an open handle in this process
-    already uses (HDF5 refuses to open one file twice with different settings), with an error that
-    says so instead of HDF5's."""
-    try:
-        return h5py.File(path, mode, locking=False)
-    except OSError as err:
-        text = str(err)
-        if "file locking flag values don't match" in text and mode == "r":
-            return h5py.File(path, mode)
-        if "locking flag" in text or "already open" in text:
-            raise AtlasError(f"{path} is already open in this process (an xarray dataset or h5py file not "
-                             "closed?): close it (ds.close()) and try again; the file itself is fine") from None
-        raise
 
 
 @dataclass
@@ -533,46 +498,13 @@ def _contiguous(cols: np.ndarray) -> bool:
 
 # --- skeleton --------------------------------------------------------------------------------------
 
-def writable_path(path: Path) -> Path:
-    """Where the atlas for ``path`` goes: a symbolic link's target (a dangling link is made good,
-    not replaced by a file), refused with one line if it is a directory or its directory cannot
-    be made."""
-    if path.is_symlink():
-        path = path.resolve(strict=False)
-    if path.is_dir():
-        raise AtlasError(f"{path} is a directory: give the atlas a file name, e.g. {path / 'atlas.nc'}")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise AtlasWriteError(f"{path.parent}: cannot create the atlas's directory: {os_cause(err)}") from None
-    return path
-
-
-def skeleton_name(path: Path, pid: int | None = None) -> Path:
-    return path.with_name(f".{path.name}.skeleton-{os.getpid() if pid is None else pid}")
-
-
-def remove_leftover_skeletons(path: Path) -> list[str]:
-    """Remove the temporary skeletons of ``path`` that killed runs left behind. Called with the
-    atlas's lock held: no live run of this atlas is writing one."""
-    notes = []
-    for leftover in sorted(path.parent.glob(f".{path.name}.skeleton-*")):
-        try:
-            size = leftover.stat().st_size
-            leftover.unlink()
-        except OSError:
-            continue
-        notes.append(f"removed {leftover.name} ({size} bytes), the skeleton of a killed run")
-    return notes
-
-
 def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
     """Write the complete skeleton of ``job``'s atlas (every cell not computed) into a temporary
     file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton
     (and keeps what it held if the write fails)."""
     tmp = skeleton_name(path)
     try:
-        _in_child(lambda: build_skeleton(tmp, job, record_fields))
+        in_child(lambda: build_skeleton(tmp, job, record_fields))
         os.replace(tmp, path)
     except OSError as err:
         raise AtlasWriteError(f"{path}: cannot write the atlas's skeleton ({tmp.name}): {os_cause(err)}; "
@@ -590,51 +522,6 @@ def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[st
     nc.close()
     h5.flush()
     h5.close()
-
-
-def _in_child(work: Any) -> None:
-    """Run ``work()`` in a forked child (see the module's rationale); an OSError it meets is raised
-    here with its errno. Without fork (not POSIX) it runs in this process."""
-    if not hasattr(os, "fork"):
-        work()
-        return
-    read_end, write_end = os.pipe()
-    with warnings.catch_warnings():
-        # Python >= 3.12 warns on fork in a threaded process; the child runs h5py only, whose lock
-        # no other thread of the master holds, and leaves with os._exit
-        warnings.simplefilter("ignore", DeprecationWarning)
-        pid = os.fork()
-    if pid == 0:  # the child: never returns
-        os.close(read_end)
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 2)  # HDF5's complaints about the failed file: the pipe says what happened
-        code = 0
-        try:
-            work()
-        except BaseException as err:  # noqa: BLE001 - everything is reported to the parent
-            # HDF5 wraps the OS's error in its own (a RuntimeError at a failed flush): find its errno
-            found = re.search(r"errno = (\d+)", str(err))
-            number = getattr(err, "errno", None) or (int(found.group(1)) if found else 0)
-            message = os.strerror(number) if number else f"{type(err).__name__}: {str(err)[:200]}"
-            os.write(write_end, f"{number}\t{message}".encode("utf-8", "replace")[:4000])
-            code = 1
-        os._exit(code)  # no HDF5 close after a failed write, no atexit handlers of the parent
-    os.close(write_end)
-    chunks = []
-    while True:
-        chunk = os.read(read_end, 4096)
-        if not chunk:
-            break
-        chunks.append(chunk)
-    os.close(read_end)
-    _, status = os.waitpid(pid, 0)
-    report = b"".join(chunks).decode("utf-8", "replace")
-    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
-        return
-    if report:
-        number, _, message = report.partition("\t")
-        raise OSError(int(number) if number.isdigit() else 0, message)
-    raise OSError(0, f"the skeleton writer ended with status {status}")
 
 
 def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
@@ -804,7 +691,7 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
         old.close()
 
     try:
-        _in_child(rebuild)
+        in_child(rebuild)
         os.replace(tmp, path)
     except OSError as err:
         raise AtlasWriteError(f"{path}: cannot rebuild the atlas ({tmp.name}): {os_cause(err)}; nothing was "

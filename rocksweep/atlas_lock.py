@@ -22,13 +22,15 @@ import socket
 from pathlib import Path
 from typing import Any
 
+from rocksweep.atlas_files import AtlasError
+
 try:
     import fcntl
 except ImportError:  # not POSIX: the text of the lock decides alone
     fcntl = None
 
 
-class AtlasBusy(RuntimeError):
+class AtlasBusy(AtlasError):
     """Another run is writing the atlas."""
 
 

@@ -111,7 +111,6 @@ def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
     status of the error."""
     from rocksweep import sweep
     from rocksweep.atlas import AtlasError, AtlasWriteError
-    from rocksweep.atlas_lock import AtlasBusy
 
     try:
         return sweep.run(job, **kwargs)
@@ -122,7 +121,7 @@ def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
             sys.stderr.flush()
             os._exit(code)
         return code
-    except (JobError, AtlasError, AtlasBusy) as err:
+    except (JobError, AtlasError) as err:  # AtlasBusy, AtlasMismatch, AtlasDamaged among them
         return _fail(command, err)
 
 
