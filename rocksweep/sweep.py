@@ -87,6 +87,7 @@ def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -
     columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
                              else np.dtype(dtype))
                for name, (dtype, _, _) in record_fields().items()}
+    columns["regime"][:] = REGIMES["not_computed"]  # as in the skeleton: a cell left out stays to do
     columns["cpu_seconds"] = np.full(n, np.nan)
     k = recipe.strobe_points
     strobes = (np.full((n, k), np.nan), np.full((n, k), np.nan)) if k else (None, None)

@@ -99,6 +99,18 @@ def test_a_signal_stops_a_serial_run_keeps_what_is_done_and_a_resume_is_exact(tm
     same_cells(out, slow_reference)
 
 
+def test_a_chunk_cut_short_by_a_signal_leaves_its_other_cells_to_do(tmp_path, monkeypatch):
+    # a worker that got the signal returns the rest of its chunk (or all of a chunk handed to it
+    # afterwards) not computed: regime 0, never a code the next run would take for a result
+    from rocksweep.interrupt import STOP
+
+    recipe = sweep.CellRecipe.from_job(tiny_job())
+    monkeypatch.setattr(STOP, "signum", signal.SIGINT)
+    out = sweep.evaluate_chunk(recipe, (1,), np.array([0, 1, 2]))
+    assert (out.columns["regime"] == REGIMES["not_computed"]).all()
+    assert out.status == ["not computed"] * 3 and np.isnan(out.columns["lyapunov"]).all()
+
+
 def test_retry_failed_computes_the_failed_cells_again_and_the_summary_counts_them(tmp_path, monkeypatch, capsys):
     import importlib
 
