@@ -530,3 +530,26 @@ def test_an_atlas_of_format_1_is_upgraded_on_resume(tmp_path, monkeypatch):
     reference = tmp_path / "reference.nc"
     sweep.run(tiny_job(), out=reference, comm=None, progress=False)
     same_cells(path, reference)
+
+
+def test_without_flock_the_lock_text_decides(tmp_path, monkeypatch):
+    import socket
+
+    from rocksweep import atlas_lock
+
+    monkeypatch.setattr(atlas_lock, "fcntl", None)  # a file system without flock
+    atlas = tmp_path / "n.nc"
+    lock = atlas_lock.lock_path(atlas)
+    mine = {"host": socket.gethostname(), "pid": os.getpid(), "started": "2026-01-01T00:00:00+00:00"}
+    lock.write_text(json.dumps(mine))
+    with pytest.raises(atlas_lock.AtlasBusy, match=f"pid {os.getpid()} on {socket.gethostname()}"):
+        atlas_lock.WriterLock(atlas).acquire()
+    lock.write_text(json.dumps({**mine, "host": "elsewhere"}))
+    with pytest.raises(atlas_lock.AtlasBusy, match="a run on another host .*if it does not, delete"):
+        atlas_lock.WriterLock(atlas).acquire()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    lock.write_text(json.dumps({**mine, "pid": int(dead.stdout)}))
+    taken = atlas_lock.WriterLock(atlas).acquire()
+    assert f"pid {int(dead.stdout)}" in taken.taken_over
+    taken.release()
+    assert not lock.exists()
