@@ -99,6 +99,10 @@ def in_child(work: Any) -> None:
         warnings.simplefilter("ignore", DeprecationWarning)
         pid = os.fork()
     if pid == 0:  # the child: never returns
+        from rocksweep.atlas_lock import HELD
+
+        for fd in HELD:  # the parent's lock is the parent's: it ends with the parent
+            os.close(fd)
         os.close(read_end)
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 2)  # HDF5's complaints about the failed file: the pipe says what happened

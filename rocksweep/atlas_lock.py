@@ -34,6 +34,11 @@ class AtlasBusy(AtlasError):
     """Another run is writing the atlas."""
 
 
+# Descriptors of the locks this process holds: a forked child closes them (atlas_files.in_child),
+# so that a child left running by a killed master does not keep the atlas locked.
+HELD: set[int] = set()
+
+
 def lock_path(atlas: Path) -> Path:
     return atlas.with_name(atlas.name + ".lock")
 
@@ -107,6 +112,7 @@ class WriterLock:
         os.write(fd, (json.dumps(me) + "\n").encode("utf-8"))
         os.fsync(fd)
         self.fd = fd
+        HELD.add(fd)
         return self
 
     def _lock(self, fd: int) -> bool:
@@ -136,6 +142,7 @@ class WriterLock:
             os.unlink(self.path)
         except OSError:  # gone or not ours to remove: the flock is what counts
             pass
+        HELD.discard(self.fd)
         os.close(self.fd)
         self.fd = None
 
