@@ -23,7 +23,7 @@ from rocksweep.regimes import REGIMES
 
 from test_sweep import SLOW, TINY, _done, same_cells, tiny_job
 
-# Each cell simulated four times over: slow enough to be interrupted mid-run, with the time
+# Each cell simulated ten times over: slow enough to be interrupted mid-run, with the time
 # spent inside numba (where Python's KeyboardInterrupt used to turn into a failed cell).
 SLOWER = """
 import importlib
@@ -34,7 +34,7 @@ original = classify.classify_cell
 
 
 def slower(settings=None, **kwargs):
-    for _ in range(4):
+    for _ in range(10):
         result = original(settings, **kwargs)
     return result
 
