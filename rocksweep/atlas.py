@@ -742,18 +742,21 @@ def open_atlas(path: str | Path) -> Any:
 
 
 def check_regime(path: Path) -> None:
-    """AtlasDamaged if a chunk of ``regime`` fails its checksum or holds a code outside the flag
-    table: such cells are not read back as results. A read that races a write of the same chunk
-    can see it half-written: a second read decides."""
+    """AtlasDamaged if a chunk of ``regime`` or of a coordinate fails its checksum, or a regime
+    code is outside the flag table: such cells are not read back as results (the other variables'
+    chunks are checked by HDF5 as they are read). A read that races a write of the same chunk can
+    see it half-written: a second read decides."""
     for attempt in range(2):
         with open_h5(path) as h5:
-            report = atlas_check.scan(h5, path, only=("regime",))
+            small = ("regime", STROBE_DIM) + atlas_check.axis_names(h5)
+            report = atlas_check.scan(h5, path, only=small)
         if not report.problems:
             return
         if attempt == 0:
             time.sleep(0.5)
-    raise AtlasDamaged(f"{path}: {report.damaged} cell(s) damaged ({'; '.join(report.describe(limit=2))}); "
-                       f"`rocksweep verify {path}` lists them, running the atlas's job again recomputes them")
+    raise AtlasDamaged(f"{path} is damaged, {report.damaged} cell(s) and {len(report.problems)} place(s) in all: "
+                       f"{'; '.join(report.describe(limit=2))}. `rocksweep verify {path}` lists them, running the "
+                       "atlas's job again recomputes them")
 
 
 def regime_mask(ds: Any, *names: str) -> Any:

@@ -396,9 +396,11 @@ def finished(tmp_path):
 def test_a_flipped_byte_is_found_named_and_recomputed(finished, variable, capsys):
     path, reference = finished
     flip_byte(path, variable)
-    if variable == "regime":
-        with pytest.raises(AtlasDamaged, match="cell\\(s\\) damaged.*rocksweep verify"):
+    if variable in ("regime", "A_v"):  # what open_atlas reads at once is checked at once
+        with pytest.raises(AtlasDamaged, match="damaged.*rocksweep verify"):
             open_atlas(path)
+        assert cli(["plot", str(path), "--out", str(path.with_suffix(".png"))]) == 2  # one line, no traceback
+        assert "damaged" in capsys.readouterr().err
     else:
         with pytest.raises(OSError, match="filter returned failure"):  # not read back: HDF5 refuses it
             xr.open_dataset(path, engine="h5netcdf")[variable].values
