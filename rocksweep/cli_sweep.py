@@ -185,6 +185,10 @@ def plot_command(args: argparse.Namespace) -> int:
         out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by, kind=args.kind)
     except (AtlasError, ValueError) as err:
         return _fail("plot", err)
+    except OSError as err:  # a chunk that fails its checksum as it is read, or a file that went away
+        cause = str(err).splitlines()[0] if str(err) else type(err).__name__
+        return _fail("plot", AtlasError(f"{args.atlas}: cannot read it ({cause}); `rocksweep verify {args.atlas}` "
+                                        "says which cells are damaged"))
     print(out)
     return 0
 

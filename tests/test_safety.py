@@ -555,3 +555,16 @@ def test_without_flock_the_lock_text_decides(tmp_path, monkeypatch):
     assert f"pid {int(dead.stdout)}" in taken.taken_over
     taken.release()
     assert not lock.exists()
+
+
+def test_plot_meeting_a_damaged_chunk_is_one_line(finished, monkeypatch, capsys):
+    path, _ = finished
+    import rocksweep.plot_maps as plot_maps
+
+    def unreadable(*args, **kwargs):
+        raise OSError("Can't synchronously read data (filter returned failure during read)")
+
+    monkeypatch.setattr(plot_maps, "plot_atlas", unreadable)
+    assert cli(["plot", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "filter returned failure" in err and f"rocksweep verify {path}" in err
