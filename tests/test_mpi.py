@@ -1,7 +1,9 @@
 """The same job under mpiexec with 2 and 3 ranks gives the serial atlas, cell for cell."""
+import importlib
 import importlib.util
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +12,7 @@ import pytest
 
 from rocksweep import sweep
 from rocksweep.jobspec import parse_job
+from rocksweep.regimes import REGIMES
 
 from test_sweep import TINY, same_cells
 
@@ -19,16 +22,55 @@ MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.e
 if MPIEXEC is None or importlib.util.find_spec("mpi4py") is None:
     pytest.skip("needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')", allow_module_level=True)
 
-# one cell raises on every path (overturn_angle below psi = 0.3), so failures travel through MPI too
 MPI_JOB = TINY.replace("A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 2.3, 4.5]\npsi = [0.24497866312686414, 0.3]").replace(
-    "[block]\npsi = 0.24497866312686414\n", "").replace("[settings]", "[settings]\noverturn_angle = 0.29") \
-    + "chunk_size = 2\n"
+    "[block]\npsi = 0.24497866312686414\n", "") + "chunk_size = 2\n"
+
+# The cells at psi = 0.3 raise, injected on every rank (a job that parses has no cell simulate
+# refuses), so that failures travel through MPI too.
+FLAKY = """
+import importlib
+import sys
+
+classify = importlib.import_module("rocksweep.classify")  # the package's `classify` is the function
+
+original = classify.classify_cell
+
+
+def flaky(settings=None, **kwargs):
+    if kwargs["psi"] == 0.3:
+        raise RuntimeError("injected failure at psi = 0.3")
+    return original(settings, **kwargs)
+
+
+classify.classify_cell = flaky
+from rocksweep.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def inject_failures(monkeypatch):
+    classify = importlib.import_module("rocksweep.classify")
+    original = classify.classify_cell
+
+    def flaky(settings=None, **kwargs):
+        if kwargs["psi"] == 0.3:
+            raise RuntimeError("injected failure at psi = 0.3")
+        return original(settings, **kwargs)
+
+    monkeypatch.setattr(classify, "classify_cell", flaky)
+
+
+def mpi_env():
+    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
 
 
 @pytest.fixture(scope="module")
 def serial_atlas(tmp_path_factory):
     path = tmp_path_factory.mktemp("serial") / "serial.nc"
-    summary = sweep.run(parse_job(MPI_JOB), out=path, comm=None, progress=False)
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        inject_failures(monkeypatch)
+        summary = sweep.run(parse_job(MPI_JOB), out=path, comm=None, progress=False)
     assert summary.cells_failed == 12
     return path
 
@@ -38,9 +80,11 @@ def test_mpiexec_run_equals_the_serial_run(tmp_path, serial_atlas, ranks):
     job_file = tmp_path / "mpi.toml"
     job_file.write_text(MPI_JOB)
     out = tmp_path / f"mpi{ranks}.nc"
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
-    done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", "-m", "rocksweep", "run",
-                           str(job_file), "--out", str(out)], capture_output=True, text=True, timeout=300, env=env)
+    flaky = tmp_path / "flaky.py"
+    flaky.write_text(FLAKY)
+    done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", str(flaky), "run",
+                           str(job_file), "--out", str(out)], capture_output=True, text=True, timeout=300,
+                          env=mpi_env())
     assert done.returncode == 0, done.stderr
     assert "24 cell(s) computed (12 failed), 0 left" in done.stdout
     assert f"on {ranks - 1} worker(s)" in done.stdout
@@ -51,3 +95,30 @@ def test_mpiexec_run_equals_the_serial_run(tmp_path, serial_atlas, ranks):
     with h5py.File(out, "r") as h5:
         assert h5.attrs["rocksweep_ranks"] == ranks
         assert "mpi4py" in h5.attrs["source"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_to_mpiexec_stops_every_rank_and_a_resume_is_exact(tmp_path, signum):
+    from test_safety import start_slow_run, wait_for_cells
+    from test_sweep import SLOW
+
+    out = tmp_path / "mpi.nc"
+    process = start_slow_run(tmp_path, out, MPIEXEC, "-n", "3")
+    wait_for_cells(process, out)
+    process.send_signal(signum)  # to mpiexec, which passes it on to every rank (as Ctrl-C or scancel)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 128 + signum, stderr
+    assert f"interrupted by {signal.Signals(signum).name}" in stderr + stdout
+    import h5py
+    import numpy as np
+
+    with h5py.File(out, "r") as h5:
+        codes = h5["regime"][...]
+    assert not (codes == REGIMES["failed"]).any()
+    done = int(np.count_nonzero(codes))
+    assert 0 < done < 40
+    summary = sweep.run(parse_job(SLOW), out=out, comm=None, progress=False)
+    assert summary.cells_computed == 40 - done
+    reference = tmp_path / "reference.nc"
+    sweep.run(parse_job(SLOW), out=reference, comm=None, progress=False)
+    same_cells(out, reference)
