@@ -57,6 +57,12 @@ class Response:
     n_rest: int                  # times the block came to rest
     time_at_rest: float
     parameters: dict[str, Any] = field(default_factory=dict)
+    theta_final: float = math.nan  # the state where the integration stopped (t_final)
+    dtheta_final: float = math.nan
+    min_impact_speed: float = math.inf    # smallest |Theta'| at an impact: near 0 at a grazing impact
+    min_turning_height: float = math.inf  # smallest |Theta| at a turn towards the base that missed it
+    candidate_period: int = 0       # the online periodicity test: period n of the candidate (0: none)
+    candidate_strobe: int = -1      # and the index in strobe_times of its strobe point
 
     @property
     def n_impacts(self) -> int:
@@ -129,7 +135,8 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
              rtol: float = 1e-10, atol: float = 1e-12, method: str = "dop853",
              overturn_angle: float = math.pi / 2, overturn_criterion: str = "fall", strobe_on: str = "horizontal",
              paper_step: float = kernel.PAPER_STEP, max_steps: int = 20_000_000,
-             max_events: int = 2_000_000) -> Response:
+             max_events: int = 2_000_000, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
+             candidate_after: float = 0.0) -> Response:
     """Integrate one cell of the rocking block under two-dimensional harmonic excitation.
 
     A_h, A_v    horizontal / vertical acceleration amplitudes in units of psi g (A_h = 1 is the
@@ -148,6 +155,11 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
                 step ``paper_step``, 0.004 in the paper, cut by 10 at an impact until |Theta| <= 1e-6)
     max_steps, max_events  budgets: a cell that exhausts one ends with a status that says so
     overturn_angle  |theta| (rad) at which the block counts as overturned (pi/2: on its side)
+    periodic_candidates  > 0: the online periodicity test looks for periods up to this many
+                forcing cycles in the strobe points (kept from tau = 0, whatever strobe_from says,
+                and all returned); the run stops at the first candidate (|x_k - x_(k-n)| <=
+                ``candidate_tol`` in max(|Theta|, |Theta'|/Omega) and not growing, at tau >=
+                ``candidate_after``) with status STATUS_CANDIDATE; ``rocksweep.periodic`` confirms it
     overturn_criterion  "fall" (default): overturned when |theta| reaches ``overturn_angle`` or
                 the block loses contact while past the pivot and moving away (PHYSICS.md §5);
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
@@ -173,10 +185,18 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
     if not 0.0 <= strobe_from <= t_end:
         raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
+    periodic_candidates = int(periodic_candidates)
+    if not 0 <= periodic_candidates <= 32767:
+        raise ValueError(f"`periodic_candidates` must be an integer in [0, 32767] (got {periodic_candidates!r})")
+    candidate_tol = _finite("candidate_tol", candidate_tol)
+    if not candidate_tol > 0.0:
+        raise ValueError(f"`candidate_tol` must be > 0 (got {candidate_tol!r})")
+    candidate_after = _finite("candidate_after", candidate_after)
+    first_strobe = 0.0 if periodic_candidates else strobe_from
     if strobe_on == "horizontal":
-        strobes = _strobe_times(Omega, Phi_h, strobe_from, t_end)
+        strobes = _strobe_times(Omega, Phi_h, first_strobe, t_end)
     else:
-        strobes = _strobe_times(Omega_v, Phi_v, strobe_from, t_end)
+        strobes = _strobe_times(Omega_v, Phi_v, first_strobe, t_end)
     lyapunov_from = 0.75 * t_end if lyapunov_from is None else _finite("lyapunov_from", lyapunov_from)
     if lyapunov and not 0.0 <= lyapunov_from < t_end:
         raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
@@ -185,7 +205,7 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
     parameters = dict(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
                       psi=psi, theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol,
                       method=method, overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
-                      paper_step=paper_step)
+                      paper_step=paper_step, max_steps=int(max_steps), max_events=int(max_events))
 
     if abs(A_v) * psi >= 1.0:
         # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
@@ -193,22 +213,42 @@ def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega:
 
     over_pivot = overturn_criterion == "over_pivot"
     theta_overturn = 1.0 if over_pivot else overturn_angle / psi
-    out = kernel.simulate_cell(par, theta0, dtheta0, t_end, times, strobes, lyapunov_from, bool(lyapunov),
-                               rtol, atol, theta_overturn, over_pivot, int(max_steps), int(max_events),
-                               METHODS[method], paper_step)
-    (status, state, t_final, theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta,
-     t_overturn, t_unstable, t_liftoff, max_abs_theta, min_normal, mu_required, lyap, lyap_err, n_steps, n_rhs,
-     n_rest, time_at_rest) = out
+    arrays, r = run_kernel(par, 0.0, theta0, dtheta0, t_end, times, strobes, lyapunov_from, bool(lyapunov),
+                           rtol, atol, theta_overturn, over_pivot, int(max_steps), int(max_events),
+                           METHODS[method], paper_step, periodic_candidates, candidate_tol, candidate_after)
+    theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
     return Response(
-        state=statuses.STATE_NAMES[state], status=statuses.STATUS_MESSAGES[status], status_code=int(status),
-        t_end=t_end, t_final=float(t_final), t_eval=times, theta=theta, dtheta=dtheta,
-        impact_times=impact_times, impact_velocities=impact_velocities, strobe_times=strobes,
-        strobe_theta=strobe_theta, strobe_dtheta=strobe_dtheta, t_overturn=float(t_overturn),
-        t_unstable=float(t_unstable), t_liftoff=float(t_liftoff), max_abs_theta=float(max_abs_theta),
-        min_normal_force=float(min_normal),
-        mu_required=float(mu_required), lyapunov=float(lyap), lyapunov_stderr=float(lyap_err),
-        lyapunov_from=lyapunov_from, n_steps=int(n_steps), n_rhs=int(n_rhs), n_rest=int(n_rest),
-        time_at_rest=float(time_at_rest), parameters=parameters)
+        state=statuses.STATE_NAMES[r["state"]], status=statuses.STATUS_MESSAGES[r["status"]],
+        status_code=int(r["status"]), t_end=t_end, t_final=float(r["tau_final"]), t_eval=times, theta=theta,
+        dtheta=dtheta, impact_times=impact_times, impact_velocities=impact_velocities, strobe_times=strobes,
+        strobe_theta=strobe_theta, strobe_dtheta=strobe_dtheta, t_overturn=float(r["t_overturn"]),
+        t_unstable=float(r["t_unstable"]), t_liftoff=float(r["t_liftoff"]), max_abs_theta=float(r["max_abs_theta"]),
+        min_normal_force=float(r["min_normal_force"]), mu_required=float(r["mu_required"]),
+        lyapunov=float(r["lyapunov"]), lyapunov_stderr=float(r["lyapunov_stderr"]), lyapunov_from=lyapunov_from,
+        n_steps=int(r["n_steps"]), n_rhs=int(r["n_rhs"]), n_rest=int(r["n_rest"]),
+        time_at_rest=float(r["time_at_rest"]), parameters=parameters, theta_final=float(r["theta_final"]),
+        dtheta_final=float(r["dtheta_final"]), min_impact_speed=float(r["min_impact_speed"]),
+        min_turning_height=float(r["min_turning_height"]), candidate_period=int(r["candidate_period"]),
+        candidate_strobe=int(r["candidate_strobe"]))
+
+
+UNIT_TANGENT = np.array([math.sqrt(0.5), math.sqrt(0.5)])
+
+
+def run_kernel(par: np.ndarray, t_start: float, theta0: float, dtheta0: float, t_end: float, times: np.ndarray,
+               strobes: np.ndarray, lyapunov_from: float, lyapunov: bool, rtol: float, atol: float,
+               theta_overturn: float, over_pivot: bool, max_steps: int, max_events: int, method: int,
+               paper_step: float, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
+               candidate_after: float = 0.0, tangent0: np.ndarray = UNIT_TANGENT) -> tuple[tuple, np.void]:
+    """One call of the kernel with checked arguments: (its arrays, its ``kernel.RESULT`` record)."""
+    result = np.zeros(1, dtype=kernel.RESULT)
+    arrays = kernel.simulate_cell(par, float(t_start), float(theta0), float(dtheta0),
+                                  np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), times, strobes,
+                                  float(lyapunov_from), bool(lyapunov), float(rtol), float(atol),
+                                  float(theta_overturn), bool(over_pivot), int(max_steps), int(max_events),
+                                  int(method), float(paper_step), int(periodic_candidates), float(candidate_tol),
+                                  float(candidate_after), result)
+    return arrays, result[0]
 
 
 def _gravity_vanishes(par: np.ndarray) -> float:

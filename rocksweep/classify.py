@@ -61,7 +61,7 @@ import numpy as np
 
 from rocksweep.indicators import converging_period, period_within, repeat_distances, zero_one_test
 from rocksweep.regimes import REGIMES, REGIME_NAMES
-from rocksweep.status import BUDGET_STATUSES, STATUS_NONE
+from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
     from rocksweep.cell import Response
@@ -99,6 +99,13 @@ class ClassifySettings:
     zero_one_chaotic, zero_one_regular
                         K >= 0.5 confirms chaos, K <= 0.3 regular motion (calibration: module doc)
     rest_periods        forcing periods at rest after the last impact that count as rest for good
+    early_stop          stop a cell once its attractor is known (``classify_cell``): the kernel's
+                        online test finds a candidate period-n cycle (n <= max_period) in the strobe
+                        points, Newton on the n-th return map finds the periodic orbit and its Floquet
+                        multipliers (``rocksweep.periodic``), and a confirmed orbit ends the cell as
+                        periodic with its exact exponent; False runs the paper's full protocol
+    candidate_tol       the online test's threshold: |x_k - x_(k-n)| <= 1e-5 and not growing, in
+                        max(|Theta|, |Theta'|/Omega); Newton converges from there in 2-5 steps
     """
 
     transient: float = 600.0
@@ -114,10 +121,12 @@ class ClassifySettings:
     zero_one_chaotic: float = 0.5
     zero_one_regular: float = 0.3
     rest_periods: float = 2.0
+    early_stop: bool = True
+    candidate_tol: float = 1e-5
 
     def __post_init__(self) -> None:
         for name in ("transient", "period_tol", "converging_tol", "lyapunov_sigmas", "lyapunov_floor",
-                     "lyapunov_zero_max", "rest_periods"):
+                     "lyapunov_zero_max", "rest_periods", "candidate_tol"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"`{name}` must be a finite number >= 0 (got {value!r})")
@@ -159,6 +168,13 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "mu_required": ("float64", "1", "largest |F|/N seen: friction coefficient needed not to slide"),
     "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(m g)"),
     "status_code": ("int8", "1", "how the integration ended (rocksweep.status.STATUS_MESSAGES; -1: none)"),
+    "t_stopped": ("float64", "1", "normalised time tau at which an early-stopped cell stopped (NaN: full protocol)"),
+    "floquet_1_re": ("float64", "1", "Floquet multiplier of largest modulus of the periodic orbit, real part (NaN: none)"),
+    "floquet_1_im": ("float64", "1", "Floquet multiplier of largest modulus, imaginary part"),
+    "floquet_2_re": ("float64", "1", "the other Floquet multiplier, real part"),
+    "floquet_2_im": ("float64", "1", "the other Floquet multiplier, imaginary part"),
+    "periodic_theta": ("float64", "1", "Theta of the periodic orbit at the strobe phase, first point of its cycle"),
+    "periodic_dtheta": ("float64", "1", "dTheta/dtau of the periodic orbit at that point"),
 }
 
 
@@ -187,6 +203,14 @@ class Classification:
     min_normal_force: float = math.nan
     status: str = ""
     status_code: int = STATUS_NONE
+    t_stopped: float = math.nan
+    floquet_1_re: float = math.nan
+    floquet_1_im: float = math.nan
+    floquet_2_re: float = math.nan
+    floquet_2_im: float = math.nan
+    periodic_theta: float = math.nan
+    periodic_dtheta: float = math.nan
+    orbit: Any = None                 # rocksweep.periodic.PeriodicOrbit of an early-stopped cell
     settings: ClassifySettings = field(default_factory=ClassifySettings)
 
     def as_record(self) -> dict[str, Any]:
@@ -350,7 +374,8 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     return result(regime, reason, zero_one_K=K, repeat_distance=repeat_distance)
 
 
-_CELL_KEYS = ("t_end", "strobe_from", "lyapunov", "lyapunov_from")
+_CELL_KEYS = ("t_end", "strobe_from", "lyapunov", "lyapunov_from", "periodic_candidates", "candidate_tol",
+              "candidate_after")
 
 
 def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: Any) -> Classification:
@@ -365,9 +390,101 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
                          f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
     from rocksweep.cell import simulate
 
+    if settings.early_stop:
+        return _classify_early(settings, simulate_kwargs)
     response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
                         lyapunov_from=settings.transient, **simulate_kwargs)
     return classify(response, settings)
+
+
+# Candidates a cell may reject (a saddle passed near in a transient, a grazing orbit) before it runs
+# the full protocol with the online test off.
+MAX_CANDIDATES = 3
+
+
+def _classify_early(settings: ClassifySettings, simulate_kwargs: dict[str, Any]) -> Classification:
+    """``classify_cell`` with the early stop (``ClassifySettings.early_stop``).
+
+    The cell runs exactly as under the full protocol (the online test only reads the strobe
+    points), with the exponent on, until the test fires; Newton then confirms the candidate orbit
+    or rejects it. A rejected candidate reruns the cell from the start with the test armed only
+    after it, so that the trajectory stays the full protocol's; a cell with no candidate has run
+    the full protocol already and is classified as it would have been.
+    """
+    from rocksweep.cell import simulate
+
+    after = 0.0
+    for _ in range(MAX_CANDIDATES):
+        response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                            lyapunov_from=settings.transient, periodic_candidates=settings.max_period,
+                            candidate_tol=settings.candidate_tol, candidate_after=after, **simulate_kwargs)
+        if response.status_code != STATUS_CANDIDATE:
+            return classify(response, settings)
+        stopped = _stop_on_candidate(response, settings)
+        if stopped is not None:
+            return stopped
+        after = response.t_final + 1e-9
+    response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                        lyapunov_from=settings.transient, **simulate_kwargs)
+    return classify(response, settings)
+
+
+def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classification | None:
+    """The label of a cell whose run stopped at a candidate orbit, if Newton confirms it, else None."""
+    from rocksweep.periodic import orbit_kernel_arguments, newton_orbit
+
+    cell = orbit_kernel_arguments(response)
+    k = response.candidate_strobe
+    tau0 = float(response.strobe_times[k])
+    x0 = np.array([response.theta_final, response.dtheta_final])
+    if x0[0] == 0.0 and x0[1] == 0.0:
+        at_rest = _rest_for_good(cell, tau0, response, settings)
+        if at_rest is not None:
+            return at_rest
+    orbit = newton_orbit(cell, tau0, x0, response.candidate_period)
+    if not orbit.confirmed:
+        return None
+    d = orbit.period
+    strobe_times = response.strobe_times
+    in_window = strobe_times >= settings.transient
+    offsets = (np.nonzero(in_window)[0] - k) % d
+    mode = f"({orbit.impacts_per_period // 2}, {d})" if orbit.impacts_per_period > 0 and \
+        orbit.impacts_per_period % 2 == 0 else ""
+    order = np.argsort(-np.abs(orbit.multipliers), kind="stable")
+    mu_1, mu_2 = orbit.multipliers[order[0]], orbit.multipliers[order[1]]
+    summary = _summary(response)
+    summary.update(max_abs_theta=max(response.max_abs_theta, orbit.max_abs_theta),
+                   mu_required=max(response.mu_required, orbit.mu_required),
+                   min_normal_force=min(response.min_normal_force, orbit.min_normal_force),
+                   status=f"stopped early at tau {tau0:.6g}: periodic orbit {orbit.reason}",
+                   status_code=STATUS_PERIODIC_CONFIRMED)
+    return Classification(
+        regime="periodic", code=REGIMES["periodic"], reason=f"period {d}: {orbit.reason}", period=d,
+        impacts_per_period=orbit.impacts_per_period, mode=mode, lyapunov=orbit.exponent, lyapunov_stderr=0.0,
+        repeat_distance=orbit.residual, strobe_theta=orbit.points[offsets, 0].copy(),
+        strobe_dtheta=orbit.points[offsets, 1].copy(), t_stopped=tau0, floquet_1_re=float(mu_1.real),
+        floquet_1_im=float(mu_1.imag), floquet_2_re=float(mu_2.real), floquet_2_im=float(mu_2.imag),
+        periodic_theta=float(orbit.points[0, 0]), periodic_dtheta=float(orbit.points[0, 1]), orbit=orbit,
+        settings=settings, **summary)
+
+
+def _rest_for_good(cell: dict[str, Any], tau0: float, response: Response,
+                   settings: ClassifySettings) -> Classification | None:
+    """A candidate at rest: if the block stays down for a whole forcing period it stays down for
+    good (the uplift condition is periodic), and the cell is ``rest``; else None (no early stop)."""
+    from rocksweep.periodic import stays_at_rest
+
+    period = _single_period(response.parameters)
+    if math.isnan(period) or not stays_at_rest(cell, tau0):
+        return None
+    summary = _summary(response)
+    summary.update(status=f"stopped early at tau {tau0:.6g}: at rest for good (no uplift over a forcing period)",
+                   status_code=STATUS_PERIODIC_CONFIRMED)
+    in_window = int(np.count_nonzero(response.strobe_times >= settings.transient))
+    return Classification(regime="rest", code=REGIMES["rest"], reason=f"at rest for good from tau {tau0:.6g} "
+                          "(early stop)", lyapunov=-math.inf if settings.lyapunov else math.nan,
+                          lyapunov_stderr=0.0 if settings.lyapunov else math.nan, strobe_theta=np.zeros(in_window),
+                          strobe_dtheta=np.zeros(in_window), t_stopped=tau0, settings=settings, **summary)
 
 
 def reclassify(record: Mapping[str, Any], settings: ClassifySettings = ClassifySettings(),

@@ -109,7 +109,8 @@ RUN_SETTINGS: dict[str, RunSetting] = {
 PARAMETER_DEFAULTS = {"A_v": 0.0, "Phi_h": 0.0, "Phi_v": 0.0, "theta0": 0.0, "dtheta0": 0.0}
 REQUIRED_PARAMETERS = ("A_h", "Omega")
 # Keywords of simulate the classifier sets for each cell: a job may not give them.
-CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov_from")
+CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov_from", "periodic_candidates",
+                         "candidate_tol", "candidate_after")
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,24 @@ from rocksweep.rest import find_uplift, forcing_periods
 
 # Status codes and their messages live in rocksweep.status (numba-free, read by the classifier).
 from rocksweep.status import (STATE_INVALID, STATE_NAMES, STATE_OVERTURNED, STATE_REST, STATE_ROCKING,  # noqa: E402
-                              STATUS_FELL, STATUS_FINISHED, STATUS_LIFTOFF, STATUS_MAX_EVENTS, STATUS_MAX_STEPS,
+                              STATUS_CANDIDATE, STATUS_FELL, STATUS_FINISHED, STATUS_LIFTOFF, STATUS_MAX_EVENTS, STATUS_MAX_STEPS,
                               STATUS_MESSAGES, STATUS_OVER_PIVOT, STATUS_OVERTURNED, STATUS_STEP_UNDERFLOW)
+
+# --- the scalars of a cell's result, filled by field (numba compiles and caches record access;
+# a jitclass could not be cached). rocksweep.cell allocates one and names it in the Response.
+RESULT = np.dtype([
+    ("status", np.int64), ("state", np.int64), ("tau_final", np.float64),
+    ("theta_final", np.float64), ("dtheta_final", np.float64),           # the state at tau_final
+    ("t_overturn", np.float64), ("t_unstable", np.float64), ("t_liftoff", np.float64),
+    ("max_abs_theta", np.float64), ("min_normal_force", np.float64), ("mu_required", np.float64),
+    ("lyapunov", np.float64), ("lyapunov_stderr", np.float64),
+    ("tangent_theta", np.float64), ("tangent_dtheta", np.float64),       # tangent at tau_final is
+    ("log_growth", np.float64),                                          # exp(log_growth) * this
+    ("min_impact_speed", np.float64),     # smallest |Theta'| at an impact (a grazing impact: -> 0)
+    ("min_turning_height", np.float64),   # smallest |Theta| at a turn towards the base without impact
+    ("candidate_period", np.int64), ("candidate_strobe", np.int64),      # online periodicity test
+    ("n_steps", np.int64), ("n_rhs", np.int64), ("n_rest", np.int64), ("time_at_rest", np.float64),
+], align=True)
 
 # --- events that end a step early (located on the step's polynomial)
 EVENT_NONE, EVENT_IMPACT, EVENT_OVERTURN, EVENT_CONTACT_LOST = 0, 1, 2, 3
@@ -235,11 +251,52 @@ def _emit_hermite(tau0, y0, f0, tau1, y1, f1, tau_stop, times, index, out_theta,
 
 
 @njit(cache=True)
-def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_from, want_lyapunov,
-                  rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step):
-    """Integrate one cell from tau = 0 to ``t_end``.
+def _strobe_distance(strobe_theta, strobe_dtheta, i, j, omega):
+    """max(|dTheta|, |dTheta'| / Omega) between strobe points i and j (inf if either is NaN)."""
+    d_theta = abs(strobe_theta[i] - strobe_theta[j])
+    d_rate = abs(strobe_dtheta[i] - strobe_dtheta[j]) / omega
+    distance = max(d_theta, d_rate)
+    return distance if distance == distance else math.inf
+
+
+# The online test's evidence: the residuals at lag n over the last three lags must shrink, from at
+# most this many candidate_tol to candidate_tol. A chaotic orbit's close returns drop from 1e-2 to
+# 1e-5 in one lag and a saddle orbit passed near in a transient gives a residual that falls and
+# rises; a converging orbit's falls geometrically (by |mu| per lag) through the whole run.
+CANDIDATE_HISTORY_FACTOR = 10.0
+
+
+@njit(cache=True)
+def _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max_period, tol, after, omega):
+    """The first strobe k in [k_from, k_to) and the smallest period n <= max_period at which the
+    strobe sequence converges on a period-n cycle: with r_j = |x_j - x_(j-n)|,
+    r_k <= tol and r_k <= r_(k-n) <= r_(k-2n) <= CANDIDATE_HISTORY_FACTOR tol. Returns (k, n), or (-1, 0)."""
+    for k in range(k_from, k_to):
+        if strobe_times[k] < after:
+            continue
+        for n in range(1, max_period + 1):
+            if k - 3 * n < 0:
+                break
+            now = _strobe_distance(strobe_theta, strobe_dtheta, k, k - n, omega)
+            if now > tol:
+                continue
+            before = _strobe_distance(strobe_theta, strobe_dtheta, k - n, k - 2 * n, omega)
+            earlier = _strobe_distance(strobe_theta, strobe_dtheta, k - 2 * n, k - 3 * n, omega)
+            if now <= before <= earlier <= CANDIDATE_HISTORY_FACTOR * tol:
+                return k, n
+    return -1, 0
+
+
+@njit(cache=True)
+def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe_times, lyapunov_from,
+                  want_lyapunov, rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step,
+                  max_period, candidate_tol, candidate_after, result):
+    """Integrate one cell from tau = ``t_start`` to ``t_end``.
 
     par           float64[N_PAR], see ``rocksweep.dynamics``; theta0, dtheta0: initial Theta, Theta'
+    tangent0      float64[2]: the initial tangent vector (dTheta, dTheta'), with ``want_lyapunov``;
+                  its image at tau_final is exp(log_growth) * (tangent_theta, tangent_dtheta),
+                  so two runs from the unit vectors give the monodromy matrix (``rocksweep.periodic``)
     t_eval        sorted sample times; strobe_times: sorted Poincare times
     lyapunov_from start of the exponent's window (tau); the window ends at t_end
     theta_overturn overturn angle / psi (Theta at which the block lies on its side)
@@ -247,11 +304,13 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                   centre of mass over the pivot) ends the cell as overturned, with its own status
     method        METHOD_DOP853 (adaptive, rtol/atol) or METHOD_PAPER (Ralston RK2, fixed step)
     paper_step    the fixed step of METHOD_PAPER (the paper's is PAPER_STEP = 0.004)
+    max_period    > 0: the online periodicity test (``_find_candidate``) runs on the strobe points
+                  with ``candidate_tol`` from tau >= ``candidate_after``; the first candidate ends
+                  the run at its strobe time with status STATUS_CANDIDATE (0: the test is off)
+    result        a 1-element array of dtype ``RESULT``: the scalars are written there
 
-    Returns a tuple, unpacked by ``rocksweep.simulate``:
-    (status, state, tau_final, theta_eval, dtheta_eval, impact_times, impact_velocities,
-     strobe_theta, strobe_dtheta, t_overturn, t_unstable, t_liftoff, max_abs_theta, min_normal_force,
-     mu_required, lyapunov, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest)
+    Returns the arrays (theta_eval, dtheta_eval, impact_times, impact_velocities, strobe_theta,
+    strobe_dtheta); ``rocksweep.simulate`` names them and the record's fields.
     """
     psi = par[I_PSI]
     e = par[I_E]
@@ -280,6 +339,11 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     t_unstable = math.nan
     t_liftoff = math.nan
     max_abs_theta = abs(theta0)
+    min_impact_speed = math.inf
+    min_turning_height = math.inf
+    candidate_period = 0
+    candidate_strobe = -1
+    omega_strobe = par[I_OMEGA_H]
     n_steps = 0
     n_rhs = 0
     n_rest = 0
@@ -305,33 +369,33 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     f_paper = np.zeros(n)
     f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
 
-    tau = 0.0
+    tau = t_start
     at_rest = False
     side = 1.0
     alive = True
     normal_start = 1.0    # the forces at the start of the current step
     friction_start = 0.0
     if abs(theta0) >= theta_overturn:
-        t_overturn = 0.0
+        t_overturn = t_start
         if over_pivot:
-            t_unstable = 0.0
+            t_unstable = t_start
         status = overturn_status
         state = STATE_OVERTURNED
         alive = False
     if abs(theta0) > 1.0:
-        t_unstable = 0.0
+        t_unstable = t_start
     if theta0 == 0.0 and dtheta0 == 0.0:
         at_rest = True
     else:
         side = 1.0 if (theta0 > 0.0 or (theta0 == 0.0 and dtheta0 > 0.0)) else -1.0
         y[0] = theta0
         y[1] = dtheta0
-        normal_start, friction_start = contact_forces(0.0, theta0, dtheta0, side, par)
+        normal_start, friction_start = contact_forces(t_start, theta0, dtheta0, side, par)
         if alive and not contact.record_forces(normal_start, friction_start, force_extremes):
             alive = False
-            t_liftoff = 0.0
+            t_liftoff = t_start
             if contact.is_falling(theta0, dtheta0):
-                t_overturn = 0.0
+                t_overturn = t_start
                 status = STATUS_FELL
                 state = STATE_OVERTURNED
             else:
@@ -341,10 +405,10 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
     segment_start = theta0 == 0.0
     h_first = math.inf
     if n == 4:
-        y[2] = math.sqrt(0.5)
-        y[3] = math.sqrt(0.5)
+        y[2] = tangent0[0]
+        y[3] = tangent0[1]
     if segment_start and not at_rest:
-        a_start = side * acceleration(0.0, 0.0, side, par)
+        a_start = side * acceleration(t_start, 0.0, side, par)
         if a_start < 0.0:
             h_first = FIRST_STEP_FRACTION * 2.0 * abs(dtheta0) / -a_start
     h = 0.01 * min(1.0, shortest) if method == METHOD_DOP853 else paper_step
@@ -359,8 +423,16 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 rest_in_window = True
             time_at_rest += t_leave - tau
             i_eval = _emit_rest(t_leave, t_eval, i_eval, theta_eval, dtheta_eval)
+            i_before = i_strobe
             i_strobe = _emit_rest(t_leave, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
             tau = t_leave
+            if max_period > 0 and i_strobe > i_before:
+                candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                     i_strobe, max_period, candidate_tol, candidate_after,
+                                                                     omega_strobe)
+                if candidate_strobe >= 0:
+                    status = STATUS_CANDIDATE
+                    break
             if t_up >= t_end:
                 state = STATE_REST
                 break
@@ -489,6 +561,10 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                         if x >= 0.0:
                             event = EVENT_IMPACT
                             x_stop = x
+                        elif v0 < 0.0 and v1 > 0.0:
+                            # a turn towards the base that misses it: how close it came (grazing)
+                            x_turn = dop853.slope_root(poly, 0, side, 0.0, 1.0)
+                            min_turning_height = min(min_turning_height, side * dop853.poly_value(poly, 0, x_turn))
                     if maybe_overturn:
                         x = dop853.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
                         if x >= 0.0:
@@ -530,8 +606,16 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                     f_paper[k] = K[0, k]
                 i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, t_eval, i_eval,
                                        theta_eval, dtheta_eval)
+                i_before = i_strobe
                 i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, strobe_times,
                                          i_strobe, strobe_theta, strobe_dtheta)
+                if max_period > 0 and i_strobe > i_before:
+                    candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                         i_strobe, max_period, candidate_tol, candidate_after,
+                                                                         omega_strobe)
+                    if candidate_strobe >= 0:
+                        status = STATUS_CANDIDATE
+                        break
                 # the paper's scheme reads the forces at its points only
                 if event == EVENT_NONE:
                     terms = f_paper_new[0]
@@ -577,8 +661,16 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             tau_stop = tau + x_stop * h_try if event != EVENT_NONE else tau_new
             if have_poly:
                 i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
+                i_before = i_strobe
                 i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe, strobe_theta,
                                        strobe_dtheta)
+                if max_period > 0 and i_strobe > i_before:
+                    candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                         i_strobe, max_period, candidate_tol, candidate_after,
+                                                                         omega_strobe)
+                    if candidate_strobe >= 0:
+                        status = STATUS_CANDIDATE
+                        break
         else:
             tau_stop = tau if event == EVENT_IMPACT else tau_new
 
@@ -642,6 +734,7 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             impact_times[n_impacts] = tau_stop
             impact_velocities[n_impacts] = dtheta_stop
             n_impacts += 1
+            min_impact_speed = min(min_impact_speed, abs(dtheta_stop))
             new_side = -side
             tau = tau_stop
             # N jumps at an impact: on the new pivot, with the post-impact speed, it can be <= 0 at once
@@ -675,7 +768,15 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
                 at_rest = True
                 n_rest += 1
                 i_eval = _emit_rest(tau, t_eval, i_eval, theta_eval, dtheta_eval)
+                i_before = i_strobe
                 i_strobe = _emit_rest(tau, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
+                if max_period > 0 and i_strobe > i_before:
+                    candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                         i_strobe, max_period, candidate_tol, candidate_after,
+                                                                         omega_strobe)
+                    if candidate_strobe >= 0:
+                        status = STATUS_CANDIDATE
+                        break
                 if tau >= t_end:
                     state = STATE_REST
                     break
@@ -734,12 +835,45 @@ def simulate_cell(par, theta0, dtheta0, t_end, t_eval, strobe_times, lyapunov_fr
             if n_rates >= 2:
                 lyapunov_stderr = np.std(rates[:n_rates]) * math.sqrt(n_rates / (n_rates - 1.0)) \
                     / math.sqrt(n_rates)
-    min_normal = force_extremes[0]
-    mu_required = force_extremes[1]
-    return (status, state, tau, theta_eval, dtheta_eval, impact_times[:n_impacts],
-            impact_velocities[:n_impacts], strobe_theta, strobe_dtheta, t_overturn, t_unstable, t_liftoff,
-            max_abs_theta, min_normal, mu_required, lyapunov, lyapunov_stderr, n_steps, n_rhs, n_rest,
-            time_at_rest)
+    r = result[0]
+    r.status = status
+    r.state = state
+    r.tau_final = tau
+    if status == STATUS_CANDIDATE:
+        # the run stops at the candidate's strobe: that is its state, and nothing after it counts
+        r.tau_final = strobe_times[candidate_strobe]
+        r.theta_final = strobe_theta[candidate_strobe]
+        r.dtheta_final = strobe_dtheta[candidate_strobe]
+        for k in range(candidate_strobe + 1, strobe_times.size):
+            strobe_theta[k] = math.nan
+            strobe_dtheta[k] = math.nan
+    elif at_rest or state == STATE_REST:
+        r.theta_final = 0.0
+        r.dtheta_final = 0.0
+    else:
+        r.theta_final = y[0]
+        r.dtheta_final = y[1]
+    r.t_overturn = t_overturn
+    r.t_unstable = t_unstable
+    r.t_liftoff = t_liftoff
+    r.max_abs_theta = max_abs_theta
+    r.min_normal_force = force_extremes[0]
+    r.mu_required = force_extremes[1]
+    r.lyapunov = lyapunov
+    r.lyapunov_stderr = lyapunov_stderr
+    r.tangent_theta = y[2] if n == 4 else math.nan
+    r.tangent_dtheta = y[3] if n == 4 else math.nan
+    r.log_growth = log_growth
+    r.min_impact_speed = min_impact_speed
+    r.min_turning_height = min_turning_height
+    r.candidate_period = candidate_period
+    r.candidate_strobe = candidate_strobe
+    r.n_steps = n_steps
+    r.n_rhs = n_rhs
+    r.n_rest = n_rest
+    r.time_at_rest = time_at_rest
+    return (theta_eval, dtheta_eval, impact_times[:n_impacts], impact_velocities[:n_impacts], strobe_theta,
+            strobe_dtheta)
 
 
 @njit(cache=True)

@@ -20,6 +20,8 @@ STATUS_STEP_UNDERFLOW = 5
 STATUS_FELL = 6              # N = 0 past the point of no return, moving away: a fall (PHYSICS.md §5)
 STATUS_OVER_PIVOT = 7        # overturn_criterion="over_pivot": first |Theta| > 1 counts as overturning
 STATUS_LIFTOFF_PRECHECK = 8  # |A_v| psi >= 1: the base falls faster than gravity at some phase
+STATUS_CANDIDATE = 9         # the online periodicity test fired: the run stopped at a candidate orbit
+STATUS_PERIODIC_CONFIRMED = 10  # (set by the classifier) the cell stopped early on a confirmed attractor
 STATUS_MESSAGES = (
     "reached t_end",
     "overturned: |theta| reached the overturn angle",
@@ -30,6 +32,8 @@ STATUS_MESSAGES = (
     "overturned: lost contact while falling (past the pivot, moving away from the upright)",
     "overturned: the centre of mass passed over the pivot (|Theta| > 1)",
     "left the model: |A_v| psi >= 1, the base falls faster than gravity (lift-off)",
+    "stopped: the strobe points repeat (a candidate periodic orbit, to be confirmed)",
+    "stopped early: the attractor is known (a periodic orbit confirmed by Newton, or rest for good)",
 )
 # A status code stored for a cell that raised (no kernel status exists).
 STATUS_NONE = -1

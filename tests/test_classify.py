@@ -150,22 +150,41 @@ def test_below_uplift_the_block_rests():
 
 def test_a_block_that_comes_to_rest_inside_the_window_rests_for_good():
     # tilted, well below the uplift threshold: it rocks, chatters down and cannot start again
-    settings = ClassifySettings(transient=1.0, window=60.0)
+    settings = ClassifySettings(transient=1.0, window=60.0, early_stop=False)
     forced = classify_cell(settings, A_h=0.3, A_v=0.0, e=0.912, Omega=OMEGA, theta0=0.3)
     assert forced.regime == "rest"
     assert forced.n_impacts > 0 and "forcing periods" in forced.reason
     free = classify_cell(settings, A_h=0.0, A_v=0.0, e=0.912, Omega=OMEGA, theta0=0.3)
     assert free.regime == "rest" and "without excitation" in free.reason
+    # the early stop sees the block stay down for a forcing period and stops there, at rest
+    early = classify_cell(ClassifySettings(transient=1.0, window=60.0), A_h=0.3, A_v=0.0, e=0.912, Omega=OMEGA,
+                          theta0=0.3)
+    assert early.regime == "rest" and early.t_stopped < 61.0 and early.n_impacts == forced.n_impacts
 
 
 def test_damped_horizontal_one_one_orbit_obeys_the_sum_rule():
-    result = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA)
+    result = classify_cell(ClassifySettings(early_stop=False), A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA)
     assert (result.regime, result.period, result.impacts_per_period, result.mode) == ("periodic", 1, 2, "(1, 1)")
     impacts_per_tau = result.impacts_per_period / (result.period * 2.0 * math.pi / OMEGA)
     expected = impacts_per_tau * math.log(0.912)
     assert expected == pytest.approx(-0.4606, abs=5e-5)
     assert abs(result.lyapunov - expected) <= 3.0 * result.lyapunov_stderr
     assert result.lyapunov_stderr < 0.05
+
+
+def test_floquet_exponent_of_the_one_one_orbit_is_nu_ln_e():
+    # complex multipliers: each exponent is half the sum rule 2 nu ln e, nu = 5 impacts per tau
+    result = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA, dtheta0=0.1)
+    nu = 2.0 / (2.0 * math.pi / OMEGA)
+    assert (result.regime, result.period, result.mode) == ("periodic", 1, "(1, 1)")
+    assert result.lyapunov == pytest.approx(nu * math.log(0.912), abs=1e-6)
+    mu_1 = complex(result.floquet_1_re, result.floquet_1_im)
+    mu_2 = complex(result.floquet_2_re, result.floquet_2_im)
+    assert mu_1 == pytest.approx(mu_2.conjugate(), abs=1e-9) and abs(mu_1.imag) > 0.1
+    # |mu|^2 = det M = e^4: each impact's saltation matrix has determinant e^2, the smooth flow
+    # between impacts preserves area (trace J = 0), and the orbit has two impacts per period
+    assert abs(mu_1) ** 2 == pytest.approx(0.912 ** 4, rel=1e-9)
+    assert result.t_stopped < 60.0 and result.lyapunov_stderr == 0.0
 
 
 def test_damped_horizontal_multistability_at_A_h_5():
@@ -184,9 +203,21 @@ def test_damped_horizontal_multistability_at_A_h_5():
 
 def test_slowly_contracting_period_eight_orbit_is_periodic():
     # A_h = 3, A_v = 2.3 (the paper's Fig. 18 cell): exponent near -0.02 per tau, residuals 1e-5 -> 4e-7
-    result = classify_cell(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA)
+    result = classify_cell(ClassifySettings(early_stop=False), A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA)
     assert (result.regime, result.period) == ("periodic", 8)
     assert SETTINGS.period_tol < result.repeat_distance <= SETTINGS.converging_tol
+
+
+def test_newton_confirms_the_slow_period_eight_orbit_long_before_it_converges():
+    result = classify_cell(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA)
+    assert (result.regime, result.period, result.mode) == ("periodic", 8, "(2, 8)")
+    assert result.t_stopped < 600.0 and result.repeat_distance <= 1e-9
+    moduli = sorted([abs(complex(result.floquet_1_re, result.floquet_1_im)),
+                     abs(complex(result.floquet_2_re, result.floquet_2_im))])
+    assert moduli[1] < 0.99
+    # the orbit's exponent over 8 cycles, against the window estimate of the full protocol
+    assert result.lyapunov == pytest.approx(math.log(moduli[1]) / (8 * 2 * math.pi / OMEGA), rel=1e-12)
+    assert -0.03 < result.lyapunov < -0.01
 
 
 def test_damped_chaotic_cell_is_chaotic_and_its_exponent_stable():
@@ -258,7 +289,7 @@ def test_the_classifier_decides_on_status_codes_not_on_their_words():
 
 
 def test_exhausted_budget_is_undecided():
-    result = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA, max_steps=1000)
+    result = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA, max_steps=200)
     assert result.regime == "undecided"
     assert "max_steps" in result.reason
 

@@ -1,0 +1,233 @@
+"""Periodic orbits of the strobe map: Newton on the n-th return map, Floquet multipliers, and the
+checks that make an early stop safe.
+
+The strobe map P takes the state x = (Theta, Theta') at one strobe time to the state one forcing
+period later. A period-n orbit is a fixed point of P^n. From a candidate x0 (a strobe point that
+the online test of the kernel found to nearly repeat after n cycles), Newton's method
+
+    x <- x - (M - I)^-1 (P^n(x) - x),     M = dP^n/dx (the monodromy matrix)
+
+converges quadratically to the periodic point. M comes from the tangent dynamics through the
+impacts, with the saltation matrix at each one (PHYSICS.md §6): two kernel runs over n periods
+from the two unit tangent vectors give its columns. Its eigenvalues are the orbit's Floquet
+multipliers; the largest exponent of the orbit is ln max|mu| / (n T), exact, with no window
+noise. An orbit that passes through rest forgets every perturbation (the block lifts off again at
+a time set by the forcing alone): M = 0, its multipliers are 0 and its exponent -inf.
+
+An orbit is *confirmed*, and a cell may stop on it, only when all of these hold:
+
+- Newton converged: the last step and the residual |P^n(x) - x| are at most ``NEWTON_TOL``
+  (max norm of (Theta, Theta'/Omega)), about the integration error of n periods at the default
+  tolerances;
+- both multipliers lie inside the unit circle with a margin, |mu| <= 1 - ``MULTIPLIER_MARGIN``:
+  an orbit within 1 % of the unit circle is next to a bifurcation, and its label (and that of the
+  full protocol) is fragile there;
+- the orbit does not graze: every impact speed is at least ``GRAZING_SPEED``, every turn towards
+  the base that misses it stays ``GRAZING_HEIGHT`` away in Theta, and the normal force stays
+  above ``NORMAL_MARGIN`` (per unit weight). Near a grazing impact or a lift-off the return map is
+  not smooth, Newton's linearisation does not describe a neighbourhood of the orbit, and a small
+  perturbation can change the impact sequence. The margins are ten times the candidate tolerance
+  (1e-5), the size of the neighbourhood from which the cell reached the orbit. An orbit through
+  rest is exempt from the speed and height margins (its chattering impacts end in rest, which
+  erases perturbations): it needs only to repeat to ``NEWTON_TOL``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+NEWTON_TOL = 1e-9
+# a residual this small is the integration's noise floor: no further Newton step improves it
+NEWTON_FLOOR = 1e-12
+NEWTON_ITERATIONS = 8
+MULTIPLIER_MARGIN = 0.01
+GRAZING_SPEED = 1e-4
+GRAZING_HEIGHT = 1e-4
+NORMAL_MARGIN = 1e-4
+# points of a cycle that agree to this are the same (the minimal period of a converged orbit)
+SAME_POINT = 1e-7
+
+
+@dataclass
+class PeriodicOrbit:
+    """A periodic orbit of the strobe map found by Newton, and whether a cell may stop on it.
+
+    Times in tau, states (Theta, Theta'), exponents per unit tau."""
+
+    period: int                       # n forcing cycles
+    tau0: float                       # strobe time of ``points[0]``
+    points: np.ndarray                # (n, 2): the cycle's strobe points, in order from tau0
+    multipliers: np.ndarray           # (2,) complex Floquet multipliers of P^n
+    exponent: float                   # ln max|mu| / (n T), -inf through rest
+    impacts_per_period: int           # impacts over the n cycles
+    residual: float                   # |P^n(x) - x| at the periodic point
+    newton_iterations: int
+    converged: bool
+    confirmed: bool
+    reason: str                       # why it is (not) confirmed
+    min_impact_speed: float = math.inf
+    min_turning_height: float = math.inf
+    min_normal_force: float = math.inf
+    mu_required: float = 0.0
+    max_abs_theta: float = 0.0
+    through_rest: bool = False
+    extras: dict = field(default_factory=dict)
+
+
+def orbit_kernel_arguments(response) -> dict:
+    """The kernel arguments of ``newton_orbit`` for the cell of a ``Response``."""
+    from rocksweep.cell import METHODS, parameter_vector
+
+    p = response.parameters
+    psi = p["psi"]
+    over_pivot = p.get("overturn_criterion", "fall") == "over_pivot"
+    return dict(par=parameter_vector(p["A_h"], p["A_v"], p["e"], p["Omega"], p["Omega_v"], p["Phi_h"], p["Phi_v"], psi),
+                T=float(response.strobe_times[1] - response.strobe_times[0]) if response.strobe_times.size > 1
+                else 2.0 * math.pi / p["Omega"],
+                Omega=p["Omega"], rtol=p["rtol"], atol=p["atol"],
+                theta_overturn=1.0 if over_pivot else p["overturn_angle"] / psi, over_pivot=over_pivot,
+                max_steps=p.get("max_steps", 20_000_000), max_events=p.get("max_events", 2_000_000),
+                method=METHODS[p["method"]], paper_step=p["paper_step"])
+
+
+def stays_at_rest(cell: dict, tau0: float) -> bool:
+    """Whether a block at rest at tau0 stays at rest through the next strobe period."""
+    arrays, record = _orbit_run(cell, tau0, np.zeros(2), 1, None)
+    return record["status"] == 0 and record["state"] == 0 and record["n_steps"] == 0
+
+
+def _distance(a: np.ndarray, b: np.ndarray, omega: float) -> float:
+    return float(max(abs(a[0] - b[0]), abs(a[1] - b[1]) / omega))
+
+
+def _orbit_run(cell: dict, tau0: float, x: np.ndarray, n: int, tangent: np.ndarray | None):
+    """The kernel from (tau0, x) over n forcing periods, strobes at each period; the tangent from
+    ``tangent`` when given. Returns (arrays, record)."""
+    from rocksweep.cell import run_kernel
+
+    period = cell["T"]
+    t_end = tau0 + n * period
+    strobes = tau0 + period * np.arange(1, n + 1, dtype=np.float64)
+    strobes[-1] = t_end
+    return run_kernel(cell["par"], tau0, x[0], x[1], t_end, np.empty(0), strobes, tau0, tangent is not None,
+                      cell["rtol"], cell["atol"], cell["theta_overturn"], cell["over_pivot"], cell["max_steps"],
+                      cell["max_events"], cell["method"], cell["paper_step"],
+                      tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
+
+
+def _return_map(cell: dict, tau0: float, x: np.ndarray, n: int):
+    """(P^n(x), M, record of the state run, arrays of the state run); M = 0 through rest, None if
+    the run did not end rocking or at rest at tau0 + nT (overturned, lift-off, budget)."""
+    columns = []
+    first = None
+    for tangent in (np.array([1.0, 0.0]), np.array([0.0, 1.0])):
+        arrays, r = _orbit_run(cell, tau0, x, n, tangent)
+        if first is None:
+            first = (arrays, r)
+        if r["status"] != 0:
+            return None, None, r, arrays
+        scale = math.exp(r["log_growth"]) if r["log_growth"] < 700.0 else math.inf
+        columns.append([scale * r["tangent_theta"], scale * r["tangent_dtheta"]])
+    arrays, r = first
+    end = np.array([r["theta_final"], r["dtheta_final"]])
+    monodromy = np.zeros((2, 2)) if r["n_rest"] > 0 else np.array(columns).T
+    return end, monodromy, r, arrays
+
+
+def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrbit:
+    """Newton on P^n from the candidate ``x0`` at strobe time ``tau0`` (module doc), and the checks.
+
+    ``cell`` holds the kernel's arguments: par, T (the strobe period), Omega, rtol, atol,
+    theta_overturn, over_pivot, max_steps, max_events, method, paper_step.
+    """
+    omega = cell["Omega"]
+    x = np.array(x0, dtype=float)
+    converged = False
+    residual = math.inf
+    iterations = 0
+    end = monodromy = record = arrays = None
+    for iterations in range(1, NEWTON_ITERATIONS + 1):
+        end, monodromy, record, arrays = _return_map(cell, tau0, x, n)
+        if end is None:
+            return _failed(n, tau0, x, iterations, "the orbit leaves the model or a budget ran out near the candidate")
+        previous = residual
+        residual = _distance(end, x, omega)
+        if residual <= NEWTON_TOL and (converged or residual <= NEWTON_FLOOR or residual >= previous):
+            converged = True
+            break
+        converged = residual <= NEWTON_TOL   # one more step from here takes it to the noise floor
+        try:
+            step = np.linalg.solve(monodromy - np.eye(2), end - x)
+        except np.linalg.LinAlgError:
+            return _failed(n, tau0, x, iterations, "M - I is singular: a multiplier at 1")
+        if not np.all(np.isfinite(step)):
+            return _failed(n, tau0, x, iterations, "Newton diverged")
+        x_before, x = x, x - step
+    else:
+        x = x_before if converged else x
+        end, monodromy, record, arrays = _return_map(cell, tau0, x, n)
+        if end is None:
+            return _failed(n, tau0, x, iterations, "the orbit leaves the model at the Newton point")
+        residual = _distance(end, x, omega)
+        converged = residual <= NEWTON_TOL
+    strobe_theta, strobe_dtheta = arrays[4], arrays[5]
+    points = np.column_stack([np.concatenate([[x[0]], strobe_theta[:-1]]),
+                              np.concatenate([[x[1]], strobe_dtheta[:-1]])])
+    through_rest = record["n_rest"] > 0
+    multipliers = np.linalg.eigvals(monodromy).astype(complex)
+    largest = float(np.max(np.abs(multipliers)))
+    exponent = -math.inf if largest == 0.0 else math.log(largest) / (n * cell["T"])
+    orbit = PeriodicOrbit(
+        period=n, tau0=tau0, points=points, multipliers=multipliers, exponent=exponent,
+        impacts_per_period=int(arrays[2].size), residual=residual, newton_iterations=iterations,
+        converged=converged, confirmed=False, reason="", min_impact_speed=float(record["min_impact_speed"]),
+        min_turning_height=float(record["min_turning_height"]), min_normal_force=float(record["min_normal_force"]),
+        mu_required=float(record["mu_required"]), max_abs_theta=float(record["max_abs_theta"]),
+        through_rest=through_rest)
+    d = minimal_period(points, omega)
+    if d != n:
+        # the candidate's n was a multiple of the orbit's period: Newton again on P^d from here
+        shorter = newton_orbit(cell, tau0, x, d)
+        shorter.newton_iterations += iterations
+        return shorter
+    orbit.confirmed, orbit.reason = _confirm(orbit)
+    return orbit
+
+
+def minimal_period(points: np.ndarray, omega: float) -> int:
+    """The smallest d dividing n = len(points) with points[k + d] = points[k] (to ``SAME_POINT``)."""
+    n = len(points)
+    for d in range(1, n):
+        if n % d == 0 and all(_distance(points[k], points[(k + d) % n], omega) <= SAME_POINT for k in range(n)):
+            return d
+    return n
+
+
+def _confirm(orbit: PeriodicOrbit) -> tuple[bool, str]:
+    mods = np.abs(orbit.multipliers)
+    values = (f"period {orbit.period}, residual {orbit.residual:.1e} after {orbit.newton_iterations} Newton "
+              f"step(s), |mu| = {', '.join(f'{m:.4g}' for m in mods)}")
+    if not orbit.converged:
+        return False, f"Newton did not converge ({values})"
+    if np.max(mods) > 1.0 - MULTIPLIER_MARGIN:
+        return False, f"not attracting with a margin: max |mu| > {1.0 - MULTIPLIER_MARGIN:g} ({values})"
+    if orbit.min_normal_force <= NORMAL_MARGIN:
+        return False, f"near lift-off: min N/(m g) = {orbit.min_normal_force:.3g} ({values})"
+    if not orbit.through_rest:
+        if orbit.min_impact_speed < GRAZING_SPEED:
+            return False, f"grazing impact: speed {orbit.min_impact_speed:.3g} < {GRAZING_SPEED:g} ({values})"
+        if orbit.min_turning_height < GRAZING_HEIGHT:
+            return False, (f"grazing approach: |Theta| = {orbit.min_turning_height:.3g} < {GRAZING_HEIGHT:g} "
+                           f"without impact ({values})")
+    return True, f"confirmed by Newton: {values}" + ("; through rest" if orbit.through_rest else "")
+
+
+def _failed(n: int, tau0: float, x: np.ndarray, iterations: int, reason: str) -> PeriodicOrbit:
+    return PeriodicOrbit(period=n, tau0=tau0, points=np.array([x]), multipliers=np.full(2, np.nan, dtype=complex),
+                         exponent=math.nan, impacts_per_period=0, residual=math.nan, newton_iterations=iterations,
+                         converged=False, confirmed=False, reason=reason)
+
+
+__all__ = ["PeriodicOrbit", "minimal_period", "newton_orbit"]
