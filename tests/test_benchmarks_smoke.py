@@ -85,3 +85,11 @@ def test_compare_revisions_quick_times_two_trees_and_checks_their_answers(tmp_pa
         for entry in case.values():
             assert entry["ratio_median"] > 0.0 and entry["base"]["n_steps"] > 0
             assert entry["base"]["state"] == entry["head"]["state"]
+
+
+@pytest.mark.slow
+def test_early_stop_benchmark_quick_compares_both_protocols(tmp_path):
+    run_quick("early_stop.py", tmp_path)
+    payload = json.loads((tmp_path / "early_stop_quick.json").read_text())
+    assert payload["cells"] >= 10 and payload["identical"] + len(payload["differences"]) == payload["cells"]
+    assert payload["cpu_early"] > 0.0 and payload["cpu_full"] > 0.0 and payload["stopped"] > 0
