@@ -239,7 +239,8 @@ def run_kernel(par: np.ndarray, t_start: float, theta0: float, dtheta0: float, t
                strobes: np.ndarray, lyapunov_from: float, lyapunov: bool, rtol: float, atol: float,
                theta_overturn: float, over_pivot: bool, max_steps: int, max_events: int, method: int,
                paper_step: float, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
-               candidate_after: float = 0.0, tangent0: np.ndarray = UNIT_TANGENT) -> tuple[tuple, np.void]:
+               candidate_after: float = 0.0, tangent0: np.ndarray = UNIT_TANGENT,
+               force_seed: tuple[float, float] = (math.inf, 0.0)) -> tuple[tuple, np.void]:
     """One call of the kernel with checked arguments: (its arrays, its ``kernel.RESULT`` record)."""
     result = np.zeros(1, dtype=kernel.RESULT)
     arrays = kernel.simulate_cell(par, float(t_start), float(theta0), float(dtheta0),
@@ -247,7 +248,7 @@ def run_kernel(par: np.ndarray, t_start: float, theta0: float, dtheta0: float, t
                                   float(lyapunov_from), bool(lyapunov), float(rtol), float(atol),
                                   float(theta_overturn), bool(over_pivot), int(max_steps), int(max_events),
                                   int(method), float(paper_step), int(periodic_candidates), float(candidate_tol),
-                                  float(candidate_after), result)
+                                  float(candidate_after), np.array(force_seed, dtype=np.float64), result)
     return arrays, result[0]
 
 

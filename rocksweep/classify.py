@@ -431,7 +431,7 @@ def _classify_early(settings: ClassifySettings, simulate_kwargs: dict[str, Any])
 
 def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classification | None:
     """The label of a cell whose run stopped at a candidate orbit, if Newton confirms it, else None."""
-    from rocksweep.periodic import orbit_kernel_arguments, newton_orbit
+    from rocksweep.periodic import candidate_period, newton_orbit, orbit_kernel_arguments
 
     cell = orbit_kernel_arguments(response)
     k = response.candidate_strobe
@@ -441,7 +441,11 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
         at_rest = _rest_for_good(cell, tau0, response, settings)
         if at_rest is not None:
             return at_rest
-    orbit = newton_orbit(cell, tau0, x0, response.candidate_period)
+    n = candidate_period(response.strobe_theta, response.strobe_dtheta, k, response.candidate_period, cell["Omega"],
+                         settings.candidate_tol)
+    orbit = newton_orbit(cell, tau0, x0, n)
+    if not orbit.converged and n != response.candidate_period:
+        orbit = newton_orbit(cell, tau0, x0, response.candidate_period)
     if not orbit.confirmed:
         return None
     d = orbit.period

@@ -18,6 +18,7 @@ and a zero of N is bracketed and bisected to machine precision in the step fract
 """
 import math
 
+import numpy as np
 from numba import njit
 
 from rocksweep import dop853
@@ -147,36 +148,42 @@ def normal_root(poly, tau0, h, xa, xb, side, par):
 def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes):
     """Scan N and |F|/N on the step fraction [0, x_hi] of ``poly``: update ``extremes`` (= [min N,
     max |F|/N]) with the extremes of the continuous trajectory there, and return the first x where
-    N falls to zero (contact lost), or -1.0 if it stays positive."""
-    x_prev = 0.0
-    n_prev, f_prev = forces_at(poly, tau0, h, 0.0, side, par)
-    if n_prev <= 0.0:
+    N falls to zero (contact lost), or -1.0 if it stays positive.
+
+    The samples' own extremes enter ``extremes`` first, so that only the sub-intervals whose bound
+    could beat them (next to the smallest sample, as a rule) are refined by golden-section search.
+    """
+    normals = np.empty(SCAN_POINTS + 1)
+    frictions = np.empty(SCAN_POINTS + 1)
+    for j in range(SCAN_POINTS + 1):
+        normals[j], frictions[j] = forces_at(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par)
+    if normals[0] <= 0.0:
         return 0.0
+    for j in range(SCAN_POINTS + 1):
+        if normals[j] <= 0.0:
+            break
+        extremes[0] = min(extremes[0], normals[j])
+        extremes[1] = max(extremes[1], abs(frictions[j]) / normals[j])
     width = x_hi / SCAN_POINTS
     slack_n = curv_normal * (width * h) ** 2 / 8.0
     slack_f = curv_friction * (width * h) ** 2 / 8.0
     for j in range(1, SCAN_POINTS + 1):
+        x_prev = x_hi * (j - 1) / SCAN_POINTS
         x = x_hi * j / SCAN_POINTS
-        n_next, f_next = forces_at(poly, tau0, h, x, side, par)
-        if n_next <= 0.0:
-            return normal_root(poly, tau0, h, x_prev, x, side, par)
-        n_low = min(n_prev, n_next) - slack_n
+        n_low = min(normals[j - 1], normals[j]) - slack_n
         if n_low <= 0.0 or n_low < extremes[0]:
+            # a dip below the end values is possible here: find the interval's minimum
             x_min, n_min = golden_minimum(poly, tau0, h, x_prev, x, side, par, 0)
-            if n_min <= 0.0:
+            if n_min <= 0.0 or normals[j] <= 0.0:
+                if normals[j] <= 0.0 and not n_min < 0.0:
+                    return normal_root(poly, tau0, h, x_prev, x, side, par)
                 return normal_root(poly, tau0, h, x_prev, x_min, side, par)
             extremes[0] = min(extremes[0], n_min)
             n_low = n_min
-        extremes[0] = min(extremes[0], n_next)
-        ratio_next = abs(f_next) / n_next
-        extremes[1] = max(extremes[1], ratio_next)
-        f_high = max(abs(f_prev), abs(f_next)) + slack_f
+        f_high = max(abs(frictions[j - 1]), abs(frictions[j])) + slack_f
         if n_low <= TINY_NORMAL or f_high / n_low > extremes[1]:
             _, neg_ratio = golden_minimum(poly, tau0, h, x_prev, x, side, par, 1)
             extremes[1] = max(extremes[1], -neg_ratio)
-        x_prev = x
-        n_prev = n_next
-        f_prev = f_next
     return -1.0
 
 

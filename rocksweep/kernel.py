@@ -290,7 +290,7 @@ def _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max
 @njit(cache=True)
 def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe_times, lyapunov_from,
                   want_lyapunov, rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step,
-                  max_period, candidate_tol, candidate_after, result):
+                  max_period, candidate_tol, candidate_after, force_seed, result):
     """Integrate one cell from tau = ``t_start`` to ``t_end``.
 
     par           float64[N_PAR], see ``rocksweep.dynamics``; theta0, dtheta0: initial Theta, Theta'
@@ -307,6 +307,9 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     max_period    > 0: the online periodicity test (``_find_candidate``) runs on the strobe points
                   with ``candidate_tol`` from tau >= ``candidate_after``; the first candidate ends
                   the run at its strobe time with status STATUS_CANDIDATE (0: the test is off)
+    force_seed    float64[2]: the running [min N, max |F|/N] to start from ([inf, 0]: none). A run
+                  that continues a known trajectory (Newton's, on an orbit the cell has reached)
+                  seeds them with the cell's, so that only steps that could beat them are scanned
     result        a 1-element array of dtype ``RESULT``: the scalars are written there
 
     Returns the arrays (theta_eval, dtheta_eval, impact_times, impact_velocities, strobe_theta,
@@ -334,7 +337,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     i_eval = 0
     i_strobe = 0
 
-    force_extremes = np.array([math.inf, 0.0])  # min N, max |F|/N
+    force_extremes = np.array([force_seed[0], force_seed[1]])  # min N, max |F|/N
     t_overturn = math.nan
     t_unstable = math.nan
     t_liftoff = math.nan

@@ -29,7 +29,10 @@ An orbit is *confirmed*, and a cell may stop on it, only when all of these hold:
   perturbation can change the impact sequence. The margins are ten times the candidate tolerance
   (1e-5), the size of the neighbourhood from which the cell reached the orbit. An orbit through
   rest is exempt from the speed and height margins (its chattering impacts end in rest, which
-  erases perturbations): it needs only to repeat to ``NEWTON_TOL``.
+  erases perturbations): it must repeat to ``NEWTON_TOL`` and bring back to the same point starts
+  perturbed by 1e-5 (``REST_PERTURBATION``) in each direction: a rest that hangs on the details of
+  a chattering sequence (near the uplift threshold, with vertical excitation) is not robust, and
+  such a cell runs the full protocol.
 """
 from __future__ import annotations
 
@@ -46,6 +49,8 @@ MULTIPLIER_MARGIN = 0.01
 GRAZING_SPEED = 1e-4
 GRAZING_HEIGHT = 1e-4
 NORMAL_MARGIN = 1e-4
+# the size of the neighbourhood an orbit through rest must forget (the candidate tolerance)
+REST_PERTURBATION = 1e-5
 # points of a cycle that agree to this are the same (the minimal period of a converged orbit)
 SAME_POINT = 1e-7
 
@@ -89,7 +94,9 @@ def orbit_kernel_arguments(response) -> dict:
                 Omega=p["Omega"], rtol=p["rtol"], atol=p["atol"],
                 theta_overturn=1.0 if over_pivot else p["overturn_angle"] / psi, over_pivot=over_pivot,
                 max_steps=p.get("max_steps", 20_000_000), max_events=p.get("max_events", 2_000_000),
-                method=METHODS[p["method"]], paper_step=p["paper_step"])
+                method=METHODS[p["method"]], paper_step=p["paper_step"],
+                # the orbit's runs scan N only where it could beat what the cell has already seen
+                force_seed=(response.min_normal_force, response.mu_required))
 
 
 def stays_at_rest(cell: dict, tau0: float) -> bool:
@@ -114,12 +121,19 @@ def _orbit_run(cell: dict, tau0: float, x: np.ndarray, n: int, tangent: np.ndarr
     return run_kernel(cell["par"], tau0, x[0], x[1], t_end, np.empty(0), strobes, tau0, tangent is not None,
                       cell["rtol"], cell["atol"], cell["theta_overturn"], cell["over_pivot"], cell["max_steps"],
                       cell["max_events"], cell["method"], cell["paper_step"],
-                      tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
+                      tangent0=np.array([1.0, 0.0]) if tangent is None else tangent,
+                      force_seed=cell.get("force_seed", (math.inf, 0.0)))
 
 
-def _return_map(cell: dict, tau0: float, x: np.ndarray, n: int):
+def _return_map(cell: dict, tau0: float, x: np.ndarray, n: int, monodromy: bool = True):
     """(P^n(x), M, record of the state run, arrays of the state run); M = 0 through rest, None if
-    the run did not end rocking or at rest at tau0 + nT (overturned, lift-off, budget)."""
+    the run did not end rocking or at rest at tau0 + nT (overturned, lift-off, budget), and None
+    without ``monodromy`` (the state alone: one run instead of two)."""
+    if not monodromy:
+        arrays, r = _orbit_run(cell, tau0, x, n, None)
+        if r["status"] != 0:
+            return None, None, r, arrays
+        return np.array([r["theta_final"], r["dtheta_final"]]), None, r, arrays
     columns = []
     first = None
     for tangent in (np.array([1.0, 0.0]), np.array([0.0, 1.0])):
@@ -149,12 +163,20 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
     iterations = 0
     end = monodromy = record = arrays = None
     for iterations in range(1, NEWTON_ITERATIONS + 1):
-        end, monodromy, record, arrays = _return_map(cell, tau0, x, n)
+        # once within NEWTON_TOL, the last Newton step needs only the state: M there moved by < 1e-9
+        end, new_monodromy, record, arrays = _return_map(cell, tau0, x, n, monodromy=not converged)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model or a budget ran out near the candidate")
+        monodromy = monodromy if new_monodromy is None else new_monodromy
         previous = residual
         residual = _distance(end, x, omega)
-        if residual <= NEWTON_TOL and (converged or residual <= NEWTON_FLOOR or residual >= previous):
+        if converged:
+            if residual > previous:          # the step made it worse: keep the point before it
+                x = x_before
+                end, _, record, arrays = _return_map(cell, tau0, x, n, monodromy=False)
+                residual = previous
+            break
+        if residual <= NEWTON_FLOOR:
             converged = True
             break
         converged = residual <= NEWTON_TOL   # one more step from here takes it to the noise floor
@@ -166,7 +188,6 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
             return _failed(n, tau0, x, iterations, "Newton diverged")
         x_before, x = x, x - step
     else:
-        x = x_before if converged else x
         end, monodromy, record, arrays = _return_map(cell, tau0, x, n)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model at the Newton point")
@@ -186,6 +207,8 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
         min_turning_height=float(record["min_turning_height"]), min_normal_force=float(record["min_normal_force"]),
         mu_required=float(record["mu_required"]), max_abs_theta=float(record["max_abs_theta"]),
         through_rest=through_rest)
+    if through_rest and converged:
+        orbit.extras["rest_is_robust"] = _rest_is_robust(cell, tau0, x, n, end, omega)
     d = minimal_period(points, omega)
     if d != n:
         # the candidate's n was a multiple of the orbit's period: Newton again on P^d from here
@@ -194,6 +217,35 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
         return shorter
     orbit.confirmed, orbit.reason = _confirm(orbit)
     return orbit
+
+
+def _rest_is_robust(cell: dict, tau0: float, x: np.ndarray, n: int, end: np.ndarray, omega: float) -> bool:
+    """An orbit through rest has multipliers 0 only if its rest does not hang on the details of a
+    chattering sequence (where the kernel sums the tail of a Zeno sequence, a tiny change of the
+    state can decide between rest and rocking on): starts perturbed by ``REST_PERTURBATION`` in each
+    direction must all come back to the same point after n cycles."""
+    for dx in ((1.0, 0.0), (-1.0, 0.0), (0.0, omega), (0.0, -omega)):
+        start = x + REST_PERTURBATION * np.array(dx)
+        arrays, record = _orbit_run(cell, tau0, start, n, None)
+        if record["status"] != 0:
+            return False
+        landed = np.array([record["theta_final"], record["dtheta_final"]])
+        if _distance(landed, end, omega) > NEWTON_TOL:
+            return False
+    return True
+
+
+def candidate_period(strobe_theta: np.ndarray, strobe_dtheta: np.ndarray, k: int, n: int, omega: float,
+                     tol: float) -> int:
+    """The smallest divisor d of the candidate's n at which strobe k repeats too (within 10 tol):
+    the test may fire at a multiple of the period first (complex multipliers make the residuals
+    at lag 1 oscillate while those at lag n fall), and Newton on P^d costs d/n as much."""
+    for d in range(1, n):
+        if n % d == 0 and k - d >= 0:
+            r = max(abs(strobe_theta[k] - strobe_theta[k - d]), abs(strobe_dtheta[k] - strobe_dtheta[k - d]) / omega)
+            if r <= 10.0 * tol:
+                return d
+    return n
 
 
 def minimal_period(points: np.ndarray, omega: float) -> int:
@@ -215,6 +267,8 @@ def _confirm(orbit: PeriodicOrbit) -> tuple[bool, str]:
         return False, f"not attracting with a margin: max |mu| > {1.0 - MULTIPLIER_MARGIN:g} ({values})"
     if orbit.min_normal_force <= NORMAL_MARGIN:
         return False, f"near lift-off: min N/(m g) = {orbit.min_normal_force:.3g} ({values})"
+    if orbit.through_rest and not orbit.extras.get("rest_is_robust", False):
+        return False, f"its rest is not robust: perturbed starts do not all come back to it ({values})"
     if not orbit.through_rest:
         if orbit.min_impact_speed < GRAZING_SPEED:
             return False, f"grazing impact: speed {orbit.min_impact_speed:.3g} < {GRAZING_SPEED:g} ({values})"
@@ -230,4 +284,4 @@ def _failed(n: int, tau0: float, x: np.ndarray, iterations: int, reason: str) ->
                          converged=False, confirmed=False, reason=reason)
 
 
-__all__ = ["PeriodicOrbit", "minimal_period", "newton_orbit"]
+__all__ = ["PeriodicOrbit", "candidate_period", "minimal_period", "newton_orbit", "orbit_kernel_arguments"]

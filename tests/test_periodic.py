@@ -120,7 +120,8 @@ def test_rejected_candidates_fall_back_to_the_full_protocol(monkeypatch):
     monkeypatch.setattr(periodic, "newton_orbit", reject)
     result = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA)
     full = classify_cell(FULL, A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA)
-    assert len(calls) == 3 and calls == sorted(calls)            # each rerun arms the test after the last
+    # three candidates (each rerun arms the test after the last), each tried at its period's divisor first
+    assert len(set(calls)) == 3 and calls == sorted(calls)
     assert (result.regime, result.period, result.lyapunov) == (full.regime, full.period, full.lyapunov)
     assert math.isnan(result.t_stopped)
 
@@ -196,3 +197,14 @@ def test_early_stop_false_in_a_job_runs_the_full_protocol():
     assert "early_stop = false" in text
     assert parse_job(text).classify_settings().early_stop is False
     assert parse_job(SMALL_JOB_TEXT).classify_settings().early_stop is True
+
+
+def test_a_rest_that_hangs_on_a_chattering_sequence_is_not_trusted():
+    # (0.5, 2.5): near the uplift threshold with vertical excitation, the block chatters, rests now
+    # and then, and the strobe points never settle (the full protocol: P64 by its convergence rule).
+    # An orbit through rest found near tau 4 is not robust to 1e-5 perturbations: no early stop.
+    kw = dict(A_h=0.5, A_v=2.5, e=0.912, Omega=OMEGA)
+    stopped = classify_cell(**kw)
+    full = classify_cell(FULL, **kw)
+    assert math.isnan(stopped.t_stopped)
+    assert (stopped.regime, stopped.period) == (full.regime, full.period)
