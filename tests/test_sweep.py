@@ -128,7 +128,9 @@ def test_a_job_simulate_would_refuse_in_some_cell_is_refused_before_any_work(tmp
 
 SLOW = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 2.0, stop = 5.0, num = 10 }").replace(
     "A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 1.0, 2.3, 2.6]").replace(
-    "transient = 30.0", "transient = 150.0").replace("window = 10.0", "window = 50.0") + "chunk_size = 1\n"
+    "transient = 30.0", "transient = 150.0").replace(
+    # the full protocol: slow enough to be killed mid-run (early-stopped cells take a millisecond)
+    "window = 10.0", "window = 50.0\nearly_stop = false") + "chunk_size = 1\n"
 
 
 def _done(path):
