@@ -107,6 +107,10 @@ def _summary(rows: list[dict[str, Any]], source: str) -> dict[str, Any]:
         entry["cells"] += 1
         entry["cpu_early"] += r["cpu_early"]
         entry["cpu_full"] += r["cpu_full"]
+    for name, entry in by_regime.items():
+        # medians per cell are robust to the one cell per worker that paid for compiling the kernel
+        entry["median_early"] = statistics.median(r["cpu_early"] for r in rows if r["full"][0] == name)
+        entry["median_full"] = statistics.median(r["cpu_full"] for r in rows if r["full"][0] == name)
     stopped = [r["t_stopped"] for r in rows if math.isfinite(r["t_stopped"])]
     return dict(source=source, cells=len(rows), identical=len(same), identical_fraction=len(same) / max(len(rows), 1),
                 differences=[dict(cell=r["cell"], early=r["early"], full=r["full"]) for r in differ],
@@ -130,10 +134,13 @@ def report(summary: dict[str, Any]) -> None:
     print(f"  cells per CPU second: {summary['cells_per_cpu_second_full']:.1f} (full), "
           f"{summary['cells_per_cpu_second_early']:.1f} (early stop)")
     print(f"  stopped early: {summary['stopped']} cells, median at tau {summary['median_t_stopped']:.4g}")
-    print("  by the full protocol's regime: cells, CPU full / early")
+    print("  by the full protocol's regime: cells, CPU full / early (sums), and the medians per cell")
     for name, entry in sorted(summary["by_regime"].items(), key=lambda kv: -kv[1]["cells"]):
         ratio = entry["cpu_full"] / entry["cpu_early"] if entry["cpu_early"] else math.nan
-        print(f"    {name:15s} {entry['cells']:6d}  {entry['cpu_full']:9.2f} s / {entry['cpu_early']:9.2f} s = {ratio:6.2f}x")
+        median = entry["median_full"] / entry["median_early"] if entry["median_early"] else math.nan
+        print(f"    {name:15s} {entry['cells']:6d}  {entry['cpu_full']:9.2f} s / {entry['cpu_early']:9.2f} s = "
+              f"{ratio:6.2f}x   median {entry['median_full'] * 1e3:7.2f} ms / {entry['median_early'] * 1e3:7.2f} ms "
+              f"= {median:6.2f}x")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,10 +29,11 @@ An orbit is *confirmed*, and a cell may stop on it, only when all of these hold:
   perturbation can change the impact sequence. The margins are ten times the candidate tolerance
   (1e-5), the size of the neighbourhood from which the cell reached the orbit. An orbit through
   rest is exempt from the speed and height margins (its chattering impacts end in rest, which
-  erases perturbations): it must repeat to ``NEWTON_TOL`` and bring back to the same point starts
-  perturbed by 1e-5 (``REST_PERTURBATION``) in each direction: a rest that hangs on the details of
-  a chattering sequence (near the uplift threshold, with vertical excitation) is not robust, and
-  such a cell runs the full protocol.
+  erases perturbations): it must repeat to ``NEWTON_TOL``, be at rest at one of its strobe points
+  (the cycle restarts from rest at a time set by the forcing alone), and bring back to the same
+  point starts perturbed by 1e-5 (``REST_PERTURBATION``) in each direction. A rest reached between
+  strobes ends a chattering sequence whose summed tail can tip on a tiny change (near the uplift
+  threshold with vertical excitation): such a cell runs the full protocol.
 """
 from __future__ import annotations
 
@@ -208,7 +209,13 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
         mu_required=float(record["mu_required"]), max_abs_theta=float(record["max_abs_theta"]),
         through_rest=through_rest)
     if through_rest and converged:
-        orbit.extras["rest_is_robust"] = _rest_is_robust(cell, tau0, x, n, end, omega)
+        # trusted only when the block is at rest at one of the cycle's strobe points: the cycle then
+        # restarts from rest, at a time the forcing alone sets. A rest reached between strobes ends
+        # a chattering sequence whose summed tail can tip either way on a 1e-16 change (cells near
+        # the uplift threshold with vertical excitation stopped on such orbits at tau 5-10 while the
+        # full protocol found no period even over 1800-2000).
+        at_rest = bool(np.any(np.all(points == 0.0, axis=1)))
+        orbit.extras["rest_is_robust"] = at_rest and _rest_is_robust(cell, tau0, x, n, end, omega)
     d = minimal_period(points, omega)
     if d != n:
         # the candidate's n was a multiple of the orbit's period: Newton again on P^d from here

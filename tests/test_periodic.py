@@ -208,3 +208,13 @@ def test_a_rest_that_hangs_on_a_chattering_sequence_is_not_trusted():
     full = classify_cell(FULL, **kw)
     assert math.isnan(stopped.t_stopped)
     assert (stopped.regime, stopped.period) == (full.regime, full.period)
+
+
+@pytest.mark.parametrize("A_h, A_v", [(0.9, 0.9), (0.5, 2.58)])
+def test_an_orbit_through_rest_between_strobes_does_not_stop_the_cell(A_h, A_v):
+    # near the uplift threshold with vertical excitation: the cell's strobe points repeat to 1e-16
+    # for a few cycles through a chattering rest, then drift; the full protocol finds no period
+    stopped = classify_cell(A_h=A_h, A_v=A_v, e=0.912, Omega=OMEGA)
+    full = classify_cell(FULL, A_h=A_h, A_v=A_v, e=0.912, Omega=OMEGA)
+    assert math.isnan(stopped.t_stopped)
+    assert (stopped.regime, stopped.period) == (full.regime, full.period)
