@@ -7,7 +7,16 @@ from rocksweep.model import Block, PAPER_BLOCK, housner_restitution
 # eager: the module and the function share the name `classify`; the classifier itself is light
 from rocksweep.classify import Classification, ClassifySettings, classify, classify_cell
 
-__version__ = "0.1.0"
+def _installed_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("rocksweep")
+    except PackageNotFoundError:  # a source tree on sys.path, never installed
+        return "0+unknown"
+
+
+__version__ = _installed_version()
 
 __all__ = ["Block", "PAPER_BLOCK", "Response", "housner_restitution", "simulate", "__version__"]
 __all__ += ["Classification", "ClassifySettings", "classify", "classify_cell"]

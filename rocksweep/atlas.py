@@ -49,8 +49,9 @@ from rocksweep import atlas_check
 from rocksweep.atlas_files import (AtlasError, AtlasWriteError, in_child, open_h5, os_cause, remove_leftover_skeletons,
                                    skeleton_name, writable_path)
 from rocksweep.atlas_lock import WriterLock
-from rocksweep.jobspec import PARAMETERS, JobSpec
+from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
+from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
 
 ATLAS_FORMAT = 2             # 2: chunked, a Fletcher-32 checksum on every chunk; 1: contiguous
 STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
@@ -60,7 +61,6 @@ SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the 
 CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
 CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
                              # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
-BLOCK_PARAMETERS = {"B": ("m", "full width of the block"), "H": ("m", "full height of the block")}
 
 
 class AtlasMismatch(AtlasError):
@@ -167,15 +167,21 @@ def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
 
 
+def _version(distribution: str) -> str:
+    """A package's installed version, read from its metadata without importing it (importing numba
+    would load LLVM into the MPI master, which never runs a cell)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(distribution)
+    except PackageNotFoundError:
+        return "not installed"
+
+
 def software_versions() -> str:
     """The versions that made the numbers, for the ``source`` attribute."""
-    import numba
-    import scipy
-
-    import rocksweep
-
-    parts = [f"rocksweep {rocksweep.__version__}", f"python {platform.python_version()}",
-             f"numpy {np.__version__}", f"numba {numba.__version__}", f"scipy {scipy.__version__}",
+    parts = [f"rocksweep {_version('rocksweep')}", f"python {platform.python_version()}",
+             f"numpy {np.__version__}", f"numba {_version('numba')}", f"scipy {_version('scipy')}",
              f"h5netcdf {h5netcdf.__version__}", f"h5py {h5py.__version__}",
              f"HDF5 {h5py.version.hdf5_version}"]
     if "mpi4py" in sys.modules:

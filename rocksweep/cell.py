@@ -2,7 +2,7 @@
 
 A thin layer over ``rocksweep.kernel.simulate_cell``: it validates, builds the parameter vector,
 the sample and strobe times, and names what the kernel returns. All quantities are normalised as
-in PHYSICS.md §1: Theta = theta/psi, tau = p t, Omega = omega/p, accelerations A psi g.
+in docs/model.md §1: Theta = theta/psi, tau = p t, Omega = omega/p, accelerations A psi g.
 """
 from __future__ import annotations
 
@@ -16,9 +16,10 @@ from rocksweep import kernel, status as statuses
 from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
 from rocksweep.validation import check_cell
+from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
+                                  PAPER_PSI)
 
 METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
-PAPER_PSI = math.atan(0.25)
 STROBE_ON = ("horizontal", "vertical")
 # "fall": the block lies flat (|theta| = overturn_angle) or loses contact while falling (PHYSICS.md §5);
 # "over_pivot": the first |Theta| > 1 (centre of mass over the pivot), the criterion of much of the
@@ -128,23 +129,29 @@ def parameter_vector(A_h: float, A_v: float, e: float, Omega: float, Omega_v: fl
     return par
 
 
-def simulate(A_h: float = 3.0, A_v: float = 2.3, e: float | None = 0.912, Omega: float = 15.708,
-             t_end: float = 800.0, Omega_v: float | None = None, Phi_h: float = 0.0, Phi_v: float = 0.0,
-             psi: float = PAPER_PSI, theta0: float = 0.0, dtheta0: float = 0.0, t_eval: Any = None,
-             strobe_from: float | None = None, lyapunov: bool = False, lyapunov_from: float | None = None,
-             rtol: float = 1e-10, atol: float = 1e-12, method: str = "dop853",
-             overturn_angle: float = math.pi / 2, overturn_criterion: str = "fall", strobe_on: str = "horizontal",
+def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float = PAPER_OMEGA,
+             t_end: float = DEFAULT_T_END, Omega_v: float | None = None, Phi_h: float = 0.0,
+             Phi_v: float = 0.0, psi: float = PAPER_PSI, theta0: float = 0.0, dtheta0: float = 0.0,
+             t_eval: Any = None, strobe_from: float | None = None, lyapunov: bool = False,
+             lyapunov_from: float | None = None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+             method: str = DEFAULT_METHOD, overturn_angle: float = math.pi / 2,
+             overturn_criterion: str = "fall", strobe_on: str = "horizontal",
              paper_step: float = kernel.PAPER_STEP, max_steps: int = 20_000_000,
              max_events: int = 2_000_000, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
              candidate_after: float = 0.0) -> Response:
     """Integrate one cell of the rocking block under two-dimensional harmonic excitation.
 
+    The defaults are the ones of ``rocksweep cell`` and of job files (``rocksweep.vocabulary``, the
+    README's table): the horizontal amplitude is required, the vertical one is 0.
+
     A_h, A_v    horizontal / vertical acceleration amplitudes in units of psi g (A_h = 1 is the
-                static uplift threshold to first order in psi)
-    e           restitution coefficient in [0, 1]; None means Housner's value for ``psi``
-    Omega       horizontal forcing frequency omega/p; Omega_v the vertical one (None: = Omega)
-    Phi_h, Phi_v phases (rad); psi slenderness atan(B/H) in (0, pi/2)
+                static uplift threshold to first order in psi); A_h required, A_v 0
+    e           restitution coefficient in [0, 1]; None (the default): Housner's 1 - 1.5 sin^2 psi
+    Omega       horizontal forcing frequency omega/p (15.708, the paper's); Omega_v the vertical
+                one (None: = Omega)
+    Phi_h, Phi_v phases (rad, 0); psi slenderness atan(B/H) in (0, pi/2) (atan(1/4), the paper's)
     theta0, dtheta0  initial Theta and dTheta/dtau (0, 0: at rest)
+    t_end       end of the run in tau (800, the paper's)
     t_eval      sample times for the time history (None: none kept)
     strobe_from first Poincare time kept (None: 0); strobes are at the same phase of the
                 horizontal (or, with strobe_on="vertical", the vertical) excitation

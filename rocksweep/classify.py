@@ -62,6 +62,7 @@ import numpy as np
 from rocksweep.indicators import converging_period, period_within, repeat_distances, zero_one_test
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
+from rocksweep.vocabulary import RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
     from rocksweep.cell import Response
@@ -148,34 +149,6 @@ class ClassifySettings:
         """The settings as flat attributes (prefixed ``classify_``), for an atlas's metadata."""
         return {f"classify_{key}": (int(value) if isinstance(value, bool) else value)
                 for key, value in asdict(self).items()}
-
-
-# name -> (numpy dtype, CF units, long_name) of every scalar the atlas stores per cell.
-RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
-    "regime": ("int8", "1", "regime code (rocksweep.regimes.REGIMES)"),
-    "period": ("int16", "1", "period of the strobe sequence in forcing cycles (0: not periodic)"),
-    "impacts_per_period": ("int32", "1", "impacts per period (0: not periodic)"),
-    "lyapunov": ("float64", "1", "largest Lyapunov exponent per unit normalised time tau"),
-    "lyapunov_stderr": ("float64", "1", "standard error of the largest Lyapunov exponent"),
-    "zero_one_K": ("float64", "1", "K of the 0-1 test for chaos on strobe Theta^2 (NaN: not computed)"),
-    "repeat_distance": ("float64", "1",
-                        "strobe repeat residual at the period, or its minimum over periods if not periodic"),
-    "max_abs_theta": ("float64", "1", "largest |Theta| = |theta|/psi reached"),
-    "t_overturn": ("float64", "1", "normalised time tau of overturning (NaN: never); a fall: when contact was lost"),
-    "t_unstable": ("float64", "1", "first normalised time tau with |Theta| > 1 (NaN: never)"),
-    "t_liftoff": ("float64", "1", "normalised time tau at which the normal force reached zero (NaN: never)"),
-    "n_impacts": ("int32", "1", "impacts over the whole run"),
-    "mu_required": ("float64", "1", "largest |F|/N seen: friction coefficient needed not to slide"),
-    "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(m g)"),
-    "status_code": ("int8", "1", "how the integration ended (rocksweep.status.STATUS_MESSAGES; -1: none)"),
-    "t_stopped": ("float64", "1", "normalised time tau at which an early-stopped cell stopped (NaN: full protocol)"),
-    "floquet_1_re": ("float64", "1", "Floquet multiplier of largest modulus of the periodic orbit, real part (NaN: none)"),
-    "floquet_1_im": ("float64", "1", "Floquet multiplier of largest modulus, imaginary part"),
-    "floquet_2_re": ("float64", "1", "the other Floquet multiplier, real part"),
-    "floquet_2_im": ("float64", "1", "the other Floquet multiplier, imaginary part"),
-    "periodic_theta": ("float64", "1", "Theta of the periodic orbit at the strobe phase, first point of its cycle"),
-    "periodic_dtheta": ("float64", "1", "dTheta/dtau of the periodic orbit at that point"),
-}
 
 
 @dataclass(frozen=True, eq=False)

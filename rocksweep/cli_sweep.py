@@ -1,26 +1,29 @@
-"""The sweep's subcommands: ``run``, ``verify``, ``plot`` and ``bifurcation``.
+"""The sweep's subcommands: ``run``, ``verify``, ``plot``, ``bifurcation`` and ``status``.
 
 ``register(subparsers)`` adds them to the ``rocksweep`` command; each sets ``handler`` to a function
 that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`` found damage,
 2 a job or atlas that cannot be used, the message on stderr; 128 + N a run stopped by signal N,
 130 for Ctrl-C, with every cell done kept).
 
-    rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry-failed] [--yes]
+    rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry_failed] [--yes]   (no JOB: the packaged small job)
     rocksweep verify ATLAS
     mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml
-    rocksweep plot ATLAS [--out PNG] [--x A_h] [--y A_v] [--by e]
+    rocksweep plot ATLAS [--out FILE] [--x A_h] [--y A_v] [--by e] [--color_by period] [--dpi 300]
     rocksweep bifurcation --param A_v --start 0 --stop 3 --step 0.02 --A_h 3 --e 0.912 \\
-        --Omega 15.708 --out fig13.nc --plot fig13.png
+        --out fig13.nc --plot fig13.png
+    rocksweep status ATLAS
 """
 from __future__ import annotations
 
 import argparse
 import math
 import os
+import re
 import sys
 from typing import Any, Sequence
 
-from rocksweep.jobspec import PARAMETERS, JobError
+from rocksweep.jobspec import JobError
+from rocksweep.vocabulary import OVERTURN_CRITERIA, PARAMETERS, parameter_help
 
 EXIT_DAMAGED = 1
 EXIT_UNUSABLE = 2
@@ -34,15 +37,19 @@ def register(subparsers: Any) -> None:
                     "atlas; under `mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml` rank 0 "
                     "writes and the other ranks compute.")
     run.add_argument("job", nargs="?", default=None, metavar="JOB.toml",
-                     help="job file (default: the embedded small job, jobs/small.toml)")
-    run.add_argument("--out", default=None, metavar="PATH", help="atlas path (default: the job's output.path)")
+                     help="job file (default: the small job shipped with rocksweep, jobs/small.toml)")
+    run.add_argument("--out", default=None, metavar="PATH",
+                     help="atlas path; a relative path is taken from the directory of rank 0 "
+                          "(default: the job's output.path)")
     run.add_argument("--restart", action="store_true",
-                     help="start the atlas over instead of resuming it (discards every computed cell)")
-    run.add_argument("--retry-failed", action="store_true",
-                     help="compute the cells recorded as failed again (a resume skips them)")
+                     help="start the atlas over instead of resuming it, discarding every computed cell "
+                          "(default: resume)")
+    run.add_argument("--retry_failed", action="store_true",
+                     help="compute the cells recorded as failed again (default: a resume skips them)")
     run.add_argument("--yes", action="store_true",
-                     help="confirm a job above the size limit (10^6 cells or 4 GiB; or set sweep.max_cells)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
+                     help="confirm a job above the size limit (10^6 cells or 4 GiB; or set sweep.max_cells; "
+                          "default: refuse it)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
     run.set_defaults(handler=run_command)
 
     verify = subparsers.add_parser(
@@ -58,7 +65,8 @@ def register(subparsers: Any) -> None:
         description="A 1-axis atlas gives a bifurcation diagram (strobe points coloured by regime), a "
                     "2-axis atlas a regime map, a 3-axis atlas one map per value of the third axis.")
     plot.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
-    plot.add_argument("--out", default=None, metavar="PNG", help="image path (default: ATLAS with .png)")
+    plot.add_argument("--out", default=None, metavar="FILE",
+                      help="image path; .png, .pdf or .svg (default: ATLAS with .png)")
     plot.add_argument("--x", default=None, help="axis along x (default: the first)")
     plot.add_argument("--y", default=None, help="axis along y (default: the second)")
     plot.add_argument("--by", default=None, help="axis with one map per value (default: the third)")
@@ -66,36 +74,56 @@ def register(subparsers: Any) -> None:
                       help="regimes (default); outcomes: overturned and invalid split by how the cells ended "
                            "(lay flat, lost contact while falling, lifted off while rocking); spectrum: the "
                            "smallest A_h (or --y) that overturns the block against the other axis")
+    plot.add_argument("--color_by", default="regime", choices=("regime", "period", "lyapunov", "mu_required"),
+                      help="what a regimes map's colour shows: the regime, the period of periodic cells, the largest "
+                           "Lyapunov exponent, or the friction coefficient needed not to slide; cells without "
+                           "that value keep their regime's colour (default: regime)")
+    plot.add_argument("--dpi", type=float, default=150.0, help="resolution of a PNG (default: 150)")
     plot.set_defaults(handler=plot_command)  # readers never wait for a run: plotting a live atlas is safe
 
     bif = subparsers.add_parser(
         "bifurcation", help="one-parameter bifurcation diagram: a 1-axis job with strobe points kept",
         description="Sweep one parameter, keep the strobe Theta values after the transient, save them as "
                     "a netCDF atlas and draw them coloured by regime, with gaps where the block overturned.")
-    bif.add_argument("--param", required=True, choices=sorted(PARAMETERS), help="the swept parameter")
-    bif.add_argument("--start", required=True, type=float)
-    bif.add_argument("--stop", required=True, type=float)
+    bif.add_argument("--param", required=True, choices=list(PARAMETERS), help="the swept parameter (required)")
+    bif.add_argument("--start", required=True, type=float, help="first value of --param (required)")
+    bif.add_argument("--stop", required=True, type=float, help="last value of --param (required)")
     spacing = bif.add_mutually_exclusive_group(required=True)
-    spacing.add_argument("--step", type=float, help="spacing of the swept values")
-    spacing.add_argument("--num", type=int, help="number of evenly spaced values, both ends included")
-    for name, parameter in PARAMETERS.items():
+    spacing.add_argument("--step", type=float, help="spacing of the swept values (this or --num required)")
+    spacing.add_argument("--num", type=int, help="number of evenly spaced values, both ends included (this or --step required)")
+    for name in PARAMETERS:
         bif.add_argument(f"--{name}", default=None, metavar="X",
-                         help=f"{parameter.long_name} ({parameter.units})" + (" or 'housner'" if name == "e" else ""))
-    bif.add_argument("--B", type=float, default=None, help="block width, m (with --H; default: psi or 1 m)")
-    bif.add_argument("--H", type=float, default=None, help="block height, m (with --B; default: 4 m)")
-    bif.add_argument("--transient", type=float, default=None, help="transient, tau (classifier default if absent)")
-    bif.add_argument("--window", type=float, default=None, help="sampling window, tau")
-    bif.add_argument("--rtol", type=float, default=None)
-    bif.add_argument("--atol", type=float, default=None)
-    bif.add_argument("--method", default=None, choices=("dop853", "paper"))
-    bif.add_argument("--strobe-points", type=int, default=None,
+                         help=parameter_help(name) + ("; or 'housner'" if name == "e" else ""))
+    bif.add_argument("--B", type=float, default=None, help="block width, m (with --H; default: from --psi)")
+    bif.add_argument("--H", type=float, default=None, help="block height, m (with --B; default: from --psi)")
+    bif.add_argument("--transient", type=float, default=None, metavar="TAU",
+                     help="start of the sampling window, tau (default: 600, the classifier's)")
+    bif.add_argument("--window", type=float, default=None, metavar="TAU",
+                     help="length of the sampling window, tau (default: 200, the classifier's)")
+    bif.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: simulate's 1e-10)")
+    bif.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: simulate's 1e-12)")
+    bif.add_argument("--method", default=None, choices=("dop853", "paper"), help="integration method (default: dop853)")
+    bif.add_argument("--overturn_criterion", default=None, choices=tuple(OVERTURN_CRITERIA),
+                     help="what counts as overturning (default: fall): "
+                          + "; ".join(f"{k}: {v}" for k, v in OVERTURN_CRITERIA.items()))
+    bif.add_argument("--strobe_points", type=int, default=None,
                      help="strobe points kept per cell (default: every strobe of the window)")
-    bif.add_argument("--no-lyapunov", action="store_true", help="skip the exponent (faster, weaker labels)")
-    bif.add_argument("--out", required=True, metavar="PATH", help="atlas path (.nc)")
-    bif.add_argument("--plot", default=None, metavar="PNG", help="draw the diagram into this image")
-    bif.add_argument("--restart", action="store_true", help="start over instead of resuming --out")
-    bif.add_argument("--quiet", action="store_true")
+    bif.add_argument("--no_lyapunov", action="store_true",
+                     help="skip the exponent (faster, weaker labels; default: computed)")
+    bif.add_argument("--out", required=True, metavar="PATH", help="atlas path, .nc (required)")
+    bif.add_argument("--plot", default=None, metavar="FILE",
+                     help="draw the diagram into FILE, .png, .pdf or .svg (default: no figure)")
+    bif.add_argument("--restart", action="store_true", help="start over instead of resuming --out (default: resume)")
+    bif.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
     bif.set_defaults(handler=bifurcation_command)
+
+    status = subparsers.add_parser(
+        "status", help="what an atlas holds: its job, cells done, regime fractions so far, ETA of a running run",
+        description="Read an atlas (also while a run writes it) and report its job, the cells done and to "
+                    "do, the fractions of each regime among the cells done, its runs and, while a run is "
+                    "going, an estimate of the time left from the cost of the cells done.")
+    status.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
+    status.set_defaults(handler=status_command)
 
 
 def _fail(command: str, err: Exception) -> int:
@@ -104,6 +132,26 @@ def _fail(command: str, err: Exception) -> int:
     if launcher_rank() == 0:  # under mpiexec every rank meets the same bad job: say it once
         print(f"rocksweep {command}: error: {err}", file=sys.stderr)
     return EXIT_UNUSABLE
+
+
+def _prepare_kernel(quiet: bool) -> None:
+    """Say that the kernel compiles when it is not cached yet; in a serial run compile it here, so
+    that the compilation is not counted as the first cell's cost (nor in the progress ETA). Under
+    MPI the master never loads numba: the workers compile on their first cells."""
+    from rocksweep.numba_cache import kernel_cache_dir, kernel_is_compiled
+    from rocksweep.sweep import launcher_rank, mpi_world
+
+    if kernel_is_compiled():
+        return
+    serial = mpi_world() is None
+    if not quiet and launcher_rank() == 0:
+        who = "compiling the kernel" if serial else "the workers compile the kernel on their first cells"
+        print(f"rocksweep: {who} (first run only, 15 s to a minute; cached in {kernel_cache_dir()})",
+              file=sys.stderr, flush=True)
+    if serial:
+        from rocksweep.cell import simulate
+
+        simulate(A_h=0.0, t_end=1e-3, lyapunov=True)
 
 
 def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
@@ -132,6 +180,7 @@ def run_command(args: argparse.Namespace) -> int:
         job = load_job(args.job)
     except JobError as err:
         return _fail("run", err)
+    _prepare_kernel(args.quiet)
     summary = _sweep("run", job, out=args.out, restart=args.restart, progress=not args.quiet,
                      retry_failed=args.retry_failed, yes=args.yes)
     if isinstance(summary, int):
@@ -151,7 +200,7 @@ def _report(summary: Any) -> None:
     print(f"{summary.path}: {summary.cells_computed} cell(s) computed ({summary.cells_failed} failed{extra}), "
           f"{summary.cells_left} left, {summary.cells_per_second:.1f} cells/s on {summary.workers} worker(s)"
           + (f"; interrupted by {summary.interrupted}" if summary.interrupted else "")
-          + (f"; {summary.cells_failed_total} failed cell(s) in the atlas (--retry-failed computes them again)"
+          + (f"; {summary.cells_failed_total} failed cell(s) in the atlas (--retry_failed computes them again)"
              if summary.cells_failed_total else ""))
 
 
@@ -182,7 +231,8 @@ def plot_command(args: argparse.Namespace) -> int:
     from rocksweep.plot_maps import plot_atlas
 
     try:
-        out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by, kind=args.kind)
+        out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by, kind=args.kind,
+                         color_by=args.color_by, dpi=args.dpi)
     except (AtlasError, ValueError) as err:
         return _fail("plot", err)
     except OSError as err:  # a chunk that fails its checksum as it is read, or a file that went away
@@ -228,7 +278,8 @@ def bifurcation_job(args: argparse.Namespace) -> dict[str, Any]:
     else:
         axis["num"] = args.num
     document["grid"] = {args.param: axis}
-    settings = {key: getattr(args, key) for key in ("transient", "window", "rtol", "atol", "method")
+    settings = {key: getattr(args, key) for key in ("transient", "window", "rtol", "atol", "method",
+                                                     "overturn_criterion")
                 if getattr(args, key) is not None}
     document["settings"] = settings
     strobe_points = args.strobe_points
@@ -243,12 +294,20 @@ def _window_strobes(args: argparse.Namespace, parameters: dict[str, Any], settin
     from rocksweep.classify import ClassifySettings
 
     window = settings.get("window", ClassifySettings().window)
-    omega = parameters.get("Omega")
+    omega = parameters.get("Omega", PARAMETERS["Omega"].default)
     if args.param == "Omega":
         omega = max(args.start, args.stop)
-    if omega is None:
-        raise JobError("give `--Omega` (or sweep it)")
     return max(1, int(math.floor(window * float(omega) / (2.0 * math.pi))) + 1)
+
+
+def _flag_terms(message: str, param: str) -> str:
+    """A job error about the generated job, in the flags of ``rocksweep bifurcation``: `grid.A_v.step`
+    is `--step`, `parameters.e` is `--e`, `settings.rtol` is `--rtol`, `output.strobe_points` is
+    `--strobe_points`."""
+    message = message.removeprefix("<rocksweep bifurcation>: ")
+    message = re.sub(rf"`grid\.{re.escape(param)}\.(start|stop|step|num)`", r"`--\1`", message)
+    message = re.sub(rf"`grid\.{re.escape(param)}`", "`--start`/`--stop`", message)
+    return re.sub(r"`(?:parameters|settings|output|block)\.([A-Za-z_]+)`", r"`--\1`", message)
 
 
 def bifurcation_command(args: argparse.Namespace) -> int:
@@ -259,7 +318,8 @@ def bifurcation_command(args: argparse.Namespace) -> int:
     try:
         job = job_from_mapping(bifurcation_job(args), source="<rocksweep bifurcation>")
     except JobError as err:
-        return _fail("bifurcation", err)
+        return _fail("bifurcation", JobError(_flag_terms(str(err), args.param)))
+    _prepare_kernel(args.quiet)
     summary = _sweep("bifurcation", job, restart=args.restart, progress=not args.quiet)
     if isinstance(summary, int):
         return summary
@@ -277,14 +337,19 @@ def bifurcation_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def status_command(args: argparse.Namespace) -> int:
+    from rocksweep.atlas import AtlasError
+    from rocksweep.atlas_status import atlas_status
+
+    try:
+        print(atlas_status(args.atlas))
+    except AtlasError as err:
+        return _fail("status", err)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """The three subcommands on their own (``python -m rocksweep.cli_sweep``), for tests and for
-    use before the package's ``rocksweep`` command is installed."""
-    parser = argparse.ArgumentParser(prog="rocksweep")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return int(args.handler(args))
+    """The sweep's subcommands through the one ``rocksweep`` parser (kept for older callers)."""
+    from rocksweep.cli import main as rocksweep_main
 
-
-if __name__ == "__main__":
-    sys.exit(main())
+    return rocksweep_main(argv)

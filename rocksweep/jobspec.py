@@ -5,12 +5,13 @@ settings of every cell, what to keep, and where the atlas goes::
 
     schema_version = 1
     name = "small"
-    [block]                      # psi (rad), or B and H (m); omit only when psi is a grid axis
+    [block]                      # psi (rad), or B and H (m); absent: psi = atan(1/4)
     B = 1.0
     H = 4.0
-    [parameters]                 # fixed simulate parameters; A_h and Omega (here or on the grid)
-                                 # are required, A_v, phases, theta0, dtheta0 default to 0, e to
-                                 # Housner's value for psi, Omega_v to Omega
+    [parameters]                 # fixed simulate parameters; A_h (here or on the grid) is
+                                 # required, the others have the defaults of rocksweep.vocabulary
+                                 # (A_v, phases, theta0, dtheta0: 0; e: Housner's value for psi;
+                                 # Omega: 15.708; Omega_v: = Omega), the same as simulate's
     e = 0.912
     Omega = 15.708
     [grid]                       # axes in this order are the atlas dimensions
@@ -31,7 +32,7 @@ settings of every cell, what to keep, and where the atlas goes::
 An axis is ``{start, stop, step}`` (``stop`` included when it falls on the grid),
 ``{start, stop, num}`` (evenly spaced, both ends included), ``{values = [...]}`` or a bare list;
 its values must be finite and strictly increasing. All quantities are normalised as in
-PHYSICS.md §1. Every error names the key, the value and what was expected, and is raised
+docs/model.md §1. Every error names the key, the value and what was expected, and is raised
 before any cell is computed.
 """
 from __future__ import annotations
@@ -49,6 +50,7 @@ import numpy as np
 
 from rocksweep.model import Block, housner_restitution
 from rocksweep.validation import RULES, RUN_RULES, problem
+from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # noqa: F401 - re-exported
 
 SCHEMA_VERSION = 1
 TOP_LEVEL_KEYS = ("schema_version", "name", "description", "block", "parameters", "grid", "settings",
@@ -69,29 +71,6 @@ def _rule(name: str) -> Callable[[Any], str | None]:
 
 
 @dataclass(frozen=True)
-class Parameter:
-    """A simulate parameter a job may hold fixed or sweep, with its units and CF long name."""
-
-    units: str
-    long_name: str
-    check: Callable[[float], str | None]
-
-
-PARAMETERS: dict[str, Parameter] = {
-    "A_h": Parameter("1", "horizontal acceleration amplitude a_h / (psi g)", _rule("A_h")),
-    "A_v": Parameter("1", "vertical acceleration amplitude a_v / (psi g)", _rule("A_v")),
-    "e": Parameter("1", "coefficient of restitution", _rule("e")),
-    "Omega": Parameter("1", "horizontal forcing frequency omega_h / p", _rule("Omega")),
-    "Omega_v": Parameter("1", "vertical forcing frequency omega_v / p", _rule("Omega_v")),
-    "Phi_h": Parameter("rad", "phase of the horizontal excitation", _rule("Phi_h")),
-    "Phi_v": Parameter("rad", "phase of the vertical excitation", _rule("Phi_v")),
-    "psi": Parameter("rad", "slenderness atan(B/H)", _rule("psi")),
-    "theta0": Parameter("1", "initial tilt Theta(0) = theta(0) / psi", _rule("theta0")),
-    "dtheta0": Parameter("1", "initial rate dTheta/dtau at tau = 0", _rule("dtheta0")),
-}
-
-
-@dataclass(frozen=True)
 class RunSetting:
     """A keyword of ``simulate`` that is the same for every cell of a job."""
 
@@ -104,10 +83,11 @@ RUN_SETTINGS: dict[str, RunSetting] = {
     ("rtol", "atol", "method", "overturn_angle", "overturn_criterion", "strobe_on", "paper_step", "max_steps",
      "max_events")
 }
-# What a job gets for a parameter it neither fixes nor sweeps (simulate's own defaults, e.g.
-# A_v = 2.3, are for single cells, not for atlases); e defaults to Housner's value, Omega_v to Omega.
-PARAMETER_DEFAULTS = {"A_v": 0.0, "Phi_h": 0.0, "Phi_v": 0.0, "theta0": 0.0, "dtheta0": 0.0}
-REQUIRED_PARAMETERS = ("A_h", "Omega")
+# What a job gets for a parameter it neither fixes nor sweeps: the vocabulary's one set of
+# defaults, the same as simulate's and rocksweep cell's (e: Housner's value, Omega_v: = Omega).
+PARAMETER_DEFAULTS = {name: p.default for name, p in PARAMETERS.items()
+                      if isinstance(p.default, float) and name != "psi"}
+REQUIRED_PARAMETERS = tuple(name for name, p in PARAMETERS.items() if p.default == REQUIRED)
 # Keywords of simulate the classifier sets for each cell: a job may not give them.
 CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov_from", "periodic_candidates",
                          "candidate_tol", "candidate_after")
@@ -271,7 +251,7 @@ class _Reader:
 
     def parameter(self, key: str, name: str, value: Any) -> float:
         number = self.number(key, value)
-        expected = PARAMETERS[name].check(number)
+        expected = problem(name, number)
         if expected is not None:
             raise self.fail(key, value, expected)
         return number
@@ -322,7 +302,7 @@ def _grid_values(reader: _Reader, name: str, spec: Any) -> tuple[float, ...]:
         # 12 significant digits drop the float noise of start + k step (0.06000000000000001)
         values = [float(f"{v:.12g}") for v in values]
     for i, v in enumerate(values):
-        expected = PARAMETERS[name].check(v)
+        expected = problem(name, v)
         if expected is not None:
             raise JobError(f"{reader.source}: `{key}` must hold only {expected} (got {v!r} at [{i}])")
     return tuple(values)
@@ -348,6 +328,8 @@ def _block(reader: _Reader, doc: dict[str, Any], psi_on_grid: bool) -> tuple[tup
         except ValueError as err:
             raise JobError(f"{reader.source}: `block`: {err}") from None
         return (("B", B), ("H", H), ("psi", geometry.psi))
+    if not block:  # the vocabulary's default block, as simulate's
+        return (("psi", PAPER_PSI),)
     raise reader.fail("block", block, "a table with `psi` (rad) or `B` and `H` (m)")
 
 
@@ -476,7 +458,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
     if psi is not None:
         fixed["psi"] = psi
     if "e" not in grid and fixed.get("e", None) is None:
-        # PHYSICS.md §3: Housner's value when the job gives no e
+        # docs/model.md §3: Housner's value when the job gives no e
         fixed["e"] = None if psi is None else housner_restitution(psi)
 
     run, settings = _settings(reader, doc)
@@ -517,10 +499,21 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
         source=source)
 
 
+DEFAULT_JOB = "small.toml"   # package data: rocksweep/jobs/small.toml (jobs/small.toml links to it)
+
+
+def default_job_text() -> str:
+    """The default job's TOML, read from the installed package (a wheel has no jobs/ folder)."""
+    from importlib.resources import files
+
+    return files("rocksweep").joinpath("jobs", DEFAULT_JOB).read_text(encoding="utf-8")
+
+
 def load_job(path: str | Path | None = None) -> JobSpec:
-    """Read and validate a job file; None gives the embedded default job (``jobs/small.toml``)."""
+    """Read and validate a job file; None gives the default job shipped with the package
+    (``rocksweep/jobs/small.toml``, the same file as the repository's ``jobs/small.toml``)."""
     if path is None:
-        return parse_job(SMALL_JOB_TEXT, source="<embedded small job>", default_name="small")
+        return parse_job(default_job_text(), source="<default job small.toml>", default_name="small")
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -569,37 +562,3 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, dict):
         return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
     raise JobError(f"cannot write {value!r} of type {type(value).__name__} into a job")
-
-
-# The default job (`rocksweep run` without a file); jobs/small.toml holds the same text, and
-# tests/test_jobspec.py checks that the two agree.
-SMALL_JOB_TEXT = """\
-# The README's first job: a coarse A_h x A_v atlas of the paper's block (B/H = 1/4) with short
-# settings, so that it runs serially in seconds. Not for conclusions: the transient is short.
-schema_version = 1
-name = "small"
-description = "coarse A_h x A_v regime atlas, e = 0.912, Omega_h = Omega_v = 15.708, short settings"
-
-[block]
-B = 1.0
-H = 4.0
-
-[parameters]
-e = 0.912
-Omega = 15.708
-
-[grid]
-A_h = { start = 1.0, stop = 6.0, step = 0.5 }
-A_v = { start = 0.0, stop = 3.0, step = 0.5 }
-
-[settings]
-transient = 100.0
-window = 50.0
-rtol = 1e-9
-atol = 1e-11
-
-[output]
-path = "out/small.nc"
-lyapunov = true
-strobe_points = 0
-"""

@@ -32,3 +32,10 @@ def kernel_cache_dir() -> str:
     if config is not None:  # numba already imported: it read the variable at import time
         config.CACHE_DIR = folder
     return folder
+
+
+def kernel_is_compiled() -> bool:
+    """Whether the cell integrator is already in the cache folder (else its first call compiles it,
+    which takes seconds: the command line says so before it starts)."""
+    folder = Path(os.environ.get("NUMBA_CACHE_DIR") or kernel_cache_dir())
+    return folder.is_dir() and any(folder.rglob("kernel.simulate_cell-*.nbc"))

@@ -76,7 +76,7 @@ class CellRecipe:
 
 def record_fields() -> dict[str, tuple[str, str, str]]:
     """The classifier's record fields (name -> dtype, units, long_name)."""
-    from rocksweep.classify import RECORD_FIELDS
+    from rocksweep.vocabulary import RECORD_FIELDS
 
     return dict(RECORD_FIELDS)
 

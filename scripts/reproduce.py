@@ -135,8 +135,8 @@ def cell_command(figure: Figure, quick: bool = False, png: Path | None = None) -
     for key, value in figure.cell.items():
         argv += [f"--{key}", _number(value)]
     if quick:
-        argv += ["--t-end", _number(QUICK_TRANSIENT)]
-    argv += ["--lyapunov", "--plot", str(png if png is not None else _raw_png(figure, quick))]
+        argv += ["--t_end", _number(QUICK_TRANSIENT)]
+    argv += ["--plot", str(png if png is not None else _raw_png(figure, quick))]
     return argv
 
 

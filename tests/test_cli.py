@@ -1,43 +1,142 @@
-"""The single-cell command: summary, --json with the result's fields, --plot writing the three panels."""
+"""The command line: the single-cell command (regime as the atlas gives it, --json, --plot), usage,
+--version, one spelling of flags, errors in the user's words, and defaults in every --help."""
 import json
 import math
+import re
 
 import pytest
 
-from rocksweep.cli import main
+import rocksweep
+from rocksweep.classify import ClassifySettings
+from rocksweep.cli import build_parser, main, normalise_flags
+
+SHORT = ["--t_end", "40", "--transient", "30"]
 
 
 def test_cell_json_holds_the_result_fields(capsys):
-    assert main(["cell", "--A_h", "3", "--A_v", "0", "--e", "0.912", "--t-end", "40", "--transient", "30",
-                 "--lyapunov", "--json"]) == 0
+    assert main(["cell", "--A_h", "3", "--A_v", "0", "--e", "0.912", *SHORT, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("state", "status", "t_eval", "theta", "dtheta", "impact_times", "impact_velocities",
                 "strobe_times", "strobe_theta", "strobe_dtheta", "t_overturn", "t_unstable", "max_abs_theta",
-                "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs"):
+                "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs",
+                "regime", "period", "mode", "impacts_per_period", "zero_one_K"):
         assert key in out, key
     assert out["state"] == "rocking" and out["n_impacts"] == len(out["impact_times"]) > 0
     assert out["t_overturn"] is None  # NaN becomes null: the output is strict JSON
-    assert out["lyapunov"] < 0.0
+    assert out["lyapunov"] < 0.0      # the exponent is computed by default, as in an atlas
     assert all(t >= 30.0 - 1e-9 for t in out["strobe_times"])
     assert len(out["t_eval"]) == len(out["theta"]) > 0
 
 
-def test_cell_summary_and_plot(tmp_path, capsys):
+@pytest.mark.parametrize("cell", [dict(A_h=3.0, e=0.912), dict(A_h=2.0, e=1.0), dict(A_h=3.0, A_v=5.0)])
+def test_cell_regime_is_the_classifiers(cell, capsys):
+    """`rocksweep cell` says what rocksweep.classify_cell (the atlas's classifier) says."""
+    argv = ["cell", *SHORT, "--json"] + [x for k, v in cell.items() for x in (f"--{k}", str(v))]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    expected = rocksweep.classify_cell(ClassifySettings(transient=30.0, window=10.0), **cell)
+    assert out["regime"] == expected.regime and out["period"] == expected.period
+    assert out["mode"] == expected.mode and out["impacts_per_period"] == expected.impacts_per_period
+    assert (out["lyapunov"] is None) == math.isnan(expected.lyapunov)
+    if out["lyapunov"] is not None:
+        assert out["lyapunov"] == pytest.approx(expected.lyapunov, rel=1e-12)
+
+
+def test_cell_summary_names_the_regime_and_plots(tmp_path, capsys):
     png = tmp_path / "cell.png"
-    assert main(["cell", "--A_h", "3", "--A_v", "2.3", "--t-end", "20", "--plot", str(png)]) == 0
+    assert main(["cell", "--A_h", "3", "--e", "0.912", *SHORT, "--plot", str(png)]) == 0
     text = capsys.readouterr().out
-    assert "state rocking" in text and f"figure: {png}" in text
+    assert re.search(r"^regime periodic, period 1, mode \(1, 1\), 2 impacts per period", text, re.MULTILINE), text
+    assert "largest Lyapunov exponent" in text and f"figure: {png}" in text
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_cell_bad_parameter_is_an_error_naming_it(capsys):
-    assert main(["cell", "--e", "1.5", "--t-end", "10"]) == 2
-    assert "`e`" in capsys.readouterr().err
+@pytest.mark.parametrize("suffix, magic", [(".pdf", b"%PDF"), (".svg", b"<?xml")])
+def test_cell_figure_in_vector_formats(suffix, magic, tmp_path, capsys):
+    out = tmp_path / f"cell{suffix}"
+    assert main(["cell", "--A_h", "3", *SHORT, "--plot", str(out)]) == 0
+    assert out.read_bytes()[:len(magic)] == magic
+
+
+def test_cell_figure_of_a_cell_that_left_the_model(tmp_path, capsys):
+    out = tmp_path / "invalid.png"
+    assert main(["cell", "--A_h", "3", "--A_v", "5", *SHORT, "--plot", str(out)]) == 0
+    assert "regime invalid" in capsys.readouterr().out
+    assert out.stat().st_size > 5_000
+
+
+def test_amplitude_is_required(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["cell", "--t_end", "5"])
+    assert exit_.value.code == 2 and "--A_h" in capsys.readouterr().err
+
+
+def test_errors_name_the_flag_the_user_typed(capsys):
+    assert main(["cell", "--A_h", "3", "--e", "1.5", "--t_end", "10"]) == 2
+    assert "`--e`" in capsys.readouterr().err
+    assert main(["cell", "--A_h", "3", "--t_end", "10", "--transient", "20"]) == 2
+    err = capsys.readouterr().err
+    assert "`--transient`" in err and "strobe_from" not in err
+
+
+def test_bare_call_prints_usage_and_runs_nothing(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main([]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: rocksweep") and "status" in err
+    assert not any(tmp_path.iterdir())  # no ./out/ written
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    from importlib.metadata import version
+
+    assert capsys.readouterr().out.strip() == f"rocksweep {version('rocksweep')}"
+
+
+def test_old_hyphenated_flags_work_with_a_warning(capsys):
+    import io
+
+    stream = io.StringIO()
+    assert normalise_flags(["cell", "--t-end", "5", "--t-end=6", "--out", "my-file.nc", "-0.5"], stream) == \
+        ["cell", "--t_end", "5", "--t_end=6", "--out", "my-file.nc", "-0.5"]
+    assert stream.getvalue().count("`--t-end` is now spelled `--t_end`") == 1
+    assert main(["cell", "--A_h", "3", "--t-end", "5", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "--t_end" in captured.err and json.loads(captured.out)["t_end"] == 5.0
+
+
+def _option_blocks(help_text: str) -> list[str]:
+    """The help text of each option of one command, continuation lines joined."""
+    blocks: list[str] = []
+    for line in help_text.splitlines():
+        if re.match(r"^  \S", line):  # an option or a positional argument
+            blocks.append(line.strip())
+        elif blocks and line.startswith("    ") and line.strip():
+            blocks[-1] += " " + line.strip()
+        elif not line.strip():
+            blocks.append("")
+    return [b for b in blocks if b.startswith("-")]
+
+
+@pytest.mark.parametrize("command", ["cell", "run", "plot", "bifurcation", "status"])
+def test_every_option_states_its_default(command, capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([command, "--help"])
+    blocks = [b for b in _option_blocks(capsys.readouterr().out) if not b.startswith("-h, --help")]
+    assert blocks or command == "status", command
+    for block in blocks:
+        assert "default" in block or "required" in block, block
+    for block in blocks:  # one spelling: no hyphen inside a flag's name
+        name = block.split()[0]
+        assert "-" not in name.lstrip("-").split("=")[0], name
 
 
 @pytest.mark.parametrize("psi", [None, math.atan(0.2)])
 def test_cell_psi_defaults_to_the_paper_block(psi, capsys):
-    args = ["cell", "--A_h", "3", "--t-end", "5", "--json"] + ([] if psi is None else ["--psi", str(psi)])
+    args = ["cell", "--A_h", "3", "--t_end", "5", "--json"] + ([] if psi is None else ["--psi", str(psi)])
     main(args)
     out = json.loads(capsys.readouterr().out)
     assert out["parameters"]["psi"] == pytest.approx(math.atan(0.25) if psi is None else psi)

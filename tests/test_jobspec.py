@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from rocksweep.jobspec import (CLASSIFIER_CONTROLLED, PARAMETERS, RUN_SETTINGS, SMALL_JOB_TEXT, JobError,
+from rocksweep.jobspec import (CLASSIFIER_CONTROLLED, PARAMETERS, RUN_SETTINGS, JobError,
                                dumps_toml, job_from_mapping, load_job, parse_job)
 from rocksweep.model import housner_restitution
 
@@ -132,8 +132,34 @@ def test_block_errors():
 
 
 def test_required_parameters():
-    with pytest.raises(JobError, match=r"give `parameters.Omega` or the axis `grid.Omega`"):
-        job(base=BASE.replace("Omega = 15.708\n", ""))
+    with pytest.raises(JobError, match=r"give `parameters.A_h` or the axis `grid.A_h`"):
+        job(base=BASE.replace("A_h = {", "A_v = {"))
+
+
+def test_defaults_are_the_vocabulary_defaults():
+    """One set of defaults: a job that gives only A_h gets what simulate and `rocksweep cell` get."""
+    import inspect
+
+    from rocksweep.cell import simulate
+    from rocksweep.vocabulary import PAPER_PSI, PARAMETERS
+
+    spec = parse_job('schema_version = 1\n[grid]\nA_h = [2.0, 3.0]\n')
+    fixed = dict(spec.fixed)
+    assert fixed["psi"] == PAPER_PSI and fixed["e"] == pytest.approx(0.9117, abs=1e-4)
+    signature = inspect.signature(simulate).parameters
+    assert signature["A_h"].default is inspect.Parameter.empty  # required everywhere
+    for name, value in fixed.items():
+        if name in ("psi", "e"):
+            continue
+        assert value == PARAMETERS[name].default == signature[name].default, name
+    assert signature["psi"].default == PAPER_PSI and signature["e"].default is None
+    assert signature["Omega_v"].default is None and "Omega_v" not in fixed  # = Omega
+
+
+def test_default_job_is_package_data_and_jobs_small():
+    from rocksweep.jobspec import default_job_text
+
+    assert (JOBS / "small.toml").read_text() == default_job_text()
 
 
 def test_missing_file_is_a_job_error(tmp_path):
@@ -141,8 +167,6 @@ def test_missing_file_is_a_job_error(tmp_path):
         load_job(tmp_path / "absent.toml")
 
 
-def test_embedded_default_is_jobs_small():
-    assert (JOBS / "small.toml").read_text() == SMALL_JOB_TEXT
     assert load_job(None).fingerprint() == load_job(JOBS / "small.toml").fingerprint()
 
 

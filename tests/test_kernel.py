@@ -290,14 +290,14 @@ def test_housner_restitution_is_the_default_for_e_none():
 ])
 def test_bad_parameters_raise_errors_that_name_them(name, value):
     with pytest.raises(ValueError, match=f"`{name}`"):
-        rocksweep.simulate(**{"t_end": 800.0, name: value})
+        rocksweep.simulate(**{"A_h": 3.0, "t_end": 800.0, name: value})
 
 
 def test_bad_sample_times_are_refused():
     with pytest.raises(ValueError, match="t_eval"):
-        rocksweep.simulate(t_end=10.0, t_eval=[5.0, 1.0])
+        rocksweep.simulate(A_h=3.0, t_end=10.0, t_eval=[5.0, 1.0])
     with pytest.raises(ValueError, match="t_eval"):
-        rocksweep.simulate(t_end=10.0, t_eval=[11.0])
+        rocksweep.simulate(A_h=3.0, t_end=10.0, t_eval=[11.0])
 
 
 def test_brief_excursions_after_impacts_agree_with_the_reference():

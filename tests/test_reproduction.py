@@ -76,7 +76,7 @@ def test_every_cell_command_parses():
     commands += [shlex.split(c) for c in quoted]
     for argv in commands:
         args = parser.parse_args(argv[1:])
-        assert args.command == "cell" and args.lyapunov and args.plot
+        assert args.command == "cell" and not args.no_lyapunov and args.plot
 
 
 def test_script_help_and_list():
