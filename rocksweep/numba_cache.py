@@ -3,8 +3,13 @@
 numba's ``cache=True`` checks only the timestamp of the file that holds a compiled function, so a
 cached ``kernel.simulate_cell`` would be loaded again after ``dynamics.py`` or ``dop853.py`` changed
 (an update pulled into a checkout, say) and run code that no longer exists. Keying the folder by
-the sources makes any change compile afresh. An explicit NUMBA_CACHE_DIR is respected. This module
-imports nothing of numba's and must run before the kernel's modules are imported.
+the sources makes any change compile afresh. An explicit NUMBA_CACHE_DIR is respected.
+
+The keyed folder lives under the system's temporary directory, or under ``ROCKSWEEP_NUMBA_CACHE``
+when that is set: on a cluster, a folder on the shared file system, so that the kernel compiled
+once (on the login node, or by the job script before the ranks start) is loaded by every rank
+instead of compiled by each of them. This module imports nothing of numba's and must run before
+the kernel's modules are imported.
 """
 from __future__ import annotations
 
@@ -26,7 +31,8 @@ def kernel_cache_dir() -> str:
     for name in KERNEL_SOURCES:
         digest.update(name.encode())
         digest.update((here / name).read_bytes())
-    folder = str(Path(tempfile.gettempdir()) / f"rocksweep-numba-{digest.hexdigest()[:16]}")
+    root = os.environ.get("ROCKSWEEP_NUMBA_CACHE") or tempfile.gettempdir()
+    folder = str(Path(root) / f"rocksweep-numba-{digest.hexdigest()[:16]}")
     os.environ["NUMBA_CACHE_DIR"] = folder
     config = sys.modules.get("numba.core.config")
     if config is not None:  # numba already imported: it read the variable at import time

@@ -1,0 +1,34 @@
+#!/bin/bash
+# One regime atlas computed by one multi-node MPI job under PBS Pro / OpenPBS: rank 0 hands out the
+# cells and writes the atlas, every other rank computes. Submit from the repository's root:
+#
+#     qsub examples/pbs.sh
+#     qsub -v JOB=$PWD/jobs/atlas_ah_omega.toml,OUT=/scratch/$USER/ah_omega.nc examples/pbs.sh
+#
+# A job that hits its walltime leaves a valid, partial atlas: submit the same script again and it
+# computes only the cells not done (`rocksweep status "$OUT"` says how far it got).
+# README.md, "Running on a cluster", says how to choose the number of ranks.
+#PBS -N rocksweep
+#PBS -l select=2:ncpus=32:mpiprocs=32
+#PBS -l walltime=01:00:00
+#PBS -j oe
+set -euo pipefail
+
+ROOT=${PBS_O_WORKDIR:-$PWD}
+cd "$ROOT"
+# Absolute paths: ranks on other nodes may start in another directory (often $HOME).
+JOB=${JOB:-$ROOT/jobs/atlas_ah_av_e0912.toml}
+OUT=${OUT:-$ROOT/out/atlas_ah_av_e0912.nc}
+VENV=${VENV:-$ROOT/.venv}
+RANKS=$(wc -l < "${PBS_NODEFILE:-/dev/null}" || echo 1)
+
+# module load python openmpi     # the site's Python and MPI (names differ between sites)
+source "$VENV/bin/activate"      # see README.md: mpi4py built against the site MPI
+# The compiled kernel, on the shared file system: compiled once below, loaded by every rank.
+export ROCKSWEEP_NUMBA_CACHE=${ROCKSWEEP_NUMBA_CACHE:-$ROOT/.numba-cache}
+# One thread per rank: the ranks are the parallelism.
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
+
+rocksweep cell --A_h 0 --t_end 1 > /dev/null   # compile the kernel here, not on every rank at once
+mpiexec -n "$RANKS" python -m mpi4py -m rocksweep run "$JOB" --out "$OUT"
+rocksweep status "$OUT"

@@ -1,0 +1,119 @@
+"""The cluster recipes (examples/slurm.sh, examples/pbs.sh): valid shell, every rocksweep command in
+them accepted by the parser with a job file that exists; and the two things a multi-node run
+relies on: an absolute --out works from ranks that start in another directory, and the master
+never loads the kernel (numba) or scipy."""
+import importlib.util
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rocksweep.cli import build_parser
+
+from test_sweep import TINY, same_cells
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPTS = sorted((ROOT / "examples").glob("*.sh"))
+MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.executable).parent))
+needs_mpi = pytest.mark.skipif(MPIEXEC is None or importlib.util.find_spec("mpi4py") is None,
+                               reason="needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')")
+
+
+def _defaults(text: str) -> dict[str, str]:
+    """VAR=${VAR:-default} assignments of a script, each default expanded with the earlier ones."""
+    values = {"PWD": str(ROOT), "SLURM_SUBMIT_DIR": str(ROOT), "PBS_O_WORKDIR": str(ROOT)}
+    for name, default in re.findall(r"^([A-Z_]+)=\$\{[A-Z_]+:-(.*)\}$", text, flags=re.MULTILINE):
+        values[name] = _expand(default, values)
+    return values
+
+
+def _expand(text: str, values: dict[str, str]) -> str:
+    return re.sub(r"\$\{?([A-Z_]+)\}?", lambda m: values.get(m.group(1), "X"), text)
+
+
+def _rocksweep_commands(text: str) -> list[list[str]]:
+    commands = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0] if not line.lstrip().startswith("#") else ""
+        match = re.search(r"(?:-m rocksweep|^rocksweep)\s+(.*?)(?:\s*>.*)?$", line.strip())
+        if match:
+            commands.append(shlex.split(_expand(match.group(1), _defaults(text))))
+    return commands
+
+
+def test_there_are_two_recipes():
+    assert [p.name for p in SCRIPTS] == ["pbs.sh", "slurm.sh"]
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
+def test_recipe_is_valid_shell_and_its_commands_parse(script):
+    done = subprocess.run(["bash", "-n", str(script)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    text = script.read_text()
+    commands = _rocksweep_commands(text)
+    assert [c[0] for c in commands] == ["cell", "run", "status"], commands
+    parser = build_parser()
+    for argv in commands:
+        parser.parse_args(argv)
+    run = parser.parse_args(commands[1])
+    assert Path(run.job).is_absolute() and Path(run.job).is_file(), run.job
+    assert Path(run.out).is_absolute()
+    assert "mpi4py -m rocksweep run" in text  # an exception on one rank aborts the job instead of hanging it
+
+
+def _env() -> dict[str, str]:
+    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+
+
+@needs_mpi
+@pytest.mark.mpi
+def test_absolute_out_from_ranks_that_start_elsewhere(tmp_path):
+    """Ranks launched in another directory (-wdir) write the atlas at the absolute --out and nowhere
+    else: the result equals the serial atlas."""
+    from rocksweep import sweep
+    from rocksweep.jobspec import parse_job
+
+    shared = tmp_path / "shared"
+    elsewhere = tmp_path / "elsewhere"
+    shared.mkdir()
+    elsewhere.mkdir()
+    job = shared / "tiny.toml"
+    job.write_text(TINY)
+    out = shared / "out" / "tiny.nc"
+    done = subprocess.run([MPIEXEC, "-n", "2", "-wdir", str(elsewhere), sys.executable, "-m", "mpi4py", "-m",
+                           "rocksweep", "run", str(job), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, timeout=300, env=_env(), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert not any(elsewhere.iterdir())
+    serial = tmp_path / "serial.nc"
+    sweep.run(parse_job(TINY), out=serial, comm=None, progress=False)
+    same_cells(out, serial)
+
+
+MASTER_PROBE = """
+import sys
+from rocksweep import sweep
+from rocksweep.jobspec import load_job
+
+summary = sweep.run(load_job(sys.argv[1]), out=sys.argv[2], progress=False)
+if summary is not None:
+    print("master loaded:", "numba" in sys.modules, "scipy" in sys.modules, summary.cells_computed)
+"""
+
+
+@needs_mpi
+@pytest.mark.mpi
+def test_the_mpi_master_never_imports_numba_or_scipy(tmp_path):
+    job = tmp_path / "tiny.toml"
+    job.write_text(TINY)
+    probe = tmp_path / "probe.py"
+    probe.write_text(MASTER_PROBE)
+    done = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "mpi4py", str(probe), str(job),
+                           str(tmp_path / "tiny.nc")], capture_output=True, text=True, timeout=300, env=_env())
+    assert done.returncode == 0, done.stderr
+    assert "master loaded: False False 12" in done.stdout, done.stdout
