@@ -1,6 +1,7 @@
 """The sweep engine, serially: every cell computed once, failures recorded, kill-and-resume exact."""
 import importlib
 import io
+import math
 import os
 import signal
 import subprocess
@@ -9,6 +10,7 @@ import time
 
 import h5py
 import numpy as np
+import pytest
 import xarray as xr
 
 from rocksweep import sweep
@@ -216,3 +218,48 @@ def test_cli_bifurcation_keeps_strobe_points_and_draws_them(tmp_path, capsys):
     assert cli(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "1", "--num", "2", "--A_v", "1",
                 "--A_h", "3", "--Omega", "15.708", "--out", str(out)]) == 2
     assert "`--A_v` is the swept `--param`" in capsys.readouterr().err
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def _progress(total: int, chunks: list[tuple[int, float, float]]):
+    """A Progress fed (cells, cost per cell, wall seconds) chunks on a fake clock."""
+    import io
+
+    from rocksweep.sweep import Progress
+
+    clock = _Clock()
+    bar = Progress(total, 0, stream=io.StringIO(), enabled=False, clock=clock)
+    for cells, cost, wall in chunks:
+        clock.now += wall
+        bar.update(cells, np.full(cells, cost))
+    return bar
+
+
+def test_eta_is_unknown_before_a_few_chunks():
+    bar = _progress(100, [(10, 0.1, 1.0), (10, 0.1, 1.0)])
+    assert math.isnan(bar.eta_seconds()) and "ETA ?" in bar.line()
+
+
+def test_eta_weights_cells_by_their_recent_cost():
+    # 200 cheap cells then 200 ten times dearer, one worker busy all the time: the 100 left cost
+    # as the last cells did (10 s), not as the average did (5.5 s by count)
+    chunks = [(10, 0.01, 0.1)] * 20 + [(10, 0.1, 1.0)] * 20
+    bar = _progress(500, chunks)
+    assert bar.eta_seconds() == pytest.approx(10.0, rel=0.05)
+    assert "ETA 0m10s" in bar.line()
+
+
+def test_eta_caps_a_chunk_that_compiled_the_kernel():
+    # the first chunk carries 12 s of compilation: the cost per cell leaves it out, the
+    # throughput (CPU per wall second) keeps it
+    chunks = [(8, 12.0 / 8 + 0.05, 12.4)] + [(8, 0.05, 0.4)] * 10
+    bar = _progress(8 * 11 + 80, chunks)
+    throughput = (12.0 + 0.05 * 88) / (12.4 + 4.0)
+    assert bar.eta_seconds() == pytest.approx(80 * 0.05 / throughput, rel=1e-9)
