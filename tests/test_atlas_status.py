@@ -7,7 +7,7 @@ import numpy as np
 from rocksweep import sweep
 from rocksweep.cli import main
 from rocksweep.jobspec import parse_job
-from rocksweep.status import atlas_status
+from rocksweep.atlas_status import atlas_status
 
 from test_sweep import TINY
 
