@@ -172,6 +172,9 @@ def summary(r, transient: float, label=None) -> str:
         lines.append(f"first |Theta| > 1 at tau = {r.t_unstable:.6g}")
     if not math.isnan(r.t_overturn):
         lines.append(f"overturned at tau = {r.t_overturn:.6g}")
+    t_liftoff = getattr(r, "t_liftoff", math.nan)
+    if not math.isnan(t_liftoff):
+        lines.append(f"contact lost (normal force 0) at tau = {t_liftoff:.6g}")
     lines.append(f"min N/(m g) = {r.min_normal_force:.4g},  friction needed mu = {r.mu_required:.4g}")
     if r.n_rest:
         lines.append(f"came to rest {r.n_rest} times, {r.time_at_rest:g} tau at rest")

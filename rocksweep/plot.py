@@ -197,12 +197,12 @@ def _ended_early(r: Response, path: Path, transient: float, classification: Any,
         _no_data(ax, "no motion to draw: the cell ended at tau = 0", width=60)
     ax.set_title("(a) the run, up to its end", fontsize="medium", loc="left")
     regime = classification.regime if classification is not None else r.state
-    facts = [f"regime: {regime}", ending, "", f"max |Theta| = {r.max_abs_theta:.4g}"]
+    facts = [f"regime: {regime}", ending, f"({r.status})", "", f"max |Theta| = {r.max_abs_theta:.4g}"]
     if math.isfinite(r.t_unstable):
         facts.append(f"first |Theta| > 1 at tau = {r.t_unstable:.4g}")
     facts.append(f"min N/(m g) = {r.min_normal_force:.4g}")
-    facts += ["", f"The spectrum and the Poincare map are taken over the window tau >= {transient:g};",
-              "this cell has no motion there."]
+    facts += ["", f"No spectrum or Poincare map: they are taken over the window tau >= {transient:g}, "
+              f"and the motion ended at tau = {r.t_final:.4g}."]
     note.axis("off")
     import textwrap
 
