@@ -14,6 +14,13 @@ canvas without pyplot, so that neither importing rocksweep nor plotting touches 
   against the other axis (Omega or A_v), under both criteria, with the uplift threshold.
 - ``plot_atlas``: picks one of these from the atlas's dimensions.
 
+A map can be coloured by the regime (the default) or by a value stored per cell (``color_by``):
+the period of the periodic cells, the largest Lyapunov exponent, or the friction coefficient the
+cell needs not to slide; cells where the value is undefined (no period, an exponent of -inf at
+rest, NaN after a fall) keep their regime's colour underneath. Axis labels say what each axis is
+(``A_h = a_h/(psi g)``), from ``rocksweep.vocabulary``. The format follows the file's extension
+(.png, .pdf, .svg); ``dpi`` sets a PNG's resolution.
+
 Where A_h is an axis of a map, the uplift threshold (1 - psi A_v) tan(psi)/psi is drawn as a
 dashed line (vertical forcing in phase, at the same frequency, or none).
 """
@@ -24,12 +31,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from rocksweep.jobspec import PARAMETERS
 from rocksweep.regimes import REGIME_NAMES
+from rocksweep.vocabulary import PARAMETERS, axis_label
 
+# One colour per regime code, no two alike: light grey for a cell not computed yet, pale yellow for
+# rest, and the others far apart (white stays the background: no cell there).
 REGIME_COLOURS: dict[str, str] = {
-    "not_computed": "#dddddd",
-    "rest": "#f2f2f2",
+    "not_computed": "#cccccc",
+    "rest": "#fff7bc",
     "periodic": "#2166ac",
     "quasi_periodic": "#4dac26",
     "chaotic": "#d7301f",
@@ -38,6 +47,14 @@ REGIME_COLOURS: dict[str, str] = {
     "undecided": "#f1a340",
     "failed": "#e7298a",
 }
+# ``color_by="period"``: the periodic cells by their period (blues and teals, away from every other
+# regime's colour); longer periods share one colour.
+PERIOD_COLOURS: dict[str, str] = {
+    "P1": "#08306b", "P2": "#2171b5", "P3": "#6baed6", "P4": "#c6dbef", "P5": "#35978f", "P6": "#01665e",
+    "P8": "#80cdc1", "longer period": "#8c510a",
+}
+COLOR_BY = ("regime", "period", "lyapunov", "mu_required")
+MU_SCALE_MAX = 1.0        # top of the mu_required colour scale (larger values saturate)
 STROBE_VARIABLE = "strobe_theta"
 
 
@@ -45,7 +62,7 @@ def _figure(width: float, height: float) -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(width, height), dpi=120, layout="constrained")
+    figure = Figure(figsize=(width, height), dpi=150, layout="constrained")
     FigureCanvasAgg(figure)
     return figure
 
@@ -60,28 +77,113 @@ def _regime_cmap() -> tuple[Any, Any]:
 
 
 def _label(ds: Any, name: str) -> str:
+    """What the axis is, with its definition: A_h = a_h/(psi g), Omega = omega_h/p, psi (rad) ..."""
     units = ds[name].attrs.get("units", PARAMETERS[name].units if name in PARAMETERS else "")
-    return name if units in ("", "1") else f"{name} ({units})"
+    return axis_label(name, units)
 
 
-def _legend(figure: Any, codes_present: Sequence[int], ax: Any = None) -> None:
+def _legend(figure: Any, codes_present: Sequence[int], ax: Any = None, extra: Sequence[Any] = ()) -> None:
     from matplotlib.patches import Patch
 
-    handles = [Patch(facecolor=REGIME_COLOURS[REGIME_NAMES[c]], edgecolor="#777777", label=REGIME_NAMES[c])
-               for c in sorted(set(int(c) for c in codes_present))]
+    handles = list(extra) + [Patch(facecolor=REGIME_COLOURS[REGIME_NAMES[c]], edgecolor="#777777",
+                                   label=REGIME_NAMES[c]) for c in sorted(set(int(c) for c in codes_present))]
     axes = [ax] if ax is not None else figure.axes[:1]
     lines = [h for a in axes for h in a.get_legend_handles_labels()[0]]
     figure.legend(handles=handles + lines[:1], loc="outside right upper", fontsize="small", frameon=False)
 
 
-def _draw_map(ax: Any, ds: Any, x: str, y: str) -> np.ndarray:
+def _draw_map(ax: Any, ds: Any, x: str, y: str, color_by: str = "regime", scale: Any = None) -> np.ndarray:
+    """Draw the regimes, and over them the ``color_by`` values where they are defined; returns the
+    regime codes still showing (for the legend)."""
     regime = ds["regime"].transpose(y, x).values
     cmap, norm = _regime_cmap()
     ax.pcolormesh(ds[x].values, ds[y].values, regime, cmap=cmap, norm=norm, shading="nearest")
+    covered = np.zeros(regime.shape, dtype=bool)
+    if color_by != "regime":
+        values, covered = _overlay_values(ds, x, y, color_by)
+        vcmap, vnorm = scale
+        ax.pcolormesh(ds[x].values, ds[y].values, np.ma.masked_array(values, ~covered), cmap=vcmap, norm=vnorm,
+                      shading="nearest")
     ax.set_xlabel(_label(ds, x))
     ax.set_ylabel(_label(ds, y))
     _draw_uplift(ax, ds, x, y)
-    return np.unique(regime)
+    ax.set_xlim(*_extent(ds[x].values))   # the grid, not the uplift line's whole length
+    ax.set_ylim(*_extent(ds[y].values))
+    return np.unique(regime[~covered])
+
+
+def _extent(values: np.ndarray) -> tuple[float, float]:
+    """The span of a grid axis drawn with shading="nearest": half a cell beyond each end."""
+    if values.size < 2:
+        return float(values[0]) - 0.5, float(values[0]) + 0.5
+    return float(values[0] - (values[1] - values[0]) / 2), float(values[-1] + (values[-1] - values[-2]) / 2)
+
+
+def _overlay_values(ds: Any, x: str, y: str, color_by: str) -> tuple[np.ndarray, np.ndarray]:
+    """The values drawn over the regimes (rows along y) and where they are defined."""
+    from rocksweep.regimes import REGIMES
+
+    if color_by not in COLOR_BY:
+        raise ValueError(f"`color_by` must be one of {', '.join(COLOR_BY)} (got {color_by!r})")
+    if color_by not in ds:
+        raise ValueError(f"the atlas has no `{color_by}` to colour by")
+    values = ds[color_by].transpose(y, x).values.astype(np.float64)
+    if color_by == "period":
+        regime = ds["regime"].transpose(y, x).values
+        keys = list(PERIOD_COLOURS)
+        index = np.full(values.shape, keys.index("longer period"), dtype=np.float64)
+        for key in keys[:-1]:
+            index[values == int(key[1:])] = keys.index(key)
+        return index, (regime == REGIMES["periodic"]) & (values > 0)
+    return values, np.isfinite(values)
+
+
+def _value_scale(ds: Any, color_by: str) -> Any:
+    """(cmap, norm) of the ``color_by`` values over the whole atlas (one scale for every panel)."""
+    from matplotlib.colors import ListedColormap, Normalize, TwoSlopeNorm
+
+    if color_by == "regime":
+        return None
+    if color_by == "period":
+        return ListedColormap(list(PERIOD_COLOURS.values())), Normalize(-0.5, len(PERIOD_COLOURS) - 0.5)
+    values = np.asarray(ds[color_by].values, dtype=np.float64)
+    finite = values[np.isfinite(values)]
+    low, high = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    if color_by == "lyapunov":
+        import matplotlib
+
+        if low < 0.0 < high:
+            return matplotlib.colormaps["RdBu_r"], TwoSlopeNorm(0.0, low, high)
+        return matplotlib.colormaps["RdBu_r"], Normalize(min(low, -abs(high)), max(high, abs(low)))
+    import matplotlib
+
+    # friction coefficients of real contacts lie below about 1: beyond it the colour saturates,
+    # so that one cell near lift-off (|F|/N without bound) does not flatten the rest of the map
+    return matplotlib.colormaps["viridis"], Normalize(0.0, min(high, MU_SCALE_MAX) if high > 0.0 else 1.0)
+
+
+def _value_key(figure: Any, axes: Any, color_by: str, scale: Any, ds: Any) -> list[Any]:
+    """A colour bar for a continuous value; legend patches for the periods present."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.patches import Patch
+
+    from rocksweep.vocabulary import axis_label
+
+    if color_by == "period":
+        periods = np.asarray(ds["period"].values)
+        present = [k for k in PERIOD_COLOURS if k != "longer period" and (periods == int(k[1:])).any()]
+        longer = (periods > 0) & ~np.isin(periods, [int(k[1:]) for k in PERIOD_COLOURS if k != "longer period"])
+        if longer.any():
+            present.append("longer period")
+        return [Patch(facecolor=PERIOD_COLOURS[k], edgecolor="#777777",
+                      label=f"periodic, {k}" if k != "longer period" else "periodic, longer period") for k in present]
+    cmap, norm = scale
+    values = np.asarray(ds[color_by].values, dtype=np.float64)
+    beyond = bool((values[np.isfinite(values)] > norm.vmax).any())
+    bar = figure.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes, location="bottom", shrink=0.6,
+                          aspect=40, pad=0.02, extend="max" if beyond else "neither")
+    bar.set_label(axis_label(color_by))
+    return []
 
 
 def _psi(ds: Any) -> float:
@@ -136,39 +238,50 @@ def _scalar_note(ds: Any, skip: Sequence[str]) -> str:
     return ", ".join(parts)
 
 
-def regime_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = None) -> Path:
-    """One regime map of the 2-D atlas ``ds`` (x and y are two of its axes); writes a PNG."""
-    figure = _figure(7.5, 5.0)
+def _coloured_by(color_by: str) -> str:
+    return "" if color_by == "regime" else f"\ncoloured by {color_by} where it is defined, elsewhere by regime"
+
+
+def regime_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = None, color_by: str = "regime",
+               dpi: float = 150.0) -> Path:
+    """One regime map of the 2-D atlas ``ds`` (x and y are two of its axes), coloured by
+    ``color_by`` (COLOR_BY); writes the figure."""
+    figure = _figure(7.5, 5.0 if color_by in ("regime", "period") else 5.6)
     ax = figure.subplots()
-    present = _draw_map(ax, ds, x, y)
-    ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y))}",
-                 fontsize="small")
-    _legend(figure, present)
-    return _save(figure, out)
+    scale = _value_scale(ds, color_by)
+    present = _draw_map(ax, ds, x, y, color_by, scale)
+    ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y))}"
+                          f"{_coloured_by(color_by)}", fontsize="small")
+    extra = _value_key(figure, ax, color_by, scale, ds) if color_by != "regime" else []
+    _legend(figure, present, extra=extra)
+    return _save(figure, out, dpi)
 
 
-def regime_maps(ds: Any, x: str, y: str, by: str, out: str | Path, columns: int = 3) -> Path:
-    """One regime map over (x, y) per value of the axis ``by``; writes a PNG."""
+def regime_maps(ds: Any, x: str, y: str, by: str, out: str | Path, columns: int = 3, color_by: str = "regime",
+                dpi: float = 150.0) -> Path:
+    """One regime map over (x, y) per value of the axis ``by``; writes the figure."""
     values = ds[by].values
     rows = int(np.ceil(values.size / columns))
     ncols = min(columns, values.size)
-    figure = _figure(3.6 * ncols + 1.6, 3.0 * rows + 0.4)
+    figure = _figure(3.6 * ncols + 1.6, 3.0 * rows + 0.4 + (0.6 if color_by in ("lyapunov", "mu_required") else 0))
     axes = np.atleast_1d(figure.subplots(rows, ncols, squeeze=False)).ravel()
+    scale = _value_scale(ds, color_by)
     present: set[int] = set()
     for ax, value in zip(axes, values):
-        present.update(int(c) for c in _draw_map(ax, ds.sel({by: value}), x, y))
+        present.update(int(c) for c in _draw_map(ax, ds.sel({by: value}), x, y, color_by, scale))
         ax.set_title(f"{by} = {value:.6g}", fontsize="small")
     for ax in axes[values.size:]:
         ax.set_visible(False)
-    figure.suptitle(f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y, by))}",
-                    fontsize="small")
-    _legend(figure, sorted(present))
-    return _save(figure, out)
+    figure.suptitle(f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y, by))}"
+                    f"{_coloured_by(color_by)}", fontsize="small")
+    extra = _value_key(figure, list(axes[:values.size]), color_by, scale, ds) if color_by != "regime" else []
+    _legend(figure, sorted(present), extra=extra)
+    return _save(figure, out, dpi)
 
 
 OUTCOME_COLOURS: dict[str, str] = {
-    "not_computed": "#dddddd",
-    "rest": "#f2f2f2",
+    "not_computed": REGIME_COLOURS["not_computed"],
+    "rest": REGIME_COLOURS["rest"],
     "periodic": "#2166ac",
     "quasi_periodic": "#4dac26",
     "chaotic": "#d7301f",
@@ -296,15 +409,20 @@ PLOT_KINDS = ("regimes", "outcomes", "spectrum")
 
 
 def plot_atlas(path: str | Path, out: str | Path | None = None, x: str | None = None, y: str | None = None,
-               by: str | None = None, kind: str = "regimes") -> Path:
+               by: str | None = None, kind: str = "regimes", color_by: str = "regime", dpi: float = 150.0) -> Path:
     """Draw the atlas at ``path``: a bifurcation diagram (1 axis), a regime map (2 axes), or one map
     per value of ``by`` (3 axes; the third by default). ``kind="outcomes"`` splits overturned and
     invalid cells by how they ended (2 axes); ``kind="spectrum"`` draws the overturning spectrum
-    (2 axes, one of them A_h, or ``y``). ``out`` defaults to the atlas path with .png."""
+    (2 axes, one of them A_h, or ``y``). ``color_by`` (COLOR_BY) colours a regimes map by a stored
+    value. ``out`` defaults to the atlas path with .png; its extension sets the format."""
     from rocksweep.atlas import open_atlas
 
     if kind not in PLOT_KINDS:
         raise ValueError(f"`kind` must be one of {PLOT_KINDS} (got {kind!r})")
+    if color_by not in COLOR_BY:
+        raise ValueError(f"`color_by` must be one of {', '.join(COLOR_BY)} (got {color_by!r})")
+    if color_by != "regime" and kind != "regimes":
+        raise ValueError(f"`color_by` colours a regimes map; `kind` {kind!r} has its own colours")
     out = Path(out) if out is not None else Path(path).with_suffix(".png")
     ds = open_atlas(path)
     try:
@@ -319,35 +437,41 @@ def plot_atlas(path: str | Path, out: str | Path | None = None, x: str | None = 
             if along is None:
                 raise ValueError(f"an overturning spectrum runs along an amplitude: give --y (axes of {path}: "
                                  f"{', '.join(axes)})")
-            return spectrum_figure(ds, out, along=along)
+            return _save(spectrum_figure(ds, None, along=along), out, dpi)
         if kind == "outcomes":
             rest = [a for a in axes if a not in (x, y)]
             x = x or rest.pop(0)
             y = y or rest.pop(0)
-            return outcome_map(ds, x, y, out)
+            return _save(outcome_map(ds, x, y, None), out, dpi)
         if len(axes) == 1:
+            if color_by != "regime":
+                raise ValueError("`color_by` colours a map of two or three axes; this atlas has one")
             if STROBE_VARIABLE in ds:
-                return bifurcation_diagram(ds, axes[0], out)
-            return regime_strip(ds, axes[0], out)
+                return _save(bifurcation_diagram(ds, axes[0], None), out, dpi)
+            return _save(regime_strip(ds, axes[0], None), out, dpi)
         rest = [a for a in axes if a not in (x, y, by)]
         x = x or rest.pop(0)
         y = y or rest.pop(0)
         if len(axes) == 2:
-            return regime_map(ds, x, y, out)
+            return regime_map(ds, x, y, out, color_by=color_by, dpi=dpi)
         by = by or rest.pop(0)
         if rest:
             raise ValueError(f"{path} has {len(axes)} axes ({', '.join(axes)}); plot draws at most three")
-        return regime_maps(ds, x, y, by, out)
+        return regime_maps(ds, x, y, by, out, color_by=color_by, dpi=dpi)
     finally:
         ds.close()
 
 
-def _save(figure: Any, out: str | Path) -> Path:
+def _save(figure: Any, out: str | Path | None, dpi: float = 150.0) -> Any:
+    """Write ``figure`` to ``out`` (format from the extension) and return the path; with ``out``
+    None return the figure itself, for a caller that saves it with its own settings."""
+    if out is None:
+        return figure
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out)
+    figure.savefig(out, dpi=dpi)
     return out
 
 
-__all__ = ["OUTCOME_COLOURS", "PLOT_KINDS", "REGIME_COLOURS", "bifurcation_diagram", "outcome_map", "plot_atlas",
+__all__ = ["COLOR_BY", "OUTCOME_COLOURS", "PERIOD_COLOURS", "PLOT_KINDS", "REGIME_COLOURS", "bifurcation_diagram", "outcome_map", "plot_atlas",
            "regime_map", "regime_maps", "regime_strip", "spectrum_figure"]

@@ -87,3 +87,110 @@ def test_importing_rocksweep_does_not_import_matplotlib():
 
     code = "import sys, rocksweep.plot_maps, rocksweep.cli_sweep, rocksweep.sweep; print('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
+
+
+def _distance(a, b):
+    ha, hb = a.lstrip("#"), b.lstrip("#")
+    return sum((int(ha[i:i + 2], 16) - int(hb[i:i + 2], 16)) ** 2 for i in (0, 2, 4)) ** 0.5 / 255
+
+
+def test_every_regime_code_has_its_own_colour():
+    from rocksweep.plot_maps import PERIOD_COLOURS
+
+    assert set(REGIME_COLOURS) == set(REGIMES)
+    names = list(REGIME_COLOURS)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            assert _distance(REGIME_COLOURS[a], REGIME_COLOURS[b]) > 0.2, (a, b)
+        assert _distance(REGIME_COLOURS[a], "#ffffff") > 0.15, a   # white is the background, not a regime
+    for period, colour in PERIOD_COLOURS.items():   # a period never looks like another regime
+        for name in names:
+            if name != "periodic":
+                assert _distance(colour, REGIME_COLOURS[name]) > 0.15, (period, name)
+
+
+VALUED = {"regime": ("int8", "1", "regime"), "period": ("int16", "1", "period"),
+          "lyapunov": ("float64", "1", "exponent"), "mu_required": ("float64", "1", "friction needed")}
+
+
+def make_valued_atlas(path):
+    """A 3 x 2 atlas: periodic cells of periods 1 and 3, one chaotic cell, one at rest (exponent -inf)."""
+    job = parse_job(HEAD % ("", 0) + "A_h = [1.0, 2.0, 3.0]\nA_v = [0.0, 1.0]\n")
+    regime = {(0, 0): "rest", (0, 1): "periodic", (1, 0): "periodic", (1, 1): "periodic",
+              (2, 0): "chaotic", (2, 1): "periodic"}
+    period = {(0, 1): 1, (1, 0): 1, (1, 1): 3, (2, 1): 3}
+    with AtlasWriter.open(path, job, VALUED) as writer:
+        blocks = []
+        for lead, cols in writer.todo_chunks(chunk_size=1000):
+            keys = [(lead[0], int(c)) for c in cols]
+            blocks.append(CellResults(lead=lead, cols=cols, columns={
+                "regime": np.array([REGIMES[regime[k]] for k in keys], dtype="i1"),
+                "period": np.array([period.get(k, 0) for k in keys], dtype="i2"),
+                "lyapunov": np.array([-np.inf if regime[k] == "rest" else (0.4 if regime[k] == "chaotic" else -0.3)
+                                      for k in keys]),
+                "mu_required": np.array([0.2 + 0.1 * k[0] for k in keys]),
+                "cpu_seconds": np.zeros(cols.size)}, status=["ok"] * cols.size))
+        writer.write(blocks)
+    return path
+
+
+def test_color_by_period_colours_periodic_cells_by_period_and_the_rest_by_regime(tmp_path):
+    from rocksweep.atlas import open_atlas
+    from rocksweep.plot_maps import PERIOD_COLOURS, _overlay_values
+
+    atlas = make_valued_atlas(tmp_path / "v.nc")
+    ds = open_atlas(atlas)
+    try:
+        index, covered = _overlay_values(ds, "A_h", "A_v", "period")
+        assert covered.tolist() == [[False, True, False], [True, True, True]]   # rows along A_v
+        keys = list(PERIOD_COLOURS)
+        assert index[1, 1] == keys.index("P3") and index[0, 1] == keys.index("P1")
+        values, defined = _overlay_values(ds, "A_h", "A_v", "lyapunov")
+        assert not defined[0, 0] and defined.sum() == 5            # rest's -inf shows its regime
+    finally:
+        ds.close()
+    seen = colours_in(plot_atlas(atlas, out=tmp_path / "p.png", color_by="period"))
+    hexes = {tuple(int(c.lstrip("#")[i:i + 2], 16) for i in (0, 2, 4)) for c in (PERIOD_COLOURS["P1"], PERIOD_COLOURS["P3"])}
+    assert hexes <= seen and rgb("chaotic") in seen and rgb("rest") in seen and rgb("periodic") not in seen
+
+
+@pytest.mark.parametrize("color_by", ["lyapunov", "mu_required"])
+def test_color_by_a_value_draws_a_scale(color_by, tmp_path):
+    atlas = make_valued_atlas(tmp_path / "v.nc")
+    regime_only = colours_in(plot_atlas(atlas, out=tmp_path / "r.png"))
+    valued = colours_in(plot_atlas(atlas, out=tmp_path / f"{color_by}.png", color_by=color_by))
+    if color_by == "lyapunov":
+        assert rgb("rest") in valued                # -inf at rest: the regime shows there
+    else:
+        assert rgb("periodic") not in valued and rgb("chaotic") not in valued   # defined on every cell
+    assert len(valued - regime_only) > 50           # the colour scale and its bar
+
+
+def test_dpi_and_vector_formats(tmp_path):
+    import matplotlib.image
+
+    atlas = make_valued_atlas(tmp_path / "v.nc")
+    small = matplotlib.image.imread(plot_atlas(atlas, out=tmp_path / "a.png", dpi=50))
+    large = matplotlib.image.imread(plot_atlas(atlas, out=tmp_path / "b.png", dpi=100))
+    assert large.shape[1] == pytest.approx(2 * small.shape[1], abs=2)
+    assert plot_atlas(atlas, out=tmp_path / "m.pdf").read_bytes()[:4] == b"%PDF"
+    assert b"<svg" in plot_atlas(atlas, out=tmp_path / "m.svg", color_by="period").read_bytes()[:2000]
+
+
+def test_axes_are_labelled_with_their_definition(tmp_path):
+    from rocksweep.atlas import open_atlas
+    from rocksweep.plot_maps import _label
+
+    ds = open_atlas(make_valued_atlas(tmp_path / "v.nc"))
+    try:
+        assert _label(ds, "A_h") == r"$A_h = a_h / (\psi g)$" and _label(ds, "A_v") == r"$A_v = a_v / (\psi g)$"
+    finally:
+        ds.close()
+
+
+def test_color_by_is_refused_where_it_has_no_meaning(tmp_path):
+    atlas = make_valued_atlas(tmp_path / "v.nc")
+    with pytest.raises(ValueError, match="`color_by` must be one of"):
+        plot_atlas(atlas, color_by="zero_one")
+    with pytest.raises(ValueError, match="`color_by` colours a regimes map"):
+        plot_atlas(atlas, color_by="period", kind="outcomes")
