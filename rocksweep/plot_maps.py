@@ -380,7 +380,8 @@ def bifurcation_diagram(ds: Any, param: str, out: str | Path, variable: str = ST
         if finite.any():
             ax.plot(xs[finite], ys[finite], ".", markersize=1.5, markeredgewidth=0, linestyle="none", color=REGIME_COLOURS[REGIME_NAMES[int(code)]],
                     alpha=0.8, rasterized=True)
-    ax.set_ylabel("Theta at strobe times" if variable == STROBE_VARIABLE else variable)
+    ax.set_ylabel(r"$\Theta = \theta/\psi$ at the strobe times $\tau_k = (2\pi k - \Phi_h)/\Omega$"
+                  if variable == STROBE_VARIABLE else variable)
     ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'bifurcation')}: {_scalar_note(ds, (param,))}",
                  fontsize="small")
     cmap, norm = _regime_cmap()

@@ -266,7 +266,7 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
             print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
         if "e1" not in figure.name:   # e = 1 has no periodic cells
             raw = _raw_png(figure, quick).with_name(f"{figure.name}_periods.png")
-            period_map(_atlas_path(figure, quick), raw)
+            _run(["rocksweep", "plot", str(_atlas_path(figure, quick)), "--color_by", "period", "--out", str(raw)])
             target = figure.png(quick).with_name(f"{figure.name}_periods.png")
             size = shrink(ROOT / raw, ROOT / target, MAP_WIDTH_PX)
             print(f"  -> {target} ({size / 1024:.0f} kB)", flush=True)
@@ -694,54 +694,6 @@ def reading_map(path: Path, out: Path) -> None:
         x, y = ds["regime"].dims
         (ROOT / out).parent.mkdir(parents=True, exist_ok=True)
         outcome_map(ds, x, y, ROOT / out)
-    finally:
-        ds.close()
-
-
-PERIOD_COLOURS = {"P1": "#2166ac", "P2": "#67a9cf", "P3": "#1b7837", "P4": "#d1e5f0", "P5": "#a6dba0",
-                  "P6": "#e08214", "P8": "#fee0b6", "other period": "#8c510a", "chaotic": "#d7301f",
-                  "other": "#bbbbbb", "rest": "#f7f7f7"}
-
-
-def period_map(path: Path, out: Path) -> None:
-    """The periodic cells of an atlas coloured by their period (other regimes grey, chaos red)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
-
-    from rocksweep.atlas import open_atlas
-
-    ds = open_atlas(ROOT / path)
-    try:
-        names = reading(ds)
-        period = ds["period"].values
-        keys = list(PERIOD_COLOURS)
-        label = np.full(names.shape, "other", dtype=object)
-        label[names == "rest"] = "rest"
-        label[names == "chaotic"] = "chaotic"
-        periodic = names == "periodic"
-        label[periodic] = "other period"
-        for p in (1, 2, 3, 4, 5, 6, 8):
-            label[periodic & (period == p)] = f"P{p}"
-        x, y = ds["regime"].dims
-        codes = np.vectorize(keys.index)(label).T
-        fig, ax = plt.subplots(figsize=(8.6, 5.0))
-        ax.pcolormesh(ds[x].values, ds[y].values, codes, cmap=ListedColormap(list(PERIOD_COLOURS.values())),
-                      vmin=-0.5, vmax=len(keys) - 0.5, shading="nearest")
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
-        present = [k for k in keys if (label == k).any()]
-        ax.legend(handles=[Patch(facecolor=PERIOD_COLOURS[k], edgecolor="#777777", label=k) for k in present],
-                  fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        ax.set_title(f"{ds.attrs.get('rocksweep_job_name', path.stem)}: period of the periodic cells "
-                     "(forcing cycles); other: overturned, lifted off, undecided, quasi-periodic", fontsize="small")
-        fig.tight_layout()
-        (ROOT / out).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(ROOT / out, dpi=90)
-        plt.close(fig)
     finally:
         ds.close()
 
