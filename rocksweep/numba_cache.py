@@ -41,7 +41,13 @@ def kernel_cache_dir() -> str:
 
 
 def kernel_is_compiled() -> bool:
-    """Whether the cell integrator is already in the cache folder (else its first call compiles it,
-    which takes seconds: the command line says so before it starts)."""
+    """Whether the cell integrator of this installation is already in the cache folder (else its
+    first call compiles it, which takes seconds: the command line says so before it starts).
+
+    numba keeps each source folder's functions in a subfolder named after the folder and the sha1
+    of its absolute path (``numba.core.caching._CacheLocator.get_suitable_cache_subpath``), so a
+    checkout elsewhere with the same sources does not count."""
     folder = Path(os.environ.get("NUMBA_CACHE_DIR") or kernel_cache_dir())
-    return folder.is_dir() and any(folder.rglob("kernel.simulate_cell-*.nbc"))
+    here = str(Path(__file__).resolve().parent)
+    sub = folder / f"{Path(here).name}_{hashlib.sha1(here.encode()).hexdigest()}"
+    return sub.is_dir() and any(sub.glob("kernel.simulate_cell-*.nbi"))

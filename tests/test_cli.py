@@ -140,3 +140,30 @@ def test_cell_psi_defaults_to_the_paper_block(psi, capsys):
     main(args)
     out = json.loads(capsys.readouterr().out)
     assert out["parameters"]["psi"] == pytest.approx(math.atan(0.25) if psi is None else psi)
+
+
+def test_compile_notice_when_the_kernel_is_not_cached(tmp_path):
+    """A cache folder without this installation's kernel: the notice is due (numba keys its files by
+    the source folder's path, so another checkout's kernel does not count)."""
+    import os
+    import subprocess
+    import sys
+
+    other = tmp_path / "cache" / "rocksweep_0123456789abcdef0123456789abcdef01234567"
+    other.mkdir(parents=True)
+    (other / "kernel.simulate_cell-224.py311.nbi").write_bytes(b"")
+    code = "from rocksweep.numba_cache import kernel_is_compiled; print(kernel_is_compiled())"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert done.stdout.strip() == "False", done.stderr
+    import hashlib
+    from pathlib import Path
+
+    import rocksweep
+
+    here = str(Path(rocksweep.__file__).resolve().parent)
+    mine = tmp_path / "cache" / f"rocksweep_{hashlib.sha1(here.encode()).hexdigest()}"
+    mine.mkdir()
+    (mine / "kernel.simulate_cell-224.py311.nbi").write_bytes(b"")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert done.stdout.strip() == "True", done.stderr
