@@ -167,3 +167,14 @@ def test_compile_notice_when_the_kernel_is_not_cached(tmp_path):
     (mine / "kernel.simulate_cell-224.py311.nbi").write_bytes(b"")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert done.stdout.strip() == "True", done.stderr
+
+
+@pytest.mark.parametrize("flags, named", [(["--step", "0"], "`--step`"), (["--step", "0.5", "--e", "2"], "`--e`"),
+                                          (["--step", "0.5", "--rtol", "2"], "`--rtol`")])
+def test_bifurcation_errors_name_its_flags(flags, named, tmp_path, capsys):
+    argv = ["bifurcation", "--param", "A_v", "--start", "0", "--stop", "1", "--A_h", "3",
+            "--out", str(tmp_path / "x.nc"), *flags]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert named in err and "grid." not in err and "parameters." not in err and "settings." not in err
+    assert not (tmp_path / "x.nc").exists()
