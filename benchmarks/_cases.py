@@ -1,6 +1,6 @@
 """The cells the benchmarks measure, shared by ``work_precision.py`` and ``kernel_throughput.py``.
 
-Every quantity is normalised as in PHYSICS.md §1: Theta = theta/psi, tau = p t, Omega = omega/p,
+Every quantity is normalised as in docs/model.md §1: Theta = theta/psi, tau = p t, Omega = omega/p,
 accelerations A psi g; psi = atan(1/4) (the paper's block) throughout. The labels below were
 checked with the kernel's own exponent (``simulate(..., lyapunov=True)``, window tau 200-800);
 ``work_precision.py --check-labels`` prints that evidence again.
@@ -115,7 +115,7 @@ def exact_free_rocking(case: Case, horizon: float) -> tuple[float, float, list[f
 
     From rest at Theta0 > 0 the block first falls to Theta = 0 at T/4 and then crosses it every T/2;
     with e = 1 the crossing speed is the same each time, |Theta'| = sqrt(2 (cos(psi (1 - Theta0)) -
-    cos(psi))) / psi from the energy integral (PHYSICS.md §8), alternating in sign.
+    cos(psi))) / psi from the energy integral (docs/model.md §8), alternating in sign.
     """
     period = case.extra["period"]
     n_periods = round(horizon / period)

@@ -1,6 +1,6 @@
 """The rocking block through ``scipy.integrate.solve_ivp``: the route a Python user would take.
 
-Written from PHYSICS.md alone, sharing no code with ``rocksweep``'s kernel. Each rocking segment
+Written from docs/model.md alone, sharing no code with ``rocksweep``'s kernel. Each rocking segment
 is one ``solve_ivp`` call on one pivot's smooth equation (§2), ended by a terminal event at
 Theta = 0 (the impact, §3); the restitution law is applied between calls. A block at rest waits
 for the uplift condition (§4), found by ``brentq`` on a grid of the drive; a chattering sequence
@@ -8,7 +8,7 @@ whose post-impact speed falls below ``velocity_floor`` is summed as a geometric 
 rest. At the tightest tolerance scipy accepts this is the benchmarks' reference; at looser ones
 it is a contender.
 
-Normalisation as in PHYSICS.md §1: Theta = theta/psi, tau = p t, accelerations in psi p^2.
+Normalisation as in docs/model.md §1: Theta = theta/psi, tau = p t, accelerations in psi p^2.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Indicators computed from a strobe (Poincare) sequence or a time history (PHYSICS.md §6-7).
+"""Indicators computed from a strobe (Poincare) sequence or a time history (docs/model.md §6-7).
 
 Pure numpy/scipy functions of arrays; no simulation and no regime names (``rocksweep.classify``
 combines them). Each one is calibrated on sequences of known type in ``tests/test_indicators.py``.

@@ -1,4 +1,4 @@
-"""Block geometry, scaling and the model's closed-form limits (PHYSICS.md §1, §3-5, §8).
+"""Block geometry, scaling and the model's closed-form limits (docs/model.md §1, §3-5, §8).
 
 Plain Python: these are the numbers a user (or a job file) gives, checked and turned into the
 normalised parameters the kernel uses.
@@ -50,7 +50,7 @@ def housner_restitution(psi: float) -> float:
 
 def uplift_threshold(psi: float, A_v: float = 0.0) -> float:
     """Smallest A_h that lifts the block from rest: tan(psi)/psi, lowered to (1 - psi A_v) tan(psi)/psi
-    when vertical forcing at the same frequency and phase is present (PHYSICS.md §4)."""
+    when vertical forcing at the same frequency and phase is present (docs/model.md §4)."""
     return (1.0 - psi * A_v) * math.tan(psi) / psi
 
 
@@ -58,7 +58,7 @@ def free_rocking_period(theta0: float, psi: float) -> float:
     """Exact period (in tau) of free undamped rocking (e = 1) from rest at tilt Theta0 (0 < Theta0 < 1).
 
     Four quarter-periods, each the time to fall from Theta0 to 0: the quadrature of
-    dtau = dTheta / sqrt(2 (cos(psi(1 - Theta0)) - cos(psi(1 - Theta))) / psi^2) (PHYSICS.md §8),
+    dtau = dTheta / sqrt(2 (cos(psi(1 - Theta0)) - cos(psi(1 - Theta))) / psi^2) (docs/model.md §8),
     written with the sine product so that nothing cancels near the turning point, and with the
     substitution Theta = Theta0 (1 - u^2) that removes the inverse-square-root singularity.
     """
@@ -80,6 +80,6 @@ def free_rocking_period(theta0: float, psi: float) -> float:
 
 
 def linearized_min_amplitude(Omega: float, e: float, n: int = 1) -> float:
-    """A_min of the linearised model's symmetric (1, n) orbits under horizontal forcing (PHYSICS.md §8)."""
+    """A_min of the linearised model's symmetric (1, n) orbits under horizontal forcing (docs/model.md §8)."""
     t = math.tanh(n * math.pi / (2.0 * Omega))
     return (1.0 + Omega ** 2) * (1.0 - e) * t ** 2 / math.sqrt((1.0 + e) ** 2 + Omega ** 2 * (1.0 - e) ** 2 * t ** 2)

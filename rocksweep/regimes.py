@@ -1,4 +1,4 @@
-"""The one table of regimes (PHYSICS.md §7): codes as stored in atlases, names as users say them.
+"""The one table of regimes (docs/model.md §7): codes as stored in atlases, names as users say them.
 
 The codes are the ``flag_values`` of the atlas variable ``regime`` (int8); 0 marks a cell not yet
 computed, so that a partial atlas says which cells are still to do.

@@ -16,7 +16,7 @@ With ``--quick`` every job runs on a grid 5x coarser per axis with transient 300
 every response cell to tau = 300, and the images go to out/quick/figures/ instead (docs/figures/
 keeps the full runs); use it to check that the pipeline works, not for conclusions.
 
-All quantities are normalised as in PHYSICS.md: Theta = theta/psi, tau = p t, Omega = omega/p,
+All quantities are normalised as in docs/model.md: Theta = theta/psi, tau = p t, Omega = omega/p,
 amplitudes A in units of psi g. Every run is from rest unless a theta0 is given; B/H = 1/4.
 """
 from __future__ import annotations
