@@ -20,7 +20,7 @@ cd "$ROOT"
 JOB=${JOB:-$ROOT/jobs/atlas_ah_av_e0912.toml}
 OUT=${OUT:-$ROOT/out/atlas_ah_av_e0912.nc}
 VENV=${VENV:-$ROOT/.venv}
-RANKS=$(wc -l < "${PBS_NODEFILE:-/dev/null}" || echo 1)
+RANKS=${RANKS:-$(wc -l < "${PBS_NODEFILE:?submit this script with qsub}")}   # one rank per mpiprocs slot
 
 # module load python openmpi     # the site's Python and MPI (names differ between sites)
 source "$VENV/bin/activate"      # see README.md: mpi4py built against the site MPI

@@ -117,3 +117,53 @@ def test_the_mpi_master_never_imports_numba_or_scipy(tmp_path):
                            str(tmp_path / "tiny.nc")], capture_output=True, text=True, timeout=300, env=_env())
     assert done.returncode == 0, done.stderr
     assert "master loaded: False False 12" in done.stdout, done.stdout
+
+
+@pytest.fixture(scope="module")
+def shared_numba_cache():
+    """The recipes' ROCKSWEEP_NUMBA_CACHE: the usual root here, where the kernel is compiled already
+    (a fresh folder would cost a compilation per test run; test_cache_root_is_honoured checks the
+    variable itself)."""
+    import tempfile
+
+    return Path(tempfile.gettempdir())
+
+
+def test_cache_root_is_honoured(tmp_path):
+    code = "import rocksweep.numba_cache as c; print(c.kernel_cache_dir())"
+    env = {**{k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}, "ROCKSWEEP_NUMBA_CACHE": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    folder = Path(done.stdout.strip())
+    assert folder.parent == tmp_path and folder.name.startswith("rocksweep-numba-"), done.stderr
+
+
+@needs_mpi
+@pytest.mark.mpi
+@pytest.mark.slow
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
+def test_recipe_runs_end_to_end_with_a_stand_in_launcher(script, tmp_path, shared_numba_cache):
+    """The whole script, as a scheduler would start it, on the tiny job: `srun` stands in as
+    `mpiexec -n 2`, PBS's node file lists two slots; the atlas is complete and `status` says so."""
+    job = tmp_path / "tiny.toml"
+    job.write_text(TINY)
+    out = tmp_path / "shared" / "tiny.nc"
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "srun").write_text(f"#!/bin/bash\nexec {MPIEXEC} -n 2 \"$@\"\n")
+    (bin_dir / "srun").chmod(0o755)
+    import socket
+
+    nodefile = tmp_path / "nodes"   # MPICH's mpiexec reads it too: this host, two slots
+    nodefile.write_text(f"{socket.gethostname()}\n" * 2)
+    venv = Path(sys.executable).parent.parent
+    env = {**{k: v for k, v in _env().items() if k != "NUMBA_CACHE_DIR"}, "JOB": str(job), "OUT": str(out), "VENV": str(venv),
+           **({"PBS_NODEFILE": str(nodefile)} if script.name == "pbs.sh" else {}),
+           "ROCKSWEEP_NUMBA_CACHE": str(shared_numba_cache), "SLURM_SUBMIT_DIR": str(tmp_path),
+           "PBS_O_WORKDIR": str(tmp_path),
+           "PATH": f"{bin_dir}:{Path(sys.executable).parent}:{os.environ.get('PATH', '')}"}
+    done = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=600, env=env,
+                          cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "done 12 of 12 cells (100.0 %), 0 to do" in done.stdout, done.stdout
+    assert "on 1 worker(s)" in done.stdout
+    assert any(shared_numba_cache.glob("rocksweep-numba-*/*/kernel.simulate_cell-*.nbi"))
