@@ -20,8 +20,9 @@ import numpy as np
 from rocksweep.cell import Response
 from rocksweep.indicators import theta_psd
 
-LAST_CYCLES = 8           # forcing cycles in the close-up of the time history (two periods, if longer)
-MAX_CYCLES = 32
+LAST_CYCLES = 8           # forcing cycles in the close-up of the time history, at least
+LAST_IMPACTS = 6          # ... and enough to hold this many impacts (three rocking cycles) ...
+MAX_CYCLES = 64           # ... up to this many forcing cycles
 VECTOR_FORMATS = (".pdf", ".svg", ".eps")
 
 
@@ -66,6 +67,17 @@ def _ending(response: Response) -> str | None:
     return None
 
 
+def close_up_cycles(impact_times: np.ndarray, t_stop: float, T: float, period: int = 0) -> int:
+    """Forcing cycles in the close-up: at least LAST_CYCLES and two periods of a periodic orbit, and
+    enough for the last LAST_IMPACTS impacts, so that a block rocking slower than it is forced
+    shows whole rocking cycles; at most MAX_CYCLES."""
+    cycles = max(LAST_CYCLES, 2 * period)
+    before = impact_times[impact_times <= t_stop]
+    if before.size >= LAST_IMPACTS:
+        cycles = max(cycles, int(math.ceil((t_stop - before[-LAST_IMPACTS]) / T)) + 1)
+    return int(min(MAX_CYCLES, cycles))
+
+
 def _no_data(ax: Any, text: str, width: int = 36) -> None:
     import textwrap
 
@@ -97,7 +109,7 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
     # (a) the whole run, rasterised (thousands of cycles), with the close-up's span shaded
     t_stop = r.t_final if ending else r.t_end
     period = getattr(classification, "period", 0) or 0
-    cycles = min(MAX_CYCLES, max(LAST_CYCLES, 2 * period))  # two periods of a long-period orbit
+    cycles = close_up_cycles(r.impact_times, t_stop, T, period)
     t_close = max(0.0, t_stop - cycles * T)
     if t.size and finite.any():
         whole.plot(t[finite], theta[finite], lw=0.4, color="k", rasterized=True)

@@ -178,3 +178,17 @@ def test_bifurcation_errors_name_its_flags(flags, named, tmp_path, capsys):
     err = capsys.readouterr().err
     assert named in err and "grid." not in err and "parameters." not in err and "settings." not in err
     assert not (tmp_path / "x.nc").exists()
+
+
+def test_close_up_holds_whole_rocking_cycles():
+    import numpy as np
+
+    from rocksweep.plot import LAST_CYCLES, MAX_CYCLES, close_up_cycles
+
+    T = 0.4
+    fast = np.arange(0.0, 100.0, T / 2)          # two impacts per forcing cycle
+    assert close_up_cycles(fast, 100.0, T) == LAST_CYCLES
+    assert close_up_cycles(fast, 100.0, T, period=8) == 16
+    slow = np.arange(0.0, 100.0, 2.5)           # a rocking cycle of 5 tau: 6 impacts span 15 tau
+    assert close_up_cycles(slow, 100.0, T) == int(np.ceil((100.0 - slow[-6]) / T)) + 1 > 30
+    assert close_up_cycles(np.arange(0.0, 200.0, 20.0), 200.0, T) == MAX_CYCLES
