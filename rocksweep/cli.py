@@ -19,8 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END,
-                                  DEFAULT_TRANSIENT_FRACTION, METHODS, PARAMETERS, REQUIRED, flag,
-                                  parameter_help)
+                                  DEFAULT_TRANSIENT_FRACTION, METHODS, OVERTURN_CRITERIA, PARAMETERS,
+                                  REQUIRED, flag, parameter_help)
 
 DESCRIPTION = ("Regime atlases of a free-standing rigid block rocking under two-dimensional harmonic "
                "excitation. Quantities are nondimensional: Theta = theta/psi, tau = p t, Omega = omega/p, "
@@ -59,6 +59,9 @@ def _add_cell_parser(subparsers) -> None:
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD,
                    help=f"integration method (default: {DEFAULT_METHOD}): "
                         + "; ".join(f"{k}: {v}" for k, v in METHODS.items()))
+    p.add_argument("--overturn_criterion", choices=tuple(OVERTURN_CRITERIA), default="fall",
+                   help="what counts as overturning (default: fall): "
+                        + "; ".join(f"{k}: {v}" for k, v in OVERTURN_CRITERIA.items()))
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                    help=f"relative tolerance of dop853 (default: {DEFAULT_RTOL:g})")
     p.add_argument("--atol", type=float, default=DEFAULT_ATOL,
@@ -114,7 +117,7 @@ def _run_cell(args: argparse.Namespace) -> int:
     # the keywords classify_cell passes, so that the label is rocksweep.classify_cell's
     r = simulate(t_end=settings.t_end, t_eval=t_eval, strobe_from=settings.transient, lyapunov=lyapunov,
                  lyapunov_from=settings.transient, rtol=args.rtol, atol=args.atol, method=args.method,
-                 **kwargs)
+                 overturn_criterion=args.overturn_criterion, **kwargs)
     label = classify(r, settings)
     if args.plot:
         from rocksweep.plot import plot_cell

@@ -121,6 +121,12 @@ METHODS: dict[str, str] = {
 }
 DEFAULT_METHOD = "dop853"
 
+# What counts as overturning (``simulate(overturn_criterion=...)``, docs/model.md §5).
+OVERTURN_CRITERIA: dict[str, str] = {
+    "fall": "the block lies flat, or loses contact past the pivot moving away (the default)",
+    "over_pivot": "the first |Theta| > 1, the centre of mass over the pivot",
+}
+
 # The run of one cell, as ``simulate``, ``rocksweep cell`` and the classifier's defaults set it.
 DEFAULT_T_END = 800.0           # tau: the paper's run
 DEFAULT_TRANSIENT_FRACTION = 0.75   # strobes and exponent over the last quarter (600-800 of 800)
@@ -144,7 +150,7 @@ def parameter_help(name: str) -> str:
     text = f"{p.long_name} [{units}]"
     if p.definition:
         text += f"; {p.definition}"
-    return f"{text} (default: {p.default_text})"
+    return f"{text} (required)" if p.default == REQUIRED else f"{text} (default: {p.default_text})"
 
 
 def axis_label(name: str, units: str | None = None) -> str:

@@ -54,3 +54,9 @@ def test_the_atlas_describes_parameters_in_the_vocabularys_words(tmp_path):
             attrs = h5[name].attrs
             assert attrs["long_name"] == vocabulary.PARAMETERS[name].long_name
             assert attrs["units"] == vocabulary.PARAMETERS[name].units
+
+
+def test_overturn_criteria_are_the_cells():
+    from rocksweep.cell import OVERTURN_CRITERIA
+
+    assert tuple(OVERTURN_CRITERIA) == tuple(vocabulary.OVERTURN_CRITERIA)
