@@ -102,7 +102,7 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
     if ending and not np.isfinite(r.strobe_theta).any():
         return _ended_early(r, path, transient, classification, ending, dpi)
     figure = _figure(12.0, 7.0)
-    grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.5])
+    grid = figure.add_gridspec(2, 3, height_ratios=[0.85, 1.5])
     whole = figure.add_subplot(grid[0, :])
     close, spectrum, poincare = (figure.add_subplot(grid[1, k]) for k in range(3))
 
