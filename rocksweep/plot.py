@@ -23,6 +23,7 @@ from rocksweep.indicators import theta_psd
 LAST_CYCLES = 8           # forcing cycles in the close-up of the time history, at least
 LAST_IMPACTS = 6          # ... and enough to hold this many impacts (three rocking cycles) ...
 MAX_CYCLES = 64           # ... up to this many forcing cycles
+CONVERGED_FRACTION = 1e-3   # strobe points within this fraction of the motion's range: drawn in its frame
 VECTOR_FORMATS = (".pdf", ".svg", ".eps")
 
 
@@ -65,6 +66,24 @@ def _ending(response: Response) -> str | None:
             return "left the model at once: A_v psi >= 1 (the base falls faster than gravity)"
         return f"left the model at tau = {response.t_final:.4g}: the normal force reached 0 (lift-off)"
     return None
+
+
+def phase_frame(x: np.ndarray, y: np.ndarray, theta: np.ndarray, dtheta: np.ndarray
+                ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """Axis limits for a Poincare map whose points coincide to a tiny fraction of the motion (a
+    periodic orbit: 500 strobes on n points): the range of the window's (Theta, Theta') with a
+    margin. None when the points spread (let matplotlib fit them) or the motion is unknown."""
+    theta, dtheta = theta[np.isfinite(theta)], dtheta[np.isfinite(dtheta)]
+    if theta.size < 2 or dtheta.size < 2:
+        return None
+    limits = []
+    for points, motion in ((x, theta), (y, dtheta)):
+        span = float(np.ptp(motion))
+        if span == 0.0 or np.ptp(points) > CONVERGED_FRACTION * span:
+            return None
+        margin = 0.08 * span
+        limits.append((float(min(motion.min(), points.min())) - margin, float(max(motion.max(), points.max())) + margin))
+    return limits[0], limits[1]
 
 
 def close_up_cycles(impact_times: np.ndarray, t_stop: float, T: float, period: int = 0) -> int:
@@ -178,11 +197,18 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
         _no_data(poincare, f"no strobe point after $\\tau$ = {transient:g}" + (f": {ending}" if ending else ""))
     poincare.set_xlabel(r"$\Theta$")
     poincare.set_ylabel(r"$\Theta' = d\Theta / d\tau$")
-    poincare.set_title(f"(d) Poincaré map, {int(points.sum())} points", fontsize="medium", loc="left")
+    on = f" on {period}" if period else ""   # a periodic orbit's strobes fall on `period` points
+    poincare.set_title(f"(d) Poincaré map, {int(points.sum())} points{on}", fontsize="medium", loc="left")
     if points.any():
         from matplotlib.ticker import MaxNLocator
 
         poincare.xaxis.set_major_locator(MaxNLocator(5))
+        poincare.ticklabel_format(useOffset=False)
+        frame = phase_frame(r.strobe_theta[points], r.strobe_dtheta[points], theta[window],
+                            r.dtheta[window] if r.dtheta.size == theta.size else np.empty(0))
+        if frame is not None:   # a converged orbit: its points in the frame of the motion, not a zoom on 1e-12
+            poincare.set_xlim(*frame[0])
+            poincare.set_ylim(*frame[1])
 
     figure.suptitle(cell_title(r, classification), fontsize="medium")
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -192,3 +192,16 @@ def test_close_up_holds_whole_rocking_cycles():
     slow = np.arange(0.0, 100.0, 2.5)           # a rocking cycle of 5 tau: 6 impacts span 15 tau
     assert close_up_cycles(slow, 100.0, T) == int(np.ceil((100.0 - slow[-6]) / T)) + 1 > 30
     assert close_up_cycles(np.arange(0.0, 200.0, 20.0), 200.0, T) == MAX_CYCLES
+
+
+def test_a_converged_poincare_map_is_drawn_in_the_frame_of_the_motion():
+    import numpy as np
+
+    from rocksweep.plot import phase_frame
+
+    t = np.linspace(0.0, 10.0, 1001)
+    theta, dtheta = 0.02 * np.sin(5 * t), 0.1 * np.cos(5 * t)
+    converged = phase_frame(np.full(500, 0.0005) + 1e-12 * np.arange(500), np.full(500, 0.0326), theta, dtheta)
+    (x0, x1), (y0, y1) = converged
+    assert x0 < -0.02 < 0.02 < x1 and y0 < -0.1 < 0.1 < y1
+    assert phase_frame(theta[::2], dtheta[::2], theta, dtheta) is None   # a spread map is fitted as drawn
