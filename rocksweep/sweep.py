@@ -525,5 +525,5 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
                     f"{summary.cells_left} left; run the same command again to resume")
     if failed_total:
         bar.message(f"{atlas.path}: {failed_total} cell(s) failed in all (messages in the `status` variable); "
-                    "`rocksweep run JOB --retry-failed` computes them again")
+                    "`rocksweep run JOB --retry_failed` computes them again")
     return summary
