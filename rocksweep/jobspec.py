@@ -499,7 +499,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
         source=source)
 
 
-DEFAULT_JOB = "small.toml"   # package data: rocksweep/jobs/small.toml (jobs/small.toml links to it)
+DEFAULT_JOB = "small.toml"   # package data: rocksweep/jobs/small.toml (jobs/small.toml, a copy, is tested equal)
 
 
 def default_job_text() -> str:
