@@ -121,12 +121,12 @@ def _option_blocks(help_text: str) -> list[str]:
     return [b for b in blocks if b.startswith("-")]
 
 
-@pytest.mark.parametrize("command", ["cell", "run", "plot", "bifurcation", "status"])
+@pytest.mark.parametrize("command", ["cell", "run", "verify", "plot", "bifurcation", "status"])
 def test_every_option_states_its_default(command, capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args([command, "--help"])
     blocks = [b for b in _option_blocks(capsys.readouterr().out) if not b.startswith("-h, --help")]
-    assert blocks or command == "status", command
+    assert blocks or command in ("status", "verify"), command
     for block in blocks:
         assert "default" in block or "required" in block, block
     for block in blocks:  # one spelling: no hyphen inside a flag's name
