@@ -105,7 +105,7 @@ def _run_cell(args: argparse.Namespace) -> int:
         raise ValueError(f"`--samples` must be >= 0 (got {samples})")
     t_eval = np.linspace(0.0, t_end, samples) if samples > 0 else None
 
-    from rocksweep.classify import ClassifySettings, classify
+    from rocksweep.classify import ClassifySettings, classify_cell
 
     lyapunov = not args.no_lyapunov
     # the settings an atlas cell with this transient and window gets: the same label as the atlas
@@ -114,11 +114,12 @@ def _run_cell(args: argparse.Namespace) -> int:
     from rocksweep.cell import simulate  # the kernel (numba) only where a cell is simulated
 
     kwargs = {name: getattr(args, name) for name in PARAMETERS if getattr(args, name) is not None}
-    # the keywords classify_cell passes, so that the label is rocksweep.classify_cell's
+    kwargs.update(rtol=args.rtol, atol=args.atol, method=args.method, overturn_criterion=args.overturn_criterion)
+    # the label is the atlas's: rocksweep.classify_cell with the atlas's settings (its early stop
+    # included); the response drawn and printed is the whole run, the full protocol's trajectory
+    label = classify_cell(settings, **kwargs)
     r = simulate(t_end=settings.t_end, t_eval=t_eval, strobe_from=settings.transient, lyapunov=lyapunov,
-                 lyapunov_from=settings.transient, rtol=args.rtol, atol=args.atol, method=args.method,
-                 overturn_criterion=args.overturn_criterion, **kwargs)
-    label = classify(r, settings)
+                 lyapunov_from=settings.transient, **kwargs)
     if args.plot:
         from rocksweep.plot import plot_cell
 
@@ -136,15 +137,17 @@ def _run_cell(args: argparse.Namespace) -> int:
 
 
 def classification_dict(label) -> dict:
-    """The regime and what it rests on, as the atlas stores them (JSON types; NaN as None)."""
+    """The regime, period and mode at the top level, and under ``classification`` the cell's atlas
+    record (every RECORD_FIELDS value, the exponent the label rests on included), with the mode
+    and the reason (JSON types; NaN as None)."""
     def plain(value):
         value = value.item() if hasattr(value, "item") else value
         return None if isinstance(value, float) and not math.isfinite(value) else value
 
-    return {"regime": label.regime, "regime_code": int(label.code), "regime_reason": label.reason,
-            "period": int(label.period), "impacts_per_period": int(label.impacts_per_period),
-            "mode": label.mode, "zero_one_K": plain(float(label.zero_one_K)),
-            "repeat_distance": plain(float(label.repeat_distance))}
+    record = {name: plain(value) for name, value in label.as_record().items()}
+    record.update(regime_name=label.regime, mode=label.mode, reason=label.reason, status=label.status)
+    return {"regime": label.regime, "period": int(label.period), "impacts_per_period": int(label.impacts_per_period),
+            "mode": label.mode, "zero_one_K": plain(float(label.zero_one_K)), "classification": record}
 
 
 def regime_text(label) -> str:
@@ -168,6 +171,9 @@ def summary(r, transient: float, label=None) -> str:
     ]
     if label is not None:
         lines.append(f"regime {regime_text(label)}  (window tau {transient:g}-{r.t_end:g}: {label.reason})")
+        if math.isfinite(label.lyapunov) or label.lyapunov == -math.inf:
+            lines.append(f"exponent of the label {label.lyapunov:.4g} +- {label.lyapunov_stderr:.2g} per tau"
+                         + (f"  ({label.status})" if label.status.startswith("stopped early") else ""))
     lines.append(f"state at the end {r.state}  ({r.status}, tau = {r.t_final:g})")
     lines.append(f"impacts {r.n_impacts} in all, {window.size} after tau = {transient:g};  "
                  f"max |Theta| = {r.max_abs_theta:.6g}")
@@ -182,7 +188,7 @@ def summary(r, transient: float, label=None) -> str:
     if r.n_rest:
         lines.append(f"came to rest {r.n_rest} times, {r.time_at_rest:g} tau at rest")
     if not math.isnan(r.lyapunov):
-        lines.append(f"largest Lyapunov exponent {r.lyapunov:.4g} +- {r.lyapunov_stderr:.2g} per tau"
+        lines.append(f"largest Lyapunov exponent of the whole run {r.lyapunov:.4g} +- {r.lyapunov_stderr:.2g} per tau"
                      f" ({r.lyapunov_per_period:.4g} per forcing period), window {r.lyapunov_from:g}-{r.t_end:g}")
     if label is not None and not math.isnan(label.zero_one_K):
         lines.append(f"0-1 test K = {label.zero_one_K:.3g} on the strobe Theta^2")

@@ -52,8 +52,11 @@ def cell_title(response: Response, classification: Any = None) -> str:
             label += f", period {classification.period}"
             if classification.mode:
                 label += f", mode {classification.mode}"
-    if math.isfinite(response.lyapunov):
-        label += f";  $\\lambda$ = {response.lyapunov:.3g} $\\pm$ {response.lyapunov_stderr:.2g} per $\\tau$"
+    # the label's exponent (the atlas's: exact Floquet for an early-stopped periodic cell)
+    lam, err = ((classification.lyapunov, classification.lyapunov_stderr) if classification is not None
+                else (response.lyapunov, response.lyapunov_stderr))
+    if math.isfinite(lam):
+        label += f";  $\\lambda$ = {lam:.3g} $\\pm$ {err:.2g} per $\\tau$"
     return f"{head}  —  {label}"
 
 

@@ -19,7 +19,7 @@ def test_cell_json_holds_the_result_fields(capsys):
     for key in ("state", "status", "t_eval", "theta", "dtheta", "impact_times", "impact_velocities",
                 "strobe_times", "strobe_theta", "strobe_dtheta", "t_overturn", "t_unstable", "max_abs_theta",
                 "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs",
-                "regime", "period", "mode", "impacts_per_period", "zero_one_K"):
+                "regime", "period", "mode", "impacts_per_period", "zero_one_K", "classification"):
         assert key in out, key
     assert out["state"] == "rocking" and out["n_impacts"] == len(out["impact_times"]) > 0
     assert out["t_overturn"] is None  # NaN becomes null: the output is strict JSON
@@ -37,9 +37,11 @@ def test_cell_regime_is_the_classifiers(cell, capsys):
     expected = rocksweep.classify_cell(ClassifySettings(transient=30.0, window=10.0), **cell)
     assert out["regime"] == expected.regime and out["period"] == expected.period
     assert out["mode"] == expected.mode and out["impacts_per_period"] == expected.impacts_per_period
-    assert (out["lyapunov"] is None) == math.isnan(expected.lyapunov)
-    if out["lyapunov"] is not None:
-        assert out["lyapunov"] == pytest.approx(expected.lyapunov, rel=1e-12)
+    record = out["classification"]
+    assert record["regime"] == expected.code and record["status_code"] == expected.status_code
+    assert (record["lyapunov"] is None) == math.isnan(expected.lyapunov)
+    if record["lyapunov"] is not None:
+        assert record["lyapunov"] == pytest.approx(expected.lyapunov, rel=1e-12)
 
 
 def test_cell_summary_names_the_regime_and_plots(tmp_path, capsys):

@@ -191,7 +191,9 @@ def test_the_early_stop_finds_the_attractor_a_short_window_misreads():
 
 
 def test_early_stop_false_in_a_job_runs_the_full_protocol():
-    from rocksweep.jobspec import SMALL_JOB_TEXT, parse_job
+    from rocksweep.jobspec import default_job_text, parse_job
+
+    SMALL_JOB_TEXT = default_job_text()
 
     text = SMALL_JOB_TEXT.replace("[settings]", "[settings]\nearly_stop = false")
     assert "early_stop = false" in text
