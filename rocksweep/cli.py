@@ -172,7 +172,8 @@ def summary(r, transient: float, label=None) -> str:
     if label is not None:
         lines.append(f"regime {regime_text(label)}  (window tau {transient:g}-{r.t_end:g}: {label.reason})")
         if math.isfinite(label.lyapunov) or label.lyapunov == -math.inf:
-            lines.append(f"exponent of the label {label.lyapunov:.4g} +- {label.lyapunov_stderr:.2g} per tau"
+            spread = "(Floquet)" if label.lyapunov_stderr == 0.0 else f"+- {label.lyapunov_stderr:.2g}"
+            lines.append(f"exponent of the label {label.lyapunov:.4g} per tau {spread}"
                          + (f"  ({label.status})" if label.status.startswith("stopped early") else ""))
     lines.append(f"state at the end {r.state}  ({r.status}, tau = {r.t_final:g})")
     lines.append(f"impacts {r.n_impacts} in all, {window.size} after tau = {transient:g};  "

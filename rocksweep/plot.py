@@ -55,7 +55,9 @@ def cell_title(response: Response, classification: Any = None) -> str:
     # the label's exponent (the atlas's: exact Floquet for an early-stopped periodic cell)
     lam, err = ((classification.lyapunov, classification.lyapunov_stderr) if classification is not None
                 else (response.lyapunov, response.lyapunov_stderr))
-    if math.isfinite(lam):
+    if math.isfinite(lam) and err == 0.0:   # an orbit's Floquet exponent, from its multipliers
+        label += f";  $\\lambda$ = {lam:.3g} per $\\tau$ (Floquet)"
+    elif math.isfinite(lam):
         label += f";  $\\lambda$ = {lam:.3g} $\\pm$ {err:.2g} per $\\tau$"
     return f"{head}  —  {label}"
 
