@@ -21,7 +21,7 @@ from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DE
 
 METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
 STROBE_ON = ("horizontal", "vertical")
-# "fall": the block lies flat (|theta| = overturn_angle) or loses contact while falling (PHYSICS.md §5);
+# "fall": the block lies flat (|theta| = overturn_angle) or loses contact while falling (docs/model.md §5);
 # "over_pivot": the first |Theta| > 1 (centre of mass over the pivot), the criterion of much of the
 # engineering literature on overturning spectra.
 OVERTURN_CRITERIA = ("fall", "over_pivot")
@@ -110,7 +110,7 @@ def _finite(name: str, value: Any) -> float:
 
 
 def _strobe_times(Omega: float, Phi: float, start: float, t_end: float) -> np.ndarray:
-    """tau_k = (2 pi k - Phi)/Omega for every k with start <= tau_k <= t_end (PHYSICS.md §6)."""
+    """tau_k = (2 pi k - Phi)/Omega for every k with start <= tau_k <= t_end (docs/model.md §6)."""
     k_first = math.ceil((start * Omega + Phi) / (2.0 * math.pi) - 1e-12)
     k_last = math.floor((t_end * Omega + Phi) / (2.0 * math.pi) + 1e-12)
     k = np.arange(k_first, k_last + 1, dtype=np.float64)
@@ -168,7 +168,7 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 ``candidate_tol`` in max(|Theta|, |Theta'|/Omega) and not growing, at tau >=
                 ``candidate_after``) with status STATUS_CANDIDATE; ``rocksweep.periodic`` confirms it
     overturn_criterion  "fall" (default): overturned when |theta| reaches ``overturn_angle`` or
-                the block loses contact while past the pivot and moving away (PHYSICS.md §5);
+                the block loses contact while past the pivot and moving away (docs/model.md §5);
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """

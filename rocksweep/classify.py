@@ -1,4 +1,4 @@
-"""One cell -> one regime (PHYSICS.md §7), with every value the decision rests on.
+"""One cell -> one regime (docs/model.md §7), with every value the decision rests on.
 
 ``classify(response)`` labels a simulated cell; ``classify_cell(**params)`` simulates and labels
 it; ``reclassify(record)`` re-decides a stored cell with other thresholds, without rerunning.

@@ -1,6 +1,6 @@
 """The normal force N(tau) as an event of the continuous trajectory, and the extremes of N and |F|/N.
 
-Pure numba (PHYSICS.md §5). Lift-off (N = 0) hides where step ends do not look: in a dip of N
+Pure numba (docs/model.md §5). Lift-off (N = 0) hides where step ends do not look: in a dip of N
 between two step ends with N > 0, and right after an impact, on the new pivot. The extremes that
 users mask atlases by (``min_normal_force``, ``mu_required``) are extremes of the continuous
 trajectory, not of the step ends.
@@ -44,7 +44,7 @@ def acceleration_bound(par):
 def force_curvature_bounds(par, v_max):
     """Bounds on |d^2 N/dtau^2| and |d^2 F/dtau^2| (per unit weight) while rocking with |Theta'| <= v_max.
 
-    From the terms of PHYSICS.md §5, each a product of a forcing term (G = 1 + psi A_v s_v,
+    From the terms of docs/model.md §5, each a product of a forcing term (G = 1 + psi A_v s_v,
     H = A_h s_h, their derivatives bounded by the amplitudes times powers of Omega), a function
     of phi = psi (1 - s Theta) (|phi'| <= psi v_max, |phi''| <= psi |Theta''|) and of Theta'^2.
     """
@@ -199,5 +199,5 @@ def record_forces(normal, friction, extremes):
 
 @njit(cache=True)
 def is_falling(theta, dtheta):
-    """Past the point of no return and moving away from the upright (PHYSICS.md §5)."""
+    """Past the point of no return and moving away from the upright (docs/model.md §5)."""
     return abs(theta) > 1.0 and theta * dtheta > 0.0

@@ -1,7 +1,7 @@
-"""Right-hand side, tangent slope, contact forces and the uplift condition (PHYSICS.md §2, §4-6).
+"""Right-hand side, tangent slope, contact forces and the uplift condition (docs/model.md §2, §4-6).
 
 Pure numba. Every quantity is nondimensional: ``theta`` is Theta = theta/psi, time is tau = p t,
-accelerations are in units of psi p^2 (the scaling of PHYSICS.md §1).
+accelerations are in units of psi p^2 (the scaling of docs/model.md §1).
 
 The parameter vector ``par`` (float64, length ``N_PAR``) is laid out by the ``I_*`` indices below;
 ``rocksweep.simulate`` builds it. ``side`` is the pivot: +1.0 on the right corner (Theta > 0),
@@ -43,7 +43,7 @@ def excitation(tau, par):
 
 @njit(cache=True)
 def acceleration(tau, theta, side, par):
-    """Theta'' on pivot ``side`` (PHYSICS.md §2), the exact nonlinear equation."""
+    """Theta'' on pivot ``side`` (docs/model.md §2), the exact nonlinear equation."""
     horizontal, gravity = excitation(tau, par)
     psi = par[I_PSI]
     phi = psi * (1.0 - side * theta)
@@ -80,7 +80,7 @@ def rhs(tau, y, side, par, n, out, row):
 
 @njit(cache=True)
 def contact_forces(tau, theta, dtheta, side, par):
-    """Normal and friction force on the pivot per unit weight, N/(m g) and F/(m g) (PHYSICS.md §5)."""
+    """Normal and friction force on the pivot per unit weight, N/(m g) and F/(m g) (docs/model.md §5)."""
     horizontal, gravity = excitation(tau, par)
     psi = par[I_PSI]
     phi = psi * (1.0 - side * theta)

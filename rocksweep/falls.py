@@ -2,7 +2,7 @@
 
 An atlas's ``regime`` says *that* a cell overturned or left the model; its ``status_code``
 (``rocksweep.status``) says how: lay flat (|theta| reached the overturn angle), lost contact while
-falling (past the pivot and moving away, PHYSICS.md §5), or over the pivot (the job asked for the
+falling (past the pivot and moving away, docs/model.md §5), or over the pivot (the job asked for the
 first |Theta| > 1 as the criterion); lift-off while rocking, or ``|A_v| psi >= 1``. This module
 reads both into names a map can show, and draws from an atlas the curve earthquake engineers
 draw for rocking blocks: the smallest amplitude that overturns the block, against frequency or
@@ -113,7 +113,7 @@ def overturning_spectrum(ds: Any, along: str = "A_h", criterion: str = "fall") -
 
 def uplift_threshold(A_v: Any, psi: float) -> Any:
     """A_h at which a block at rest starts rocking, with in-phase vertical forcing of the same
-    frequency: about (1 - psi A_v) tan(psi) / psi (PHYSICS.md §4)."""
+    frequency: about (1 - psi A_v) tan(psi) / psi (docs/model.md §4)."""
     return (1.0 - psi * np.asarray(A_v, dtype=float)) * np.tan(psi) / psi
 
 

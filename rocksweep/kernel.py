@@ -1,4 +1,4 @@
-"""The event-driven integrator of one cell (PHYSICS.md §2-6). Pure numba: numbers in, numbers out.
+"""The event-driven integrator of one cell (docs/model.md §2-6). Pure numba: numbers in, numbers out.
 
 The trajectory is a chain of segments. A rocking segment integrates one pivot's smooth equation
 with DOP853 (``rocksweep.dop853``) until an event located on the dense output ends it: an impact
@@ -79,7 +79,7 @@ def _grow(values, n_used):
 
 @njit(cache=True)
 def _chatter_rest_time(t_impact, speed, e, par, new_side):
-    """Time at which a chattering sequence with post-impact ``speed`` accumulates (PHYSICS.md §4).
+    """Time at which a chattering sequence with post-impact ``speed`` accumulates (docs/model.md §4).
 
     Excursions alternate between the new and the old side with durations 2 V_k / |Theta''(0)|
     and speeds V_k = e^k V; their sum is the rest of the geometric series. When either side
@@ -515,7 +515,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                         break
                     continue
                 if segment_start and side * y_new[0] <= 0.0:
-                    # The first step of a segment must end on the segment's side (PHYSICS.md §4):
+                    # The first step of a segment must end on the segment's side (docs/model.md §4):
                     # a shorter one resolves an excursion briefer than the step.
                     h_first = 0.5 * h_try
                     if h_first < 1e-15 * max(1.0, tau):
@@ -680,7 +680,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
         max_abs_theta = max(max_abs_theta, abs(theta_stop))
         in_contact = contact.record_forces(normal_end, friction_end, force_extremes)
         if event == EVENT_CONTACT_LOST or not in_contact:
-            # N reached zero: a fall if past the pivot and moving away, else lift-off (PHYSICS.md §5).
+            # N reached zero: a fall if past the pivot and moving away, else lift-off (docs/model.md §5).
             # As N falls continuously to 0+ with F != 0, |F|/N is unbounded: no friction coefficient
             # holds the block until it lifts off.
             force_extremes[1] = math.inf
@@ -748,7 +748,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 state = STATE_INVALID
                 break
             if n == 4:
-                # Saltation matrix S = [[e, 0], [(a_new - e a_old)/v, e]] (PHYSICS.md §6).
+                # Saltation matrix S = [[e, 0], [(a_new - e a_old)/v, e]] (docs/model.md §6).
                 a_old = acceleration(tau_stop, 0.0, side, par)
                 a_new = acceleration(tau_stop, 0.0, new_side, par)
                 dx = y_new[2]

@@ -8,7 +8,7 @@ the online test of the kernel found to nearly repeat after n cycles), Newton's m
     x <- x - (M - I)^-1 (P^n(x) - x),     M = dP^n/dx (the monodromy matrix)
 
 converges quadratically to the periodic point. M comes from the tangent dynamics through the
-impacts, with the saltation matrix at each one (PHYSICS.md §6): two kernel runs over n periods
+impacts, with the saltation matrix at each one (docs/model.md §6): two kernel runs over n periods
 from the two unit tangent vectors give its columns. Its eigenvalues are the orbit's Floquet
 multipliers; the largest exponent of the orbit is ln max|mu| / (n T), exact, with no window
 noise. An orbit that passes through rest forgets every perturbation (the block lifts off again at

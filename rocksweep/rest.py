@@ -1,4 +1,4 @@
-"""Rest and uplift (PHYSICS.md §4): when does a block at rest start to rock, and onto which side?
+"""Rest and uplift (docs/model.md §4): when does a block at rest start to rock, and onto which side?
 
 Pure numba. At rest (Theta = Theta' = 0) the block starts rocking onto side s at the first time
 the drive ``s * Theta''(Theta = 0, s)`` becomes positive. The drive is a sum of sinusoids, so it

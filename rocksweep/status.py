@@ -17,7 +17,7 @@ STATUS_LIFTOFF = 2           # N = 0 while rocking: the no-lift-off model ends, 
 STATUS_MAX_STEPS = 3
 STATUS_MAX_EVENTS = 4
 STATUS_STEP_UNDERFLOW = 5
-STATUS_FELL = 6              # N = 0 past the point of no return, moving away: a fall (PHYSICS.md §5)
+STATUS_FELL = 6              # N = 0 past the point of no return, moving away: a fall (docs/model.md §5)
 STATUS_OVER_PIVOT = 7        # overturn_criterion="over_pivot": first |Theta| > 1 counts as overturning
 STATUS_LIFTOFF_PRECHECK = 8  # |A_v| psi >= 1: the base falls faster than gravity at some phase
 STATUS_CANDIDATE = 9         # the online periodicity test fired: the run stopped at a candidate orbit

@@ -10,7 +10,7 @@ Besides what the model needs (e in [0, 1], psi in (0, pi/2), ...), the rules ref
 experiment has, with generous bounds stated below. They are typos, and the kernel meets them as
 a "step size underflow" (A_h = 1e200) or a run that never ends; refusing them up front names the
 key and the value instead. Amplitudes are in units of psi g, frequencies in units of p, times in
-tau = p t (PHYSICS.md §1).
+tau = p t (docs/model.md §1).
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """An independent reference for the tests: scipy's solve_ivp (DOP853) with located terminal events.
 
-Written from PHYSICS.md alone, sharing no code with the kernel: each rocking segment is one
+Written from docs/model.md alone, sharing no code with the kernel: each rocking segment is one
 solve_ivp call with the impact (Theta = 0, crossing away from the pivot's side) and overturning as
 terminal events; the impact law is applied between calls.
 """
@@ -56,7 +56,7 @@ def reference_solution(A_h, A_v, e, Omega, t_end, *, Omega_v=None, Phi_h=0.0, Ph
 # ---------------------------------------------------------------- contact forces, independently
 
 def normal_and_friction(tau, theta, dtheta, side, A_h, A_v, Omega, Omega_v, Phi_h, Phi_v, psi):
-    """N/(m g) and F/(m g) on pivot ``side`` from PHYSICS.md §5 with Theta'' substituted (the form
+    """N/(m g) and F/(m g) on pivot ``side`` from docs/model.md §5 with Theta'' substituted (the form
     the kernel does not use: it evaluates the unsubstituted one)."""
     phi = psi * (1.0 - np.abs(theta))
     s_h = np.sin(Omega * tau + Phi_h)
@@ -72,7 +72,7 @@ def normal_and_friction(tau, theta, dtheta, side, A_h, A_v, Omega, Omega_v, Phi_
 
 
 def uplift_time(A_h, A_v, Omega, Omega_v, Phi_h, Phi_v, psi, t_end, samples_per_unit=20000):
-    """First tau at which a block at rest starts rocking, and onto which side (PHYSICS.md §4)."""
+    """First tau at which a block at rest starts rocking, and onto which side (docs/model.md §4)."""
     from scipy.optimize import brentq
 
     def drive(t, s):

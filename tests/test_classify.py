@@ -268,14 +268,14 @@ def test_lift_off_cells_are_invalid():
     beyond = classify_cell(A_h=3.0, A_v=4.5, e=0.912, Omega=OMEGA)  # A_v psi = 1.10 > 1
     assert beyond.regime == "invalid"
     assert beyond.min_normal_force < 0.0
-    # N < 0 right after the impact at tau 7.497, on the new pivot (PHYSICS.md §5): lift-off while rocking
+    # N < 0 right after the impact at tau 7.497, on the new pivot (docs/model.md §5): lift-off while rocking
     rocked_off = classify_cell(A_h=6.0, A_v=2.94, e=0.912, Omega=OMEGA)
     assert rocked_off.regime == "invalid" and rocked_off.status_code == STATUS_LIFTOFF
     assert rocked_off.t_liftoff == pytest.approx(7.49746, abs=1e-5)
 
 
 def test_a_fall_is_overturned_not_invalid():
-    # past the pivot and moving away when N reaches zero: the block falls (PHYSICS.md §5)
+    # past the pivot and moving away when N reaches zero: the block falls (docs/model.md §5)
     fell = classify_cell(A_h=6.0, A_v=0.0, e=1.0, Omega=OMEGA)
     assert fell.regime == "overturned" and fell.status_code == STATUS_FELL
     assert fell.t_overturn == fell.t_liftoff and fell.t_unstable < fell.t_overturn

@@ -1,4 +1,4 @@
-"""Contact as an event (PHYSICS.md §5): lift-off and falls where they happen on the continuous
+"""Contact as an event (docs/model.md §5): lift-off and falls where they happen on the continuous
 trajectory, and the extremes of N and |F|/N, against an independent scipy trajectory whose forces
 come from the §5 formula with Theta'' substituted (tests/reference.py), not from the kernel."""
 import math
@@ -64,7 +64,7 @@ def test_falls_at_low_frequency_are_overturned_at_the_contact_loss(A_h, A_v):
 
 def test_a_fall_past_contact_loss_lies_flat_soon_after():
     # the physics behind calling it a fall: integrated on with no lift-off check from the state at
-    # contact loss, the block reaches |theta| = pi/2 within a fraction of a tau (PHYSICS.md §5)
+    # contact loss, the block reaches |theta| = pi/2 within a fraction of a tau (docs/model.md §5)
     from scipy.integrate import solve_ivp
 
     ref = contact_reference(3.0, 0.0, 0.912, 2.0, 40.0)

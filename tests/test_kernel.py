@@ -1,4 +1,4 @@
-"""The kernel against closed forms, an independent scipy reference, and the hard cases of PHYSICS.md §9."""
+"""The kernel against closed forms, an independent scipy reference, and the hard cases of docs/model.md §9."""
 import math
 
 import numpy as np
@@ -38,7 +38,7 @@ def test_free_rocking_period_against_the_linearized_one():
     small = 1e-4
     ratio = free_rocking_period(small, PSI) / (4.0 * math.acosh(1.0 / (1.0 - small)))
     assert ratio == pytest.approx(math.sqrt(PSI / math.sin(PSI)), rel=1e-4)
-    # a few tenths of a percent over the whole range (PHYSICS.md §8)
+    # a few tenths of a percent over the whole range (docs/model.md §8)
     for theta0 in (0.1, 0.5, 0.9):
         linear = 4.0 * math.acosh(1.0 / (1.0 - theta0))
         assert 0.0 < free_rocking_period(theta0, PSI) / linear - 1.0 < 0.006
@@ -123,7 +123,7 @@ def test_strobes_are_at_the_horizontal_phase():
     assert np.all(np.isfinite(r.strobe_theta))
 
 
-# ---------------------------------------------------------------- hard cases (PHYSICS.md §9)
+# ---------------------------------------------------------------- hard cases (docs/model.md §9)
 
 def test_start_on_the_surface_is_not_an_impact_and_brief_excursions_are_resolved():
     # Free rocking from Theta = 0 with a tiny speed: excursions of about 2|V|/|Theta''(0)|, far
@@ -177,7 +177,7 @@ def test_chattering_ends_at_rest_within_budget(e):
     assert r.n_rest == 1
     rest_start = r.t_end - r.time_at_rest
     if e > 0.0:
-        # PHYSICS.md §4: accumulation time t_k + 2 psi |V_k| / ((1 - e) sin psi), exact as V_k -> 0
+        # docs/model.md §4: accumulation time t_k + 2 psi |V_k| / ((1 - e) sin psi), exact as V_k -> 0
         k = np.searchsorted(np.abs(r.impact_velocities) < 1e-4, True)
         V = e * abs(r.impact_velocities[k])
         predicted = r.impact_times[k] + 2 * PSI * V / ((1 - e) * math.sin(PSI))
@@ -241,7 +241,7 @@ def test_free_topple_from_the_top_keeps_the_normal_force_just_positive():
 
 def test_a_block_thrown_over_the_pivot_loses_contact_while_it_falls_and_is_overturned():
     # With speed to spare at the top, N turns negative before the block lies on its side: past the
-    # pivot and moving away, that is a fall (PHYSICS.md §5), overturned at the contact loss.
+    # pivot and moving away, that is a fall (docs/model.md §5), overturned at the contact loss.
     r = rocksweep.simulate(A_h=12.0, A_v=0.0, e=0.912, Omega=5.0, t_end=50.0)
     assert r.state == "overturned" and r.status_code == status.STATUS_FELL
     assert r.min_normal_force <= 0.0
