@@ -24,9 +24,9 @@ from rocksweep.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SI
 from rocksweep.rest import find_uplift, forcing_periods
 
 # Status codes and their messages live in rocksweep.status (numba-free, read by the classifier).
-from rocksweep.status import (STATE_INVALID, STATE_NAMES, STATE_OVERTURNED, STATE_REST, STATE_ROCKING,  # noqa: E402
+from rocksweep.status import (STATE_INVALID, STATE_OVERTURNED, STATE_REST, STATE_ROCKING,  # noqa: E402
                               STATUS_CANDIDATE, STATUS_FELL, STATUS_FINISHED, STATUS_LIFTOFF, STATUS_MAX_EVENTS, STATUS_MAX_STEPS,
-                              STATUS_MESSAGES, STATUS_OVER_PIVOT, STATUS_OVERTURNED, STATUS_STEP_UNDERFLOW)
+                              STATUS_OVER_PIVOT, STATUS_OVERTURNED, STATUS_STEP_UNDERFLOW)
 
 # --- the scalars of a cell's result, filled by field (numba compiles and caches record access;
 # a jitclass could not be cached). rocksweep.cell allocates one and names it in the Response.
@@ -288,6 +288,23 @@ def _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max
 
 
 @njit(cache=True)
+def _new_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max_period, tol, after, omega):
+    """``_find_candidate`` over the strobes emitted by the last step, when the test is on."""
+    if max_period <= 0 or k_to <= k_from:
+        return -1, 0
+    return _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max_period, tol, after, omega)
+
+
+@njit(cache=True)
+def _contact_lost(theta, dtheta):
+    """(status, state) of a cell whose normal force reached zero at (theta, dtheta): a fall if past
+    the pivot and moving away from the upright, else lift-off while rocking (docs/model.md §5)."""
+    if contact.is_falling(theta, dtheta):
+        return STATUS_FELL, STATE_OVERTURNED
+    return STATUS_LIFTOFF, STATE_INVALID
+
+
+@njit(cache=True)
 def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe_times, lyapunov_from,
                   want_lyapunov, rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step,
                   max_period, candidate_tol, candidate_after, force_seed, result):
@@ -397,13 +414,9 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
         if alive and not contact.record_forces(normal_start, friction_start, force_extremes):
             alive = False
             t_liftoff = t_start
-            if contact.is_falling(theta0, dtheta0):
+            status, state = _contact_lost(theta0, dtheta0)
+            if state == STATE_OVERTURNED:
                 t_overturn = t_start
-                status = STATUS_FELL
-                state = STATE_OVERTURNED
-            else:
-                status = STATUS_LIFTOFF
-                state = STATE_INVALID
     # A segment that starts on the surface must not see its own start as an impact.
     segment_start = theta0 == 0.0
     h_first = math.inf
@@ -429,13 +442,12 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             i_before = i_strobe
             i_strobe = _emit_rest(t_leave, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
             tau = t_leave
-            if max_period > 0 and i_strobe > i_before:
-                candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                     i_strobe, max_period, candidate_tol, candidate_after,
-                                                                     omega_strobe)
-                if candidate_strobe >= 0:
-                    status = STATUS_CANDIDATE
-                    break
+            candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                i_strobe, max_period, candidate_tol, candidate_after,
+                                                                omega_strobe)
+            if candidate_strobe >= 0:
+                status = STATUS_CANDIDATE
+                break
             if t_up >= t_end:
                 state = STATE_REST
                 break
@@ -612,13 +624,12 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 i_before = i_strobe
                 i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, strobe_times,
                                          i_strobe, strobe_theta, strobe_dtheta)
-                if max_period > 0 and i_strobe > i_before:
-                    candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                         i_strobe, max_period, candidate_tol, candidate_after,
-                                                                         omega_strobe)
-                    if candidate_strobe >= 0:
-                        status = STATUS_CANDIDATE
-                        break
+                candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                    i_strobe, max_period, candidate_tol, candidate_after,
+                                                                    omega_strobe)
+                if candidate_strobe >= 0:
+                    status = STATUS_CANDIDATE
+                    break
                 # the paper's scheme reads the forces at its points only
                 if event == EVENT_NONE:
                     terms = f_paper_new[0]
@@ -667,13 +678,12 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 i_before = i_strobe
                 i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe, strobe_theta,
                                        strobe_dtheta)
-                if max_period > 0 and i_strobe > i_before:
-                    candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                         i_strobe, max_period, candidate_tol, candidate_after,
-                                                                         omega_strobe)
-                    if candidate_strobe >= 0:
-                        status = STATUS_CANDIDATE
-                        break
+                candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                    i_strobe, max_period, candidate_tol, candidate_after,
+                                                                    omega_strobe)
+                if candidate_strobe >= 0:
+                    status = STATUS_CANDIDATE
+                    break
         else:
             tau_stop = tau if event == EVENT_IMPACT else tau_new
 
@@ -686,13 +696,9 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             force_extremes[1] = math.inf
             tau = tau_stop
             t_liftoff = tau_stop
-            if contact.is_falling(theta_stop, dtheta_stop):
+            status, state = _contact_lost(theta_stop, dtheta_stop)
+            if state == STATE_OVERTURNED:
                 t_overturn = tau_stop
-                status = STATUS_FELL
-                state = STATE_OVERTURNED
-            else:
-                status = STATUS_LIFTOFF
-                state = STATE_INVALID
             break
 
         if event == EVENT_OVERTURN:
@@ -773,13 +779,12 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 i_eval = _emit_rest(tau, t_eval, i_eval, theta_eval, dtheta_eval)
                 i_before = i_strobe
                 i_strobe = _emit_rest(tau, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
-                if max_period > 0 and i_strobe > i_before:
-                    candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                         i_strobe, max_period, candidate_tol, candidate_after,
-                                                                         omega_strobe)
-                    if candidate_strobe >= 0:
-                        status = STATUS_CANDIDATE
-                        break
+                candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
+                                                                    i_strobe, max_period, candidate_tol, candidate_after,
+                                                                    omega_strobe)
+                if candidate_strobe >= 0:
+                    status = STATUS_CANDIDATE
+                    break
                 if tau >= t_end:
                     state = STATE_REST
                     break

@@ -10,6 +10,22 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 
+def pivot_equation(side, A_h, A_v, Omega, Omega_v, Phi_h, Phi_v, psi):
+    """The smooth equation of pivot ``side`` (docs/model.md §2) and the impact event that ends its
+    segment (Theta = 0, crossed away from the side), for solve_ivp."""
+    def f(tau, state):
+        phi = psi * (1.0 - side * state[0])
+        horizontal = A_h * math.sin(Omega * tau + Phi_h)
+        gravity = 1.0 + A_v * psi * math.sin(Omega_v * tau + Phi_v)
+        return [state[1], -horizontal * math.cos(phi) - side * gravity * math.sin(phi) / psi]
+
+    def impact(tau, state):
+        return state[0]
+    impact.terminal = True
+    impact.direction = -side
+    return f, impact
+
+
 def reference_solution(A_h, A_v, e, Omega, t_end, *, Omega_v=None, Phi_h=0.0, Phi_v=0.0,
                        psi=math.atan(0.25), theta0=0.0, dtheta0=0.0, rtol=1e-13, atol=1e-15,
                        max_step=0.02, method="DOP853", t_eval=()):
@@ -23,16 +39,7 @@ def reference_solution(A_h, A_v, e, Omega, t_end, *, Omega_v=None, Phi_h=0.0, Ph
     t_eval = np.asarray(t_eval, dtype=float)
     samples = np.full((t_eval.size, 2), np.nan)
     while t < t_end:
-        def f(tau, state, s=side):
-            phi = psi * (1.0 - s * state[0])
-            horizontal = A_h * math.sin(Omega * tau + Phi_h)
-            gravity = 1.0 + A_v * psi * math.sin(Omega_v * tau + Phi_v)
-            return [state[1], -horizontal * math.cos(phi) - s * gravity * math.sin(phi) / psi]
-
-        def impact(tau, state):
-            return state[0]
-        impact.terminal = True
-        impact.direction = -side
+        f, impact = pivot_equation(side, A_h, A_v, Omega, Omega_v, Phi_h, Phi_v, psi)
 
         sol = solve_ivp(f, (t, t_end), y, method=method, rtol=rtol, atol=atol, events=[impact],
                         dense_output=True, max_step=max_step)
@@ -114,16 +121,7 @@ def contact_reference(A_h, A_v, e, Omega, t_end, *, Omega_v=None, Phi_h=0.0, Phi
                min_normal=math.inf, max_ratio=0.0, impacts=[], segments=[])
     flat = math.pi / (2.0 * psi)
     while t < t_end:
-        def f(tau, state, s=side):
-            phi = psi * (1.0 - s * state[0])
-            horizontal = A_h * math.sin(Omega * tau + Phi_h)
-            gravity = 1.0 + A_v * psi * math.sin(Omega_v * tau + Phi_v)
-            return [state[1], -horizontal * math.cos(phi) - s * gravity * math.sin(phi) / psi]
-
-        def impact(tau, state):
-            return state[0]
-        impact.terminal = True
-        impact.direction = -side
+        f, impact = pivot_equation(side, A_h, A_v, Omega, Omega_v, Phi_h, Phi_v, psi)
 
         def lies_flat(tau, state):
             return abs(state[0]) - flat
