@@ -6,6 +6,9 @@ kernel_cache_dir()  # before any kernel module is compiled or loaded
 from rocksweep.model import Block, PAPER_BLOCK, housner_restitution
 # eager: the module and the function share the name `classify`; the classifier itself is light
 from rocksweep.classify import Classification, ClassifySettings, classify, classify_cell
+# eager for the same reason, and as light: numba and scipy load only when a cell is run. (Lazily, the
+# first `import rocksweep.attractors` would bind the module, not the function, to the name.)
+from rocksweep.attractors import Attractors, attractors
 
 def _installed_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
@@ -20,6 +23,7 @@ __version__ = _installed_version()
 
 __all__ = ["Block", "PAPER_BLOCK", "Response", "housner_restitution", "simulate", "__version__"]
 __all__ += ["Classification", "ClassifySettings", "classify", "classify_cell"]
+__all__ += ["Attractors", "attractors"]
 __all__ += ["open_atlas"]
 
 

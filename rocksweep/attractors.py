@@ -1,0 +1,410 @@
+"""One cell from many initial conditions: which attractors coexist there, and how large their basins are.
+
+``attractors(A_h=5, e=0.912, n=25)`` runs ``classify_cell`` once per initial condition (given
+points, or ``n`` drawn uniformly in a box with a seed) and groups the runs that reached the same
+attractor. Attractors are the cells labelled ``periodic``, ``quasi_periodic`` or ``chaotic``; the
+other labels (``rest``, ``overturned``, ``invalid``, ``undecided``, ``failed``) are outcomes of their
+own, each with its fraction, so that the fractions of attractors and outcomes sum to 1.
+
+States are (Theta, Theta') = (theta/psi, dTheta/dtau) at the strobe times (docs/model.md §6).
+Distances between strobe points are taken, as everywhere in rocksweep, in the max norm of
+(Theta, Theta'/Omega): both components then measure a tilt in units of psi.
+
+When two runs reached the same attractor
+-----------------------------------------
+Periodic: the same period n and the same cycle as a *set* of n strobe points, whatever the phase
+at which each run entered it: every point of one cycle lies within ``tol`` of a point of the other
+and the other way round (a Hausdorff distance). ``tol`` is ``SAME_CYCLE_TOL`` = 1e-6, or ten times
+the larger repeat residual of the two cycles if that is larger. A cycle confirmed by Newton
+(the early stop) is known to its residual, 1e-12-1e-9, and one found over the window to its
+repeat residual, below ``period_tol`` = 1e-8 (or below ``converging_tol`` for a slowly contracting
+one: hence the factor on the residual); distinct cycles of the cells measured lie 1e-2 apart or
+more (the (1, 1) and (1, 3) orbits at A_h = 5; the period-8 and period-16 orbits at
+(A_h, A_v) = (3, 2.3)). 1e-6 sits three decades above the noise and four below the spacing.
+
+Chaotic and quasi-periodic: the same regime and overlapping strobe clouds. For clouds A and B,
+let s(A) be the median distance from a point of A to its nearest other point of A (the cloud's own
+graininess) and d(A -> B) the median distance from a point of A to its nearest point of B. They are
+one attractor when max(d(A -> B), d(B -> A)) <= ``CLOUD_FACTOR`` * max(s(A), s(B)), with
+``CLOUD_FACTOR`` = 3. Two samples of one invariant measure interleave, and their cross distances are
+about their own (the ratio measured on two runs of the chaotic cell A_h = 4, A_v = 2.8 from
+different starts: ``tests/test_attractors.py``); a cloud against a different cloud or a cycle
+inside it fails in at least one direction, as most points of the cloud are far from every point
+of the other set. The median keeps a few transient points from deciding.
+
+The attractor's ``points`` are its cycle (periodic; the Newton points when a run confirmed it) or
+a sample of up to ``CLOUD_SAMPLE`` strobe points of the first run that reached it. Its exponent is
+the exact Floquet one of a Newton-confirmed cycle, else the mean of its runs' window estimates
+(``lyapunov_std`` their spread).
+"""
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from rocksweep.classify import Classification, ClassifySettings, classify_cell
+from rocksweep.regimes import REGIMES
+
+SAME_CYCLE_TOL = 1e-6
+CLOUD_FACTOR = 2.0
+CLOUD_SIZES = 2.0
+CLOUD_SAMPLE = 500
+# The default box: |Theta0| <= 0.1, |Theta0'| <= 0.5. A start in it is a disturbed block near
+# upright, not one on its way over: Theta0' = 0.5 from upright carries a quarter of the energy that
+# takes the block over its pivot ((1 - cos psi)/psi^2 = 0.50 at B/H = 1/4), and a tilt of psi/10 is
+# a tenth of the way there. The attractors seen at A_h = 5 and (3, 2.3) all have basins inside it.
+DEFAULT_BOX = ((-0.1, 0.1), (-0.5, 0.5))
+DEFAULT_N = 25
+ATTRACTOR_REGIMES = ("periodic", "quasi_periodic", "chaotic")
+OUTCOME_REGIMES = ("rest", "overturned", "invalid", "undecided", "failed")
+
+
+@dataclass(eq=False)
+class Attractor:
+    """One attractor of the cell, and the initial conditions that reached it.
+
+    points: (k, 2) strobe points (Theta, Theta'): the cycle of a periodic attractor, a sample of
+    the cloud otherwise. lyapunov per unit tau."""
+
+    id: int
+    regime: str
+    period: int
+    mode: str
+    lyapunov: float
+    lyapunov_std: float
+    count: int
+    basin_fraction: float
+    points: np.ndarray
+    members: np.ndarray               # indices into ``Attractors.initial_conditions``
+    confirmed: bool = False           # the cycle is Newton's (an early-stopped run)
+    multipliers: np.ndarray | None = None
+    repeat_distance: float = math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {name: _plain(getattr(self, name)) for name in
+               ("id", "regime", "period", "mode", "lyapunov", "lyapunov_std", "count", "basin_fraction", "points",
+                "members", "confirmed", "repeat_distance")}
+        out["multipliers"] = None if self.multipliers is None else \
+            [[float(m.real), float(m.imag)] for m in self.multipliers]
+        return out
+
+
+@dataclass(eq=False)
+class Outcome:
+    """Runs that ended on no attractor of the model: rest, overturned, invalid, undecided, failed."""
+
+    regime: str
+    count: int
+    fraction: float
+    members: np.ndarray
+    reasons: list[str] = field(default_factory=list)   # one per member (failed: the message)
+
+    @property
+    def id(self) -> int:
+        return -REGIMES[self.regime]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(id=self.id, regime=self.regime, count=self.count, fraction=self.fraction,
+                    members=_plain(self.members), reasons=list(self.reasons))
+
+
+@dataclass(eq=False)
+class Attractors:
+    """What ``attractors`` found. ``attractor_id[i]`` is the id of what initial condition i reached:
+    >= 0 an entry of ``attractors``, < 0 an outcome, -id being its regime code (rocksweep.regimes)."""
+
+    cell: dict[str, Any]
+    settings: ClassifySettings
+    initial_conditions: np.ndarray    # (n, 2): (Theta0, Theta0')
+    attractor_id: np.ndarray          # (n,) int
+    regime: list[str]                 # the label of each run
+    attractors: list[Attractor]
+    outcomes: list[Outcome]
+    box: tuple | None = None
+    seed: int | None = None
+
+    @property
+    def fractions(self) -> dict[str, float]:
+        """Attractor ids (as 'A0', 'A1', ...) and outcome names -> fraction; they sum to 1."""
+        out = {f"A{a.id}": a.basin_fraction for a in self.attractors}
+        out.update({o.regime: o.fraction for o in self.outcomes})
+        return out
+
+    def find(self, regime: str, period: int = 0) -> list[Attractor]:
+        """The attractors of a regime (and period, if given)."""
+        return [a for a in self.attractors if a.regime == regime and (not period or a.period == period)]
+
+    def summary(self) -> str:
+        cell = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in self.cell.items())
+        n = len(self.attractor_id)
+        lines = [f"{len(self.attractors)} attractor(s) of the cell {cell} from {n} initial condition(s)",
+                 f"{'id':>4}  {'regime':<15}{'period':>7}  {'mode':<9}{'exponent':>10}  {'basin':>7}{'count':>7}"]
+        for a in self.attractors:
+            exponent = f"{a.lyapunov:.4g}" if not math.isnan(a.lyapunov) else "-"
+            lines.append(f"{a.id:>4}  {a.regime:<15}{(a.period or '-'):>7}  {a.mode or '-':<9}{exponent:>10}  "
+                         f"{a.basin_fraction:>7.3f}{a.count:>7}")
+        for o in self.outcomes:
+            lines.append(f"{o.id:>4}  {o.regime:<15}{'':>7}  {'':<9}{'':>10}  {o.fraction:>7.3f}{o.count:>7}")
+        return "\n".join(lines)
+
+    __str__ = summary
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types only (non-finite floats as None): ready for JSON."""
+        return dict(cell=_plain(self.cell), settings=_plain(asdict(self.settings)),
+                    initial_conditions=_plain(self.initial_conditions), box=_plain(self.box), seed=self.seed,
+                    attractor_id=_plain(self.attractor_id), regime=list(self.regime),
+                    attractors=[a.to_dict() for a in self.attractors], outcomes=[o.to_dict() for o in self.outcomes])
+
+
+# --- identity rules (module doc) ------------------------------------------------------------------
+
+def _scaled(points: np.ndarray, Omega: float) -> np.ndarray:
+    """(Theta, Theta') -> (Theta, Theta'/Omega), finite rows only."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    points = points[np.all(np.isfinite(points), axis=1)]
+    return points / np.array([1.0, Omega])
+
+
+def cycle_distance(a: np.ndarray, b: np.ndarray, Omega: float) -> float:
+    """Hausdorff distance between two sets of strobe points (max norm of (Theta, Theta'/Omega))."""
+    a, b = _scaled(a, Omega), _scaled(b, Omega)
+    if len(a) == 0 or len(b) == 0:
+        return math.inf
+    pairwise = np.max(np.abs(a[:, None, :] - b[None, :, :]), axis=2)
+    return float(max(pairwise.min(axis=1).max(), pairwise.min(axis=0).max()))
+
+
+def same_cycle(a: np.ndarray, b: np.ndarray, Omega: float, tol: float = SAME_CYCLE_TOL) -> bool:
+    """Two periodic cycles are one: the same number of points, the same set within ``tol``."""
+    return len(a) == len(b) and cycle_distance(a, b, Omega) <= tol
+
+
+def cloud_overlap(a: np.ndarray, b: np.ndarray, Omega: float) -> float:
+    """max(d(A -> B), d(B -> A)) / max(s(A), s(B)) (module doc): <= CLOUD_FACTOR for one attractor."""
+    from scipy.spatial import cKDTree
+
+    a, b = _scaled(a, Omega), _scaled(b, Omega)
+    if len(a) < 2 or len(b) < 2:
+        return math.inf
+    tree_a, tree_b = cKDTree(a), cKDTree(b)
+    own = max(float(np.median(tree_a.query(a, k=2, p=np.inf)[0][:, 1])),
+              float(np.median(tree_b.query(b, k=2, p=np.inf)[0][:, 1])))
+    cross = max(float(np.median(tree_b.query(a, k=1, p=np.inf)[0])),
+                float(np.median(tree_a.query(b, k=1, p=np.inf)[0])))
+    if own == 0.0:
+        return 0.0 if cross == 0.0 else math.inf
+    return cross / own
+
+
+def same_cloud(a: np.ndarray, b: np.ndarray, Omega: float, factor: float = CLOUD_FACTOR) -> bool:
+    """Two strobe clouds are one attractor (module doc): samples of comparable size (within a factor
+    CLOUD_SIZES) whose overlap ratio is at most ``factor``."""
+    sizes = sorted((len(_scaled(a, Omega)), len(_scaled(b, Omega))))
+    return sizes[0] * CLOUD_SIZES >= sizes[1] and cloud_overlap(a, b, Omega) <= factor
+
+
+# --- the runs -------------------------------------------------------------------------------------
+
+def _check_box(box: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    try:
+        (t_lo, t_hi), (d_lo, d_hi) = box
+        values = tuple(float(v) for v in (t_lo, t_hi, d_lo, d_hi))
+    except (TypeError, ValueError):
+        raise ValueError(f"`box` must be ((Theta0_min, Theta0_max), (dTheta0_min, dTheta0_max)) (got {box!r})") from None
+    t_lo, t_hi, d_lo, d_hi = values
+    if not all(math.isfinite(v) for v in values) or t_lo > t_hi or d_lo > d_hi:
+        raise ValueError(f"`box` must hold finite bounds with min <= max (got {box!r})")
+    return (t_lo, t_hi), (d_lo, d_hi)
+
+
+def _check_cell(cell: dict[str, Any]) -> None:
+    from rocksweep.cell import simulate
+    from rocksweep.validation import check_cell
+
+    for key in ("theta0", "dtheta0"):
+        if key in cell:
+            raise ValueError(f"`{key}` is set by the initial conditions; do not pass it to attractors "
+                             f"(got {key}={cell[key]!r})")
+    known = set(inspect.signature(simulate).parameters)
+    unknown = [key for key in cell if key not in known]
+    if unknown:
+        raise ValueError(f"unknown cell parameter `{unknown[0]}` (got {unknown[0]}={cell[unknown[0]]!r})")
+    if "A_h" not in cell:
+        raise ValueError("`A_h` is required (the horizontal amplitude, units of psi g)")
+    simulation_only = ("t_eval", "strobe_from", "lyapunov", "lyapunov_from", "t_end", "periodic_candidates",
+                       "candidate_tol", "candidate_after")
+    given = {k: v for k, v in cell.items() if k not in ("psi", "e", "Omega_v") + simulation_only}
+    from rocksweep.vocabulary import PAPER_OMEGA, PAPER_PSI
+
+    given.setdefault("Omega", PAPER_OMEGA)   # Omega_v defaults to it
+    check_cell(psi=cell.get("psi", PAPER_PSI), e=cell.get("e"), Omega_v=cell.get("Omega_v"), **given)
+
+
+def initial_conditions_for(initial_conditions: Any = None, n: int | None = None, box: Any = None,
+                           seed: int | None = None) -> tuple[np.ndarray, tuple | None]:
+    """The (k, 2) starts (Theta0, Theta0'): the given ones, or ``n`` uniform in ``box`` with ``seed``."""
+    if initial_conditions is not None:
+        if n is not None or box is not None:
+            raise ValueError("give either `initial_conditions` or `n` (and `box`), not both "
+                             f"(got n={n!r}, box={box!r})")
+        starts = np.asarray(initial_conditions, dtype=float)
+        if starts.ndim != 2 or starts.shape[1] != 2 or starts.shape[0] < 1:
+            raise ValueError("`initial_conditions` must be a sequence of (theta0, dtheta0) pairs, at least one "
+                             f"(got shape {starts.shape})")
+        if not np.all(np.isfinite(starts)):
+            raise ValueError("`initial_conditions` must be finite")
+        return starts, None
+    n = DEFAULT_N if n is None else n
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"`n` must be an integer >= 1 (got {n!r})")
+    (t_lo, t_hi), (d_lo, d_hi) = _check_box(DEFAULT_BOX if box is None else box)
+    rng = np.random.default_rng(0 if seed is None else seed)
+    starts = np.column_stack([rng.uniform(t_lo, t_hi, int(n)), rng.uniform(d_lo, d_hi, int(n))])
+    return starts, ((t_lo, t_hi), (d_lo, d_hi))
+
+
+def _run(settings: ClassifySettings, theta0: float, dtheta0: float, cell: dict[str, Any]) -> Classification:
+    try:
+        return classify_cell(settings, theta0=float(theta0), dtheta0=float(dtheta0), **cell)
+    except Exception as exc:  # a run that raises is an outcome, as in a sweep; the others go on
+        return Classification.failed(f"failed: {type(exc).__name__}: {exc}", settings)
+
+
+def _cycle(c: Classification) -> tuple[np.ndarray, float, bool]:
+    """The cycle's points, how well they are known (their residual), and whether Newton's."""
+    if c.orbit is not None:
+        return np.asarray(c.orbit.points, dtype=float), float(c.orbit.residual), True
+    points = np.column_stack([c.strobe_theta[-c.period:], c.strobe_dtheta[-c.period:]])
+    return points, float(c.repeat_distance), False
+
+
+class _Group:
+    def __init__(self, c: Classification, index: int):
+        self.regime, self.period, self.mode = c.regime, c.period, c.mode
+        self.members = [index]
+        self.exponents = [c.lyapunov]
+        self.multipliers = None
+        self.exact = math.nan
+        if c.regime == "periodic":
+            self.points, self.residual, confirmed = _cycle(c)
+            if confirmed:
+                self.exact, self.multipliers = c.lyapunov, c.orbit.multipliers
+        else:
+            self.points = np.column_stack([c.strobe_theta, c.strobe_dtheta])[-CLOUD_SAMPLE:]
+            self.residual = math.nan
+
+    def takes(self, c: Classification, Omega: float) -> bool:
+        if c.regime != self.regime:
+            return False
+        if c.regime == "periodic":
+            if c.period != self.period:
+                return False
+            points, residual, _ = _cycle(c)
+            tol = max(SAME_CYCLE_TOL, 10.0 * max(residual, self.residual))
+            return same_cycle(points, self.points, Omega, tol)
+        return same_cloud(np.column_stack([c.strobe_theta, c.strobe_dtheta]), self.points, Omega)
+
+    def add(self, c: Classification, index: int) -> None:
+        self.members.append(index)
+        self.exponents.append(c.lyapunov)
+        if c.regime == "periodic" and c.orbit is not None and self.multipliers is None:
+            # a Newton cycle replaces one read off the window: exact points and exponent
+            self.points, self.residual, _ = _cycle(c)
+            self.exact, self.multipliers = c.lyapunov, c.orbit.multipliers
+
+
+def attractors(*, initial_conditions: Sequence[Sequence[float]] | np.ndarray | None = None, n: int | None = None,
+               box: Any = None, seed: int | None = None, settings: ClassifySettings | None = None,
+               **cell: Any) -> Attractors:
+    """Run one cell from many initial conditions and return its distinct attractors (module doc).
+
+    cell                the cell's parameters as ``rocksweep.simulate`` takes them (A_h, A_v, e, Omega,
+                        ...; not theta0, dtheta0)
+    initial_conditions  the starts [(theta0, dtheta0), ...] (Theta0 = theta0/psi, Theta0' = dTheta/dtau at
+                        tau = 0); or none, and then
+    n, box, seed        n starts (25) drawn uniformly in box ((Theta0_min, Theta0_max), (Theta0'_min,
+                        Theta0'_max)), by default |Theta0| <= 0.1, |Theta0'| <= 0.5 (``DEFAULT_BOX``: a
+                        disturbed block near upright, far from toppling), with numpy's default_rng(seed)
+                        (seed 0 by default: the same starts every time)
+    settings            the ``ClassifySettings`` of every run (default: the atlas's, early stop on)
+
+    Returns ``Attractors``: the attractors, most visited first, with their basin fractions, the
+    outcomes that are not attractors with theirs (all fractions sum to 1), and the id reached from
+    each start (``attractor_id``), for a basin map.
+    """
+    settings = ClassifySettings() if settings is None else settings
+    if not isinstance(settings, ClassifySettings):
+        raise ValueError(f"`settings` must be a rocksweep.ClassifySettings (got {settings!r})")
+    _check_cell(cell)
+    starts, used_box = initial_conditions_for(initial_conditions, n, box, seed)
+    from rocksweep.vocabulary import PAPER_OMEGA
+
+    Omega = float(cell.get("Omega", PAPER_OMEGA))
+    groups: list[_Group] = []
+    outcome_members: dict[str, list[int]] = {}
+    outcome_reasons: dict[str, list[str]] = {}
+    reached: list[Any] = []
+    labels: list[str] = []
+    for index, (theta0, dtheta0) in enumerate(starts):
+        c = _run(settings, theta0, dtheta0, cell)
+        labels.append(c.regime)
+        if c.regime not in ATTRACTOR_REGIMES:
+            outcome_members.setdefault(c.regime, []).append(index)
+            outcome_reasons.setdefault(c.regime, []).append(c.reason)
+            reached.append(c.regime)
+            continue
+        group = next((g for g in groups if g.takes(c, Omega)), None)
+        if group is None:
+            group = _Group(c, index)
+            groups.append(group)
+        else:
+            group.add(c, index)
+        reached.append(group)
+
+    total = len(starts)
+    order = sorted(groups, key=lambda g: (-len(g.members), g.members[0]))
+    found = []
+    for number, g in enumerate(order):
+        exponents = np.array(g.exponents, dtype=float)
+        finite = exponents[np.isfinite(exponents)]
+        exact = not math.isnan(g.exact)
+        found.append(Attractor(
+            id=number, regime=g.regime, period=g.period, mode=g.mode,
+            lyapunov=g.exact if exact else (float(finite.mean()) if finite.size else math.nan),
+            lyapunov_std=0.0 if exact else (float(finite.std(ddof=1)) if finite.size > 1 else math.nan),
+            count=len(g.members), basin_fraction=len(g.members) / total, points=g.points,
+            members=np.array(g.members, dtype=int), confirmed=exact, multipliers=g.multipliers,
+            repeat_distance=g.residual))
+    outcomes = [Outcome(regime=name, count=len(outcome_members[name]), fraction=len(outcome_members[name]) / total,
+                        members=np.array(outcome_members[name], dtype=int), reasons=outcome_reasons[name])
+                for name in OUTCOME_REGIMES if name in outcome_members]
+    ids = {id(g): number for number, g in enumerate(order)}
+    attractor_id = np.array([-REGIMES[r] if isinstance(r, str) else ids[id(r)] for r in reached], dtype=int)
+    return Attractors(cell=dict(cell), settings=settings, initial_conditions=starts, attractor_id=attractor_id,
+                      regime=labels, attractors=found, outcomes=outcomes, box=used_box,
+                      seed=None if used_box is None else (0 if seed is None else seed))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+__all__ = ["Attractor", "Attractors", "Outcome", "attractors", "cloud_overlap", "cycle_distance", "same_cloud",
+           "same_cycle", "CLOUD_FACTOR", "DEFAULT_BOX", "SAME_CYCLE_TOL"]
