@@ -18,19 +18,24 @@ and the other way round (a Hausdorff distance). ``tol`` is ``SAME_CYCLE_TOL`` = 
 the larger repeat residual of the two cycles if that is larger. A cycle confirmed by Newton
 (the early stop) is known to its residual, 1e-12-1e-9, and one found over the window to its
 repeat residual, below ``period_tol`` = 1e-8 (or below ``converging_tol`` for a slowly contracting
-one: hence the factor on the residual); distinct cycles of the cells measured lie 1e-2 apart or
-more (the (1, 1) and (1, 3) orbits at A_h = 5; the period-8 and period-16 orbits at
-(A_h, A_v) = (3, 2.3)). 1e-6 sits three decades above the noise and four below the spacing.
+one: hence the factor on the residual). Distinct cycles of the cells measured lie 0.04 apart or
+more (the (1, 1), (1, 3), (1, 5) and (1, 7) orbits at A_h = 5: 0.045-0.21; the period-8 and
+period-16 orbits at (A_h, A_v) = (3, 2.3): 0.06). 1e-6 sits three decades above the noise and four
+below the spacing.
 
 Chaotic and quasi-periodic: the same regime and overlapping strobe clouds. For clouds A and B,
 let s(A) be the median distance from a point of A to its nearest other point of A (the cloud's own
 graininess) and d(A -> B) the median distance from a point of A to its nearest point of B. They are
 one attractor when max(d(A -> B), d(B -> A)) <= ``CLOUD_FACTOR`` * max(s(A), s(B)), with
-``CLOUD_FACTOR`` = 3. Two samples of one invariant measure interleave, and their cross distances are
-about their own (the ratio measured on two runs of the chaotic cell A_h = 4, A_v = 2.8 from
-different starts: ``tests/test_attractors.py``); a cloud against a different cloud or a cycle
-inside it fails in at least one direction, as most points of the cloud are far from every point
-of the other set. The median keeps a few transient points from deciding.
+``CLOUD_FACTOR`` = 2, and when neither holds more than ``CLOUD_SIZES`` = 2 times the other's points
+(every run of one call has the same window, 500 strobe points by default). Two samples of one
+invariant measure interleave, and their cross distances are about their own: the ratio was
+0.9-1.5 between six runs of the chaotic cell A_h = 4, A_v = 2.8 from different starts and
+0.8-1.2 between the seven chaotic runs at (3, 2.3) of tests/test_attractors.py, whose windows
+spread differently (s differs by 2.7 between them: hence the larger s, not the smaller). The same cloud shifted by 0.05
+in Theta (0.8 of its spread) gave 3.1, and the chaos of (3, 2.3) against that of (4, 2.8) 3.2. A
+few points, a cycle, cannot be told by distances from a sample of a cloud they lie in: the size
+rule keeps them apart. The median keeps a few transient points from deciding.
 
 The attractor's ``points`` are its cycle (periodic; the Newton points when a run confirmed it) or
 a sample of up to ``CLOUD_SAMPLE`` strobe points of the first run that reached it. Its exponent is

@@ -1,0 +1,195 @@
+"""rocksweep.attractors: coexisting attractors of one cell, their basin fractions and the identity rules.
+
+The cells are the issue's (issue 12): A_h = 5 horizontal only, where the (1, 1) and (1, 3) orbits
+coexist (docs/model.md §7), and (A_h, A_v) = (3, 2.3), the paper's Fig. 18, where period-8 and
+period-16 orbits and a chaotic attractor coexist. The starts are seeded draws, recorded here; the
+counts they give are pinned, so that a change of the kernel or the classifier that moves a basin
+shows up here."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import rocksweep
+from rocksweep.attractors import (CLOUD_FACTOR, SAME_CYCLE_TOL, cloud_overlap, cycle_distance, same_cloud,
+                                  same_cycle)
+from rocksweep.regimes import REGIMES
+
+OMEGA = 15.708
+A_H_5 = dict(A_h=5.0, A_v=0.0, e=0.912, Omega=OMEGA)
+FIG_18 = dict(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA)
+FIG_18_BOX = ((-0.01, 0.01), (-0.05, 0.05))   # 16 starts, seed 0: chaotic x7, P8 x5, P16 x4
+CHAOTIC = dict(A_h=4.0, A_v=2.8, e=0.912, Omega=OMEGA)
+
+
+@pytest.fixture(scope="module")
+def at_5():
+    return rocksweep.attractors(n=25, seed=0, **A_H_5)   # the default box
+
+
+@pytest.fixture(scope="module")
+def fig_18():
+    return rocksweep.attractors(n=16, seed=0, box=FIG_18_BOX, **FIG_18)
+
+
+def _fractions_sum_to_one(result):
+    total = sum(a.basin_fraction for a in result.attractors) + sum(o.fraction for o in result.outcomes)
+    assert total == pytest.approx(1.0, abs=1e-12)
+    assert sum(a.count for a in result.attractors) + sum(o.count for o in result.outcomes) == \
+        len(result.initial_conditions)
+
+
+def _ids_match_members(result):
+    for a in result.attractors:
+        assert np.array_equal(np.nonzero(result.attractor_id == a.id)[0], a.members)
+    for o in result.outcomes:
+        assert np.array_equal(np.nonzero(result.attractor_id == -REGIMES[o.regime])[0], o.members)
+
+
+def test_the_1_1_and_1_3_orbits_coexist_at_A_h_5(at_5):
+    p1, p3 = at_5.find("periodic", 1), at_5.find("periodic", 3)
+    assert len(p1) == 1 and len(p3) == 1
+    assert (p1[0].mode, p3[0].mode) == ("(1, 1)", "(1, 3)")
+    assert p1[0].confirmed and p1[0].lyapunov == pytest.approx(-0.460578, abs=1e-5)   # nu ln e
+    assert p1[0].lyapunov < p3[0].lyapunov < 0.0
+    # the counts these 25 starts give (seed 0, the default box): P3 x11, P5 x9, P1 x3, P7 x2
+    assert [(a.period, a.count) for a in at_5.attractors] == [(3, 11), (5, 9), (1, 3), (7, 2)]
+    _fractions_sum_to_one(at_5)
+    _ids_match_members(at_5)
+
+
+def test_period_8_and_period_16_coexist_with_chaos_at_fig_18(fig_18):
+    p8, p16, chaos = fig_18.find("periodic", 8), fig_18.find("periodic", 16), fig_18.find("chaotic")
+    assert len(p8) == 1 and len(p16) == 1 and len(chaos) == 1
+    assert p8[0].mode == "(2, 8)"
+    assert chaos[0].lyapunov > 0.3 and chaos[0].period == 0
+    assert {(a.regime, a.period): a.count for a in fig_18.attractors} == \
+        {("chaotic", 0): 7, ("periodic", 8): 5, ("periodic", 16): 4}
+    assert not fig_18.outcomes
+    _fractions_sum_to_one(fig_18)
+    _ids_match_members(fig_18)
+
+
+def test_a_cycle_entered_at_different_phases_is_one_attractor(fig_18):
+    """The runs that reached the period-8 orbit entered it at different phases (their window strobe
+    sequences are the cycle rotated), and the period-16 group mixes cycles confirmed by Newton with
+    one read off the window: each is still one attractor."""
+    p8 = fig_18.find("periodic", 8)[0]
+    sequences = []
+    for i in p8.members:
+        theta0, dtheta0 = fig_18.initial_conditions[i]
+        c = rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **FIG_18)
+        assert c.period == 8
+        sequences.append(np.column_stack([c.strobe_theta[:8], c.strobe_dtheta[:8]]))
+    rotated = [s for s in sequences[1:] if np.max(np.abs(s - sequences[0])) > 1e-2]
+    assert rotated, "every run entered the cycle at the same phase: the test shows nothing"
+    for s in rotated:
+        assert same_cycle(s, sequences[0], OMEGA)
+    p16 = fig_18.find("periodic", 16)[0]
+    kinds = set()
+    for i in p16.members:
+        theta0, dtheta0 = fig_18.initial_conditions[i]
+        kinds.add(rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **FIG_18).orbit is not None)
+    assert kinds == {True, False}
+
+
+def test_the_cycle_rule_takes_any_phase_and_nothing_farther_than_its_tolerance(fig_18):
+    cycle = fig_18.find("periodic", 8)[0].points
+    assert same_cycle(np.roll(cycle, 3, axis=0), cycle, OMEGA)
+    assert same_cycle(cycle + 1e-9, cycle, OMEGA)                        # integration noise
+    assert not same_cycle(cycle + np.array([10 * SAME_CYCLE_TOL, 0.0]), cycle, OMEGA)
+    assert not same_cycle(cycle[:-1], cycle, OMEGA)                      # another period
+    p16 = fig_18.find("periodic", 16)[0].points
+    assert cycle_distance(cycle, p16, OMEGA) > 1e-2                     # distinct cycles are far apart
+
+
+@pytest.fixture(scope="module")
+def two_chaotic_runs():
+    starts = [(0.0, 0.0), (0.05, -0.2)]
+    clouds = []
+    for theta0, dtheta0 in starts:
+        c = rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **CHAOTIC)
+        assert c.regime == "chaotic"
+        clouds.append(np.column_stack([c.strobe_theta, c.strobe_dtheta]))
+    return starts, clouds
+
+
+def test_two_runs_of_one_chaotic_attractor_are_one(two_chaotic_runs):
+    starts, (a, b) = two_chaotic_runs
+    assert np.max(np.abs(a[:10] - b[:10])) > 0.1                         # different trajectories
+    assert cloud_overlap(a, b, OMEGA) <= CLOUD_FACTOR
+    result = rocksweep.attractors(initial_conditions=starts, **CHAOTIC)
+    assert len(result.attractors) == 1 and result.attractors[0].count == 2
+    assert result.attractors[0].regime == "chaotic" and result.attractors[0].basin_fraction == 1.0
+    assert list(result.attractor_id) == [0, 0]
+
+
+def test_the_cloud_rule_separates_a_cycle_a_shifted_cloud_and_another_cells_cloud(fig_18, two_chaotic_runs):
+    _, (a, b) = two_chaotic_runs
+    cycle = fig_18.find("periodic", 8)[0].points
+    cloud = fig_18.find("chaotic")[0].points
+    assert not same_cloud(cycle, cloud, OMEGA)
+    assert not same_cloud(b + np.array([0.05, 0.0]), a, OMEGA)          # 0.8 of its spread in Theta
+    assert not same_cloud(cloud, a, OMEGA)                              # the chaos of (3, 2.3) against (4, 2.8)
+    assert same_cloud(a, b, OMEGA)
+
+
+def test_falls_are_outcomes_with_their_own_fraction_and_a_negative_id():
+    result = rocksweep.attractors(initial_conditions=[(1.2, 2.0), (0.0, 0.0), (0.5, -3.0)], **A_H_5)
+    assert list(result.attractor_id) == [-REGIMES["overturned"], 0, -REGIMES["overturned"]]
+    (fell,) = result.outcomes
+    assert fell.regime == "overturned" and fell.count == 2 and fell.fraction == pytest.approx(2 / 3)
+    assert result.attractors[0].period == 3            # from rest: the (1, 3) orbit
+    _fractions_sum_to_one(result)
+    assert result.fractions == {"A0": pytest.approx(1 / 3), "overturned": pytest.approx(2 / 3)}
+
+
+def test_the_starts_are_seeded_and_inside_the_box():
+    from rocksweep.attractors import DEFAULT_BOX, initial_conditions_for
+
+    first, box = initial_conditions_for(n=50, seed=7)
+    again, _ = initial_conditions_for(n=50, seed=7)
+    other, _ = initial_conditions_for(n=50, seed=8)
+    assert np.array_equal(first, again) and not np.array_equal(first, other)
+    assert box == DEFAULT_BOX
+    (t_lo, t_hi), (d_lo, d_hi) = DEFAULT_BOX
+    assert np.all((first[:, 0] >= t_lo) & (first[:, 0] <= t_hi) & (first[:, 1] >= d_lo) & (first[:, 1] <= d_hi))
+
+
+def test_summary_and_json(fig_18):
+    text = str(fig_18)
+    assert "3 attractor(s)" in text and "(2, 8)" in text and "chaotic" in text
+    assert text == fig_18.summary()
+    out = json.loads(json.dumps(fig_18.to_dict()))
+    assert len(out["attractor_id"]) == 16 and out["cell"]["A_v"] == 2.3 and out["seed"] == 0
+    assert sorted(a["count"] for a in out["attractors"]) == [4, 5, 7]
+    assert len(out["attractors"][1]["points"][0]) == 2
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(n=0), "`n` must be an integer >= 1 (got 0)"),
+    (dict(n=2.5), "`n` must be an integer >= 1 (got 2.5)"),
+    (dict(box=(0.1, 0.5)), "`box` must be ((Theta0_min"),
+    (dict(box=((0.1, -0.1), (-0.5, 0.5))), "min <= max"),
+    (dict(initial_conditions=[(0.0, 0.0)], n=3), "either `initial_conditions` or `n`"),
+    (dict(initial_conditions=[0.0, 0.1, 0.2]), "`initial_conditions` must be a sequence of (theta0, dtheta0) pairs"),
+    (dict(initial_conditions=[(math.nan, 0.0)]), "`initial_conditions` must be finite"),
+    (dict(theta0=0.1), "`theta0` is set by the initial conditions"),
+    (dict(Omgea=15.0), "unknown cell parameter `Omgea`"),
+    (dict(settings="fast"), "`settings` must be a rocksweep.ClassifySettings (got 'fast')"),
+    (dict(e=1.5), "`e`"),
+])
+def test_errors_name_the_key_and_the_value(kwargs, message):
+    with pytest.raises(ValueError) as raised:
+        rocksweep.attractors(**{"A_h": 5.0, **kwargs})
+    assert message in str(raised.value)
+
+
+def test_rocksweep_attractors_is_the_function_and_loads_no_numba():
+    code = ("import sys, rocksweep, rocksweep.attractors; import rocksweep.attractors as m; "
+            "print(callable(rocksweep.attractors), 'numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["True", "False"]
