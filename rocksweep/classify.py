@@ -417,7 +417,8 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
     n = candidate_period(response.strobe_theta, response.strobe_dtheta, k, response.candidate_period, cell["Omega"],
                          settings.candidate_tol)
     orbit = newton_orbit(cell, tau0, x0, n)
-    if not orbit.converged and n != response.candidate_period:
+    if not orbit.confirmed and n != response.candidate_period:
+        # the divisor's orbit may be another one (an unstable P8 beside the stable P16 at (3, 2.3))
         orbit = newton_orbit(cell, tau0, x0, response.candidate_period)
     if not orbit.confirmed:
         return None

@@ -75,8 +75,8 @@ def test_period_8_and_period_16_coexist_with_chaos_at_fig_18(fig_18):
 
 def test_a_cycle_entered_at_different_phases_is_one_attractor(fig_18):
     """The runs that reached the period-8 orbit entered it at different phases (their window strobe
-    sequences are the cycle rotated), and the period-16 group mixes cycles confirmed by Newton with
-    one read off the window: each is still one attractor."""
+    sequences are the cycle rotated), and a period-16 cycle confirmed by Newton is the one the full
+    protocol reads off its window: each is one attractor."""
     p8 = fig_18.find("periodic", 8)[0]
     sequences = []
     for i in p8.members:
@@ -88,12 +88,15 @@ def test_a_cycle_entered_at_different_phases_is_one_attractor(fig_18):
     assert rotated, "every run entered the cycle at the same phase: the test shows nothing"
     for s in rotated:
         assert same_cycle(s, sequences[0], OMEGA)
+    # a cycle confirmed by Newton and the same cycle read off the full protocol's window are one
     p16 = fig_18.find("periodic", 16)[0]
-    kinds = set()
-    for i in p16.members:
-        theta0, dtheta0 = fig_18.initial_conditions[i]
-        kinds.add(rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **FIG_18).orbit is not None)
-    assert kinds == {True, False}
+    theta0, dtheta0 = fig_18.initial_conditions[p16.members[0]]
+    newton = rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **FIG_18)
+    window = rocksweep.classify_cell(rocksweep.ClassifySettings(early_stop=False), theta0=theta0, dtheta0=dtheta0,
+                                     **FIG_18)
+    assert newton.orbit is not None and window.orbit is None and newton.period == window.period == 16
+    assert same_cycle(newton.orbit.points, np.column_stack([window.strobe_theta[:16], window.strobe_dtheta[:16]]),
+                      OMEGA)
 
 
 def test_the_cycle_rule_takes_any_phase_and_nothing_farther_than_its_tolerance(fig_18):
