@@ -5,7 +5,7 @@
 
 What it measures, each in a fresh process (so that numba's cache load is counted alike):
 1. Throughput of one job, best of two runs, (a coarse A_h x A_v grid at the paper's settings: e = 0.912,
-   Omega = 15.708, transient 600, window 200, exponent on) serially, with -n 2 (master + one
+   Omega = 15.708, transient 600, window 200, exponent on, the full protocol) serially, with -n 2 (master + one
    worker) and -n 3 (master + two workers). Parallel efficiency is cells/s divided by the serial
    cells/s times the number of workers (cores doing cells). The three atlases must be equal cell
    for cell. The master's CPU time over the run gives its idle fraction.
@@ -54,6 +54,9 @@ A_v = {{ start = 0.0, stop = 2.85, step = 0.15 }}
 [settings]
 transient = 600.0
 window = 200.0
+# the full protocol: cells of a representative cost (early-stopped ones take ~2 ms, and the
+# whole job would end in the time the ranks take to start)
+early_stop = false
 [output]
 lyapunov = true
 """
