@@ -10,9 +10,9 @@ the steps that need it. Each step is screened first by a bound: with ``|N''| <= 
 ``N >= min(N_start, N_end) - M h^2 / 8`` anywhere on it (the linear interpolant's error). M is a
 rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
 (``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
-for a new extreme; on the paper's cells it is a small fraction of the steps (the extremes, once
-found, are rarely approached again). A scanned step is sampled at ``SCAN_POINTS`` + 1 points
-and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
+for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
+minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A
+scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
 could beat the running extreme; there it is refined by golden-section search on the polynomial,
 and a zero of N is bracketed and bisected to machine precision in the step fraction.
 """

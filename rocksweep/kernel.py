@@ -288,14 +288,6 @@ def _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max
 
 
 @njit(cache=True)
-def _new_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max_period, tol, after, omega):
-    """``_find_candidate`` over the strobes emitted by the last step, when the test is on."""
-    if max_period <= 0 or k_to <= k_from:
-        return -1, 0
-    return _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max_period, tol, after, omega)
-
-
-@njit(cache=True)
 def _contact_lost(theta, dtheta):
     """(status, state) of a cell whose normal force reached zero at (theta, dtheta): a fall if past
     the pivot and moving away from the upright, else lift-off while rocking (docs/model.md §5)."""
@@ -431,7 +423,17 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     h_next = h
     need_rhs = True
 
+    i_checked = 0  # strobes up to here have been through the online test
     while alive:
+        if max_period > 0 and i_strobe > i_checked:
+            # the online test, once per pass, on the strobes the last pass emitted (rocksweep.periodic)
+            candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times,
+                                                                 i_checked, i_strobe, max_period, candidate_tol,
+                                                                 candidate_after, omega_strobe)
+            i_checked = i_strobe
+            if candidate_strobe >= 0:
+                status = STATUS_CANDIDATE
+                break
         if at_rest:
             t_up, side_up = find_uplift(tau, t_end, par, force_extremes)
             t_leave = min(t_up, t_end)
@@ -439,15 +441,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 rest_in_window = True
             time_at_rest += t_leave - tau
             i_eval = _emit_rest(t_leave, t_eval, i_eval, theta_eval, dtheta_eval)
-            i_before = i_strobe
             i_strobe = _emit_rest(t_leave, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
             tau = t_leave
-            candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                i_strobe, max_period, candidate_tol, candidate_after,
-                                                                omega_strobe)
-            if candidate_strobe >= 0:
-                status = STATUS_CANDIDATE
-                break
             if t_up >= t_end:
                 state = STATE_REST
                 break
@@ -621,15 +616,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                     f_paper[k] = K[0, k]
                 i_eval = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, t_eval, i_eval,
                                        theta_eval, dtheta_eval)
-                i_before = i_strobe
                 i_strobe = _emit_hermite(tau, y, f_paper, tau_new, y_new, f_paper_new[0], tau_new, strobe_times,
                                          i_strobe, strobe_theta, strobe_dtheta)
-                candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                    i_strobe, max_period, candidate_tol, candidate_after,
-                                                                    omega_strobe)
-                if candidate_strobe >= 0:
-                    status = STATUS_CANDIDATE
-                    break
                 # the paper's scheme reads the forces at its points only
                 if event == EVENT_NONE:
                     terms = f_paper_new[0]
@@ -675,15 +663,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             tau_stop = tau + x_stop * h_try if event != EVENT_NONE else tau_new
             if have_poly:
                 i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
-                i_before = i_strobe
                 i_strobe = _emit_dense(poly, tau, h_try, tau_stop, strobe_times, i_strobe, strobe_theta,
                                        strobe_dtheta)
-                candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                    i_strobe, max_period, candidate_tol, candidate_after,
-                                                                    omega_strobe)
-                if candidate_strobe >= 0:
-                    status = STATUS_CANDIDATE
-                    break
         else:
             tau_stop = tau if event == EVENT_IMPACT else tau_new
 
@@ -777,14 +758,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 at_rest = True
                 n_rest += 1
                 i_eval = _emit_rest(tau, t_eval, i_eval, theta_eval, dtheta_eval)
-                i_before = i_strobe
                 i_strobe = _emit_rest(tau, strobe_times, i_strobe, strobe_theta, strobe_dtheta)
-                candidate_strobe, candidate_period = _new_candidate(strobe_theta, strobe_dtheta, strobe_times, i_before,
-                                                                    i_strobe, max_period, candidate_tol, candidate_after,
-                                                                    omega_strobe)
-                if candidate_strobe >= 0:
-                    status = STATUS_CANDIDATE
-                    break
                 if tau >= t_end:
                     state = STATE_REST
                     break
@@ -825,6 +799,13 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
         if last_step:
             break
 
+    if status == STATUS_FINISHED and max_period > 0 and i_strobe > i_checked:
+        # the last pass (a rest to t_end, the last step) emitted strobes the loop's top never saw
+        candidate_strobe, candidate_period = _find_candidate(strobe_theta, strobe_dtheta, strobe_times, i_checked,
+                                                             i_strobe, max_period, candidate_tol, candidate_after,
+                                                             omega_strobe)
+        if candidate_strobe >= 0:
+            status = STATUS_CANDIDATE
     lyapunov = math.nan
     lyapunov_stderr = math.nan
     if want_lyapunov and state != STATE_OVERTURNED and state != STATE_INVALID and status == STATUS_FINISHED:
@@ -849,6 +830,9 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     r.tau_final = tau
     if status == STATUS_CANDIDATE:
         # the run stops at the candidate's strobe: that is its state, and nothing after it counts
+        # (the pass that emitted it may have gone on to an impact)
+        while n_impacts > 0 and impact_times[n_impacts - 1] > strobe_times[candidate_strobe]:
+            n_impacts -= 1
         r.tau_final = strobe_times[candidate_strobe]
         r.theta_final = strobe_theta[candidate_strobe]
         r.dtheta_final = strobe_dtheta[candidate_strobe]

@@ -38,7 +38,7 @@ An orbit is *confirmed*, and a cell may stop on it, only when all of these hold:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -79,7 +79,7 @@ class PeriodicOrbit:
     mu_required: float = 0.0
     max_abs_theta: float = 0.0
     through_rest: bool = False
-    extras: dict = field(default_factory=dict)
+    rest_is_robust: bool = False      # through rest: at rest at a strobe point, perturbed starts come back
 
 
 def orbit_kernel_arguments(response) -> dict:
@@ -215,7 +215,7 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
         # the uplift threshold with vertical excitation stopped on such orbits at tau 5-10 while the
         # full protocol found no period even over 1800-2000).
         at_rest = bool(np.any(np.all(points == 0.0, axis=1)))
-        orbit.extras["rest_is_robust"] = at_rest and _rest_is_robust(cell, tau0, x, n, end, omega)
+        orbit.rest_is_robust = at_rest and _rest_is_robust(cell, tau0, x, n, end, omega)
     d = minimal_period(points, omega)
     if d != n:
         # the candidate's n was a multiple of the orbit's period: Newton again on P^d from here
@@ -274,7 +274,7 @@ def _confirm(orbit: PeriodicOrbit) -> tuple[bool, str]:
         return False, f"not attracting with a margin: max |mu| > {1.0 - MULTIPLIER_MARGIN:g} ({values})"
     if orbit.min_normal_force <= NORMAL_MARGIN:
         return False, f"near lift-off: min N/(m g) = {orbit.min_normal_force:.3g} ({values})"
-    if orbit.through_rest and not orbit.extras.get("rest_is_robust", False):
+    if orbit.through_rest and not orbit.rest_is_robust:
         return False, f"its rest is not robust: perturbed starts do not all come back to it ({values})"
     if not orbit.through_rest:
         if orbit.min_impact_speed < GRAZING_SPEED:
