@@ -19,7 +19,7 @@ from rocksweep.validation import check_cell
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
                                   PAPER_PSI)
 
-METHODS = {"dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
+METHODS = {"taylor": kernel.METHOD_TAYLOR, "dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
 STROBE_ON = ("horizontal", "vertical")
 # "fall": the block lies flat (|theta| = overturn_angle) or loses contact while falling (docs/model.md §5);
 # "over_pivot": the first |Theta| > 1 (centre of mass over the pivot), the criterion of much of the
@@ -157,8 +157,10 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 horizontal (or, with strobe_on="vertical", the vertical) excitation
     lyapunov    integrate the tangent dynamics and return the largest exponent over
                 [lyapunov_from, t_end] (None: the last quarter of the run)
-    rtol, atol  tolerances of the adaptive method (ignored by method="paper")
-    method      "dop853" (adaptive, events on the dense output) or "paper" (Ralston RK2 at a fixed
+    rtol, atol  tolerances of the adaptive methods (ignored by method="paper"; "taylor" takes
+                its order and steps from rtol alone)
+    method      "taylor" (Taylor series, events on the series), "dop853" (adaptive, events on its
+                dense output) or "paper" (Ralston RK2 at a fixed
                 step ``paper_step``, 0.004 in the paper, cut by 10 at an impact until |Theta| <= 1e-6)
     max_steps, max_events  budgets: a cell that exhausts one ends with a status that says so
     overturn_angle  |theta| (rad) at which the block counts as overturned (pi/2: on its side)

@@ -23,7 +23,7 @@ import sys
 from typing import Any, Sequence
 
 from rocksweep.jobspec import JobError
-from rocksweep.vocabulary import OVERTURN_CRITERIA, PARAMETERS, parameter_help
+from rocksweep.vocabulary import DEFAULT_METHOD, METHODS, OVERTURN_CRITERIA, PARAMETERS, parameter_help
 
 EXIT_DAMAGED = 1
 EXIT_UNUSABLE = 2
@@ -102,7 +102,7 @@ def register(subparsers: Any) -> None:
                      help="length of the sampling window, tau (default: 200, the classifier's)")
     bif.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: simulate's 1e-10)")
     bif.add_argument("--atol", type=float, default=None, help="absolute tolerance (default: simulate's 1e-12)")
-    bif.add_argument("--method", default=None, choices=("dop853", "paper"), help="integration method (default: dop853)")
+    bif.add_argument("--method", default=None, choices=tuple(METHODS), help=f"integration method (default: {DEFAULT_METHOD})")
     bif.add_argument("--overturn_criterion", default=None, choices=tuple(OVERTURN_CRITERIA),
                      help="what counts as overturning (default: fall): "
                           + "; ".join(f"{k}: {v}" for k, v in OVERTURN_CRITERIA.items()))

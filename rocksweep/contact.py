@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from rocksweep import dop853
+from rocksweep import polynomial
 from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
 SCAN_POINTS = 8
@@ -76,7 +76,7 @@ def force_curvature_bounds(par, v_max):
 @njit(cache=True)
 def forces_at(poly, tau0, h, x, side, par):
     """N/(m g) and F/(m g) at step fraction x of the dense polynomial ``poly``."""
-    return contact_forces(tau0 + x * h, dop853.poly_value(poly, 0, x), dop853.poly_value(poly, 1, x), side, par)
+    return contact_forces(tau0 + x * h, polynomial.poly_value(poly, 0, x), polynomial.poly_value(poly, 1, x), side, par)
 
 
 @njit(cache=True)

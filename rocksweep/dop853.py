@@ -6,8 +6,8 @@ scipy ships (``scipy.integrate._ivp.dop853_coefficients``) instead of retyping 2
 Numba freezes the arrays into the compiled code.
 
 The dense output of a step is turned into ordinary polynomial coefficients in the step fraction
-x = (tau - tau0)/h, so that event functions are polynomials: their derivatives are exact and
-their roots can be located to machine precision by safeguarded Newton.
+x = (tau - tau0)/h, as the Taylor method's series are (``rocksweep.taylor``), so that the one event
+search of ``rocksweep.polynomial`` serves both.
 """
 import math
 
@@ -127,103 +127,3 @@ def dense_polynomials(tau, y, y_new, h, side, par, n, K, y_stage, poly):
         for k in range(degree + 1, 0, -1):
             poly[i, k] = poly[i, k - 1]
         poly[i, 0] = y[i]
-
-
-@njit(cache=True)
-def poly_value(poly, i, x):
-    """Value of component i of the dense polynomial at step fraction x."""
-    v = poly[i, DEGREE]
-    for k in range(DEGREE - 1, -1, -1):
-        v = v * x + poly[i, k]
-    return v
-
-
-@njit(cache=True)
-def poly_slope(poly, i, x):
-    """d/dx of component i of the dense polynomial at step fraction x."""
-    v = DEGREE * poly[i, DEGREE]
-    for k in range(DEGREE - 1, 0, -1):
-        v = v * x + k * poly[i, k]
-    return v
-
-
-@njit(cache=True)
-def signed_value(poly, i, x, sign, level):
-    """sign * (component i at x) - level: the event functions are all of this form."""
-    return sign * poly_value(poly, i, x) - level
-
-
-@njit(cache=True)
-def root_in_bracket(poly, i, sign, level, xa, xb):
-    """Root of sign * P_i(x) - level in [xa, xb], given g(xa) > 0 >= g(xb).
-
-    Safeguarded Newton: a Newton step that leaves the bracket is replaced by bisection. Returns
-    the smallest x found with g(x) <= 0, so that the event point is on or past the surface.
-    """
-    ga = signed_value(poly, i, xa, sign, level)
-    gb = signed_value(poly, i, xb, sign, level)
-    x = xb - gb * (xb - xa) / (gb - ga) if gb != ga else 0.5 * (xa + xb)
-    for _ in range(200):
-        if not (xa < x < xb):
-            x = 0.5 * (xa + xb)
-        g = signed_value(poly, i, x, sign, level)
-        if g > 0.0:
-            xa = x
-        else:
-            xb = x
-            if g == 0.0:
-                break
-        if xb - xa <= 4e-16 * max(1.0, abs(xb)):
-            break
-        slope = sign * poly_slope(poly, i, x)
-        x = x - g / slope if slope != 0.0 else 0.5 * (xa + xb)
-    return xb
-
-
-@njit(cache=True)
-def slope_root(poly, i, sign, xa, xb):
-    """A root of sign * P_i'(x) in [xa, xb] where the slope goes from < 0 to >= 0 (bisection)."""
-    for _ in range(80):
-        xm = 0.5 * (xa + xb)
-        if sign * poly_slope(poly, i, xm) < 0.0:
-            xa = xm
-        else:
-            xb = xm
-        if xb - xa <= 1e-15:
-            break
-    return 0.5 * (xa + xb)
-
-
-SCAN_POINTS = 8
-
-
-@njit(cache=True)
-def first_crossing(poly, i, sign, level, x_hi, armed):
-    """First x in (0, x_hi] where g(x) = sign * P_i(x) - level falls to <= 0 after being > 0.
-
-    ``armed`` is False when the step starts on the surface itself (g(0) = 0 at the start of a
-    segment): that starting point is not an event, and the search arms itself once g > 0.
-    Hidden crossings between scan points (a dip through the surface and back, as at a grazing
-    impact) are found from the minima of g. Returns -1.0 when there is none.
-    """
-    x_prev = 0.0
-    g_prev = signed_value(poly, i, 0.0, sign, level)
-    if g_prev > 0.0:
-        armed = True
-    s_prev = sign * poly_slope(poly, i, 0.0)
-    for j in range(1, SCAN_POINTS + 1):
-        x = x_hi * j / SCAN_POINTS
-        g = signed_value(poly, i, x, sign, level)
-        s = sign * poly_slope(poly, i, x)
-        if armed and g <= 0.0:
-            return root_in_bracket(poly, i, sign, level, x_prev, x)
-        if armed and s_prev < 0.0 and s > 0.0:
-            x_min = slope_root(poly, i, sign, x_prev, x)
-            if signed_value(poly, i, x_min, sign, level) <= 0.0:
-                return root_in_bracket(poly, i, sign, level, x_prev, x_min)
-        if g > 0.0:
-            armed = True
-        x_prev = x
-        g_prev = g
-        s_prev = s
-    return -1.0

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from rocksweep import contact, dop853
+from rocksweep import contact, dop853, polynomial, taylor
 from rocksweep.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_A_H, I_A_V, I_E,
                                 I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX, acceleration, contact_forces,
                                 forces_from_terms, rhs)
@@ -50,6 +50,7 @@ EVENT_NONE, EVENT_IMPACT, EVENT_OVERTURN, EVENT_CONTACT_LOST = 0, 1, 2, 3
 # --- integration methods
 METHOD_DOP853 = 0
 METHOD_PAPER = 1
+METHOD_TAYLOR = 2
 
 # Post-impact speed below which a chattering sequence is summed analytically and the block rests.
 VELOCITY_FLOOR = 1e-9
@@ -190,7 +191,7 @@ def _micro_polynomial(tau0, speed, side, par, d, poly):
     Theta'), so that samples, strobes and the contact forces read it as they read a DOP853 step."""
     c2, c3, c4, _, _ = _micro_terms(tau0, speed, side, par)
     for i in range(2):
-        for k in range(dop853.DEGREE + 1):
+        for k in range(poly.shape[1]):
             poly[i, k] = 0.0
     poly[0, 1] = side * speed * d
     poly[0, 2] = side * 0.5 * c2 * d * d
@@ -219,8 +220,8 @@ def _micro_tangent(tau0, speed, side, par, d, dx, dv):
 def _emit_dense(poly, tau0, h, tau_stop, times, index, out_theta, out_dtheta):
     while index < times.size and times[index] <= tau_stop:
         x = min(1.0, max(0.0, (times[index] - tau0) / h))
-        out_theta[index] = dop853.poly_value(poly, 0, x)
-        out_dtheta[index] = dop853.poly_value(poly, 1, x)
+        out_theta[index] = polynomial.poly_value(poly, 0, x)
+        out_dtheta[index] = polynomial.poly_value(poly, 1, x)
         index += 1
     return index
 
@@ -311,7 +312,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     theta_overturn overturn angle / psi (Theta at which the block lies on its side)
     over_pivot    the other overturning criterion: the first |Theta| = theta_overturn (1.0, the
                   centre of mass over the pivot) ends the cell as overturned, with its own status
-    method        METHOD_DOP853 (adaptive, rtol/atol) or METHOD_PAPER (Ralston RK2, fixed step)
+    method        METHOD_TAYLOR (Taylor series of order and step from rtol, ``rocksweep.taylor``),
+                  METHOD_DOP853 (adaptive, rtol/atol) or METHOD_PAPER (Ralston RK2, fixed step)
     paper_step    the fixed step of METHOD_PAPER (the paper's is PAPER_STEP = 0.004)
     max_period    > 0: the online periodicity test (``_find_candidate``) runs on the strobe points
                   with ``candidate_tol`` from tau >= ``candidate_after``; the first candidate ends
@@ -377,7 +379,11 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     y_new = np.zeros(n)
     y_stage = np.zeros(n)
     K = np.zeros((dop853.N_STAGES + 4, n + N_AUX))
-    poly = np.zeros((n + 1, dop853.DEGREE + 1))
+    # Taylor: its order from the tolerance, its series' rows; every method's step polynomial in poly
+    # (one spare row: DOP853's workspace, the Taylor segment start's deflated Theta)
+    order = taylor.order_for(rtol) if method == METHOD_TAYLOR else dop853.DEGREE
+    series_rows = np.zeros((taylor.N_ROWS, order + 2))
+    poly = np.zeros((n + 1, order + 1))
     f_paper = np.zeros(n)
     f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
 
@@ -500,7 +506,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             normal_end, friction_end = contact_forces(tau_new, 0.0, dtheta_stop, side, par)
             v_max = abs(y[1]) + 0.5 * delta * a_bound
         else:
-            if need_rhs:
+            if need_rhs and method != METHOD_TAYLOR:
                 rhs(tau, y, side, par, n, K, 0)
                 n_rhs += 1
                 need_rhs = False
@@ -531,6 +537,18 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                         continue
                     continue
                 h_next = h_try * dop853.step_factor(err)
+            elif method == METHOD_TAYLOR:
+                # the series is the step: its radius of convergence sets h, and it is never rejected
+                h_try = min(taylor.series(tau, y, side, par, n, order, series_rows), h_max, t_end - tau)
+                if segment_start:
+                    h_try = min(h_try, h_first)
+                last_step = h_try >= t_end - tau
+                if last_step:
+                    h_try = t_end - tau
+                taylor.to_polynomial(series_rows, n, order, h_try, poly, y_new)
+                have_poly = True
+                n_steps += 1
+                h_next = h
             else:
                 # The paper's scheme: Ralston's RK2 at a fixed step; an impact is approached by
                 # cutting the step by 10 until |Theta| <= PAPER_IMPACT_TOL.
@@ -567,16 +585,16 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                     n_rhs += 3
                     have_poly = True
                     if maybe_impact:
-                        x = dop853.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
+                        x = polynomial.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
                         if x >= 0.0:
                             event = EVENT_IMPACT
                             x_stop = x
                         elif v0 < 0.0 and v1 > 0.0:
                             # a turn towards the base that misses it: how close it came (grazing)
-                            x_turn = dop853.slope_root(poly, 0, side, 0.0, 1.0)
-                            min_turning_height = min(min_turning_height, side * dop853.poly_value(poly, 0, x_turn))
+                            x_turn = polynomial.slope_root(poly, 0, side, 0.0, 1.0)
+                            min_turning_height = min(min_turning_height, side * polynomial.poly_value(poly, 0, x_turn))
                     if maybe_overturn:
-                        x = dop853.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
+                        x = polynomial.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
                         if x >= 0.0:
                             event = EVENT_OVERTURN
                             x_stop = x
@@ -588,6 +606,44 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                     normal_end, friction_end = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
                                                                  terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
                                                                  y_new[1], side, psi)
+                v_max = max(abs(v0), abs(v1)) + 0.5 * h_try * a_bound
+            elif method == METHOD_TAYLOR:
+                # The series is the step's polynomial. A crossing is searched only where the bound
+                # from its coefficients cannot exclude it (rocksweep.polynomial.lower_bound).
+                impact_row = 0
+                armed = not segment_start
+                if segment_start:
+                    # leaving the base: the return is a root of Theta(x)/x, the start is none
+                    polynomial.deflate(poly, 0, n)
+                    impact_row = n
+                    armed = side * poly[n, 0] > 0.0
+                peak_inside = v0 > 0.0 and v1 < 0.0
+                if polynomial.lower_bound(poly, impact_row, side, 1.0) <= 0.0:
+                    x = polynomial.first_crossing(poly, impact_row, side, 0.0, 1.0, armed)
+                    if x >= 0.0:
+                        event = EVENT_IMPACT
+                        x_stop = x
+                    elif segment_start and f1 <= 0.0:
+                        # an excursion the search could not resolve on this step: a shorter one
+                        h_first = 0.5 * h_try
+                        if h_first < 1e-15 * max(1.0, tau):
+                            at_rest = True
+                            n_rest += 1
+                        continue
+                    elif v0 < 0.0 and v1 > 0.0:
+                        x_turn = polynomial.slope_root(poly, 0, side, 0.0, 1.0)
+                        min_turning_height = min(min_turning_height, side * polynomial.poly_value(poly, 0, x_turn))
+                highest = -polynomial.lower_bound(poly, 0, -side, x_stop)  # bound on side * Theta
+                if highest >= theta_overturn:
+                    x = polynomial.first_crossing(poly, 0, -side, -theta_overturn, x_stop, True)
+                    if x >= 0.0:
+                        event = EVENT_OVERTURN
+                        x_stop = x
+                maybe_unstable = math.isnan(t_unstable) and highest > 1.0
+                if event != EVENT_NONE:
+                    normal_end, friction_end = contact.forces_at(poly, tau, h_try, x_stop, side, par)
+                else:
+                    normal_end, friction_end = contact_forces(tau_new, y_new[0], y_new[1], side, par)
                 v_max = max(abs(v0), abs(v1)) + 0.5 * h_try * a_bound
             else:
                 rhs(tau_new, y_new, side, par, n, f_paper_new, 0)
@@ -627,7 +683,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 else:
                     normal_end, friction_end = contact_forces(tau_new, theta_stop, dtheta_stop, side, par)
 
-        if method == METHOD_DOP853:
+        if method != METHOD_PAPER:
             # --- the normal force between the step's ends (rocksweep.contact)
             span = x_stop * h_try
             curv_normal, curv_friction = contact.force_curvature_bounds(par, v_max)
@@ -645,21 +701,21 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                     normal_end, friction_end = contact.forces_at(poly, tau, h_try, x_stop, side, par)
             if have_poly and not micro_now:
                 if maybe_unstable:
-                    x = dop853.first_crossing(poly, 0, -side, -1.0, x_stop, True)
+                    x = polynomial.first_crossing(poly, 0, -side, -1.0, x_stop, True)
                     if x >= 0.0:
                         t_unstable = tau + x * h_try
                 if peak_inside:
-                    x_peak = dop853.slope_root(poly, 0, -side, 0.0, x_stop)
-                    max_abs_theta = max(max_abs_theta, abs(dop853.poly_value(poly, 0, x_peak)))
+                    x_peak = polynomial.slope_root(poly, 0, -side, 0.0, x_stop)
+                    max_abs_theta = max(max_abs_theta, abs(polynomial.poly_value(poly, 0, x_peak)))
                 if event != EVENT_NONE:
-                    theta_stop = dop853.poly_value(poly, 0, x_stop)
-                    dtheta_stop = dop853.poly_value(poly, 1, x_stop)
+                    theta_stop = polynomial.poly_value(poly, 0, x_stop)
+                    dtheta_stop = polynomial.poly_value(poly, 1, x_stop)
                     if n == 4:
-                        y_new[2] = dop853.poly_value(poly, 2, x_stop)
-                        y_new[3] = dop853.poly_value(poly, 3, x_stop)
+                        y_new[2] = polynomial.poly_value(poly, 2, x_stop)
+                        y_new[3] = polynomial.poly_value(poly, 3, x_stop)
             elif micro_now and event == EVENT_CONTACT_LOST:
-                theta_stop = dop853.poly_value(poly, 0, x_stop)
-                dtheta_stop = dop853.poly_value(poly, 1, x_stop)
+                theta_stop = polynomial.poly_value(poly, 0, x_stop)
+                dtheta_stop = polynomial.poly_value(poly, 1, x_stop)
             tau_stop = tau + x_stop * h_try if event != EVENT_NONE else tau_new
             if have_poly:
                 i_eval = _emit_dense(poly, tau, h_try, tau_stop, t_eval, i_eval, theta_eval, dtheta_eval)
@@ -774,7 +830,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 else math.inf
             # the excursion's own tangent map (_micro_tangent) keeps the trajectory the same with
             # and without the exponent
-            micro = (method == METHOD_DOP853 and a_start < 0.0
+            micro = (method != METHOD_PAPER and a_start < 0.0
                      and 2.0 * speed / -a_start < micro_phase / omega_max)
             h = h_next
             need_rhs = True

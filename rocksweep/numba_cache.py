@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-KERNEL_SOURCES = ("status.py", "dynamics.py", "dop853.py", "contact.py", "rest.py", "kernel.py")
+KERNEL_SOURCES = ("status.py", "dynamics.py", "polynomial.py", "dop853.py", "taylor.py", "contact.py", "rest.py", "kernel.py")
 
 
 def kernel_cache_dir() -> str:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from rocksweep.model import housner_restitution
+from rocksweep.vocabulary import METHODS
 
 # |A| psi g is the base acceleration. A = 1e3 is 10 g for the most slender block anyone rocks
 # (psi = 0.01, B/H = 1/100) and 250 g for the paper's (psi = 0.245): beyond any shaking table
@@ -90,7 +91,7 @@ RUN_RULES: dict[str, Rule] = {
     "t_end": Rule(f"a time in (0, {MAX_T_END:g}] (tau)", _within(0.0, MAX_T_END, low_open=True)),
     "rtol": Rule("a number in [1e-15, 1)", _within(1e-15, 1.0, high_open=True)),
     "atol": Rule("a number in (0, 1)", _within(0.0, 1.0, low_open=True, high_open=True)),
-    "method": Rule('one of "dop853", "paper"', lambda v, psi: v in ("dop853", "paper"), kind=str),
+    "method": Rule("one of " + ", ".join(f'"{m}"' for m in METHODS), lambda v, psi: v in METHODS, kind=str),
     # past psi the centre of mass is over the pivot; at pi/2 the block lies on its side
     "overturn_angle": Rule("an angle in (psi, pi/2] rad", lambda v, psi: psi < v <= math.pi / 2, needs_psi=True),
     "overturn_criterion": Rule('one of "fall", "over_pivot"', lambda v, psi: v in ("fall", "over_pivot"), kind=str),

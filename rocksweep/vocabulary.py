@@ -116,6 +116,7 @@ FIELD_LABELS: dict[str, str] = {
 
 # The integration methods of ``simulate(method=...)``.
 METHODS: dict[str, str] = {
+    "taylor": "Taylor series of the equation, order and step from rtol (Jorba & Zou), events on the series",
     "dop853": "adaptive Dormand-Prince 8(5,3), events located on its dense output (the default)",
     "paper": "the seed paper's scheme: Ralston RK2 at a fixed step (0.004), cut near impacts",
 }

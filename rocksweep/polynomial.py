@@ -1,0 +1,153 @@
+"""Polynomials over one step, and the events located on them. Pure numba.
+
+Every method hands the kernel the state over its last step as ordinary polynomials in the step
+fraction x = (tau - tau0)/h: row i of ``poly`` holds the coefficients of component i, lowest
+first (DOP853: its 7th-order dense output, ``rocksweep.dop853``; Taylor: its own series,
+``rocksweep.taylor``). The degree is the array's width less one. Impacts, the overturn angle,
+|Theta| = 1, strobe and sample times are all read here, in one way for every method.
+
+An event function is g(x) = sign * P_i(x) - level, the surface is g = 0 and the state is on the
+allowed side while g > 0. ``value_bounds`` proves a step free of a crossing from the
+coefficients alone (|P(x) - c_0| <= sum |c_k| x^k); only a step it cannot clear is searched.
+"""
+import math
+
+from numba import njit
+
+# Points at which a step that may hold a crossing is sampled (with the slope at each, so that a
+# dip through the surface and back between two points is found from its minimum).
+SCAN_POINTS = 8
+# Safeguarded Newton iterations on a bracketed root, and the bisections for a slope root.
+ROOT_ITERATIONS = 200
+SLOPE_ITERATIONS = 80
+
+
+@njit(cache=True)
+def poly_value(poly, i, x):
+    """Value of component i at step fraction x (Horner)."""
+    degree = poly.shape[1] - 1
+    v = poly[i, degree]
+    for k in range(degree - 1, -1, -1):
+        v = v * x + poly[i, k]
+    return v
+
+
+@njit(cache=True)
+def poly_slope(poly, i, x):
+    """d/dx of component i at step fraction x."""
+    degree = poly.shape[1] - 1
+    v = degree * poly[i, degree]
+    for k in range(degree - 1, 0, -1):
+        v = v * x + k * poly[i, k]
+    return v
+
+
+@njit(cache=True)
+def value_bounds(poly, i, x_hi):
+    """(lower, upper) bounds of component i on [0, x_hi]: c_0 -+ sum_k>=1 |c_k| x_hi^k. Rigorous,
+    sharp when the step is short against the polynomial's scale (as Taylor and DOP853 steps are)."""
+    degree = poly.shape[1] - 1
+    spread = 0.0
+    power = 1.0
+    for k in range(1, degree + 1):
+        power *= x_hi
+        spread += abs(poly[i, k]) * power
+    return poly[i, 0] - spread, poly[i, 0] + spread
+
+
+@njit(cache=True)
+def lower_bound(poly, i, sign, x_hi):
+    """A lower bound of sign * P_i on [0, x_hi] (``value_bounds``): where it is > level, the event
+    sign * P_i = level cannot lie on the step."""
+    low, high = value_bounds(poly, i, x_hi)
+    return low if sign > 0.0 else -high
+
+
+@njit(cache=True)
+def signed_value(poly, i, x, sign, level):
+    """sign * (component i at x) - level: the event functions are all of this form."""
+    return sign * poly_value(poly, i, x) - level
+
+
+@njit(cache=True)
+def root_in_bracket(poly, i, sign, level, xa, xb):
+    """Root of sign * P_i(x) - level in [xa, xb], given g(xa) > 0 >= g(xb).
+
+    Safeguarded Newton: a Newton step that leaves the bracket is replaced by bisection. Returns
+    the smallest x found with g(x) <= 0, so that the event point is on or past the surface.
+    """
+    ga = signed_value(poly, i, xa, sign, level)
+    gb = signed_value(poly, i, xb, sign, level)
+    x = xb - gb * (xb - xa) / (gb - ga) if gb != ga else 0.5 * (xa + xb)
+    for _ in range(ROOT_ITERATIONS):
+        if not (xa < x < xb):
+            x = 0.5 * (xa + xb)
+        g = signed_value(poly, i, x, sign, level)
+        if g > 0.0:
+            xa = x
+        else:
+            xb = x
+            if g == 0.0:
+                break
+        if xb - xa <= 4e-16 * max(1.0, abs(xb)):
+            break
+        slope = sign * poly_slope(poly, i, x)
+        x = x - g / slope if slope != 0.0 else 0.5 * (xa + xb)
+    return xb
+
+
+@njit(cache=True)
+def slope_root(poly, i, sign, xa, xb):
+    """A root of sign * P_i'(x) in [xa, xb] where the slope goes from < 0 to >= 0 (bisection)."""
+    for _ in range(SLOPE_ITERATIONS):
+        xm = 0.5 * (xa + xb)
+        if sign * poly_slope(poly, i, xm) < 0.0:
+            xa = xm
+        else:
+            xb = xm
+        if xb - xa <= 1e-15:
+            break
+    return 0.5 * (xa + xb)
+
+
+@njit(cache=True)
+def first_crossing(poly, i, sign, level, x_hi, armed):
+    """First x in (0, x_hi] where g(x) = sign * P_i(x) - level falls to <= 0 after being > 0.
+
+    ``armed`` is False when the step starts on the surface itself (g(0) = 0 at the start of a
+    segment): that starting point is not an event, and the search arms itself once g > 0.
+    Hidden crossings between scan points (a dip through the surface and back, as at a grazing
+    impact) are found from the minima of g. Returns -1.0 when there is none.
+    """
+    g_prev = signed_value(poly, i, 0.0, sign, level)
+    if g_prev > 0.0:
+        armed = True
+    x_prev = 0.0
+    s_prev = sign * poly_slope(poly, i, 0.0)
+    for j in range(1, SCAN_POINTS + 1):
+        x = x_hi * j / SCAN_POINTS
+        g = signed_value(poly, i, x, sign, level)
+        s = sign * poly_slope(poly, i, x)
+        if armed and g <= 0.0:
+            return root_in_bracket(poly, i, sign, level, x_prev, x)
+        if armed and s_prev < 0.0 and s > 0.0:
+            x_min = slope_root(poly, i, sign, x_prev, x)
+            if signed_value(poly, i, x_min, sign, level) <= 0.0:
+                return root_in_bracket(poly, i, sign, level, x_prev, x_min)
+        if g > 0.0:
+            armed = True
+        x_prev = x
+        g_prev = g
+        s_prev = s
+    return -1.0
+
+
+@njit(cache=True)
+def deflate(poly, i, row):
+    """Row ``row`` := P_i(x) / x, for P_i(0) = 0: a segment that starts on the surface returns to
+    it where this quotient vanishes, and its start is no root of it (``first_crossing`` armed at
+    once when the block leaves the base with a speed)."""
+    degree = poly.shape[1] - 1
+    for k in range(degree):
+        poly[row, k] = poly[i, k + 1]
+    poly[row, degree] = 0.0

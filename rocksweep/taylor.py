@@ -1,0 +1,168 @@
+"""Taylor-series steps of one pivot's equation, and of its tangent dynamics (docs/model.md §2, §6).
+
+Pure numba. On pivot s the state obeys Theta'' = -H(tau) cos(phi) - s G(tau) sin(phi) / psi with
+phi = psi (1 - s Theta), H = A_h sin(Omega_h tau + Phi_h) and G = 1 + A_v psi sin(Omega_v tau +
+Phi_v). The series of Theta about tau0, Theta(tau0 + t) = sum_k theta_k t^k, follows from:
+
+- the forcing's coefficients in closed form: A sin(w tau0 + P + k pi/2) w^k / k!;
+- sin(phi) and cos(phi) by their joint recurrences (phi_k = -s psi theta_k for k >= 1):
+  k S_k = sum_{j=1..k} j phi_j C_(k-j),  k C_k = -sum_{j=1..k} j phi_j S_(k-j);
+- Cauchy products H.C and G.S, and theta_(k+2) = [Theta'']_k / ((k+1)(k+2)).
+
+The tangent dx'' = q(tau) dx, q = G cos(phi) - s psi H sin(phi), is the series of q (two more
+Cauchy products of series already at hand) times dx. A cell without vertical (horizontal)
+forcing skips the G (H) products: it pays only for the terms it has.
+
+Order and step follow Jorba & Zou (Exp. Math. 14, 2005) as heyoka uses them: for a tolerance eps
+the order is p = ceil(1 - ln(eps)/2); the radius of convergence is estimated from the last two
+orders, rho = min_(k = p-1, p) (m / |x_k|)^(1/k) with |x_k| the largest k-th coefficient of
+(Theta, Theta') and m = max(1, |x_0|) (an absolute tolerance for states of order one, relative
+above), and the step is h = rho exp(-2 - 0.7/(p-1)). The truncation error of a step is then about
+eps m: there is no rejected step. The series is the step's dense output: events are roots of it
+(``rocksweep.polynomial``).
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
+
+MIN_ORDER = 6
+MAX_ORDER = 30
+# Rows of the workspace ``series`` (see ``workspace``)
+ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE = range(8)
+N_ROWS = 8
+
+
+@njit(cache=True)
+def order_for(tol):
+    """Jorba & Zou's order for tolerance ``tol``: ceil(1 - ln(tol)/2), within [MIN_ORDER, MAX_ORDER]."""
+    p = int(math.ceil(1.0 - 0.5 * math.log(tol)))
+    return min(MAX_ORDER, max(MIN_ORDER, p))
+
+
+def workspace(order):
+    """The rows the series are built in: two more columns than the order (Theta to order p + 1)."""
+    return np.zeros((N_ROWS, order + 2))
+
+
+@njit(cache=True)
+def _forcing_series(amplitude, omega, phase, tau0, m, out):
+    """out[k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m."""
+    s = math.sin(omega * tau0 + phase)
+    c = math.cos(omega * tau0 + phase)
+    factor = amplitude
+    for k in range(m):
+        r = k % 4
+        if r == 0:
+            out[k] = factor * s
+        elif r == 1:
+            out[k] = factor * c
+        elif r == 2:
+            out[k] = -factor * s
+        else:
+            out[k] = -factor * c
+        factor *= omega / (k + 1)
+
+
+@njit(cache=True)
+def series(tau0, y, side, par, n, order, series_rows):
+    """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in
+    ``series_rows`` and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's rule allows
+    (inf when the series terminates: nothing moves)."""
+    p = order
+    psi = par[I_PSI]
+    a_h = par[I_A_H]
+    a_v = par[I_A_V]
+    th = series_rows[ROW_THETA]
+    dx = series_rows[ROW_TANGENT]
+    S = series_rows[ROW_SIN]
+    C = series_rows[ROW_COS]
+    H = series_rows[ROW_H]
+    G = series_rows[ROW_G]
+    jphi = series_rows[ROW_JPHI]
+    q = series_rows[ROW_SLOPE]
+    if a_h != 0.0:
+        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p, H)
+    if a_v != 0.0:
+        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p, G)
+        G[0] += 1.0
+    th[0] = y[0]
+    th[1] = y[1]
+    phi0 = psi * (1.0 - side * y[0])
+    S[0] = math.sin(phi0)
+    C[0] = math.cos(phi0)
+    tangent = n == 4
+    if tangent:
+        dx[0] = y[2]
+        dx[1] = y[3]
+    inv_psi = 1.0 / psi
+    minus_s_psi = -side * psi
+    for k in range(p):
+        if k >= 1:
+            jphi[k] = k * minus_s_psi * th[k]
+            ss = 0.0
+            cc = 0.0
+            for j in range(1, k + 1):
+                ss += jphi[j] * C[k - j]
+                cc += jphi[j] * S[k - j]
+            S[k] = ss / k
+            C[k] = -cc / k
+        hc = 0.0
+        hs = 0.0
+        gc = 0.0
+        if a_h != 0.0:
+            for j in range(k + 1):
+                hc += H[j] * C[k - j]
+            if tangent:
+                for j in range(k + 1):
+                    hs += H[j] * S[k - j]
+        if a_v != 0.0:
+            gs = 0.0
+            for j in range(k + 1):
+                gs += G[j] * S[k - j]
+            if tangent:
+                gc = 0.0
+                for j in range(k + 1):
+                    gc += G[j] * C[k - j]
+        else:
+            gs = S[k]
+            gc = C[k]
+        denominator = (k + 1.0) * (k + 2.0)
+        th[k + 2] = (-hc - side * gs * inv_psi) / denominator
+        if tangent:
+            q[k] = gc + minus_s_psi * hs
+            acc = 0.0
+            for j in range(k + 1):
+                acc += q[j] * dx[k - j]
+            dx[k + 2] = acc / denominator
+    # the largest coefficients of (Theta, Theta') at orders p - 1 and p, and of order 0
+    size0 = max(1.0, abs(th[0]), abs(th[1]))
+    rho = math.inf
+    for k in (p - 1, p):
+        size = max(abs(th[k]), (k + 1.0) * abs(th[k + 1]))
+        if size > 0.0:
+            rho = min(rho, (size0 / size) ** (1.0 / k))
+    return rho * math.exp(-2.0 - 0.7 / (p - 1.0))
+
+
+@njit(cache=True)
+def to_polynomial(series_rows, n, order, h, poly, y_new):
+    """Write the series over a step of h as polynomials in x = t/h (rows Theta, Theta'[, dTheta,
+    dTheta'] of ``poly``, order + 1 columns) and their values at x = 1 into ``y_new``."""
+    th = series_rows[ROW_THETA]
+    dx = series_rows[ROW_TANGENT]
+    power = 1.0
+    for k in range(order + 1):
+        poly[0, k] = th[k] * power
+        poly[1, k] = (k + 1.0) * th[k + 1] * power
+        if n == 4:
+            poly[2, k] = dx[k] * power
+            poly[3, k] = (k + 1.0) * dx[k + 1] * power
+        power *= h
+    for i in range(n):
+        v = 0.0
+        for k in range(order, -1, -1):
+            v += poly[i, k]
+        y_new[i] = v
