@@ -13,7 +13,7 @@ rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
 for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
 minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A
 scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
-could beat the running extreme; there it is refined by golden-section search on the polynomial,
+could beat the running extreme; there it is refined by Brent's minimisation on the polynomial,
 and a zero of N is bracketed and bisected to machine precision in the step fraction.
 """
 import math
@@ -25,10 +25,11 @@ from rocksweep import polynomial
 from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
 SCAN_POINTS = 8
-# Golden-section iterations on a sub-interval: it shrinks to 0.618^30 ~ 5e-7 of its width, so the
-# extreme's value is exact to ~ M (5e-7 h / 8)^2, far below 1e-12.
-GOLDEN_ITERATIONS = 30
-GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
+# The minimum of a sub-interval is located to this fraction of its width, so that the extreme's
+# value is exact to ~ M (MINIMUM_XTOL h / 8)^2, far below 1e-12; a bounded number of iterations.
+MINIMUM_XTOL = 3e-7
+MINIMUM_ITERATIONS = 100
+GOLDEN_SHORT = 0.5 * (3.0 - math.sqrt(5.0))   # 1 - 1/golden ratio, Brent's golden-section step
 # N below this is "not positive" when computing |F|/N: the ratio there is unbounded.
 TINY_NORMAL = 1e-300
 
@@ -91,10 +92,22 @@ def step_needs_scan(n_start, f_start, n_end, f_end, span, curv_normal, curv_fric
     return f_high / n_low > extremes[1]
 
 
+# Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or
+# from polynomials of N and F themselves (rows 0 and 1; the Taylor method's, ``taylor.force_series``)
+FROM_STATE, FROM_FORCE_SERIES = 0, 1
+
+
 @njit(cache=True)
-def _objective(poly, tau0, h, x, side, par, which):
+def _forces(poly, tau0, h, x, side, par, source):
+    if source == FROM_FORCE_SERIES:
+        return polynomial.poly_value(poly, 0, x), polynomial.poly_value(poly, 1, x)
+    return forces_at(poly, tau0, h, x, side, par)
+
+
+@njit(cache=True)
+def _objective(poly, tau0, h, x, side, par, which, source):
     """N (which = 0) or -|F|/N (which = 1) at x: both are minimised."""
-    normal, friction = forces_at(poly, tau0, h, x, side, par)
+    normal, friction = _forces(poly, tau0, h, x, side, par, source)
     if which == 0:
         return normal
     if normal <= TINY_NORMAL:
@@ -103,40 +116,81 @@ def _objective(poly, tau0, h, x, side, par, which):
 
 
 @njit(cache=True)
-def golden_minimum(poly, tau0, h, xa, xb, side, par, which):
-    """(x, value) of the smallest objective on [xa, xb] by golden-section search (the ends included)."""
-    fa = _objective(poly, tau0, h, xa, side, par, which)
-    fb = _objective(poly, tau0, h, xb, side, par, which)
-    best_x, best = (xa, fa) if fa <= fb else (xb, fb)
+def smallest_on(poly, tau0, h, xa, xb, side, par, which, source):
+    """(x, value) of the smallest objective on [xa, xb], the ends included: Brent's minimisation
+    (parabolic steps through the three best points, golden-section steps when a parabola is not
+    trusted), to ``MINIMUM_XTOL`` of the interval in x. A smooth minimum takes ~6-10 evaluations
+    where golden section alone took 32."""
+    fa = _objective(poly, tau0, h, xa, side, par, which, source)
+    fb = _objective(poly, tau0, h, xb, side, par, which, source)
     a, b = xa, xb
-    c = b - GOLDEN * (b - a)
-    d = a + GOLDEN * (b - a)
-    fc = _objective(poly, tau0, h, c, side, par, which)
-    fd = _objective(poly, tau0, h, d, side, par, which)
-    for _ in range(GOLDEN_ITERATIONS):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - GOLDEN * (b - a)
-            fc = _objective(poly, tau0, h, c, side, par, which)
+    tol = MINIMUM_XTOL * (xb - xa)
+    x = a + GOLDEN_SHORT * (b - a)
+    w = x
+    v = x
+    fx = _objective(poly, tau0, h, x, side, par, which, source)
+    fw = fx
+    fv = fx
+    d = 0.0
+    step_before = 0.0
+    for _ in range(MINIMUM_ITERATIONS):
+        middle = 0.5 * (a + b)
+        if abs(x - middle) <= 2.0 * tol - 0.5 * (b - a):
+            break
+        parabolic = False
+        if abs(step_before) > tol:
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            if abs(p) < abs(0.5 * q * step_before) and p > q * (a - x) and p < q * (b - x):
+                step_before = d
+                d = p / q
+                u = x + d
+                if u - a < 2.0 * tol or b - u < 2.0 * tol:
+                    d = tol if x < middle else -tol
+                parabolic = True
+        if not parabolic:
+            step_before = (b - x) if x < middle else (a - x)
+            d = GOLDEN_SHORT * step_before
+        u = x + d if abs(d) >= tol else x + (tol if d > 0.0 else -tol)
+        fu = _objective(poly, tau0, h, u, side, par, which, source)
+        if fu <= fx:
+            if u < x:
+                b = x
+            else:
+                a = x
+            v, fv = w, fw
+            w, fw = x, fx
+            x, fx = u, fu
         else:
-            a, c, fc = c, d, fd
-            d = a + GOLDEN * (b - a)
-            fd = _objective(poly, tau0, h, d, side, par, which)
-    x_mid, f_mid = (c, fc) if fc < fd else (d, fd)
-    if f_mid < best:
-        best_x, best = x_mid, f_mid
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv = w, fw
+                w, fw = u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    best_x, best = (xa, fa) if fa <= fb else (xb, fb)
+    if fx < best:
+        best_x, best = x, fx
     return best_x, best
 
 
 @njit(cache=True)
-def normal_root(poly, tau0, h, xa, xb, side, par):
+def normal_root(poly, tau0, h, xa, xb, side, par, source):
     """The x in [xa, xb] where N falls to 0, given N(xa) > 0 >= N(xb): bisection to machine
     precision; returns the right end, where N <= 0 (the block has just lost contact)."""
     for _ in range(200):
         xm = 0.5 * (xa + xb)
         if xm <= xa or xm >= xb:
             break
-        normal, _ = forces_at(poly, tau0, h, xm, side, par)
+        normal, _ = _forces(poly, tau0, h, xm, side, par, source)
         if normal > 0.0:
             xa = xm
         else:
@@ -145,18 +199,18 @@ def normal_root(poly, tau0, h, xa, xb, side, par):
 
 
 @njit(cache=True)
-def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes):
+def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes, source):
     """Scan N and |F|/N on the step fraction [0, x_hi] of ``poly``: update ``extremes`` (= [min N,
     max |F|/N]) with the extremes of the continuous trajectory there, and return the first x where
     N falls to zero (contact lost), or -1.0 if it stays positive.
 
     The samples' own extremes enter ``extremes`` first, so that only the sub-intervals whose bound
-    could beat them (next to the smallest sample, as a rule) are refined by golden-section search.
+    could beat them (next to the smallest sample, as a rule) are refined (``smallest_on``).
     """
     normals = np.empty(SCAN_POINTS + 1)
     frictions = np.empty(SCAN_POINTS + 1)
     for j in range(SCAN_POINTS + 1):
-        normals[j], frictions[j] = forces_at(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par)
+        normals[j], frictions[j] = _forces(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par, source)
     if normals[0] <= 0.0:
         return 0.0
     for j in range(SCAN_POINTS + 1):
@@ -173,16 +227,16 @@ def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extrem
         n_low = min(normals[j - 1], normals[j]) - slack_n
         if n_low <= 0.0 or n_low < extremes[0]:
             # a dip below the end values is possible here: find the interval's minimum
-            x_min, n_min = golden_minimum(poly, tau0, h, x_prev, x, side, par, 0)
+            x_min, n_min = smallest_on(poly, tau0, h, x_prev, x, side, par, 0, source)
             if n_min <= 0.0 or normals[j] <= 0.0:
                 if normals[j] <= 0.0 and not n_min < 0.0:
-                    return normal_root(poly, tau0, h, x_prev, x, side, par)
-                return normal_root(poly, tau0, h, x_prev, x_min, side, par)
+                    return normal_root(poly, tau0, h, x_prev, x, side, par, source)
+                return normal_root(poly, tau0, h, x_prev, x_min, side, par, source)
             extremes[0] = min(extremes[0], n_min)
             n_low = n_min
         f_high = max(abs(frictions[j - 1]), abs(frictions[j])) + slack_f
         if n_low <= TINY_NORMAL or f_high / n_low > extremes[1]:
-            _, neg_ratio = golden_minimum(poly, tau0, h, x_prev, x, side, par, 1)
+            _, neg_ratio = smallest_on(poly, tau0, h, x_prev, x, side, par, 1, source)
             extremes[1] = max(extremes[1], -neg_ratio)
     return -1.0
 

@@ -384,6 +384,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     order = taylor.order_for(rtol) if method == METHOD_TAYLOR else dop853.DEGREE
     series_rows = np.zeros((taylor.N_ROWS, order + 2))
     poly = np.zeros((n + 1, order + 1))
+    force_poly = np.zeros((2, order + 1))
     f_paper = np.zeros(n)
     f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
 
@@ -423,7 +424,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
         y[3] = tangent0[1]
     if segment_start and not at_rest:
         a_start = side * acceleration(t_start, 0.0, side, par)
-        if a_start < 0.0:
+        if a_start < 0.0 and method != METHOD_TAYLOR:
             h_first = FIRST_STEP_FRACTION * 2.0 * abs(dtheta0) / -a_start
     h = 0.01 * min(1.0, shortest) if method == METHOD_DOP853 else paper_step
     h_next = h
@@ -689,12 +690,20 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             curv_normal, curv_friction = contact.force_curvature_bounds(par, v_max)
             if contact.step_needs_scan(normal_start, friction_start, normal_end, friction_end, span,
                                        curv_normal, curv_friction, force_extremes):
-                if not have_poly:
-                    dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
-                    n_rhs += 3
-                    have_poly = True
-                x_lost = contact.scan_step(poly, tau, h_try, x_stop, side, par, curv_normal, curv_friction,
-                                           force_extremes)
+                if method == METHOD_TAYLOR and not micro_now:
+                    # the forces' own series: the scan reads polynomials, with their own curvature bounds
+                    taylor.force_series(series_rows, side, par, order, h_try, force_poly)
+                    x_lost = contact.scan_step(force_poly, tau, h_try, x_stop, side, par,
+                                               polynomial.curvature_bound(force_poly, 0, x_stop) / h_try ** 2,
+                                               polynomial.curvature_bound(force_poly, 1, x_stop) / h_try ** 2,
+                                               force_extremes, contact.FROM_FORCE_SERIES)
+                else:
+                    if not have_poly:
+                        dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
+                        n_rhs += 3
+                        have_poly = True
+                    x_lost = contact.scan_step(poly, tau, h_try, x_stop, side, par, curv_normal, curv_friction,
+                                               force_extremes, contact.FROM_STATE)
                 if x_lost >= 0.0:
                     event = EVENT_CONTACT_LOST
                     x_stop = x_lost
@@ -730,6 +739,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             # N reached zero: a fall if past the pivot and moving away, else lift-off (docs/model.md §5).
             # As N falls continuously to 0+ with F != 0, |F|/N is unbounded: no friction coefficient
             # holds the block until it lifts off.
+            force_extremes[0] = min(force_extremes[0], 0.0)  # (located on N's own series, read on the state's)
             force_extremes[1] = math.inf
             tau = tau_stop
             t_liftoff = tau_stop
@@ -827,7 +837,9 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 y[3] = y_new[3]
             segment_start = True
             a_start = side * acceleration(tau, 0.0, side, par)
-            h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 else math.inf
+            # (the Taylor step finds the return inside its own series: no cap)
+            h_first = FIRST_STEP_FRACTION * 2.0 * speed / -a_start if a_start < 0.0 and method != METHOD_TAYLOR \
+                else math.inf
             # the excursion's own tangent map (_micro_tangent) keeps the trajectory the same with
             # and without the exponent
             micro = (method != METHOD_PAPER and a_start < 0.0

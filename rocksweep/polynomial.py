@@ -20,6 +20,9 @@ SCAN_POINTS = 8
 # Safeguarded Newton iterations on a bracketed root, and the bisections for a slope root.
 ROOT_ITERATIONS = 200
 SLOPE_ITERATIONS = 80
+# Relative widening of the coefficient bounds, for the rounding of their sums (and of Horner's
+# evaluation they are compared with): a few units of 2^-52 per term at degree 30.
+ROUNDING_SLACK = 1e-14
 
 
 @njit(cache=True)
@@ -52,7 +55,20 @@ def value_bounds(poly, i, x_hi):
     for k in range(1, degree + 1):
         power *= x_hi
         spread += abs(poly[i, k]) * power
+    spread += ROUNDING_SLACK * (abs(poly[i, 0]) + spread)  # the sums' own rounding
     return poly[i, 0] - spread, poly[i, 0] + spread
+
+
+@njit(cache=True)
+def curvature_bound(poly, i, x_hi):
+    """A bound on |P_i''| on [0, x_hi]: sum_k>=2 k (k-1) |c_k| x_hi^(k-2)."""
+    degree = poly.shape[1] - 1
+    bound = 0.0
+    power = 1.0
+    for k in range(2, degree + 1):
+        bound += k * (k - 1.0) * abs(poly[i, k]) * power
+        power *= x_hi
+    return bound
 
 
 @njit(cache=True)
@@ -97,17 +113,41 @@ def root_in_bracket(poly, i, sign, level, xa, xb):
 
 
 @njit(cache=True)
+def poly_curvature(poly, i, x):
+    """d^2/dx^2 of component i at step fraction x."""
+    degree = poly.shape[1] - 1
+    if degree < 2:
+        return 0.0
+    v = degree * (degree - 1.0) * poly[i, degree]
+    for k in range(degree - 1, 1, -1):
+        v = v * x + k * (k - 1.0) * poly[i, k]
+    return v
+
+
+@njit(cache=True)
 def slope_root(poly, i, sign, xa, xb):
-    """A root of sign * P_i'(x) in [xa, xb] where the slope goes from < 0 to >= 0 (bisection)."""
+    """A root of sign * P_i'(x) in [xa, xb] where the slope goes from < 0 to >= 0: safeguarded
+    Newton on the slope (bisection when a Newton step leaves the bracket), to 1e-15 in x."""
+    x = 0.5 * (xa + xb)
     for _ in range(SLOPE_ITERATIONS):
-        xm = 0.5 * (xa + xb)
-        if sign * poly_slope(poly, i, xm) < 0.0:
-            xa = xm
+        slope = sign * poly_slope(poly, i, x)
+        if slope < 0.0:
+            xa = x
         else:
-            xb = xm
+            xb = x
+            if slope == 0.0:
+                return x
         if xb - xa <= 1e-15:
             break
-    return 0.5 * (xa + xb)
+        curvature = sign * poly_curvature(poly, i, x)
+        x_new = x - slope / curvature if curvature > 0.0 else 0.5 * (xa + xb)
+        if not (xa < x_new < xb):
+            x_new = 0.5 * (xa + xb)
+        if abs(x_new - x) <= 1e-16:
+            x = x_new
+            break
+        x = x_new
+    return x
 
 
 @njit(cache=True)

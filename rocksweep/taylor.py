@@ -30,9 +30,9 @@ from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PH
 
 MIN_ORDER = 6
 MAX_ORDER = 30
-# Rows of the workspace ``series`` (see ``workspace``)
-ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE = range(8)
-N_ROWS = 8
+# Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
+ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_SS, ROW_SC, ROW_W = range(11)
+N_ROWS = 11
 
 
 @njit(cache=True)
@@ -40,6 +40,15 @@ def order_for(tol):
     """Jorba & Zou's order for tolerance ``tol``: ceil(1 - ln(tol)/2), within [MIN_ORDER, MAX_ORDER]."""
     p = int(math.ceil(1.0 - 0.5 * math.log(tol)))
     return min(MAX_ORDER, max(MIN_ORDER, p))
+
+
+@njit(cache=True)
+def _cauchy(a, b, k):
+    """k-th coefficient of the product of the series a and b."""
+    acc = 0.0
+    for j in range(k + 1):
+        acc += a[j] * b[k - j]
+    return acc
 
 
 def workspace(order):
@@ -84,9 +93,9 @@ def series(tau0, y, side, par, n, order, series_rows):
     jphi = series_rows[ROW_JPHI]
     q = series_rows[ROW_SLOPE]
     if a_h != 0.0:
-        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p, H)
+        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p + 1, H)
     if a_v != 0.0:
-        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p, G)
+        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p + 1, G)
         G[0] += 1.0
     th[0] = y[0]
     th[1] = y[1]
@@ -137,6 +146,15 @@ def series(tau0, y, side, par, n, order, series_rows):
             for j in range(k + 1):
                 acc += q[j] * dx[k - j]
             dx[k + 2] = acc / denominator
+    # sin and cos of phi to order p too, for the force series (``force_series``)
+    jphi[p] = p * minus_s_psi * th[p]
+    ss = 0.0
+    cc = 0.0
+    for j in range(1, p + 1):
+        ss += jphi[j] * C[p - j]
+        cc += jphi[j] * S[p - j]
+    S[p] = ss / p
+    C[p] = -cc / p
     # the largest coefficients of (Theta, Theta') at orders p - 1 and p, and of order 0
     size0 = max(1.0, abs(th[0]), abs(th[1]))
     rho = math.inf
@@ -166,3 +184,48 @@ def to_polynomial(series_rows, n, order, h, poly, y_new):
         for k in range(order, -1, -1):
             v += poly[i, k]
         y_new[i] = v
+
+
+@njit(cache=True)
+def force_series(series_rows, side, par, order, h, force_poly):
+    """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
+    polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
+    series ``series`` built: N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C and
+    F = psi H / 4 + 3/4 psi H S^2 - 3/4 s G S C + 3/4 s psi^2 Theta'^2 S (cos^2 = 1 - sin^2).
+
+    Seven Cauchy products (nine with vertical forcing) instead of a force evaluation, with its sine
+    and cosine, at every point a scan of the step reads: the contact scan then works on
+    polynomials (``contact.scan_step`` with ``FROM_FORCE_SERIES``)."""
+    psi = par[I_PSI]
+    has_h = par[I_A_H] != 0.0
+    has_g = par[I_A_V] != 0.0
+    th = series_rows[ROW_THETA]
+    S = series_rows[ROW_SIN]
+    C = series_rows[ROW_COS]
+    H = series_rows[ROW_H]
+    G = series_rows[ROW_G]
+    SS = series_rows[ROW_SS]
+    SC = series_rows[ROW_SC]
+    W = series_rows[ROW_W]
+    m = order + 1  # S, C and Theta' are known to the order of the step
+    for k in range(m):
+        SS[k] = _cauchy(S, S, k)
+        SC[k] = _cauchy(S, C, k)
+        w = 0.0
+        for j in range(k + 1):
+            w += (j + 1.0) * th[j + 1] * (k - j + 1.0) * th[k - j + 1]
+        W[k] = w
+    q = 0.75 * psi * psi
+    power = 1.0
+    for k in range(m):
+        g_ss = _cauchy(G, SS, k) if has_g else SS[k]
+        g_sc = _cauchy(G, SC, k) if has_g else SC[k]
+        g_k = G[k] if has_g else (1.0 if k == 0 else 0.0)
+        normal = g_k - 0.75 * g_ss - q * _cauchy(W, C, k)
+        friction = -0.75 * side * g_sc + side * q * _cauchy(W, S, k)
+        if has_h:
+            normal -= 0.75 * side * psi * _cauchy(H, SC, k)
+            friction += psi * (0.25 * H[k] + 0.75 * _cauchy(H, SS, k))
+        force_poly[0, k] = normal * power
+        force_poly[1, k] = friction * power
+        power *= h

@@ -120,7 +120,7 @@ METHODS: dict[str, str] = {
     "dop853": "adaptive Dormand-Prince 8(5,3), events located on its dense output (the default)",
     "paper": "the seed paper's scheme: Ralston RK2 at a fixed step (0.004), cut near impacts",
 }
-DEFAULT_METHOD = "dop853"
+DEFAULT_METHOD = "taylor"
 
 # What counts as overturning (``simulate(overturn_criterion=...)``, docs/model.md §5).
 OVERTURN_CRITERIA: dict[str, str] = {

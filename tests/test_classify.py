@@ -275,8 +275,9 @@ def test_lift_off_cells_are_invalid():
 
 
 def test_a_fall_is_overturned_not_invalid():
-    # past the pivot and moving away when N reaches zero: the block falls (docs/model.md §5)
-    fell = classify_cell(A_h=6.0, A_v=0.0, e=1.0, Omega=OMEGA)
+    # past the pivot and moving away when N reaches zero: the block falls (docs/model.md §5); at
+    # Omega = 2 the first push tips it over (tau 3.5241, tests/test_contact.py), whatever the method
+    fell = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=2.0)
     assert fell.regime == "overturned" and fell.status_code == STATUS_FELL
     assert fell.t_overturn == fell.t_liftoff and fell.t_unstable < fell.t_overturn
 
@@ -380,7 +381,7 @@ def test_kernel_tangent_growth_across_an_impact_matches_nearby_trajectories():
     matrix = np.array([[rate, -1.0] for rate in rates[:3]])
     rhs = np.array([rate * T - g for rate, T, g in zip(rates[:3], ends[:3], growth[:3])])
     (t1, g1), residual, _, _ = np.linalg.lstsq(matrix, rhs, rcond=None)
-    assert 0.0 < t1 < 0.05
+    assert 0.0 < t1 < 0.1   # a first step: at most a quarter forcing period
     assert rates[3] * (ends[3] - t1) == pytest.approx(growth[3] - g1, abs=1e-6)
     assert residual.size == 1 and math.sqrt(residual[0]) < 1e-6  # the three fitted ends agree too
 

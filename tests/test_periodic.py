@@ -68,8 +68,9 @@ def test_the_monodromy_matrix_matches_finite_differences_of_the_return_map():
 
 
 def test_a_saddle_orbit_passed_near_is_rejected():
-    # the period-16 orbit the (3, 2.3) cell passes near at tau ~ 294 is a saddle (|mu| ~ 11.6)
-    r = rocksweep.simulate(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA, t_end=294.1, strobe_from=0.0)
+    # the period-16 orbit the (3, 2.3) cell passes near at tau ~ 294 is a saddle (|mu| ~ 11.6); which
+    # saddle a chaotic transient passes, and when, depends on the integrator's rounding: DOP853's
+    r = rocksweep.simulate(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA, t_end=294.1, strobe_from=0.0, method="dop853")
     k = int(np.searchsorted(r.strobe_times, 293.99))
     orbit = newton_orbit(orbit_kernel_arguments(r), r.strobe_times[k], np.array([r.strobe_theta[k], r.strobe_dtheta[k]]),
                          16)
@@ -184,7 +185,8 @@ def test_the_early_stop_finds_the_attractor_a_short_window_misreads():
     # transient's lag-4 residuals shrink first and says P4; Newton finds the P2 orbit it converges
     # to, the one the paper-standard window (600-800) sees
     short = dict(transient=100.0, window=50.0)
-    kw = dict(A_h=2.0, A_v=2.0, e=0.912, Omega=OMEGA, rtol=1e-9, atol=1e-11)
+    # (the transient's lag-4 phase is DOP853's at rtol 1e-9; the Taylor method's converges faster)
+    kw = dict(A_h=2.0, A_v=2.0, e=0.912, Omega=OMEGA, rtol=1e-9, atol=1e-11, method="dop853")
     assert classify_cell(ClassifySettings(early_stop=False, **short), **kw).period == 4
     assert classify_cell(ClassifySettings(**short), **kw).period == 2
     assert classify_cell(FULL, **kw).period == 2
