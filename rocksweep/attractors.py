@@ -280,6 +280,63 @@ def _run(settings: ClassifySettings, theta0: float, dtheta0: float, cell: dict[s
         return Classification.failed(f"failed: {type(exc).__name__}: {exc}", settings)
 
 
+# --- grouping runs into attractors -------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """What the identity rules need of one run: its label and its strobe points.
+
+    ``points`` are the cycle of a periodic run (``period`` points; Newton's when ``confirmed``),
+    the window's strobe points otherwise. ``residual`` is how well the cycle is known (Newton's
+    residual, or the repeat residual). Built from a ``Classification`` (``from_classification``)
+    or from an atlas cell's record and kept strobe points (``from_record``), so that
+    ``attractors`` and ``rocksweep basins`` group runs by the same rules."""
+
+    regime: str
+    period: int = 0
+    mode: str = ""
+    lyapunov: float = math.nan
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    residual: float = math.nan
+    confirmed: bool = False
+    multipliers: np.ndarray | None = None
+    reason: str = ""
+
+    @classmethod
+    def from_classification(cls, c: Classification) -> "Run":
+        if c.regime == "periodic":
+            points, residual, confirmed = _cycle(c)
+        else:
+            points, residual, confirmed = np.column_stack([c.strobe_theta, c.strobe_dtheta]), math.nan, False
+        return cls(regime=c.regime, period=int(c.period), mode=c.mode, lyapunov=float(c.lyapunov), points=points,
+                   residual=residual, confirmed=confirmed,
+                   multipliers=None if not confirmed else np.asarray(c.orbit.multipliers), reason=c.reason)
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any], strobe_theta: np.ndarray, strobe_dtheta: np.ndarray,
+                    reason: str = "") -> "Run":
+        """A run from an atlas cell: ``record`` holds its RECORD_FIELDS values (``regime`` as its name),
+        ``strobe_*`` the last strobe points the atlas kept (NaN-padded in front)."""
+        regime = str(record["regime"])
+        points = np.column_stack([np.asarray(strobe_theta, dtype=float), np.asarray(strobe_dtheta, dtype=float)])
+        points = points[np.all(np.isfinite(points), axis=1)]
+        period = int(record.get("period", 0) or 0)
+        impacts = int(record.get("impacts_per_period", 0) or 0)
+        confirmed = math.isfinite(float(record.get("t_stopped", math.nan)))
+        multipliers = None
+        if regime == "periodic":
+            points = points[-period:] if period > 0 else points[:0]
+            if confirmed:
+                multipliers = np.array([complex(record["floquet_1_re"], record["floquet_1_im"]),
+                                        complex(record["floquet_2_re"], record["floquet_2_im"])])
+        # the classifier's mode: (m, n), 2m impacts in a period of n forcing cycles (docs/model.md §7)
+        mode = f"({impacts // 2}, {period})" if regime == "periodic" and impacts > 0 and impacts % 2 == 0 else ""
+        return cls(regime=regime, period=period if regime == "periodic" else 0, mode=mode,
+                   lyapunov=float(record.get("lyapunov", math.nan)), points=points,
+                   residual=float(record.get("repeat_distance", math.nan)) if regime == "periodic" else math.nan,
+                   confirmed=confirmed and regime == "periodic", multipliers=multipliers, reason=reason)
+
+
 def _cycle(c: Classification) -> tuple[np.ndarray, float, bool]:
     """The cycle's points, how well they are known (their residual), and whether Newton's."""
     if c.orbit is not None:
@@ -289,38 +346,84 @@ def _cycle(c: Classification) -> tuple[np.ndarray, float, bool]:
 
 
 class _Group:
-    def __init__(self, c: Classification, index: int):
-        self.regime, self.period, self.mode = c.regime, c.period, c.mode
+    def __init__(self, run: Run, index: int):
+        self.regime, self.period, self.mode = run.regime, run.period, run.mode
         self.members = [index]
-        self.exponents = [c.lyapunov]
+        self.exponents = [run.lyapunov]
         self.multipliers = None
         self.exact = math.nan
-        if c.regime == "periodic":
-            self.points, self.residual, confirmed = _cycle(c)
-            if confirmed:
-                self.exact, self.multipliers = c.lyapunov, c.orbit.multipliers
+        if run.regime == "periodic":
+            self.points, self.residual = run.points, run.residual
+            if run.confirmed:
+                self.exact, self.multipliers = run.lyapunov, run.multipliers
         else:
-            self.points = np.column_stack([c.strobe_theta, c.strobe_dtheta])[-CLOUD_SAMPLE:]
+            self.points = run.points[-CLOUD_SAMPLE:]
             self.residual = math.nan
 
-    def takes(self, c: Classification, Omega: float) -> bool:
-        if c.regime != self.regime:
+    def takes(self, run: Run, Omega: float) -> bool:
+        if run.regime != self.regime:
             return False
-        if c.regime == "periodic":
-            if c.period != self.period:
+        if run.regime == "periodic":
+            if run.period != self.period:
                 return False
-            points, residual, _ = _cycle(c)
-            tol = max(SAME_CYCLE_TOL, 10.0 * max(residual, self.residual))
-            return same_cycle(points, self.points, Omega, tol)
-        return same_cloud(np.column_stack([c.strobe_theta, c.strobe_dtheta]), self.points, Omega)
+            tol = max(SAME_CYCLE_TOL, 10.0 * max(run.residual, self.residual))
+            return same_cycle(run.points, self.points, Omega, tol)
+        return same_cloud(run.points, self.points, Omega)
 
-    def add(self, c: Classification, index: int) -> None:
+    def add(self, run: Run, index: int) -> None:
         self.members.append(index)
-        self.exponents.append(c.lyapunov)
-        if c.regime == "periodic" and c.orbit is not None and self.multipliers is None:
+        self.exponents.append(run.lyapunov)
+        if run.regime == "periodic" and run.confirmed and self.multipliers is None:
             # a Newton cycle replaces one read off the window: exact points and exponent
-            self.points, self.residual, _ = _cycle(c)
-            self.exact, self.multipliers = c.lyapunov, c.orbit.multipliers
+            self.points, self.residual = run.points, run.residual
+            self.exact, self.multipliers = run.lyapunov, run.multipliers
+
+
+def group_runs(runs: Sequence[Run], Omega: float) -> tuple[list[Attractor], list[Outcome], np.ndarray]:
+    """The distinct attractors the ``runs`` reached (module doc), most visited first (ties: the
+    first reached), the outcomes that are not attractors, and the id each run reached (>= 0 an
+    attractor, < 0 minus the regime code of an outcome). Fractions are of ``len(runs)``."""
+    groups: list[_Group] = []
+    outcome_members: dict[str, list[int]] = {}
+    outcome_reasons: dict[str, list[str]] = {}
+    reached: list[Any] = []
+    for index, run in enumerate(runs):
+        if run.regime not in ATTRACTOR_REGIMES + OUTCOME_REGIMES:  # not_computed: nothing to group yet
+            raise ValueError(f"run {index} has no result to group (regime {run.regime!r}); known: "
+                             f"{', '.join(ATTRACTOR_REGIMES + OUTCOME_REGIMES)}")
+        if run.regime not in ATTRACTOR_REGIMES:
+            outcome_members.setdefault(run.regime, []).append(index)
+            outcome_reasons.setdefault(run.regime, []).append(run.reason)
+            reached.append(run.regime)
+            continue
+        group = next((g for g in groups if g.takes(run, Omega)), None)
+        if group is None:
+            group = _Group(run, index)
+            groups.append(group)
+        else:
+            group.add(run, index)
+        reached.append(group)
+
+    total = max(1, len(runs))
+    order = sorted(groups, key=lambda g: (-len(g.members), g.members[0]))
+    found = []
+    for number, g in enumerate(order):
+        exponents = np.array(g.exponents, dtype=float)
+        finite = exponents[np.isfinite(exponents)]
+        exact = not math.isnan(g.exact)
+        found.append(Attractor(
+            id=number, regime=g.regime, period=g.period, mode=g.mode,
+            lyapunov=g.exact if exact else (float(finite.mean()) if finite.size else math.nan),
+            lyapunov_std=0.0 if exact else (float(finite.std(ddof=1)) if finite.size > 1 else math.nan),
+            count=len(g.members), basin_fraction=len(g.members) / total, points=g.points,
+            members=np.array(g.members, dtype=int), confirmed=exact, multipliers=g.multipliers,
+            repeat_distance=g.residual))
+    outcomes = [Outcome(regime=name, count=len(outcome_members[name]), fraction=len(outcome_members[name]) / total,
+                        members=np.array(outcome_members[name], dtype=int), reasons=outcome_reasons[name])
+                for name in OUTCOME_REGIMES if name in outcome_members]
+    ids = {id(g): number for number, g in enumerate(order)}
+    attractor_id = np.array([-REGIMES[r] if isinstance(r, str) else ids[id(r)] for r in reached], dtype=int)
+    return found, outcomes, attractor_id
 
 
 def attractors(*, initial_conditions: Sequence[Sequence[float]] | np.ndarray | None = None, n: int | None = None,
@@ -350,46 +453,9 @@ def attractors(*, initial_conditions: Sequence[Sequence[float]] | np.ndarray | N
     from rocksweep.vocabulary import PAPER_OMEGA
 
     Omega = float(cell.get("Omega", PAPER_OMEGA))
-    groups: list[_Group] = []
-    outcome_members: dict[str, list[int]] = {}
-    outcome_reasons: dict[str, list[str]] = {}
-    reached: list[Any] = []
-    labels: list[str] = []
-    for index, (theta0, dtheta0) in enumerate(starts):
-        c = _run(settings, theta0, dtheta0, cell)
-        labels.append(c.regime)
-        if c.regime not in ATTRACTOR_REGIMES:
-            outcome_members.setdefault(c.regime, []).append(index)
-            outcome_reasons.setdefault(c.regime, []).append(c.reason)
-            reached.append(c.regime)
-            continue
-        group = next((g for g in groups if g.takes(c, Omega)), None)
-        if group is None:
-            group = _Group(c, index)
-            groups.append(group)
-        else:
-            group.add(c, index)
-        reached.append(group)
-
-    total = len(starts)
-    order = sorted(groups, key=lambda g: (-len(g.members), g.members[0]))
-    found = []
-    for number, g in enumerate(order):
-        exponents = np.array(g.exponents, dtype=float)
-        finite = exponents[np.isfinite(exponents)]
-        exact = not math.isnan(g.exact)
-        found.append(Attractor(
-            id=number, regime=g.regime, period=g.period, mode=g.mode,
-            lyapunov=g.exact if exact else (float(finite.mean()) if finite.size else math.nan),
-            lyapunov_std=0.0 if exact else (float(finite.std(ddof=1)) if finite.size > 1 else math.nan),
-            count=len(g.members), basin_fraction=len(g.members) / total, points=g.points,
-            members=np.array(g.members, dtype=int), confirmed=exact, multipliers=g.multipliers,
-            repeat_distance=g.residual))
-    outcomes = [Outcome(regime=name, count=len(outcome_members[name]), fraction=len(outcome_members[name]) / total,
-                        members=np.array(outcome_members[name], dtype=int), reasons=outcome_reasons[name])
-                for name in OUTCOME_REGIMES if name in outcome_members]
-    ids = {id(g): number for number, g in enumerate(order)}
-    attractor_id = np.array([-REGIMES[r] if isinstance(r, str) else ids[id(r)] for r in reached], dtype=int)
+    classifications = [_run(settings, theta0, dtheta0, cell) for theta0, dtheta0 in starts]
+    found, outcomes, attractor_id = group_runs([Run.from_classification(c) for c in classifications], Omega)
+    labels = [c.regime for c in classifications]
     return Attractors(cell=dict(cell), settings=settings, initial_conditions=starts, attractor_id=attractor_id,
                       regime=labels, attractors=found, outcomes=outcomes, box=used_box,
                       seed=None if used_box is None else (0 if seed is None else seed))
@@ -411,5 +477,5 @@ def _plain(value: Any) -> Any:
     return value
 
 
-__all__ = ["Attractor", "Attractors", "Outcome", "attractors", "cloud_overlap", "cycle_distance", "same_cloud",
+__all__ = ["Attractor", "Attractors", "Outcome", "Run", "attractors", "group_runs", "cloud_overlap", "cycle_distance", "same_cloud",
            "same_cycle", "CLOUD_FACTOR", "DEFAULT_BOX", "SAME_CYCLE_TOL"]
