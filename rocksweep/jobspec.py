@@ -28,6 +28,15 @@ settings of every cell, what to keep, and where the atlas goes::
     [sweep]                      # how the work is cut; never changes a result
     chunk_size = 8
     max_cells = 2_000_000        # a new atlas above 10^6 cells must say so (or run with --yes)
+    [robustness]                 # optional: extra starts per cell, for multistability
+    starts = 3                   # each cell also runs from these 3 starts (the same in every cell)
+    theta0 = [-0.1, 0.1]         # drawn uniformly in this box (rocksweep.attractors.DEFAULT_BOX)
+    dtheta0 = [-0.5, 0.5]
+    seed = 0                     # numpy's default_rng(seed)
+
+With ``[robustness]`` every cell records ``n_attractors`` (distinct attractors reached from its
+start and the extra ones, by ``rocksweep.attractors``' rules) and ``label_agreement`` (the fraction
+of the extra starts whose label, regime and period, is the cell's).
 
 An axis is ``{start, stop, step}`` (``stop`` included when it falls on the grid),
 ``{start, stop, num}`` (evenly spaced, both ends included), ``{values = [...]}`` or a bare list;
@@ -54,7 +63,8 @@ from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # n
 
 SCHEMA_VERSION = 1
 TOP_LEVEL_KEYS = ("schema_version", "name", "description", "block", "parameters", "grid", "settings",
-                  "output", "sweep")
+                  "output", "sweep", "robustness")
+MAX_ROBUSTNESS_STARTS = 1000     # extra runs per cell: more is a typo, not a job
 # An axis longer than this is a typo, not a job.
 MAX_AXIS_CELLS = 10_000_000
 MAX_JOB_CELLS = 1_000_000_000
@@ -133,6 +143,27 @@ class SweepSpec:
 
 
 @dataclass(frozen=True)
+class RobustnessSpec:
+    """``[robustness]``: ``starts`` extra initial conditions per cell, uniform in the box
+    (``theta0`` and ``dtheta0`` ranges, in Theta and dTheta/dtau) with numpy's default_rng(seed);
+    the same starts in every cell, so that the atlas does not depend on how the grid is cut."""
+
+    starts: int
+    theta0: tuple[float, float]
+    dtheta0: tuple[float, float]
+    seed: int
+
+    def initial_conditions(self) -> np.ndarray:
+        """The (starts, 2) extra starts (Theta0, Theta0'), as ``rocksweep.attractors`` draws them."""
+        from rocksweep.attractors import initial_conditions_for
+
+        return initial_conditions_for(n=self.starts, box=(self.theta0, self.dtheta0), seed=self.seed)[0]
+
+    def canonical(self) -> dict[str, Any]:
+        return {"starts": self.starts, "theta0": list(self.theta0), "dtheta0": list(self.dtheta0), "seed": self.seed}
+
+
+@dataclass(frozen=True)
 class JobSpec:
     """A validated job. ``fixed`` holds every simulate parameter not on the grid (``e`` may be None:
     Housner's value per cell); ``run`` the run settings; ``settings`` the classifier settings given."""
@@ -149,6 +180,7 @@ class JobSpec:
     sweep: SweepSpec
     text: str
     source: str
+    robustness: RobustnessSpec | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -186,7 +218,7 @@ class JobSpec:
         """Everything that decides the atlas's numbers, as plain JSON types: two jobs with equal
         canonical forms compute the same atlas (name, description, path and sweep do not count)."""
         settings = dataclasses.asdict(self.classify_settings())
-        return {
+        out = {
             "schema_version": self.schema_version,
             "fixed": {k: v for k, v in self.fixed},
             "axes": {axis.name: list(axis.values) for axis in self.axes},
@@ -194,6 +226,9 @@ class JobSpec:
             "settings": {k: _plain(v) for k, v in settings.items()},
             "strobe_points": self.output.strobe_points,
         }
+        if self.robustness is not None:  # absent otherwise: the atlases of earlier jobs keep their fingerprints
+            out["robustness"] = self.robustness.canonical()
+        return out
 
     def fingerprint(self) -> str:
         """sha256 of the canonical form."""
@@ -387,6 +422,42 @@ def _typed(reader: _Reader, key: str, value: Any, kind: type) -> Any:
     raise reader.fail(key, value, f"of type {kind.__name__}")
 
 
+def _robustness(reader: _Reader, doc: dict[str, Any], grid: dict[str, Any], fixed: dict[str, Any],
+                axes: tuple[Axis, ...]) -> RobustnessSpec | None:
+    table = reader.table(doc, "robustness")
+    if "robustness" not in doc:
+        return None
+    reader.known(table, "robustness.", ("starts", "theta0", "dtheta0", "seed"))
+    for name in ("theta0", "dtheta0"):
+        if name in grid:
+            raise JobError(f"{reader.source}: `grid.{name}` cannot be swept with `[robustness]`, whose extra starts "
+                           f"set theta0 and dtheta0 (got the axis `grid.{name}`)")
+    from rocksweep.attractors import DEFAULT_BOX
+
+    starts = reader.integer("robustness.starts", table.get("starts", 3))
+    if not 1 <= starts <= MAX_ROBUSTNESS_STARTS:
+        raise reader.fail("robustness.starts", starts, f"an integer in [1, {MAX_ROBUSTNESS_STARTS}]")
+    seed = reader.integer("robustness.seed", table.get("seed", 0))
+    if seed < 0:
+        raise reader.fail("robustness.seed", seed, "an integer >= 0")
+    psi_max = max(dict((a.name, a.values) for a in axes).get("psi", (fixed.get("psi") or 0.0,)))
+    box = []
+    for name, default in zip(("theta0", "dtheta0"), DEFAULT_BOX):
+        key = f"robustness.{name}"
+        raw = table.get(name, list(default))
+        if not isinstance(raw, list) or len(raw) != 2:
+            raise reader.fail(key, raw, f"a range [min, max] of {name}")
+        low, high = (reader.number(f"{key}[{i}]", v) for i, v in enumerate(raw))
+        if low > high:
+            raise reader.fail(key, raw, "a range [min, max] with min <= max")
+        for i, v in enumerate((low, high)):
+            expected = problem(name, v, psi_max or None)
+            if expected is not None:
+                raise reader.fail(f"{key}[{i}]", v, expected)
+        box.append((low, high))
+    return RobustnessSpec(starts=starts, theta0=box[0], dtheta0=box[1], seed=seed)
+
+
 def _check_with_psi(reader: _Reader, axes: tuple[Axis, ...], fixed: dict[str, Any], run: tuple[tuple[str, Any], ...],
                     settings: tuple[tuple[str, Any], ...]) -> None:
     """The rules that tie an input to psi, at the job's largest psi (where they are strictest),
@@ -463,6 +534,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
 
     run, settings = _settings(reader, doc)
     _check_with_psi(reader, axes, fixed, run, settings)
+    robustness = _robustness(reader, doc, grid, fixed, axes)
 
     output = reader.table(doc, "output")
     reader.known(output, "output.", ("path", "lyapunov", "strobe_points"))
@@ -496,7 +568,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
         fixed=tuple(fixed.items()), axes=axes, run=run, settings=settings,
         output=OutputSpec(path=path, lyapunov=lyapunov, strobe_points=strobe_points),
         sweep=SweepSpec(chunk_size=chunk_size, flush_seconds=flush_seconds, max_cells=max_cells), text=text,
-        source=source)
+        source=source, robustness=robustness)
 
 
 DEFAULT_JOB = "small.toml"   # package data: rocksweep/jobs/small.toml (jobs/small.toml, a copy, is tested equal)

@@ -14,6 +14,9 @@ canvas without pyplot, so that neither importing rocksweep nor plotting touches 
   against the other axis (Omega or A_v), under both criteria, with the uplift threshold.
 - ``plot_atlas``: picks one of these from the atlas's dimensions.
 
+An atlas of a job with ``[robustness]`` has ``n_attractors`` per cell: a map marks the cells where
+the extra starts reached more than one attractor (multistable, ``n_attractors > 1``) with a cross.
+
 A map can be coloured by the regime (the default) or by a value stored per cell (``color_by``):
 the period of the periodic cells, the largest Lyapunov exponent, or the friction coefficient the
 cell needs not to slide; cells where the value is undefined (no period, an exponent of -inf at
@@ -107,9 +110,40 @@ def _draw_map(ax: Any, ds: Any, x: str, y: str, color_by: str = "regime", scale:
     ax.set_xlabel(_label(ds, x))
     ax.set_ylabel(_label(ds, y))
     _draw_uplift(ax, ds, x, y)
+    _draw_multistable(ax, ds, x, y)
     ax.set_xlim(*_extent(ds[x].values))   # the grid, not the uplift line's whole length
     ax.set_ylim(*_extent(ds[y].values))
     return np.unique(regime[~covered])
+
+
+MULTISTABLE_MARK = dict(marker="x", color="#000000", linestyle="none", markersize=3.5, markeredgewidth=0.8)
+
+
+def _multistable(ds: Any, x: str, y: str) -> np.ndarray | None:
+    """Cells with more than one attractor among the robustness runs (rows along y), or None when
+    the atlas has no ``n_attractors``."""
+    if "n_attractors" not in ds:
+        return None
+    values = ds["n_attractors"].transpose(y, x).values.astype(np.float64)
+    return np.isfinite(values) & (values > 1)
+
+
+def _draw_multistable(ax: Any, ds: Any, x: str, y: str) -> None:
+    mask = _multistable(ds, x, y)
+    if mask is None or not mask.any():
+        return
+    xs, ys = np.meshgrid(ds[x].values, ds[y].values)
+    ax.plot(xs[mask], ys[mask], **MULTISTABLE_MARK)
+
+
+def _multistable_key(ds: Any, x: str, y: str) -> list[Any]:
+    """The legend entry of the multistability mark, when a panel has one."""
+    from matplotlib.lines import Line2D
+
+    mask = _multistable(ds, x, y)
+    if mask is None or not mask.any():
+        return []
+    return [Line2D([], [], label="multistable: n_attractors > 1", **MULTISTABLE_MARK)]
 
 
 def _extent(values: np.ndarray) -> tuple[float, float]:
@@ -253,7 +287,7 @@ def regime_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = Non
     ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y))}"
                           f"{_coloured_by(color_by)}", fontsize="small")
     extra = _value_key(figure, ax, color_by, scale, ds) if color_by != "regime" else []
-    _legend(figure, present, extra=extra)
+    _legend(figure, present, extra=extra + _multistable_key(ds, x, y))
     return _save(figure, out, dpi)
 
 
@@ -275,7 +309,7 @@ def regime_maps(ds: Any, x: str, y: str, by: str, out: str | Path, columns: int 
     figure.suptitle(f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y, by))}"
                     f"{_coloured_by(color_by)}", fontsize="small")
     extra = _value_key(figure, list(axes[:values.size]), color_by, scale, ds) if color_by != "regime" else []
-    _legend(figure, sorted(present), extra=extra)
+    _legend(figure, sorted(present), extra=extra + _multistable_key(ds, x, y))
     return _save(figure, out, dpi)
 
 

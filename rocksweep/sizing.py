@@ -50,6 +50,8 @@ def estimate(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) ->
     omegas += [max(axis.values) for axis in job.axes if axis.name in ("Omega", "Omega_v")]
     omega = max(omegas + [PAPER_OMEGA])
     per_cell = SECONDS_PER_PAPER_CELL * (t_end / PAPER_T_END) * (omega / PAPER_OMEGA)
+    if job.robustness is not None:  # every extra start is one more run of the cell
+        per_cell *= 1 + job.robustness.starts
     return Estimate(cells=job.n_cells, skeleton_bytes=skeleton_bytes(job, record_fields),
                     cpu_seconds=per_cell * job.n_cells)
 

@@ -61,11 +61,14 @@ class CellRecipe:
     run: tuple[tuple[str, Any], ...]
     settings: Any                     # rocksweep.classify.ClassifySettings
     strobe_points: int
+    extra_starts: tuple[tuple[float, float], ...] = ()   # [robustness]: (theta0, dtheta0) run in every cell
 
     @classmethod
     def from_job(cls, job: JobSpec) -> "CellRecipe":
+        extra = () if job.robustness is None else tuple(
+            (float(t), float(d)) for t, d in job.robustness.initial_conditions())
         return cls(axes=tuple((axis.name, axis.values) for axis in job.axes), fixed=job.fixed, run=job.run,
-                   settings=job.classify_settings(), strobe_points=job.output.strobe_points)
+                   settings=job.classify_settings(), strobe_points=job.output.strobe_points, extra_starts=extra)
 
     def kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
         kwargs = dict(self.fixed)
@@ -75,11 +78,21 @@ class CellRecipe:
         return kwargs
 
 
-def record_fields() -> dict[str, tuple[str, str, str]]:
-    """The classifier's record fields (name -> dtype, units, long_name)."""
-    from rocksweep.vocabulary import RECORD_FIELDS
+def record_fields(job: JobSpec | None = None) -> dict[str, tuple[str, str, str]]:
+    """The classifier's record fields (name -> dtype, units, long_name), and the robustness fields
+    when ``job`` has a ``[robustness]`` table."""
+    from rocksweep.vocabulary import RECORD_FIELDS, ROBUSTNESS_FIELDS
 
-    return dict(RECORD_FIELDS)
+    fields = dict(RECORD_FIELDS)
+    if job is not None and job.robustness is not None:
+        fields.update(ROBUSTNESS_FIELDS)
+    return fields
+
+
+def _recipe_fields(recipe: CellRecipe) -> dict[str, tuple[str, str, str]]:
+    from rocksweep.vocabulary import RECORD_FIELDS, ROBUSTNESS_FIELDS
+
+    return {**RECORD_FIELDS, **(ROBUSTNESS_FIELDS if recipe.extra_starts else {})}
 
 
 def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
@@ -87,7 +100,7 @@ def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -
     n = int(cols.size)
     columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
                              else np.dtype(dtype))
-               for name, (dtype, _, _) in record_fields().items()}
+               for name, (dtype, _, _) in _recipe_fields(recipe).items()}
     columns["regime"][:] = REGIMES["not_computed"]  # as in the skeleton: a cell left out stays to do
     columns["cpu_seconds"] = np.full(n, np.nan)
     k = recipe.strobe_points
@@ -128,6 +141,10 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
             if k:
                 out.strobe_theta[j] = _last(result.strobe_theta, k)
                 out.strobe_dtheta[j] = _last(result.strobe_dtheta, k)
+            if recipe.extra_starts:
+                n_attractors, agreement = robustness(recipe, tuple(lead) + (int(col),), result)
+                out.columns["n_attractors"][j] = n_attractors
+                out.columns["label_agreement"][j] = agreement
         except Exception as exc:  # one cell's error is that cell's result, not the sweep's end
             for column in out.columns.values():  # drop what a half-finished record left
                 column[j] = missing_value(column.dtype)
@@ -138,6 +155,24 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
             out.status[j] = failure_message(exc)
         out.columns["cpu_seconds"][j] = time.process_time() - start
     return out
+
+
+def robustness(recipe: CellRecipe, index: tuple[int, ...], main: Any) -> tuple[int, float]:
+    """(n_attractors, label_agreement) of the cell at ``index`` whose own run gave ``main``: the
+    cell is run again from each of ``recipe.extra_starts`` with the same settings, and the runs are
+    grouped by ``rocksweep.attractors``' rules (a cycle in any phase, overlapping clouds). The
+    label is the regime and the period; an extra run that raises counts as ``failed``."""
+    from rocksweep.attractors import Run, _run, group_runs
+    from rocksweep.vocabulary import PAPER_OMEGA
+
+    cell = recipe.kwargs(index)
+    cell.pop("theta0", None)
+    cell.pop("dtheta0", None)
+    extra = [_run(recipe.settings, theta0, dtheta0, cell) for theta0, dtheta0 in recipe.extra_starts]
+    runs = [Run.from_classification(c) for c in [main] + extra]
+    attractors, _, _ = group_runs(runs, float(cell.get("Omega", PAPER_OMEGA)))
+    same = sum(1 for c in extra if (c.regime, c.period) == (main.regime, main.period))
+    return len(attractors), same / len(extra)
 
 
 def failed_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray, exc: BaseException) -> CellResults:
@@ -459,7 +494,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
             stream: TextIO | None, options: dict[str, Any],
             mapper: Callable[[Iterable[tuple[tuple[int, ...], np.ndarray]]], Iterator[CellResults]]) -> RunSummary:
     wall_start = time.perf_counter()
-    fields = record_fields()
+    fields = record_fields(job)
     est = sizing.estimate(job, fields)
     if options["restart"] or not Path(os.path.realpath(path)).exists():  # a new atlas: its size first
         sizing.check_size(est, job, confirmed=options["yes"])

@@ -103,6 +103,15 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "periodic_dtheta": ("float64", "1", "dTheta/dtau of the periodic orbit at that point"),
 }
 
+# What a job's ``[robustness]`` table adds per cell (``rocksweep.sweep``; the rules of
+# ``rocksweep.attractors``): the cell is multistable where n_attractors > 1.
+ROBUSTNESS_FIELDS: dict[str, tuple[str, str, str]] = {
+    "n_attractors": ("int16", "1",
+                     "distinct attractors reached from the cell's start and its robustness.starts extra starts"),
+    "label_agreement": ("float64", "1",
+                        "fraction of the extra starts whose label (regime and period) is the cell's"),
+}
+
 # Plot labels of the record fields a map can be coloured by (``rocksweep plot --color_by``).
 FIELD_LABELS: dict[str, str] = {
     "regime": "regime",
@@ -112,6 +121,8 @@ FIELD_LABELS: dict[str, str] = {
     "zero_one_K": "K of the 0-1 test",
     "max_abs_theta": r"$\max |\Theta|$",
     "min_normal_force": r"$\min N/(m g)$",
+    "n_attractors": "distinct attractors from the extra starts",
+    "label_agreement": "fraction of extra starts with the cell's label",
 }
 
 # The integration methods of ``simulate(method=...)``.
