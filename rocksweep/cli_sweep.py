@@ -1,4 +1,4 @@
-"""The sweep's subcommands: ``run``, ``verify``, ``plot``, ``bifurcation`` and ``status``.
+"""The sweep's subcommands: ``run``, ``verify``, ``plot``, ``bifurcation``, ``status`` and ``basins``.
 
 ``register(subparsers)`` adds them to the ``rocksweep`` command; each sets ``handler`` to a function
 that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`` found damage,
@@ -12,6 +12,7 @@ that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`
     rocksweep bifurcation --param A_v --start 0 --stop 3 --step 0.02 --A_h 3 --e 0.912 \\
         --out fig13.nc --plot fig13.png
     rocksweep status ATLAS
+    rocksweep basins JOB.toml [--out ATLAS] [--basins FILE] [--plot FIG.png]   (a theta0 x dtheta0 job)
 """
 from __future__ import annotations
 
@@ -63,8 +64,10 @@ def register(subparsers: Any) -> None:
     plot = subparsers.add_parser(
         "plot", help="draw an atlas: regime map, maps per value of a third axis, or bifurcation diagram",
         description="A 1-axis atlas gives a bifurcation diagram (strobe points coloured by regime), a "
-                    "2-axis atlas a regime map, a 3-axis atlas one map per value of the third axis.")
-    plot.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
+                    "2-axis atlas a regime map, a 3-axis atlas one map per value of the third axis; a basins "
+                    "file (rocksweep basins) its basin map and attractors. Cells where a job's [robustness] "
+                    "starts reached more than one attractor are marked with a cross.")
+    plot.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc), or a basins file")
     plot.add_argument("--out", default=None, metavar="FILE",
                       help="image path; .png, .pdf or .svg (default: ATLAS with .png)")
     plot.add_argument("--x", default=None, help="axis along x (default: the first)")
@@ -124,6 +127,27 @@ def register(subparsers: Any) -> None:
                     "going, an estimate of the time left from the cost of the cells done.")
     status.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
     status.set_defaults(handler=status_command)
+
+    basins = subparsers.add_parser(
+        "basins", help="basins of attraction of one cell: a (theta0, dtheta0) job -> attractor per start, table, map",
+        description="Run a job whose grid is exactly theta0 x dtheta0 (one cell, strobe points kept) through the "
+                    "sweep engine (serially or under `mpiexec -n N python -m mpi4py -m rocksweep basins JOB.toml`; "
+                    "run it again to resume), then group the starts into attractors by rocksweep.attractors' "
+                    "rules and write the basins file: the attractor reached from each start and the table of "
+                    "attractors (regime, period, mode, exponent, basin fraction, points) and outcomes (falls, "
+                    "lift-offs, rest). Prints the table.")
+    basins.add_argument("job", metavar="JOB.toml", help="basins job file: grid theta0 and dtheta0 (required)")
+    basins.add_argument("--out", default=None, metavar="PATH",
+                        help="atlas of the runs, resumable (default: the job's output.path)")
+    basins.add_argument("--basins", default=None, metavar="FILE",
+                        help="basins file, .nc (default: the atlas's name with _basins.nc)")
+    basins.add_argument("--plot", default=None, metavar="FILE",
+                        help="draw the basin map and the attractors into FILE, .png, .pdf or .svg (default: no figure)")
+    basins.add_argument("--dpi", type=float, default=150.0, help="resolution of a --plot PNG (default: 150)")
+    basins.add_argument("--restart", action="store_true",
+                        help="start the atlas over instead of resuming it (default: resume)")
+    basins.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
+    basins.set_defaults(handler=basins_command)
 
 
 def _fail(command: str, err: Exception) -> int:
@@ -228,8 +252,14 @@ def verify_command(args: argparse.Namespace) -> int:
 
 def plot_command(args: argparse.Namespace) -> int:
     from rocksweep.atlas import AtlasError
+    from rocksweep.basins import is_basins_file
     from rocksweep.plot_maps import plot_atlas
 
+    if is_basins_file(args.atlas):
+        from rocksweep.plot_basins import plot_basins
+
+        print(plot_basins(args.atlas, args.out, dpi=args.dpi))
+        return 0
     try:
         out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by, kind=args.kind,
                          color_by=args.color_by, dpi=args.dpi)
@@ -334,6 +364,39 @@ def bifurcation_command(args: argparse.Namespace) -> int:
             print(bifurcation_diagram(ds, args.param, args.plot))
         finally:
             ds.close()
+    return 0
+
+
+def basins_command(args: argparse.Namespace) -> int:
+    from rocksweep.basins import basins_from_atlas, check_basins_job, default_basins_path, grid_text, write_basins
+    from rocksweep.jobspec import load_job
+
+    try:
+        job = load_job(args.job)
+        check_basins_job(job)
+    except JobError as err:
+        return _fail("basins", err)
+    _prepare_kernel(args.quiet)
+    summary = _sweep("basins", job, out=args.out, restart=args.restart, progress=not args.quiet)
+    if isinstance(summary, int):
+        return summary
+    if summary is None:  # a worker rank under mpiexec
+        return 0
+    _report(summary)
+    if summary.interrupted:
+        return summary.exit_status
+    try:
+        result = basins_from_atlas(summary.path, job)
+    except ValueError as err:
+        return _fail("basins", err)
+    path = write_basins(result, args.basins or default_basins_path(summary.path), job, summary.path)
+    print(f"starts: {grid_text(job)} = {len(result.attractor_id)}")
+    print(result.summary())
+    print(f"basins: {path}")
+    if args.plot:
+        from rocksweep.plot_basins import plot_basins
+
+        print(f"figure: {plot_basins(path, args.plot, dpi=args.dpi)}")
     return 0
 
 
