@@ -55,12 +55,12 @@ def check_basins_job(job: JobSpec) -> None:
     window = window_strobes(job)
     if job.output.strobe_points < settings.max_period:
         raise JobError(f"{job.source}: `output.strobe_points` must be >= `settings.max_period` = "
-                       f"{settings.max_period}, so that every cycle is kept whole; all of the window's, "
-                       f"{window}, for chaotic clouds (got {job.output.strobe_points})")
+                       f"{settings.max_period}, so that every cycle is kept whole; all of the window's (up to "
+                       f"{window}) for chaotic clouds (got {job.output.strobe_points})")
 
 
 def window_strobes(job: JobSpec) -> int:
-    """Strobe times in the classifier's window: all the strobe points a cell can keep."""
+    """Strobe times in the classifier's window, at most (one more when the window's ends fall between strobes)."""
     settings = job.classify_settings()
     omega = float(dict(job.fixed).get("Omega") or PAPER_OMEGA)
     return int(math.floor(settings.window * omega / (2.0 * math.pi))) + 1

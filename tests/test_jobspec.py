@@ -3,6 +3,7 @@ import inspect
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rocksweep.jobspec import (CLASSIFIER_CONTROLLED, PARAMETERS, RUN_SETTINGS, JobError,
@@ -208,3 +209,61 @@ def test_generated_jobs_round_trip_through_toml():
     with pytest.raises(JobError, match="non-finite"):
         dumps_toml({"x": math.inf})
 
+
+
+def test_dtheta0_joins_theta0_as_a_grid_axis():
+    """The starts of a basins job: both initial conditions on the grid, each cell's simulate keywords
+    carrying its own pair."""
+    spec = job(base=BASE.replace("A_h = { start = 1.0, stop = 2.0, step = 0.5 }",
+                                 "theta0 = [-0.5, 0.0, 0.5]\ndtheta0 = { start = -1.0, stop = 1.0, num = 5 }")
+               .replace("Omega = 15.708", "Omega = 15.708\nA_h = 3.0"))
+    assert spec.axis_names == ("theta0", "dtheta0") and spec.shape == (3, 5)
+    assert spec.axis("dtheta0").units == "1" and "dTheta/dtau" in spec.axis("dtheta0").long_name
+    kwargs = spec.cell_kwargs((2, 1))
+    assert (kwargs["theta0"], kwargs["dtheta0"], kwargs["A_h"]) == (0.5, -0.5, 3.0)
+    with pytest.raises(JobError) as raised:
+        job(base=BASE.replace("A_h = { start = 1.0, stop = 2.0, step = 0.5 }", "dtheta0 = [0.0, 2000.0]")
+            .replace("Omega = 15.708", "Omega = 15.708\nA_h = 3.0"))
+    assert "`grid.dtheta0` must hold only a rate in [-1000, 1000] (got 2000.0 at [1])" in str(raised.value)
+
+
+ROBUST = "[robustness]\nstarts = 4\ntheta0 = [-0.2, 0.2]\ndtheta0 = [-0.5, 0.5]\nseed = 3\n"
+
+
+def test_robustness_table_gives_the_same_seeded_starts_in_the_box():
+    spec = job(ROBUST)
+    r = spec.robustness
+    assert (r.starts, r.theta0, r.dtheta0, r.seed) == (4, (-0.2, 0.2), (-0.5, 0.5), 3)
+    starts = r.initial_conditions()
+    assert starts.shape == (4, 2) and np.array_equal(starts, job(ROBUST).robustness.initial_conditions())
+    assert np.all(np.abs(starts[:, 0]) <= 0.2) and np.all(np.abs(starts[:, 1]) <= 0.5)
+    assert spec.canonical()["robustness"] == {"starts": 4, "theta0": [-0.2, 0.2], "dtheta0": [-0.5, 0.5], "seed": 3}
+    assert spec.fingerprint() != job(ROBUST.replace("seed = 3", "seed = 4")).fingerprint()
+    # defaults: rocksweep.attractors' box and seed 0; a job without the table keeps its old canonical form
+    from rocksweep.attractors import DEFAULT_BOX
+
+    default = job("[robustness]\n").robustness
+    assert (default.starts, (default.theta0, default.dtheta0), default.seed) == (3, DEFAULT_BOX, 0)
+    assert job().robustness is None and "robustness" not in job().canonical()
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    ("[robustness]\nstarts = 0\n", "`robustness.starts` must be an integer in [1, 1000] (got 0)"),
+    ("[robustness]\nstarts = 2.5\n", "`robustness.starts` must be an integer (got 2.5)"),
+    ("[robustness]\nseed = -1\n", "`robustness.seed` must be an integer >= 0 (got -1)"),
+    ("[robustness]\ntheta0 = [0.2, -0.2]\n", "`robustness.theta0` must be a range [min, max] with min <= max"),
+    ("[robustness]\ndtheta0 = 0.5\n", "`robustness.dtheta0` must be a range [min, max] of dtheta0 (got 0.5)"),
+    ("[robustness]\ntheta0 = [-0.1, 7.0]\n", "`robustness.theta0[1]` must be a tilt with |theta0| psi <= pi/2"),
+    ("[robustness]\nk = 3\n", "unknown key `robustness.k`; expected one of: starts, theta0, dtheta0, seed"),
+])
+def test_robustness_errors_name_the_key_and_the_value(extra, fragment):
+    with pytest.raises(JobError) as raised:
+        job(extra)
+    assert fragment in str(raised.value)
+
+
+def test_robustness_refuses_an_initial_condition_axis():
+    with pytest.raises(JobError) as raised:
+        job(ROBUST, base=BASE.replace("A_h = { start = 1.0, stop = 2.0, step = 0.5 }",
+                                      "A_h = [1.0, 2.0]\ntheta0 = [0.0, 0.1]"))
+    assert "`grid.theta0` cannot be swept with `[robustness]`" in str(raised.value)
