@@ -1,6 +1,7 @@
 """The regime atlas: one netCDF-4 file (through h5netcdf) per job.
 
-This module, ``atlas_check`` and ``atlas_files`` are the only ones that touch HDF5.
+This module, ``atlas_check`` and ``atlas_files`` are the only ones that write an atlas (``basins``
+writes the basins file derived from one; ``atlas_status`` only reads).
 
 Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
 fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is

@@ -35,6 +35,8 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
     with h5py.File(path, "r", locking=False) as h5:
         regime = np.asarray(h5["regime"][...]).ravel()
         cpu = np.asarray(h5["cpu_seconds"][...]).ravel() if "cpu_seconds" in h5 else np.full(regime.size, np.nan)
+        robust = ({name: np.asarray(h5[name][...]).ravel() for name in ("n_attractors", "label_agreement")}
+                  if "n_attractors" in h5 else None)
         dims = [(name, h5[name].size) for name in _dimension_names(h5["regime"])]
     total = int(regime.size)
     counts = np.bincount(regime.astype(np.intp), minlength=max(REGIME_NAMES) + 1)
@@ -50,6 +52,8 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
         shares = sorted(((int(counts[c]) / done, REGIME_NAMES[c]) for c in REGIME_NAMES
                          if REGIME_NAMES[c] != "not_computed" and counts[c]), reverse=True)
         lines.append("regimes of the cells done: " + ", ".join(f"{n} {f:.3f}" for f, n in shares))
+    if robust is not None and done:
+        lines.append(_robustness_line(regime, robust["n_attractors"], robust["label_agreement"]))
     runs = int(_scalar(attrs.get("rocksweep_runs", 0)))
     ranks = int(_scalar(attrs.get("rocksweep_ranks", 1)))
     start = _text(attrs.get("rocksweep_start_time", ""))
@@ -73,6 +77,18 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
     elif todo:
         lines.append(f"not running: `rocksweep run` with the same job resumes the {todo} cells to do")
     return "\n".join(lines)
+
+
+def _robustness_line(regime: np.ndarray, n_attractors: np.ndarray, agreement: np.ndarray) -> str:
+    """What a job's [robustness] starts found, over the cells done (failed cells have no values)."""
+    done = (regime != REGIMES["not_computed"]) & (n_attractors >= 0)
+    cells = int(np.count_nonzero(done))
+    multistable = int(np.count_nonzero(done & (n_attractors > 1)))
+    disagree = int(np.count_nonzero(done & (agreement < 1.0)))
+    share = (lambda k: f"{100.0 * k / cells:.1f} %") if cells else (lambda k: "-")
+    return (f"robustness: multistable (n_attractors > 1) in {multistable} of {cells} cells ({share(multistable)}); "
+            f"an extra start got another label (label_agreement < 1) in {disagree} ({share(disagree)}); "
+            f"mean label_agreement {float(agreement[done].mean()) if cells else float('nan'):.3f}")
 
 
 def _since(start: str, now: datetime.datetime) -> str:

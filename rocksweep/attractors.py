@@ -37,8 +37,19 @@ in Theta (0.8 of its spread) gave 3.1, and the chaos of (3, 2.3) against that of
 few points, a cycle, cannot be told by distances from a sample of a cloud they lie in: the size
 rule keeps them apart. The median keeps a few transient points from deciding.
 
+A new run is compared with the group's pooled cloud: evenly spaced points of the clouds of up to
+``CLOUD_POOL`` runs, as many as one run has; the runs that join the pool are those that match the
+group's first run directly, so that the pool cannot creep, run by run, towards a neighbouring
+cloud. One run's window is a sample of the measure that a sticky episode can bend: over the 498
+runs of the chaotic cloud at (3, 2.3) in the 48 x 48 basins plane (jobs/basins_fig18.toml) the
+ratio against the first run was 1.04 by the median and 1.94 at most, and one run more gave 2.04
+against the first run, 0.93 against eight runs pooled (one cloud split in two by the first run's
+sample alone). 37 runs stayed apart under the first-run rule (3.05 by the median; 2.46 against
+the pool of eight, 73 % of them above 2): windows on the way out of the chaotic set, which fell
+onto the period-8 orbit later (8 of 8 tried, by tau = 2400).
+
 The attractor's ``points`` are its cycle (periodic; the Newton points when a run confirmed it) or
-a sample of up to ``CLOUD_SAMPLE`` strobe points of the first run that reached it. Its exponent is
+that pooled sample of its cloud (up to ``CLOUD_SAMPLE`` strobe points). Its exponent is
 the exact Floquet one of a Newton-confirmed cycle, else the mean of its runs' window estimates
 (``lyapunov_std`` their spread).
 """
@@ -58,6 +69,7 @@ SAME_CYCLE_TOL = 1e-6
 CLOUD_FACTOR = 2.0
 CLOUD_SIZES = 2.0
 CLOUD_SAMPLE = 500
+CLOUD_POOL = 8             # runs whose clouds make a group's pooled cloud
 # The default box: |Theta0| <= 0.1, |Theta0'| <= 0.5. A start in it is a disturbed block near
 # upright, not one on its way over: Theta0' = 0.5 from upright carries a quarter of the energy that
 # takes the block over its pivot ((1 - cos psi)/psi^2 = 0.50 at B/H = 1/4), and a tilt of psi/10 is
@@ -346,7 +358,8 @@ def _cycle(c: Classification) -> tuple[np.ndarray, float, bool]:
 
 
 class _Group:
-    def __init__(self, run: Run, index: int):
+    def __init__(self, run: Run, index: int, Omega: float):
+        self.Omega = Omega
         self.regime, self.period, self.mode = run.regime, run.period, run.mode
         self.members = [index]
         self.exponents = [run.lyapunov]
@@ -357,10 +370,12 @@ class _Group:
             if run.confirmed:
                 self.exact, self.multipliers = run.lyapunov, run.multipliers
         else:
-            self.points = run.points[-CLOUD_SAMPLE:]
+            self.clouds = [run.points[-CLOUD_SAMPLE:]]
+            self.points = self.clouds[0]
             self.residual = math.nan
 
-    def takes(self, run: Run, Omega: float) -> bool:
+    def takes(self, run: Run) -> bool:
+        Omega = self.Omega
         if run.regime != self.regime:
             return False
         if run.regime == "periodic":
@@ -373,10 +388,26 @@ class _Group:
     def add(self, run: Run, index: int) -> None:
         self.members.append(index)
         self.exponents.append(run.lyapunov)
+        if run.regime != "periodic" and len(self.clouds) < CLOUD_POOL and \
+                same_cloud(run.points, self.clouds[0], self.Omega):
+            # only runs that match the first one directly join the pool: a run taken by the pool
+            # alone cannot drag it towards a neighbouring cloud, run by run
+            self.clouds.append(run.points[-CLOUD_SAMPLE:])
+            self.points = _pooled(self.clouds)
         if run.regime == "periodic" and run.confirmed and self.multipliers is None:
             # a Newton cycle replaces one read off the window: exact points and exponent
             self.points, self.residual = run.points, run.residual
             self.exact, self.multipliers = run.lyapunov, run.multipliers
+
+
+def _pooled(clouds: list[np.ndarray]) -> np.ndarray:
+    """Evenly spaced points of the clouds together, as many as the first has (finite rows only)."""
+    finite = [c[np.all(np.isfinite(c), axis=1)] for c in clouds]
+    pool = np.concatenate(finite)
+    size = len(finite[0])
+    if len(pool) <= size or size == 0:
+        return pool
+    return pool[np.linspace(0, len(pool) - 1, size).round().astype(int)]
 
 
 def group_runs(runs: Sequence[Run], Omega: float) -> tuple[list[Attractor], list[Outcome], np.ndarray]:
@@ -396,9 +427,9 @@ def group_runs(runs: Sequence[Run], Omega: float) -> tuple[list[Attractor], list
             outcome_reasons.setdefault(run.regime, []).append(run.reason)
             reached.append(run.regime)
             continue
-        group = next((g for g in groups if g.takes(run, Omega)), None)
+        group = next((g for g in groups if g.takes(run)), None)
         if group is None:
-            group = _Group(run, index)
+            group = _Group(run, index, Omega)
             groups.append(group)
         else:
             group.add(run, index)

@@ -61,13 +61,13 @@ def basins_figure(ds: Any, title: str | None = None) -> Any:
     left.set_ylabel(axis_label(y))
     left.set_title("what each start reached", fontsize="small")
     handles = []
-    for i in range(n):
+    for i in reversed(range(n)):   # the largest basins drawn last, on top
         regime = REGIME_NAMES[int(ds["attractor_regime"].values[i])]
         period = int(ds["attractor_period"].values[i])
         mode = _text(ds["attractor_mode"].values[i])
         label = attractor_label(regime, period, mode, float(ds["attractor_lyapunov"].values[i]),
                                 float(ds["attractor_basin_fraction"].values[i]), i)
-        handles.append(Patch(facecolor=colours[i], edgecolor="#777777", label=label))
+        handles.insert(0, Patch(facecolor=colours[i], edgecolor="#777777", label=label))
         theta = ds["attractor_points_theta"].values[i]
         dtheta = ds["attractor_points_dtheta"].values[i]
         finite = np.isfinite(theta) & np.isfinite(dtheta)

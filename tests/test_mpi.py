@@ -122,3 +122,34 @@ def test_a_signal_to_mpiexec_stops_every_rank_and_a_resume_is_exact(tmp_path, si
     reference = tmp_path / "reference.nc"
     sweep.run(parse_job(SLOW), out=reference, comm=None, progress=False)
     same_cells(out, reference)
+
+
+def test_mpiexec_basins_equals_the_serial_basins(tmp_path):
+    """rocksweep basins under mpiexec: the workers compute the starts, the master alone groups them
+    and writes the basins file, the same as a serial run's."""
+    import numpy as np
+
+    from rocksweep.basins import default_basins_path, open_basins
+    from rocksweep.cli import main
+    from test_basins import TINY_BASINS
+
+    job_file = tmp_path / "basins.toml"
+    job_file.write_text(TINY_BASINS)
+    serial = tmp_path / "serial.nc"
+    assert main(["basins", str(job_file), "--out", str(serial), "--quiet"]) == 0
+    out = tmp_path / "mpi.nc"
+    done = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "mpi4py", "-m", "rocksweep", "basins",
+                           str(job_file), "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300,
+                          env=mpi_env())
+    assert done.returncode == 0, done.stderr
+    assert "12 cell(s) computed (0 failed), 0 left" in done.stdout and "on 1 worker(s)" in done.stdout
+    assert done.stdout.count("attractor(s) of the cell") == 1            # only the master groups and reports
+    same_cells(out, serial)
+    a, b = open_basins(default_basins_path(out)), open_basins(default_basins_path(serial))
+    try:
+        for name in ("attractor_id", "attractor_period", "attractor_basin_fraction", "attractor_points_theta",
+                     "outcome_fraction"):
+            assert np.array_equal(a[name].values, b[name].values, equal_nan=True), name
+    finally:
+        a.close()
+        b.close()
