@@ -24,14 +24,14 @@ __version__ = _installed_version()
 __all__ = ["Block", "PAPER_BLOCK", "Response", "housner_restitution", "simulate", "__version__"]
 __all__ += ["Classification", "ClassifySettings", "classify", "classify_cell"]
 __all__ += ["Attractors", "attractors"]
-__all__ += ["open_atlas"]
+__all__ += ["open_atlas", "open_basins"]
 
 
 # Loaded on first use, not with every import: the kernel brings numba (and LLVM), the atlas h5py
 # and xarray; an MPI master that only hands out cells and writes the atlas never loads numba.
 _LAZY = {
     "simulate": "rocksweep.cell", "Response": "rocksweep.cell",
-    "open_atlas": "rocksweep.atlas",
+    "open_atlas": "rocksweep.atlas", "open_basins": "rocksweep.basins",
 }
 
 
