@@ -77,9 +77,11 @@ def register(subparsers: Any) -> None:
                       help="regimes (default); outcomes: overturned and invalid split by how the cells ended "
                            "(lay flat, lost contact while falling, lifted off while rocking); spectrum: the "
                            "smallest A_h (or --y) that overturns the block against the other axis")
-    plot.add_argument("--color_by", default="regime", choices=("regime", "period", "lyapunov", "mu_required"),
+    plot.add_argument("--color_by", default="regime", choices=("regime", "period", "lyapunov", "mu_required",
+                                                                "n_attractors"),
                       help="what a regimes map's colour shows: the regime, the period of periodic cells, the largest "
-                           "Lyapunov exponent, or the friction coefficient needed not to slide; cells without "
+                           "Lyapunov exponent, the friction coefficient needed not to slide, or the distinct attractors "
+                           "among a [robustness] job's runs (n_attractors); cells without "
                            "that value keep their regime's colour (default: regime)")
     plot.add_argument("--dpi", type=float, default=150.0, help="resolution of a PNG (default: 150)")
     plot.set_defaults(handler=plot_command)  # readers never wait for a run: plotting a live atlas is safe

@@ -56,7 +56,11 @@ PERIOD_COLOURS: dict[str, str] = {
     "P1": "#08306b", "P2": "#2171b5", "P3": "#6baed6", "P4": "#c6dbef", "P5": "#35978f", "P6": "#01665e",
     "P8": "#80cdc1", "longer period": "#8c510a",
 }
-COLOR_BY = ("regime", "period", "lyapunov", "mu_required")
+COLOR_BY = ("regime", "period", "lyapunov", "mu_required", "n_attractors")
+# ``color_by="n_attractors"`` (a job with [robustness]): 0 (every run came to rest or fell), 1, 2, 3,
+# 4 or more distinct attractors among a cell's runs; greys to oranges, away from the regime colours.
+N_ATTRACTORS_COLOURS: dict[str, str] = {"0": "#f0f0f0", "1": "#bdbdbd", "2": "#fdae6b", "3": "#e6550d",
+                                        "4 or more": "#7f2704"}
 MU_SCALE_MAX = 1.0        # top of the mu_required colour scale (larger values saturate)
 STROBE_VARIABLE = "strobe_theta"
 
@@ -110,7 +114,8 @@ def _draw_map(ax: Any, ds: Any, x: str, y: str, color_by: str = "regime", scale:
     ax.set_xlabel(_label(ds, x))
     ax.set_ylabel(_label(ds, y))
     _draw_uplift(ax, ds, x, y)
-    _draw_multistable(ax, ds, x, y)
+    if color_by != "n_attractors":   # the colours say it already
+        _draw_multistable(ax, ds, x, y)
     ax.set_xlim(*_extent(ds[x].values))   # the grid, not the uplift line's whole length
     ax.set_ylim(*_extent(ds[y].values))
     return np.unique(regime[~covered])
@@ -169,6 +174,8 @@ def _overlay_values(ds: Any, x: str, y: str, color_by: str) -> tuple[np.ndarray,
         for key in keys[:-1]:
             index[values == int(key[1:])] = keys.index(key)
         return index, (regime == REGIMES["periodic"]) & (values > 0)
+    if color_by == "n_attractors":
+        return np.clip(values, 0, len(N_ATTRACTORS_COLOURS) - 1), np.isfinite(values) & (values >= 0)
     return values, np.isfinite(values)
 
 
@@ -180,6 +187,9 @@ def _value_scale(ds: Any, color_by: str) -> Any:
         return None
     if color_by == "period":
         return ListedColormap(list(PERIOD_COLOURS.values())), Normalize(-0.5, len(PERIOD_COLOURS) - 0.5)
+    if color_by == "n_attractors":
+        return (ListedColormap(list(N_ATTRACTORS_COLOURS.values())),
+                Normalize(-0.5, len(N_ATTRACTORS_COLOURS) - 0.5))
     values = np.asarray(ds[color_by].values, dtype=np.float64)
     finite = values[np.isfinite(values)]
     low, high = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
@@ -211,6 +221,12 @@ def _value_key(figure: Any, axes: Any, color_by: str, scale: Any, ds: Any) -> li
             present.append("longer period")
         return [Patch(facecolor=PERIOD_COLOURS[k], edgecolor="#777777",
                       label=f"periodic, {k}" if k != "longer period" else "periodic, longer period") for k in present]
+    if color_by == "n_attractors":
+        values = np.asarray(ds["n_attractors"].values, dtype=np.float64)
+        values = np.clip(values[np.isfinite(values) & (values >= 0)], 0, len(N_ATTRACTORS_COLOURS) - 1)
+        words = {"0": "no attractor (rest, falls)", "1": "1 attractor"}
+        return [Patch(facecolor=colour, edgecolor="#777777", label=words.get(key, f"{key} attractors"))
+                for k, (key, colour) in enumerate(N_ATTRACTORS_COLOURS.items()) if (values == k).any()]
     cmap, norm = scale
     values = np.asarray(ds[color_by].values, dtype=np.float64)
     beyond = bool((values[np.isfinite(values)] > norm.vmax).any())
@@ -280,14 +296,14 @@ def regime_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = Non
                dpi: float = 150.0) -> Path:
     """One regime map of the 2-D atlas ``ds`` (x and y are two of its axes), coloured by
     ``color_by`` (COLOR_BY); writes the figure."""
-    figure = _figure(7.5, 5.0 if color_by in ("regime", "period") else 5.6)
+    figure = _figure(7.5, 5.0 if color_by in ("regime", "period", "n_attractors") else 5.6)
     ax = figure.subplots()
     scale = _value_scale(ds, color_by)
     present = _draw_map(ax, ds, x, y, color_by, scale)
     ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y))}"
                           f"{_coloured_by(color_by)}", fontsize="small")
     extra = _value_key(figure, ax, color_by, scale, ds) if color_by != "regime" else []
-    _legend(figure, present, extra=extra + _multistable_key(ds, x, y))
+    _legend(figure, present, extra=extra + (_multistable_key(ds, x, y) if color_by != "n_attractors" else []))
     return _save(figure, out, dpi)
 
 
@@ -309,7 +325,7 @@ def regime_maps(ds: Any, x: str, y: str, by: str, out: str | Path, columns: int 
     figure.suptitle(f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y, by))}"
                     f"{_coloured_by(color_by)}", fontsize="small")
     extra = _value_key(figure, list(axes[:values.size]), color_by, scale, ds) if color_by != "regime" else []
-    _legend(figure, sorted(present), extra=extra + _multistable_key(ds, x, y))
+    _legend(figure, sorted(present), extra=extra + (_multistable_key(ds, x, y) if color_by != "n_attractors" else []))
     return _save(figure, out, dpi)
 
 

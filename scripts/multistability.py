@@ -3,7 +3,8 @@
     python scripts/multistability.py out/robustness_ah_av_e0912.nc [--bins 1 2 3 4 5 6 --bins_y 0 1 2 3]
 
 Prints, over the cells computed: the share that is multistable (n_attractors > 1) by the cell's
-own label (the run from its start), and a table of that share over blocks of the two axes (the
+own label (the run from its start), and a table of that share (and of the share with 3 or more
+attractors) over blocks of the two axes (the
 edges given, each block [low, high) with the last one closed), and the cells where a start came
 to rest or fell while the cell's own run did not (label_agreement < 1 with one attractor at most).
 """
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  one attractor at most, but a start came to rest, fell or lifted off while the cell's own run "
           f"did not (or the reverse): {int(other.sum())} ({other.sum() / done.sum():.3f})")
     edges_x, edges_y = np.asarray(args.bins), np.asarray(args.bins_y)
-    print(f"\nshare of multistable cells, {x} (rows) x {y} (columns):")
+    print(f"\nshare of multistable cells / of cells with 3 or more attractors (cells), {x} (rows) x {y} (columns):")
     header = [f"[{edges_y[j]:g}, {edges_y[j + 1]:g}{']' if j == len(edges_y) - 2 else ')'}"
               for j in range(len(edges_y) - 1)]
     print(f"| {x} \\ {y} | " + " | ".join(header) + " |")
@@ -66,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
             in_y = (ys >= edges_y[j]) & ((ys <= edges_y[j + 1]) if last_y else (ys < edges_y[j + 1]))
             block = done[np.ix_(in_x, in_y)]
             share = multi[np.ix_(in_x, in_y)].sum() / block.sum() if block.any() else float("nan")
-            cells.append(f"{share:.2f} ({int(block.sum())})")
+            three = (done & (n >= 3))[np.ix_(in_x, in_y)].sum() / block.sum() if block.any() else float("nan")
+            cells.append(f"{share:.2f} / {three:.2f} ({int(block.sum())})")
         print(f"| [{edges_x[i]:g}, {edges_x[i + 1]:g}{']' if last_x else ')'} | " + " | ".join(cells) + " |")
     return 0
 
