@@ -6,6 +6,11 @@ attractor. Attractors are the cells labelled ``periodic``, ``quasi_periodic`` or
 other labels (``rest``, ``overturned``, ``invalid``, ``undecided``, ``failed``) are outcomes of their
 own, each with its fraction, so that the fractions of attractors and outcomes sum to 1.
 
+The grouping is ``group_runs`` over ``Run`` records, which hold only what the rules need (label,
+cycle or cloud, residual): built from a ``Classification`` here and in a sweep's ``[robustness]``
+cells (``rocksweep.sweep``), and from an atlas cell's record and kept strobe points in
+``rocksweep basins`` (``rocksweep.basins``), so that the three agree run for run.
+
 States are (Theta, Theta') = (theta/psi, dTheta/dtau) at the strobe times (docs/model.md §6).
 Distances between strobe points are taken, as everywhere in rocksweep, in the max norm of
 (Theta, Theta'/Omega): both components then measure a tilt in units of psi.
@@ -285,7 +290,8 @@ def initial_conditions_for(initial_conditions: Any = None, n: int | None = None,
     return starts, ((t_lo, t_hi), (d_lo, d_hi))
 
 
-def _run(settings: ClassifySettings, theta0: float, dtheta0: float, cell: dict[str, Any]) -> Classification:
+def run_from(settings: ClassifySettings, theta0: float, dtheta0: float, cell: dict[str, Any]) -> Classification:
+    """``classify_cell`` of ``cell`` from (theta0, dtheta0); a run that raises is a ``failed`` label."""
     try:
         return classify_cell(settings, theta0=float(theta0), dtheta0=float(dtheta0), **cell)
     except Exception as exc:  # a run that raises is an outcome, as in a sweep; the others go on
@@ -484,7 +490,7 @@ def attractors(*, initial_conditions: Sequence[Sequence[float]] | np.ndarray | N
     from rocksweep.vocabulary import PAPER_OMEGA
 
     Omega = float(cell.get("Omega", PAPER_OMEGA))
-    classifications = [_run(settings, theta0, dtheta0, cell) for theta0, dtheta0 in starts]
+    classifications = [run_from(settings, theta0, dtheta0, cell) for theta0, dtheta0 in starts]
     found, outcomes, attractor_id = group_runs([Run.from_classification(c) for c in classifications], Omega)
     labels = [c.regime for c in classifications]
     return Attractors(cell=dict(cell), settings=settings, initial_conditions=starts, attractor_id=attractor_id,
@@ -508,5 +514,5 @@ def _plain(value: Any) -> Any:
     return value
 
 
-__all__ = ["Attractor", "Attractors", "Outcome", "Run", "attractors", "group_runs", "cloud_overlap", "cycle_distance", "same_cloud",
+__all__ = ["Attractor", "Attractors", "Outcome", "Run", "attractors", "group_runs", "run_from", "cloud_overlap", "cycle_distance", "same_cloud",
            "same_cycle", "CLOUD_FACTOR", "DEFAULT_BOX", "SAME_CYCLE_TOL"]

@@ -162,13 +162,13 @@ def robustness(recipe: CellRecipe, index: tuple[int, ...], main: Any) -> tuple[i
     cell is run again from each of ``recipe.extra_starts`` with the same settings, and the runs are
     grouped by ``rocksweep.attractors``' rules (a cycle in any phase, overlapping clouds). The
     label is the regime and the period; an extra run that raises counts as ``failed``."""
-    from rocksweep.attractors import Run, _run, group_runs
+    from rocksweep.attractors import Run, group_runs, run_from
     from rocksweep.vocabulary import PAPER_OMEGA
 
     cell = recipe.kwargs(index)
     cell.pop("theta0", None)
     cell.pop("dtheta0", None)
-    extra = [_run(recipe.settings, theta0, dtheta0, cell) for theta0, dtheta0 in recipe.extra_starts]
+    extra = [run_from(recipe.settings, theta0, dtheta0, cell) for theta0, dtheta0 in recipe.extra_starts]
     runs = [Run.from_classification(c) for c in [main] + extra]
     attractors, _, _ = group_runs(runs, float(cell.get("Omega", PAPER_OMEGA)))
     same = sum(1 for c in extra if (c.regime, c.period) == (main.regime, main.period))

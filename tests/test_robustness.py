@@ -87,3 +87,14 @@ def test_the_map_marks_multistable_cells(atlas, tmp_path):
     assert [h.get_label() for h in _multistable_key(ds, "A_h", "A_v")] == ["multistable: n_attractors > 1"]
     out = plot_atlas(path, out=tmp_path / "robust.png")
     assert out.stat().st_size > 10_000
+
+
+def test_the_map_coloured_by_n_attractors(atlas, tmp_path):
+    from rocksweep.plot_maps import N_ATTRACTORS_COLOURS, _value_key, _value_scale, plot_atlas
+
+    path, ds = atlas
+    out = plot_atlas(path, out=tmp_path / "n.png", color_by="n_attractors")
+    assert out.stat().st_size > 10_000
+    labels = [h.get_label() for h in _value_key(None, None, "n_attractors", _value_scale(ds, "n_attractors"), ds)]
+    present = {int(v) for v in ds["n_attractors"].values.ravel()}
+    assert len(labels) == len(present) and "1 attractor" in labels and len(N_ATTRACTORS_COLOURS) == 5
