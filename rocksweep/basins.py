@@ -17,8 +17,9 @@ clouds by overlap), from the cell's record and the kept strobe points alone, and
   table (``outcome_regime``, ``_count``, ``_fraction``); basin fractions and outcome fractions sum
   to 1. The global attributes hold the job, the atlas it was read from and the printed table.
 
-The basins file is derived: it is recomputed from the atlas at every ``rocksweep basins`` (a few
-milliseconds per start), so a resumed or extended run rewrites it. This module and ``atlas*.py``
+The basins file is derived: it is recomputed from the atlas at every ``rocksweep basins`` (0.1 ms
+a periodic start, 1.5 ms a chaotic one: 3.4 s of CPU for the 2304 starts at (4, 2.8)), so a
+resumed run rewrites it. This module and ``atlas*.py``
 are the only ones that touch netCDF/HDF5.
 """
 from __future__ import annotations
