@@ -98,3 +98,11 @@ def test_the_map_coloured_by_n_attractors(atlas, tmp_path):
     labels = [h.get_label() for h in _value_key(None, None, "n_attractors", _value_scale(ds, "n_attractors"), ds)]
     present = {int(v) for v in ds["n_attractors"].values.ravel()}
     assert len(labels) == len(present) and "1 attractor" in labels and len(N_ATTRACTORS_COLOURS) == 5
+
+
+def test_status_counts_the_multistable_cells(atlas):
+    from rocksweep.atlas_status import atlas_status
+
+    path, ds = atlas
+    multistable = int((ds["n_attractors"].values > 1).sum())
+    assert f"robustness: multistable (n_attractors > 1) in {multistable} of 2 cells" in atlas_status(path)
