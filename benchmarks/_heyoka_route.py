@@ -65,6 +65,14 @@ TIME_LIMIT = int(hy.taylor_outcome.time_limit)  # a propagate_*() that reached i
 CELL_KEYS = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi")
 
 
+def clock_read_seconds(count: int = 20_000) -> float:
+    """CPU seconds of one ``time.process_time()`` call: a profiled callback's interval holds about one."""
+    start = time.process_time()
+    for _ in range(count):
+        time.process_time()
+    return (time.process_time() - start) / count
+
+
 @dataclass
 class Run:
     """What one heyoka integration did: end state, impacts, rest, samples, exponent, cost."""
@@ -77,7 +85,8 @@ class Run:
     rest_times: list[tuple[float, float]]  # (start, end) of each rest interval
     samples: np.ndarray  # (Theta, Theta') at t_eval, shape (len(t_eval), 2); 0 while at rest
     lyapunov: float | None = None  # per unit tau over [lyapunov_from, t_end]
-    callback_seconds: float = 0.0  # CPU time inside the impact callback (profile=True only)
+    callback_seconds: float = 0.0  # CPU time inside the impact callback (profile=True only), less the
+    # profiler's own clock reads; the C++ -> Python call into the callback is not inside it
     failed: str = ""
     t_overturn: float = math.nan
 
@@ -400,9 +409,13 @@ class Route:
             elif log_at_from is not None:
                 log_end = self._log_tangent()
                 lyapunov = (log_end - log_at_from) / (t_end - lyapunov_from)
+        callback_seconds = 0.0
+        if profile:
+            calls = len(self.impact.times)
+            callback_seconds = max(0.0, self.impact.seconds - calls * clock_read_seconds())
         return Run(float(state[0]), float(state[1]), np.array(self.impact.times, dtype=self.fp_type),
                    np.array(self.impact.velocities, dtype=self.fp_type), n_steps, rest_times, samples,
-                   lyapunov, self.impact.seconds, failed, t_overturn)
+                   lyapunov, callback_seconds, failed, t_overturn)
 
     def _log_tangent(self) -> float:
         """log of the tangent's length, counting the renormalisations at impacts."""

@@ -16,7 +16,13 @@ same window. Measured, one process, medians over repeats after numba is warm:
 - which rtol gives which error, on the (1,1) orbit (well conditioned: it attracts), against an
   independent scipy reference (``_scipy_route``) on the strobe points of the window;
 - on the paper's default cell (A_h=3, A_v=2.3), whose transient is long and sensitive, which
-  settings reach the period-8 attractor inside the window.
+  settings reach the period-8 attractor inside the window;
+- every method of ``rocksweep.vocabulary.METHODS``, so that a method added to the kernel is timed too;
+- when heyoka.py is installed (``pip install -e '.[bench]'``), its Taylor integrator through
+  ``_heyoka_route`` on the same cells, same strobe times and exponent window, exponent off and on,
+  beside rocksweep in the same run (ratio = heyoka's CPU time / rocksweep's), with the share of
+  heyoka's time spent in its Python impact callback (measured in a separate, profiled run) and
+  heyoka's rows in the tolerance table. Without heyoka these are skipped with a printed line.
 
 Writes ``kernel_throughput.json`` and ``kernel_throughput.csv`` into ``--out``.
 """
@@ -43,6 +49,15 @@ from work_precision import CLOCK, _finite_json, machine  # noqa: E402
 import rocksweep  # noqa: E402  (first: it points numba's cache at a folder keyed by the kernel's sources)
 from numba import njit  # noqa: E402
 from rocksweep import dop853  # noqa: E402
+from rocksweep.vocabulary import METHODS  # noqa: E402
+
+try:  # optional: pip install -e '.[bench]'
+    import _heyoka_route  # noqa: E402
+except ImportError as missing:
+    _heyoka_route = None
+    HEYOKA_MISSING = f"{missing}"
+else:
+    HEYOKA_MISSING = ""
 from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
                                 N_PAR, rhs)
 
@@ -67,6 +82,11 @@ CELLS: dict[str, dict[str, Any]] = {
 QUICK_CELLS = ("paper_default (A_h=3, A_v=2.3)", "periodic (A_h=3, A_v=0)")
 RTOLS = [10.0 ** -k for k in range(4, 14)]
 QUICK_RTOLS = [1e-6, 1e-10]
+# heyoka's tolerance in the cell timings: the kernel's default rtol (its strobe error on the (1,1)
+# orbit, in the tolerance table, is what makes the two comparable)
+HEYOKA_TOL = 1e-10
+HEYOKA_TOLS = [10.0 ** -k for k in range(4, 16, 2)] + [1e-15]
+QUICK_HEYOKA_TOLS = [1e-6, 1e-10]
 
 
 # --- raw costs: tight numba loops over the kernel's own building blocks
@@ -206,10 +226,12 @@ def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: in
         all_costs[name] = costs
         print(f"  raw costs (median/fastest) {name}: "
               + ", ".join(f"{k} {v[0] * 1e9:.1f}/{v[1] * 1e9:.1f} ns" for k, v in costs.items()), flush=True)
-        for method in ("dop853", "paper"):
+        kernel_seconds = {}
+        for method in METHODS:
             for lyapunov in (False, True):
                 seconds, r, repeats, best = median_seconds(lambda: run_cell(cell, method, lyapunov), min_repeats,
                                                            min_seconds)
+                kernel_seconds[method, lyapunov] = (seconds, r)
                 n = 4 if lyapunov else 2
                 row = dict(cell=name, method=method, lyapunov=lyapunov, seconds=seconds, cells_per_second=1.0 / seconds,
                            best_seconds=best, repeats=repeats, status=r.status, n_rhs=r.n_rhs, n_steps=r.n_steps,
@@ -231,7 +253,60 @@ def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: in
                       + (f", x{row['overhead_vs_steps']:.2f} (x{row['overhead_vs_steps_best']:.2f}) vs steps+dense"
                          if method == "dop853" else "")
                       + ("" if r.status_code == 0 else f"  [{r.status}]"), flush=True)
+        if _heyoka_route is not None:
+            rows += time_heyoka(name, kernel_seconds, min_repeats, min_seconds)
     return rows, all_costs
+
+
+def heyoka_cell(cell: dict[str, Any]) -> "_heyoka_route.Cell":
+    return _heyoka_route.Cell(A_h=cell["A_h"], A_v=cell["A_v"], e=cell["e"], Omega=cell["Omega"], psi=PAPER_PSI)
+
+
+def run_heyoka(cell: dict[str, Any], lyapunov: bool, strobe_times: np.ndarray, tol: float = HEYOKA_TOL,
+               t_end: float = T_END, window_from: float = WINDOW_FROM, profile: bool = False):
+    """A paper-standard cell through heyoka: the kernel's strobe times sampled on heyoka's dense
+    output (``propagate_grid``), the exponent over the same window."""
+    route = _heyoka_route.route(tol, lyapunov)
+    return route.integrate(heyoka_cell(cell), cell["theta0"], cell["dtheta0"], t_end, t_eval=strobe_times,
+                           lyapunov_from=window_from if lyapunov else None, profile=profile)
+
+
+def time_heyoka(name: str, kernel_seconds: dict[tuple[str, bool], tuple[float, Any]], min_repeats: int,
+                min_seconds: float) -> list[dict[str, Any]]:
+    """heyoka on one cell, exponent off and on, timed as the kernel is, with the ratio to each
+    rocksweep method of the same run and the share of its time inside the impact callback."""
+    cell = CELLS[name]
+    rows = []
+    for lyapunov in (False, True):
+        strobe_times = kernel_seconds["dop853", lyapunov][1].strobe_times
+        run_heyoka(cell, lyapunov, strobe_times[:0], t_end=1.0, window_from=0.5)  # built before timing
+        seconds, run, repeats, best = median_seconds(lambda: run_heyoka(cell, lyapunov, strobe_times),
+                                                     min_repeats, min_seconds)
+        profiled = run_heyoka(cell, lyapunov, strobe_times, profile=True)
+        impacts = int(run.impact_times.size)
+        row = dict(cell=name, method="heyoka", lyapunov=lyapunov, seconds=seconds, cells_per_second=1.0 / seconds,
+                   best_seconds=best, repeats=repeats, status=run.failed or "finished", n_rhs=0,
+                   n_steps=run.n_steps, n_impacts=impacts, n_rest=len(run.rest_times),
+                   exponent=run.lyapunov if lyapunov else None, heyoka_tol=HEYOKA_TOL,
+                   callback_seconds=profiled.callback_seconds,
+                   callback_share=profiled.callback_seconds / seconds,
+                   callback_seconds_per_impact=profiled.callback_seconds / max(impacts, 1),
+                   seconds_per_impact=seconds / max(impacts, 1))
+        kernel_run = kernel_seconds["dop853", lyapunov][1]
+        row["strobe_distance_to_dop853"] = float(np.max(np.abs(run.samples[:, 0] - kernel_run.strobe_theta))) \
+            if run.samples.shape[0] == kernel_run.strobe_theta.size else None
+        for method in METHODS:
+            row[f"heyoka_over_{method}"] = seconds / kernel_seconds[method, lyapunov][0]
+        rows.append(row)
+        exponent = "" if not lyapunov else (f" exponent {run.lyapunov:+.4f} (kernel "
+                                             f"{kernel_seconds['dop853', True][1].lyapunov:+.4f})")
+        print(f"  {name:32} heyoka tol {HEYOKA_TOL:.0e} exponent {'on ' if lyapunov else 'off'} {seconds * 1e3:8.2f} ms "
+              f"{1.0 / seconds:6.1f} cells/s (fastest {best * 1e3:7.2f} ms)  steps {run.n_steps:7d} impacts "
+              f"{impacts:6d}; heyoka / " + ", ".join(f"{m} {row[f'heyoka_over_{m}']:.3f}" for m in METHODS)
+              + f"; impact callback {100 * row['callback_share']:.1f} % of its time "
+              f"({row['callback_seconds_per_impact'] * 1e6:.2f} us per impact, {row['seconds_per_impact'] * 1e6:.2f} "
+              f"us of run time per impact){exponent}" + (f"  [{run.failed}]" if run.failed else ""), flush=True)
+    return rows
 
 
 def strobe_period(theta: np.ndarray, dtheta: np.ndarray, tol: float = 1e-6, longest: int = 64) -> int | None:
@@ -241,7 +316,8 @@ def strobe_period(theta: np.ndarray, dtheta: np.ndarray, tol: float = 1e-6, long
     return next((n for n in range(1, min(longest, len(x) - 1) + 1) if np.max(np.abs(x[n:] - x[:-n])) < tol), None)
 
 
-def tolerance_table(rtols: list[float], t_end: float, window_from: float) -> dict[str, Any]:
+def tolerance_table(rtols: list[float], t_end: float, window_from: float,
+                    heyoka_tols: list[float] = ()) -> dict[str, Any]:
     """Which rtol gives which error: strobe points of the (1,1) orbit against the scipy reference."""
     cell = CELLS["periodic (A_h=3, A_v=0)"]
     probe = run_cell(cell, "dop853", False, t_end=t_end, strobe_from=window_from)
@@ -261,6 +337,16 @@ def tolerance_table(rtols: list[float], t_end: float, window_from: float) -> dic
                          impacts_ref=int(ref.impact_times.size)))
         print(f"  {method:6} {'rtol' if method == 'dop853' else 'step'}={value:<8.0e} strobe error {error:.2e}  "
               f"{seconds * 1e3:7.2f} ms  impacts {r.n_impacts}/{ref.impact_times.size}", flush=True)
+    for tol in (heyoka_tols if _heyoka_route is not None else []):
+        run_heyoka(cell, False, probe.strobe_times[:0], tol, t_end=1.0, window_from=0.5)  # built before timing
+        seconds, run, _, _ = median_seconds(lambda: run_heyoka(cell, False, probe.strobe_times, tol, t_end=t_end,
+                                                               window_from=window_from), 3, 0.0)
+        error = float(max(np.max(np.abs(run.samples[:, 0] - ref.samples[:, 0])),
+                          np.max(np.abs(run.samples[:, 1] - ref.samples[:, 1]))))
+        rows.append(dict(method="heyoka", setting=tol, strobe_error=error, seconds=seconds,
+                         impacts=int(run.impact_times.size), impacts_ref=int(ref.impact_times.size)))
+        print(f"  heyoka tol={tol:<8.0e} strobe error {error:.2e}  {seconds * 1e3:7.2f} ms  impacts "
+              f"{run.impact_times.size}/{ref.impact_times.size}", flush=True)
     return dict(cell="periodic (A_h=3, A_v=0)", t_end=t_end, window_from=window_from,
                 reference=f"scipy DOP853 rtol={_scipy_route.TIGHTEST_RTOL:.3g}", reference_seconds=ref_seconds,
                 error="max(|dTheta|, |dTheta'|) over the strobe points of the window", rows=rows)
@@ -282,6 +368,14 @@ def sensitivity_table(rtols: list[float]) -> dict[str, Any]:
     rows.append(dict(method="scipy DOP853 (reference)", setting=_scipy_route.TIGHTEST_RTOL,
                      impacts=int(ref.impact_times.size),
                      strobe_period=strobe_period(ref.samples[:, 0], ref.samples[:, 1])))
+    if _heyoka_route is not None:
+        for tol, fp_type in [(tol, float) for tol in (1e-8, 1e-10, 1e-12, 1e-15)] + [
+                (_heyoka_route.LONG_DOUBLE_TOL, np.longdouble)]:
+            run = _heyoka_route.route(tol, False, fp_type).integrate(heyoka_cell(cell), cell["theta0"],
+                                                                     cell["dtheta0"], T_END, t_eval=probe.strobe_times)
+            rows.append(dict(method="heyoka" + (" long double" if fp_type is np.longdouble else ""), setting=tol,
+                             impacts=int(run.impact_times.size),
+                             strobe_period=strobe_period(run.samples[:, 0], run.samples[:, 1])))
     for row in rows:
         print(f"  {row['method']:24} {row['setting']:<9.3g} impacts in [0, 800] {row['impacts']:5d}  "
               f"strobe period in 600-800: {row['strobe_period']}")
@@ -300,7 +394,9 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
 
     names = list(QUICK_CELLS if args.quick else CELLS)
-    for method in ("dop853", "paper"):  # warm numba: both methods, both dimensions
+    if _heyoka_route is None:
+        print(f"heyoka not installed ({HEYOKA_MISSING}): its rows are skipped (pip install -e '.[bench]')")
+    for method in METHODS:  # warm numba: every method, both dimensions
         for lyapunov in (False, True):
             run_cell(CELLS[names[0]], method, lyapunov, t_end=1.0, strobe_from=0.5)
     print(f"cells (tau = {T_END:g}, strobes from {WINDOW_FROM:g}, exponent over the same window):")
@@ -311,19 +407,21 @@ def main(argv: list[str] | None = None) -> int:
         rows, costs = time_cells(names, 7, 0.5, 1_000_000, 5)
     print("which rtol gives which error:")
     if args.quick:
-        tolerances = tolerance_table(QUICK_RTOLS, 100.0, 75.0)
+        tolerances = tolerance_table(QUICK_RTOLS, 100.0, 75.0, QUICK_HEYOKA_TOLS)
         sensitivity = None
     else:
-        tolerances = tolerance_table(RTOLS, T_END, WINDOW_FROM)
+        tolerances = tolerance_table(RTOLS, T_END, WINDOW_FROM, HEYOKA_TOLS)
         print("the paper's default cell, setting by setting:")
         sensitivity = sensitivity_table([1e-6, 1e-8, 1e-10, 1e-12, 1e-13])
 
     head = [r for r in rows if r["cell"] == names[0]]
     summary = {f"{r['method']} exponent {'on' if r['lyapunov'] else 'off'}":
                {k: r.get(k) for k in ("seconds", "cells_per_second", "best_seconds", "overhead_vs_rhs",
-                                      "overhead_vs_rhs_best", "overhead_vs_steps", "overhead_vs_steps_best")}
+                                      "overhead_vs_rhs_best", "overhead_vs_steps", "overhead_vs_steps_best",
+                                      "callback_share", *(f"heyoka_over_{m}" for m in METHODS))
+                if k in r}
                for r in head}
-    for method in ("dop853", "paper"):
+    for method in {r["method"] for r in head}:
         for lyapunov in (False, True):
             mine = [r["cells_per_second"] for r in rows if r["method"] == method and r["lyapunov"] == lyapunov]
             summary[f"{method} exponent {'on' if lyapunov else 'off'}"]["median_cells_per_second_over_cells"] = \
@@ -333,12 +431,18 @@ def main(argv: list[str] | None = None) -> int:
     payload = dict(mode="quick" if args.quick else "full", machine=info, t_end=T_END, window_from=WINDOW_FROM,
                    cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs,
                    raw_costs_are="(median, fastest) per call", rows=rows, summary=summary,
-                   tolerance_table=tolerances, sensitivity_table=sensitivity)
+                   tolerance_table=tolerances, sensitivity_table=sensitivity,
+                   heyoka=("not installed: " + HEYOKA_MISSING) if _heyoka_route is None else dict(
+                       version=_heyoka_version(), tol=HEYOKA_TOL,
+                       note="ratios heyoka_over_<method> = heyoka's CPU time / rocksweep's, same cell, same run; "
+                            "callback_share: CPU time inside the Python impact callback (profiled run) / "
+                            "heyoka's median time"))
     with open(args.out / f"{stem}.json", "w") as f:
         json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
     fields = ["cell", "method", "lyapunov", "seconds", "cells_per_second", "best_seconds", "repeats", "n_rhs",
               "n_steps", "n_dense", "n_impacts", "n_rest", "exponent", "overhead_vs_rhs", "overhead_vs_rhs_best",
-              "overhead_vs_steps", "overhead_vs_steps_best", "status"]
+              "overhead_vs_steps", "overhead_vs_steps_best", "status", "callback_share",
+              "callback_seconds_per_impact"] + [f"heyoka_over_{m}" for m in METHODS]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
@@ -349,14 +453,26 @@ def main(argv: list[str] | None = None) -> int:
     for key, s in summary.items():
         print(f"  {key:20} {s['seconds'] * 1e3:7.2f} ms (fastest {s['best_seconds'] * 1e3:.2f})  "
               f"{s['cells_per_second']:6.1f} cells/s/core  (median over the cells "
-              f"{s['median_cells_per_second_over_cells']:.1f})  overhead x{s['overhead_vs_rhs']:.2f} "
-              f"(fastest x{s['overhead_vs_rhs_best']:.2f}) vs n_rhs x rhs"
+              f"{s['median_cells_per_second_over_cells']:.1f})"
+              + (f"  overhead x{s['overhead_vs_rhs']:.2f} (fastest x{s['overhead_vs_rhs_best']:.2f}) vs n_rhs x rhs"
+                 if s.get("overhead_vs_rhs") else "")
               + (f", x{s['overhead_vs_steps']:.2f} (x{s['overhead_vs_steps_best']:.2f}) vs steps + dense"
-                 if s["overhead_vs_steps"] else ""))
+                 if s.get("overhead_vs_steps") else ""))
+    for r in rows:
+        if r["method"] == "heyoka":
+            print(f"  heyoka / rocksweep, {r['cell']}, exponent {'on ' if r['lyapunov'] else 'off'}: "
+                  + ", ".join(f"{m} {r[f'heyoka_over_{m}']:.3f}" for m in METHODS)
+                  + f"  (impact callback {100 * r['callback_share']:.1f} % of heyoka's time)")
     print(f"wrote {args.out / stem}.{{json,csv}} in {info['wall_seconds']:.0f} s at commit {info['commit']}; "
           "load average "
           f"{info['load_average']} -> {info['load_average_end']}")
     return 0
+
+
+def _heyoka_version() -> str:
+    from importlib.metadata import version
+
+    return version("heyoka")
 
 
 if __name__ == "__main__":

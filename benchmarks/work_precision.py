@@ -2,13 +2,17 @@
 
     python benchmarks/work_precision.py [--quick] [--out DIR]
 
-For each cell of ``_cases.CASES`` a reference is computed (the exact answer for free rocking;
-otherwise scipy's DOP853 at the tightest tolerance it accepts, with located terminal events and a
-restart at every impact, ``_scipy_route``), and every contender is run at a range of settings:
+For each cell of ``_cases.CASES`` a reference is computed: the exact answer for free rocking;
+otherwise heyoka.py's Taylor integrator in long double at tol 1e-18 (``_heyoka_route``) when heyoka
+is installed, else scipy's DOP853 at the tightest tolerance it accepts, with located terminal
+events and a restart at every impact (``_scipy_route``). With heyoka both are computed and their
+disagreement, scipy's floor, is printed. Every contender is run at a range of settings:
 
-    rocksweep  method="dop853", rtol 1e-3 ... 1e-13 (atol = rtol/100)
+    rocksweep  every adaptive method of ``rocksweep.vocabulary.METHODS`` (all but "paper"),
+               rtol 1e-3 ... 1e-13 (atol = rtol/100), as "rocksweep <method>"
     rocksweep  method="paper"   Ralston RK2 at fixed steps 0.016 ... 0.004/64 (the paper's is 0.004)
     scipy      solve_ivp DOP853 and RK45 with terminal events and restarts, across rtol (atol = rtol/100)
+    heyoka     heyoka.py's adaptive Taylor method (``_heyoka_route``), tol 1e-4 ... 1e-15, if installed
 
 Error = the largest of max(|dTheta|, |dTheta'|) at the case's horizon, max |d tau| over the impact
 times up to it, and |d tau| of the total time at rest. The impacts that count (faster than
@@ -19,7 +23,8 @@ a saving. Times are CPU-time medians over repeats (``CLOCK``),
 numba warmed.
 
 Writes ``work_precision.csv``, ``work_precision.json`` and ``work_precision.png`` into ``--out``
-(default ``benchmarks/results``) and prints the speed ratios at equal error.
+(default ``benchmarks/results``) and prints the speed ratios at equal error, among them every
+adaptive rocksweep method's against heyoka at 1e-8 ... 1e-13.
 """
 from __future__ import annotations
 
@@ -41,17 +46,38 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _scipy_route  # noqa: E402
+
+try:  # optional: pip install -e '.[bench]'
+    import _heyoka_route  # noqa: E402
+except ImportError as missing:
+    _heyoka_route = None
+    HEYOKA_MISSING = f"{missing}"
+else:
+    HEYOKA_MISSING = ""
 from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
 
 import rocksweep  # noqa: E402
 from rocksweep.kernel import CHATTER_AMPLITUDE_PER_ATOL  # noqa: E402
+from rocksweep.vocabulary import DEFAULT_METHOD, METHODS  # noqa: E402
+
+# "paper" is the fixed-step scheme, swept over its step; every other method is adaptive, swept over
+# rtol, so that a method added to the kernel appears here without edits.
+FIXED_STEP_METHOD = "paper"
+ADAPTIVE_METHODS = tuple(m for m in METHODS if m != FIXED_STEP_METHOD)
 
 # Impacts slower than this (pre-impact |Theta'|) are the tail of a chattering sequence, within
 # ~1e-6 tau of its accumulation point; they are neither counted nor timed.
 COUNTED_SPEED = 1e-7
 # An error level is only claimed where it is this far above the reference's own uncertainty.
 FLOOR_MARGIN = 3.0
-TARGETS = (1e-6, 1e-8, 1e-10)
+TARGETS = (1e-6, 1e-8, 1e-10, 1e-12, 1e-13)
+# the levels at which every adaptive rocksweep method is compared with heyoka
+HEYOKA_LEVELS = (1e-8, 1e-10, 1e-12, 1e-13)
+# heyoka at its tightest double tolerance must find the reference's impact times this closely,
+# else its rows are flagged (a route that disagrees is not a contender)
+HEYOKA_AGREEMENT = 1e-10
+HEYOKA_TIGHTEST_TOL = 1e-15
+REFERENCE_VARIANT_TOL = 1e-16  # the long-double reference's floor: its distance to this looser run
 # Timings are CPU seconds of this (single-threaded) process: on a machine shared with other jobs,
 # wall time also counts the time the scheduler gave to them. Wall-clock medians are kept beside.
 CLOCK = time.process_time
@@ -65,6 +91,7 @@ FULL = dict(
     paper_steps=[PAPER_STEP * 2.0 ** k for k in range(2, -7, -1)],
     scipy_dop853_rtol=[10.0 ** -k for k in range(4, 14)],
     scipy_rk45_rtol=[10.0 ** -k for k in range(3, 11)],
+    heyoka_tol=[10.0 ** -k for k in range(4, 16)],
     kernel_min_seconds=0.3, kernel_min_repeats=5, scipy_repeats=3, scipy_single_above=1.5,
 )
 QUICK = dict(
@@ -72,6 +99,7 @@ QUICK = dict(
     paper_steps=[2.0 * PAPER_STEP, PAPER_STEP, 0.5 * PAPER_STEP],
     scipy_dop853_rtol=[1e-4, 1e-8],
     scipy_rk45_rtol=[1e-4],
+    heyoka_tol=[1e-4, 1e-8, 1e-12, 1e-15],
     kernel_min_seconds=0.02, kernel_min_repeats=3, scipy_repeats=1, scipy_single_above=0.0,
 )
 
@@ -90,6 +118,7 @@ class Outcome:
     # a chattering tail whose excursions are below this (in Theta) may be summed analytically
     # instead of listed impact by impact (rocksweep: CHATTER_AMPLITUDE_PER_ATOL x atol)
     summed_amplitude: float = 0.0
+    n_steps: int = 0  # steps taken (heyoka's Taylor steps evaluate no right-hand side: n_rhs is 0)
 
 
 @dataclass
@@ -181,15 +210,29 @@ def kernel_outcome(case: Case, horizon: float, method: str, rtol: float = 1e-10,
                            atol=atol, paper_step=paper_step, max_steps=max_steps)
     failed = "" if r.status_code == 0 else r.status
     return Outcome(float(r.theta[0]), float(r.dtheta[0]), r.impact_times, r.impact_velocities, r.n_rhs,
-                   r.time_at_rest, failed, summed_amplitude=CHATTER_AMPLITUDE_PER_ATOL * atol)
+                   r.time_at_rest, failed, summed_amplitude=CHATTER_AMPLITUDE_PER_ATOL * atol, n_steps=r.n_steps)
 
 
-def reference(case: Case, horizon: float) -> Reference:
-    """The exact answer for free rocking, else scipy DOP853 at the tightest tolerance.
+def heyoka_outcome(case: Case, horizon: float, tol: float, fp_type: type = float) -> Outcome:
+    """heyoka's Taylor integrator at ``tol``; its integrator is built (and JIT-compiled) once per
+    tol and number type, before anything is timed (``_heyoka_route.route``)."""
+    cell = _heyoka_route.Cell(psi=PAPER_PSI, **case.params)
+    run = _heyoka_route.route(tol, False, fp_type).integrate(cell, case.theta0, case.dtheta0, horizon)
+    at_rest = sum(end - start for start, end in run.rest_times)
+    return Outcome(run.theta, run.dtheta, run.impact_times.astype(float), run.impact_velocities.astype(float), 0,
+                   at_rest, run.failed, n_steps=run.n_steps)
 
-    The floor is the largest difference, in the error measure, between the reference and two
-    variants of it (rtol 1e-13; a step cap of a fortieth of the forcing period): an estimate of
-    the reference's own error.
+
+def reference(case: Case, horizon: float, long_double: bool = True) -> Reference:
+    """The exact answer for free rocking, else heyoka in long double (``long_double`` and heyoka
+    installed), else scipy DOP853 at the tightest tolerance.
+
+    The floor is an estimate of the reference's own error: for scipy the largest difference, in the
+    error measure, between it and two variants of it (rtol 1e-13; a step cap of a fortieth of the
+    forcing period); for heyoka in long double its difference from the same at tol 1e-16. With
+    heyoka, ``checks`` also holds the scipy reference's distance from the long-double one (scipy's
+    floor) and heyoka's in double at tol 1e-15 (the validation of the contender, flagged in
+    ``heyoka_validation`` beyond ``HEYOKA_AGREEMENT``).
     """
     start = time.perf_counter()
     tight = scipy_outcome(case, horizon, "DOP853", _scipy_route.TIGHTEST_RTOL, _scipy_route.TIGHTEST_ATOL)
@@ -200,33 +243,76 @@ def reference(case: Case, horizon: float) -> Reference:
     looser = scipy_outcome(case, horizon, "DOP853", 1e-13, 1e-15)
     capped = scipy_outcome(case, horizon, "DOP853", _scipy_route.TIGHTEST_RTOL, _scipy_route.TIGHTEST_ATOL,
                            max_step=FORCING_PERIOD / 40.0)
-    checks = {"rtol=1e-13": measure(cell, tight, looser)["error"],
-              "max_step=T/40": measure(cell, tight, capped)["error"]}
+    scipy_checks = {"rtol=1e-13": measure(cell, tight, looser)["error"],
+                    "max_step=T/40": measure(cell, tight, capped)["error"]}
+    checks = dict(scipy_checks)
+    ref, source, floor = tight, (f"scipy DOP853 rtol={_scipy_route.TIGHTEST_RTOL:.3g} "
+                                 f"atol={_scipy_route.TIGHTEST_ATOL:g}"), max(scipy_checks.values())
+    if long_double and _heyoka_route is not None:
+        start = time.perf_counter()
+        extended = heyoka_outcome(case, horizon, _heyoka_route.LONG_DOUBLE_TOL, np.longdouble)
+        seconds = time.perf_counter() - start
+        if extended.failed:
+            raise RuntimeError(f"long-double reference for case `{case.name}` failed: {extended.failed}")
+        variant = heyoka_outcome(case, horizon, REFERENCE_VARIANT_TOL, np.longdouble)
+        double = heyoka_outcome(case, horizon, HEYOKA_TIGHTEST_TOL)
+        checks = {f"long double tol={REFERENCE_VARIANT_TOL:g}": measure(cell, extended, variant)["error"],
+                  "scipy reference vs long double": measure(cell, extended, tight)["error"],
+                  **{f"scipy {k}": v for k, v in scipy_checks.items()},
+                  f"heyoka double tol={HEYOKA_TIGHTEST_TOL:g} vs long double": measure(cell, extended, double)["error"],
+                  f"heyoka double tol={HEYOKA_TIGHTEST_TOL:g} vs scipy reference": measure(cell, tight, double)["error"],
+                  "heyoka double impact times vs scipy reference": _impact_time_distance(cell, tight, double)}
+        ref, floor = extended, checks[f"long double tol={REFERENCE_VARIANT_TOL:g}"]
+        source = f"heyoka long double tol={_heyoka_route.LONG_DOUBLE_TOL:g}"
     if case.kind == "exact":
         theta, dtheta, times, velocities = exact_free_rocking(case, horizon)
         exact = Outcome(theta, dtheta, np.array(times), np.array(velocities), 0, 0.0)
         checks["scipy reference vs exact"] = measure(cell, exact, tight)["error"]
+        if ref is not tight:
+            checks["long double vs exact"] = measure(cell, exact, ref)["error"]
         return Reference(exact, "exact (quadrature of the energy integral)", 0.0, seconds, checks)
-    floor = max(checks.values())
-    return Reference(tight, f"scipy DOP853 rtol={_scipy_route.TIGHTEST_RTOL:.3g} atol={_scipy_route.TIGHTEST_ATOL:g}",
-                     floor, seconds, checks)
+    return Reference(ref, source, floor, seconds, checks)
+
+
+def _impact_time_distance(cell: _scipy_route.Cell, ref: Outcome, run: Outcome) -> float:
+    """max |d tau| over the impacts that count, inf if the two lists differ in length."""
+    m = measure(cell, ref, run)
+    return m["impact_time_error"] if m["impacts_missed"] == 0 and m["impacts_spurious"] == 0 else math.inf
+
+
+def heyoka_validation(refs: dict[str, "Reference"]) -> dict[str, dict[str, Any]]:
+    """Per case: heyoka (double, tol 1e-15) against the scipy reference's impact times; flagged
+    beyond ``HEYOKA_AGREEMENT``."""
+    out = {}
+    for name, ref in refs.items():
+        distance = ref.checks.get("heyoka double impact times vs scipy reference")
+        if distance is not None:
+            out[name] = dict(impact_time_distance=distance, flagged=not distance <= HEYOKA_AGREEMENT)
+    return out
 
 
 def contenders(settings: dict[str, Any]) -> list[tuple[str, str, float, Callable[[Case, float], Outcome], str]]:
-    """(method, setting label, setting value, run(case, horizon), timing class) for every contender."""
+    """(method, setting label, setting value, run(case, horizon), timing class) for every contender.
+
+    heyoka's runs, fast as the kernel's, are timed as the kernel's are (``kernel`` class).
+    """
     out = []
-    for rtol in settings["kernel_rtol"]:
-        out.append(("rocksweep dop853", f"rtol={rtol:.0e}", rtol,
-                    lambda c, T, r=rtol: kernel_outcome(c, T, "dop853", r, r * 1e-2), "kernel"))
+    for method in ADAPTIVE_METHODS:
+        for rtol in settings["kernel_rtol"]:
+            out.append((f"rocksweep {method}", f"rtol={rtol:.0e}", rtol,
+                        lambda c, T, r=rtol, m=method: kernel_outcome(c, T, m, r, r * 1e-2), "kernel"))
     for step in settings["paper_steps"]:
-        out.append(("rocksweep paper", f"step={step:.4g}", step,
-                    lambda c, T, h=step: kernel_outcome(c, T, "paper", paper_step=h), "kernel"))
+        out.append((f"rocksweep {FIXED_STEP_METHOD}", f"step={step:.4g}", step,
+                    lambda c, T, h=step: kernel_outcome(c, T, FIXED_STEP_METHOD, paper_step=h), "kernel"))
     for rtol in settings["scipy_dop853_rtol"]:
         out.append(("scipy DOP853", f"rtol={rtol:.0e}", rtol,
                     lambda c, T, r=rtol: scipy_outcome(c, T, "DOP853", r, r * 1e-2), "scipy"))
     for rtol in settings["scipy_rk45_rtol"]:
         out.append(("scipy RK45", f"rtol={rtol:.0e}", rtol,
                     lambda c, T, r=rtol: scipy_outcome(c, T, "RK45", r, r * 1e-2), "scipy"))
+    if _heyoka_route is not None:
+        for tol in settings["heyoka_tol"]:
+            out.append(("heyoka", f"tol={tol:.0e}", tol, lambda c, T, t=tol: heyoka_outcome(c, T, t), "kernel"))
     return out
 
 
@@ -277,7 +363,8 @@ def paper_order(paper_rows: list[dict[str, Any]]) -> float | None:
 
 
 def summarise(rows: list[dict[str, Any]], refs: dict[str, Reference]) -> dict[str, Any]:
-    """Speed ratios at equal error, per case: vs scipy DOP853, RK45 and the paper's scheme.
+    """Speed ratios at equal error, per case: the default method vs scipy DOP853, RK45 and the paper's
+    scheme; every adaptive rocksweep method vs heyoka (``vs_heyoka``, when heyoka ran).
 
     Levels: the paper's own error (its scheme at step 0.004) and ``TARGETS``. A level below
     ``FLOOR_MARGIN`` times the reference floor is reported but flagged as not measurable.
@@ -305,7 +392,8 @@ def summarise(rows: list[dict[str, Any]], refs: dict[str, Reference]) -> dict[st
             if own is None or not math.isclose(best["value"], PAPER_STEP):
                 levels.append(("paper's best error", best["error"]))
         levels += [(f"{t:.0e}", t) for t in TARGETS]
-        kernel = curve("rocksweep dop853")
+        kernel = curve(f"rocksweep {DEFAULT_METHOD}")
+        heyoka = curve("heyoka")
         for label, target in levels:
             level: dict[str, Any] = {"level": label, "error": target,
                                      "measurable": target > FLOOR_MARGIN * ref.floor}
@@ -317,8 +405,16 @@ def summarise(rows: list[dict[str, Any]], refs: dict[str, Reference]) -> dict[st
                 level[f"{key}_seconds"], level[f"{key}_how"] = t_other, how_other
                 level[f"speedup_vs_{key}"], level[f"speedup_vs_{key}_kind"] = ratio(t_other, how_other,
                                                                                    t_kernel, how_kernel)
+            if heyoka:
+                level["heyoka_seconds"], level["heyoka_how"] = cost_at(heyoka, target)
+                level["vs_heyoka"] = {}
+                for method in ADAPTIVE_METHODS:
+                    t_mine, how_mine = cost_at(curve(f"rocksweep {method}"), target)
+                    speedup, kind = ratio(level["heyoka_seconds"], level["heyoka_how"], t_mine, how_mine)
+                    level["vs_heyoka"][f"rocksweep {method}"] = dict(
+                        rocksweep_seconds=t_mine, rocksweep_how=how_mine, speedup=speedup, kind=kind)
             entry["levels"].append(level)
-        default = [r for r in mine if r["method"] == "rocksweep dop853" and math.isclose(r["value"], 1e-10)]
+        default = [r for r in mine if r["method"] == f"rocksweep {DEFAULT_METHOD}" and math.isclose(r["value"], 1e-10)]
         if default:
             entry["default_tolerance"] = {k: default[0][k] for k in ("error", "seconds", "impacts_ok")}
         summary[name] = entry
@@ -392,7 +488,12 @@ def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> 
     import matplotlib.pyplot as plt
 
     styles = {"rocksweep dop853": ("C0", "o", "-"), "rocksweep paper": ("C3", "*", "-"),
-              "scipy DOP853": ("C1", "s", "-"), "scipy RK45": ("C2", "^", "-")}
+              "scipy DOP853": ("C1", "s", "-"), "scipy RK45": ("C2", "^", "-"), "heyoka": ("C4", "D", "-")}
+    # a method added to the kernel gets a colour of its own
+    for k, method in enumerate(m for m in ADAPTIVE_METHODS if f"rocksweep {m}" not in styles):
+        styles[f"rocksweep {method}"] = (f"C{5 + k % 5}", "v", "--")
+    present = {r["method"] for r in rows}
+    styles = {m: style for m, style in styles.items() if m in present}
     names = list(refs)
     ncols = 3
     nrows = math.ceil(len(names) / ncols)
@@ -436,7 +537,7 @@ def plot(rows: list[dict[str, Any]], refs: dict[str, Reference], path: Path) -> 
         fig.tight_layout()
     else:
         fig.tight_layout(rect=(0, 0.12, 1, 1))
-        fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=4, fontsize=8,
+        fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=5, fontsize=8,
                    frameon=False)
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -472,12 +573,40 @@ def print_summary(summary: dict[str, Any]) -> None:
             print(f"  at {lv['level']:>18} ({lv['error']:.1e}): rocksweep {fmt(lv['rocksweep_seconds'], '.2e')} s "
                   f"({lv['rocksweep_how']}); speed-up vs scipy DOP853 {speed(lv, 'scipy_dop853')}, "
                   f"vs RK45 {speed(lv, 'scipy_rk45')}, vs paper {speed(lv, 'paper')}{flag}")
+        heyoka_levels = [lv for lv in entry["levels"] if "vs_heyoka" in lv
+                         and any(math.isclose(lv["error"], x) for x in HEYOKA_LEVELS)]
+        if heyoka_levels:
+            print("  vs heyoka (speed-up of rocksweep = heyoka's CPU time / rocksweep's at equal error; < 1: heyoka is faster):")
+        for lv in heyoka_levels:
+            if lv["heyoka_how"] == "unreachable" and lv["error"] < 1e-12:
+                continue  # 1e-13 only where reached
+            parts = []
+            for method, v in lv["vs_heyoka"].items():
+                if v["speedup"] is not None:
+                    parts.append(f"{method} {v['kind']}{v['speedup']:.3g}x")
+                elif v["rocksweep_how"] == "unreachable":
+                    parts.append(f"{method} unreachable")
+                else:
+                    parts.append(f"{method} - (heyoka unreachable)")
+            flag = "" if lv["measurable"] else "  [below 3x the reference floor: not measurable]"
+            print(f"    at {lv['level']:>6}: heyoka {fmt(lv['heyoka_seconds'], '.2e')} s ({lv['heyoka_how']}); "
+                  + ", ".join(parts) + flag)
+
+
+def print_heyoka_validation(validation: dict[str, dict[str, Any]], refs: dict[str, Reference]) -> None:
+    print(f"\nheyoka validation (double, tol {HEYOKA_TIGHTEST_TOL:g}, impact times against the scipy reference; "
+          f"agreement required {HEYOKA_AGREEMENT:g}):")
+    for name, v in validation.items():
+        scipy_floor = refs[name].checks.get("scipy reference vs long double")
+        print(f"  {name:17} {v['impact_time_distance']:.1e}" + ("  FLAGGED: heyoka disagrees" if v["flagged"] else "  ok")
+              + ("" if scipy_floor is None else f"; scipy reference vs long double (scipy's floor) {scipy_floor:.1e}"))
 
 
 def print_cost_per_rhs(per_rhs: dict[str, dict[str, float]]) -> None:
     print("\nmedian CPU time per rhs evaluation (all costs of a run / its evaluations):")
     for case, per in per_rhs.items():
         print(f"  {case:17} " + ", ".join(f"{m} {v * 1e9:.0f} ns" for m, v in per.items()))
+    print("  (heyoka evaluates no right-hand side: its cost per Taylor step is in the CSV, seconds / n_steps)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -501,10 +630,23 @@ def main(argv: list[str] | None = None) -> int:
 
     info = machine()
     started = time.perf_counter()
-    # Warm numba (compile or load the cache) for both methods before anything is timed.
+    # Warm numba (compile or load the cache) for every method before anything is timed.
     warm = cases[0]
-    kernel_outcome(warm, 1.0, "dop853")
-    kernel_outcome(warm, 1.0, "paper")
+    for method in METHODS:
+        kernel_outcome(warm, 1.0, method)
+    if _heyoka_route is None:
+        print(f"heyoka not installed ({HEYOKA_MISSING}): the heyoka contender is skipped and the reference is "
+              "scipy's (pip install -e '.[bench]')", flush=True)
+    else:
+        info["heyoka"] = _heyoka_version()
+        # build (and JIT-compile) every integrator before anything is timed, as numba is warmed
+        build = time.perf_counter()
+        for tol in settings["heyoka_tol"] + [HEYOKA_TIGHTEST_TOL]:
+            heyoka_outcome(warm, 1.0, tol)
+        for tol in (_heyoka_route.LONG_DOUBLE_TOL, REFERENCE_VARIANT_TOL):
+            heyoka_outcome(warm, 1.0, tol, np.longdouble)
+        print(f"heyoka {info['heyoka']}: {len(settings['heyoka_tol']) + 3} integrators built in "
+              f"{time.perf_counter() - build:.1f} s (not timed)", flush=True)
 
     rows: list[dict[str, Any]] = []
     refs: dict[str, Reference] = {}
@@ -526,24 +668,25 @@ def main(argv: list[str] | None = None) -> int:
             m = measure(_scipy_route.Cell(psi=PAPER_PSI, **case.params), ref.outcome, outcome)
             row = dict(case=case.name, method=method, setting=label, value=value, horizon=horizon,
                        seconds=seconds, fastest_seconds=fastest, wall_seconds=wall, repeats=repeats,
-                       n_rhs=outcome.n_rhs,
+                       n_rhs=outcome.n_rhs, n_steps=outcome.n_steps,
                        failed=outcome.failed, **m)
             row["impacts_ok"] = m["impacts_missed"] == 0 and m["impacts_spurious"] == 0 and not outcome.failed
             rows.append(row)
             print(f"  {method:17} {label:12} error {m['error']:.2e} (state {m['state_error']:.1e}, impacts "
                   f"{m['impact_time_error']:.1e}, rest {m['rest_time_error']:.1e}) {seconds * 1e3:9.3f} ms  "
-                  f"rhs {outcome.n_rhs:9d}  "
+                  f"{'steps' if method == 'heyoka' else 'rhs  '} {outcome.n_steps if method == 'heyoka' else outcome.n_rhs:9d}  "
                   f"impacts {m['impacts_found']}/{m['impacts_ref']}{'  ' + outcome.failed if outcome.failed else ''}",
                   flush=True)
 
     summary = summarise(rows, refs)
+    validation = heyoka_validation(refs)
     per_rhs = cost_per_rhs(rows)
     evidence = label_evidence()
     info["load_average_end"] = list(os.getloadavg())
     info["wall_seconds"] = time.perf_counter() - started
 
     fields = ["case", "method", "setting", "value", "horizon", "error", "state_error", "impact_time_error",
-              "rest_time_error", "seconds", "fastest_seconds", "wall_seconds", "repeats", "n_rhs", "impacts_ref", "impacts_found",
+              "rest_time_error", "seconds", "fastest_seconds", "wall_seconds", "repeats", "n_rhs", "n_steps", "impacts_ref", "impacts_found",
               "impacts_missed", "impacts_spurious", "impacts_ok", "failed"]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
@@ -561,7 +704,9 @@ def main(argv: list[str] | None = None) -> int:
                             horizon=c.quick_horizon if args.quick else c.horizon, why=c.why,
                             reference=refs[c.name].source, reference_floor=refs[c.name].floor,
                             reference_checks=refs[c.name].checks) for c in cases},
-        label_evidence=evidence, rows=rows, summary=summary, cpu_seconds_per_rhs=per_rhs)
+        label_evidence=evidence, rows=rows, summary=summary, cpu_seconds_per_rhs=per_rhs,
+        heyoka=("not installed: " + HEYOKA_MISSING) if _heyoka_route is None else info["heyoka"],
+        heyoka_validation=validation)
     with open(args.out / f"{stem}.json", "w") as f:
         json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
     plot(rows, refs, args.out / f"{stem}.png")
@@ -571,11 +716,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {ev['cell']:40} lyapunov {ev['lyapunov']:+.3f} +- {ev['lyapunov_stderr']:.3f}  "
               f"strobe period {ev['strobe_period']}  state {ev['state']}  rests {ev['n_rest']}")
     print_summary(summary)
+    if validation:
+        print_heyoka_validation(validation, refs)
     print_cost_per_rhs(per_rhs)
     print(f"\nwrote {args.out / stem}.{{csv,json,png}} in {info['wall_seconds']:.0f} s at commit "
           f"{info['commit']}; "
           f"load average {info['load_average']} -> {info['load_average_end']}")
     return 0
+
+
+def _heyoka_version() -> str:
+    from importlib.metadata import version
+
+    return version("heyoka")
 
 
 def _finite_json(value: Any) -> Any:

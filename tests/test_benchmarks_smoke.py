@@ -4,8 +4,14 @@ No timing is asserted (the machine is shared); what is checked is that the scrip
 their files hold what BENCHMARKS.md reads from them, and that the accuracy side is sane: the
 reference is far tighter than the errors measured, and the kernel at its default tolerance finds
 every impact the reference finds.
+
+heyoka.py is optional (the ``bench`` extra; CI installs only ``test`` and ``mpi``): where it is
+installed the scripts run once with it and once with its import blocked, so that both paths are
+tested; where it is not, the run without it is the only one. The methods expected follow
+``rocksweep.vocabulary.METHODS``.
 """
 import csv
+import importlib.util
 import json
 import math
 import subprocess
@@ -14,28 +20,43 @@ from pathlib import Path
 
 import pytest
 
+from rocksweep.vocabulary import METHODS
+
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 CASE_NAMES = {"periodic", "damped_chaotic", "undamped_chaotic", "grazing", "free_rocking"}
+HEYOKA_INSTALLED = importlib.util.find_spec("heyoka") is not None
+# run a script as __main__ with heyoka's import failing, as where it is not installed
+WITHOUT_HEYOKA = ("import runpy, sys; sys.modules['heyoka'] = None; sys.argv = sys.argv[1:]; "
+                  "runpy.run_path(sys.argv[0], run_name='__main__')")
+HEYOKA_MODES = [pytest.param(True, id="with-heyoka", marks=pytest.mark.skipif(not HEYOKA_INSTALLED,
+                                                                              reason="heyoka not installed")),
+                pytest.param(False, id="without-heyoka")]
 
 
-def run_quick(script: str, out: Path) -> str:
-    done = subprocess.run([sys.executable, str(BENCHMARKS / script), "--quick", "--out", str(out)],
+def run_quick(script: str, out: Path, heyoka: bool = True) -> str:
+    command = [sys.executable] + ([] if heyoka else ["-c", WITHOUT_HEYOKA])
+    done = subprocess.run(command + [str(BENCHMARKS / script), "--quick", "--out", str(out)],
                           capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
     assert done.returncode == 0, f"{script} failed:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
     return done.stdout
 
 
 @pytest.mark.slow
-def test_work_precision_quick_writes_parsable_results(tmp_path):
-    stdout = run_quick("work_precision.py", tmp_path)
+@pytest.mark.parametrize("heyoka", HEYOKA_MODES)
+def test_work_precision_quick_writes_parsable_results(tmp_path, heyoka):
+    stdout = run_quick("work_precision.py", tmp_path, heyoka)
     assert "speed-up vs scipy DOP853" in stdout
+    assert ("vs heyoka" in stdout) == heyoka
+    assert ("heyoka not installed" in stdout) == (not heyoka)
 
     with open(tmp_path / "work_precision_quick.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert {r["case"] for r in rows} == CASE_NAMES
-    assert {r["method"] for r in rows} == {"rocksweep dop853", "rocksweep paper", "scipy DOP853", "scipy RK45"}
+    expected = {f"rocksweep {m}" for m in METHODS} | {"scipy DOP853", "scipy RK45"} | ({"heyoka"} if heyoka else set())
+    assert {r["method"] for r in rows} == expected
     for r in rows:
-        assert float(r["seconds"]) > 0.0 and int(r["n_rhs"]) > 0, r
+        # a Taylor step evaluates no right-hand side: such a run counts its steps
+        assert float(r["seconds"]) > 0.0 and (int(r["n_rhs"]) > 0 or int(r["n_steps"]) > 0), r
 
     payload = json.loads((tmp_path / "work_precision_quick.json").read_text())
     assert set(payload["summary"]) == CASE_NAMES
@@ -46,27 +67,54 @@ def test_work_precision_quick_writes_parsable_results(tmp_path):
             assert row["impacts_ok"] and row["error"] < 1e-5, row
     for entry in payload["summary"].values():
         levels = {lv["level"] for lv in entry["levels"]}
-        assert {"1e-06", "1e-08", "1e-10"} <= levels
+        assert {"1e-06", "1e-08", "1e-10", "1e-12", "1e-13"} <= levels
+        for lv in entry["levels"]:
+            assert ("vs_heyoka" in lv) == heyoka
+            if heyoka:
+                assert set(lv["vs_heyoka"]) == {f"rocksweep {m}" for m in METHODS if m != "paper"}
+    if heyoka:
+        # heyoka at tol 1e-15 finds the scipy reference's impact times (and the reference is long double)
+        assert set(payload["heyoka_validation"]) == CASE_NAMES
+        for name, check in payload["heyoka_validation"].items():
+            assert not check["flagged"], (name, check)
+        for name, case in payload["cases"].items():
+            assert case["reference"].startswith("exact" if name == "free_rocking" else "heyoka long double"), case
+        for row in payload["rows"]:
+            if row["method"] == "heyoka" and row["value"] <= 1e-12:
+                assert row["impacts_ok"] and row["error"] < 1e-9, row
+    else:
+        assert payload["heyoka_validation"] == {}
 
     png = (tmp_path / "work_precision_quick.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.mark.slow
-def test_kernel_throughput_quick_writes_parsable_results(tmp_path):
-    run_quick("kernel_throughput.py", tmp_path)
+@pytest.mark.parametrize("heyoka", HEYOKA_MODES)
+def test_kernel_throughput_quick_writes_parsable_results(tmp_path, heyoka):
+    run_quick("kernel_throughput.py", tmp_path, heyoka)
 
     payload = json.loads((tmp_path / "kernel_throughput_quick.json").read_text())
     for key in ("rhs_n2", "rhs_n4", "step_n2", "step_n4", "dense_n2", "dense_n4"):
         for costs in payload["raw_costs_seconds"].values():
             median, fastest = costs[key]
             assert 0.0 < fastest <= median < 1e-4, (key, costs[key])
-    assert set(payload["summary"]) == {f"{m} exponent {s}" for m in ("dop853", "paper") for s in ("on", "off")}
-    for entry in payload["summary"].values():
-        assert entry["cells_per_second"] > 0.0 and entry["overhead_vs_rhs"] > 0.0
+    methods = set(METHODS) | ({"heyoka"} if heyoka else set())
+    assert set(payload["summary"]) == {f"{m} exponent {s}" for m in methods for s in ("on", "off")}
+    for key, entry in payload["summary"].items():
+        assert entry["cells_per_second"] > 0.0, key
+        if key.startswith("heyoka"):
+            assert 0.0 < entry["callback_share"] < 1.0 and all(entry[f"heyoka_over_{m}"] > 0.0 for m in METHODS)
+        else:
+            assert entry["overhead_vs_rhs"] > 0.0, key
     table = {(r["method"], r["setting"]): r for r in payload["tolerance_table"]["rows"]}
     default = table[("dop853", 1e-10)]
     assert default["impacts"] == default["impacts_ref"] and default["strobe_error"] < 1e-8, default
+    if heyoka:
+        taylor = table[("heyoka", 1e-10)]
+        assert taylor["impacts"] == taylor["impacts_ref"] and taylor["strobe_error"] < 1e-8, taylor
+    else:
+        assert not any(method == "heyoka" for method, _ in table)
 
     with open(tmp_path / "kernel_throughput_quick.csv", newline="") as f:
         rows = list(csv.DictReader(f))
