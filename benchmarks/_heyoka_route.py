@@ -113,16 +113,24 @@ class Cell:
             raise ValueError(f"`e` must be in [0, 1] (got {self.e!r})")
         if not 0.0 < self.psi < 0.5 * math.pi:
             raise ValueError(f"`psi` must be in (0, pi/2) (got {self.psi!r})")
+        self._cos_psi = math.cos(self.psi)
+        self._sin_psi_over_psi = math.sin(self.psi) / self.psi
 
     @property
     def omega_v(self) -> float:
         return self.Omega if self.Omega_v is None else self.Omega_v
 
-    def acceleration_on_surface(self, tau: float, side: float) -> float:
-        """Theta'' at Theta = 0 on pivot ``side`` (§2 with phi = psi)."""
+    def surface_terms(self, tau: float) -> tuple[float, float]:
+        """(h, g) with Theta''(Theta = 0, side s) = -h - s g (§2 with phi = psi): h the horizontal
+        forcing times cos psi, g the gravity term times sin(psi)/psi."""
         horizontal = self.A_h * math.sin(self.Omega * tau + self.Phi_h)
         gravity = 1.0 + self.A_v * self.psi * math.sin(self.omega_v * tau + self.Phi_v)
-        return -horizontal * math.cos(self.psi) - side * gravity * math.sin(self.psi) / self.psi
+        return horizontal * self._cos_psi, gravity * self._sin_psi_over_psi
+
+    def acceleration_on_surface(self, tau: float, side: float) -> float:
+        """Theta'' at Theta = 0 on pivot ``side``."""
+        h, g = self.surface_terms(tau)
+        return -h - side * g
 
     def drive(self, tau: float, side: float) -> float:
         """side * Theta''(Theta = 0) on ``side``: at rest the block starts rocking there when > 0 (§4)."""
@@ -186,7 +194,9 @@ class _Impact:
     """The impact event's callback: restitution, pivot switch, saltation, chattering's end.
 
     heyoka deep-copies an event's callback; ``__deepcopy__`` returns this object so that the
-    integrator calls the one the route resets and reads.
+    integrator calls the one the route resets and reads. The integrator's state and parameter
+    arrays are views of its own buffers, fixed in size: they are fetched once (``bind``), not at
+    every impact, the cheapest a Python callback can be made here.
     """
 
     def __init__(self, number: type, tangent: bool) -> None:
@@ -194,7 +204,12 @@ class _Impact:
         self.tangent = tangent
         self.cell: Cell | None = None
         self.e = number(1.0)
+        self.state = self.pars = None
         self.reset(None)
+
+    def bind(self, ta: Any) -> None:
+        self.state = ta.state
+        self.pars = ta.pars
 
     def __deepcopy__(self, memo: dict) -> "_Impact":
         return self
@@ -212,8 +227,8 @@ class _Impact:
 
     def __call__(self, ta: Any, d_sgn: int) -> bool:
         start = time.process_time() if self.profile else 0.0
-        state = ta.state
-        pars = ta.pars
+        state = self.state
+        pars = self.pars
         tau = ta.time
         v = state[1]
         side = pars[PAR_SIDE]
@@ -222,11 +237,13 @@ class _Impact:
         cell = self.cell
         speed = self.e * abs(v)
         if self.tangent:
-            a_old = cell.acceleration_on_surface(float(tau), float(side))
-            a_new = cell.acceleration_on_surface(float(tau), float(-side))
+            # saltation: a_new - e a_old with a_old = -h - s g, a_new = -h + s g
+            h, g = cell.surface_terms(float(tau))
+            e = cell.e
             dx, dv = float(state[2]), float(state[3])
-            dv = ((a_new - float(self.e) * a_old) / float(v) * dx if v != 0.0 else 0.0) + float(self.e) * dv
-            dx = float(self.e) * dx
+            s_g = float(side) * g
+            dv = ((-h + s_g - e * (-h - s_g)) / float(v) * dx if v != 0.0 else 0.0) + e * dv
+            dx = e * dx
             norm = math.hypot(dx, dv)
             if norm > 0.0:
                 self.log_growth += math.log(norm)
@@ -280,13 +297,14 @@ class Route:
         events = [event_class(impact, callback=self.impact, direction=hy.event_direction.negative,
                               cooldown=number(IMPACT_COOLDOWN)),
                   event_class(overturn, direction=hy.event_direction.positive, cooldown=zero)]
-        self.dim = len(system)
+        self.dim = len(system)  # 2, or 4 with the tangent
         start = time.perf_counter()
         self.ta = hy.taylor_adaptive(system, np.zeros(self.dim, dtype=fp_type), tol=number(tol),
                                      pars=np.zeros(N_PARS, dtype=fp_type), t_events=events, fp_type=fp_type,
                                      compact_mode=compact_mode, time=zero)
         self.build_seconds = time.perf_counter() - start
         self.order = self.ta.order
+        self.impact.bind(self.ta)
 
     def integrate(self, cell: Cell, theta0: float, dtheta0: float, t_end: float, *,
                   t_eval: Sequence[float] = (), lyapunov_from: float | None = None,
@@ -313,7 +331,7 @@ class Route:
         pars[PAR_PSI] = cell.psi
         pars[PAR_OVERTURN] = overturn_angle / cell.psi
         pars[PAR_SIDE] = 1.0 if (theta0 > 0.0 or (theta0 == 0.0 and dtheta0 > 0.0)) else -1.0
-        state = ta.state
+        state = self.impact.state
         state[0], state[1] = theta0, dtheta0
         if self.tangent:
             state[2], state[3] = 1.0, 0.0
