@@ -14,7 +14,8 @@ forms of ``heyoka.time``. Events, located by heyoka on the Taylor polynomial of 
   tangent on, applies the saltation matrix ``S = [[e, 0], [(a_new - e a_old)/v, e]]`` (§6; a_old,
   a_new = Theta'' at Theta = 0 on the old and new pivot at the impact, v the pre-impact Theta') and
   renormalises the tangent. Written in ``s Theta``, the event's start on the surface after an impact
-  (``s Theta`` then grows from 0) is never seen as an impact, so no cooldown is needed (it is 0).
+  (``s Theta`` then grows from 0) is never seen as an impact; the cooldown is only
+  ``IMPACT_COOLDOWN`` (see there).
 - overturn: ``s Theta = overturn_angle / psi`` crossed upwards, a stopping terminal event.
 
 Rest and chattering (§4) are handled, more simply than the kernel does: a chattering sequence
@@ -27,6 +28,13 @@ tolerance, unlike the kernel's ``CHATTER_AMPLITUDE_PER_ATOL``). Left out: the no
 events (lift-off, falls by loss of contact: overturning is only ``|Theta|`` reaching the overturn
 angle), the over-pivot criterion, the online periodicity test and the exponent's standard error;
 at rest the tangent is frozen and the exponent is reported as -inf, as the kernel does.
+
+With the tangent on, the trajectory of a chaotic cell is not the one with it off: the 4-state
+system is compiled to other code, and rounding differences grow (damped chaotic cell at tol 1e-10,
+tau = 800: 1634 impacts off, 1831 on; on the (1, 1) orbit both make the same 4000). Scaling the
+tangent down to keep it out of heyoka's error norm did not change that (measured at 1e-6 and
+1e-20), so the tangent is kept at unit length, renormalised at every impact. The kernel keeps one
+trajectory for both.
 
 Normalisation as in docs/model.md §1: Theta = theta/psi, tau = p t, accelerations in psi p^2.
 ``tol`` is heyoka's one tolerance (relative where |state| > 1, absolute below).
