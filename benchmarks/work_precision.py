@@ -576,7 +576,9 @@ def print_summary(summary: dict[str, Any]) -> None:
         heyoka_levels = [lv for lv in entry["levels"] if "vs_heyoka" in lv
                          and any(math.isclose(lv["error"], x) for x in HEYOKA_LEVELS)]
         if heyoka_levels:
-            print("  vs heyoka (speed-up of rocksweep = heyoka's CPU time / rocksweep's at equal error; < 1: heyoka is faster):")
+            print("  vs heyoka (speed-up of rocksweep = heyoka's CPU time / rocksweep's at equal error; < 1: heyoka is faster)"
+                  + (": FLAGGED, heyoka disagrees with the scipy reference on this case" if entry.get("heyoka_flagged")
+                     else ":"))
         for lv in heyoka_levels:
             if lv["heyoka_how"] == "unreachable" and lv["error"] < 1e-12:
                 continue  # 1e-13 only where reached
@@ -680,6 +682,8 @@ def main(argv: list[str] | None = None) -> int:
 
     summary = summarise(rows, refs)
     validation = heyoka_validation(refs)
+    for name, check in validation.items():
+        summary[name]["heyoka_flagged"] = check["flagged"]
     per_rhs = cost_per_rhs(rows)
     evidence = label_evidence()
     info["load_average_end"] = list(os.getloadavg())
