@@ -258,6 +258,54 @@ def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: in
     return rows, all_costs
 
 
+def heyoka_event_cost(min_repeats: int, min_seconds: float) -> dict[str, Any]:
+    """What a terminal event with a Python callback costs heyoka, apart from what the callback does.
+
+    A harmonic oscillator x'' = -Omega^2 x (Omega = 15.708, tol ``HEYOKA_TOL``, tau 0-800: 4000
+    zero crossings) three ways: no event; a terminal event never met (x + 2 = 0: its root search
+    on every step); the terminal event x = 0 with a callback that does nothing but return True. The
+    last two differ by the triggers: per trigger, the call into Python and the step cut at the event.
+    """
+    import heyoka as hy
+
+    class DoNothing:
+        def __deepcopy__(self, memo: dict) -> "DoNothing":
+            return self
+
+        def __call__(self, ta: Any, d_sgn: int) -> bool:
+            return True
+
+    x, v = hy.make_vars("x", "v")
+    system = [(x, v), (v, -hy.par[0] ** 2 * x)]
+    variants = {"no event": [], "event never met": [x + 2.0], "event x = 0, no-op callback": [x]}
+    out: dict[str, Any] = {}
+    for name, equations in variants.items():
+        events = [hy.t_event(g, callback=DoNothing(), cooldown=_heyoka_route.IMPACT_COOLDOWN) for g in equations]
+        ta = hy.taylor_adaptive(system, [1.0, 0.0], tol=HEYOKA_TOL, pars=[PAPER_OMEGA], t_events=events)
+
+        def run() -> tuple:
+            ta.time = 0.0
+            ta.state[:] = (1.0, 0.0)
+            if events:
+                ta.reset_cooldowns()
+            return ta.propagate_until(T_END)
+
+        seconds, result, _, best = median_seconds(run, min_repeats, min_seconds)
+        out[name] = dict(seconds=seconds, best_seconds=best, steps=int(result[3]))
+    triggers = round(2 * T_END * PAPER_OMEGA / (2 * math.pi))
+    extra = out["event x = 0, no-op callback"]
+    base = out["event never met"]
+    out["triggers"] = triggers
+    out["seconds_per_trigger"] = (extra["seconds"] - base["seconds"]) / triggers
+    out["best_seconds_per_trigger"] = (extra["best_seconds"] - base["best_seconds"]) / triggers
+    print(f"  heyoka event cost (oscillator, {triggers} triggers in tau 0-{T_END:g}): "
+          + ", ".join(f"{k} {v['seconds'] * 1e3:.2f} ms ({v['steps']} steps)" for k, v in out.items()
+                      if isinstance(v, dict))
+          + f"; a trigger with a no-op Python callback costs {out['seconds_per_trigger'] * 1e6:.2f} us "
+          f"(fastest runs: {out['best_seconds_per_trigger'] * 1e6:.2f} us)", flush=True)
+    return out
+
+
 def heyoka_cell(cell: dict[str, Any]) -> "_heyoka_route.Cell":
     return _heyoka_route.Cell(A_h=cell["A_h"], A_v=cell["A_v"], e=cell["e"], Omega=cell["Omega"], psi=PAPER_PSI)
 
@@ -405,6 +453,9 @@ def main(argv: list[str] | None = None) -> int:
         rows, costs = time_cells(names, 3, 0.05, 500_000, 3)
     else:
         rows, costs = time_cells(names, 7, 0.5, 1_000_000, 5)
+    event_cost = None
+    if _heyoka_route is not None:
+        event_cost = heyoka_event_cost(3, 0.05) if args.quick else heyoka_event_cost(7, 0.5)
     print("which rtol gives which error:")
     if args.quick:
         tolerances = tolerance_table(QUICK_RTOLS, 100.0, 75.0, QUICK_HEYOKA_TOLS)
@@ -431,12 +482,14 @@ def main(argv: list[str] | None = None) -> int:
     payload = dict(mode="quick" if args.quick else "full", machine=info, t_end=T_END, window_from=WINDOW_FROM,
                    cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs,
                    raw_costs_are="(median, fastest) per call", rows=rows, summary=summary,
-                   tolerance_table=tolerances, sensitivity_table=sensitivity,
+                   tolerance_table=tolerances, sensitivity_table=sensitivity, heyoka_event_cost=event_cost,
                    heyoka=("not installed: " + HEYOKA_MISSING) if _heyoka_route is None else dict(
                        version=_heyoka_version(), tol=HEYOKA_TOL,
                        note="ratios heyoka_over_<method> = heyoka's CPU time / rocksweep's, same cell, same run; "
                             "callback_share: CPU time inside the Python impact callback (profiled run) / "
-                            "heyoka's median time"))
+                            "heyoka's median time; the call into the callback is not inside it: "
+                            "heyoka_event_cost.seconds_per_trigger measures that call (and the step cut) "
+                            "with a no-op callback"))
     with open(args.out / f"{stem}.json", "w") as f:
         json.dump(_finite_json(payload), f, indent=1, allow_nan=False)
     fields = ["cell", "method", "lyapunov", "seconds", "cells_per_second", "best_seconds", "repeats", "n_rhs",

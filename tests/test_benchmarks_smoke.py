@@ -111,9 +111,11 @@ def test_kernel_throughput_quick_writes_parsable_results(tmp_path, heyoka):
     default = table[("dop853", 1e-10)]
     assert default["impacts"] == default["impacts_ref"] and default["strobe_error"] < 1e-8, default
     if heyoka:
+        assert math.isfinite(payload["heyoka_event_cost"]["seconds_per_trigger"])
         taylor = table[("heyoka", 1e-10)]
         assert taylor["impacts"] == taylor["impacts_ref"] and taylor["strobe_error"] < 1e-8, taylor
     else:
+        assert payload["heyoka_event_cost"] is None
         assert not any(method == "heyoka" for method, _ in table)
 
     with open(tmp_path / "kernel_throughput_quick.csv", newline="") as f:
