@@ -456,6 +456,11 @@ def main(argv: list[str] | None = None) -> int:
     event_cost = None
     if _heyoka_route is not None:
         event_cost = heyoka_event_cost(3, 0.05) if args.quick else heyoka_event_cost(7, 0.5)
+        for r in rows:
+            if r["method"] == "heyoka":
+                # the call into Python, measured apart, added to the time inside the callback
+                r["callback_share_with_call"] = (r["callback_seconds"] + r["n_impacts"]
+                                                 * event_cost["seconds_per_trigger"]) / r["seconds"]
     print("which rtol gives which error:")
     if args.quick:
         tolerances = tolerance_table(QUICK_RTOLS, 100.0, 75.0, QUICK_HEYOKA_TOLS)
@@ -495,7 +500,7 @@ def main(argv: list[str] | None = None) -> int:
     fields = ["cell", "method", "lyapunov", "seconds", "cells_per_second", "best_seconds", "repeats", "n_rhs",
               "n_steps", "n_dense", "n_impacts", "n_rest", "exponent", "overhead_vs_rhs", "overhead_vs_rhs_best",
               "overhead_vs_steps", "overhead_vs_steps_best", "status", "callback_share",
-              "callback_seconds_per_impact"] + [f"heyoka_over_{m}" for m in METHODS]
+              "callback_seconds_per_impact", "callback_share_with_call"] + [f"heyoka_over_{m}" for m in METHODS]
     with open(args.out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
@@ -515,7 +520,8 @@ def main(argv: list[str] | None = None) -> int:
         if r["method"] == "heyoka":
             print(f"  heyoka / rocksweep, {r['cell']}, exponent {'on ' if r['lyapunov'] else 'off'}: "
                   + ", ".join(f"{m} {r[f'heyoka_over_{m}']:.3f}" for m in METHODS)
-                  + f"  (impact callback {100 * r['callback_share']:.1f} % of heyoka's time)")
+                  + f"  (impact callback {100 * r['callback_share']:.1f} % of heyoka's time inside it, "
+                  f"{100 * r.get('callback_share_with_call', math.nan):.1f} % with the call into it)")
     print(f"wrote {args.out / stem}.{{json,csv}} in {info['wall_seconds']:.0f} s at commit {info['commit']}; "
           "load average "
           f"{info['load_average']} -> {info['load_average_end']}")
