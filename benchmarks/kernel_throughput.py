@@ -48,7 +48,7 @@ from work_precision import CLOCK, _finite_json, machine  # noqa: E402
 
 import rocksweep  # noqa: E402  (first: it points numba's cache at a folder keyed by the kernel's sources)
 from numba import njit  # noqa: E402
-from rocksweep import dop853  # noqa: E402
+from rocksweep import dop853, taylor  # noqa: E402
 from rocksweep.vocabulary import METHODS  # noqa: E402
 
 try:  # optional: pip install -e '.[bench]'
@@ -63,6 +63,7 @@ from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H
 
 T_END = 800.0
 WINDOW_FROM = 600.0
+TAYLOR_ORDER = taylor.order_for(rocksweep.vocabulary.DEFAULT_RTOL)  # the Taylor step's order at the default rtol
 PAPER_STEP = rocksweep.kernel.PAPER_STEP
 DEFAULT_CELL = dict(A_h=3.0, A_v=2.3, e=0.912, Omega=PAPER_OMEGA, theta0=0.0, dtheta0=0.1)
 
@@ -152,6 +153,40 @@ def _dense_loop(par, n, count, h, side):
     return acc
 
 
+@njit(cache=True)
+def _taylor_step_loop(par, n, count, order, side):
+    """One Taylor step as the kernel takes it: the series about the state, then its polynomial."""
+    R = np.zeros((taylor.N_ROWS, order + 2))
+    taylor.prepare(R, order)
+    y = np.zeros(n)
+    y[0], y[1] = 0.05, 0.3
+    if n == 4:
+        y[2], y[3] = 0.7, 0.7
+    poly = np.zeros((n + 1, order + 1))
+    y_new = np.zeros(n)
+    tau = 0.0
+    acc = 0.0
+    for _ in range(count):
+        h = taylor.series(tau, y, side, par, n, order, R)
+        taylor.to_polynomial(R, n, order, min(h, 0.1), poly, y_new)
+        acc += y_new[0]
+        tau += 1e-6
+    return acc
+
+
+def taylor_operations(order: int, has_h: bool, has_g: bool, tangent: bool) -> dict[str, int]:
+    """Multiply-adds and transcendental calls of one Taylor step (``taylor.series`` + ``to_polynomial``),
+    counted from the code: per order k, 2k for sin/cos (k >= 1), k + 1 per Cauchy product of the
+    state (H.C with horizontal forcing, G.S with vertical) and of the tangent (H.S, G.C, q.dx)."""
+    p = order
+    fma = sum(2 * k for k in range(1, p + 1))
+    products = int(has_h) + int(has_g) + (int(has_h) + int(has_g) + 1 if tangent else 0)
+    fma += products * sum(k + 1 for k in range(p))
+    fma += (2 if tangent else 1) * 2 * (p + 1) + (4 if tangent else 2) * (p + 1)  # polynomial, its end value
+    calls = 2 + 2 * (int(has_h) + int(has_g)) + 2  # sin, cos of phi; of each forcing; two powers
+    return dict(multiply_adds=fma, transcendental_calls=calls)
+
+
 def parameter_vector(cell: dict[str, Any]) -> np.ndarray:
     from rocksweep.cell import parameter_vector
 
@@ -171,13 +206,15 @@ def per_call(loop: Callable[..., float], args: tuple, count: int, repeats: int) 
 
 
 def raw_costs(cell: dict[str, Any], count: int, repeats: int) -> dict[str, tuple[float, float]]:
-    """(median, fastest) seconds of one rhs, one DOP853 step and one dense output, n = 2 and 4."""
+    """(median, fastest) seconds of one rhs, one DOP853 step, one dense output and one Taylor step (at
+    the order of the default rtol), n = 2 and 4."""
     par = parameter_vector(cell)
     out = {}
     for n in (2, 4):
         out[f"rhs_n{n}"] = per_call(_rhs_loop, (par, n, 1.0), count, repeats)
         out[f"step_n{n}"] = per_call(_step_loop, (par, n, 0.02, 1.0), count // 12, repeats)
         out[f"dense_n{n}"] = per_call(_dense_loop, (par, n, 0.02, 1.0), count // 4, repeats)
+        out[f"taylor_step_n{n}"] = per_call(_taylor_step_loop, (par, n, TAYLOR_ORDER, 1.0), count // 12, repeats)
     return out
 
 
@@ -237,7 +274,12 @@ def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: in
                            best_seconds=best, repeats=repeats, status=r.status, n_rhs=r.n_rhs, n_steps=r.n_steps,
                            n_impacts=r.n_impacts, n_rest=r.n_rest, exponent=r.lyapunov if lyapunov else None)
                 for i, tag in ((0, ""), (1, "_best")):
-                    row[f"overhead_vs_rhs{tag}"] = (seconds, best)[i] / (r.n_rhs * costs[f"rhs_n{n}"][i])
+                    # (the Taylor method evaluates no right-hand side: its step is its unit of work)
+                    row[f"overhead_vs_rhs{tag}"] = (seconds, best)[i] / (r.n_rhs * costs[f"rhs_n{n}"][i]) \
+                        if r.n_rhs else None
+                if method == "taylor":
+                    for i, tag in ((0, ""), (1, "_best")):
+                        row[f"overhead_vs_steps{tag}"] = (seconds, best)[i] / (r.n_steps * costs[f"taylor_step_n{n}"][i])
                 if method == "dop853":
                     segments = 1 + r.n_impacts + r.n_rest
                     n_dense = max(0, round((r.n_rhs - dop853.N_STAGES * r.n_steps - segments) / 3))
@@ -248,10 +290,13 @@ def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: in
                 rows.append(row)
                 print(f"  {name:32} {method:6} exponent {'on ' if lyapunov else 'off'} {seconds * 1e3:8.2f} ms "
                       f"{1.0 / seconds:6.1f} cells/s (fastest {best * 1e3:7.2f} ms)  rhs {r.n_rhs:8d} steps "
-                      f"{r.n_steps:7d} impacts {r.n_impacts:6d}  overhead x{row['overhead_vs_rhs']:.2f} "
-                      f"(fastest x{row['overhead_vs_rhs_best']:.2f}) vs rhs"
+                      f"{r.n_steps:7d} impacts {r.n_impacts:6d}  overhead "
+                      + (f"x{row['overhead_vs_rhs']:.2f} (fastest x{row['overhead_vs_rhs_best']:.2f}) vs rhs"
+                         if r.n_rhs else "")
                       + (f", x{row['overhead_vs_steps']:.2f} (x{row['overhead_vs_steps_best']:.2f}) vs steps+dense"
                          if method == "dop853" else "")
+                      + (f"x{row['overhead_vs_steps']:.2f} (fastest x{row['overhead_vs_steps_best']:.2f}) vs steps"
+                         if method == "taylor" else "")
                       + ("" if r.status_code == 0 else f"  [{r.status}]"), flush=True)
         if _heyoka_route is not None:
             rows += time_heyoka(name, kernel_seconds, min_repeats, min_seconds)
@@ -374,16 +419,17 @@ def tolerance_table(rtols: list[float], t_end: float, window_from: float,
     ref = _scipy_route.integrate(scipy_cell, cell["theta0"], cell["dtheta0"], t_end, t_eval=probe.strobe_times)
     ref_seconds = time.perf_counter() - start
     rows = []
-    settings = [("dop853", rtol) for rtol in rtols] + [("paper", PAPER_STEP)]
+    adaptive = [m for m in METHODS if m != "paper"]
+    settings = [(m, rtol) for m in adaptive for rtol in rtols] + [("paper", PAPER_STEP)]
     for method, value in settings:
-        kwargs = dict(rtol=value, atol=value * 1e-2) if method == "dop853" else {}
+        kwargs = dict(rtol=value, atol=value * 1e-2) if method != "paper" else {}
         seconds, r, _, _ = median_seconds(lambda: run_cell(cell, method, False, t_end=t_end, strobe_from=window_from,
                                                         **kwargs), 3, 0.0)
         error = float(max(np.max(np.abs(r.strobe_theta - ref.samples[:, 0])),
                           np.max(np.abs(r.strobe_dtheta - ref.samples[:, 1]))))
         rows.append(dict(method=method, setting=value, strobe_error=error, seconds=seconds, impacts=r.n_impacts,
                          impacts_ref=int(ref.impact_times.size)))
-        print(f"  {method:6} {'rtol' if method == 'dop853' else 'step'}={value:<8.0e} strobe error {error:.2e}  "
+        print(f"  {method:6} {'rtol' if method != 'paper' else 'step'}={value:<8.0e} strobe error {error:.2e}  "
               f"{seconds * 1e3:7.2f} ms  impacts {r.n_impacts}/{ref.impact_times.size}", flush=True)
     for tol in (heyoka_tols if _heyoka_route is not None else []):
         run_heyoka(cell, False, probe.strobe_times[:0], tol, t_end=1.0, window_from=0.5)  # built before timing
@@ -453,6 +499,17 @@ def main(argv: list[str] | None = None) -> int:
         rows, costs = time_cells(names, 3, 0.05, 500_000, 3)
     else:
         rows, costs = time_cells(names, 7, 0.5, 1_000_000, 5)
+    # the raw Taylor step against its operation count, on the headline cell
+    headline = CELLS[names[0]]
+    operations = {}
+    for n in (2, 4):
+        ops = taylor_operations(TAYLOR_ORDER, headline["A_h"] != 0.0, headline["A_v"] != 0.0, n == 4)
+        seconds = costs[names[0]][f"taylor_step_n{n}"][0]
+        operations[f"n{n}"] = dict(ops, order=TAYLOR_ORDER, seconds=seconds,
+                                   ns_per_multiply_add=seconds * 1e9 / ops["multiply_adds"])
+        print(f"  Taylor step, order {TAYLOR_ORDER}, {'with' if n == 4 else 'without'} tangent: "
+              f"{ops['multiply_adds']} multiply-adds + {ops['transcendental_calls']} sin/cos/pow calls in "
+              f"{seconds * 1e9:.0f} ns = {seconds * 1e9 / ops['multiply_adds']:.2f} ns per multiply-add")
     event_cost = None
     if _heyoka_route is not None:
         event_cost = heyoka_event_cost(3, 0.05) if args.quick else heyoka_event_cost(7, 0.5)
@@ -485,7 +542,7 @@ def main(argv: list[str] | None = None) -> int:
     info["load_average_end"] = machine()["load_average"]
     info["wall_seconds"] = time.perf_counter() - started
     payload = dict(mode="quick" if args.quick else "full", machine=info, t_end=T_END, window_from=WINDOW_FROM,
-                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs,
+                   cells=CELLS, headline_cell=names[0], raw_costs_seconds=costs, taylor_step_operations=operations,
                    raw_costs_are="(median, fastest) per call", rows=rows, summary=summary,
                    tolerance_table=tolerances, sensitivity_table=sensitivity, heyoka_event_cost=event_cost,
                    heyoka=("not installed: " + HEYOKA_MISSING) if _heyoka_route is None else dict(

@@ -383,6 +383,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     # (one spare row: DOP853's workspace, the Taylor segment start's deflated Theta)
     order = taylor.order_for(rtol) if method == METHOD_TAYLOR else dop853.DEGREE
     series_rows = np.zeros((taylor.N_ROWS, order + 2))
+    taylor.prepare(series_rows, order)
     poly = np.zeros((n + 1, order + 1))
     force_poly = np.zeros((2, order + 1))
     f_paper = np.zeros(n)

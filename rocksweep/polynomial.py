@@ -8,7 +8,9 @@ first (DOP853: its 7th-order dense output, ``rocksweep.dop853``; Taylor: its own
 
 An event function is g(x) = sign * P_i(x) - level, the surface is g = 0 and the state is on the
 allowed side while g > 0. ``value_bounds`` proves a step free of a crossing from the
-coefficients alone (|P(x) - c_0| <= sum |c_k| x^k); only a step it cannot clear is searched.
+coefficients alone (on [0, x_hi] each c_k x^k lies between 0 and c_k x_hi^k); only a step it cannot
+clear is searched, and one whose slope has a sign throughout (``falls_throughout``) is searched
+by safeguarded Newton alone.
 """
 import math
 
@@ -47,16 +49,22 @@ def poly_slope(poly, i, x):
 
 @njit(cache=True)
 def value_bounds(poly, i, x_hi):
-    """(lower, upper) bounds of component i on [0, x_hi]: c_0 -+ sum_k>=1 |c_k| x_hi^k. Rigorous,
-    sharp when the step is short against the polynomial's scale (as Taylor and DOP853 steps are)."""
+    """(lower, upper) bounds of component i on [0, x_hi]: as x^k lies in [0, x_hi^k] there, each term
+    c_k x^k lies between 0 and c_k x_hi^k. Rigorous (widened for rounding), sharp when the step is
+    short against the polynomial's scale, as Taylor and DOP853 steps are."""
     degree = poly.shape[1] - 1
-    spread = 0.0
+    below = 0.0
+    above = 0.0
     power = 1.0
     for k in range(1, degree + 1):
         power *= x_hi
-        spread += abs(poly[i, k]) * power
-    spread += ROUNDING_SLACK * (abs(poly[i, 0]) + spread)  # the sums' own rounding
-    return poly[i, 0] - spread, poly[i, 0] + spread
+        term = poly[i, k] * power
+        if term < 0.0:
+            below += term
+        else:
+            above += term
+    slack = ROUNDING_SLACK * (abs(poly[i, 0]) + above - below)  # the sums' own rounding
+    return poly[i, 0] + below - slack, poly[i, 0] + above + slack
 
 
 @njit(cache=True)
@@ -151,6 +159,23 @@ def slope_root(poly, i, sign, xa, xb):
 
 
 @njit(cache=True)
+def falls_throughout(poly, i, sign, x_hi):
+    """Whether sign * P_i is strictly decreasing on [0, x_hi]: the upper bound of its slope, from
+    the slope's coefficients as in ``value_bounds``, is negative (then a crossing is unique)."""
+    degree = poly.shape[1] - 1
+    highest = sign * poly[i, 1]
+    size = abs(highest)
+    power = 1.0
+    for k in range(2, degree + 1):
+        power *= x_hi
+        term = sign * k * poly[i, k] * power
+        size += abs(term)
+        if term > 0.0:
+            highest += term
+    return highest + ROUNDING_SLACK * size < 0.0
+
+
+@njit(cache=True)
 def first_crossing(poly, i, sign, level, x_hi, armed):
     """First x in (0, x_hi] where g(x) = sign * P_i(x) - level falls to <= 0 after being > 0.
 
@@ -162,6 +187,11 @@ def first_crossing(poly, i, sign, level, x_hi, armed):
     g_prev = signed_value(poly, i, 0.0, sign, level)
     if g_prev > 0.0:
         armed = True
+        if falls_throughout(poly, i, sign, x_hi):
+            # one crossing at most, and the end says whether there is one: no scan
+            if signed_value(poly, i, x_hi, sign, level) > 0.0:
+                return -1.0
+            return root_in_bracket(poly, i, sign, level, 0.0, x_hi)
     x_prev = 0.0
     s_prev = sign * poly_slope(poly, i, 0.0)
     for j in range(1, SCAN_POINTS + 1):

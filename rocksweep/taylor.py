@@ -28,11 +28,17 @@ from numba import njit
 
 from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
 
+# The series' sums may be reassociated (and fused) by the compiler: that lets it vectorise the
+# Cauchy products, which are otherwise bound by the latency of one chain of additions. It changes
+# their rounding (at 1e-16 relative), not their meaning; NaN and inf keep their IEEE behaviour.
+REASSOCIATE = {"reassoc", "contract"}
 MIN_ORDER = 6
 MAX_ORDER = 30
 # Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
 ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_SS, ROW_SC, ROW_W = range(11)
-N_ROWS = 11
+# constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
+ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
+N_ROWS = 13
 
 
 @njit(cache=True)
@@ -43,141 +49,131 @@ def order_for(tol):
 
 
 @njit(cache=True)
-def _cauchy(a, b, k):
-    """k-th coefficient of the product of the series a and b."""
-    acc = 0.0
-    for j in range(k + 1):
-        acc += a[j] * b[k - j]
-    return acc
+def prepare(R, order):
+    """Fill the constant rows of a workspace for ``order``."""
+    R[ROW_INVERSE, 0] = math.exp(-2.0 - 0.7 / (order - 1.0))
+    for k in range(1, R.shape[1]):
+        R[ROW_INVERSE, k] = 1.0 / k
+    for k in range(R.shape[1]):
+        R[ROW_INVERSE_PAIR, k] = 1.0 / ((k + 1.0) * (k + 2.0))
 
 
 def workspace(order):
     """The rows the series are built in: two more columns than the order (Theta to order p + 1)."""
-    return np.zeros((N_ROWS, order + 2))
+    R = np.zeros((N_ROWS, order + 2))
+    prepare(R, order)
+    return R
 
 
 @njit(cache=True)
-def _forcing_series(amplitude, omega, phase, tau0, m, out):
-    """out[k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m."""
+def _forcing_series(amplitude, omega, phase, tau0, m, rows, row):
+    """rows[row, k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m."""
     s = math.sin(omega * tau0 + phase)
     c = math.cos(omega * tau0 + phase)
     factor = amplitude
     for k in range(m):
         r = k % 4
         if r == 0:
-            out[k] = factor * s
+            rows[row, k] = factor * s
         elif r == 1:
-            out[k] = factor * c
+            rows[row, k] = factor * c
         elif r == 2:
-            out[k] = -factor * s
+            rows[row, k] = -factor * s
         else:
-            out[k] = -factor * c
-        factor *= omega / (k + 1)
+            rows[row, k] = -factor * c
+        factor *= omega * rows[ROW_INVERSE, k + 1]
 
 
-@njit(cache=True)
-def series(tau0, y, side, par, n, order, series_rows):
-    """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in
-    ``series_rows`` and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's rule allows
-    (inf when the series terminates: nothing moves)."""
+@njit(cache=True, fastmath=REASSOCIATE)
+def series(tau0, y, side, par, n, order, R):
+    """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in the
+    workspace ``R`` (``workspace``) and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's
+    rule allows (inf when the series terminates: nothing moves).
+
+    Written on the 2-D workspace by index, with the reciprocals 1/k and 1/((k+1)(k+2)) from its
+    rows: row views would cost a reference count each, divisions a long latency each."""
     p = order
     psi = par[I_PSI]
     a_h = par[I_A_H]
     a_v = par[I_A_V]
-    th = series_rows[ROW_THETA]
-    dx = series_rows[ROW_TANGENT]
-    S = series_rows[ROW_SIN]
-    C = series_rows[ROW_COS]
-    H = series_rows[ROW_H]
-    G = series_rows[ROW_G]
-    jphi = series_rows[ROW_JPHI]
-    q = series_rows[ROW_SLOPE]
-    if a_h != 0.0:
-        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p + 1, H)
-    if a_v != 0.0:
-        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p + 1, G)
-        G[0] += 1.0
-    th[0] = y[0]
-    th[1] = y[1]
+    has_h = a_h != 0.0
+    has_g = a_v != 0.0
+    if has_h:
+        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p + 1, R, ROW_H)
+    if has_g:
+        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p + 1, R, ROW_G)
+        R[ROW_G, 0] += 1.0
+    R[ROW_THETA, 0] = y[0]
+    R[ROW_THETA, 1] = y[1]
     phi0 = psi * (1.0 - side * y[0])
-    S[0] = math.sin(phi0)
-    C[0] = math.cos(phi0)
+    R[ROW_SIN, 0] = math.sin(phi0)
+    R[ROW_COS, 0] = math.cos(phi0)
     tangent = n == 4
     if tangent:
-        dx[0] = y[2]
-        dx[1] = y[3]
-    inv_psi = 1.0 / psi
+        R[ROW_TANGENT, 0] = y[2]
+        R[ROW_TANGENT, 1] = y[3]
+    s_over_psi = side / psi
     minus_s_psi = -side * psi
-    for k in range(p):
+    for k in range(p + 1):
         if k >= 1:
-            jphi[k] = k * minus_s_psi * th[k]
+            # sin and cos of phi (the last order, k = p, serves ``force_series``)
+            R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
             ss = 0.0
             cc = 0.0
             for j in range(1, k + 1):
-                ss += jphi[j] * C[k - j]
-                cc += jphi[j] * S[k - j]
-            S[k] = ss / k
-            C[k] = -cc / k
+                ss += R[ROW_JPHI, j] * R[ROW_COS, k - j]
+                cc += R[ROW_JPHI, j] * R[ROW_SIN, k - j]
+            R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
+            R[ROW_COS, k] = -cc * R[ROW_INVERSE, k]
+        if k == p:
+            break
         hc = 0.0
         hs = 0.0
-        gc = 0.0
-        if a_h != 0.0:
+        if has_h:
             for j in range(k + 1):
-                hc += H[j] * C[k - j]
+                hc += R[ROW_H, j] * R[ROW_COS, k - j]
             if tangent:
                 for j in range(k + 1):
-                    hs += H[j] * S[k - j]
-        if a_v != 0.0:
+                    hs += R[ROW_H, j] * R[ROW_SIN, k - j]
+        if has_g:
             gs = 0.0
+            gc = 0.0
             for j in range(k + 1):
-                gs += G[j] * S[k - j]
+                gs += R[ROW_G, j] * R[ROW_SIN, k - j]
             if tangent:
-                gc = 0.0
                 for j in range(k + 1):
-                    gc += G[j] * C[k - j]
+                    gc += R[ROW_G, j] * R[ROW_COS, k - j]
         else:
-            gs = S[k]
-            gc = C[k]
-        denominator = (k + 1.0) * (k + 2.0)
-        th[k + 2] = (-hc - side * gs * inv_psi) / denominator
+            gs = R[ROW_SIN, k]
+            gc = R[ROW_COS, k]
+        R[ROW_THETA, k + 2] = -(hc + s_over_psi * gs) * R[ROW_INVERSE_PAIR, k]
         if tangent:
-            q[k] = gc + minus_s_psi * hs
+            R[ROW_SLOPE, k] = gc + minus_s_psi * hs
             acc = 0.0
             for j in range(k + 1):
-                acc += q[j] * dx[k - j]
-            dx[k + 2] = acc / denominator
-    # sin and cos of phi to order p too, for the force series (``force_series``)
-    jphi[p] = p * minus_s_psi * th[p]
-    ss = 0.0
-    cc = 0.0
-    for j in range(1, p + 1):
-        ss += jphi[j] * C[p - j]
-        cc += jphi[j] * S[p - j]
-    S[p] = ss / p
-    C[p] = -cc / p
+                acc += R[ROW_SLOPE, j] * R[ROW_TANGENT, k - j]
+            R[ROW_TANGENT, k + 2] = acc * R[ROW_INVERSE_PAIR, k]
     # the largest coefficients of (Theta, Theta') at orders p - 1 and p, and of order 0
-    size0 = max(1.0, abs(th[0]), abs(th[1]))
+    size0 = max(1.0, abs(y[0]), abs(y[1]))
     rho = math.inf
     for k in (p - 1, p):
-        size = max(abs(th[k]), (k + 1.0) * abs(th[k + 1]))
+        size = max(abs(R[ROW_THETA, k]), (k + 1.0) * abs(R[ROW_THETA, k + 1]))
         if size > 0.0:
-            rho = min(rho, (size0 / size) ** (1.0 / k))
-    return rho * math.exp(-2.0 - 0.7 / (p - 1.0))
+            rho = min(rho, (size0 / size) ** R[ROW_INVERSE, k])
+    return rho * R[ROW_INVERSE, 0]
 
 
 @njit(cache=True)
-def to_polynomial(series_rows, n, order, h, poly, y_new):
+def to_polynomial(R, n, order, h, poly, y_new):
     """Write the series over a step of h as polynomials in x = t/h (rows Theta, Theta'[, dTheta,
     dTheta'] of ``poly``, order + 1 columns) and their values at x = 1 into ``y_new``."""
-    th = series_rows[ROW_THETA]
-    dx = series_rows[ROW_TANGENT]
     power = 1.0
     for k in range(order + 1):
-        poly[0, k] = th[k] * power
-        poly[1, k] = (k + 1.0) * th[k + 1] * power
+        poly[0, k] = R[ROW_THETA, k] * power
+        poly[1, k] = (k + 1.0) * R[ROW_THETA, k + 1] * power
         if n == 4:
-            poly[2, k] = dx[k] * power
-            poly[3, k] = (k + 1.0) * dx[k + 1] * power
+            poly[2, k] = R[ROW_TANGENT, k] * power
+            poly[3, k] = (k + 1.0) * R[ROW_TANGENT, k + 1] * power
         power *= h
     for i in range(n):
         v = 0.0
@@ -186,8 +182,17 @@ def to_polynomial(series_rows, n, order, h, poly, y_new):
         y_new[i] = v
 
 
-@njit(cache=True)
-def force_series(series_rows, side, par, order, h, force_poly):
+@njit(cache=True, fastmath=REASSOCIATE)
+def _cauchy(R, a, b, k):
+    """k-th coefficient of the product of the series in rows a and b of R."""
+    acc = 0.0
+    for j in range(k + 1):
+        acc += R[a, j] * R[b, k - j]
+    return acc
+
+
+@njit(cache=True, fastmath=REASSOCIATE)
+def force_series(R, side, par, order, h, force_poly):
     """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
     polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
     series ``series`` built: N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C and
@@ -199,33 +204,25 @@ def force_series(series_rows, side, par, order, h, force_poly):
     psi = par[I_PSI]
     has_h = par[I_A_H] != 0.0
     has_g = par[I_A_V] != 0.0
-    th = series_rows[ROW_THETA]
-    S = series_rows[ROW_SIN]
-    C = series_rows[ROW_COS]
-    H = series_rows[ROW_H]
-    G = series_rows[ROW_G]
-    SS = series_rows[ROW_SS]
-    SC = series_rows[ROW_SC]
-    W = series_rows[ROW_W]
     m = order + 1  # S, C and Theta' are known to the order of the step
     for k in range(m):
-        SS[k] = _cauchy(S, S, k)
-        SC[k] = _cauchy(S, C, k)
+        R[ROW_SS, k] = _cauchy(R, ROW_SIN, ROW_SIN, k)
+        R[ROW_SC, k] = _cauchy(R, ROW_SIN, ROW_COS, k)
         w = 0.0
         for j in range(k + 1):
-            w += (j + 1.0) * th[j + 1] * (k - j + 1.0) * th[k - j + 1]
-        W[k] = w
+            w += (j + 1.0) * R[ROW_THETA, j + 1] * (k - j + 1.0) * R[ROW_THETA, k - j + 1]
+        R[ROW_W, k] = w
     q = 0.75 * psi * psi
     power = 1.0
     for k in range(m):
-        g_ss = _cauchy(G, SS, k) if has_g else SS[k]
-        g_sc = _cauchy(G, SC, k) if has_g else SC[k]
-        g_k = G[k] if has_g else (1.0 if k == 0 else 0.0)
-        normal = g_k - 0.75 * g_ss - q * _cauchy(W, C, k)
-        friction = -0.75 * side * g_sc + side * q * _cauchy(W, S, k)
+        g_ss = _cauchy(R, ROW_G, ROW_SS, k) if has_g else R[ROW_SS, k]
+        g_sc = _cauchy(R, ROW_G, ROW_SC, k) if has_g else R[ROW_SC, k]
+        g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
+        normal = g_k - 0.75 * g_ss - q * _cauchy(R, ROW_W, ROW_COS, k)
+        friction = -0.75 * side * g_sc + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
         if has_h:
-            normal -= 0.75 * side * psi * _cauchy(H, SC, k)
-            friction += psi * (0.25 * H[k] + 0.75 * _cauchy(H, SS, k))
+            normal -= 0.75 * side * psi * _cauchy(R, ROW_H, ROW_SC, k)
+            friction += psi * (0.25 * R[ROW_H, k] + 0.75 * _cauchy(R, ROW_H, ROW_SS, k))
         force_poly[0, k] = normal * power
         force_poly[1, k] = friction * power
         power *= h

@@ -95,7 +95,7 @@ def test_kernel_throughput_quick_writes_parsable_results(tmp_path, heyoka):
     run_quick("kernel_throughput.py", tmp_path, heyoka)
 
     payload = json.loads((tmp_path / "kernel_throughput_quick.json").read_text())
-    for key in ("rhs_n2", "rhs_n4", "step_n2", "step_n4", "dense_n2", "dense_n4"):
+    for key in ("rhs_n2", "rhs_n4", "step_n2", "step_n4", "dense_n2", "dense_n4", "taylor_step_n2", "taylor_step_n4"):
         for costs in payload["raw_costs_seconds"].values():
             median, fastest = costs[key]
             assert 0.0 < fastest <= median < 1e-4, (key, costs[key])
@@ -105,11 +105,17 @@ def test_kernel_throughput_quick_writes_parsable_results(tmp_path, heyoka):
         assert entry["cells_per_second"] > 0.0, key
         if key.startswith("heyoka"):
             assert 0.0 < entry["callback_share"] < 1.0 and all(entry[f"heyoka_over_{m}"] > 0.0 for m in METHODS)
+        elif key.startswith("taylor"):   # no right-hand side: its overhead is against its own steps
+            assert entry["overhead_vs_steps"] > 1.0 and entry["overhead_vs_rhs"] is None, key
         else:
             assert entry["overhead_vs_rhs"] > 0.0, key
+    for n in (2, 4):
+        ops = payload["taylor_step_operations"][f"n{n}"]
+        assert ops["multiply_adds"] > 100 and 0.0 < ops["ns_per_multiply_add"] < 100.0, ops
     table = {(r["method"], r["setting"]): r for r in payload["tolerance_table"]["rows"]}
-    default = table[("dop853", 1e-10)]
-    assert default["impacts"] == default["impacts_ref"] and default["strobe_error"] < 1e-8, default
+    for method in ("taylor", "dop853"):
+        default = table[(method, 1e-10)]
+        assert default["impacts"] == default["impacts_ref"] and default["strobe_error"] < 1e-8, default
     if heyoka:
         assert math.isfinite(payload["heyoka_event_cost"]["seconds_per_trigger"])
         taylor = table[("heyoka", 1e-10)]

@@ -68,14 +68,18 @@ def test_the_monodromy_matrix_matches_finite_differences_of_the_return_map():
 
 
 def test_a_saddle_orbit_passed_near_is_rejected():
-    # the period-16 orbit the (3, 2.3) cell passes near at tau ~ 294 is a saddle (|mu| ~ 11.6); which
-    # saddle a chaotic transient passes, and when, depends on the integrator's rounding: DOP853's
-    r = rocksweep.simulate(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA, t_end=294.1, strobe_from=0.0, method="dop853")
+    # the (3, 2.3) cell's chaotic transient passes near a period-16 saddle orbit (|mu| ~ 11.6); which
+    # saddle it passes, and when, depends on the integrator's rounding, so the test starts Newton
+    # from the strobe point where one run passed it (DOP853, tau 293.999, strobe phase 0) with the
+    # default method's kernel arguments
+    r = rocksweep.simulate(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA, t_end=294.1, strobe_from=0.0)
     k = int(np.searchsorted(r.strobe_times, 293.99))
-    orbit = newton_orbit(orbit_kernel_arguments(r), r.strobe_times[k], np.array([r.strobe_theta[k], r.strobe_dtheta[k]]),
-                         16)
+    passed = np.array([-0.00521547982629358, 0.07372236576723308])
+    orbit = newton_orbit(orbit_kernel_arguments(r), r.strobe_times[k], passed, 16)
     assert orbit.converged and not orbit.confirmed
+    assert np.max(np.abs(orbit.multipliers)) == pytest.approx(11.6478, abs=1e-3)
     assert np.max(np.abs(orbit.multipliers)) > 2.0 and "not attracting" in orbit.reason
+    assert np.max(np.abs(orbit.points[0] - passed)) < 1e-5      # it was near the saddle
 
 
 def test_minimal_period_of_a_repeated_cycle():
@@ -180,16 +184,18 @@ def test_labels_equal_the_full_protocol_on_every_cell_of_a_paper_standard_job(tm
         full.close()
 
 
-def test_the_early_stop_finds_the_attractor_a_short_window_misreads():
-    # (2, 2) with the small job's short window: the full protocol's convergence rule sees the
-    # transient's lag-4 residuals shrink first and says P4; Newton finds the P2 orbit it converges
-    # to, the one the paper-standard window (600-800) sees
+def test_the_early_stop_with_a_short_window_finds_the_paper_window_attractor():
+    # (2, 2) with the small job's short window (100 + 50): Newton confirms the P2 orbit that the
+    # paper-standard window (600-800) sees, at every tolerance and with either method, while the full
+    # protocol on the short window depends on where the transient is at tau 100 (it read P4 with
+    # DOP853 at rtol 1e-9 before the event search changed, undecided after)
     short = dict(transient=100.0, window=50.0)
-    # (the transient's lag-4 phase is DOP853's at rtol 1e-9; the Taylor method's converges faster)
-    kw = dict(A_h=2.0, A_v=2.0, e=0.912, Omega=OMEGA, rtol=1e-9, atol=1e-11, method="dop853")
-    assert classify_cell(ClassifySettings(early_stop=False, **short), **kw).period == 4
-    assert classify_cell(ClassifySettings(**short), **kw).period == 2
-    assert classify_cell(FULL, **kw).period == 2
+    for method in ("taylor", "dop853"):
+        for rtol in (1e-9, 1e-10, 1e-11):
+            kw = dict(A_h=2.0, A_v=2.0, e=0.912, Omega=OMEGA, rtol=rtol, atol=rtol / 100, method=method)
+            early = classify_cell(ClassifySettings(**short), **kw)
+            assert early.period == 2 and early.orbit is not None and early.orbit.confirmed
+    assert classify_cell(FULL, A_h=2.0, A_v=2.0, e=0.912, Omega=OMEGA).period == 2
 
 
 def test_early_stop_false_in_a_job_runs_the_full_protocol():

@@ -95,6 +95,20 @@ def test_coefficient_bounds_hold_on_random_polynomials():
         assert np.abs(second).max() <= polynomial.curvature_bound(poly, 0, x_hi) * (1 + 1e-12)
 
 
+def test_a_falling_step_is_searched_without_a_scan_and_finds_the_same_root():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        root = rng.uniform(0.05, 0.95)
+        slope = -(np.abs(rng.normal(size=5)) + 0.5)      # P' < 0 throughout [0, 1]
+        poly = np.concatenate([[0.0], slope / np.arange(1, 6)])[None, :]
+        poly[0, 0] = -np.polynomial.polynomial.polyval(root, poly[0])
+        assert polynomial.falls_throughout(poly, 0, 1.0, 1.0)
+        assert polynomial.first_crossing(poly, 0, 1.0, 0.0, 1.0, True) == pytest.approx(root, abs=1e-14)
+        assert polynomial.first_crossing(poly, 0, 1.0, 0.0, 0.5 * root, True) == -1.0
+    wiggle = np.array([[1.0, -0.5, 0.0, 0.4]])           # falls, then rises: not monotone
+    assert not polynomial.falls_throughout(wiggle, 0, 1.0, 1.0)
+
+
 def test_slope_root_and_deflation():
     rng = np.random.default_rng(3)
     for _ in range(200):
