@@ -34,6 +34,14 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    not computed (NaN)        chaotic            undecided              quasi_periodic
    ========================  =================  =====================  =============
 
+   A positive exponent with K below K_chaotic is looked at once more: when the strobe points come
+   back within a tenth of their extent after n cycles (``indicators.band_period``), the attractor
+   may be a chaotic one in n bands, visited in turn (the orbit of a period-doubling cascade
+   beyond its end). The 0-1 test on the whole sequence sees the periodic visit and reads regular;
+   on every n-th point (the n-th return map on one band) it sees the chaos: K_bands >= K_chaotic
+   with a positive exponent is ``chaotic`` ("chaotic in n bands"). K_bands needs 100 points per
+   band, so n bands need a window of 100 n cycles.
+
    positive: lambda > max(lyapunov_sigmas * stderr, lyapunov_floor); zero: |lambda| <=
    max(lyapunov_sigmas * stderr, lyapunov_floor) and |lambda| <= lyapunov_zero_max; negative: lambda <
    -max(lyapunov_sigmas * stderr, lyapunov_floor) (a -inf exponent, rest inside the window, is
@@ -41,6 +49,12 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    neutral direction that the 2-D tangent dynamics does not see: there a negative exponent with
    a regular K is a quasi-periodic response. Elsewhere a contracting, non-repeating sequence is
    a long period or an unfinished transient: undecided, with both values kept.
+
+6. An ``undecided`` cell (not a budget) is run again with its window doubled, up to
+   ``max_window``, and classified over the longer window (with periods sought up to
+   ``max_period_extended``, as far as the window holds three of them), until it is decided; the
+   window it was decided over is kept (``Classification.window``). This resolves long transients,
+   slowly converging orbits, periods longer than ``max_period`` and bands that need more points.
 
 The thresholds were calibrated on sequences of known type (tests/test_indicators.py,
 tests/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
@@ -53,13 +67,14 @@ quasi-periodic ones K <= 0.19. Exponents of quasi-periodic cells over the defaul
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from rocksweep.indicators import converging_period, period_within, repeat_distances, zero_one_test
+from rocksweep.indicators import (band_period, converging_period, period_within, repeat_distances, zero_one_bands,
+                                  zero_one_test)
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
 from rocksweep.vocabulary import RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
@@ -107,6 +122,12 @@ class ClassifySettings:
                         periodic with its exact exponent; False runs the paper's full protocol
     candidate_tol       the online test's threshold: |x_k - x_(k-n)| <= 1e-5 and not growing, in
                         max(|Theta|, |Theta'|/Omega); Newton converges from there in 2-5 steps
+    max_window          an undecided cell is run again with its window doubled until it is decided
+                        or the window would exceed this (tau; 3200 = 16 default windows, 8000
+                        strobe points; <= window: never). On the e = 0.912 A_h x A_v atlas it
+                        decides the banded-chaos strip at A_h 4.3 (REPRODUCTION.md)
+    max_period_extended the longest period sought over an extended window (forcing cycles), as far
+                        as the window holds three of them
     """
 
     transient: float = 600.0
@@ -124,10 +145,12 @@ class ClassifySettings:
     rest_periods: float = 2.0
     early_stop: bool = True
     candidate_tol: float = 1e-5
+    max_window: float = 3200.0
+    max_period_extended: int = 256
 
     def __post_init__(self) -> None:
         for name in ("transient", "period_tol", "converging_tol", "lyapunov_sigmas", "lyapunov_floor",
-                     "lyapunov_zero_max", "rest_periods", "candidate_tol"):
+                     "lyapunov_zero_max", "rest_periods", "candidate_tol", "max_window"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"`{name}` must be a finite number >= 0 (got {value!r})")
@@ -135,6 +158,9 @@ class ClassifySettings:
             raise ValueError(f"`window` must be a finite number > 0 (got {self.window!r})")
         if not (isinstance(self.max_period, int) and 1 <= self.max_period <= 32767):
             raise ValueError(f"`max_period` must be an integer in [1, 32767] (got {self.max_period!r})")
+        if not (isinstance(self.max_period_extended, int) and 1 <= self.max_period_extended <= 32767):
+            raise ValueError("`max_period_extended` must be an integer in [1, 32767] (got "
+                             f"{self.max_period_extended!r})")
         if not 0.0 < self.converging_ratio < 1.0:
             raise ValueError(f"`converging_ratio` must lie in (0, 1) (got {self.converging_ratio!r})")
         if not 0.0 <= self.zero_one_regular < self.zero_one_chaotic <= 1.0:
@@ -164,6 +190,9 @@ class Classification:
     lyapunov: float = math.nan
     lyapunov_stderr: float = math.nan
     zero_one_K: float = math.nan
+    bands: int = 0                    # n of a chaotic attractor in n bands (0: not banded or not tested)
+    zero_one_K_bands: float = math.nan  # K of the 0-1 test on every n-th strobe point
+    window: float = math.nan          # the window (tau) the label was decided over
     repeat_distance: float = math.nan
     strobe_theta: np.ndarray = field(default_factory=lambda: np.empty(0))
     strobe_dtheta: np.ndarray = field(default_factory=lambda: np.empty(0))
@@ -251,13 +280,20 @@ def zero_one_class(K: float, settings: ClassifySettings) -> str:
 
 
 def decide_irregular(lyapunov: float, stderr: float, K: float, settings: ClassifySettings,
-                     incommensurate: bool = False) -> tuple[str, str]:
-    """Regime name and reason for a cell that rocks through the window without repeating."""
+                     incommensurate: bool = False, bands: int = 0, K_bands: float = math.nan) -> tuple[str, str]:
+    """Regime name and reason for a cell that rocks through the window without repeating.
+
+    ``bands``, ``K_bands``: the band lag of the strobe sequence and K on every ``bands``-th point
+    (module doc, 5.), used only to confirm chaos where the exponent is positive."""
     by_exponent = exponent_class(lyapunov, stderr, settings)
     by_K = zero_one_class(K, settings)
     values = f"exponent {lyapunov:.4g} +- {stderr:.2g} per tau ({by_exponent}), K = {K:.3f} ({by_K})"
     if by_K == "chaotic" and by_exponent in ("positive", "missing"):
         return "chaotic", values
+    if bands > 1 and by_exponent == "positive":
+        values += f", K on every {bands}th point = {K_bands:.3f}"
+        if zero_one_class(K_bands, settings) == "chaotic":
+            return "chaotic", f"chaotic in {bands} bands: " + values
     if by_K == "regular" and by_exponent in ("zero", "missing"):
         return "quasi_periodic", values
     if by_K == "regular" and by_exponent == "negative" and incommensurate:
@@ -297,7 +333,8 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     theta = response.strobe_theta[in_window]
     dtheta = response.strobe_dtheta[in_window]
     base = dict(_summary(response), strobe_theta=theta, strobe_dtheta=dtheta,
-                lyapunov=response.lyapunov, lyapunov_stderr=response.lyapunov_stderr, settings=settings)
+                lyapunov=response.lyapunov, lyapunov_stderr=response.lyapunov_stderr, settings=settings,
+                window=min(response.t_end, settings.t_end) - settings.transient)
 
     def result(regime: str, reason: str, **values: Any) -> Classification:
         return Classification(regime=regime, code=REGIMES[regime], reason=reason, **{**base, **values})
@@ -343,8 +380,18 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
 
     finite = np.isfinite(theta)
     K = zero_one_test(theta ** 2) if finite.all() and theta.size >= MIN_STROBES_ZERO_ONE else math.nan
-    regime, reason = decide_irregular(response.lyapunov, response.lyapunov_stderr, K, settings, incommensurate)
-    return result(regime, reason, zero_one_K=K, repeat_distance=repeat_distance)
+    bands, K_bands = 0, math.nan
+    if not K >= settings.zero_one_chaotic and exponent_class(response.lyapunov, response.lyapunov_stderr,
+                                                             settings) == "positive":
+        bands, _ = band_period(points, settings.max_period, distances=distances)
+        if bands > 1:
+            K_bands = zero_one_bands(theta ** 2, bands, MIN_STROBES_ZERO_ONE)
+    regime, reason = decide_irregular(response.lyapunov, response.lyapunov_stderr, K, settings, incommensurate,
+                                      bands, K_bands)
+    if bands > 1 and math.isnan(K_bands):
+        reason += f"; {bands} bands, too few points for the 0-1 test on every {bands}th"
+    return result(regime, reason, zero_one_K=K, bands=bands, zero_one_K_bands=K_bands,
+                  repeat_distance=repeat_distance)
 
 
 _CELL_KEYS = ("t_end", "strobe_from", "lyapunov", "lyapunov_from", "periodic_candidates", "candidate_tol",
@@ -364,10 +411,30 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
     from rocksweep.cell import simulate
 
     if settings.early_stop:
-        return _classify_early(settings, simulate_kwargs)
-    response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
-                        lyapunov_from=settings.transient, **simulate_kwargs)
-    return classify(response, settings)
+        label = _classify_early(settings, simulate_kwargs)
+    else:
+        response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                            lyapunov_from=settings.transient, **simulate_kwargs)
+        label = classify(response, settings)
+    return _extend_window(label, settings, simulate_kwargs)
+
+
+def _extend_window(label: Classification, settings: ClassifySettings,
+                   simulate_kwargs: dict[str, Any]) -> Classification:
+    """An undecided cell run again over doubled windows up to ``max_window`` (module doc, 6.)."""
+    from rocksweep.cell import simulate
+
+    window = settings.window
+    strobes_per_tau = simulate_kwargs.get("Omega", 15.708) / (2.0 * math.pi)
+    while (label.regime == "undecided" and label.status_code not in BUDGET_STATUSES
+           and 2.0 * window <= settings.max_window):
+        window *= 2.0
+        longest = max(settings.max_period, min(settings.max_period_extended, int(window * strobes_per_tau) // 3))
+        longer = replace(settings, window=window, max_period=longest, early_stop=False)
+        response = simulate(t_end=longer.t_end, strobe_from=longer.transient, lyapunov=longer.lyapunov,
+                            lyapunov_from=longer.transient, **simulate_kwargs)
+        label = replace(classify(response, longer), settings=settings)
+    return label
 
 
 # Candidates a cell may reject (a saddle passed near in a transient, a grazing orbit) before it runs
@@ -488,7 +555,9 @@ def reclassify(record: Mapping[str, Any], settings: ClassifySettings = ClassifyS
     K = float(record["zero_one_K"])
     if math.isnan(lyapunov) and math.isnan(K):
         return code
-    regime, _ = decide_irregular(lyapunov, stderr, K, settings, incommensurate)
+    bands = int(record.get("bands", 0))
+    K_bands = float(record.get("zero_one_K_bands", math.nan))
+    regime, _ = decide_irregular(lyapunov, stderr, K, settings, incommensurate, bands, K_bands)
     return REGIMES[regime]
 
 

@@ -8,6 +8,10 @@ combines them). Each one is calibrated on sequences of known type in ``tests/tes
 - ``zero_one_test``: the 0-1 test for chaos (Gottwald & Melbourne, Proc. R. Soc. A 460 (2004)
   603; the correlation method of SIAM J. Appl. Dyn. Syst. 8 (2009) 129): K near 1 for chaotic
   sequences, near 0 for quasi-periodic ones. On periodic data it carries no information.
+- ``band_period`` / ``zero_one_bands``: a chaotic attractor in n bands that the orbit visits in
+  turn (born from a period-doubling cascade) nearly repeats after n samples; the 0-1 test on the
+  whole sequence then sees the periodic visit and says regular, and the test on every n-th sample
+  (the n-th return map on one band) sees the chaos.
 - ``birkhoff_digits``: convergence digits of weighted Birkhoff averages (Das, Saiki, Sander &
   Yorke, Nonlinearity 30 (2017) 4111): many digits for regular (periodic or quasi-periodic)
   sequences, about one or two for chaotic ones.
@@ -166,6 +170,56 @@ def zero_one_test(sequence: np.ndarray, n_c: int = ZERO_ONE_N_C, seed: int = ZER
     usable = spread > 1e-12 * np.maximum(scale, np.finfo(float).tiny)
     k_c[usable] = (disp_dev[usable] @ lag_dev) / (spread[usable] * math.sqrt(np.sum(lag_dev ** 2)))
     return float(np.median(k_c))
+
+
+# A sequence is banded at lag n when it comes back within this fraction of its extent after n samples.
+BAND_FRACTION = 0.1
+
+
+def band_period(sequence: np.ndarray, max_period: int, fraction: float = BAND_FRACTION,
+                distances: np.ndarray | None = None) -> tuple[int, float]:
+    """The smallest n <= max_period at which the sequence comes back within ``fraction`` of its
+    extent (max norm; the extent is the largest max - min over the coordinates), 0 if none, and
+    D(n) / extent at that n (NaN if none).
+
+    Of the multiples of that first lag, the smallest whose return is within twice the closest
+    return over the multiples is taken (2n bands in n close pairs pass the fraction at n already).
+    The n bands of a banded chaotic attractor, or the n points of a periodic orbit, or the n islands
+    around a period-n resonance: the lag tells where the sequence nearly repeats, not why.
+    ``distances``: its ``repeat_distances`` if already at hand.
+    """
+    points = _as_points(sequence)
+    if not np.all(np.isfinite(points)) or points.shape[0] < 3:
+        return 0, math.nan
+    extent = float(np.max(points.max(axis=0) - points.min(axis=0)))
+    if not extent > 0.0:
+        return 0, math.nan
+    if distances is None:
+        distances = repeat_distances(points, max_period)
+    distances = np.asarray(distances[:int(max_period)], dtype=np.float64)
+    hits = np.flatnonzero(distances <= fraction * extent)
+    if hits.size == 0:
+        return 0, math.nan
+    # 2n bands in n close pairs come back within the fraction at n already: of the multiples of the
+    # first lag, the smallest that comes back within twice the closest return is the band count
+    first = int(hits[0]) + 1
+    multiples = np.arange(first, distances.size + 1, first)
+    closest = float(np.min(distances[multiples - 1]))
+    n = int(multiples[np.flatnonzero(distances[multiples - 1] <= 2.0 * closest)[0]])
+    return n, float(distances[n - 1]) / extent
+
+
+def zero_one_bands(sequence: np.ndarray, n: int, min_samples: int = 100) -> float:
+    """K of the 0-1 test on every n-th sample, the median over the n phases (each phase is one band
+    of an n-band attractor, visited by the n-th return map). NaN if a phase has fewer than
+    ``min_samples`` samples (the window is too short) or a sample is not finite."""
+    phi = np.asarray(sequence, dtype=np.float64).ravel()
+    if int(n) < 1:
+        raise ValueError(f"`n` must be >= 1 (got {n!r})")
+    n = int(n)
+    if phi.size // n < min_samples or not np.all(np.isfinite(phi)):
+        return math.nan
+    return float(np.median([zero_one_test(phi[j::n]) for j in range(n)]))
 
 
 def _bump_weights(size: int) -> np.ndarray:
