@@ -35,7 +35,7 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    ========================  =================  =====================  =============
 
    A positive exponent with K below K_chaotic is looked at once more: when the strobe points come
-   back within a tenth of their extent after n cycles (``indicators.band_period``), the attractor
+   back within half their extent after n cycles (``indicators.band_period``), the attractor
    may be a chaotic one in n bands, visited in turn (the orbit of a period-doubling cascade
    beyond its end). The 0-1 test on the whole sequence sees the periodic visit and reads regular;
    on every n-th point (the n-th return map on one band) it sees the chaos: K_bands >= K_chaotic

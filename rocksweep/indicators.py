@@ -172,8 +172,10 @@ def zero_one_test(sequence: np.ndarray, n_c: int = ZERO_ONE_N_C, seed: int = ZER
     return float(np.median(k_c))
 
 
-# A sequence is banded at lag n when it comes back within this fraction of its extent after n samples.
-BAND_FRACTION = 0.1
+# A sequence is banded at lag n when it comes back within this fraction of its extent after n samples
+# (a chaotic sequence without bands returns anywhere: D(n) is its whole extent; the four bands of the
+# logistic map at r = 3.58 return within 0.22 of it, those of the rocking strip within 0.02).
+BAND_FRACTION = 0.5
 
 
 def band_period(sequence: np.ndarray, max_period: int, fraction: float = BAND_FRACTION,

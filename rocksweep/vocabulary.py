@@ -84,7 +84,7 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "lyapunov": ("float64", "1", "largest Lyapunov exponent per unit normalised time tau"),
     "lyapunov_stderr": ("float64", "1", "standard error of the largest Lyapunov exponent"),
     "zero_one_K": ("float64", "1", "K of the 0-1 test for chaos on strobe Theta^2 (NaN: not computed)"),
-    "bands": ("int16", "1", "n of the strobe sequence's band lag: it comes back within a tenth of its extent "
+    "bands": ("int16", "1", "n of the strobe sequence's band lag: it comes back within half its extent "
                             "after n cycles (0: not tested or none); tested where the exponent is positive"),
     "zero_one_K_bands": ("float64", "1", "K of the 0-1 test on every n-th strobe Theta^2, n = bands, median over "
                                          "the n phases (NaN: not computed)"),

@@ -75,6 +75,9 @@ def measure(cell: dict[str, float], t_from: float, t_to: float, tolerances=TOLER
                 covered_batch=sum(run["z_batch"] <= SIGMAS for run in rocked),
                 covered_run=sum(run["z_run"] <= SIGMAS for run in rocked),
                 covered_estimate=sum(run["z_estimate"] <= SIGMAS for run in rocked),
+                kernel_rocked=sum(run.get("kernel_state") == "rocking" for run in runs),
+                kernel_covered=sum(run.get("kernel_state") == "rocking" and estimate.covers(run["kernel_lyapunov"], SIGMAS)
+                                   for run in runs),
                 pairs=len(pairs), pairs_covered_batch=pair_covered("batch_stderr"),
                 pairs_covered_run=pair_covered("stderr"))
 
@@ -96,15 +99,15 @@ def table(results: dict[str, dict[str, Any]]) -> str:
                          f"{run['z_batch']:.1f} | {run['z_run']:.1f} | {run['z_estimate']:.1f} | {kernel} |")
     lines += ["", "| cell | window | the cell's estimate (3 replicas) | replicas | runs that rocked | consensus of the "
               "runs | runs covered: own 10-batch 2 sigma | own long-range 2 sigma | the estimate's 2 sigma | "
-              "pairs covered: 10-batch | long-range |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "pairs covered: 10-batch | long-range | kernel one-call values covered by the estimate's 2 sigma |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, r in results.items():
         e = r["estimate"]
         lines.append(f"| {name} | {r['t_from']:g}-{r['t_to']:g} | {e['lyapunov']:+.3f} ± {e['stderr']:.3f} | "
                      f"{', '.join(f'{v:+.3f}' for v in e['values'])} | {r['n_rocked']} of {len(r['runs'])} | "
                      f"{r['consensus']:+.3f} | {r['covered_batch']} of {r['n_rocked']} | {r['covered_run']} of "
                      f"{r['n_rocked']} | {r['covered_estimate']} of {r['n_rocked']} | {r['pairs_covered_batch']} of "
-                     f"{r['pairs']} | {r['pairs_covered_run']} of {r['pairs']} |")
+                     f"{r['pairs']} | {r['pairs_covered_run']} of {r['pairs']} | {r['kernel_covered']} of {r['kernel_rocked']} |")
     return "\n".join(lines)
 
 

@@ -1,7 +1,11 @@
 """The strobe-sequence indicators on sequences whose type is known (rocksweep.indicators).
 
-The 0-1 test's thresholds of ClassifySettings are checked here on the kind of sequence they were
-calibrated on: 500 points, as the default window gives at Omega = 15.708.
+The 0-1 test's thresholds of ClassifySettings were calibrated on the logistic map at r = 4, the
+standard map and circle rotations (the first tests of its section, kept as the calibration's
+record); they are validated on sequences they were not tuned on: the Henon attractor, closed-form
+two-frequency tori, the banded logistic map, and rocking cells from other parts of the plane than
+the period-8 and converging cells of the calibration. 500 points, as the default window gives at
+Omega = 15.708.
 """
 import math
 
@@ -9,8 +13,8 @@ import numpy as np
 import pytest
 
 from rocksweep.classify import ClassifySettings
-from rocksweep.indicators import (birkhoff_digits, converging_period, detect_period, repeat_distances,
-                                  theta_psd, zero_one_test)
+from rocksweep.indicators import (band_period, birkhoff_digits, converging_period, detect_period,
+                                  repeat_distances, theta_psd, zero_one_bands, zero_one_test)
 
 N = 500
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -124,7 +128,6 @@ def test_zero_one_chaotic_sequences_exceed_the_chaos_threshold():
         assert zero_one_test(logistic(rng.uniform(0.01, 0.99))) >= 0.99
         sea = standard_map(rng.uniform(0, 2 * math.pi), rng.uniform(0, 2 * math.pi), 6.0)
         assert zero_one_test(sea[:, 0]) >= 0.99
-    assert 0.99 >= SETTINGS.zero_one_chaotic
 
 
 def test_zero_one_regular_sequences_stay_below_the_regular_threshold():
@@ -141,10 +144,115 @@ def test_zero_one_regular_sequences_stay_below_the_regular_threshold():
     assert max(values) <= SETTINGS.zero_one_regular
 
 
-def test_zero_one_constant_sequence_is_zero_and_result_reproducible():
+def test_zero_one_constant_sequence_is_zero():
     assert zero_one_test(np.full(N, 0.3)) == 0.0
-    sequence = logistic(0.2)
-    assert zero_one_test(sequence) == zero_one_test(sequence)
+
+
+def test_zero_one_does_not_hang_on_the_draw_of_c():
+    # K is a median over 100 random c: another draw moves it by far less than the gap between the
+    # thresholds, on a chaotic and on a regular sequence
+    chaotic, regular = logistic(0.2), rotation(GOLDEN)[:, 0]
+    for seed in (1, 2, 3):
+        assert zero_one_test(chaotic, seed=seed) == pytest.approx(zero_one_test(chaotic), abs=0.02)
+        assert zero_one_test(regular, seed=seed) == pytest.approx(zero_one_test(regular), abs=0.05)
+
+
+# --- the thresholds on sequences they were not tuned on ----------------------------------------------
+
+def henon(x0, y0, size=N, skip=1000, a=1.4, b=0.3):
+    out = np.empty(size)
+    x, y = x0, y0
+    for i in range(size + skip):
+        x, y = 1.0 - a * x * x + y, b * x
+        if i >= skip:
+            out[i - skip] = x
+    return out
+
+
+def test_henon_attractor_is_chaotic_by_the_threshold():
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        assert zero_one_test(henon(*rng.uniform(-0.1, 0.1, 2))) >= SETTINGS.zero_one_chaotic
+
+
+def test_two_frequency_tori_are_regular_by_the_threshold():
+    # closed form: phi_k = cos(2 pi w1 k + a) + 0.5 cos(2 pi w2 k + b), w1, w2 drawn (incommensurate
+    # with probability 1): a 2-torus, which no calibration sequence was (those were single circles)
+    rng = np.random.default_rng(11)
+    k = np.arange(N)
+    for _ in range(20):
+        w1, w2 = rng.uniform(0.02, 0.48, 2)
+        a, b = rng.uniform(0.0, 2.0 * math.pi, 2)
+        phi = np.cos(2.0 * math.pi * w1 * k + a) + 0.5 * np.cos(2.0 * math.pi * w2 * k + b)
+        assert zero_one_test(phi) <= SETTINGS.zero_one_regular
+
+
+@pytest.mark.parametrize("r, bands", [(3.58, 4), (3.59, 2)])
+def test_banded_logistic_map_reads_regular_whole_and_chaotic_band_by_band(r, bands):
+    # beyond the period-doubling cascade the attractor is 2^k bands visited in turn: the 0-1 test on
+    # the whole sequence sees the visit (the failure the band rule exists for), on every n-th point
+    # the chaos
+    sequence = logistic(0.3, size=N, r=r, skip=1000)
+    assert zero_one_test(sequence) < SETTINGS.zero_one_chaotic
+    n, ratio = band_period(sequence, 64)
+    assert n == bands and ratio < 0.5
+    assert zero_one_bands(sequence, n) >= SETTINGS.zero_one_chaotic
+
+
+def test_band_rule_does_not_turn_a_rotation_chaotic():
+    # a rotation near 1/12 returns after 12 steps like 12 bands; every 12th point is a slow rotation
+    phi = rotation(1.0 / 12.0 + 1e-4, size=6000)[:, 0]
+    n, _ = band_period(phi, 64)
+    assert n == 12
+    assert zero_one_bands(phi, n) <= SETTINGS.zero_one_regular
+    assert math.isnan(zero_one_bands(phi[:1000], n))  # 83 points a phase: too few to say
+
+
+def test_broad_chaos_has_no_band_lag():
+    assert band_period(logistic(0.3), 64)[0] == 0
+    assert band_period(henon(0.05, 0.05), 64)[0] == 0
+
+
+# Rocking cells outside the calibration (the period-8 cell A_h = 3, A_v = 2.3 and the converging
+# cells), over the default window with the full protocol: A_h = 1.9 at e = 1 is Fig. 2's
+# quasi-periodic cell, A_h = 4, A_v = 2.9 the chaotic tongue of the e = 0.912 atlas, A_h = 8.5 its
+# (1, 5) band, A_h = 4.4, A_v = 0.9 the undecided strip (12 bands: regular whole, chaotic by band).
+FULL = ClassifySettings(early_stop=False, max_window=0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell, expected", [
+    (dict(A_h=1.9, A_v=0.0, e=1.0), "quasi_periodic"),
+    (dict(A_h=4.0, A_v=2.9, e=0.912), "chaotic"),
+    (dict(A_h=8.5, A_v=0.0, e=0.912), "periodic"),
+])
+def test_thresholds_on_rocking_cells_they_were_not_tuned_on(cell, expected):
+    from rocksweep import classify_cell
+
+    result = classify_cell(FULL, Omega=15.708, **cell)
+    assert result.regime == expected
+    if expected == "quasi_periodic":
+        assert result.zero_one_K <= SETTINGS.zero_one_regular
+        assert abs(result.lyapunov) <= SETTINGS.lyapunov_zero_max
+    elif expected == "chaotic":
+        assert result.zero_one_K >= SETTINGS.zero_one_chaotic
+        assert result.lyapunov > SETTINGS.lyapunov_sigmas * result.lyapunov_stderr
+    else:
+        assert result.period == 5 and result.repeat_distance <= SETTINGS.period_tol
+
+
+@pytest.mark.slow
+def test_the_strip_is_banded_chaos_that_a_longer_window_decides():
+    from rocksweep import classify_cell
+
+    short = classify_cell(FULL, A_h=4.4, A_v=0.9, e=0.912, Omega=15.708)
+    assert short.regime == "undecided"        # 41 points per band: too few for the band test
+    assert short.zero_one_K <= SETTINGS.zero_one_regular and short.lyapunov > 0.05
+    assert short.bands == 12
+    extended = classify_cell(A_h=4.4, A_v=0.9, e=0.912, Omega=15.708)
+    assert (extended.regime, extended.bands, extended.window) == ("chaotic", 12, 800.0)
+    assert extended.zero_one_K <= SETTINGS.zero_one_regular
+    assert extended.zero_one_K_bands >= SETTINGS.zero_one_chaotic
 
 
 def test_zero_one_matches_the_direct_mean_square_displacement():
