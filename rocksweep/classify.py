@@ -51,10 +51,11 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    a long period or an unfinished transient: undecided, with both values kept.
 
 6. An ``undecided`` cell (not a budget) is run again with its window doubled, up to
-   ``max_window``, and classified over the longer window (with periods sought up to
+   ``max_window``, each new window starting where the last one ended (transient + window, so that
+   window w starts at transient + w - window), and classified over it (with periods sought up to
    ``max_period_extended``, as far as the window holds three of them), until it is decided; the
-   window it was decided over is kept (``Classification.window``). This resolves long transients,
-   slowly converging orbits, periods longer than ``max_period`` and bands that need more points.
+   length of the window it was decided over is kept (``Classification.window``). This resolves
+   long transients, periods longer than ``max_period`` and bands that need more points.
 
 The thresholds were calibrated on sequences of known type (tests/test_indicators.py,
 tests/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
@@ -421,16 +422,19 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
 
 def _extend_window(label: Classification, settings: ClassifySettings,
                    simulate_kwargs: dict[str, Any]) -> Classification:
-    """An undecided cell run again over doubled windows up to ``max_window`` (module doc, 6.)."""
+    """An undecided cell run again over doubled, later windows up to ``max_window`` (module doc, 6.).
+    At the defaults at most four more runs, to tau 1200, 2000, 3600 and 6800 (13 600 tau in all, 17
+    times the cell's own 800)."""
     from rocksweep.cell import simulate
 
-    window = settings.window
+    transient, window = settings.transient, settings.window
     strobes_per_tau = simulate_kwargs.get("Omega", 15.708) / (2.0 * math.pi)
     while (label.regime == "undecided" and label.status_code not in BUDGET_STATUSES
            and 2.0 * window <= settings.max_window):
-        window *= 2.0
+        # the next window starts where the last one ended: a transient that outlasted it is left behind
+        transient, window = transient + window, 2.0 * window
         longest = max(settings.max_period, min(settings.max_period_extended, int(window * strobes_per_tau) // 3))
-        longer = replace(settings, window=window, max_period=longest, early_stop=False)
+        longer = replace(settings, transient=transient, window=window, max_period=longest, early_stop=False)
         response = simulate(t_end=longer.t_end, strobe_from=longer.transient, lyapunov=longer.lyapunov,
                             lyapunov_from=longer.transient, **simulate_kwargs)
         label = replace(classify(response, longer), settings=settings)

@@ -29,12 +29,22 @@ What this module does instead (Python over the kernel; the kernel is not changed
    levels and clipped to [0, 1/2]: 0 is the plateau (the extrapolation changes nothing), 1/2
    means that one block is as uncertain as the window (the error is then the standard deviation of
    the ``MIN_BLOCKS`` block rates, the largest a stationary series can have).
+4. ``honest_exponent``: a single run cannot see a sticky stretch longer than its window (a run
+   stuck near an island for most of it has uniformly low piece rates and a small blocking error).
+   ``REPLICAS`` trajectories from initial conditions kicked by ``REPLICA_KICK`` sample independent
+   stretches; the per-trajectory uncertainty is the larger of their spread and the rms of their
+   long-range errors, and the stated error is that of the exponent another trajectory would give
+   about the stated mean, sigma_run sqrt(1 + 1/R).
 
-On A_h = 3 and 2, e = 1 the blocking curve rises by a factor 4 from 3 tau to 3300 tau blocks with
-no plateau (slope 0.36-0.45), and the error grows by about 3 over the kernel's; on damped chaotic
-cells the slope is near 0 and the error stays the batch error. ``scripts/exponent_coverage.py``
-measures whether the stated 2 sigma covers the values of other tolerances and initial conditions
-(REPRODUCTION.md, "Honest exponent errors").
+On series of known answer (tests/test_lyapunov_error.py): white noise levels off at the textbook
+error; an AR(1) series at 0.8-2 times its error (the top levels' slope is noisy, and carried to
+the whole window it errs on the high side); a series sticking to two rates for Pareto(1.2) times
+is covered at 2 sigma in >= 90 % of realisations where the 10-batch error covers <= 85 %. On the
+Fig. 3 and Fig. 4 cells (A_h = 2 and 3, e = 1) over tau 2500-60000 the blocking curve has no
+plateau (slope 0.18-0.45 over its top levels, blocks of 410-3280 tau), the long-range error is 1.6-3.5 times the 10-batch one, and the three-replica estimate's 2 sigma
+covers all nine exponents of three tolerances and three initial conditions, where the runs' own
+10-batch errors cover 7 and 5 of 9 (``scripts/exponent_coverage.py``). On damped cells the slope
+is near 0 and the error is the batch error.
 """
 from __future__ import annotations
 

@@ -88,8 +88,9 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
                             "after n cycles (0: not tested or none); tested where the exponent is positive"),
     "zero_one_K_bands": ("float64", "1", "K of the 0-1 test on every n-th strobe Theta^2, n = bands, median over "
                                          "the n phases (NaN: not computed)"),
-    "window": ("float64", "1", "normalised time tau of the window the label was decided over (longer than the "
-                               "job's window for a cell extended while undecided; NaN: stopped early, see t_stopped)"),
+    "window": ("float64", "1", "length in normalised time tau of the window the label was decided over; a cell "
+                               "extended while undecided: longer than the job's window w0 and starting at "
+                               "transient + window - w0 (NaN: stopped early, see t_stopped)"),
     "repeat_distance": ("float64", "1",
                         "strobe repeat residual at the period, or its minimum over periods if not periodic"),
     "max_abs_theta": ("float64", "1", "largest |Theta| = |theta|/psi reached"),
