@@ -15,7 +15,8 @@ The decision, in order (``Classification.reason`` says which branch was taken):
 4. ``periodic``: the strobe points (Theta, Theta'/Omega) repeat after n forcing cycles, n the
    smallest in 1..``max_period``: every point of the window within ``period_tol`` (max norm) of
    the point n cycles later; or, with e < 1 only, the residuals are all below ``converging_tol``
-   and shrink over the window (a slowly contracting orbit, ``converging_ratio``). With e = 1 the
+   and shrink over the window (a slowly contracting orbit, ``converging_ratio``; n <= 64, and not
+   where the exponent is positive: a contracting orbit's is negative). With e = 1 the
    strobe map preserves area and has no attracting orbit: only the strict tolerance applies, so
    that the island chain of a quasi-periodic orbit, whose points come back near but never onto
    themselves, is not called periodic.
@@ -83,6 +84,9 @@ from rocksweep.vocabulary import RECORD_FIELDS  # the atlas's per-cell scalars, 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
     from rocksweep.cell import Response
 
+# The slow-convergence rule looks at lags up to this (the default max_period, on which it was
+# calibrated); longer periods of an extended window must repeat within period_tol.
+CONVERGING_MAX_PERIOD = 64
 # The 0-1 test needs this many strobe points (Gottwald & Melbourne recommend thousands; 100 is
 # the least at which its correlation over N/10 lags means anything).
 MIN_STROBES_ZERO_ONE = 100
@@ -364,9 +368,13 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     distances = repeat_distances(points, settings.max_period)
     period, repeat_distance = period_within(distances, settings.period_tol)
     how = f"strobes repeat within period_tol = {settings.period_tol:g}"
-    if parameters["e"] < 1.0 and not incommensurate:
-        slow, slow_residual = converging_period(points, period - 1 if period else settings.max_period,
-                                                settings.converging_tol, settings.converging_ratio, distances)
+    # a contracting orbit has a negative exponent; and the rule's "shrinking" means little at lags
+    # beyond the ones it was calibrated on (a band attractor 1e-3 wide passed at lag 240)
+    if parameters["e"] < 1.0 and not incommensurate and \
+            exponent_class(response.lyapunov, response.lyapunov_stderr, settings) != "positive":
+        longest = min(period - 1 if period else settings.max_period, CONVERGING_MAX_PERIOD)
+        slow, slow_residual = converging_period(points, longest, settings.converging_tol, settings.converging_ratio,
+                                                distances)
         if slow:
             period, repeat_distance = slow, slow_residual
             how = f"strobe residuals <= converging_tol = {settings.converging_tol:g} and shrinking"

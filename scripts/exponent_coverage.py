@@ -2,6 +2,7 @@
 """Does the stated error of the largest exponent cover the spread between trajectories?
 
     python scripts/exponent_coverage.py [--quick] [--out benchmarks/results/exponent_coverage.json]
+    python scripts/exponent_coverage.py --damped    # the same errors on damped cells, against the kernel
 
 On the paper's Fig. 3 (A_h = 2) and Fig. 4 (A_h = 3) cells (A_v = 0, e = 1, Omega = 15.708) the
 exponent is measured over tau 2500-60000 (``--quick``: 2500-10000) on nine trajectories: three
@@ -111,12 +112,33 @@ def table(results: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+DAMPED = {"Fig. 16 (periodic)": dict(A_h=4.0, A_v=0.3, e=0.912), "Fig. 19 (chaotic)": dict(A_h=4.0, A_v=2.8, e=0.912),
+          "strip (12 bands)": dict(A_h=4.4, A_v=0.9, e=0.912)}
+DAMPED_WINDOW = (600.0, 10600.0)
+
+
+def damped() -> str:
+    """One run per damped cell: pieces with both errors and the blocking slope, against the kernel."""
+    lines = [f"| cell | pieces, {DAMPED_WINDOW[0]:g}-{DAMPED_WINDOW[1]:g} | long-range error | 10-batch error | "
+             "blocking slope | kernel, one call |", "| --- | --- | --- | --- | --- | --- |"]
+    for name, cell in DAMPED.items():
+        one = trajectory_exponent(*DAMPED_WINDOW, **cell)
+        single = simulate(t_end=DAMPED_WINDOW[1], lyapunov=True, lyapunov_from=DAMPED_WINDOW[0], **cell)
+        lines.append(f"| {name} | {one.lyapunov:+.4f} | {one.stderr:.4f} | {one.batch_stderr:.4f} | {one.slope:.2f} | "
+                     f"{single.lyapunov:+.4f} ± {single.lyapunov_stderr:.4f} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help=f"window {QUICK_WINDOW[0]:g}-{QUICK_WINDOW[1]:g}")
+    parser.add_argument("--damped", action="store_true", help="only the damped cells (one run each, printed)")
     parser.add_argument("--out", type=Path, default=None, help="JSON output (default: "
                         "benchmarks/results/exponent_coverage[_quick].json)")
     args = parser.parse_args(argv)
+    if args.damped:
+        print(damped())
+        return 0
     t_from, t_to = QUICK_WINDOW if args.quick else WINDOW
     out = args.out or ROOT / "benchmarks" / "results" / f"exponent_coverage{'_quick' if args.quick else ''}.json"
     started = time.time()
