@@ -418,7 +418,8 @@ def test_failed_classification_record():
 
 @pytest.mark.parametrize("field, value", [("window", 0.0), ("transient", -1.0), ("max_period", 0),
                                           ("converging_ratio", 1.0), ("zero_one_regular", 0.7),
-                                          ("period_tol", math.nan)])
+                                          ("period_tol", math.nan), ("max_window", -1.0),
+                                          ("max_period_extended", 0)])
 def test_settings_reject_bad_values_by_name(field, value):
     with pytest.raises(ValueError, match=field):
         ClassifySettings(**{field: value})
@@ -430,6 +431,43 @@ def test_classify_cell_refuses_the_window_keys_and_classify_a_short_run():
     short = simulate(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA, t_end=100.0)
     with pytest.raises(ValueError, match="transient"):
         classify(short)
+
+
+def test_a_contracting_sequence_with_a_positive_exponent_is_not_a_converging_period():
+    # the slow-convergence rule describes an attracting orbit, whose exponent is negative
+    k = np.arange(500)
+    base = np.random.default_rng(5).normal(scale=0.05, size=(4, 2))
+    points = base[k % 4] + (1e-5 * (-0.99) ** (k // 4))[:, None]
+    contracting = classify(synthetic(points, lyapunov=-0.02, stderr=0.005))
+    positive = classify(synthetic(points, lyapunov=0.3, stderr=0.01))
+    assert (contracting.regime, contracting.period) == ("periodic", 4)
+    assert positive.regime != "periodic"
+
+
+def test_banded_sequence_with_a_positive_exponent_is_chaotic_in_bands():
+    # four bands visited in turn (the logistic map at r = 3.58 beyond its cascade)
+    x, out = 0.3, []
+    for i in range(1500):
+        x = 3.58 * x * (1.0 - x)
+        if i >= 1000:
+            out.append(x)
+    points = 0.05 * np.column_stack([out, np.roll(out, 1)])
+    banded = classify(synthetic(points, lyapunov=0.1, stderr=0.01))
+    assert (banded.regime, banded.bands) == ("chaotic", 4)
+    assert banded.zero_one_K < SETTINGS.zero_one_chaotic <= banded.zero_one_K_bands
+    assert "4 bands" in banded.reason
+    # the same sequence with a zero exponent is not made chaotic by its bands
+    assert classify(synthetic(points, lyapunov=0.001, stderr=0.01)).regime != "chaotic"
+    record = banded.as_record()
+    assert reclassify(record) == REGIMES["chaotic"]
+    assert reclassify({**record, "zero_one_K_bands": 0.1}) == REGIMES["undecided"]
+
+
+def test_window_extension_is_off_at_max_window_and_never_for_a_budget():
+    off = classify_cell(ClassifySettings(max_window=0.0, early_stop=False), A_h=4.4, A_v=0.9, e=0.912, Omega=OMEGA)
+    assert (off.regime, off.window) == ("undecided", 200.0)
+    budget = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA, max_steps=200)
+    assert (budget.regime, budget.window) == ("undecided", 200.0)   # not run again: the budget decides
 
 
 def test_settings_as_attributes_are_flat_numbers():
