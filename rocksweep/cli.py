@@ -170,7 +170,11 @@ def summary(r, transient: float, label=None) -> str:
         f" psi={p['psi']:.5g} theta0={p['theta0']:g} dtheta0={p['dtheta0']:g}  [{p['method']}]",
     ]
     if label is not None:
-        lines.append(f"regime {regime_text(label)}  (window tau {transient:g}-{r.t_end:g}: {label.reason})")
+        start, end = transient, r.t_end
+        if label.window > label.settings.window:   # decided over an extended window (classify, rule 6)
+            start = label.settings.transient + label.window - label.settings.window
+            end = start + label.window
+        lines.append(f"regime {regime_text(label)}  (window tau {start:g}-{end:g}: {label.reason})")
         if math.isfinite(label.lyapunov) or label.lyapunov == -math.inf:
             spread = "(Floquet)" if label.lyapunov_stderr == 0.0 else f"+- {label.lyapunov_stderr:.2g}"
             lines.append(f"exponent of the label {label.lyapunov:.4g} per tau {spread}"
@@ -193,6 +197,11 @@ def summary(r, transient: float, label=None) -> str:
                      f" ({r.lyapunov_per_period:.4g} per forcing period), window {r.lyapunov_from:g}-{r.t_end:g}")
     if label is not None and not math.isnan(label.zero_one_K):
         lines.append(f"0-1 test K = {label.zero_one_K:.3g} on the strobe Theta^2")
+    if label is not None and label.bands > 1 and not math.isnan(label.zero_one_K_bands):
+        lines.append(f"strobes in {label.bands} bands: K = {label.zero_one_K_bands:.3g} on every {label.bands}th point")
+    if label is not None and label.window > label.settings.window:
+        lines.append(f"undecided over the window {label.settings.transient:g}-{label.settings.t_end:g}: the label, its "
+                     "exponent, K and bands are from the longer window above")
     finite = r.strobe_theta[np.isfinite(r.strobe_theta)] if r.strobe_theta.size else r.strobe_theta
     if finite.size:
         lines.append(f"strobe Theta after tau = {transient:g}: {finite.size} points in [{finite.min():.6g}, {finite.max():.6g}]")
