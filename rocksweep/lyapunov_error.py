@@ -218,9 +218,11 @@ def trajectory_exponent(t_from: float, t_to: float, piece: float | None = None,
     if state != "rocking":
         nan = math.nan
         return RunExponent(nan, nan, nan, nan, nan, t_from, t_to, piece, state, t_stopped)
-    stderr, slope, top, sizes, errors = long_range_stderr(growth, piece)
+    # the errors from the full pieces only (a shorter last piece would read as a rate of its own)
+    full = growth[:int((t_to - t_from) / piece + 1e-9)]
+    stderr, slope, top, sizes, errors = long_range_stderr(full, piece)
     return RunExponent(
-        lyapunov=float(growth.sum() / (t_to - t_from)), stderr=stderr, batch_stderr=batch_stderr(growth, piece),
+        lyapunov=float(growth.sum() / (t_to - t_from)), stderr=stderr, batch_stderr=batch_stderr(full, piece),
         blocking_stderr=top, slope=slope, t_from=t_from, t_to=t_to, piece=piece, block_sizes=sizes,
         block_stderrs=errors)
 
