@@ -56,7 +56,9 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    window w starts at transient + w - window), and classified over it (with periods sought up to
    ``max_period_extended``, as far as the window holds three of them), until it is decided; the
    length of the window it was decided over is kept (``Classification.window``). This resolves
-   long transients, periods longer than ``max_period`` and bands that need more points.
+   long transients, periods longer than ``max_period`` and bands that need more points. A longer
+   run that falls, lifts off or exhausts a budget ends the extension: the cell stays undecided (a
+   fall after the job's t_end is not what its atlas asks about).
 
 The thresholds were calibrated on sequences of known type (tests/test_indicators.py,
 tests/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
@@ -445,6 +447,10 @@ def _extend_window(label: Classification, settings: ClassifySettings,
         longer = replace(settings, transient=transient, window=window, max_period=longest, early_stop=False)
         response = simulate(t_end=longer.t_end, strobe_from=longer.transient, lyapunov=longer.lyapunov,
                             lyapunov_from=longer.transient, **simulate_kwargs)
+        if response.state in ("overturned", "invalid") or response.status_code in BUDGET_STATUSES:
+            # a fall or a lift-off after the job's t_end is not this cell's (its atlas asks what it
+            # does by t_end): it stays undecided, and says so
+            return replace(label, reason=f"{label.reason}; a run to tau {longer.t_end:g} ended: {response.status}")
         label = replace(classify(response, longer), settings=settings)
     return label
 

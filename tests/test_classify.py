@@ -470,6 +470,19 @@ def test_window_extension_is_off_at_max_window_and_never_for_a_budget():
     assert (budget.regime, budget.window) == ("undecided", 200.0)   # not run again: the budget decides
 
 
+def test_a_fall_after_the_window_leaves_an_extended_cell_undecided(monkeypatch):
+    import rocksweep.cell
+    from rocksweep.classify import _extend_window
+
+    undecided = classify(synthetic(rotation(0.3819660), lyapunov=0.5, stderr=0.05, e=1.0))
+    assert undecided.regime == "undecided"
+    fell = synthetic(rotation(0.3819660), state="overturned", status="fell")
+    monkeypatch.setattr(rocksweep.cell, "simulate", lambda **kwargs: fell)
+    extended = _extend_window(undecided, SETTINGS, dict(A_h=3.0, Omega=OMEGA))
+    assert extended.regime == "undecided" and extended.window == undecided.window
+    assert "a run to tau 1200 ended: fell" in extended.reason
+
+
 def test_settings_as_attributes_are_flat_numbers():
     attributes = SETTINGS.as_attributes()
     assert attributes["classify_period_tol"] == SETTINGS.period_tol
