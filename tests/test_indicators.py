@@ -214,15 +214,18 @@ def test_broad_chaos_has_no_band_lag():
 
 
 # Rocking cells outside the calibration (the period-8 cell A_h = 3, A_v = 2.3 and the converging
-# cells), over the default window with the full protocol: A_h = 1.9 at e = 1 is Fig. 2's
-# quasi-periodic cell, A_h = 4, A_v = 2.9 the chaotic tongue of the e = 0.912 atlas, A_h = 8.5 its
+# cells), over the default window with the full protocol: undamped rocking from a tilt of 0.3 under
+# a weak horizontal forcing (A_h = 0.2, below uplift) keeps to a torus (the amplitude-dependent
+# free-rocking frequency against the forcing's; the same label at rtol 1e-10 and 1e-12, with either
+# method: Fig. 2's lone quasi-periodic cell at A_h = 1.9 from rest is not, it is in a sticky chaotic
+# sea and its label follows the rounding), A_h = 4, A_v = 2.9 the chaotic tongue of the e = 0.912 atlas, A_h = 8.5 its
 # (1, 5) band, A_h = 4.4, A_v = 0.9 the undecided strip (12 bands: regular whole, chaotic by band).
 FULL = ClassifySettings(early_stop=False, max_window=0.0)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cell, expected", [
-    (dict(A_h=1.9, A_v=0.0, e=1.0), "quasi_periodic"),
+    (dict(A_h=0.2, A_v=0.0, e=1.0, theta0=0.3), "quasi_periodic"),
     (dict(A_h=4.0, A_v=2.9, e=0.912), "chaotic"),
     (dict(A_h=8.5, A_v=0.0, e=0.912), "periodic"),
 ])
