@@ -172,3 +172,30 @@ def test_the_exponent_does_not_change_the_taylor_trajectory():
     plain = rocksweep.simulate(**kw)
     with_tangent = rocksweep.simulate(**kw, lyapunov=True)
     assert np.array_equal(plain.impact_times, with_tangent.impact_times)
+
+
+def test_a_slow_return_from_chattering_is_not_missed():
+    """(A_h, A_v) = (0.5, 2.5): chattering with post-impact speeds ~4e-5 under a weak restoring pull
+    (side * Theta'' = -0.029 at the 116th excursion, at tau 1.06854). The excursion returns at tau
+    1.0730051 with Theta' = -1.372e-5 (an independent scipy solution of that excursion, rtol 1e-13);
+    the Taylor kernel's coefficient bound finds that return at every tolerance (DOP853's end-value
+    screen misses it and flies on to tau 1.184)."""
+    for rtol in (1e-10, 1e-13):
+        r = rocksweep.simulate(A_h=0.5, A_v=2.5, e=0.912, t_end=1.1, rtol=rtol, atol=rtol / 100, method="taylor")
+        t_before, v_before = r.impact_times[115], r.impact_velocities[115]
+        assert t_before == pytest.approx(1.0685440805, abs=1e-8)
+        side = math.copysign(1.0, v_before)
+
+        def pivot(t, y):
+            horizontal = 0.5 * math.sin(OMEGA * t)
+            gravity = 1.0 + 2.5 * PSI * math.sin(OMEGA * t)
+            phi = PSI * (1.0 - side * y[0])
+            return [y[1], -horizontal * math.cos(phi) - side * gravity * math.sin(phi) / PSI]
+
+        def back(t, y):
+            return y[0]
+        back.terminal, back.direction = True, -side
+        ref = solve_ivp(pivot, (t_before, t_before + 0.5), [0.0, 0.912 * v_before], events=back, rtol=1e-13,
+                        atol=1e-16, method="DOP853", max_step=1e-3)
+        assert r.impact_times[116] == pytest.approx(ref.t_events[0][0], abs=1e-9)
+        assert r.impact_velocities[116] == pytest.approx(ref.y_events[0][0][1], rel=1e-5)
