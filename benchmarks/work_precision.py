@@ -88,6 +88,7 @@ STEP_BUDGET_FACTOR = 20
 
 FULL = dict(
     kernel_rtol=[10.0 ** -k for k in range(3, 14)],
+    taylor_extra_rtol=[1e-14, 1e-15],
     paper_steps=[PAPER_STEP * 2.0 ** k for k in range(2, -7, -1)],
     scipy_dop853_rtol=[10.0 ** -k for k in range(4, 14)],
     scipy_rk45_rtol=[10.0 ** -k for k in range(3, 11)],
@@ -298,7 +299,9 @@ def contenders(settings: dict[str, Any]) -> list[tuple[str, str, float, Callable
     """
     out = []
     for method in ADAPTIVE_METHODS:
-        for rtol in settings["kernel_rtol"]:
+        # the Taylor method's order keeps rising below rtol 1e-13 (DOP853's steps underflow there)
+        extra = settings.get("taylor_extra_rtol", []) if method == "taylor" else []
+        for rtol in list(settings["kernel_rtol"]) + extra:
             out.append((f"rocksweep {method}", f"rtol={rtol:.0e}", rtol,
                         lambda c, T, r=rtol, m=method: kernel_outcome(c, T, m, r, r * 1e-2), "kernel"))
     for step in settings["paper_steps"]:

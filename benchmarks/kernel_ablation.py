@@ -1,0 +1,111 @@
+"""What each part of the Taylor kernel's loop costs: the kernel with one part cut out, timed beside
+the kernel as it is, interleaved in one process.
+
+    python benchmarks/kernel_ablation.py [--rounds 12] [--out DIR]
+
+Each variant is ``rocksweep/kernel.py`` with one block of source replaced (the replacements are the
+``VARIANTS`` table below; each must match exactly once, so a kernel edit that moves the block
+makes this script fail rather than time something else). The variants are compiled from a
+temporary folder as modules of their own (numba cache off), then every round times each of them
+once per cell (CPU seconds, ``time.process_time``); the fastest round is kept. A cut variant no
+longer computes what it cut (the normal-force extremes, say): only its time is of interest, and
+its answers are not checked.
+
+Printed and written (``kernel_ablation.json``): per cell and variant, CPU time, ns per step, and
+the share of the kernel's time the cut part accounts for.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from rocksweep import kernel  # noqa: E402
+from rocksweep.cell import parameter_vector  # noqa: E402
+
+PSI = math.atan(0.25)
+OMEGA = 15.708
+SCAN = """            if contact.step_needs_scan(normal_start, friction_start, normal_end, friction_end, span,"""
+PEAK = """                if peak_inside:
+                    x_peak"""
+VARIANTS = {
+    "kernel": [],
+    "no contact scan (screen and scan cut)": [(SCAN, SCAN.replace("if contact", "if False and contact"))],
+    "no peak search (max |Theta| inside a step)": [(PEAK, PEAK.replace("if peak_inside", "if False"))],
+}
+# name -> (A_h, A_v, e, theta0, dtheta0, t_end)
+CELLS = {
+    "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
+    "headline (3, 2.3)": (3.0, 2.3, 0.912, 0.0, 0.1, 800.0),
+    "free rocking, Theta0 = 0.5": (0.0, 0.0, 1.0, 0.5, 0.0, 105.5),
+}
+
+
+def build(folder: Path) -> dict:
+    source = (ROOT / "rocksweep" / "kernel.py").read_text().replace("cache=True", "cache=False")
+    modules = {}
+    sys.path.insert(0, str(folder))
+    for i, (name, cuts) in enumerate(VARIANTS.items()):
+        text = source
+        for old, new in cuts:
+            if text.count(old) != 1:
+                raise SystemExit(f"variant {name!r}: its block is not in kernel.py exactly once: {old[:60]!r}")
+            text = text.replace(old, new)
+        (folder / f"kernel_variant_{i}.py").write_text(text)
+        modules[name] = importlib.import_module(f"kernel_variant_{i}")
+    return modules
+
+
+def run(module, cell) -> np.void:
+    A_h, A_v, e, theta0, dtheta0, t_end = cell
+    par = parameter_vector(A_h, A_v, e, OMEGA, OMEGA, 0.0, 0.0, PSI)
+    result = np.zeros(1, dtype=kernel.RESULT)
+    strobes = np.arange(0.75 * t_end, t_end, 2 * math.pi / OMEGA)
+    module.simulate_cell(par, 0.0, theta0, dtheta0, np.array([math.sqrt(0.5), math.sqrt(0.5)]), t_end, np.empty(0),
+                         strobes, 0.75 * t_end, False, 1e-10, 1e-12, (math.pi / 2) / PSI, False, 20_000_000, 2_000_000,
+                         kernel.METHOD_TAYLOR, kernel.PAPER_STEP, 0, 1e-5, 0.0, np.array([math.inf, 0.0]), result)
+    return result[0]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=12)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        modules = build(Path(tmp))
+        rows = []
+        for cell_name, cell in CELLS.items():
+            for module in modules.values():
+                run(module, cell)  # compile
+            best = {name: math.inf for name in modules}
+            for _ in range(args.rounds):
+                for name, module in modules.items():
+                    start = time.process_time()
+                    run(module, cell)
+                    best[name] = min(best[name], time.process_time() - start)
+            steps = int(run(modules["kernel"], cell)["n_steps"])
+            print(f"{cell_name}: {steps} steps", flush=True)
+            for name, seconds in best.items():
+                share = 1.0 - seconds / best["kernel"]
+                rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps,
+                                 ns_per_step=seconds / steps * 1e9, share_of_kernel=share))
+                print(f"  {name:52} {seconds * 1e3:8.2f} ms  {seconds / steps * 1e9:6.0f} ns/step"
+                      + ("" if name == "kernel" else f"  (the cut part: {share * 100:.0f} % of the kernel's time)"))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "kernel_ablation.json").write_text(json.dumps(dict(rounds=args.rounds, rows=rows), indent=1))
+    print(f"wrote {args.out / 'kernel_ablation.json'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""The issue-10 ratio table from the runs of record: rocksweep against heyoka.py at equal error.
+
+    python benchmarks/ratio_table.py [--results DIR]
+
+Reads ``work_precision.json`` and ``kernel_throughput.json`` (written by the two benchmarks, the
+same run's ratios) and prints, per work-precision case, heyoka's CPU time divided by rocksweep's
+at the error levels 1e-8, 1e-10, 1e-12 and 1e-13 for every rocksweep adaptive method (> 1:
+rocksweep is faster; "-": that method cannot reach the level), and, per throughput cell, heyoka /
+rocksweep on the paper-standard run with the exponent off and on. Nothing is measured here.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+LEVELS = ("1e-08", "1e-10", "1e-12", "1e-13")
+
+
+def fmt(entry: dict | None) -> str:
+    if not entry or entry.get("speedup") is None:
+        return "-"
+    kind = entry.get("kind", "=")
+    return f"{'' if kind == '=' else kind}{entry['speedup']:.2f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=Path(__file__).resolve().parent / "results")
+    args = parser.parse_args()
+    wp = json.loads((args.results / "work_precision.json").read_text())
+    methods = sorted({m for case in wp["summary"].values() for lv in case["levels"]
+                      for m in (lv.get("vs_heyoka") or {})}, reverse=True)
+    print("work-precision: heyoka's CPU time / rocksweep's at equal error (> 1: rocksweep faster)")
+    print("| case | method | " + " | ".join(LEVELS) + " |")
+    print("|---|---|" + "---|" * len(LEVELS))
+    for name, case in wp["summary"].items():
+        by_level = {lv["level"]: lv for lv in case["levels"]}
+        for method in methods:
+            cells = [fmt((by_level.get(level) or {}).get("vs_heyoka", {}).get(method)) for level in LEVELS]
+            print(f"| {name} | {method} | " + " | ".join(cells) + " |")
+    kt = json.loads((args.results / "kernel_throughput.json").read_text())
+    rows = [r for r in kt["rows"] if r["method"] == "heyoka"]
+    print("\nthroughput (tau = 800, strobes 600-800): heyoka's CPU time / rocksweep's, same run (> 1: rocksweep faster)")
+    print("| cell | exponent | " + " | ".join(m for m in methods) + " |")
+    print("|---|---|" + "---|" * len(methods))
+    for r in rows:
+        ratios = [r.get(f"heyoka_over_{m.split()[-1]}") for m in methods]
+        print(f"| {r['cell']} | {'on' if r['lyapunov'] else 'off'} | "
+              + " | ".join("-" if x is None else f"{x:.2f}" for x in ratios) + " |")
+    head = kt["headline_cell"]
+    for r in kt["rows"]:
+        if r["cell"] == head and r["method"] != "heyoka":
+            print(f"  {head} {r['method']:7} exponent {'on ' if r['lyapunov'] else 'off'}: "
+                  f"{r['cells_per_second']:.1f} cells/s/core (fastest repeat {1.0 / r['best_seconds']:.1f})"
+                  + (f", x{r['overhead_vs_steps']:.2f} vs its steps' raw cost" if r.get("overhead_vs_steps") else ""))
+
+
+if __name__ == "__main__":
+    main()
