@@ -199,6 +199,22 @@ def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
         return _fail(command, err)
 
 
+def _sweep_reported(command: str, job: Any, args: argparse.Namespace, **kwargs: Any) -> tuple[Any, int | None]:
+    """Compile (saying so), sweep the job and report it: (summary, None) when the command goes on
+    with the atlas, (None, exit status) when it ends here (an error, a worker rank under mpiexec,
+    or an interrupted run)."""
+    _prepare_kernel(args.quiet)
+    summary = _sweep(command, job, restart=args.restart, progress=not args.quiet, **kwargs)
+    if isinstance(summary, int):
+        return None, summary
+    if summary is None:  # a worker rank under mpiexec
+        return None, 0
+    _report(summary)
+    if summary.interrupted:
+        return None, summary.exit_status
+    return summary, None
+
+
 def run_command(args: argparse.Namespace) -> int:
     from rocksweep.jobspec import load_job
 
@@ -351,15 +367,9 @@ def bifurcation_command(args: argparse.Namespace) -> int:
         job = job_from_mapping(bifurcation_job(args), source="<rocksweep bifurcation>")
     except JobError as err:
         return _fail("bifurcation", JobError(_flag_terms(str(err), args.param)))
-    _prepare_kernel(args.quiet)
-    summary = _sweep("bifurcation", job, restart=args.restart, progress=not args.quiet)
-    if isinstance(summary, int):
-        return summary
-    if summary is None:  # a worker rank under mpiexec
-        return 0
-    _report(summary)
-    if summary.interrupted:
-        return summary.exit_status
+    summary, status = _sweep_reported("bifurcation", job, args)
+    if summary is None:
+        return status
     if args.plot:
         ds = open_atlas(summary.path)
         try:
@@ -378,15 +388,9 @@ def basins_command(args: argparse.Namespace) -> int:
         check_basins_job(job)
     except JobError as err:
         return _fail("basins", err)
-    _prepare_kernel(args.quiet)
-    summary = _sweep("basins", job, out=args.out, restart=args.restart, progress=not args.quiet)
-    if isinstance(summary, int):
-        return summary
-    if summary is None:  # a worker rank under mpiexec
-        return 0
-    _report(summary)
-    if summary.interrupted:
-        return summary.exit_status
+    summary, status = _sweep_reported("basins", job, args, out=args.out)
+    if summary is None:
+        return status
     try:
         result = basins_from_atlas(summary.path, job)
     except ValueError as err:
