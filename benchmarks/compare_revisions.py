@@ -1,6 +1,6 @@
 """The kernel of two revisions side by side: CPU time per paper-standard cell, interleaved.
 
-    python benchmarks/compare_revisions.py BASE [--head REV] [--rounds 5] [--repeats 3] [--quick] [--out DIR]
+    python benchmarks/compare_revisions.py BASE [--head REV] [--method M] [--rounds 5] [--repeats 3] [--quick] [--out DIR]
 
 BASE and --head (default: the working tree) are git revisions of this repository. Each is laid
 out in a temporary folder (``git archive``; the working tree is used as it is), and for each round
@@ -90,9 +90,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true",
                         help="two cells to tau = 50, one round, one repeat (a smoke run; writes *_quick.json)")
+    parser.add_argument("--method", default=None,
+                        help="integration method of both revisions (default: each revision's own default)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = parser.parse_args(argv)
     cells = dict(list(CELLS.items())[:2]) if args.quick else CELLS
+    if args.method:
+        cells = {name: dict(kw, method=args.method) for name, kw in cells.items()}
     t_end = 50.0 if args.quick else 800.0
     if args.quick:
         args.rounds, args.repeats = 1, 1
@@ -100,8 +104,8 @@ def main(argv: list[str] | None = None) -> int:
                              text=True, check=True).stdout.strip()
     head_id = args.head or subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
                                           capture_output=True, text=True, check=True).stdout.strip() + "+worktree"
-    report: dict = {"base": base_id, "head": head_id, "rounds": args.rounds, "repeats": args.repeats, "t_end": t_end,
-                    "cases": {}}
+    report: dict = {"base": base_id, "head": head_id, "method": args.method or "each revision's default",
+                    "rounds": args.rounds, "repeats": args.repeats, "t_end": t_end, "cases": {}}
     with tempfile.TemporaryDirectory() as scratch:
         trees = {"base": _tree(args.base, Path(scratch)), "head": _tree(args.head, Path(scratch))}
         for lyapunov in (False, True):
@@ -126,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
                     ratio_median=statistics.median(ratios), ratios=ratios, base_ms=base_ms, head_ms=head_ms,
                     same_answer=same, base=b, head=h)
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / ("compare_revisions_quick.json" if args.quick else "compare_revisions.json")
+    stem = "compare_revisions" + (f"_{args.method}" if args.method else "")
+    path = args.out / (f"{stem}_quick.json" if args.quick else f"{stem}.json")
     path.write_text(json.dumps(report, indent=1, default=float))
     print(f"\nwritten: {path}")
     return 0

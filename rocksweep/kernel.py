@@ -569,24 +569,28 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             f1 = side * y_new[0]
             v0 = side * y[1]
             v1 = side * y_new[1]
-            reach = h_try * max(abs(v0), abs(v1))
             event = EVENT_NONE
             x_stop = 1.0
             theta_stop = y_new[0]
             dtheta_stop = y_new[1]
 
             if method == METHOD_DOP853:
-                maybe_impact = f1 <= 0.0 or (v0 < 0.0 and v1 > 0.0 and min(f0, f1) < reach)
+                # A crossing needs the block to reach the base inside the step: with |Theta''| <= a_bound,
+                # |Theta'| <= max(|v0|, |v1|) + h a_bound / 2 on it, so side Theta >= (f0 + f1 - h v_bound) / 2
+                # (the end values and velocities alone miss a dip that starts moving away).
+                v_bound = max(abs(v0), abs(v1)) + 0.5 * h_try * a_bound
+                maybe_impact = f1 <= 0.0 or f0 + f1 < h_try * v_bound
                 peak_inside = v0 > 0.0 and v1 < 0.0
-                maybe_overturn = f1 >= theta_overturn or (peak_inside and max(f0, f1) > theta_overturn - reach)
-                maybe_unstable = math.isnan(t_unstable) and (f1 > 1.0 or (peak_inside and max(f0, f1) > 1.0 - reach))
+                highest = 0.5 * (f0 + f1 + h_try * v_bound)  # and side Theta <= this on the step
+                maybe_overturn = f1 >= theta_overturn or highest > theta_overturn
+                maybe_unstable = math.isnan(t_unstable) and (f1 > 1.0 or highest > 1.0)
                 need_output = ((i_eval < t_eval.size and t_eval[i_eval] <= tau_new)
                                or (i_strobe < strobe_times.size and strobe_times[i_strobe] <= tau_new))
                 if maybe_impact or maybe_overturn or maybe_unstable or need_output or peak_inside:
                     dop853.dense_polynomials(tau, y, y_new, h_try, side, par, n, K, y_stage, poly)
                     n_rhs += 3
                     have_poly = True
-                    if maybe_impact:
+                    if maybe_impact and (segment_start or polynomial.lower_bound(poly, 0, side, 1.0) <= 0.0):
                         x = polynomial.first_crossing(poly, 0, side, 0.0, 1.0, not segment_start)
                         if x >= 0.0:
                             event = EVENT_IMPACT

@@ -178,10 +178,10 @@ def test_a_slow_return_from_chattering_is_not_missed():
     """(A_h, A_v) = (0.5, 2.5): chattering with post-impact speeds ~4e-5 under a weak restoring pull
     (side * Theta'' = -0.029 at the 116th excursion, at tau 1.06854). The excursion returns at tau
     1.0730051 with Theta' = -1.372e-5 (an independent scipy solution of that excursion, rtol 1e-13);
-    the Taylor kernel's coefficient bound finds that return at every tolerance (DOP853's end-value
-    screen misses it and flies on to tau 1.184)."""
-    for rtol in (1e-10, 1e-13):
-        r = rocksweep.simulate(A_h=0.5, A_v=2.5, e=0.912, t_end=1.1, rtol=rtol, atol=rtol / 100, method="taylor")
+    both kernels find that return at every tolerance (DOP853's step screen used to read end values
+    and velocities only, and flew on to tau 1.184; it now bounds the excursion by max |Theta''|)."""
+    for method, rtol in (("taylor", 1e-10), ("taylor", 1e-13), ("dop853", 1e-10), ("dop853", 1e-13)):
+        r = rocksweep.simulate(A_h=0.5, A_v=2.5, e=0.912, t_end=1.1, rtol=rtol, atol=rtol / 100, method=method)
         t_before, v_before = r.impact_times[115], r.impact_velocities[115]
         assert t_before == pytest.approx(1.0685440805, abs=1e-8)
         side = math.copysign(1.0, v_before)
