@@ -1,10 +1,13 @@
 """The event-driven integrator of one cell (docs/model.md §2-6). Pure numba: numbers in, numbers out.
 
 The trajectory is a chain of segments. A rocking segment integrates one pivot's smooth equation
-with DOP853 (``rocksweep.dop853``) until an event located on the dense output ends it: an impact
+with Taylor-series steps (``rocksweep.taylor``, the default) or DOP853 steps (``rocksweep.dop853``);
+each step hands over its polynomial in the step fraction, and an event located on it
+(``rocksweep.polynomial``, the same search for both methods) ends the segment: an impact
 (Theta = 0), overturning (|Theta| = overturn angle / psi), contact lost (N = 0, located on the
 continuous trajectory by ``rocksweep.contact``; a fall if the block is past the pivot and moving
-away, lift-off otherwise) or the end time. A
+away, lift-off otherwise) or the end time. A step is searched for a crossing only where a rigorous
+bound cannot exclude one. ``METHOD_PAPER`` is the seed paper's fixed-step scheme. A
 rest segment waits, analytically, for the uplift condition (``rocksweep.rest``). Impacts apply
 the restitution law and, when the exponent is asked for, the saltation matrix to the tangent
 vector. Chattering (a Zeno sequence of impacts) ends at a velocity floor with the sum of the
