@@ -292,6 +292,49 @@ def _find_candidate(strobe_theta, strobe_dtheta, strobe_times, k_from, k_to, max
 
 
 @njit(cache=True)
+def _normalise_tangent(y):
+    """Scale the tangent (y[2], y[3]) to unit length; return the norm it had (1 when it is zero)."""
+    norm = math.hypot(y[2], y[3])
+    if norm > 0.0:
+        y[2] /= norm
+        y[3] /= norm
+        return norm
+    return 1.0
+
+
+@njit(cache=True)
+def _apply_saltation(y, tau, side, new_side, velocity, e, par):
+    """The tangent (y[2], y[3]) across an impact at tau on pivot ``side`` with pre-impact Theta' =
+    ``velocity``: S = [[e, 0], [(a_new - e a_old)/v, e]] (docs/model.md §6), a the Theta'' at Theta = 0
+    on the old and the new pivot."""
+    a_old = acceleration(tau, 0.0, side, par)
+    a_new = acceleration(tau, 0.0, new_side, par)
+    dx = y[2]
+    dv = y[3]
+    y[3] = (a_new - e * a_old) / velocity * dx + e * dv if velocity != 0.0 else e * dv
+    y[2] = e * dx
+
+
+@njit(cache=True)
+def _lyapunov_estimate(batch_t, batch_log, i_batch):
+    """(exponent, standard error) from the log growth sampled at the batch edges: the slope over the
+    window and the spread of the batch slopes (a step longer than a batch leaves that batch empty);
+    NaN when the window was not reached."""
+    if not (i_batch == LYAPUNOV_BATCHES + 1 and batch_t[LYAPUNOV_BATCHES] > batch_t[0]):
+        return math.nan, math.nan
+    lyapunov = (batch_log[LYAPUNOV_BATCHES] - batch_log[0]) / (batch_t[LYAPUNOV_BATCHES] - batch_t[0])
+    rates = np.empty(LYAPUNOV_BATCHES)
+    n_rates = 0
+    for b in range(LYAPUNOV_BATCHES):
+        if batch_t[b + 1] > batch_t[b]:
+            rates[n_rates] = (batch_log[b + 1] - batch_log[b]) / (batch_t[b + 1] - batch_t[b])
+            n_rates += 1
+    if n_rates < 2:
+        return lyapunov, math.nan
+    return lyapunov, np.std(rates[:n_rates]) * math.sqrt(n_rates / (n_rates - 1.0)) / math.sqrt(n_rates)
+
+
+@njit(cache=True)
 def _contact_lost(theta, dtheta):
     """(status, state) of a cell whose normal force reached zero at (theta, dtheta): a fall if past
     the pivot and moving away from the upright, else lift-off while rocking (docs/model.md §5)."""
@@ -772,16 +815,13 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             # log growth is read off at the batch edges.
             size = max(abs(y_new[2]), abs(y_new[3]))
             if size > TANGENT_RESCALE or size < 1.0 / TANGENT_RESCALE:
-                norm = math.hypot(y_new[2], y_new[3])
-                if norm > 0.0:
-                    log_growth += math.log(norm)
-                    y_new[2] /= norm
-                    y_new[3] /= norm
-                    # the derivative reused as the next step's first stage scales with it
-                    K[dop853.N_STAGES, 2] /= norm
-                    K[dop853.N_STAGES, 3] /= norm
-                    f_paper_new[0, 2] /= norm
-                    f_paper_new[0, 3] /= norm
+                norm = _normalise_tangent(y_new)
+                log_growth += math.log(norm)
+                # the derivative reused as the next step's first stage scales with it
+                K[dop853.N_STAGES, 2] /= norm
+                K[dop853.N_STAGES, 3] /= norm
+                f_paper_new[0, 2] /= norm
+                f_paper_new[0, 3] /= norm
             while i_batch <= LYAPUNOV_BATCHES and tau_stop >= batch_edges[i_batch]:
                 batch_t[i_batch] = tau_stop
                 batch_log[i_batch] = log_growth + math.log(math.hypot(y_new[2], y_new[3]))
@@ -809,21 +849,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 state = STATE_INVALID
                 break
             if n == 4:
-                # Saltation matrix S = [[e, 0], [(a_new - e a_old)/v, e]] (docs/model.md §6).
-                a_old = acceleration(tau_stop, 0.0, side, par)
-                a_new = acceleration(tau_stop, 0.0, new_side, par)
-                dx = y_new[2]
-                dv = y_new[3]
-                if dtheta_stop != 0.0:
-                    y_new[3] = (a_new - e * a_old) / dtheta_stop * dx + e * dv
-                else:
-                    y_new[3] = e * dv
-                y_new[2] = e * dx
-                norm = math.hypot(y_new[2], y_new[3])
-                if norm > 0.0:
-                    log_growth += math.log(norm)
-                    y_new[2] /= norm
-                    y_new[3] /= norm
+                _apply_saltation(y_new, tau_stop, side, new_side, dtheta_stop, e, par)
+                log_growth += math.log(_normalise_tangent(y_new))
             speed = e * abs(dtheta_stop)
             t_rest = _chatter_rest_time(tau, speed, e, par, new_side) if speed <= VELOCITY_FLOOR else \
                 _chatter_completes(tau, speed, e, par, new_side, chatter_amplitude, force_extremes)
@@ -888,18 +915,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
         if rest_in_window:
             lyapunov = -math.inf
             lyapunov_stderr = 0.0
-        elif i_batch == LYAPUNOV_BATCHES + 1 and batch_t[LYAPUNOV_BATCHES] > batch_t[0]:
-            lyapunov = (batch_log[LYAPUNOV_BATCHES] - batch_log[0]) / (batch_t[LYAPUNOV_BATCHES] - batch_t[0])
-            # batch means; a step longer than a batch leaves that batch empty
-            rates = np.empty(LYAPUNOV_BATCHES)
-            n_rates = 0
-            for b in range(LYAPUNOV_BATCHES):
-                if batch_t[b + 1] > batch_t[b]:
-                    rates[n_rates] = (batch_log[b + 1] - batch_log[b]) / (batch_t[b + 1] - batch_t[b])
-                    n_rates += 1
-            if n_rates >= 2:
-                lyapunov_stderr = np.std(rates[:n_rates]) * math.sqrt(n_rates / (n_rates - 1.0)) \
-                    / math.sqrt(n_rates)
+        else:
+            lyapunov, lyapunov_stderr = _lyapunov_estimate(batch_t, batch_log, i_batch)
     r = result[0]
     r.status = status
     r.state = state
