@@ -43,6 +43,10 @@ VARIANTS = {
     "no contact scan (screen and scan cut)": [(SCAN, SCAN.replace("if contact", "if False and contact"))],
     "no peak search (max |Theta| inside a step)": [(PEAK, PEAK.replace("if peak_inside", "if False"))],
 }
+# Not timed: the kernel with its Taylor contact scans counted in n_rhs (which the Taylor method
+# otherwise uses only for the brief excursions' polynomials, left uncounted here)
+SCANNED = "                    taylor.force_series(series_rows, side, par, order, h_try, force_poly)\n"
+COUNTING = [(SCANNED, "                    n_rhs += 1\n" + SCANNED), ("            n_rhs += 2\n", "")]
 # name -> (A_h, A_v, e, theta0, dtheta0, t_end)
 CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
@@ -55,7 +59,7 @@ def build(folder: Path) -> dict:
     source = (ROOT / "rocksweep" / "kernel.py").read_text().replace("cache=True", "cache=False")
     modules = {}
     sys.path.insert(0, str(folder))
-    for i, (name, cuts) in enumerate(VARIANTS.items()):
+    for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING)]):
         text = source
         for old, new in cuts:
             if text.count(old) != 1:
@@ -86,6 +90,8 @@ def main() -> None:
         modules = build(Path(tmp))
         rows = []
         for cell_name, cell in CELLS.items():
+            counter = modules.pop("counting") if "counting" in modules else counter
+            scans = int(run(counter, cell)["n_rhs"])
             for module in modules.values():
                 run(module, cell)  # compile
             best = {name: math.inf for name in modules}
@@ -95,10 +101,10 @@ def main() -> None:
                     run(module, cell)
                     best[name] = min(best[name], time.process_time() - start)
             steps = int(run(modules["kernel"], cell)["n_steps"])
-            print(f"{cell_name}: {steps} steps", flush=True)
+            print(f"{cell_name}: {steps} steps, {scans} of them with a contact scan (force series built)", flush=True)
             for name, seconds in best.items():
                 share = 1.0 - seconds / best["kernel"]
-                rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps,
+                rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps, scanned_steps=scans,
                                  ns_per_step=seconds / steps * 1e9, share_of_kernel=share))
                 print(f"  {name:52} {seconds * 1e3:8.2f} ms  {seconds / steps * 1e9:6.0f} ns/step"
                       + ("" if name == "kernel" else f"  (the cut part: {share * 100:.0f} % of the kernel's time)"))

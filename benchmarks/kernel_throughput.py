@@ -175,14 +175,18 @@ def _taylor_step_loop(par, n, count, order, side):
 
 
 def taylor_operations(order: int, has_h: bool, has_g: bool, tangent: bool) -> dict[str, int]:
-    """Multiply-adds and transcendental calls of one Taylor step (``taylor.series`` + ``to_polynomial``),
-    counted from the code: per order k, 2k for sin/cos (k >= 1), k + 1 per Cauchy product of the
-    state (H.C with horizontal forcing, G.S with vertical) and of the tangent (H.S, G.C, q.dx)."""
+    """Multiply-adds in the inner loops of one Taylor step (``taylor.series`` + ``to_polynomial``) and
+    its transcendental calls, counted from the code: per order k, 2k for sin/cos (k = 1 ... p), k + 1
+    per Cauchy product of the state (H.C with horizontal forcing, G.S with vertical) and of the
+    tangent (H.S, G.C, q.dx) (k < p); one per coefficient and row for the polynomial and one for its
+    end value. The few scalar operations per order outside those loops (scalings, the powers of h)
+    are not counted."""
     p = order
     fma = sum(2 * k for k in range(1, p + 1))
     products = int(has_h) + int(has_g) + (int(has_h) + int(has_g) + 1 if tangent else 0)
     fma += products * sum(k + 1 for k in range(p))
-    fma += (2 if tangent else 1) * 2 * (p + 1) + (4 if tangent else 2) * (p + 1)  # polynomial, its end value
+    rows = 4 if tangent else 2
+    fma += 2 * rows * (p + 1)  # the polynomial's coefficients and its end value
     calls = 2 + 2 * (int(has_h) + int(has_g)) + 2  # sin, cos of phi; of each forcing; two powers
     return dict(multiply_adds=fma, transcendental_calls=calls)
 

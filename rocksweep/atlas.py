@@ -510,12 +510,17 @@ def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[
     file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton
     (and keeps what it held if the write fails)."""
     tmp = skeleton_name(path)
+    _write_then_replace(path, tmp, lambda: build_skeleton(tmp, job, record_fields), "write the atlas's skeleton")
+
+
+def _write_then_replace(path: Path, tmp: Path, write: Any, what: str) -> None:
+    """Run ``write`` (which fills ``tmp``) in a child process, then rename ``tmp`` over ``path``: on
+    any OS error ``path`` keeps what it held and ``tmp`` is removed."""
     try:
-        in_child(lambda: build_skeleton(tmp, job, record_fields))
+        in_child(write)
         os.replace(tmp, path)
     except OSError as err:
-        raise AtlasWriteError(f"{path}: cannot write the atlas's skeleton ({tmp.name}): {os_cause(err)}; "
-                              "nothing was changed") from None
+        raise AtlasWriteError(f"{path}: cannot {what} ({tmp.name}): {os_cause(err)}; nothing was changed") from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -697,15 +702,7 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
         new.close()
         old.close()
 
-    try:
-        in_child(rebuild)
-        os.replace(tmp, path)
-    except OSError as err:
-        raise AtlasWriteError(f"{path}: cannot rebuild the atlas ({tmp.name}): {os_cause(err)}; nothing was "
-                              "changed") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    _write_then_replace(path, tmp, rebuild, "rebuild the atlas")
     notes = []
     if report.problems:
         notes.append(f"{report.damaged} damaged cell(s) reset to not computed, coordinates rewritten from the job: "

@@ -119,8 +119,8 @@ def _objective(poly, tau0, h, x, side, par, which, source):
 def smallest_on(poly, tau0, h, xa, xb, side, par, which, source):
     """(x, value) of the smallest objective on [xa, xb], the ends included: Brent's minimisation
     (parabolic steps through the three best points, golden-section steps when a parabola is not
-    trusted), to ``MINIMUM_XTOL`` of the interval in x. A smooth minimum takes ~6-10 evaluations
-    where golden section alone took 32."""
+    trusted), to ``MINIMUM_XTOL`` of the interval in x: on a smooth minimum the parabolic steps
+    converge superlinearly, where golden section alone shrinks the interval by 0.618 an evaluation."""
     fa = _objective(poly, tau0, h, xa, side, par, which, source)
     fb = _objective(poly, tau0, h, xb, side, par, which, source)
     a, b = xa, xb

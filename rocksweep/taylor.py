@@ -28,9 +28,10 @@ from numba import njit
 
 from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
 
-# The series' sums may be reassociated (and fused) by the compiler: that lets it vectorise the
-# Cauchy products, which are otherwise bound by the latency of one chain of additions. It changes
-# their rounding (at 1e-16 relative), not their meaning; NaN and inf keep their IEEE behaviour.
+# The series' sums may be reassociated (and fused) by the compiler, which it needs to vectorise
+# the Cauchy products (otherwise bound by the latency of one chain of additions); on these short,
+# reversed-index sums it did not make the step noticeably faster when tried. It changes their
+# rounding (at 1e-16 relative), not their meaning; NaN and inf keep their IEEE behaviour.
 REASSOCIATE = {"reassoc", "contract"}
 MIN_ORDER = 6
 MAX_ORDER = 30

@@ -58,8 +58,7 @@ def test_one_series_step_matches_a_tight_scipy_solution_state_and_tangent(A_h, A
         dense = np.array([polynomial.poly_value(poly, i, x) for i in range(4)])
         # Jorba & Zou's step keeps the truncation near tol (an order-one state: absolute)
         assert np.max(np.abs(dense - ref)) < 10 * tol
-    assert np.array_equal(y_new, [polynomial.poly_value(poly, i, 1.0) for i in range(4)]) or \
-        np.allclose(y_new, [polynomial.poly_value(poly, i, 1.0) for i in range(4)], rtol=0, atol=1e-15)
+    assert np.allclose(y_new, [polynomial.poly_value(poly, i, 1.0) for i in range(4)], rtol=0, atol=1e-15)
 
 
 def test_order_follows_the_tolerance_as_jorba_and_zou():
@@ -185,6 +184,11 @@ def test_a_slow_return_from_chattering_is_not_missed():
         t_before, v_before = r.impact_times[115], r.impact_velocities[115]
         assert t_before == pytest.approx(1.0685440805, abs=1e-8)
         side = math.copysign(1.0, v_before)
+        # a slow excursion under a weak pull back to the base: what makes it easy to step over
+        assert 0.912 * abs(v_before) == pytest.approx(3.89e-5, rel=1e-2)
+        pull = side * dynamics.acceleration(t_before, 0.0, side, parameter_vector(0.5, 2.5, 0.912, OMEGA, OMEGA,
+                                                                                 0.0, 0.0, PSI))
+        assert pull == pytest.approx(-0.0291, rel=1e-2)
 
         def pivot(t, y):
             horizontal = 0.5 * math.sin(OMEGA * t)
