@@ -25,6 +25,12 @@ ATTRACTOR_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#17becf", "#8c564b", "#bc
                      "#aec7e8", "#98df8a", "#ff9896", "#c49c94")
 
 
+
+def _fraction(fraction: float) -> str:
+    """A basin fraction to three decimals, or to two significant digits when it is smaller (a basin
+    of one start in 2304 is not 0.000)."""
+    return f"{fraction:.3f}" if fraction >= 0.01 or fraction == 0.0 else f"{fraction:.2g}"
+
 def _text(value: Any) -> str:
     if isinstance(value, bytes):
         return value.decode("utf-8", errors="replace")
@@ -37,7 +43,7 @@ def attractor_label(regime: str, period: int, mode: str, lyapunov: float, fracti
     """"A0: P8 (2, 8), lambda -0.018, basin 0.41" (chaotic: "A2: chaotic, lambda +0.45, basin 0.30")."""
     what = f"P{period} {mode}".strip() if regime == "periodic" else regime.replace("_", "-")
     exponent = f", $\\lambda$ {lyapunov:+.3g}" if math.isfinite(lyapunov) else ""
-    return f"A{index}: {what}{exponent}, basin {fraction:.3f}"
+    return f"A{index}: {what}{exponent}, basin {_fraction(fraction)}"
 
 
 def basins_figure(ds: Any, title: str | None = None) -> Any:
@@ -78,7 +84,7 @@ def basins_figure(ds: Any, title: str | None = None) -> Any:
     for j, outcome in enumerate(outcome_ids):
         fraction = float(ds["outcome_fraction"].values[j])
         handles.append(Patch(facecolor=colours[n + j], edgecolor="#777777",
-                             label=f"{REGIME_NAMES[-outcome]} (an outcome), {fraction:.3f}"))
+                             label=f"{REGIME_NAMES[-outcome]} (an outcome), {_fraction(fraction)}"))
     right.set_xlabel(r"$\Theta$ at the strobe times")
     right.set_ylabel(r"$\Theta' = d\Theta/d\tau$ at the strobe times")
     right.set_title("the attractors: cycles (circles), chaotic clouds (dots)", fontsize="small")
