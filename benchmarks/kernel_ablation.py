@@ -35,18 +35,18 @@ from rocksweep.cell import parameter_vector  # noqa: E402
 
 PSI = math.atan(0.25)
 OMEGA = 15.708
-SCAN = """            if contact.step_needs_scan(normal_start, friction_start, normal_end, friction_end, span,"""
-PEAK = """                if peak_inside:
-                    x_peak"""
+SCAN = """    if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,"""
+PEAK = """        if s.peak_inside:
+            x_peak"""
 VARIANTS = {
     "kernel": [],
-    "no contact scan (screen and scan cut)": [(SCAN, SCAN.replace("if contact", "if False and contact"))],
-    "no peak search (max |Theta| inside a step)": [(PEAK, PEAK.replace("if peak_inside", "if False"))],
+    "no contact scan (screen and scan cut)": [(SCAN, SCAN.replace("if not contact", "if True or not contact"))],
+    "no peak search (max |Theta| inside a step)": [(PEAK, PEAK.replace("if s.peak_inside", "if False"))],
 }
 # Not timed: the kernel with its Taylor contact scans counted in n_rhs (which the Taylor method
 # otherwise uses only for the brief excursions' polynomials, left uncounted here)
-SCANNED = "                    taylor.force_series(series_rows, side, par, order, h_try, force_poly)\n"
-COUNTING = [(SCANNED, "                    n_rhs += 1\n" + SCANNED), ("            n_rhs += 2\n", "")]
+SCANNED = "        taylor.force_series(series_rows, side, par, run.order, h, force_poly)\n"
+COUNTING = [(SCANNED, "        r.n_rhs += 1\n" + SCANNED), ("    r.n_rhs += 2\n", "")]
 # name -> (A_h, A_v, e, theta0, dtheta0, t_end)
 CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),

@@ -48,7 +48,7 @@ from work_precision import CLOCK, _finite_json, machine  # noqa: E402
 
 import rocksweep  # noqa: E402  (first: it points numba's cache at a folder keyed by the kernel's sources)
 from numba import njit  # noqa: E402
-from rocksweep import dop853, taylor  # noqa: E402
+from rocksweep import dop853, kernel, taylor  # noqa: E402
 from rocksweep.vocabulary import METHODS  # noqa: E402
 
 try:  # optional: pip install -e '.[bench]'
@@ -64,7 +64,7 @@ from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H
 T_END = 800.0
 WINDOW_FROM = 600.0
 TAYLOR_ORDER = taylor.order_for(rocksweep.vocabulary.DEFAULT_RTOL)  # the Taylor step's order at the default rtol
-PAPER_STEP = rocksweep.kernel.PAPER_STEP
+PAPER_STEP = kernel.PAPER_STEP
 DEFAULT_CELL = dict(A_h=3.0, A_v=2.3, e=0.912, Omega=PAPER_OMEGA, theta0=0.0, dtheta0=0.1)
 
 

@@ -57,7 +57,8 @@ else:
 from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
 
 import rocksweep  # noqa: E402
-from rocksweep.kernel import CHATTER_AMPLITUDE_PER_ATOL  # noqa: E402
+from rocksweep import kernel  # noqa: E402
+from rocksweep.impact import CHATTER_AMPLITUDE_PER_ATOL  # noqa: E402
 from rocksweep.vocabulary import DEFAULT_METHOD, METHODS  # noqa: E402
 
 # "paper" is the fixed-step scheme, swept over its step; every other method is adaptive, swept over
@@ -81,7 +82,7 @@ REFERENCE_VARIANT_TOL = 1e-16  # the long-double reference's floor: its distance
 # Timings are CPU seconds of this (single-threaded) process: on a machine shared with other jobs,
 # wall time also counts the time the scheduler gave to them. Wall-clock medians are kept beside.
 CLOCK = time.process_time
-PAPER_STEP = rocksweep.kernel.PAPER_STEP  # 0.004, the step the paper's scheme runs at
+PAPER_STEP = kernel.PAPER_STEP  # 0.004, the step the paper's scheme runs at
 # Step budget of a kernel run, per unit of horizon / step: generous for any run that does not
 # stall, small enough that one that does (crawling at a cut step) ends in a fraction of a second.
 STEP_BUDGET_FACTOR = 20

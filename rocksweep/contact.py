@@ -25,6 +25,7 @@ from rocksweep import polynomial
 from rocksweep.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
 SCAN_POINTS = 8
+NORMAL, FRICTION = 0, 1   # the rows of the scan's samples
 # The minimum of a sub-interval is located to this fraction of its width, so that the extreme's
 # value is exact to ~ M (MINIMUM_XTOL h / 8)^2, far below 1e-12; a bounded number of iterations.
 MINIMUM_XTOL = 3e-7
@@ -199,42 +200,47 @@ def normal_root(poly, tau0, h, xa, xb, side, par, source):
 
 
 @njit(cache=True)
-def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes, source):
+def scan_workspace():
+    """The rows scan_step writes its samples of N and F into (allocated once per run)."""
+    return np.empty((2, SCAN_POINTS + 1))
+
+
+@njit(cache=True)
+def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes, source, samples):
     """Scan N and |F|/N on the step fraction [0, x_hi] of ``poly``: update ``extremes`` (= [min N,
     max |F|/N]) with the extremes of the continuous trajectory there, and return the first x where
-    N falls to zero (contact lost), or -1.0 if it stays positive.
+    N falls to zero (contact lost), or -1.0 if it stays positive. ``samples`` (``scan_workspace()``)
+    receives N and F at the SCAN_POINTS + 1 sample points.
 
     The samples' own extremes enter ``extremes`` first, so that only the sub-intervals whose bound
     could beat them (next to the smallest sample, as a rule) are refined (``smallest_on``).
     """
-    normals = np.empty(SCAN_POINTS + 1)
-    frictions = np.empty(SCAN_POINTS + 1)
     for j in range(SCAN_POINTS + 1):
-        normals[j], frictions[j] = _forces(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par, source)
-    if normals[0] <= 0.0:
+        samples[NORMAL, j], samples[FRICTION, j] = _forces(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par, source)
+    if samples[NORMAL, 0] <= 0.0:
         return 0.0
     for j in range(SCAN_POINTS + 1):
-        if normals[j] <= 0.0:
+        if samples[NORMAL, j] <= 0.0:
             break
-        extremes[0] = min(extremes[0], normals[j])
-        extremes[1] = max(extremes[1], abs(frictions[j]) / normals[j])
+        extremes[0] = min(extremes[0], samples[NORMAL, j])
+        extremes[1] = max(extremes[1], abs(samples[FRICTION, j]) / samples[NORMAL, j])
     width = x_hi / SCAN_POINTS
     slack_n = curv_normal * (width * h) ** 2 / 8.0
     slack_f = curv_friction * (width * h) ** 2 / 8.0
     for j in range(1, SCAN_POINTS + 1):
         x_prev = x_hi * (j - 1) / SCAN_POINTS
         x = x_hi * j / SCAN_POINTS
-        n_low = min(normals[j - 1], normals[j]) - slack_n
+        n_low = min(samples[NORMAL, j - 1], samples[NORMAL, j]) - slack_n
         if n_low <= 0.0 or n_low < extremes[0]:
             # a dip below the end values is possible here: find the interval's minimum
             x_min, n_min = smallest_on(poly, tau0, h, x_prev, x, side, par, 0, source)
-            if n_min <= 0.0 or normals[j] <= 0.0:
-                if normals[j] <= 0.0 and not n_min < 0.0:
+            if n_min <= 0.0 or samples[NORMAL, j] <= 0.0:
+                if samples[NORMAL, j] <= 0.0 and not n_min < 0.0:
                     return normal_root(poly, tau0, h, x_prev, x, side, par, source)
                 return normal_root(poly, tau0, h, x_prev, x_min, side, par, source)
             extremes[0] = min(extremes[0], n_min)
             n_low = n_min
-        f_high = max(abs(frictions[j - 1]), abs(frictions[j])) + slack_f
+        f_high = max(abs(samples[FRICTION, j - 1]), abs(samples[FRICTION, j])) + slack_f
         if n_low <= TINY_NORMAL or f_high / n_low > extremes[1]:
             _, neg_ratio = smallest_on(poly, tau0, h, x_prev, x, side, par, 1, source)
             extremes[1] = max(extremes[1], -neg_ratio)

@@ -63,7 +63,7 @@ MIN_BLOCKS = 16
 # Levels of the blocking curve the power law is fitted on (the largest ones).
 FIT_LEVELS = 4
 MAX_SLOPE = 0.5
-# The kernel's batches (rocksweep.kernel.LYAPUNOV_BATCHES), to compare with on the same series.
+# The kernel's batches (rocksweep.tangent.LYAPUNOV_BATCHES), to compare with on the same series.
 KERNEL_BATCHES = 10
 # Replicas of ``honest_exponent``: trajectories from theta0 + k REPLICA_KICK. A chaotic cell
 # forgets a 1e-6 kick within a few tens of tau, so the replicas sample independent stretches of

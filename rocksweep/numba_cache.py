@@ -19,7 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-KERNEL_SOURCES = ("status.py", "dynamics.py", "polynomial.py", "dop853.py", "taylor.py", "contact.py", "rest.py", "kernel.py")
+KERNEL_SOURCES = ("status.py", "dynamics.py", "polynomial.py", "dop853.py", "taylor.py", "contact.py", "rest.py", "impact.py",
+                  "samples.py", "candidates.py", "tangent.py", "kernel.py")
 
 
 def kernel_cache_dir() -> str:

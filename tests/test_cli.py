@@ -207,3 +207,27 @@ def test_a_converged_poincare_map_is_drawn_in_the_frame_of_the_motion():
     (x0, x1), (y0, y1) = converged
     assert x0 < -0.02 < 0.02 < x1 and y0 < -0.1 < 0.1 < y1
     assert phase_frame(theta[::2], dtheta[::2], theta, dtheta) is None   # a spread map is fitted as drawn
+
+
+def test_the_cache_key_covers_every_module_the_kernel_compiles():
+    """numba_cache keys the compiled kernel by KERNEL_SOURCES: every rocksweep module the kernel
+    imports, directly or through another, must be among them, or an edit to it would run stale code."""
+    import ast
+    from pathlib import Path
+
+    import rocksweep
+    from rocksweep.numba_cache import KERNEL_SOURCES
+
+    package = Path(rocksweep.__file__).resolve().parent
+    seen, todo = set(), ["kernel"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for node in ast.walk(ast.parse((package / f"{name}.py").read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module == "rocksweep":
+                todo += [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rocksweep."):
+                todo.append(node.module.split(".")[1])
+    assert {f"{name}.py" for name in seen} == set(KERNEL_SOURCES)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import rocksweep
-from rocksweep import kernel, status
+from rocksweep import impact, kernel, status
 from reference import contact_reference, normal_and_friction
 
 PSI = math.atan(0.25)
@@ -147,7 +147,7 @@ def test_excursion_tangent_map_matches_finite_differences():
         plus = flow([eps * dx, speed + eps * dv])
         minus = flow([-eps * dx, speed - eps * dv])
         fd = (plus - minus) / (2 * eps)
-        series = kernel._micro_tangent(tau0, speed, side, par, d, dx, dv)
+        series = impact.micro_tangent(tau0, speed, side, par, d, dx, dv)
         assert series == pytest.approx(tuple(fd), rel=1e-6, abs=1e-9)
 
 
@@ -166,7 +166,7 @@ def test_excursion_fourth_derivative_has_the_right_curvature_terms():
     g_tt = (g(tau0 + h, 0) - 2 * g0 + g(tau0 - h, 0)) / h ** 2
     g_uu = (g(tau0, h) - 2 * g0 + g(tau0, -h)) / h ** 2
     g_tu = (g(tau0 + h, h) - g(tau0 + h, -h) - g(tau0 - h, h) + g(tau0 - h, -h)) / (4 * h * h)
-    c2, c3, c4, k0, k1 = kernel._micro_terms(tau0, speed, side, par)
+    c2, c3, c4, k0, k1 = impact.micro_terms(tau0, speed, side, par)
     assert c2 == pytest.approx(g0, rel=1e-12)
     assert c3 == pytest.approx(g_t + g_u * speed, rel=1e-6)
     assert c4 == pytest.approx(g_tt + 2 * g_tu * speed + g_uu * speed ** 2 + g_u * g0, rel=1e-5)
