@@ -51,7 +51,7 @@ import _heyoka_route as hr  # noqa: E402
 import work_precision as wp  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_PSI  # noqa: E402
 
-from rocksweep import kernel  # noqa: E402
+from rocksweep import impact, kernel  # noqa: E402
 from rocksweep.cell import parameter_vector  # noqa: E402
 
 CASE = CASES_BY_NAME["periodic"]
@@ -67,26 +67,32 @@ ORDER_LINE = "    p = int(math.ceil(1.0 - 0.5 * math.log(tol)))\n"
 # orders above Jorba & Zou's at rtol AWARE_EPS, each with the step that aims at AWARE_EPS itself
 ORDER_SHIFTS = (0, 1, 2, 3, 5)
 AWARE_EPS = 1e-10
-IMPORT_LINE = "from rocksweep import contact, dop853, polynomial, taylor\n"
-# the step log: a kernel argument, the rule's step kept, one row per step written after its events
+IMPORT_LINE = "from rocksweep import candidates, contact, dop853, impact, polynomial, samples, taylor, tangent\n"
+# the step log: a kernel argument, the rule's step kept in the step's record, one row per step
+# written after its events
 LOGGING = [
     ("max_period, candidate_tol, candidate_after, force_seed, result):",
      "max_period, candidate_tol, candidate_after, force_seed, result, steplog):"),
-    ("        micro_now = micro\n",
-     "        micro_now = micro\n        h_rule = -1.0\n        seg_flag = 1.0 if segment_start else 0.0\n"),
-    ("                h_try = min(taylor.series(tau, y, side, par, n, order, series_rows), h_max, t_end - tau)\n",
-     "                h_rule = taylor.series(tau, y, side, par, n, order, series_rows)\n"
-     "                h_try = min(h_rule, h_max, t_end - tau)\n"),
-    ("        max_abs_theta = max(max_abs_theta, abs(theta_stop))\n",
-     "        max_abs_theta = max(max_abs_theta, abs(theta_stop))\n"
-     "        if n_steps <= steplog.shape[0]:\n"
-     "            steplog[n_steps - 1, 0] = tau\n"
-     "            steplog[n_steps - 1, 1] = h_rule\n"
-     "            steplog[n_steps - 1, 2] = h_try\n"
-     "            steplog[n_steps - 1, 3] = seg_flag\n"
-     "            steplog[n_steps - 1, 4] = event\n"
-     "            steplog[n_steps - 1, 5] = x_stop\n"
-     "            steplog[n_steps - 1, 6] = 1.0 if micro_now else 0.0\n"),
+    ("    (\"maybe_unstable\", np.bool_),",
+     "    (\"h_rule\", np.float64), (\"maybe_unstable\", np.bool_),"),
+    ("    s.v_max = 0.0\n", "    s.v_max = 0.0\n    s.h_rule = -1.0\n"),
+    ("    h, last = _span(m, run, min(taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows), run.h_max,\n"
+     "                                run.t_end - m.tau))\n",
+     "    h_rule = taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows)\n"
+     "    h, last = _span(m, run, min(h_rule, run.h_max, run.t_end - m.tau))\n"),
+    ("    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)\n    s.have_poly = True\n",
+     "    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)\n    s.have_poly = True\n"
+     "    s.h_rule = h_rule\n"),
+    ("        r.max_abs_theta = max(r.max_abs_theta, abs(s.theta_stop))\n",
+     "        r.max_abs_theta = max(r.max_abs_theta, abs(s.theta_stop))\n"
+     "        if r.n_steps <= steplog.shape[0]:\n"
+     "            steplog[r.n_steps - 1, 0] = m.tau\n"
+     "            steplog[r.n_steps - 1, 1] = s.h_rule\n"
+     "            steplog[r.n_steps - 1, 2] = s.h\n"
+     "            steplog[r.n_steps - 1, 3] = 1.0 if m.segment_start else 0.0\n"
+     "            steplog[r.n_steps - 1, 4] = s.event\n"
+     "            steplog[r.n_steps - 1, 5] = s.x_stop\n"
+     "            steplog[r.n_steps - 1, 6] = 1.0 if s.micro else 0.0\n"),
 ]
 
 
@@ -123,7 +129,7 @@ def build(folder: Path) -> dict[str, object]:
             t_text = _replace_once(t_text, FACTOR_LINE, factor_line, "taylor.py factor")
         (folder / f"taylor_steps_{i}.py").write_text(t_text)
         k_text = _replace_once(kernel_src, IMPORT_LINE,
-                               "from rocksweep import contact, dop853, polynomial\n"
+                               "from rocksweep import candidates, contact, dop853, impact, polynomial, samples, tangent\n"
                                f"import taylor_steps_{i} as taylor\n", "kernel.py import")
         for old, new in LOGGING:
             k_text = _replace_once(k_text, old, new, "kernel.py step log")
@@ -265,7 +271,7 @@ def kernel_variants(modules: dict, ref: wp.Outcome, cell: object) -> list[dict]:
         for rtol in (RTOLS if name.startswith("step factor") else (AWARE_EPS,)):
             r, times, velocities, theta, dtheta, _ = run_kernel(module, rtol, T_ERROR)
             outcome = wp.Outcome(theta, dtheta, times, velocities, 0, float(r["time_at_rest"]),
-                                 summed_amplitude=kernel.CHATTER_AMPLITUDE_PER_ATOL * rtol / 100.0)
+                                 summed_amplitude=impact.CHATTER_AMPLITUDE_PER_ATOL * rtol / 100.0)
             m = wp.measure(cell, ref, outcome)
             long, _, _, _, _, log = run_kernel(module, rtol, T_LONG, log_rows=100_000)
             starts = np.flatnonzero(log[:, 3] == 1.0)
