@@ -149,3 +149,19 @@ def test_early_stop_benchmark_quick_compares_both_protocols(tmp_path):
     payload = json.loads((tmp_path / "early_stop_quick.json").read_text())
     assert payload["cells"] >= 10 and payload["identical"] + len(payload["differences"]) == payload["cells"]
     assert payload["cpu_early"] > 0.0 and payload["cpu_full"] > 0.0 and payload["stopped"] > 0
+
+
+def test_same_outputs_reports_every_field_that_moved_and_nothing_else():
+    """scripts/same_outputs.py is how a kernel restructuring shows it moved no answer: its
+    comparison must see a last-bit change and a refusal, and take NaN as equal to NaN."""
+    import numpy as np
+
+    spec = importlib.util.spec_from_file_location("same_outputs", BENCHMARKS.parent / "scripts" / "same_outputs.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    run = {"theta": np.array([0.1, np.nan]), "n_steps": 10, "state": "rocking", "lyapunov": math.nan}
+    assert module.differences({"a": run}, {"a": dict(run, theta=np.array([0.1, np.nan]))}) == []
+    moved = dict(run, theta=np.array([np.nextafter(0.1, 1.0), np.nan]), n_steps=11)
+    assert module.differences({"a": run}, {"a": moved}) == ["a: n_steps differs", "a: theta differs"]
+    refused = module.differences({"a": "InvalidInput('method')"}, {"a": run})
+    assert refused == ["a: InvalidInput('method') against a result"]
