@@ -163,5 +163,8 @@ def test_same_outputs_reports_every_field_that_moved_and_nothing_else():
     assert module.differences({"a": run}, {"a": dict(run, theta=np.array([0.1, np.nan]))}) == []
     moved = dict(run, theta=np.array([np.nextafter(0.1, 1.0), np.nan]), n_steps=11)
     assert module.differences({"a": run}, {"a": moved}) == ["a: n_steps differs", "a: theta differs"]
+    nested = {"window": (600.0, np.array([1.0, np.nan])), "mode": (2, 8)}
+    assert module.differences({"c": nested}, {"c": dict(nested, window=(600.0, np.array([1.0, np.nan])))}) == []
+    assert module.differences({"c": nested}, {"c": dict(nested, mode=(2, 16))}) == ["c: mode differs"]
     refused = module.differences({"a": "InvalidInput('method')"}, {"a": run})
     assert refused == ["a: InvalidInput('method') against a result"]
