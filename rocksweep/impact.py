@@ -68,8 +68,8 @@ def micro_terms(tau0, speed, side, par):
     u = speed d + c2 d^2/2 + c3 d^3/6 + c4 d^4/24, from u'' = g(tau, u), the pivot's equation
     written for the distance from the base, and its partial derivatives at (tau0, 0).
 
-    Returns (c2, c3, c4, k0, k1): also the tangent slope k = dTheta''/dTheta = g_u along the
-    excursion, k0 + k1 d, for the tangent map of the excursion."""
+    Returns (c2, c3, c4, k0, k1), c2 = g(tau0, 0) (returned as ``g``); also the tangent slope
+    k = dTheta''/dTheta = g_u along the excursion, k0 + k1 d, for the tangent map of the excursion."""
     psi = par[I_PSI]
     a_h, a_v = par[I_A_H], par[I_A_V]
     phase_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]

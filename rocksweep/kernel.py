@@ -14,11 +14,13 @@ vector (``rocksweep.tangent``). Chattering (a Zeno sequence of impacts) ends at 
 with the sum of the remaining geometric series, then rest or uplift follows by the same rule as
 any rest (``rocksweep.impact``).
 
-Reading order: ``simulate_cell`` is the loop, one pass per step or rest; each pass calls, in
+Reading order: ``simulate_cell`` allocates the run's arrays and runs the loop, one pass per step
+or rest (it also keeps the step and impact budgets and the impact list); each pass calls, in
 order, ``_rest_segment`` (at rest) or one method's step (``_micro_step``, ``_taylor_step``,
 ``_dop853_step``, ``_paper_step``) and its event search (``_taylor_events``, ``_dop853_events``,
-``_paper_events``), then ``_scan_contact`` and ``_close_step`` (the common event reading on the
-step's polynomial), and last what the step ended in: ``_lose_contact``, ``_overturn``,
+``_paper_events``), then, for the adaptive methods, ``_scan_contact`` and ``_close_step`` (the
+common event reading on the step's polynomial; the paper's scheme reads its points in
+``_paper_events``), and last what the step ended in: ``_lose_contact``, ``_overturn``,
 ``_impact`` or ``_accept_step``. The state they share is three records, each filled by field:
 ``RUN`` (the settings of the run, fixed), ``MOTION`` (where the loop is) and ``STEP`` (the step
 in hand); what the cell did goes straight into the caller's ``RESULT``.
@@ -27,8 +29,9 @@ The loop's functions are compiled without numba's reference counting (``_nrt=Fal
 compiler flag): they allocate nothing and only borrow the arrays ``simulate_cell`` owns. With it,
 numba wraps every array passed to every call in an atomic increment and decrement, which made the
 split kernel 1.2-1.5x slower than one large function; without it the split kernel is faster than
-that function was (BENCHMARKS.md, "The kernel in small functions"). A function that must allocate
-(``_finish``, ``_grow``) keeps it.
+that function was (BENCHMARKS.md, "Fourth landing"). numba compiles a function called from one of
+these with the caller's flags, so all they call runs without it too; ``simulate_cell`` itself,
+``_finish`` (the exponent's estimate allocates) and ``_grow`` keep it.
 
 Every loop is bounded by ``max_steps`` and ``max_events``; the status says why a cell ended.
 """
@@ -83,7 +86,8 @@ RUN = np.dtype([
 MOTION = np.dtype([
     ("tau", np.float64), ("side", np.float64),      # time; pivot (+1: Theta > 0 side, -1: the other)
     ("h", np.float64),                              # the step to try next
-    ("h_next", np.float64),                         # the step after this one (DOP853's controller)
+    ("h_next", np.float64),                         # the step after this one (DOP853's controller;
+                                                    # the others keep h)
     ("h_first", np.float64),                        # cap on a segment's first step (inf: none)
     ("normal_start", np.float64), ("friction_start", np.float64),   # N, F at the step's start
     ("i_eval", np.int64), ("i_strobe", np.int64),   # samples and strobes filled so far
@@ -92,7 +96,7 @@ MOTION = np.dtype([
     ("n_impacts", np.int64),
     ("at_rest", np.bool_),
     ("segment_start", np.bool_),                    # the state is on the base, leaving it
-    ("micro", np.bool_),                            # the next excursion is taken by its polynomial
+    ("micro_next", np.bool_),                       # the next excursion is taken by its polynomial
     ("need_rhs", np.bool_),                         # DOP853 / paper: K[0] is stale
     ("rest_in_window", np.bool_),                   # a rest inside the exponent's window
 ], align=True)
@@ -105,7 +109,7 @@ STEP = np.dtype([
     ("normal_end", np.float64), ("friction_end", np.float64),
     ("v_max", np.float64),                          # bound on |Theta'| over the step
     ("have_poly", np.bool_),                        # poly holds the step's polynomial
-    ("micro", np.bool_),                            # a brief excursion's Taylor polynomial
+    ("micro", np.bool_),                            # this step is a brief excursion's polynomial
     ("peak_inside", np.bool_),                      # Theta' changes sign away from the base
     ("maybe_unstable", np.bool_),                   # |Theta| = 1 may be crossed for the first time
 ], align=True)
@@ -172,7 +176,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     s = steps[0]
     # (a record does not keep its array alive: numba frees an array after the array's own last
     # use, even while records taken from it are still in use, numba issue #9698; _hold at the end
-    # is the arrays' last use)
+    # is the arrays' last use, and no record is read after it)
     r = result[0]
 
     # what the run keeps: samples, strobes (a tuple the emitting functions unpack), impacts
@@ -275,9 +279,10 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
         # the last pass (a rest to t_end, the last step) emitted strobes the loop's top never saw
         _periodic_candidate(m, r, trace, max_period, candidate_tol, candidate_after, par[I_OMEGA_H])
     _finish(m, r, run, y, force_extremes, batch_t, batch_log, impact_times, trace)
-    _hold(runs, motions, steps)
+    n_impacts = m.n_impacts
+    _hold(runs, motions, steps)  # no record may be read after this line: their arrays are freed
     _, theta_eval, dtheta_eval, _, strobe_theta, strobe_dtheta = trace
-    return (theta_eval, dtheta_eval, impact_times[:m.n_impacts], impact_velocities[:m.n_impacts], strobe_theta,
+    return (theta_eval, dtheta_eval, impact_times[:n_impacts], impact_velocities[:n_impacts], strobe_theta,
             strobe_dtheta)
 
 
@@ -448,9 +453,9 @@ def _micro_step(s, m, r, run, par, y, y_new, poly):
     """A brief excursion after an impact, far shorter than the forcing period, taken whole by its
     Taylor polynomial, which is exact to far below the tolerance (``rocksweep.impact``); the step
     ends in the next impact. False if this pass is not such an excursion."""
-    if not m.micro:
+    if not m.micro_next:
         return False
-    m.micro = False
+    m.micro_next = False
     speed = m.side * y[1]
     delta, u_peak, u_return = impact.micro_excursion(m.tau, speed, m.side, par)
     if not (delta > 0.0 and m.tau + delta < run.t_end):
@@ -802,7 +807,8 @@ def _track_tangent(s, m, r, y_new, K, f_paper_new, batch_edges, batch_t, batch_l
 
 @njit(cache=True, _nrt=False)
 def _impact(s, m, r, run, par, y, y_new, force_extremes, trace):
-    """The step ended on the base (the impact is recorded): the restitution law, the saltation
+    """The step ended on the base (the loop has recorded the impact and checked max_events): the
+    restitution law, the saltation
     matrix, and what follows: rest (chattering that accumulates, ``rocksweep.impact``) or the next
     segment on the other pivot. STOP if contact is lost at once or the run ends at rest."""
     e = run.e
@@ -849,7 +855,7 @@ def _impact(s, m, r, run, par, y, y_new, force_extremes, trace):
         m.h_first = math.inf
     # the excursion's own tangent map (impact.micro_tangent) keeps the trajectory the same with
     # and without the exponent
-    m.micro = (run.method != METHOD_PAPER and a_start < 0.0
+    m.micro_next = (run.method != METHOD_PAPER and a_start < 0.0
                and 2.0 * speed / -a_start < run.micro_phase / run.omega_max)
     m.h = m.h_next
     m.need_rhs = True
