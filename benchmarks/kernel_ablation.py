@@ -4,15 +4,18 @@ the kernel as it is, interleaved in one process.
     python benchmarks/kernel_ablation.py [--rounds 12] [--out DIR]
 
 Each variant is ``rocksweep/kernel.py`` with one block of source replaced (the replacements are the
-``VARIANTS`` table below; each must match exactly once, so a kernel edit that moves the block
-makes this script fail rather than time something else). The variants are compiled from a
+``VARIANTS`` table below; each must match exactly once, or, marked ``EVERY``, at least twice, so a
+kernel edit that moves the block makes this script fail rather than time something else). One
+variant cuts nothing: the loop's functions compiled with numba's reference counting, to show what
+leaving it out (``_nrt=False``) buys. The variants are compiled from a
 temporary folder as modules of their own (numba cache off), then every round times each of them
 once per cell (CPU seconds, ``time.process_time``); the fastest round is kept. A cut variant no
 longer computes what it cut (the normal-force extremes, say): only its time is of interest, and
 its answers are not checked.
 
 Printed and written (``kernel_ablation.json``): per cell and variant, CPU time, ns per step, and
-the share of the kernel's time the cut part accounts for.
+the share of the kernel's time the cut part accounts for (for the reference-counting variant, its
+time against the kernel's).
 """
 from __future__ import annotations
 
@@ -38,10 +41,14 @@ OMEGA = 15.708
 SCAN = """    if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,"""
 PEAK = """        if s.peak_inside:
             x_peak"""
+NO_REFCOUNT = "@njit(cache=False, _nrt=False)"
+EVERY = "every"  # a replacement made wherever its block stands (at least twice), not exactly once
 VARIANTS = {
     "kernel": [],
     "no contact scan (screen and scan cut)": [(SCAN, SCAN.replace("if not contact", "if True or not contact"))],
     "no peak search (max |Theta| inside a step)": [(PEAK, PEAK.replace("if s.peak_inside", "if False"))],
+    # not a cut: the loop's functions compiled with numba's reference counting, its default
+    "with reference counting (numba's default)": [(NO_REFCOUNT, "@njit(cache=False)", EVERY)],
 }
 # Not timed: the kernel with its Taylor contact scans counted in n_rhs (which the Taylor method
 # otherwise uses only for the brief excursions' polynomials, left uncounted here)
@@ -61,9 +68,10 @@ def build(folder: Path) -> dict:
     sys.path.insert(0, str(folder))
     for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING)]):
         text = source
-        for old, new in cuts:
-            if text.count(old) != 1:
-                raise SystemExit(f"variant {name!r}: its block is not in kernel.py exactly once: {old[:60]!r}")
+        for old, new, *where in cuts:
+            if (text.count(old) < 2) if where == [EVERY] else (text.count(old) != 1):
+                raise SystemExit(f"variant {name!r}: its block is not in kernel.py "
+                                 f"{'twice or more' if where else 'exactly once'}: {old[:60]!r}")
             text = text.replace(old, new)
         (folder / f"kernel_variant_{i}.py").write_text(text)
         modules[name] = importlib.import_module(f"kernel_variant_{i}")
@@ -106,8 +114,9 @@ def main() -> None:
                 share = 1.0 - seconds / best["kernel"]
                 rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps, scanned_steps=scans,
                                  ns_per_step=seconds / steps * 1e9, share_of_kernel=share))
-                print(f"  {name:52} {seconds * 1e3:8.2f} ms  {seconds / steps * 1e9:6.0f} ns/step"
-                      + ("" if name == "kernel" else f"  (the cut part: {share * 100:.0f} % of the kernel's time)"))
+                note = ("" if name == "kernel" else f"  (the cut part: {share * 100:.0f} % of the kernel's time)"
+                        if share >= 0.0 else f"  ({seconds / best['kernel']:.2f}x the kernel's time)")
+                print(f"  {name:52} {seconds * 1e3:8.2f} ms  {seconds / steps * 1e9:6.0f} ns/step" + note)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "kernel_ablation.json").write_text(json.dumps(dict(rounds=args.rounds, rows=rows), indent=1))
     print(f"wrote {args.out / 'kernel_ablation.json'}")

@@ -44,20 +44,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _scipy_route  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_OMEGA, PAPER_PSI  # noqa: E402
-from work_precision import CLOCK, _finite_json, machine  # noqa: E402
+# heyoka is optional (pip install -e '.[bench]'): work_precision imports its route or says what is missing
+from work_precision import CLOCK, HEYOKA_MISSING, _finite_json, _heyoka_route, machine  # noqa: E402
 
 import rocksweep  # noqa: E402  (first: it points numba's cache at a folder keyed by the kernel's sources)
 from numba import njit  # noqa: E402
 from rocksweep import dop853, kernel, taylor  # noqa: E402
 from rocksweep.vocabulary import METHODS  # noqa: E402
 
-try:  # optional: pip install -e '.[bench]'
-    import _heyoka_route  # noqa: E402
-except ImportError as missing:
-    _heyoka_route = None
-    HEYOKA_MISSING = f"{missing}"
-else:
-    HEYOKA_MISSING = ""
 from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
                                 N_PAR, rhs)
 

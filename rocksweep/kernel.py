@@ -27,9 +27,10 @@ in hand); what the cell did goes straight into the caller's ``RESULT``.
 
 The loop's functions are compiled without numba's reference counting (``_nrt=False``, a numba
 compiler flag): they allocate nothing and only borrow the arrays ``simulate_cell`` owns. With it,
-numba wraps every array passed to every call in an atomic increment and decrement, which made the
-split kernel 1.2-1.5x slower than one large function; without it the split kernel is faster than
-that function was (BENCHMARKS.md, "Fourth landing"). numba compiles a function called from one of
+numba wraps every array passed to every call in an atomic increment and decrement, which makes
+the split loop 1.22-1.35x slower (``benchmarks/kernel_ablation.py``, its reference-counting
+variant); without it the split kernel is faster than the one large function it replaced was
+(BENCHMARKS.md, "Fourth landing"). numba compiles a function called from one of
 these with the caller's flags, so all they call runs without it too; ``simulate_cell`` itself,
 ``_finish`` (the exponent's estimate allocates) and ``_grow`` keep it.
 
