@@ -325,7 +325,7 @@ class Run:
         if c.regime == "periodic":
             points, residual, confirmed = _cycle(c)
         else:
-            points, residual, confirmed = np.column_stack([c.strobe_theta, c.strobe_dtheta]), math.nan, False
+            points, residual, confirmed = _cloud(c.strobe_theta, c.strobe_dtheta), math.nan, False
         return cls(regime=c.regime, period=int(c.period), mode=c.mode, lyapunov=float(c.lyapunov), points=points,
                    residual=residual, confirmed=confirmed,
                    multipliers=None if not confirmed else np.asarray(c.orbit.multipliers), reason=c.reason)
@@ -336,13 +336,19 @@ class Run:
         """A run from an atlas cell: ``record`` holds its RECORD_FIELDS values (``regime`` as its name),
         ``strobe_*`` the last strobe points the atlas kept (NaN-padded in front)."""
         regime = str(record["regime"])
-        points = np.column_stack([np.asarray(strobe_theta, dtype=float), np.asarray(strobe_dtheta, dtype=float)])
-        points = points[np.all(np.isfinite(points), axis=1)]
+        points = _cloud(strobe_theta, strobe_dtheta, sample=0)
+        if regime != "periodic":
+            points = points[-CLOUD_SAMPLE:]
         period = int(record.get("period", 0) or 0)
         impacts = int(record.get("impacts_per_period", 0) or 0)
         confirmed = math.isfinite(float(record.get("t_stopped", math.nan)))
         multipliers = None
         if regime == "periodic":
+            if period > len(points):
+                # a longer cycle than the atlas kept points for (the window extension finds periods
+                # up to max_period_extended): grouping its last points would group a piece of it
+                raise ValueError(f"a period-{period} cell has only {len(points)} strobe points kept: the job's "
+                                 f"[output] strobe_points must be at least the longest period it can find")
             points = points[-period:] if period > 0 else points[:0]
             if confirmed:
                 multipliers = np.array([complex(record["floquet_1_re"], record["floquet_1_im"]),
@@ -353,6 +359,15 @@ class Run:
                    lyapunov=float(record.get("lyapunov", math.nan)), points=points,
                    residual=float(record.get("repeat_distance", math.nan)) if regime == "periodic" else math.nan,
                    confirmed=confirmed and regime == "periodic", multipliers=multipliers, reason=reason)
+
+
+def _cloud(strobe_theta: Any, strobe_dtheta: Any, sample: int = CLOUD_SAMPLE) -> np.ndarray:
+    """The finite strobe points, the last ``sample`` of them (0: all). A cloud is compared by its
+    last CLOUD_SAMPLE points wherever a run is made, so that a run over a longer window (the
+    classifier's extension) is not set apart from its own attractor by its number of points."""
+    points = np.column_stack([np.asarray(strobe_theta, dtype=float), np.asarray(strobe_dtheta, dtype=float)])
+    points = points[np.all(np.isfinite(points), axis=1)]
+    return points[-sample:] if sample else points
 
 
 def _cycle(c: Classification) -> tuple[np.ndarray, float, bool]:
@@ -376,7 +391,7 @@ class _Group:
             if run.confirmed:
                 self.exact, self.multipliers = run.lyapunov, run.multipliers
         else:
-            self.clouds = [run.points[-CLOUD_SAMPLE:]]
+            self.clouds = [run.points]
             self.points = self.clouds[0]
             self.residual = math.nan
 
@@ -394,11 +409,12 @@ class _Group:
     def add(self, run: Run, index: int) -> None:
         self.members.append(index)
         self.exponents.append(run.lyapunov)
+        # (with one cloud in the pool, ``takes`` has just compared the run with it)
         if run.regime != "periodic" and len(self.clouds) < CLOUD_POOL and \
-                same_cloud(run.points, self.clouds[0], self.Omega):
+                (self.points is self.clouds[0] or same_cloud(run.points, self.clouds[0], self.Omega)):
             # only runs that match the first one directly join the pool: a run taken by the pool
             # alone cannot drag it towards a neighbouring cloud, run by run
-            self.clouds.append(run.points[-CLOUD_SAMPLE:])
+            self.clouds.append(run.points)
             self.points = _pooled(self.clouds)
         if run.regime == "periodic" and run.confirmed and self.multipliers is None:
             # a Newton cycle replaces one read off the window: exact points and exponent

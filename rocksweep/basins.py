@@ -54,10 +54,13 @@ def check_basins_job(job: JobSpec) -> None:
                        f"(got {job.robustness.canonical()!r})")
     settings = job.classify_settings()
     window = window_strobes(job)
-    if job.output.strobe_points < settings.max_period:
-        raise JobError(f"{job.source}: `output.strobe_points` must be >= `settings.max_period` = "
-                       f"{settings.max_period}, so that every cycle is kept whole; all of the window's (up to "
-                       f"{window}) for chaotic clouds (got {job.output.strobe_points})")
+    # an undecided cell's window is extended, and periods up to max_period_extended sought there
+    longest, name = ((settings.max_period_extended, "max_period_extended") if settings.max_window > settings.window
+                     else (settings.max_period, "max_period"))
+    if job.output.strobe_points < longest:
+        raise JobError(f"{job.source}: `output.strobe_points` must be >= `settings.{name}` = {longest}, so that "
+                       f"every cycle is kept whole; all of the window's (up to {window}) for chaotic clouds "
+                       f"(got {job.output.strobe_points})")
 
 
 def window_strobes(job: JobSpec) -> int:

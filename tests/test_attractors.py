@@ -205,3 +205,21 @@ def test_rocksweep_attractors_is_the_function_and_loads_no_numba():
             "print(callable(rocksweep.attractors), 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["True", "False"]
+
+
+def test_a_cloud_over_a_longer_window_is_the_same_attractor_as_over_a_short_one():
+    """The window extension gives an undecided chaotic run up to 16x the strobe points of a run
+    decided over the plain window: the runs must still be grouped by what they visit, not set apart
+    by how many points they have (each is compared by its last CLOUD_SAMPLE points)."""
+    from rocksweep.attractors import CLOUD_SAMPLE, Run, group_runs
+
+    x, y, points = 0.1, 0.1, []
+    for _ in range(3000):  # the Henon attractor: one chaotic cloud
+        x, y = 1.0 - 1.4 * x * x + y, 0.3 * x
+        points.append((x, y))
+    points = np.array(points[500:])
+    long_run = Run.from_record({"regime": "chaotic"}, points[:, 0], points[:, 1])
+    short_run = Run.from_record({"regime": "chaotic"}, points[-CLOUD_SAMPLE:, 0], points[-CLOUD_SAMPLE:, 1])
+    assert len(long_run.points) == CLOUD_SAMPLE
+    found, _, ids = group_runs([short_run, long_run], Omega=1.0)
+    assert len(found) == 1 and list(ids) == [0, 0]

@@ -28,7 +28,7 @@ dtheta0 = [-1.0, -0.5, 0.0, 0.5]
 transient = 100.0
 window = 50.0
 [output]
-strobe_points = 125
+strobe_points = 256
 [sweep]
 flush_seconds = 0.05
 chunk_size = 2
@@ -133,7 +133,11 @@ def test_the_command_prints_the_table_and_draws_the_map(tmp_path, capsys):
 
 @pytest.mark.parametrize("old, new, fragment", [
     ("theta0 = [-0.3, 0.0, 0.3]", "A_v = [0.0, 1.0]", "must be exactly the axes `theta0` and `dtheta0`"),
-    ("strobe_points = 125", "strobe_points = 10",
+    ("strobe_points = 256", "strobe_points = 10",
+     "`output.strobe_points` must be >= `settings.max_period_extended` = 256, so that every cycle is kept whole; "
+     "all of the window's (up to 126) for chaotic clouds (got 10)"),
+    # without the window extension, the periods sought over the window itself
+    ("window = 50.0\n[output]\nstrobe_points = 256", "window = 50.0\nmax_window = 50.0\n[output]\nstrobe_points = 10",
      "`output.strobe_points` must be >= `settings.max_period` = 64, so that every cycle is kept whole; all of the "
      "window's (up to 126) for chaotic clouds (got 10)"),
 ])
