@@ -153,13 +153,13 @@ def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_poi
     return variables
 
 
-def encode_status(messages: Sequence[str]) -> np.ndarray:
-    """Messages as an (n, STATUS_LENGTH) char array, cut on a UTF-8 character boundary."""
-    out = np.zeros((len(messages), STATUS_LENGTH), dtype="S1")
+def encode_status(messages: Sequence[str], length: int = STATUS_LENGTH) -> np.ndarray:
+    """Messages as an (n, length) char array, cut on a UTF-8 character boundary."""
+    out = np.zeros((len(messages), length), dtype="S1")
     for i, message in enumerate(messages):
         raw = message.encode("utf-8")
-        if len(raw) > STATUS_LENGTH:
-            raw = raw[:STATUS_LENGTH].decode("utf-8", errors="ignore").encode("utf-8")
+        if len(raw) > length:
+            raw = raw[:length].decode("utf-8", errors="ignore").encode("utf-8")
         out[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
     return out
 

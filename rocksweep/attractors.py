@@ -45,13 +45,11 @@ rule keeps them apart. The median keeps a few transient points from deciding.
 A new run is compared with the group's pooled cloud: evenly spaced points of the clouds of up to
 ``CLOUD_POOL`` runs, as many as one run has; the runs that join the pool are those that match the
 group's first run directly, so that the pool cannot creep, run by run, towards a neighbouring
-cloud. One run's window is a sample of the measure that a sticky episode can bend: over the 498
-runs of the chaotic cloud at (3, 2.3) in the 48 x 48 basins plane (jobs/basins_fig18.toml) the
-ratio against the first run was 1.04 by the median and 1.94 at most, and one run more gave 2.04
-against the first run, 0.93 against eight runs pooled (one cloud split in two by the first run's
-sample alone). 37 runs stayed apart under the first-run rule (3.05 by the median; 2.46 against
-the pool of eight, 73 % of them above 2): windows on the way out of the chaotic set, which fell
-onto the period-8 orbit later (8 of 8 tried, by tau = 2400).
+cloud. One run's window is a sample of the measure that a sticky episode can bend: compared with
+the first run alone, a run of the same chaotic cloud can exceed the limit where against a pool it
+does not (one cloud split in two by the first run's sample alone). Runs that stay apart even from
+the pool are, at the Fig. 18 cell, windows on their way out of the chaotic set towards the
+period-8 orbit (REPRODUCTION.md, the basins at the Fig. 18 cell).
 
 The attractor's ``points`` are its cycle (periodic; the Newton points when a run confirmed it) or
 that pooled sample of its cloud (up to ``CLOUD_SAMPLE`` strobe points). Its exponent is
@@ -67,7 +65,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from rocksweep.classify import Classification, ClassifySettings, classify_cell
+from rocksweep.classify import Classification, ClassifySettings, classify_cell, mode_of
 from rocksweep.regimes import REGIMES
 
 SAME_CYCLE_TOL = 1e-6
@@ -353,8 +351,7 @@ class Run:
             if confirmed:
                 multipliers = np.array([complex(record["floquet_1_re"], record["floquet_1_im"]),
                                         complex(record["floquet_2_re"], record["floquet_2_im"])])
-        # the classifier's mode: (m, n), 2m impacts in a period of n forcing cycles (docs/model.md §7)
-        mode = f"({impacts // 2}, {period})" if regime == "periodic" and impacts > 0 and impacts % 2 == 0 else ""
+        mode = mode_of(impacts, period) if regime == "periodic" else ""
         return cls(regime=regime, period=period if regime == "periodic" else 0, mode=mode,
                    lyapunov=float(record.get("lyapunov", math.nan)), points=points,
                    residual=float(record.get("repeat_distance", math.nan)) if regime == "periodic" else math.nan,

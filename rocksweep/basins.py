@@ -17,8 +17,7 @@ clouds by overlap), from the cell's record and the kept strobe points alone, and
   table (``outcome_regime``, ``_count``, ``_fraction``); basin fractions and outcome fractions sum
   to 1. The global attributes hold the job, the atlas it was read from and the printed table.
 
-The basins file is derived: it is recomputed from the atlas at every ``rocksweep basins`` (0.1 ms
-a periodic start, 1.5 ms a chaotic one: 3.4 s of CPU for the 2304 starts at (4, 2.8)), so a
+The basins file is derived: it is recomputed from the atlas at every ``rocksweep basins``, so a
 resumed run rewrites it. This module and ``atlas*.py``
 are the only ones that touch netCDF/HDF5.
 """
@@ -126,14 +125,6 @@ def grid_text(job: JobSpec) -> str:
 
 # --- the basins file -------------------------------------------------------------------------------
 
-def _chars(texts: list[str], length: int) -> np.ndarray:
-    out = np.zeros((len(texts), length), dtype="S1")
-    for i, text in enumerate(texts):
-        raw = text.encode("utf-8")[:length]
-        out[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
-    return out
-
-
 def _regime_flags(long_name: str) -> dict[str, Any]:
     codes = sorted(REGIME_NAMES)
     return {"units": "1", "long_name": long_name, "flag_values": np.array(codes, dtype="i1"),
@@ -145,7 +136,7 @@ def write_basins(result: Attractors, path: str | Path, job: JobSpec, atlas: str 
     through a temporary file renamed into place."""
     import h5netcdf
 
-    from rocksweep.atlas import software_versions
+    from rocksweep.atlas import _write_then_replace, encode_status, software_versions
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -153,7 +144,8 @@ def write_basins(result: Attractors, path: str | Path, job: JobSpec, atlas: str 
     names = job.axis_names
     shape = job.shape
     n_points = max([len(a.points) for a in result.attractors] + [1])
-    try:
+
+    def write() -> None:
         with h5netcdf.File(tmp, "w") as nc:
             nc.dimensions = {**{n: job.axis(n).size for n in names}, "attractor": len(result.attractors),
                              "outcome": len(result.outcomes), "point": n_points, "mode_length": MODE_LENGTH}
@@ -201,7 +193,7 @@ def write_basins(result: Attractors, path: str | Path, job: JobSpec, atlas: str 
                 var.attrs.update(attrs)
             mode = nc.create_variable("attractor_mode", ("attractor", "mode_length"), "S1")
             if a:
-                mode[...] = _chars([x.mode for x in a], MODE_LENGTH)
+                mode[...] = encode_status([x.mode for x in a], MODE_LENGTH)
             mode.attrs.update(units="1", long_name="mode (m, n): 2m impacts per period of n forcing cycles",
                               _Encoding="utf-8")
             for name, column, what in (("attractor_points_theta", 0, "Theta"),
@@ -245,10 +237,8 @@ def write_basins(result: Attractors, path: str | Path, job: JobSpec, atlas: str 
                 "history": f"{now} basins of {atlas}",
                 "source": software_versions(),
             })
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+
+    _write_then_replace(path, tmp, write, "write the basins file")
     return path
 
 

@@ -81,7 +81,7 @@ from rocksweep.indicators import (band_period, converging_period, period_within,
                                   zero_one_test)
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
-from rocksweep.vocabulary import RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
+from rocksweep.vocabulary import PAPER_OMEGA, RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
     from rocksweep.cell import Response
@@ -325,6 +325,14 @@ def _summary(response: Response) -> dict[str, Any]:
                 status=response.status, status_code=response.status_code)
 
 
+
+def mode_of(impacts_per_period: int, period: int) -> str:
+    """The mode "(m, n)" of a period-n orbit with 2m impacts a period (docs/model.md §7); "" when
+    its impacts are not an even, positive number."""
+    if impacts_per_period > 0 and impacts_per_period % 2 == 0:
+        return f"({impacts_per_period // 2}, {period})"
+    return ""
+
 def classify(response: Response, settings: ClassifySettings = ClassifySettings()) -> Classification:
     """Label a simulated cell (rules in the module doc).
 
@@ -384,8 +392,7 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
         if how.startswith("strobes repeat"):
             repeat_distance = float(distances[period - 1])
         impacts_per_period = _impacts_per_period(impacts, strobe_times, period)
-        m = impacts_per_period // 2
-        mode = f"({m}, {period})" if impacts_per_period > 0 and impacts_per_period % 2 == 0 else ""
+        mode = mode_of(impacts_per_period, period)
         return result("periodic", f"period {period}: {how}", period=period, impacts_per_period=impacts_per_period,
                       mode=mode, repeat_distance=repeat_distance)
 
@@ -438,7 +445,7 @@ def _extend_window(label: Classification, settings: ClassifySettings,
     from rocksweep.cell import simulate
 
     transient, window = settings.transient, settings.window
-    strobes_per_tau = simulate_kwargs.get("Omega", 15.708) / (2.0 * math.pi)
+    strobes_per_tau = simulate_kwargs.get("Omega", PAPER_OMEGA) / (2.0 * math.pi)
     while (label.regime == "undecided" and label.status_code not in BUDGET_STATUSES
            and 2.0 * window <= settings.max_window):
         # the next window starts where the last one ended: a transient that outlasted it is left behind
@@ -511,8 +518,7 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
     strobe_times = response.strobe_times
     in_window = strobe_times >= settings.transient
     offsets = (np.nonzero(in_window)[0] - k) % d
-    mode = f"({orbit.impacts_per_period // 2}, {d})" if orbit.impacts_per_period > 0 and \
-        orbit.impacts_per_period % 2 == 0 else ""
+    mode = mode_of(orbit.impacts_per_period, d)
     order = np.argsort(-np.abs(orbit.multipliers), kind="stable")
     mu_1, mu_2 = orbit.multipliers[order[0]], orbit.multipliers[order[1]]
     summary = _summary(response)

@@ -380,6 +380,7 @@ def bifurcation_command(args: argparse.Namespace) -> int:
 
 
 def basins_command(args: argparse.Namespace) -> int:
+    from rocksweep.atlas import AtlasError
     from rocksweep.basins import basins_from_atlas, check_basins_job, default_basins_path, grid_text, write_basins
     from rocksweep.jobspec import load_job
 
@@ -395,7 +396,10 @@ def basins_command(args: argparse.Namespace) -> int:
         result = basins_from_atlas(summary.path, job)
     except ValueError as err:
         return _fail("basins", err)
-    path = write_basins(result, args.basins or default_basins_path(summary.path), job, summary.path)
+    try:
+        path = write_basins(result, args.basins or default_basins_path(summary.path), job, summary.path)
+    except AtlasError as err:  # the disk refused the file: the atlas of the runs is intact
+        return _fail("basins", err)
     print(f"starts: {grid_text(job)} = {len(result.attractor_id)}")
     print(result.summary())
     print(f"basins: {path}")

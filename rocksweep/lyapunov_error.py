@@ -5,8 +5,8 @@ error of the mean of 10 batch rates. That is right when the local stretching rat
 within a tenth of the window. On the undamped (e = 1) cells it does not: the strobe map preserves
 area, the chaotic orbit sticks to the islands of its sea for stretches of every length (regular
 phases, exponent near 0, between chaotic ones), and the batch rates are correlated over the whole
-window. A_h = 3, A_v = 0, e = 1 over tau 2500-60000 gave 0.333 +- 0.025, 0.381 +- 0.033 and
-0.428 +- 0.014 at three tolerances: the values differ by four to seven of their stated errors.
+window. A_h = 3, A_v = 0, e = 1 over tau 2500-60000 from rest gave 0.333 +- 0.025 at rtol 1e-10 and
+0.428 +- 0.014 at 1e-12 (``scripts/exponent_coverage.py``): four to seven of their stated errors apart.
 
 What this module does instead (Python over the kernel; the kernel is not changed):
 
@@ -43,8 +43,8 @@ is covered at 2 sigma in >= 90 % of realisations where the 10-batch error covers
 Fig. 3 and Fig. 4 cells (A_h = 2 and 3, e = 1) over tau 2500-60000 the blocking curve has no
 plateau (slope 0.18-0.45 over its top levels, blocks of 410-3280 tau), the long-range error is 1.6-3.5 times the 10-batch one, and the three-replica estimate's 2 sigma
 covers all nine exponents of three tolerances and three initial conditions, where the runs' own
-10-batch errors cover 7 and 5 of 9 (``scripts/exponent_coverage.py``). On damped cells the slope
-is near 0 and the error is the batch error.
+10-batch errors cover 7 and 5 of 9 (``scripts/exponent_coverage.py``). On damped cells the curve
+levels off (``scripts/exponent_coverage.py --damped``), within a factor 2 of the batch error.
 """
 from __future__ import annotations
 

@@ -78,21 +78,14 @@ class CellRecipe:
         return kwargs
 
 
-def record_fields(job: JobSpec | None = None) -> dict[str, tuple[str, str, str]]:
+def record_fields(job: JobSpec | None = None, robust: bool | None = None) -> dict[str, tuple[str, str, str]]:
     """The classifier's record fields (name -> dtype, units, long_name), and the robustness fields
-    when ``job`` has a ``[robustness]`` table."""
+    when ``job`` has a ``[robustness]`` table (or, without a job, when ``robust``)."""
     from rocksweep.vocabulary import RECORD_FIELDS, ROBUSTNESS_FIELDS
 
-    fields = dict(RECORD_FIELDS)
-    if job is not None and job.robustness is not None:
-        fields.update(ROBUSTNESS_FIELDS)
-    return fields
-
-
-def _recipe_fields(recipe: CellRecipe) -> dict[str, tuple[str, str, str]]:
-    from rocksweep.vocabulary import RECORD_FIELDS, ROBUSTNESS_FIELDS
-
-    return {**RECORD_FIELDS, **(ROBUSTNESS_FIELDS if recipe.extra_starts else {})}
+    if robust is None:
+        robust = job is not None and job.robustness is not None
+    return {**RECORD_FIELDS, **(ROBUSTNESS_FIELDS if robust else {})}
 
 
 def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
@@ -100,7 +93,7 @@ def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -
     n = int(cols.size)
     columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
                              else np.dtype(dtype))
-               for name, (dtype, _, _) in _recipe_fields(recipe).items()}
+               for name, (dtype, _, _) in record_fields(robust=bool(recipe.extra_starts)).items()}
     columns["regime"][:] = REGIMES["not_computed"]  # as in the skeleton: a cell left out stays to do
     columns["cpu_seconds"] = np.full(n, np.nan)
     k = recipe.strobe_points

@@ -469,6 +469,7 @@ def test_window_extension_is_off_at_max_window_and_never_for_a_budget():
     assert (off.regime, off.window) == ("undecided", 200.0)
     budget = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=OMEGA, max_steps=200)
     assert (budget.regime, budget.window) == ("undecided", 200.0)   # not run again: the budget decides
+    assert "a run to tau" not in budget.reason
 
 
 def test_a_fall_after_the_window_leaves_an_extended_cell_undecided(monkeypatch):

@@ -26,7 +26,8 @@ def test_white_noise_levels_off_at_the_textbook_error():
     rng = np.random.default_rng(1)
     growth = rng.normal(0.3, 1.0, 4096)      # piece length 1: rate = growth
     stderr, slope, top, sizes, errors = long_range_stderr(growth, 1.0)
-    assert sizes[0] == 1.0 and growth.size // (sizes[-1]) >= MIN_BLOCKS
+    # blocks of 1, 2, ..., 256 pieces: the largest still leaves MIN_BLOCKS = 16 blocks of the 4096
+    assert list(sizes) == [2.0 ** k for k in range(9)] and growth.size // sizes[-1] == MIN_BLOCKS
     assert stderr == pytest.approx(1.0 / math.sqrt(growth.size), rel=0.35)
     assert abs(slope) < 0.25
 

@@ -90,14 +90,14 @@ def test_the_map_marks_multistable_cells(atlas, tmp_path):
 
 
 def test_the_map_coloured_by_n_attractors(atlas, tmp_path):
-    from rocksweep.plot_maps import N_ATTRACTORS_COLOURS, _value_key, _value_scale, plot_atlas
+    from rocksweep.plot_maps import _value_key, _value_scale, plot_atlas
 
     path, ds = atlas
     out = plot_atlas(path, out=tmp_path / "n.png", color_by="n_attractors")
     assert out.stat().st_size > 10_000
     labels = [h.get_label() for h in _value_key(None, None, "n_attractors", _value_scale(ds, "n_attractors"), ds)]
     present = {int(v) for v in ds["n_attractors"].values.ravel()}
-    assert len(labels) == len(present) and "1 attractor" in labels and len(N_ATTRACTORS_COLOURS) == 5
+    assert len(labels) == len(present) and "1 attractor" in labels
 
 
 def test_status_counts_the_multistable_cells(atlas):
