@@ -19,8 +19,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from rocksweep import atlas, atlas_check
-from rocksweep.atlas import AtlasWriter, CellResults
+from rocksweep.atlas import writer as atlas
+from rocksweep.atlas import check as atlas_check
+from rocksweep.atlas.writer import AtlasWriter, CellResults
 from rocksweep.jobspec import parse_job
 
 JOB = """
@@ -95,7 +96,7 @@ def main() -> None:
     parser.add_argument("--cells-per-axis", type=int, default=500)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    from rocksweep.sweep import record_fields
+    from rocksweep.sweep.engine import record_fields
 
     job = parse_job(JOB.format(n=args.cells_per_axis))
     fields = record_fields()

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import rocksweep
-from rocksweep.classify import ClassifySettings, classify
+from rocksweep.analysis.classify import ClassifySettings, classify
 
 CELLS = {
     "periodic (1,1): A_h=3, A_v=0": dict(A_h=3.0, A_v=0.0, e=0.912),

@@ -35,9 +35,9 @@ CLOCK = time.process_time
 
 def compare_cells(job_path: Path, quick: bool) -> dict[str, Any]:
     import rocksweep  # noqa: F401  (the numba cache folder first)
-    from rocksweep.classify import ClassifySettings, classify_cell
+    from rocksweep.analysis.classify import ClassifySettings, classify_cell
     from rocksweep.jobspec import load_job
-    from rocksweep.sweep import CellRecipe
+    from rocksweep.sweep.engine import CellRecipe
 
     job = load_job(job_path)
     recipe = CellRecipe.from_job(job)
@@ -65,7 +65,7 @@ def compare_cells(job_path: Path, quick: bool) -> dict[str, Any]:
 
 
 def compare_atlases(early_path: Path, full_path: Path) -> dict[str, Any]:
-    from rocksweep.atlas import open_atlas
+    from rocksweep.atlas.writer import open_atlas
 
     early, full = open_atlas(early_path), open_atlas(full_path)
     try:

@@ -3,7 +3,7 @@ the kernel as it is, interleaved in one process.
 
     python benchmarks/kernel_ablation.py [--rounds 12] [--out DIR]
 
-Each variant is ``rocksweep/kernel.py`` with one block of source replaced (the replacements are the
+Each variant is ``rocksweep/kernel/loop.py`` with one block of source replaced (the replacements are the
 ``VARIANTS`` table below; each must match exactly once, or, marked ``EVERY``, at least twice, so a
 kernel edit that moves the block makes this script fail rather than time something else). One
 variant cuts nothing: the loop's functions compiled with numba's reference counting, to show what
@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from rocksweep import kernel  # noqa: E402
+from rocksweep.kernel import loop as kernel  # noqa: E402
 from rocksweep.cell import parameter_vector  # noqa: E402
 
 PSI = math.atan(0.25)

@@ -9,8 +9,8 @@ same window. Measured, one process, medians over repeats after numba is warm:
 
 - seconds per cell and cells/s, for method "dop853" (default rtol 1e-10, atol 1e-12) and the
   paper's scheme (step 0.004), exponent on and off, on the cells of ``CELLS``;
-- the raw cost of one right-hand side evaluation (``rocksweep.dynamics.rhs`` in a tight numba
-  loop), of one DOP853 step (``rocksweep.dop853.step``) and of one dense output, and the kernel's
+- the raw cost of one right-hand side evaluation (``rocksweep.kernel.dynamics.rhs`` in a tight numba
+  loop), of one DOP853 step (``rocksweep.kernel.dop853.step``) and of one dense output, and the kernel's
   overhead = cell time / (n_rhs x rhs cost), and = cell time / (n_steps x step cost + n_dense x
   dense cost), i.e. what the event-driven loop adds to the integrator's own arithmetic;
 - which rtol gives which error, on the (1,1) orbit (well conditioned: it attracts), against an
@@ -49,10 +49,11 @@ from work_precision import CLOCK, HEYOKA_MISSING, _finite_json, _heyoka_route, m
 
 import rocksweep  # noqa: E402  (first: it points numba's cache at a folder keyed by the kernel's sources)
 from numba import njit  # noqa: E402
-from rocksweep import dop853, kernel, taylor  # noqa: E402
+from rocksweep.kernel import dop853, taylor  # noqa: E402
+from rocksweep.kernel import loop as kernel  # noqa: E402
 from rocksweep.vocabulary import METHODS  # noqa: E402
 
-from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
+from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
                                 N_PAR, rhs)
 
 T_END = 800.0

@@ -8,7 +8,7 @@ the last two orders and the numerator m = max(1, |state|). Printed and written
 (``step_count.json``):
 
 - the kernel: steps over tau 0-800 and per impact segment (a histogram, from a copy of
-  ``rocksweep/kernel.py`` that logs every step, compiled from a temporary folder as
+  ``rocksweep/kernel/loop.py`` that logs every step, compiled from a temporary folder as
   ``kernel_ablation.py`` does), the rule's step, how many steps a cap (h_max, t_end) shortened,
   and the fraction of the segment's last step used before the impact;
 - heyoka, stepped by hand with ``_heyoka_route``'s integrator: the same histogram, the steps it
@@ -20,7 +20,7 @@ the last two orders and the numerator m = max(1, |state|). Printed and written
 - heyoka with that event divided by overturn_angle/psi (the same root, |value| <= ~1): steps and
   error;
 - the error of each (horizon tau = 100, 500 impacts, ``work_precision.measure`` against heyoka in
-  long double at tol 1e-18) and the steps, for the kernel with copies of ``rocksweep/taylor.py``:
+  long double at tol 1e-18) and the steps, for the kernel with copies of ``rocksweep/kernel/taylor.py``:
   as it is at several rtol; its step factor scaled by ``FACTORS``; and, at rtol 1e-10, orders
   above Jorba & Zou's (``ORDER_SHIFTS``) with the step that aims at the tolerance itself,
   (h/rho)^(p-1) = eps exp(-0.7) (Jorba & Zou's factor when p - 1 = -ln(eps)/2 exactly; with the
@@ -51,7 +51,8 @@ import _heyoka_route as hr  # noqa: E402
 import work_precision as wp  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_PSI  # noqa: E402
 
-from rocksweep import impact, kernel  # noqa: E402
+from rocksweep.kernel import impact  # noqa: E402
+from rocksweep.kernel import loop as kernel  # noqa: E402
 from rocksweep.cell import parameter_vector  # noqa: E402
 
 CASE = CASES_BY_NAME["periodic"]
@@ -67,7 +68,7 @@ ORDER_LINE = "    p = int(math.ceil(1.0 - 0.5 * math.log(tol)))\n"
 # orders above Jorba & Zou's at rtol AWARE_EPS, each with the step that aims at AWARE_EPS itself
 ORDER_SHIFTS = (0, 1, 2, 3, 5)
 AWARE_EPS = 1e-10
-IMPORT_LINE = "from rocksweep import candidates, contact, dop853, impact, polynomial, samples, taylor, tangent\n"
+IMPORT_LINE = "from rocksweep.kernel import candidates, contact, dop853, impact, polynomial, samples, taylor, tangent\n"
 # the step log: a kernel argument, the rule's step kept in the step's record, one row per step
 # written after its events
 LOGGING = [
@@ -119,8 +120,8 @@ def variant_sources() -> dict[str, tuple[str, str | None]]:
 
 def build(folder: Path) -> dict[str, object]:
     """One logging kernel per variant, each with its own copy of taylor.py (numba cache off)."""
-    kernel_src = (ROOT / "rocksweep" / "kernel.py").read_text().replace("cache=True", "cache=False")
-    taylor_src = (ROOT / "rocksweep" / "taylor.py").read_text().replace("cache=True", "cache=False")
+    kernel_src = (ROOT / "rocksweep" / "kernel" / "loop.py").read_text().replace("cache=True", "cache=False")
+    taylor_src = (ROOT / "rocksweep" / "kernel" / "taylor.py").read_text().replace("cache=True", "cache=False")
     sys.path.insert(0, str(folder))
     modules = {}
     for i, (name, (order_line, factor_line)) in enumerate(variant_sources().items()):
@@ -129,7 +130,7 @@ def build(folder: Path) -> dict[str, object]:
             t_text = _replace_once(t_text, FACTOR_LINE, factor_line, "taylor.py factor")
         (folder / f"taylor_steps_{i}.py").write_text(t_text)
         k_text = _replace_once(kernel_src, IMPORT_LINE,
-                               "from rocksweep import candidates, contact, dop853, impact, polynomial, samples, tangent\n"
+                               "from rocksweep.kernel import candidates, contact, dop853, impact, polynomial, samples, tangent\n"
                                f"import taylor_steps_{i} as taylor\n", "kernel.py import")
         for old, new in LOGGING:
             k_text = _replace_once(k_text, old, new, "kernel.py step log")

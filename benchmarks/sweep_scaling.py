@@ -80,7 +80,7 @@ flush_seconds = 2.0
 def instant_chunk(recipe, lead, cols):
     """A chunk of cells that end at once, without simulating: for the master's cost and memory."""
     from rocksweep.regimes import REGIMES
-    from rocksweep.sweep import empty_results
+    from rocksweep.sweep.engine import empty_results
 
     out = empty_results(recipe, lead, cols)
     out.columns["regime"][:] = REGIMES["undecided"]
@@ -91,7 +91,7 @@ def instant_chunk(recipe, lead, cols):
 
 def child_run(job_path: str, out: str, result: str, instant: bool) -> None:
     """One sweep in this process (under mpiexec: one rank); the master writes its summary."""
-    from rocksweep import sweep
+    from rocksweep.sweep import engine as sweep
     from rocksweep.jobspec import load_job
 
     kwargs = {"evaluate": instant_chunk} if instant else {}

@@ -57,8 +57,8 @@ else:
 from _cases import CASES, FORCING_PERIOD, PAPER_PSI, Case, exact_free_rocking  # noqa: E402
 
 import rocksweep  # noqa: E402
-from rocksweep import kernel  # noqa: E402
-from rocksweep.impact import CHATTER_AMPLITUDE_PER_ATOL  # noqa: E402
+from rocksweep.kernel import loop as kernel  # noqa: E402
+from rocksweep.kernel.impact import CHATTER_AMPLITUDE_PER_ATOL  # noqa: E402
 from rocksweep.vocabulary import DEFAULT_METHOD, METHODS  # noqa: E402
 
 # "paper" is the fixed-step scheme, swept over its step; every other method is adaptive, swept over

@@ -1,14 +1,14 @@
 """rocksweep: regime atlases of a free-standing rigid block rocking under 2-D harmonic excitation."""
-from rocksweep.numba_cache import kernel_cache_dir
+from rocksweep.kernel.cache import kernel_cache_dir
 
 kernel_cache_dir()  # before any kernel module is compiled or loaded
 
 from rocksweep.model import Block, PAPER_BLOCK, housner_restitution
 # eager: the module and the function share the name `classify`; the classifier itself is light
-from rocksweep.classify import Classification, ClassifySettings, classify, classify_cell
+from rocksweep.analysis.classify import Classification, ClassifySettings, classify, classify_cell
 # eager for the same reason, and as light: numba and scipy load only when a cell is run. (Lazily, the
-# first `import rocksweep.attractors` would bind the module, not the function, to the name.)
-from rocksweep.attractors import Attractors, attractors
+# first `import rocksweep.analysis.attractors` would bind the module, not the function, to the name.)
+from rocksweep.analysis.attractors import Attractors, attractors
 
 def _installed_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
@@ -31,7 +31,7 @@ __all__ += ["open_atlas", "open_basins"]
 # and xarray; an MPI master that only hands out cells and writes the atlas never loads numba.
 _LAZY = {
     "simulate": "rocksweep.cell", "Response": "rocksweep.cell",
-    "open_atlas": "rocksweep.atlas", "open_basins": "rocksweep.basins",
+    "open_atlas": "rocksweep.atlas.writer", "open_basins": "rocksweep.sweep.basins",
 }
 
 

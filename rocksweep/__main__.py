@@ -1,6 +1,6 @@
 """``python -m rocksweep`` (and ``mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml``)."""
 import sys
 
-from rocksweep.cli import main
+from rocksweep.cli.main import main
 
 sys.exit(main())

@@ -1,6 +1,6 @@
 """One cell: ``rocksweep.simulate``, checked parameters in, a ``Response`` out.
 
-A thin layer over ``rocksweep.kernel.simulate_cell``: it validates, builds the parameter vector,
+A thin layer over ``rocksweep.kernel.loop.simulate_cell``: it validates, builds the parameter vector,
 the sample and strobe times, and names what the kernel returns. All quantities are normalised as
 in docs/model.md §1: Theta = theta/psi, tau = p t, Omega = omega/p, accelerations A psi g.
 """
@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from rocksweep import kernel, status as statuses
-from rocksweep.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
+from rocksweep import status as statuses
+from rocksweep.kernel import loop as kernel
+from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
 from rocksweep.validation import check_cell
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
@@ -120,7 +121,7 @@ def _strobe_times(Omega: float, Phi: float, start: float, t_end: float) -> np.nd
 
 def parameter_vector(A_h: float, A_v: float, e: float, Omega: float, Omega_v: float, Phi_h: float,
                      Phi_v: float, psi: float) -> np.ndarray:
-    """The kernel's parameter vector (layout: the ``I_*`` indices of ``rocksweep.dynamics``)."""
+    """The kernel's parameter vector (layout: the ``I_*`` indices of ``rocksweep.kernel.dynamics``)."""
     par = np.zeros(N_PAR)
     par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = A_h, A_v, e, psi
     par[I_OMEGA_H], par[I_OMEGA_V], par[I_PHI_H], par[I_PHI_V] = Omega, Omega_v, Phi_h, Phi_v
@@ -168,7 +169,7 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 forcing cycles in the strobe points (kept from tau = 0, whatever strobe_from says,
                 and all returned); the run stops at the first candidate (|x_k - x_(k-n)| <=
                 ``candidate_tol`` in max(|Theta|, |Theta'|/Omega) and not growing, at tau >=
-                ``candidate_after``) with status STATUS_CANDIDATE; ``rocksweep.periodic`` confirms it
+                ``candidate_after``) with status STATUS_CANDIDATE; ``rocksweep.analysis.periodic`` confirms it
     overturn_criterion  "fall" (default): overturned when |theta| reaches ``overturn_angle`` or
                 the block loses contact while past the pivot and moving away (docs/model.md §5);
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over

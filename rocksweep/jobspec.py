@@ -30,12 +30,12 @@ settings of every cell, what to keep, and where the atlas goes::
     max_cells = 2_000_000        # a new atlas above 10^6 cells must say so (or run with --yes)
     [robustness]                 # optional: extra starts per cell, for multistability
     starts = 3                   # each cell also runs from these 3 starts (the same in every cell)
-    theta0 = [-0.1, 0.1]         # drawn uniformly in this box (rocksweep.attractors.DEFAULT_BOX)
+    theta0 = [-0.1, 0.1]         # drawn uniformly in this box (rocksweep.analysis.attractors.DEFAULT_BOX)
     dtheta0 = [-0.5, 0.5]
     seed = 0                     # numpy's default_rng(seed)
 
 With ``[robustness]`` every cell records ``n_attractors`` (distinct attractors reached from its
-start and the extra ones, by ``rocksweep.attractors``' rules) and ``label_agreement`` (the fraction
+start and the extra ones, by ``rocksweep.analysis.attractors``' rules) and ``label_agreement`` (the fraction
 of the extra starts whose label, regime and period, is the cell's).
 
 An axis is ``{start, stop, step}`` (``stop`` included when it falls on the grid),
@@ -139,7 +139,7 @@ class SweepSpec:
 
     chunk_size: int | None = None
     flush_seconds: float = 5.0
-    max_cells: int | None = None     # a new atlas above rocksweep.sizing.DEFAULT_MAX_CELLS needs it (or --yes)
+    max_cells: int | None = None     # a new atlas above rocksweep.sweep.sizing.DEFAULT_MAX_CELLS needs it (or --yes)
 
 
 @dataclass(frozen=True)
@@ -154,8 +154,8 @@ class RobustnessSpec:
     seed: int
 
     def initial_conditions(self) -> np.ndarray:
-        """The (starts, 2) extra starts (Theta0, Theta0'), as ``rocksweep.attractors`` draws them."""
-        from rocksweep.attractors import initial_conditions_for
+        """The (starts, 2) extra starts (Theta0, Theta0'), as ``rocksweep.analysis.attractors`` draws them."""
+        from rocksweep.analysis.attractors import initial_conditions_for
 
         return initial_conditions_for(n=self.starts, box=(self.theta0, self.dtheta0), seed=self.seed)[0]
 
@@ -201,8 +201,8 @@ class JobSpec:
         raise KeyError(f"job {self.name!r} has no axis {name!r}; its axes: {', '.join(self.axis_names)}")
 
     def classify_settings(self) -> Any:
-        """The ``rocksweep.classify.ClassifySettings`` of every cell (``lyapunov`` from ``output``)."""
-        from rocksweep.classify import ClassifySettings
+        """The ``rocksweep.analysis.classify.ClassifySettings`` of every cell (``lyapunov`` from ``output``)."""
+        from rocksweep.analysis.classify import ClassifySettings
 
         return ClassifySettings(**dict(self.settings), lyapunov=self.output.lyapunov)
 
@@ -369,7 +369,7 @@ def _block(reader: _Reader, doc: dict[str, Any], psi_on_grid: bool) -> tuple[tup
 
 
 def _settings(reader: _Reader, doc: dict[str, Any]) -> tuple[tuple[tuple[str, Any], ...], tuple[tuple[str, Any], ...]]:
-    from rocksweep.classify import ClassifySettings
+    from rocksweep.analysis.classify import ClassifySettings
 
     table = reader.table(doc, "settings")
     classifier_fields = {f.name: f for f in dataclasses.fields(ClassifySettings)}
@@ -432,7 +432,7 @@ def _robustness(reader: _Reader, doc: dict[str, Any], grid: dict[str, Any], fixe
         if name in grid:
             raise JobError(f"{reader.source}: `grid.{name}` cannot be swept with `[robustness]`, whose extra starts "
                            f"set theta0 and dtheta0 (got the axis `grid.{name}`)")
-    from rocksweep.attractors import DEFAULT_BOX
+    from rocksweep.analysis.attractors import DEFAULT_BOX
 
     starts = reader.integer("robustness.starts", table.get("starts", 3))
     if not 1 <= starts <= MAX_ROBUSTNESS_STARTS:
@@ -463,7 +463,7 @@ def _check_with_psi(reader: _Reader, axes: tuple[Axis, ...], fixed: dict[str, An
     """The rules that tie an input to psi, at the job's largest psi (where they are strictest),
     and the run length the classifier will ask of simulate: what simulate would refuse in some
     cell is refused here, before any work starts."""
-    from rocksweep.classify import ClassifySettings
+    from rocksweep.analysis.classify import ClassifySettings
 
     grid = {axis.name: axis.values for axis in axes}
     psi_max = max(grid["psi"]) if "psi" in grid else fixed["psi"]

@@ -1,7 +1,7 @@
 """How a cell's integration ended: the kernel's status codes and their messages, in one place.
 
 Numba-free, so that the classifier, the atlas and the MPI master read the codes without loading
-the kernel. The kernel (``rocksweep.kernel``) imports the same constants; the classifier decides
+the kernel. The kernel (``rocksweep.kernel.loop``) imports the same constants; the classifier decides
 on these codes, never on the message text, so that rewording a message changes no label.
 """
 from __future__ import annotations

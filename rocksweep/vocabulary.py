@@ -110,8 +110,8 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "periodic_dtheta": ("float64", "1", "dTheta/dtau of the periodic orbit at that point"),
 }
 
-# What a job's ``[robustness]`` table adds per cell (``rocksweep.sweep``; the rules of
-# ``rocksweep.attractors``): the cell is multistable where n_attractors > 1.
+# What a job's ``[robustness]`` table adds per cell (``rocksweep.sweep.engine``; the rules of
+# ``rocksweep.analysis.attractors``): the cell is multistable where n_attractors > 1.
 ROBUSTNESS_FIELDS: dict[str, tuple[str, str, str]] = {
     "n_attractors": ("int16", "1",
                      "distinct attractors reached from the cell's start and its robustness.starts extra starts"),

@@ -8,7 +8,7 @@ On the paper's Fig. 3 (A_h = 2) and Fig. 4 (A_h = 3) cells (A_v = 0, e = 1, Omeg
 exponent is measured over tau 2500-60000 (``--quick``: 2500-10000) on nine trajectories: three
 tolerances (rtol 1e-9, 1e-10, 1e-12 with atol 100 times smaller) times three initial conditions
 (from rest, and the paper's theta0 = 1e-5 and 4e-5 of Figs. 20-21). Each run states its exponent
-with two errors computed from the same piece series (``rocksweep.lyapunov_error``): the kernel's
+with two errors computed from the same piece series (``rocksweep.analysis.lyapunov_error``): the kernel's
 rule (10 batch rates) and the long-range error. The consensus is the mean of the runs that rocked
 through the window; a run is *covered* when its 2 sigma reaches the consensus, and a pair of runs
 when their difference is within 2 sqrt(sigma_1^2 + sigma_2^2). The kernel's own single-run
@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rocksweep import simulate  # noqa: E402
-from rocksweep.lyapunov_error import REPLICAS, honest_exponent, trajectory_exponent  # noqa: E402
+from rocksweep.analysis.lyapunov_error import REPLICAS, honest_exponent, trajectory_exponent  # noqa: E402
 
 CELLS = {"Fig. 3": dict(A_h=2.0, A_v=0.0, e=1.0), "Fig. 4": dict(A_h=3.0, A_v=0.0, e=1.0)}
 TOLERANCES = ((1e-9, 1e-11), (1e-10, 1e-12), (1e-12, 1e-14))

@@ -236,7 +236,7 @@ def shrink(source: Path, target: Path, width: int) -> int:
 
 def _any_fall(path: Path) -> bool:
     """Whether any cell of the atlas overturned (else its overturning spectrum is empty)."""
-    from rocksweep.atlas import open_atlas
+    from rocksweep.atlas.writer import open_atlas
     from rocksweep.regimes import REGIMES
 
     ds = open_atlas(ROOT / path)
@@ -277,7 +277,7 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
 def _settings(transient: float = 600.0, window: float = 200.0, **more: Any) -> Any:
     """The response table's settings: its columns are fixed windows, so an undecided cell is not run
     again over longer ones (``max_window = 0``; the undecided strip's section does that)."""
-    from rocksweep.classify import ClassifySettings
+    from rocksweep.analysis.classify import ClassifySettings
 
     return ClassifySettings(transient=transient, window=window, **{"max_window": 0.0, **more})
 
@@ -300,7 +300,7 @@ def _label(c: Any) -> str:
 
 
 def classify_figure(params: dict[str, float], quick: bool, **extra: Any) -> Any:
-    from rocksweep.classify import classify_cell
+    from rocksweep.analysis.classify import classify_cell
 
     transient, window = extra.pop("window", (QUICK_TRANSIENT, QUICK_WINDOW) if quick else (600.0, 200.0))
     more = {"period_tol": PAPER_PERIOD_TOL} if extra.get("method") == "paper" else {}
@@ -554,14 +554,14 @@ LIFTED = "invalid (lifted off while rocking)"
 
 def reading(ds: Any) -> np.ndarray:
     """Regime names per cell with overturned and invalid split by how the cells ended (the
-    package's reading, ``rocksweep.falls.outcome_names``)."""
-    from rocksweep.falls import outcome_names
+    package's reading, ``rocksweep.analysis.falls.outcome_names``)."""
+    from rocksweep.analysis.falls import outcome_names
 
     return outcome_names(ds)
 
 
 def atlas_fractions(path: Path) -> None:
-    from rocksweep.atlas import open_atlas
+    from rocksweep.atlas.writer import open_atlas
 
     ds = open_atlas(ROOT / path)
     try:
@@ -644,7 +644,7 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
     grid = names if dims[0] == "A_h" else names.T          # (A_h, other)
     falls = np.char.startswith(grid.astype(str), "overturned")
     leaves = falls | np.char.startswith(grid.astype(str), "invalid")
-    from rocksweep.falls import overturning_spectrum
+    from rocksweep.analysis.falls import overturning_spectrum
 
     over_pivot = overturning_spectrum(ds, "A_h", "over_pivot")["onset"].values
     A_h = ds["A_h"].values
@@ -688,8 +688,8 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
 def reading_map(path: Path, out: Path) -> None:
     """The atlas's regimes with overturned and invalid split by how the cells ended, and the uplift
     line (``rocksweep plot ATLAS --kind outcomes``)."""
-    from rocksweep.atlas import open_atlas
-    from rocksweep.plot_maps import outcome_map
+    from rocksweep.atlas.writer import open_atlas
+    from rocksweep.plot.maps import outcome_map
 
     ds = open_atlas(ROOT / path)
     try:

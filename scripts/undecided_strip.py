@@ -5,7 +5,7 @@
     python scripts/undecided_strip.py recount ATLAS.nc    # the atlas's undecided cells rerun with today's rules
 
 ``evidence`` looks at the cell A_h = 4.4, A_v = 0.9 (e = 0.912, Omega = 15.708, from rest) over
-growing windows: the exponent (kernel and long-range error of ``rocksweep.lyapunov_error``), the 0-1
+growing windows: the exponent (kernel and long-range error of ``rocksweep.analysis.lyapunov_error``), the 0-1
 test on the strobe Theta^2 and on every n-th point, the strobe cloud (extent of each of the n bands
 against the whole), the spectrum of Theta(tau) (lines at multiples of Omega/n over a broadband floor,
 against a periodic neighbour's), and the labels down the A_v column through the strip.
@@ -32,9 +32,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from rocksweep import classify_cell, simulate  # noqa: E402
-from rocksweep.indicators import (band_period, repeat_distances, theta_psd, zero_one_bands,  # noqa: E402
+from rocksweep.analysis.indicators import (band_period, repeat_distances, theta_psd, zero_one_bands,  # noqa: E402
                                   zero_one_test)
-from rocksweep.lyapunov_error import trajectory_exponent  # noqa: E402
+from rocksweep.analysis.lyapunov_error import trajectory_exponent  # noqa: E402
 
 OMEGA = 15.708
 CELL = dict(A_h=4.4, A_v=0.9, e=0.912)

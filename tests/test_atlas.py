@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rocksweep import atlas as atlas_module
-from rocksweep.atlas import (STATUS_LENGTH, AtlasError, AtlasMismatch, AtlasWriter, CellResults, encode_status,
+from rocksweep.atlas import writer as atlas_module
+from rocksweep.atlas.writer import (STATUS_LENGTH, AtlasError, AtlasMismatch, AtlasWriter, CellResults, encode_status,
                              open_atlas)
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIME_NAMES, REGIMES

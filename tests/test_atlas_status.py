@@ -4,10 +4,10 @@ import datetime
 import h5py
 import numpy as np
 
-from rocksweep import sweep
-from rocksweep.cli import main
+from rocksweep.sweep import engine as sweep
+from rocksweep.cli.main import main
 from rocksweep.jobspec import parse_job
-from rocksweep.atlas_status import atlas_status
+from rocksweep.cli.status import atlas_status
 
 from test_sweep import TINY
 

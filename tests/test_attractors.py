@@ -1,4 +1,4 @@
-"""rocksweep.attractors: coexisting attractors of one cell, their basin fractions and the identity rules.
+"""rocksweep.analysis.attractors: coexisting attractors of one cell, their basin fractions and the identity rules.
 
 The cells are the issue's (issue 12): A_h = 5 horizontal only, where the (1, 1) and (1, 3) orbits
 coexist (docs/model.md §7), and (A_h, A_v) = (3, 2.3), the paper's Fig. 18, where period-8 and
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import rocksweep
-from rocksweep.attractors import (CLOUD_FACTOR, SAME_CYCLE_TOL, cloud_overlap, cycle_distance, same_cloud,
+from rocksweep.analysis.attractors import (CLOUD_FACTOR, SAME_CYCLE_TOL, cloud_overlap, cycle_distance, same_cloud,
                                   same_cycle)
 from rocksweep.regimes import REGIMES
 
@@ -159,7 +159,7 @@ def test_falls_are_outcomes_with_their_own_fraction_and_a_negative_id():
 
 
 def test_the_starts_are_seeded_and_inside_the_box():
-    from rocksweep.attractors import DEFAULT_BOX, initial_conditions_for
+    from rocksweep.analysis.attractors import DEFAULT_BOX, initial_conditions_for
 
     first, box = initial_conditions_for(n=50, seed=7)
     again, _ = initial_conditions_for(n=50, seed=7)
@@ -201,7 +201,7 @@ def test_errors_name_the_key_and_the_value(kwargs, message):
 
 
 def test_rocksweep_attractors_is_the_function_and_loads_no_numba():
-    code = ("import sys, rocksweep, rocksweep.attractors; import rocksweep.attractors as m; "
+    code = ("import sys, rocksweep, rocksweep.analysis.attractors; "
             "print(callable(rocksweep.attractors), 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["True", "False"]
@@ -211,7 +211,7 @@ def test_a_cloud_over_a_longer_window_is_the_same_attractor_as_over_a_short_one(
     """The window extension gives an undecided chaotic run up to 16x the strobe points of a run
     decided over the plain window: the runs must still be grouped by what they visit, not set apart
     by how many points they have (each is compared by its last CLOUD_SAMPLE points)."""
-    from rocksweep.attractors import CLOUD_SAMPLE, Run, group_runs
+    from rocksweep.analysis.attractors import CLOUD_SAMPLE, Run, group_runs
 
     x, y, points = 0.1, 0.1, []
     for _ in range(3000):  # the Henon attractor: one chaotic cloud

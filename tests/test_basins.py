@@ -1,5 +1,5 @@
 """rocksweep basins: a (theta0, dtheta0) plane of one cell through the sweep engine, its starts grouped
-by rocksweep.attractors' rules, the basins file, its figure, and a resumed run.
+by rocksweep.analysis.attractors' rules, the basins file, its figure, and a resumed run.
 
 The cell is A_h = 5 horizontal only at e = 0.912, where the (1, 1), (1, 3) and (1, 5) orbits
 coexist (tests/test_attractors.py) and fast starts overturn; the window is short (100 + 50 tau),
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import rocksweep
-from rocksweep import sweep
-from rocksweep.basins import basins_from_atlas, check_basins_job, default_basins_path, open_basins
-from rocksweep.cli import main
+from rocksweep.sweep import engine as sweep
+from rocksweep.sweep.basins import basins_from_atlas, check_basins_job, default_basins_path, open_basins
+from rocksweep.cli.main import main
 from rocksweep.jobspec import JobError, parse_job
 from rocksweep.regimes import REGIMES
 

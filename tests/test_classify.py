@@ -1,4 +1,4 @@
-"""Regime classification (rocksweep.classify): synthetic sequences of known type, rocking cells whose
+"""Regime classification (rocksweep.analysis.classify): synthetic sequences of known type, rocking cells whose
 regime is not in doubt, the exponent's oracles and a finite-difference check of the saltation matrix.
 
 Rocking cells run at Omega = 15.708 and psi = atan(0.25) over the default window (600-800 tau).
@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 
 from reference import reference_solution
 from rocksweep import Classification, ClassifySettings, classify, classify_cell, simulate
-from rocksweep.classify import RECORD_FIELDS, decide_irregular, reclassify
+from rocksweep.analysis.classify import RECORD_FIELDS, decide_irregular, reclassify
 from rocksweep.regimes import REGIMES
 from rocksweep.cell import Response
 from rocksweep.status import STATUS_FELL, STATUS_LIFTOFF, STATUS_MAX_STEPS
@@ -474,7 +474,7 @@ def test_window_extension_is_off_at_max_window_and_never_for_a_budget():
 
 def test_a_fall_after_the_window_leaves_an_extended_cell_undecided(monkeypatch):
     import rocksweep.cell
-    from rocksweep.classify import _extend_window
+    from rocksweep.analysis.classify import _extend_window
 
     undecided = classify(synthetic(rotation(0.3819660), lyapunov=0.5, stderr=0.05, e=1.0))
     assert undecided.regime == "undecided"

@@ -7,8 +7,8 @@ import re
 import pytest
 
 import rocksweep
-from rocksweep.classify import ClassifySettings
-from rocksweep.cli import build_parser, main, normalise_flags
+from rocksweep.analysis.classify import ClassifySettings
+from rocksweep.cli.main import build_parser, main, normalise_flags
 
 SHORT = ["--t_end", "40", "--transient", "30"]
 
@@ -151,10 +151,10 @@ def test_compile_notice_when_the_kernel_is_not_cached(tmp_path):
     import subprocess
     import sys
 
-    other = tmp_path / "cache" / "rocksweep_0123456789abcdef0123456789abcdef01234567"
+    other = tmp_path / "cache" / "kernel_0123456789abcdef0123456789abcdef01234567"
     other.mkdir(parents=True)
-    (other / "kernel.simulate_cell-224.py311.nbi").write_bytes(b"")
-    code = "from rocksweep.numba_cache import kernel_is_compiled; print(kernel_is_compiled())"
+    (other / "loop.simulate_cell-224.py311.nbi").write_bytes(b"")
+    code = "from rocksweep.kernel.cache import kernel_is_compiled; print(kernel_is_compiled())"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert done.stdout.strip() == "False", done.stderr
@@ -163,10 +163,10 @@ def test_compile_notice_when_the_kernel_is_not_cached(tmp_path):
 
     import rocksweep
 
-    here = str(Path(rocksweep.__file__).resolve().parent)
-    mine = tmp_path / "cache" / f"rocksweep_{hashlib.sha1(here.encode()).hexdigest()}"
+    here = str(Path(rocksweep.__file__).resolve().parent / "kernel")
+    mine = tmp_path / "cache" / f"kernel_{hashlib.sha1(here.encode()).hexdigest()}"
     mine.mkdir()
-    (mine / "kernel.simulate_cell-224.py311.nbi").write_bytes(b"")
+    (mine / "loop.simulate_cell-224.py311.nbi").write_bytes(b"")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert done.stdout.strip() == "True", done.stderr
 
@@ -185,7 +185,7 @@ def test_bifurcation_errors_name_its_flags(flags, named, tmp_path, capsys):
 def test_close_up_holds_whole_rocking_cycles():
     import numpy as np
 
-    from rocksweep.plot import LAST_CYCLES, MAX_CYCLES, close_up_cycles
+    from rocksweep.plot.cell import LAST_CYCLES, MAX_CYCLES, close_up_cycles
 
     T = 0.4
     fast = np.arange(0.0, 100.0, T / 2)          # two impacts per forcing cycle
@@ -199,7 +199,7 @@ def test_close_up_holds_whole_rocking_cycles():
 def test_a_converged_poincare_map_is_drawn_in_the_frame_of_the_motion():
     import numpy as np
 
-    from rocksweep.plot import phase_frame
+    from rocksweep.plot.cell import phase_frame
 
     t = np.linspace(0.0, 10.0, 1001)
     theta, dtheta = 0.02 * np.sin(5 * t), 0.1 * np.cos(5 * t)
@@ -210,24 +210,27 @@ def test_a_converged_poincare_map_is_drawn_in_the_frame_of_the_motion():
 
 
 def test_the_cache_key_covers_every_module_the_kernel_compiles():
-    """numba_cache keys the compiled kernel by KERNEL_SOURCES: every rocksweep module the kernel
-    imports, directly or through another, must be among them, or an edit to it would run stale code."""
+    """kernel.cache keys the compiled kernel by every file of kernel/ and KERNEL_BASE_MODULES: every
+    rocksweep module the kernel imports, directly or through another, must be among them, or an
+    edit to it would run stale code."""
     import ast
     from pathlib import Path
 
     import rocksweep
-    from rocksweep.numba_cache import KERNEL_SOURCES
+    from rocksweep.kernel.cache import kernel_sources
 
     package = Path(rocksweep.__file__).resolve().parent
-    seen, todo = set(), ["kernel"]
+    seen, todo = set(), ["kernel.loop"]
     while todo:
         name = todo.pop()
         if name in seen:
             continue
         seen.add(name)
-        for node in ast.walk(ast.parse((package / f"{name}.py").read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module == "rocksweep":
-                todo += [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rocksweep."):
-                todo.append(node.module.split(".")[1])
-    assert {f"{name}.py" for name in seen} == set(KERNEL_SOURCES)
+        for node in ast.walk(ast.parse((package / (name.replace(".", "/") + ".py")).read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rocksweep"):
+                base = node.module.removeprefix("rocksweep").lstrip(".")
+                if (package / (base.replace(".", "/") + ".py")).exists():
+                    todo.append(base)
+                else:  # from rocksweep.kernel import a, b: modules of a package
+                    todo += [f"{base}.{alias.name}".lstrip(".") for alias in node.names]
+    assert {package / (name.replace(".", "/") + ".py") for name in seen} <= set(kernel_sources())

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from rocksweep.cli import build_parser
+from rocksweep.cli.main import build_parser
 
 from test_sweep import TINY, same_cells
 
@@ -75,7 +75,7 @@ def _env() -> dict[str, str]:
 def test_absolute_out_from_ranks_that_start_elsewhere(tmp_path):
     """Ranks launched in another directory (-wdir) write the atlas at the absolute --out and nowhere
     else: the result equals the serial atlas."""
-    from rocksweep import sweep
+    from rocksweep.sweep import engine as sweep
     from rocksweep.jobspec import parse_job
 
     shared = tmp_path / "shared"
@@ -97,7 +97,7 @@ def test_absolute_out_from_ranks_that_start_elsewhere(tmp_path):
 
 MASTER_PROBE = """
 import sys
-from rocksweep import sweep
+from rocksweep.sweep import engine as sweep
 from rocksweep.jobspec import load_job
 
 summary = sweep.run(load_job(sys.argv[1]), out=sys.argv[2], progress=False)
@@ -130,7 +130,7 @@ def shared_numba_cache():
 
 
 def test_cache_root_is_honoured(tmp_path):
-    code = "import rocksweep.numba_cache as c; print(c.kernel_cache_dir())"
+    code = "import rocksweep.kernel.cache as c; print(c.kernel_cache_dir())"
     env = {**{k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}, "ROCKSWEEP_NUMBA_CACHE": str(tmp_path)}
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     folder = Path(done.stdout.strip())
@@ -166,4 +166,4 @@ def test_recipe_runs_end_to_end_with_a_stand_in_launcher(script, tmp_path, share
     assert done.returncode == 0, done.stderr
     assert "done 12 of 12 cells (100.0 %), 0 to do" in done.stdout, done.stdout
     assert "on 1 worker(s)" in done.stdout
-    assert any(shared_numba_cache.glob("rocksweep-numba-*/*/kernel.simulate_cell-*.nbi"))
+    assert any(shared_numba_cache.glob("rocksweep-numba-*/*/loop.simulate_cell-*.nbi"))

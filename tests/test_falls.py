@@ -1,4 +1,4 @@
-"""How cells ended (rocksweep.falls): outcomes by status code, the overturning spectrum under both
+"""How cells ended (rocksweep.analysis.falls): outcomes by status code, the overturning spectrum under both
 criteria, and the figures and command that show them."""
 import math
 
@@ -7,10 +7,10 @@ import pytest
 import xarray as xr
 
 from rocksweep import status
-from rocksweep.atlas import AtlasWriter, CellResults
-from rocksweep.falls import outcome_names, overturning_spectrum, uplift_threshold
+from rocksweep.atlas.writer import AtlasWriter, CellResults
+from rocksweep.analysis.falls import outcome_names, overturning_spectrum, uplift_threshold
 from rocksweep.jobspec import parse_job
-from rocksweep.plot_maps import OUTCOME_COLOURS, outcome_map, plot_atlas, spectrum_figure
+from rocksweep.plot.maps import OUTCOME_COLOURS, outcome_map, plot_atlas, spectrum_figure
 from rocksweep.regimes import REGIMES
 
 A_H = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
@@ -117,7 +117,7 @@ Omega = { values = [2.0, 5.0, 10.0] }
 
 
 def test_plot_command_draws_outcomes_and_the_spectrum_of_a_real_atlas(tmp_path):
-    from rocksweep.cli import main
+    from rocksweep.cli.main import main
 
     path = tmp_path / "falls.nc"
     ds = dataset()

@@ -1,4 +1,4 @@
-"""The strobe-sequence indicators on sequences whose type is known (rocksweep.indicators).
+"""The strobe-sequence indicators on sequences whose type is known (rocksweep.analysis.indicators).
 
 The 0-1 test's thresholds of ClassifySettings were calibrated on the logistic map at r = 4, the
 standard map and circle rotations (the first tests of its section, kept as the calibration's
@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from rocksweep.classify import ClassifySettings
-from rocksweep.indicators import (band_period, birkhoff_digits, converging_period, detect_period,
+from rocksweep.analysis.classify import ClassifySettings
+from rocksweep.analysis.indicators import (band_period, birkhoff_digits, converging_period, detect_period,
                                   repeat_distances, theta_psd, zero_one_bands, zero_one_test)
 
 N = 500

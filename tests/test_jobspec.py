@@ -239,8 +239,8 @@ def test_robustness_table_gives_the_same_seeded_starts_in_the_box():
     assert np.all(np.abs(starts[:, 0]) <= 0.2) and np.all(np.abs(starts[:, 1]) <= 0.5)
     assert spec.canonical()["robustness"] == {"starts": 4, "theta0": [-0.2, 0.2], "dtheta0": [-0.5, 0.5], "seed": 3}
     assert spec.fingerprint() != job(ROBUST.replace("seed = 3", "seed = 4")).fingerprint()
-    # defaults: rocksweep.attractors' box and seed 0; a job without the table keeps its old canonical form
-    from rocksweep.attractors import DEFAULT_BOX
+    # defaults: rocksweep.analysis.attractors' box and seed 0; a job without the table keeps its old canonical form
+    from rocksweep.analysis.attractors import DEFAULT_BOX
 
     default = job("[robustness]\n").robustness
     assert (default.starts, (default.theta0, default.dtheta0), default.seed) == (3, DEFAULT_BOX, 0)

@@ -1,4 +1,4 @@
-"""The exponent's long-range error (rocksweep.lyapunov_error): on series whose answer is known, on a
+"""The exponent's long-range error (rocksweep.analysis.lyapunov_error): on series whose answer is known, on a
 cell whose exponent is exact, and on the paper's Fig. 3 and Fig. 4 cells, where its 2 sigma must
 cover the exponents of three tolerances and three initial conditions."""
 import importlib.util
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rocksweep import simulate
-from rocksweep.lyapunov_error import (MIN_BLOCKS, batch_stderr, blocking_curve, honest_exponent, long_range_stderr,
+from rocksweep.analysis.lyapunov_error import (MIN_BLOCKS, batch_stderr, blocking_curve, honest_exponent, long_range_stderr,
                                       stretching_series, trajectory_exponent)
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "exponent_coverage.py"

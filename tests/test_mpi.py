@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from rocksweep import sweep
+from rocksweep.sweep import engine as sweep
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
@@ -31,7 +31,7 @@ FLAKY = """
 import importlib
 import sys
 
-classify = importlib.import_module("rocksweep.classify")  # the package's `classify` is the function
+classify = importlib.import_module("rocksweep.analysis.classify")  # the package's `classify` is the function
 
 original = classify.classify_cell
 
@@ -43,14 +43,14 @@ def flaky(settings=None, **kwargs):
 
 
 classify.classify_cell = flaky
-from rocksweep.cli import main
+from rocksweep.cli.main import main
 
 sys.exit(main(sys.argv[1:]))
 """
 
 
 def inject_failures(monkeypatch):
-    classify = importlib.import_module("rocksweep.classify")
+    classify = importlib.import_module("rocksweep.analysis.classify")
     original = classify.classify_cell
 
     def flaky(settings=None, **kwargs):
@@ -129,8 +129,8 @@ def test_mpiexec_basins_equals_the_serial_basins(tmp_path):
     and writes the basins file, the same as a serial run's."""
     import numpy as np
 
-    from rocksweep.basins import default_basins_path, open_basins
-    from rocksweep.cli import main
+    from rocksweep.sweep.basins import default_basins_path, open_basins
+    from rocksweep.cli.main import main
     from test_basins import TINY_BASINS
 
     job_file = tmp_path / "basins.toml"

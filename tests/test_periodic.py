@@ -1,4 +1,4 @@
-"""Early stop (rocksweep.periodic and classify_cell's early_stop): the online candidate test, Newton
+"""Early stop (rocksweep.analysis.periodic and classify_cell's early_stop): the online candidate test, Newton
 on the n-th return map, Floquet multipliers, and labels identical to the paper's full protocol."""
 import math
 
@@ -7,8 +7,8 @@ import pytest
 
 import rocksweep
 from rocksweep import ClassifySettings, classify_cell
-from rocksweep import periodic
-from rocksweep.periodic import minimal_period, newton_orbit, orbit_kernel_arguments
+from rocksweep.analysis import periodic
+from rocksweep.analysis.periodic import minimal_period, newton_orbit, orbit_kernel_arguments
 from rocksweep.status import STATUS_CANDIDATE, STATUS_PERIODIC_CONFIRMED
 
 OMEGA = 15.708
@@ -43,7 +43,7 @@ def test_newton_finds_the_one_three_orbit_and_its_multipliers():
     assert orbit.confirmed and orbit.period == 3 and orbit.impacts_per_period == 2
     assert orbit.residual <= 1e-9
     # the periodic point is a fixed point of P^3 to the integration's noise: run it once more
-    from rocksweep.periodic import _return_map
+    from rocksweep.analysis.periodic import _return_map
     end, monodromy, _, _ = _return_map(cell, orbit.tau0, orbit.points[0], 3)
     assert np.max(np.abs(end - orbit.points[0])) < 1e-10
     assert np.allclose(np.sort_complex(np.linalg.eigvals(monodromy)), np.sort_complex(orbit.multipliers), atol=1e-8)
@@ -54,7 +54,7 @@ def test_newton_finds_the_one_three_orbit_and_its_multipliers():
 def test_the_monodromy_matrix_matches_finite_differences_of_the_return_map():
     r = rocksweep.simulate(A_h=5.0, A_v=0.0, e=0.912, Omega=OMEGA, t_end=800.0, periodic_candidates=64)
     cell = orbit_kernel_arguments(r)
-    from rocksweep.periodic import _return_map
+    from rocksweep.analysis.periodic import _return_map
     tau0 = r.strobe_times[r.candidate_strobe]
     x = np.array([r.theta_final, r.dtheta_final])
     _, monodromy, _, _ = _return_map(cell, tau0, x, 3)
@@ -155,8 +155,8 @@ strobe_points = 16
 @pytest.mark.slow
 def test_labels_equal_the_full_protocol_on_every_cell_of_a_paper_standard_job(tmp_path):
     # through the sweep and the atlas, both ways: rest, chattering, P1, P2, P3, P8 and chaos among the cells
-    from rocksweep import sweep
-    from rocksweep.atlas import open_atlas
+    from rocksweep.sweep import engine as sweep
+    from rocksweep.atlas.writer import open_atlas
     from rocksweep.jobspec import parse_job
     from rocksweep.regimes import REGIMES
 

@@ -4,9 +4,9 @@ import sys
 import numpy as np
 import pytest
 
-from rocksweep.atlas import AtlasWriter, CellResults
+from rocksweep.atlas.writer import AtlasWriter, CellResults
 from rocksweep.jobspec import parse_job
-from rocksweep.plot_maps import REGIME_COLOURS, plot_atlas
+from rocksweep.plot.maps import REGIME_COLOURS, plot_atlas
 from rocksweep.regimes import REGIMES
 
 FIELDS = {"regime": ("int8", "1", "regime of the cell"), "lyapunov": ("float64", "1", "largest Lyapunov exponent")}
@@ -85,7 +85,7 @@ def test_one_axis_with_strobes_gives_a_bifurcation_diagram_with_gaps(tmp_path):
 def test_importing_rocksweep_does_not_import_matplotlib():
     import subprocess
 
-    code = "import sys, rocksweep.plot_maps, rocksweep.cli_sweep, rocksweep.sweep; print('matplotlib' in sys.modules)"
+    code = "import sys, rocksweep.plot.maps, rocksweep.cli.sweep, rocksweep.sweep.engine; print('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
 
 
@@ -95,7 +95,7 @@ def _distance(a, b):
 
 
 def test_every_regime_code_has_its_own_colour():
-    from rocksweep.plot_maps import PERIOD_COLOURS
+    from rocksweep.plot.maps import PERIOD_COLOURS
 
     assert set(REGIME_COLOURS) == set(REGIMES)
     names = list(REGIME_COLOURS)
@@ -135,8 +135,8 @@ def make_valued_atlas(path):
 
 
 def test_color_by_period_colours_periodic_cells_by_period_and_the_rest_by_regime(tmp_path):
-    from rocksweep.atlas import open_atlas
-    from rocksweep.plot_maps import PERIOD_COLOURS, _overlay_values
+    from rocksweep.atlas.writer import open_atlas
+    from rocksweep.plot.maps import PERIOD_COLOURS, _overlay_values
 
     atlas = make_valued_atlas(tmp_path / "v.nc")
     ds = open_atlas(atlas)
@@ -178,8 +178,8 @@ def test_dpi_and_vector_formats(tmp_path):
 
 
 def test_axes_are_labelled_with_their_definition(tmp_path):
-    from rocksweep.atlas import open_atlas
-    from rocksweep.plot_maps import _label
+    from rocksweep.atlas.writer import open_atlas
+    from rocksweep.plot.maps import _label
 
     ds = open_atlas(make_valued_atlas(tmp_path / "v.nc"))
     try:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from rocksweep.cli import build_parser
+from rocksweep.cli.main import build_parser
 from rocksweep.vocabulary import PARAMETERS
 
 README = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocksweep.cli import build_parser
+from rocksweep.cli.main import build_parser
 from rocksweep.jobspec import job_from_mapping, load_job
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -1,10 +1,10 @@
 """A job's [robustness] table: extra starts per cell, n_attractors and label_agreement in the atlas,
-grouped by rocksweep.attractors' rules, and the multistable cells marked on the map."""
+grouped by rocksweep.analysis.attractors' rules, and the multistable cells marked on the map."""
 import numpy as np
 import pytest
 
 import rocksweep
-from rocksweep import sweep
+from rocksweep.sweep import engine as sweep
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 from rocksweep.vocabulary import ROBUSTNESS_FIELDS
@@ -80,7 +80,7 @@ def test_a_job_without_robustness_has_no_such_fields(tmp_path):
 
 
 def test_the_map_marks_multistable_cells(atlas, tmp_path):
-    from rocksweep.plot_maps import _multistable, _multistable_key, plot_atlas
+    from rocksweep.plot.maps import _multistable, _multistable_key, plot_atlas
 
     path, ds = atlas
     assert _multistable(ds, "A_h", "A_v").ravel().tolist() == [False, True]
@@ -90,7 +90,7 @@ def test_the_map_marks_multistable_cells(atlas, tmp_path):
 
 
 def test_the_map_coloured_by_n_attractors(atlas, tmp_path):
-    from rocksweep.plot_maps import _value_key, _value_scale, plot_atlas
+    from rocksweep.plot.maps import _value_key, _value_scale, plot_atlas
 
     path, ds = atlas
     out = plot_atlas(path, out=tmp_path / "n.png", color_by="n_attractors")
@@ -101,7 +101,7 @@ def test_the_map_coloured_by_n_attractors(atlas, tmp_path):
 
 
 def test_status_counts_the_multistable_cells(atlas):
-    from rocksweep.atlas_status import atlas_status
+    from rocksweep.cli.status import atlas_status
 
     path, ds = atlas
     multistable = int((ds["n_attractors"].values > 1).sum())

@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rocksweep import atlas as atlas_module
-from rocksweep import sizing, sweep
-from rocksweep.atlas import AtlasDamaged, AtlasError, AtlasWriter, open_atlas
-from rocksweep.cli_sweep import main as cli
+from rocksweep.atlas import writer as atlas_module
+from rocksweep.sweep import sizing
+from rocksweep.sweep import engine as sweep
+from rocksweep.atlas.writer import AtlasDamaged, AtlasError, AtlasWriter, open_atlas
+from rocksweep.cli.main import main as cli
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
@@ -29,7 +30,7 @@ SLOWER = """
 import importlib
 import sys
 
-classify = importlib.import_module("rocksweep.classify")
+classify = importlib.import_module("rocksweep.analysis.classify")
 original = classify.classify_cell
 
 
@@ -40,7 +41,7 @@ def slower(settings=None, **kwargs):
 
 
 classify.classify_cell = slower
-from rocksweep.cli import main
+from rocksweep.cli.main import main
 
 sys.exit(main(sys.argv[1:]))
 """
@@ -102,7 +103,7 @@ def test_a_signal_stops_a_serial_run_keeps_what_is_done_and_a_resume_is_exact(tm
 def test_a_chunk_cut_short_by_a_signal_leaves_its_other_cells_to_do(tmp_path, monkeypatch):
     # a worker that got the signal returns the rest of its chunk (or all of a chunk handed to it
     # afterwards) not computed: regime 0, never a code the next run would take for a result
-    from rocksweep.interrupt import STOP
+    from rocksweep.sweep.interrupt import STOP
 
     recipe = sweep.CellRecipe.from_job(tiny_job())
     monkeypatch.setattr(STOP, "signum", signal.SIGINT)
@@ -114,7 +115,7 @@ def test_a_chunk_cut_short_by_a_signal_leaves_its_other_cells_to_do(tmp_path, mo
 def test_retry_failed_computes_the_failed_cells_again_and_the_summary_counts_them(tmp_path, monkeypatch, capsys):
     import importlib
 
-    classify = importlib.import_module("rocksweep.classify")
+    classify = importlib.import_module("rocksweep.analysis.classify")
     original = classify.classify_cell
 
     def flaky(settings=None, **kwargs):
@@ -257,9 +258,9 @@ def test_a_disk_that_fills_while_the_skeleton_is_written_is_one_line_not_a_segfa
     # the free-space check is fooled (another process fills the disk after it): the write itself fails
     job_file = tmp_path / "tiny.toml"
     job_file.write_text(TINY.replace("strobe_points = 4", "strobe_points = 2000"))
-    fooled = ("import sys, shutil; from rocksweep import sizing; "
+    fooled = ("import sys, shutil; from rocksweep.sweep import sizing; "
               "sizing.shutil.disk_usage = lambda p: shutil._ntuple_diskusage(10**12, 0, 10**12); "
-              "from rocksweep.cli import main; sys.exit(main(sys.argv[1:]))")
+              "from rocksweep.cli.main import main; sys.exit(main(sys.argv[1:]))")
     done = subprocess.run([sys.executable, "-c", fooled, "run", str(job_file), "--out", str(small_tmpfs / "t.nc"),
                            "--quiet"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr  # it was 139, a segfault
@@ -299,7 +300,7 @@ def test_a_simulated_full_disk_keeps_the_atlas_as_it_was(tmp_path, monkeypatch, 
 def test_a_write_refused_during_the_run_is_one_line_and_the_atlas_keeps_what_was_written(tmp_path):
     job_file = tmp_path / "tiny.toml"
     job_file.write_text(TINY + "chunk_size = 3\n")
-    failing = ("import errno, sys; from rocksweep.atlas import AtlasWriter; original = AtlasWriter._write\n"
+    failing = ("import errno, sys; from rocksweep.atlas.writer import AtlasWriter; original = AtlasWriter._write\n"
                "calls = []\n"
                "def write(self, results):\n"
                "    calls.append(1)\n"
@@ -307,7 +308,7 @@ def test_a_write_refused_during_the_run_is_one_line_and_the_atlas_keeps_what_was
                "        raise OSError(errno.ENOSPC, 'No space left on device')\n"
                "    original(self, results)\n"
                "AtlasWriter._write = write\n"
-               "from rocksweep.cli import main; sys.exit(main(sys.argv[1:]))\n")
+               "from rocksweep.cli.main import main; sys.exit(main(sys.argv[1:]))\n")
     out = tmp_path / "t.nc"
     done = subprocess.run([sys.executable, "-c", failing, "run", str(job_file), "--out", str(out), "--quiet"],
                           capture_output=True, text=True, timeout=120)
@@ -537,7 +538,7 @@ def test_an_atlas_of_format_1_is_upgraded_on_resume(tmp_path, monkeypatch):
 def test_without_flock_the_lock_text_decides(tmp_path, monkeypatch):
     import socket
 
-    from rocksweep import atlas_lock
+    from rocksweep.atlas import lock as atlas_lock
 
     monkeypatch.setattr(atlas_lock, "fcntl", None)  # a file system without flock
     atlas = tmp_path / "n.nc"
@@ -559,7 +560,7 @@ def test_without_flock_the_lock_text_decides(tmp_path, monkeypatch):
 
 def test_plot_meeting_a_damaged_chunk_is_one_line(finished, monkeypatch, capsys):
     path, _ = finished
-    import rocksweep.plot_maps as plot_maps
+    import rocksweep.plot.maps as plot_maps
 
     def unreadable(*args, **kwargs):
         raise OSError("Can't synchronously read data (filter returned failure during read)")

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from rocksweep import sweep
-from rocksweep.atlas import open_atlas
-from rocksweep.cli_sweep import main as cli
+from rocksweep.sweep import engine as sweep
+from rocksweep.atlas.writer import open_atlas
+from rocksweep.cli.main import main as cli
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
@@ -62,7 +62,7 @@ def same_cells(path_a, path_b):
 
 
 def test_serial_run_computes_every_cell_as_classify_cell_does(tmp_path):
-    from rocksweep.classify import classify_cell
+    from rocksweep.analysis.classify import classify_cell
 
     job = tiny_job()
     stream = io.StringIO()
@@ -96,7 +96,7 @@ def test_chunking_does_not_change_a_result(tmp_path):
 
 
 def test_a_raising_cell_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path, monkeypatch):
-    classify_module = importlib.import_module("rocksweep.classify")
+    classify_module = importlib.import_module("rocksweep.analysis.classify")
     original = classify_module.classify_cell
 
     def flaky(settings=None, **kwargs):
@@ -232,7 +232,7 @@ def _progress(total: int, chunks: list[tuple[int, float, float]]):
     """A Progress fed (cells, cost per cell, wall seconds) chunks on a fake clock."""
     import io
 
-    from rocksweep.sweep import Progress
+    from rocksweep.sweep.engine import Progress
 
     clock = _Clock()
     bar = Progress(total, 0, stream=io.StringIO(), enabled=False, clock=clock)

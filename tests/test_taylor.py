@@ -1,4 +1,4 @@
-"""The Taylor method (rocksweep.taylor) and the polynomial event tools (rocksweep.polynomial).
+"""The Taylor method (rocksweep.kernel.taylor) and the polynomial event tools (rocksweep.kernel.polynomial).
 
 Oracles: scipy's DOP853 at rtol 1e-13 over one step (the series), the kernel's own force
 evaluation on the state's polynomial (the force series), dense sampling (the coefficient bounds),
@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import rocksweep
-from rocksweep import dynamics, polynomial, taylor
+from rocksweep.kernel import dynamics, polynomial, taylor
 from rocksweep.cell import parameter_vector
 from rocksweep.model import free_rocking_period
 

@@ -6,7 +6,7 @@ import inspect
 import pytest
 
 from rocksweep import vocabulary
-from rocksweep.cli import build_parser
+from rocksweep.cli.main import build_parser
 from rocksweep.jobspec import parse_job
 
 
@@ -20,9 +20,9 @@ def test_methods_are_the_vocabularys():
 def test_record_fields_are_the_classifiers_and_the_atlas():
     import importlib
 
-    from rocksweep.atlas import cell_variables
+    from rocksweep.atlas.writer import cell_variables
 
-    classify = importlib.import_module("rocksweep.classify")  # the package's `classify` is the function
+    classify = importlib.import_module("rocksweep.analysis.classify")  # the package's `classify` is the function
 
     assert classify.RECORD_FIELDS is vocabulary.RECORD_FIELDS
     attrs = {v.name: v.attrs for v in cell_variables(vocabulary.RECORD_FIELDS, 0)}
@@ -44,7 +44,7 @@ def test_every_parameter_is_a_flag_with_its_units_and_default(command, capsys):
 def test_the_atlas_describes_parameters_in_the_vocabularys_words(tmp_path):
     import h5py
 
-    from rocksweep.atlas import create_skeleton
+    from rocksweep.atlas.writer import create_skeleton
 
     job = parse_job("schema_version = 1\n[grid]\nA_h = [1.0, 2.0]\n")
     path = tmp_path / "a.nc"

@@ -1,0 +1,840 @@
+"""The regime atlas: one netCDF-4 file (through h5netcdf) per job.
+
+This module, ``atlas_check`` and ``atlas_files`` are the only ones that write an atlas (``basins``
+writes the basins file derived from one; ``atlas_status`` only reads).
+
+Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
+fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is
+int8 with CF ``flag_values`` / ``flag_meanings``; 0 = ``not_computed``), ``status`` (a UTF-8 char
+array), ``cpu_seconds`` and, when the job keeps them, ``strobe_theta`` / ``strobe_dtheta`` on an
+extra ``strobe`` dimension. The global attributes hold the provenance: the job file's text and
+fingerprint, software versions, command, start and end times and ranks of every run.
+
+Why the file stays readable at every moment, and survives SIGKILL:
+- the skeleton is written in full (every cell at its fill value, so every chunk of every variable
+  is allocated) into a temporary file that is renamed into place; after that a run changes no
+  HDF5 metadata, only raw data at fixed offsets, apart from the provenance attributes written
+  once when a run begins and once when it ends. Chunks carry a Fletcher-32 checksum, which keeps
+  a chunk's size fixed (its bytes + 4), so a rewritten chunk stays where it was;
+- results are committed in two phases: all values of a batch of cells, flush, then their
+  ``regime`` codes, flush. A cell counts as done when its regime is not 0, so a kill between the
+  phases only loses the batch, which the next run computes again;
+- the writer opens the file without HDF5 file locking, so that readers (``xarray.open_dataset``,
+  ``open_atlas``) can open it while a sweep runs; one writer at a time is ``atlas_lock``'s job.
+
+The skeleton (and a repair) is written by a forked child, so that a full disk is an error and
+not a segfault: ``atlas_files``, with the paths, leftovers and one-line errors.
+
+Damage (bytes changed on disk) is found and repaired by ``atlas_check``; ``atlas_lock`` (one
+writer at a time) and ``sizing`` (the size guard) do not touch HDF5.
+"""
+from __future__ import annotations
+
+import contextlib
+import datetime
+import json
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import h5netcdf
+import h5py
+import numpy as np
+
+from rocksweep.atlas import check as atlas_check
+from rocksweep.atlas.files import (AtlasError, AtlasWriteError, in_child, open_h5, os_cause, remove_leftover_skeletons,
+                                   skeleton_name, writable_path)
+from rocksweep.atlas.lock import WriterLock
+from rocksweep.jobspec import JobSpec
+from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
+from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
+
+ATLAS_FORMAT = 2             # 2: chunked, a Fletcher-32 checksum on every chunk; 1: contiguous
+STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
+STRING_DIM = "status_length"
+STROBE_DIM = "strobe"
+SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
+CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
+CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
+                             # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
+
+
+class AtlasMismatch(AtlasError):
+    """An atlas made by a different job than the one asked to resume it."""
+
+
+class AtlasDamaged(AtlasError):
+    """An atlas with cells whose bytes changed on disk (``rocksweep verify`` lists them)."""
+
+
+@dataclass
+class CellResults:
+    """Results for cells ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
+    last): one array per record field, the status messages, and the kept strobe points."""
+
+    lead: tuple[int, ...]
+    cols: np.ndarray
+    columns: dict[str, np.ndarray]
+    status: list[str]
+    strobe_theta: np.ndarray | None = None   # (n, strobe_points)
+    strobe_dtheta: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.cols.size)
+
+
+def missing_value(dtype: str | np.dtype) -> Any:
+    """What a value not computed (or lost to a failure) is stored as: NaN for floats, -1 for signed
+    integers, the largest value for unsigned ones."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f":
+        return np.nan
+    if dtype.kind == "i":
+        return -1
+    if dtype.kind == "u":
+        return np.iinfo(dtype).max
+    if dtype.kind == "b":
+        return -1
+    raise AtlasError(f"record field dtype {dtype} has no missing value (expected float or integer)")
+
+
+def _storage_dtype(dtype: str | np.dtype) -> np.dtype:
+    dtype = np.dtype(dtype)
+    return np.dtype("i1") if dtype.kind == "b" else dtype
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """One cell-wise variable: name, on-disk dtype, fill, trailing dims, attributes."""
+
+    name: str
+    dtype: np.dtype
+    fill: Any
+    trailing: tuple[str, ...] = ()
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+
+def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_points: int) -> list[VariableSpec]:
+    """The cell-wise variables of an atlas for the classifier's ``record_fields``."""
+    if "regime" not in record_fields:
+        raise AtlasError("the classifier's RECORD_FIELDS has no `regime` field")
+    variables = []
+    for name, (dtype, units, long_name) in record_fields.items():
+        if name == "regime":
+            codes = sorted(REGIME_NAMES)
+            attrs = {"units": "1", "long_name": long_name,
+                     "flag_values": np.array(codes, dtype="i1"),
+                     "flag_meanings": " ".join(REGIME_NAMES[c] for c in codes),
+                     "comment": "; ".join(f"{REGIME_NAMES[c]}: {REGIME_DESCRIPTIONS[REGIME_NAMES[c]]}"
+                                          for c in codes)}
+            variables.append(VariableSpec("regime", np.dtype("i1"), REGIMES["not_computed"], (), attrs))
+            continue
+        storage = _storage_dtype(dtype)
+        fill = missing_value(dtype)
+        attrs = {"units": units, "long_name": long_name}
+        if np.dtype(dtype).kind == "b":
+            attrs.update(flag_values=np.array([0, 1], dtype="i1"), flag_meanings="false true")
+        variables.append(VariableSpec(name, storage, fill, (), attrs))
+    variables.append(VariableSpec("status", np.dtype("S1"), b"", (STRING_DIM,), {
+        "units": "1", "long_name": "how the cell's integration ended, or why the cell failed",
+        "_Encoding": "utf-8", "comment": f"UTF-8, cut to {STATUS_LENGTH} bytes; 'not computed' until done"}))
+    variables.append(VariableSpec("cpu_seconds", np.dtype("f8"), np.nan, (), {
+        "units": "s", "long_name": "CPU time the cell took on its rank (a measurement, not a result)"}))
+    if strobe_points:
+        for name, what in (("strobe_theta", "Theta"), ("strobe_dtheta", "dTheta/dtau")):
+            variables.append(VariableSpec(name, np.dtype("f8"), np.nan, (STROBE_DIM,), {
+                "units": "1", "long_name": f"{what} at the last {strobe_points} strobe times of the window "
+                                           "(NaN after overturning or lift-off)"}))
+    return variables
+
+
+def encode_status(messages: Sequence[str], length: int = STATUS_LENGTH) -> np.ndarray:
+    """Messages as an (n, length) char array, cut on a UTF-8 character boundary."""
+    out = np.zeros((len(messages), length), dtype="S1")
+    for i, message in enumerate(messages):
+        raw = message.encode("utf-8")
+        if len(raw) > length:
+            raw = raw[:length].decode("utf-8", errors="ignore").encode("utf-8")
+        out[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
+    return out
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _version(distribution: str) -> str:
+    """A package's installed version, read from its metadata without importing it (importing numba
+    would load LLVM into the MPI master, which never runs a cell)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(distribution)
+    except PackageNotFoundError:
+        return "not installed"
+
+
+def software_versions() -> str:
+    """The versions that made the numbers, for the ``source`` attribute."""
+    parts = [f"rocksweep {_version('rocksweep')}", f"python {platform.python_version()}",
+             f"numpy {np.__version__}", f"numba {_version('numba')}", f"scipy {_version('scipy')}",
+             f"h5netcdf {h5netcdf.__version__}", f"h5py {h5py.__version__}",
+             f"HDF5 {h5py.version.hdf5_version}"]
+    if "mpi4py" in sys.modules:
+        mpi4py = sys.modules["mpi4py"]
+        parts.append(f"mpi4py {mpi4py.__version__}")
+        try:
+            from mpi4py import MPI
+
+            parts.append(MPI.Get_library_version().splitlines()[0].strip())
+        except Exception:  # the version string is provenance, not a reason to stop
+            pass
+    return "; ".join(parts)
+
+
+def chunk_shape(shape: tuple[int, ...], cell_bytes: int) -> tuple[int, ...]:
+    """Chunks of about CHUNK_BYTES over the grid ``shape``, whole along the last axes first, so
+    that a row of cells (what a batch writes) touches as few chunks as it can."""
+    chunks = [1] * len(shape)
+    budget = max(1, CHUNK_BYTES // max(1, cell_bytes))
+    for axis in reversed(range(len(shape))):
+        take = max(1, min(shape[axis], budget))
+        chunks[axis] = take
+        budget //= take
+        if budget <= 1:
+            break
+    return tuple(chunks)
+
+
+def _chunks(shape: tuple[int, ...], cell_bytes: int, trailing: tuple[int, ...] = ()) -> tuple[int, ...] | None:
+    grid = chunk_shape(shape, cell_bytes)
+    return None if grid is None else grid + trailing  # None: contiguous (atlas format 1, in a test)
+
+
+def skeleton_bytes(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> int:
+    """Bytes of ``job``'s skeleton on disk: every cell's variables (a few KiB of metadata aside)."""
+    per_cell = sum(spec.dtype.itemsize * (STATUS_LENGTH if spec.name == "status" else
+                                          job.output.strobe_points if spec.trailing else 1)
+                   for spec in cell_variables(record_fields, job.output.strobe_points))
+    data = job.n_cells * per_cell
+    return data + data // 64 + (1 << 20)  # chunk index and checksums (~1.5 %), metadata
+
+
+def _slabs(shape: tuple[int, ...], cell_bytes: int) -> Iterator[tuple[slice | int, ...]]:
+    """Index tuples covering an array of ``shape`` in C order, each block at most SLAB_BYTES."""
+    if not shape:
+        yield ()
+        return
+    inner = math.prod(shape[1:]) * cell_bytes
+    if inner <= SLAB_BYTES or len(shape) == 1:
+        rows = max(1, SLAB_BYTES // max(inner, 1))
+        for start in range(0, shape[0], rows):
+            yield (slice(start, min(start + rows, shape[0])),)
+        return
+    for i in range(shape[0]):
+        for rest in _slabs(shape[1:], cell_bytes):
+            yield (i,) + rest
+
+
+def _flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(tree, dict):
+        out: dict[str, Any] = {}
+        for key, value in tree.items():
+            out.update(_flatten(value, f"{prefix}{key}."))
+        return out
+    return {prefix[:-1]: tree}
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, list) and len(value) > 4:
+        return f"{len(value)} values from {value[0]!r} to {value[-1]!r}"
+    return repr(value)
+
+
+def job_differences(stored: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
+    """The canonical keys in which two jobs differ, each with both values."""
+    a, b = _flatten(stored), _flatten(wanted)
+    lines = []
+    for key in sorted(set(a) | set(b)):
+        if a.get(key, "<absent>") != b.get(key, "<absent>"):
+            lines.append(f"{key}: atlas {_describe(a.get(key, '<absent>'))}, job {_describe(b.get(key, '<absent>'))}")
+    return lines
+
+
+class AtlasWriter:
+    """The master's handle on an atlas during a run. Create or resume with ``AtlasWriter.open``."""
+
+    def __init__(self, path: Path, h5: h5py.File, nc: h5netcdf.File, job: JobSpec, lock: WriterLock | None) -> None:
+        self.path = path
+        self._h5 = h5
+        self._nc = nc
+        self.job = job
+        self.shape = job.shape
+        self.lock = lock
+        self.notes: list[str] = []      # what opening did besides opening (repairs, leftovers, takeover)
+        self.repaired = 0               # cells found damaged and reset to not computed
+        self.retried = 0                # failed cells reset to not computed by retry_failed
+        self._broken = False
+        # raw data goes straight to the h5py datasets: h5netcdf's checks cost milliseconds a write
+        self._variables = {name: h5[name] for name in nc.variables}
+
+    # --- opening ---------------------------------------------------------------------------------
+    @classmethod
+    def open(cls, path: str | Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+             restart: bool = False, retry_failed: bool = False, command: str = "",
+             before_create: Any = None) -> "AtlasWriter":
+        """Resume the atlas at ``path`` if it exists and was made by ``job`` (AtlasMismatch if it
+        was not); create its skeleton if it does not exist, or when ``restart`` is set.
+
+        The writer holds the atlas's lock until ``close`` (AtlasBusy if another run holds it).
+        Leftover skeletons of killed runs are removed; damaged cells are reset to not computed
+        (by a rebuild, ``atlas_check``); with ``retry_failed`` the failed cells are too.
+        ``before_create(path)`` runs just before a skeleton is written (the size and disk checks).
+        """
+        path = writable_path(Path(path))
+        lock = WriterLock(path, command)
+        try:
+            lock.acquire()
+        except OSError as err:
+            raise AtlasWriteError(f"{lock.path}: cannot create the atlas's lock file: {os_cause(err)}") from None
+        notes = [f"took over the lock of a run that is gone ({lock.taken_over})"] if lock.taken_over else []
+        try:
+            notes += remove_leftover_skeletons(path)
+            repaired = 0
+            if restart or not path.exists():
+                if before_create is not None:
+                    before_create(path)
+                create_skeleton(path, job, record_fields)
+            else:
+                fmt = check_matches(path, job)
+                repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT)
+                notes += note
+            h5 = open_h5(path, "r+")
+            nc = h5netcdf.File(h5, "r+")
+        except BaseException:
+            lock.release()
+            raise
+        writer = cls(path, h5, nc, job, lock)
+        writer.notes, writer.repaired = notes, repaired
+        if retry_failed:
+            writer.retried = writer._reset_failed()
+        return writer
+
+    def begin_run(self, command: str, ranks: int) -> None:
+        """Record a run's start in the provenance (one metadata write, flushed at once)."""
+        with self._guard("record the run's start in"):
+            attrs = self._nc.attrs
+            start = _now()
+            runs = int(_scalar(attrs.get("rocksweep_runs", 0))) + 1
+            attrs["rocksweep_runs"] = runs
+            attrs["rocksweep_command"] = command
+            attrs["rocksweep_ranks"] = int(ranks)
+            attrs["rocksweep_start_time"] = start
+            attrs["rocksweep_end_time"] = "running"
+            attrs["source"] = software_versions()
+            attrs["history"] = f"{attrs.get('history', '')}{start} run {runs}: {command} ({ranks} rank(s))\n"
+            if self.notes:
+                attrs["history"] = f"{attrs['history']}{start} run {runs}: " + "; ".join(self.notes) + "\n"
+            self._h5.flush()
+
+    def end_run(self, cells_done: int, interrupted: str | None = None) -> None:
+        """Record a run's end; the file is complete when ``cells_not_computed`` is 0."""
+        with self._guard("record the run's end in"):
+            attrs = self._nc.attrs
+            end = _now()
+            remaining = self.count_todo()
+            how = f"interrupted by {interrupted}" if interrupted else "ended"
+            attrs["rocksweep_end_time"] = end
+            attrs["history"] = (f"{attrs.get('history', '')}{end} run {_scalar(attrs.get('rocksweep_runs', 1))} {how}: "
+                                f"{cells_done} cell(s) computed, {remaining} not computed\n")
+            self._h5.flush()
+
+    def close(self) -> None:
+        try:
+            if not self._broken and self._h5.id.valid:
+                self._nc.close()
+                self._h5.close()
+        finally:
+            if self.lock is not None:
+                self.lock.release()
+                self.lock = None
+
+    @property
+    def broken(self) -> bool:
+        """True after a write the file system refused: HDF5 cannot close such a file, the process
+        should end without closing it (the atlas is then as a SIGKILL leaves it: sound)."""
+        return self._broken
+
+    def __enter__(self) -> "AtlasWriter":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    @contextlib.contextmanager
+    def _guard(self, what: str) -> Iterator[None]:
+        """An OSError of HDF5 (disk full, file system gone read-only) as one line naming the path and
+        the cause; the writer is ``broken`` after it."""
+        try:
+            yield
+        except AtlasError:
+            raise
+        except OSError as err:
+            self._broken = True
+            error = AtlasWriteError(f"{self.path}: cannot {what} the atlas: {os_cause(err)}; the cells written "
+                                    "before are kept, run again to resume")
+            error.hdf5_open = True
+            raise error from None
+
+    def count_failed(self) -> int:
+        """Cells whose regime is ``failed``."""
+        return sum(int(np.count_nonzero(row == REGIMES["failed"])) for _, row, _ in self._regime_rows())
+
+    def _reset_failed(self) -> int:
+        """Mark every failed cell not computed, so that this run computes it again."""
+        regime = self._variables["regime"]
+        reset = 0
+        with self._guard("reset the failed cells of"):
+            for index in _slabs(self.shape, 1):
+                block = np.asarray(regime[index])
+                failed = block == REGIMES["failed"]
+                if failed.any():
+                    block[failed] = REGIMES["not_computed"]
+                    regime[index] = block
+                    reset += int(np.count_nonzero(failed))
+            self._h5.flush()
+        return reset
+
+    # --- what is left ---------------------------------------------------------------------------
+    def _regime_rows(self) -> Iterator[tuple[tuple[int, ...], np.ndarray, int]]:
+        """(lead index, regime codes of a row or row segment, column of its first cell), in C order,
+        read slab by slab."""
+        regime = self._variables["regime"]
+        n_dims = len(self.shape)
+        for index in _slabs(self.shape, 1):
+            block = np.asarray(regime[index])
+            head = tuple(int(i) for i in index[:-1])
+            last = index[-1]
+            if len(index) == n_dims:  # a segment of one row (or of the only axis)
+                yield head, block, int(last.start)
+                continue
+            for k in range(block.shape[0]):
+                rows = block[k]
+                for inner in np.ndindex(*rows.shape[:-1]):
+                    yield head + (int(last.start) + k,) + tuple(int(i) for i in inner), rows[inner], 0
+
+    def count_todo(self) -> int:
+        """Cells whose regime is still ``not_computed``."""
+        return sum(int(np.count_nonzero(row == REGIMES["not_computed"])) for _, row, _ in self._regime_rows())
+
+    def todo_chunks(self, chunk_size: int) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
+        """(lead, cols) of the cells not computed yet, at most ``chunk_size`` per chunk, never across
+        rows; lazily, so that a job of any size costs the master one slab of memory."""
+        for lead, row, start in self._regime_rows():
+            cols = np.flatnonzero(row == REGIMES["not_computed"]) + start
+            for i in range(0, cols.size, chunk_size):
+                yield lead, cols[i:i + chunk_size]
+
+    # --- writing --------------------------------------------------------------------------------
+    def write(self, results: Sequence[CellResults]) -> None:
+        """Commit a batch: values first (flushed), then regime codes (flushed)."""
+        with self._guard("write results into"):
+            self._write(results)
+
+    def _write(self, results: Sequence[CellResults]) -> None:
+        merged = _merge_runs(results)
+        for block in merged:
+            index = block.lead + (_column_index(block.cols),)
+            for name, values in block.columns.items():
+                if name == "regime":
+                    continue
+                self._variables[name][index] = values
+            self._variables["status"][index + (slice(None),)] = encode_status(block.status)
+            if block.strobe_theta is not None and "strobe_theta" in self._variables:
+                self._variables["strobe_theta"][index + (slice(None),)] = block.strobe_theta
+                self._variables["strobe_dtheta"][index + (slice(None),)] = block.strobe_dtheta
+        self._h5.flush()
+        for block in merged:
+            index = block.lead + (_column_index(block.cols),)
+            self._variables["regime"][index] = block.columns["regime"]
+        self._h5.flush()
+
+
+def _column_index(cols: np.ndarray) -> slice | np.ndarray:
+    if cols.size and cols[-1] - cols[0] == cols.size - 1:
+        return slice(int(cols[0]), int(cols[-1]) + 1)
+    return cols
+
+
+def _merge_runs(results: Sequence[CellResults]) -> list[CellResults]:
+    """Join results of the same row whose columns follow each other, so that a batch costs one
+    HDF5 write per variable and run of cells rather than per chunk."""
+    ordered = sorted((r for r in results if len(r)), key=lambda r: (r.lead, int(r.cols[0])))
+    merged: list[list[CellResults]] = []
+    for result in ordered:
+        if merged:
+            last = merged[-1][-1]
+            if last.lead == result.lead and int(last.cols[-1]) + 1 == int(result.cols[0]) \
+                    and _contiguous(last.cols) and _contiguous(result.cols):
+                merged[-1].append(result)
+                continue
+        merged.append([result])
+    out = []
+    for group in merged:
+        if len(group) == 1:
+            out.append(group[0])
+            continue
+        first = group[0]
+        out.append(CellResults(
+            lead=first.lead, cols=np.concatenate([g.cols for g in group]),
+            columns={name: np.concatenate([g.columns[name] for g in group]) for name in first.columns},
+            status=[s for g in group for s in g.status],
+            strobe_theta=None if first.strobe_theta is None else np.concatenate([g.strobe_theta for g in group]),
+            strobe_dtheta=None if first.strobe_dtheta is None else np.concatenate([g.strobe_dtheta for g in group])))
+    return out
+
+
+def _contiguous(cols: np.ndarray) -> bool:
+    return bool(cols.size) and int(cols[-1]) - int(cols[0]) == cols.size - 1
+
+
+# --- skeleton --------------------------------------------------------------------------------------
+
+def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    """Write the complete skeleton of ``job``'s atlas (every cell not computed) into a temporary
+    file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton
+    (and keeps what it held if the write fails)."""
+    tmp = skeleton_name(path)
+    _write_then_replace(path, tmp, lambda: build_skeleton(tmp, job, record_fields), "write the atlas's skeleton")
+
+
+def _write_then_replace(path: Path, tmp: Path, write: Any, what: str) -> None:
+    """Run ``write`` (which fills ``tmp``) in a child process, then rename ``tmp`` over ``path``: on
+    any OS error ``path`` keeps what it held and ``tmp`` is removed."""
+    try:
+        in_child(write)
+        os.replace(tmp, path)
+    except OSError as err:
+        raise AtlasWriteError(f"{path}: cannot {what} ({tmp.name}): {os_cause(err)}; nothing was changed") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    # no `with`: after a failed write the files must stay unclosed (see _in_child)
+    h5 = h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest")
+    nc = h5netcdf.File(h5, "w")
+    _write_skeleton(nc, job, record_fields)
+    nc.close()
+    h5.flush()
+    h5.close()
+
+
+def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    dims = {axis.name: axis.size for axis in job.axes}
+    dims[STRING_DIM] = STATUS_LENGTH
+    if job.output.strobe_points:
+        dims[STROBE_DIM] = job.output.strobe_points
+    nc.dimensions = dims
+    for axis in job.axes:
+        coord = nc.create_variable(axis.name, (axis.name,), "f8", chunks=_chunks((axis.size,), 8), **CHECKSUM)
+        coord[:] = np.asarray(axis.values)
+        coord.attrs.update(units=axis.units, long_name=axis.long_name)
+    scalar_names = []
+    for name, value in job.fixed:
+        if value is None:
+            continue
+        var = nc.create_variable(name, (), "f8")
+        var[()] = value
+        var.attrs.update(units=PARAMETERS[name].units, long_name=PARAMETERS[name].long_name)
+        scalar_names.append(name)
+    for name, value in job.block:
+        if name in BLOCK_PARAMETERS:
+            units, long_name = BLOCK_PARAMETERS[name]
+            var = nc.create_variable(name, (), "f8")
+            var[()] = value
+            var.attrs.update(units=units, long_name=long_name)
+            scalar_names.append(name)
+    if job.output.strobe_points:
+        strobe = nc.create_variable(STROBE_DIM, (STROBE_DIM,), "i4",
+                                    chunks=_chunks((job.output.strobe_points,), 4), **CHECKSUM)
+        strobe[:] = np.arange(job.output.strobe_points, dtype="i4")
+        strobe.attrs.update(units="1", long_name="index of the strobe point among the last ones of the window")
+
+    axis_dims = tuple(axis.name for axis in job.axes)
+    for spec in cell_variables(record_fields, job.output.strobe_points):
+        dims_of = axis_dims + spec.trailing
+        fill = None if spec.name in ("regime", "status") else spec.fill
+        trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
+        chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM)
+        attrs = dict(spec.attrs)
+        if scalar_names:
+            attrs["coordinates"] = " ".join(scalar_names)
+        var.attrs.update(attrs)
+        _fill(var, spec, job.shape)
+
+    attrs = nc.attrs
+    attrs["Conventions"] = "CF-1.10"
+    attrs["title"] = f"rocksweep regime atlas: {job.name}"
+    attrs["summary"] = job.description or job.name
+    attrs["comment"] = ("Cells with regime 0 (not_computed) are not done yet; a resumed run computes only "
+                        "those. Normalisation: Theta = theta/psi, tau = p t, Omega = omega/p, accelerations "
+                        "in units of psi g. Initial condition: Theta(0) = theta0, dTheta/dtau(0) = dtheta0.")
+    attrs["rocksweep_atlas_format"] = ATLAS_FORMAT
+    attrs["rocksweep_job_name"] = job.name
+    attrs["rocksweep_job_source"] = job.source
+    attrs["rocksweep_job_text"] = job.text
+    attrs["rocksweep_job_canonical"] = json.dumps(job.canonical(), sort_keys=True)
+    attrs["rocksweep_job_fingerprint"] = job.fingerprint()
+    attrs["rocksweep_created"] = _now()
+    attrs["rocksweep_runs"] = 0
+    attrs["history"] = f"{attrs['rocksweep_created']} skeleton of {job.n_cells} cells from {job.source}\n"
+    attrs["source"] = software_versions()
+
+
+def _fill(var: Any, spec: VariableSpec, shape: tuple[int, ...]) -> None:
+    """Write every cell's fill value, slab by slab: allocates the variable's storage now, so that no
+    later write changes the file's structure."""
+    trailing = tuple(var.shape[len(shape):])
+    if spec.name == "status":
+        cell_bytes = STATUS_LENGTH
+        template = encode_status(["not computed"])[0]
+    else:
+        cell_bytes = spec.dtype.itemsize * math.prod(var.shape[len(shape):])
+        template = None
+    for index in _slabs(shape, cell_bytes):
+        block_shape = _slab_shape(shape, index)
+        if template is not None:
+            block = np.broadcast_to(template, block_shape + trailing)
+        else:
+            block = np.full(block_shape + trailing, spec.fill, dtype=spec.dtype)
+        var[index] = block
+
+
+def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple[int, ...]:
+    out = []
+    for n, s in zip(shape, index):
+        if isinstance(s, slice):
+            out.append(len(range(*s.indices(n))))
+    return tuple(out) + shape[len(index):]
+
+
+def _atlas_attrs(path: Path) -> dict[str, Any]:
+    """The global attributes of the atlas at ``path``; AtlasError if it is not one."""
+    try:
+        with open_h5(path) as h5:
+            attrs = dict(h5.attrs)
+            has_regime = "regime" in h5
+    except OSError as err:
+        raise AtlasError(f"{path}: cannot open as an atlas: {os_cause(err)}. If it is not an atlas, write "
+                         "elsewhere with --out, or move it away yourself") from None
+    if "rocksweep_atlas_format" not in attrs or not has_regime:
+        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`); "
+                         "write elsewhere with --out, or move it away yourself")
+    return attrs
+
+
+def user_key(key: str) -> str:
+    """A key of ``JobSpec.canonical`` in the job file's words: ``grid.A_h``, ``parameters.e``."""
+    head, _, rest = key.partition(".")
+    if head == "axes":
+        return f"grid.{rest}"
+    if head == "fixed":
+        return "block (psi)" if rest == "psi" else f"parameters.{rest}"
+    if head == "run":
+        return f"settings.{rest}"
+    if head == "strobe_points":
+        return "output.strobe_points"
+    return key
+
+
+def check_matches(path: Path, job: JobSpec) -> int:
+    """The atlas format of ``path``; AtlasMismatch unless it was made by a job with ``job``'s
+    canonical form."""
+    attrs = _atlas_attrs(path)
+    fmt = int(_scalar(attrs["rocksweep_atlas_format"]))
+    if fmt not in (1, ATLAS_FORMAT):
+        raise AtlasMismatch(f"{path}: atlas format {fmt}, newer than this rocksweep reads ({ATLAS_FORMAT}): "
+                            "update rocksweep, or write elsewhere with --out")
+    stored_fingerprint = _text(attrs.get("rocksweep_job_fingerprint", ""))
+    if stored_fingerprint == job.fingerprint():
+        return fmt
+    stored = json.loads(_text(attrs.get("rocksweep_job_canonical", "{}")))
+    differences = [user_key(line.split(":", 1)[0]) + ":" + line.split(":", 1)[1]
+                   for line in job_differences(stored, job.canonical())]
+    done = _cells_done(path)
+    raise AtlasMismatch(
+        f"{path} was made by a different job ({_text(attrs.get('rocksweep_job_source', '?'))}) than "
+        f"{job.source} (the job file changed since, or the atlas is another job's); they differ in: " + "; ".join(differences or ["the fingerprint"])
+        + f". The atlas holds {done} computed cell(s): to keep them, restore the job file or write this job "
+        "elsewhere with --out; --restart discards them and starts over.")
+
+
+def _cells_done(path: Path) -> str:
+    try:
+        with open_h5(path) as h5:
+            return str(sum(int(np.count_nonzero(h5["regime"][r])) for r in atlas_check.regions(h5["regime"])))
+    except (OSError, AtlasError):
+        return "an unknown number of"
+
+
+def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+            upgrade: bool) -> tuple[int, list[str]]:
+    """Rebuild ``path`` when cells are damaged (or it is of format 1): the cells that read back
+    are kept, the damaged ones reset to not computed. (cells reset, notes for the history)."""
+    with open_h5(path) as h5:
+        report = atlas_check.scan(h5, path)
+    if not report.problems and not upgrade:
+        return 0, []
+    tmp = skeleton_name(path)
+
+    def rebuild() -> None:  # in the child; no `with`, as in build_skeleton
+        build_skeleton(tmp, job, record_fields)
+        old, new = open_h5(path), h5py.File(tmp, "r+", locking=False)
+        atlas_check.copy_sound_chunks(old, new, report.mask)
+        new.close()
+        old.close()
+
+    _write_then_replace(path, tmp, rebuild, "rebuild the atlas")
+    notes = []
+    if report.problems:
+        notes.append(f"{report.damaged} damaged cell(s) reset to not computed, coordinates rewritten from the job: "
+                     + "; ".join(report.describe(limit=3)))
+    if upgrade:
+        notes.append(f"rewritten as atlas format {ATLAS_FORMAT} (checksums on every chunk)")
+    return report.damaged, notes
+
+
+def _text(value: Any) -> str:
+    value = _scalar(value)
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def _scalar(value: Any) -> Any:
+    """netCDF stores a number attribute as a 1-element array: its one value."""
+    if isinstance(value, np.ndarray):
+        return value.reshape(-1)[0].item() if value.size == 1 else value
+    return value
+
+
+# --- reading ---------------------------------------------------------------------------------------
+
+def open_atlas(path: str | Path) -> Any:
+    """The atlas at ``path`` as an ``xarray.Dataset`` (lazily loaded; ``regime`` stays int8).
+
+    ``ds.regimes`` holds the helpers: ``ds.regimes.mask("chaotic", "quasi_periodic")``,
+    ``ds.regimes.select("periodic")`` (the dataset where the regime is one of those),
+    ``ds.regimes.names()`` (regime names per cell), ``ds.regimes.counts()``,
+    ``ds.regimes.fractions()`` (over computed cells).
+    """
+    import xarray as xr
+
+    path = Path(path)
+    if not path.exists():
+        raise AtlasError(f"{path}: no such atlas")
+    _atlas_attrs(path)
+    check_regime(path)
+    _register_accessor()
+    return xr.open_dataset(path, engine="h5netcdf")
+
+
+def check_regime(path: Path) -> None:
+    """AtlasDamaged if a chunk of ``regime`` or of a coordinate fails its checksum, or a regime
+    code is outside the flag table: such cells are not read back as results (the other variables'
+    chunks are checked by HDF5 as they are read). A read that races a write of the same chunk can
+    see it half-written: a second read decides."""
+    for attempt in range(2):
+        with open_h5(path) as h5:
+            small = ("regime", STROBE_DIM) + atlas_check.axis_names(h5)
+            report = atlas_check.scan(h5, path, only=small)
+        if not report.problems:
+            return
+        if attempt == 0:
+            time.sleep(0.5)
+    raise AtlasDamaged(f"{path} is damaged, {report.damaged} cell(s) and {len(report.problems)} place(s) in all: "
+                       f"{'; '.join(report.describe(limit=2))}. `rocksweep verify {path}` lists them, running the "
+                       "atlas's job again recomputes them")
+
+
+def regime_mask(ds: Any, *names: str) -> Any:
+    """Boolean DataArray: cells whose regime is one of ``names`` (ValueError names an unknown one)."""
+    from rocksweep.regimes import regime_code
+
+    if not names:
+        raise ValueError("give at least one regime name; known: " + ", ".join(REGIMES))
+    codes = [regime_code(name) for name in names]
+    return ds["regime"].isin(codes)
+
+
+_ACCESSOR_REGISTERED = False
+
+
+def _register_accessor() -> None:
+    global _ACCESSOR_REGISTERED
+    if _ACCESSOR_REGISTERED:
+        return
+    import xarray as xr
+
+    @xr.register_dataset_accessor("regimes")
+    class RegimeAccessor:
+        """Selections of an atlas by regime name."""
+
+        def __init__(self, ds: xr.Dataset) -> None:
+            self._ds = ds
+
+        def mask(self, *names: str) -> xr.DataArray:
+            return regime_mask(self._ds, *names)
+
+        def select(self, *names: str) -> xr.Dataset:
+            return self._ds.where(regime_mask(self._ds, *names))
+
+        def names(self) -> xr.DataArray:
+            lookup = np.array([REGIME_NAMES.get(code, "unknown") for code in range(256)], dtype=object)
+            return xr.apply_ufunc(lambda codes: lookup[codes.astype(np.intp) % 256], self._ds["regime"])
+
+        def counts(self) -> dict[str, int]:
+            codes = np.asarray(self._ds["regime"].values).ravel().astype(np.intp)
+            known = np.isin(codes, sorted(REGIME_NAMES))
+            tally = np.bincount(codes[known], minlength=max(REGIME_NAMES) + 1)
+            counts = {REGIME_NAMES[c]: int(tally[c]) for c in sorted(REGIME_NAMES)}
+            if not known.all():  # never dropped: a code outside the table is damage, and counted
+                counts["unknown"] = int(np.count_nonzero(~known))
+            return counts
+
+        def fractions(self) -> dict[str, float]:
+            counts = self.counts()
+            done = sum(n for name, n in counts.items() if name != "not_computed")
+            return {name: (n / done if done else math.nan) for name, n in counts.items()
+                    if name not in ("not_computed", "unknown")}
+
+        def outcomes(self) -> xr.DataArray:
+            """Regime names with overturned and invalid cells told apart by how they ended
+            (``rocksweep.analysis.falls.OUTCOMES``: lay flat, lost contact while falling, lifted off ...)."""
+            from rocksweep.analysis.falls import outcome_names
+
+            return xr.DataArray(outcome_names(self._ds), dims=self._ds["regime"].dims,
+                                coords=self._ds["regime"].coords, name="outcome")
+
+        def outcome_fractions(self) -> dict[str, float]:
+            """Fractions of the computed cells by outcome (``outcomes``), largest first."""
+            names = self.outcomes().values.ravel()
+            names = names[names != "not_computed"]
+            values, counts = np.unique(names.astype(str), return_counts=True)
+            order = np.argsort(-counts, kind="stable")
+            return {str(values[i]): float(counts[i] / names.size) for i in order}
+
+        def overturning_spectrum(self, along: str = "A_h", criterion: str = "fall") -> xr.Dataset:
+            """The smallest ``along`` that overturns the block, per value of the other axis
+            (``rocksweep.analysis.falls.overturning_spectrum``)."""
+            from rocksweep.analysis.falls import overturning_spectrum
+
+            return overturning_spectrum(self._ds, along, criterion)
+
+    _ACCESSOR_REGISTERED = True

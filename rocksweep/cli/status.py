@@ -1,0 +1,110 @@
+"""``rocksweep status ATLAS``: what an atlas holds, readable while a run writes it.
+
+Reads the atlas with h5py only (no xarray, no kernel), without file locking, as any reader may
+while the writer runs (atlas.py's opening explains why that is safe). The estimate of the time
+left is the mean CPU cost of the cells done so far times the cells to do, spread over the run's
+workers: it weights the cells by what they were seen to cost, not by their count.
+"""
+from __future__ import annotations
+
+import datetime
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from rocksweep.atlas.writer import AtlasError, _atlas_attrs, _scalar, _text
+from rocksweep.regimes import REGIME_NAMES, REGIMES
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{hours}h{minutes:02d}m{secs:02d}s" if hours else f"{minutes}m{secs:02d}s"
+
+
+def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
+    """A few lines: job, cells done and to do, regime fractions so far, runs, and the time left
+    when a run is going (or was killed: a run that never ended still says "running")."""
+    path = Path(path)
+    if not path.exists():
+        raise AtlasError(f"{path}: no such atlas")
+    attrs = _atlas_attrs(path)
+    with h5py.File(path, "r", locking=False) as h5:
+        regime = np.asarray(h5["regime"][...]).ravel()
+        cpu = np.asarray(h5["cpu_seconds"][...]).ravel() if "cpu_seconds" in h5 else np.full(regime.size, np.nan)
+        robust = ({name: np.asarray(h5[name][...]).ravel() for name in ("n_attractors", "label_agreement")}
+                  if "n_attractors" in h5 else None)
+        dims = [(name, h5[name].size) for name in _dimension_names(h5["regime"])]
+    total = int(regime.size)
+    counts = np.bincount(regime.astype(np.intp), minlength=max(REGIME_NAMES) + 1)
+    todo = int(counts[REGIMES["not_computed"]])
+    done = total - todo
+    name = _text(attrs.get("rocksweep_job_name", "?"))
+    source = _text(attrs.get("rocksweep_job_source", "?"))
+    axes = " x ".join(f"{axis} ({size})" for axis, size in dims)
+    lines = [f"{path}: atlas of job `{name}` ({source}), axes {axes} = {total} cells",
+             f"done {done} of {total} cells ({100.0 * done / total if total else 100.0:.1f} %), {todo} to do, "
+             f"{int(counts[REGIMES['failed']])} failed"]
+    if done:
+        shares = sorted(((int(counts[c]) / done, REGIME_NAMES[c]) for c in REGIME_NAMES
+                         if REGIME_NAMES[c] != "not_computed" and counts[c]), reverse=True)
+        lines.append("regimes of the cells done: " + ", ".join(f"{n} {f:.3f}" for f, n in shares))
+    if robust is not None and done:
+        lines.append(_robustness_line(regime, robust["n_attractors"], robust["label_agreement"]))
+    runs = int(_scalar(attrs.get("rocksweep_runs", 0)))
+    ranks = int(_scalar(attrs.get("rocksweep_ranks", 1)))
+    start = _text(attrs.get("rocksweep_start_time", ""))
+    end = _text(attrs.get("rocksweep_end_time", ""))
+    command = _text(attrs.get("rocksweep_command", ""))
+    if runs:
+        lines.append(f"runs: {runs}; the last on {ranks} rank(s) from {start} to {end}: {command}")
+    costs = cpu[np.isfinite(cpu)]
+    if costs.size:
+        lines.append(f"cost: {costs.mean():.3g} s of CPU per cell done (mean of {costs.size}), "
+                     f"{costs.sum():.4g} s in all")
+    if end == "running" and todo:
+        workers = max(1, ranks - 1)
+        now = now or datetime.datetime.now(datetime.timezone.utc)
+        since = _since(start, now)
+        eta = todo * costs.mean() / workers if costs.size else math.nan
+        lines.append(f"running since {start}{since} (or killed: a run that stops without ending leaves "
+                     "\"running\"); time left "
+                     + (f"about {_duration(eta)}" if math.isfinite(eta) else "unknown until cells are done")
+                     + f" at the mean cost of the cells done, on {workers} worker(s)")
+    elif todo:
+        lines.append(f"not running: `rocksweep run` with the same job resumes the {todo} cells to do")
+    return "\n".join(lines)
+
+
+def _robustness_line(regime: np.ndarray, n_attractors: np.ndarray, agreement: np.ndarray) -> str:
+    """What a job's [robustness] starts found, over the cells done (failed cells have no values)."""
+    done = (regime != REGIMES["not_computed"]) & (n_attractors >= 0)
+    cells = int(np.count_nonzero(done))
+    multistable = int(np.count_nonzero(done & (n_attractors > 1)))
+    disagree = int(np.count_nonzero(done & (agreement < 1.0)))
+    share = (lambda k: f"{100.0 * k / cells:.1f} %") if cells else (lambda k: "-")
+    return (f"robustness: multistable (n_attractors > 1) in {multistable} of {cells} cells ({share(multistable)}); "
+            f"an extra start got another label (label_agreement < 1) in {disagree} ({share(disagree)}); "
+            f"mean label_agreement {float(agreement[done].mean()) if cells else float('nan'):.3f}")
+
+
+def _since(start: str, now: datetime.datetime) -> str:
+    try:
+        began = datetime.datetime.fromisoformat(start)
+    except ValueError:
+        return ""
+    return f" ({_duration((now - began).total_seconds())} ago)"
+
+
+def _dimension_names(variable: h5py.Dataset) -> list[str]:
+    """The names of a netCDF-4 variable's dimensions, from its HDF5 dimension scales."""
+    names = []
+    for dim in variable.dims:
+        if len(dim):
+            names.append(Path(dim[0].name).name)
+        else:
+            names.append(dim.label or "?")
+    return names

@@ -1,0 +1,263 @@
+"""The normal force N(tau) as an event of the continuous trajectory, and the extremes of N and |F|/N.
+
+Pure numba (docs/model.md §5). Lift-off (N = 0) hides where step ends do not look: in a dip of N
+between two step ends with N > 0, and right after an impact, on the new pivot. The extremes that
+users mask atlases by (``min_normal_force``, ``mu_required``) are extremes of the continuous
+trajectory, not of the step ends.
+
+Reading N on a step's dense output costs a force evaluation per point, so it is done only in
+the steps that need it. Each step is screened first by a bound: with ``|N''| <= M`` on the step,
+``N >= min(N_start, N_end) - M h^2 / 8`` anywhere on it (the linear interpolant's error). M is a
+rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
+(``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
+for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
+minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A
+scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
+could beat the running extreme; there it is refined by Brent's minimisation on the polynomial,
+and a zero of N is bracketed and bisected to machine precision in the step fraction.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from rocksweep.kernel import polynomial
+from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
+
+SCAN_POINTS = 8
+NORMAL, FRICTION = 0, 1   # the rows of the scan's samples
+# The minimum of a sub-interval is located to this fraction of its width, so that the extreme's
+# value is exact to ~ M (MINIMUM_XTOL h / 8)^2, far below 1e-12; a bounded number of iterations.
+MINIMUM_XTOL = 3e-7
+MINIMUM_ITERATIONS = 100
+GOLDEN_SHORT = 0.5 * (3.0 - math.sqrt(5.0))   # 1 - 1/golden ratio, Brent's golden-section step
+# N below this is "not positive" when computing |F|/N: the ratio there is unbounded.
+TINY_NORMAL = 1e-300
+
+
+@njit(cache=True)
+def acceleration_bound(par):
+    """A bound on |Theta''| on either pivot at any angle: |A_h| + (1 + psi |A_v|) / psi."""
+    psi = par[I_PSI]
+    return abs(par[I_A_H]) + (1.0 + psi * abs(par[I_A_V])) / psi
+
+
+@njit(cache=True)
+def force_curvature_bounds(par, v_max):
+    """Bounds on |d^2 N/dtau^2| and |d^2 F/dtau^2| (per unit weight) while rocking with |Theta'| <= v_max.
+
+    From the terms of docs/model.md §5, each a product of a forcing term (G = 1 + psi A_v s_v,
+    H = A_h s_h, their derivatives bounded by the amplitudes times powers of Omega), a function
+    of phi = psi (1 - s Theta) (|phi'| <= psi v_max, |phi''| <= psi |Theta''|) and of Theta'^2.
+    """
+    psi = par[I_PSI]
+    G0 = 1.0 + psi * abs(par[I_A_V])
+    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
+    G2 = G1 * par[I_OMEGA_V]
+    H0 = abs(par[I_A_H])
+    H1 = H0 * par[I_OMEGA_H]
+    H2 = H1 * par[I_OMEGA_H]
+    A0 = H0 + G0 / psi                                       # |Theta''|
+    A1 = H1 + H0 * psi * v_max + G1 / psi + G0 * v_max       # |Theta'''|
+    p1 = psi * v_max                                         # |phi'|
+    p2 = psi * A0                                            # |phi''|
+    trig2 = 2.0 * p1 * p1 + p2                               # |(sin^2)''|, |(sin cos)''|, |(cos^2)''| <=
+    W0 = v_max * v_max                                       # Theta'^2 and its derivatives
+    W1 = 2.0 * v_max * A0
+    W2 = 2.0 * (A0 * A0 + v_max * A1)
+    w2_term = 0.75 * psi * psi * (W2 + 2.0 * W1 * p1 + W0 * (p1 * p1 + p2))
+    # N = G (1 - 3/4 sin^2) - 3/4 s psi H sin cos - 3/4 psi^2 W cos
+    curv_normal = (G2 + 1.5 * G1 * p1 + 0.75 * G0 * trig2
+                   + 0.75 * psi * (0.5 * H2 + 2.0 * H1 * p1 + H0 * trig2) + w2_term)
+    # F = psi H (1 - 3/4 cos^2) - 3/4 s G sin cos + 3/4 s psi^2 W sin
+    curv_friction = (psi * (H2 + 1.5 * H1 * p1 + 0.75 * H0 * trig2)
+                     + 0.75 * (0.5 * G2 + 2.0 * G1 * p1 + G0 * trig2) + w2_term)
+    return curv_normal, curv_friction
+
+
+@njit(cache=True)
+def forces_at(poly, tau0, h, x, side, par):
+    """N/(m g) and F/(m g) at step fraction x of the dense polynomial ``poly``."""
+    return contact_forces(tau0 + x * h, polynomial.poly_value(poly, 0, x), polynomial.poly_value(poly, 1, x), side, par)
+
+
+@njit(cache=True)
+def step_needs_scan(n_start, f_start, n_end, f_end, span, curv_normal, curv_friction, extremes):
+    """Whether N could reach 0, or N or |F|/N a new extreme, on a step of ``span`` tau whose ends
+    have the forces (n_start, f_start), (n_end, f_end). ``extremes`` = [min N, max |F|/N]."""
+    slack_n = curv_normal * span * span / 8.0
+    n_low = min(n_start, n_end) - slack_n
+    if n_low <= 0.0 or n_low < extremes[0]:
+        return True
+    f_high = max(abs(f_start), abs(f_end)) + curv_friction * span * span / 8.0
+    return f_high / n_low > extremes[1]
+
+
+# Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or
+# from polynomials of N and F themselves (rows 0 and 1; the Taylor method's, ``taylor.force_series``)
+FROM_STATE, FROM_FORCE_SERIES = 0, 1
+
+
+@njit(cache=True)
+def _forces(poly, tau0, h, x, side, par, source):
+    if source == FROM_FORCE_SERIES:
+        return polynomial.poly_value(poly, 0, x), polynomial.poly_value(poly, 1, x)
+    return forces_at(poly, tau0, h, x, side, par)
+
+
+@njit(cache=True)
+def _objective(poly, tau0, h, x, side, par, which, source):
+    """N (which = 0) or -|F|/N (which = 1) at x: both are minimised."""
+    normal, friction = _forces(poly, tau0, h, x, side, par, source)
+    if which == 0:
+        return normal
+    if normal <= TINY_NORMAL:
+        return -math.inf
+    return -abs(friction) / normal
+
+
+@njit(cache=True)
+def smallest_on(poly, tau0, h, xa, xb, side, par, which, source):
+    """(x, value) of the smallest objective on [xa, xb], the ends included: Brent's minimisation
+    (parabolic steps through the three best points, golden-section steps when a parabola is not
+    trusted), to ``MINIMUM_XTOL`` of the interval in x: on a smooth minimum the parabolic steps
+    converge superlinearly, where golden section alone shrinks the interval by 0.618 an evaluation."""
+    fa = _objective(poly, tau0, h, xa, side, par, which, source)
+    fb = _objective(poly, tau0, h, xb, side, par, which, source)
+    a, b = xa, xb
+    tol = MINIMUM_XTOL * (xb - xa)
+    x = a + GOLDEN_SHORT * (b - a)
+    w = x
+    v = x
+    fx = _objective(poly, tau0, h, x, side, par, which, source)
+    fw = fx
+    fv = fx
+    d = 0.0
+    step_before = 0.0
+    for _ in range(MINIMUM_ITERATIONS):
+        middle = 0.5 * (a + b)
+        if abs(x - middle) <= 2.0 * tol - 0.5 * (b - a):
+            break
+        parabolic = False
+        if abs(step_before) > tol:
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            if abs(p) < abs(0.5 * q * step_before) and p > q * (a - x) and p < q * (b - x):
+                step_before = d
+                d = p / q
+                u = x + d
+                if u - a < 2.0 * tol or b - u < 2.0 * tol:
+                    d = tol if x < middle else -tol
+                parabolic = True
+        if not parabolic:
+            step_before = (b - x) if x < middle else (a - x)
+            d = GOLDEN_SHORT * step_before
+        u = x + d if abs(d) >= tol else x + (tol if d > 0.0 else -tol)
+        fu = _objective(poly, tau0, h, u, side, par, which, source)
+        if fu <= fx:
+            if u < x:
+                b = x
+            else:
+                a = x
+            v, fv = w, fw
+            w, fw = x, fx
+            x, fx = u, fu
+        else:
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv = w, fw
+                w, fw = u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    best_x, best = (xa, fa) if fa <= fb else (xb, fb)
+    if fx < best:
+        best_x, best = x, fx
+    return best_x, best
+
+
+@njit(cache=True)
+def normal_root(poly, tau0, h, xa, xb, side, par, source):
+    """The x in [xa, xb] where N falls to 0, given N(xa) > 0 >= N(xb): bisection to machine
+    precision; returns the right end, where N <= 0 (the block has just lost contact)."""
+    for _ in range(200):
+        xm = 0.5 * (xa + xb)
+        if xm <= xa or xm >= xb:
+            break
+        normal, _ = _forces(poly, tau0, h, xm, side, par, source)
+        if normal > 0.0:
+            xa = xm
+        else:
+            xb = xm
+    return xb
+
+
+@njit(cache=True)
+def scan_workspace():
+    """The rows scan_step writes its samples of N and F into (allocated once per run)."""
+    return np.empty((2, SCAN_POINTS + 1))
+
+
+@njit(cache=True)
+def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extremes, source, samples):
+    """Scan N and |F|/N on the step fraction [0, x_hi] of ``poly``: update ``extremes`` (= [min N,
+    max |F|/N]) with the extremes of the continuous trajectory there, and return the first x where
+    N falls to zero (contact lost), or -1.0 if it stays positive. ``samples`` (``scan_workspace()``)
+    receives N and F at the SCAN_POINTS + 1 sample points.
+
+    The samples' own extremes enter ``extremes`` first, so that only the sub-intervals whose bound
+    could beat them (next to the smallest sample, as a rule) are refined (``smallest_on``).
+    """
+    for j in range(SCAN_POINTS + 1):
+        samples[NORMAL, j], samples[FRICTION, j] = _forces(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par, source)
+    if samples[NORMAL, 0] <= 0.0:
+        return 0.0
+    for j in range(SCAN_POINTS + 1):
+        if samples[NORMAL, j] <= 0.0:
+            break
+        extremes[0] = min(extremes[0], samples[NORMAL, j])
+        extremes[1] = max(extremes[1], abs(samples[FRICTION, j]) / samples[NORMAL, j])
+    width = x_hi / SCAN_POINTS
+    slack_n = curv_normal * (width * h) ** 2 / 8.0
+    slack_f = curv_friction * (width * h) ** 2 / 8.0
+    for j in range(1, SCAN_POINTS + 1):
+        x_prev = x_hi * (j - 1) / SCAN_POINTS
+        x = x_hi * j / SCAN_POINTS
+        n_low = min(samples[NORMAL, j - 1], samples[NORMAL, j]) - slack_n
+        if n_low <= 0.0 or n_low < extremes[0]:
+            # a dip below the end values is possible here: find the interval's minimum
+            x_min, n_min = smallest_on(poly, tau0, h, x_prev, x, side, par, 0, source)
+            if n_min <= 0.0 or samples[NORMAL, j] <= 0.0:
+                if samples[NORMAL, j] <= 0.0 and not n_min < 0.0:
+                    return normal_root(poly, tau0, h, x_prev, x, side, par, source)
+                return normal_root(poly, tau0, h, x_prev, x_min, side, par, source)
+            extremes[0] = min(extremes[0], n_min)
+            n_low = n_min
+        f_high = max(abs(samples[FRICTION, j - 1]), abs(samples[FRICTION, j])) + slack_f
+        if n_low <= TINY_NORMAL or f_high / n_low > extremes[1]:
+            _, neg_ratio = smallest_on(poly, tau0, h, x_prev, x, side, par, 1, source)
+            extremes[1] = max(extremes[1], -neg_ratio)
+    return -1.0
+
+
+@njit(cache=True)
+def record_forces(normal, friction, extremes):
+    """Add one state's forces to ``extremes``; False when N <= 0 (contact lost there)."""
+    extremes[0] = min(extremes[0], normal)
+    if normal <= 0.0:
+        return False
+    extremes[1] = max(extremes[1], abs(friction) / normal)
+    return True
+
+
+@njit(cache=True)
+def is_falling(theta, dtheta):
+    """Past the point of no return and moving away from the upright (docs/model.md §5)."""
+    return abs(theta) > 1.0 and theta * dtheta > 0.0

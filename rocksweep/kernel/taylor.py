@@ -1,0 +1,229 @@
+"""Taylor-series steps of one pivot's equation, and of its tangent dynamics (docs/model.md §2, §6).
+
+Pure numba. On pivot s the state obeys Theta'' = -H(tau) cos(phi) - s G(tau) sin(phi) / psi with
+phi = psi (1 - s Theta), H = A_h sin(Omega_h tau + Phi_h) and G = 1 + A_v psi sin(Omega_v tau +
+Phi_v). The series of Theta about tau0, Theta(tau0 + t) = sum_k theta_k t^k, follows from:
+
+- the forcing's coefficients in closed form: A sin(w tau0 + P + k pi/2) w^k / k!;
+- sin(phi) and cos(phi) by their joint recurrences (phi_k = -s psi theta_k for k >= 1):
+  k S_k = sum_{j=1..k} j phi_j C_(k-j),  k C_k = -sum_{j=1..k} j phi_j S_(k-j);
+- Cauchy products H.C and G.S, and theta_(k+2) = [Theta'']_k / ((k+1)(k+2)).
+
+The tangent dx'' = q(tau) dx, q = G cos(phi) - s psi H sin(phi), is the series of q (two more
+Cauchy products of series already at hand) times dx. A cell without vertical (horizontal)
+forcing skips the G (H) products: it pays only for the terms it has.
+
+Order and step follow Jorba & Zou (Exp. Math. 14, 2005) as heyoka uses them: for a tolerance eps
+the order is p = ceil(1 - ln(eps)/2); the radius of convergence is estimated from the last two
+orders, rho = min_(k = p-1, p) (m / |x_k|)^(1/k) with |x_k| the largest k-th coefficient of
+(Theta, Theta') and m = max(1, |x_0|) (an absolute tolerance for states of order one, relative
+above), and the step is h = rho exp(-2 - 0.7/(p-1)). The truncation error of a step is then about
+eps m: there is no rejected step. The series is the step's dense output: events are roots of it
+(``rocksweep.kernel.polynomial``).
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
+
+# The series' sums may be reassociated (and fused) by the compiler, which it needs to vectorise
+# the Cauchy products (otherwise bound by the latency of one chain of additions); on these short,
+# reversed-index sums it did not make the step noticeably faster when tried. It changes their
+# rounding (at 1e-16 relative), not their meaning; NaN and inf keep their IEEE behaviour.
+REASSOCIATE = {"reassoc", "contract"}
+MIN_ORDER = 6
+MAX_ORDER = 30
+# Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
+ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_SS, ROW_SC, ROW_W = range(11)
+# constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
+ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
+N_ROWS = 13
+
+
+@njit(cache=True)
+def order_for(tol):
+    """Jorba & Zou's order for tolerance ``tol``: ceil(1 - ln(tol)/2), within [MIN_ORDER, MAX_ORDER]."""
+    p = int(math.ceil(1.0 - 0.5 * math.log(tol)))
+    return min(MAX_ORDER, max(MIN_ORDER, p))
+
+
+@njit(cache=True)
+def prepare(R, order):
+    """Fill the constant rows of a workspace for ``order``."""
+    R[ROW_INVERSE, 0] = math.exp(-2.0 - 0.7 / (order - 1.0))
+    for k in range(1, R.shape[1]):
+        R[ROW_INVERSE, k] = 1.0 / k
+    for k in range(R.shape[1]):
+        R[ROW_INVERSE_PAIR, k] = 1.0 / ((k + 1.0) * (k + 2.0))
+
+
+def workspace(order):
+    """The rows the series are built in: two more columns than the order (Theta to order p + 1)."""
+    R = np.zeros((N_ROWS, order + 2))
+    prepare(R, order)
+    return R
+
+
+@njit(cache=True)
+def _forcing_series(amplitude, omega, phase, tau0, m, rows, row):
+    """rows[row, k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m."""
+    s = math.sin(omega * tau0 + phase)
+    c = math.cos(omega * tau0 + phase)
+    factor = amplitude
+    for k in range(m):
+        r = k % 4
+        if r == 0:
+            rows[row, k] = factor * s
+        elif r == 1:
+            rows[row, k] = factor * c
+        elif r == 2:
+            rows[row, k] = -factor * s
+        else:
+            rows[row, k] = -factor * c
+        factor *= omega * rows[ROW_INVERSE, k + 1]
+
+
+@njit(cache=True, fastmath=REASSOCIATE)
+def series(tau0, y, side, par, n, order, R):
+    """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in the
+    workspace ``R`` (``workspace``) and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's
+    rule allows (inf when the series terminates: nothing moves).
+
+    Written on the 2-D workspace by index, with the reciprocals 1/k and 1/((k+1)(k+2)) from its
+    rows: row views would cost a reference count each, divisions a long latency each."""
+    p = order
+    psi = par[I_PSI]
+    a_h = par[I_A_H]
+    a_v = par[I_A_V]
+    has_h = a_h != 0.0
+    has_g = a_v != 0.0
+    if has_h:
+        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p + 1, R, ROW_H)
+    if has_g:
+        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p + 1, R, ROW_G)
+        R[ROW_G, 0] += 1.0
+    R[ROW_THETA, 0] = y[0]
+    R[ROW_THETA, 1] = y[1]
+    phi0 = psi * (1.0 - side * y[0])
+    R[ROW_SIN, 0] = math.sin(phi0)
+    R[ROW_COS, 0] = math.cos(phi0)
+    tangent = n == 4
+    if tangent:
+        R[ROW_TANGENT, 0] = y[2]
+        R[ROW_TANGENT, 1] = y[3]
+    s_over_psi = side / psi
+    minus_s_psi = -side * psi
+    for k in range(p + 1):
+        if k >= 1:
+            # sin and cos of phi (the last order, k = p, serves ``force_series``)
+            R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
+            ss = 0.0
+            cc = 0.0
+            for j in range(1, k + 1):
+                ss += R[ROW_JPHI, j] * R[ROW_COS, k - j]
+                cc += R[ROW_JPHI, j] * R[ROW_SIN, k - j]
+            R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
+            R[ROW_COS, k] = -cc * R[ROW_INVERSE, k]
+        if k == p:
+            break
+        hc = 0.0
+        hs = 0.0
+        if has_h:
+            for j in range(k + 1):
+                hc += R[ROW_H, j] * R[ROW_COS, k - j]
+            if tangent:
+                for j in range(k + 1):
+                    hs += R[ROW_H, j] * R[ROW_SIN, k - j]
+        if has_g:
+            gs = 0.0
+            gc = 0.0
+            for j in range(k + 1):
+                gs += R[ROW_G, j] * R[ROW_SIN, k - j]
+            if tangent:
+                for j in range(k + 1):
+                    gc += R[ROW_G, j] * R[ROW_COS, k - j]
+        else:
+            gs = R[ROW_SIN, k]
+            gc = R[ROW_COS, k]
+        R[ROW_THETA, k + 2] = -(hc + s_over_psi * gs) * R[ROW_INVERSE_PAIR, k]
+        if tangent:
+            R[ROW_SLOPE, k] = gc + minus_s_psi * hs
+            acc = 0.0
+            for j in range(k + 1):
+                acc += R[ROW_SLOPE, j] * R[ROW_TANGENT, k - j]
+            R[ROW_TANGENT, k + 2] = acc * R[ROW_INVERSE_PAIR, k]
+    # the largest coefficients of (Theta, Theta') at orders p - 1 and p, and of order 0
+    size0 = max(1.0, abs(y[0]), abs(y[1]))
+    rho = math.inf
+    for k in (p - 1, p):
+        size = max(abs(R[ROW_THETA, k]), (k + 1.0) * abs(R[ROW_THETA, k + 1]))
+        if size > 0.0:
+            rho = min(rho, (size0 / size) ** R[ROW_INVERSE, k])
+    return rho * R[ROW_INVERSE, 0]
+
+
+@njit(cache=True)
+def to_polynomial(R, n, order, h, poly, y_new):
+    """Write the series over a step of h as polynomials in x = t/h (rows Theta, Theta'[, dTheta,
+    dTheta'] of ``poly``, order + 1 columns) and their values at x = 1 into ``y_new``."""
+    power = 1.0
+    for k in range(order + 1):
+        poly[0, k] = R[ROW_THETA, k] * power
+        poly[1, k] = (k + 1.0) * R[ROW_THETA, k + 1] * power
+        if n == 4:
+            poly[2, k] = R[ROW_TANGENT, k] * power
+            poly[3, k] = (k + 1.0) * R[ROW_TANGENT, k + 1] * power
+        power *= h
+    for i in range(n):
+        v = 0.0
+        for k in range(order, -1, -1):
+            v += poly[i, k]
+        y_new[i] = v
+
+
+@njit(cache=True, fastmath=REASSOCIATE)
+def _cauchy(R, a, b, k):
+    """k-th coefficient of the product of the series in rows a and b of R."""
+    acc = 0.0
+    for j in range(k + 1):
+        acc += R[a, j] * R[b, k - j]
+    return acc
+
+
+@njit(cache=True, fastmath=REASSOCIATE)
+def force_series(R, side, par, order, h, force_poly):
+    """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
+    polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
+    series ``series`` built: N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C and
+    F = psi H / 4 + 3/4 psi H S^2 - 3/4 s G S C + 3/4 s psi^2 Theta'^2 S (cos^2 = 1 - sin^2).
+
+    Seven Cauchy products (nine with vertical forcing) instead of a force evaluation, with its sine
+    and cosine, at every point a scan of the step reads: the contact scan then works on
+    polynomials (``contact.scan_step`` with ``FROM_FORCE_SERIES``)."""
+    psi = par[I_PSI]
+    has_h = par[I_A_H] != 0.0
+    has_g = par[I_A_V] != 0.0
+    m = order + 1  # S, C and Theta' are known to the order of the step
+    for k in range(m):
+        R[ROW_SS, k] = _cauchy(R, ROW_SIN, ROW_SIN, k)
+        R[ROW_SC, k] = _cauchy(R, ROW_SIN, ROW_COS, k)
+        w = 0.0
+        for j in range(k + 1):
+            w += (j + 1.0) * R[ROW_THETA, j + 1] * (k - j + 1.0) * R[ROW_THETA, k - j + 1]
+        R[ROW_W, k] = w
+    q = 0.75 * psi * psi
+    power = 1.0
+    for k in range(m):
+        g_ss = _cauchy(R, ROW_G, ROW_SS, k) if has_g else R[ROW_SS, k]
+        g_sc = _cauchy(R, ROW_G, ROW_SC, k) if has_g else R[ROW_SC, k]
+        g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
+        normal = g_k - 0.75 * g_ss - q * _cauchy(R, ROW_W, ROW_COS, k)
+        friction = -0.75 * side * g_sc + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
+        if has_h:
+            normal -= 0.75 * side * psi * _cauchy(R, ROW_H, ROW_SC, k)
+            friction += psi * (0.25 * R[ROW_H, k] + 0.75 * _cauchy(R, ROW_H, ROW_SS, k))
+        force_poly[0, k] = normal * power
+        force_poly[1, k] = friction * power
+        power *= h
