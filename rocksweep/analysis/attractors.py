@@ -36,7 +36,7 @@ one attractor when max(d(A -> B), d(B -> A)) <= ``CLOUD_FACTOR`` * max(s(A), s(B
 (every run of one call has the same window, 500 strobe points by default). Two samples of one
 invariant measure interleave, and their cross distances are about their own: the ratio was
 0.9-1.5 between six runs of the chaotic cell A_h = 4, A_v = 2.8 from different starts and
-0.8-1.2 between the seven chaotic runs at (3, 2.3) of tests/test_attractors.py, whose windows
+0.8-1.2 between the seven chaotic runs at (3, 2.3) of tests/analysis/test_attractors.py, whose windows
 spread differently (s differs by 2.7 between them: hence the larger s, not the smaller). The same cloud shifted by 0.05
 in Theta (0.8 of its spread) gave 3.1, and the chaos of (3, 2.3) against that of (4, 2.8) 3.2. A
 few points, a cycle, cannot be told by distances from a sample of a cloud they lie in: the size

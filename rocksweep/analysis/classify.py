@@ -60,8 +60,8 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    run that falls, lifts off or exhausts a budget ends the extension: the cell stays undecided (a
    fall after the job's t_end is not what its atlas asks about).
 
-The thresholds were calibrated on sequences of known type (tests/test_indicators.py,
-tests/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
+The thresholds were calibrated on sequences of known type (tests/analysis/test_indicators.py,
+tests/analysis/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
 and the standard map's chaotic sea and <= 0.26 on circle rotations and KAM tori; on rocking cells
 the chaotic ones seen gave K >= 0.51 on Theta^2 (sticky orbits near islands at e = 1 lower it:
 Theta itself, whose sign follows the pivot, gave K down to 0.004 on chaotic cells) and the

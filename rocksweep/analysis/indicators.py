@@ -1,7 +1,7 @@
 """Indicators computed from a strobe (Poincare) sequence or a time history (docs/model.md §6-7).
 
 Pure numpy/scipy functions of arrays; no simulation and no regime names (``rocksweep.analysis.classify``
-combines them). Each one is calibrated on sequences of known type in ``tests/test_indicators.py``.
+combines them). Each one is calibrated on sequences of known type in ``tests/analysis/test_indicators.py``.
 
 - ``repeat_distances`` / ``detect_period``: does the sequence repeat after ``n`` samples, over
   the whole sequence and not just at a few points?

@@ -36,7 +36,7 @@ What this module does instead (Python over the kernel; the kernel is not changed
    long-range errors, and the stated error is that of the exponent another trajectory would give
    about the stated mean, sigma_run sqrt(1 + 1/R).
 
-On series of known answer (tests/test_lyapunov_error.py): white noise levels off at the textbook
+On series of known answer (tests/analysis/test_lyapunov_error.py): white noise levels off at the textbook
 error; an AR(1) series at 0.8-2 times its error (the top levels' slope is noisy, and carried to
 the whole window it errs on the high side); a series sticking to two rates for Pareto(1.2) times
 is covered at 2 sigma in >= 90 % of realisations where the 10-batch error covers <= 85 %. On the

@@ -18,7 +18,7 @@ import pytest
 from rocksweep.cli.main import build_parser
 from rocksweep.jobspec import job_from_mapping, load_job
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "REPRODUCTION.md"
 SCRIPT = ROOT / "scripts" / "reproduce.py"
 MAX_FIGURE_BYTES = 160 * 1024

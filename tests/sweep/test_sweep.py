@@ -19,47 +19,7 @@ from rocksweep.cli.main import main as cli
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
-TINY = """
-schema_version = 1
-name = "tiny"
-[block]
-psi = 0.24497866312686414
-[parameters]
-e = 0.912
-Omega = 15.708
-[grid]
-A_h = [0.5, 2.0, 3.0, 5.0]
-A_v = [0.0, 2.3, 4.5]
-[settings]
-transient = 30.0
-window = 10.0
-[output]
-strobe_points = 4
-[sweep]
-flush_seconds = 0.05
-"""
-
-
-def tiny_job(text=TINY, **replace):
-    for old, new in replace.items():
-        text = text.replace(old, new)
-    return parse_job(text, source="tiny.toml")
-
-
-def same_cells(path_a, path_b):
-    """Every variable equal, NaN where NaN, except cpu_seconds (a measurement)."""
-    a, b = open_atlas(path_a), open_atlas(path_b)
-    try:
-        assert set(a.variables) == set(b.variables)
-        for name in a.variables:
-            if name == "cpu_seconds":
-                continue
-            x, y = a[name].values, b[name].values
-            assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
-    finally:
-        a.close()
-        b.close()
-
+from sweep_jobs import SLOW, TINY, cells_done, same_cells, tiny_job
 
 def test_serial_run_computes_every_cell_as_classify_cell_does(tmp_path):
     from rocksweep.analysis.classify import classify_cell
@@ -128,21 +88,6 @@ def test_a_job_simulate_would_refuse_in_some_cell_is_refused_before_any_work(tmp
     assert not list(tmp_path.glob("*.nc")) and not list(tmp_path.glob(".*"))
 
 
-SLOW = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 2.0, stop = 5.0, num = 10 }").replace(
-    "A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 1.0, 2.3, 2.6]").replace(
-    "transient = 30.0", "transient = 150.0").replace(
-    # the full protocol: slow enough to be killed mid-run (early-stopped cells take a millisecond)
-    "window = 10.0", "window = 50.0\nearly_stop = false") + "chunk_size = 1\n"
-
-
-def _done(path):
-    try:
-        with h5py.File(path, "r", locking=False) as h5:
-            return int(np.count_nonzero(h5["regime"][...]))
-    except (OSError, KeyError):
-        return 0
-
-
 def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
     job_file = tmp_path / "slow.toml"
     job_file.write_text(SLOW)
@@ -153,7 +98,7 @@ def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
             stdout=subprocess.DEVNULL, stderr=stderr) as process:
         try:
             deadline = time.monotonic() + 120
-            while _done(killed) < 3 and process.poll() is None and time.monotonic() < deadline:
+            while cells_done(killed) < 3 and process.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.01)
             # the live file is a valid dataset while the sweep writes it
             live = xr.open_dataset(killed, engine="h5netcdf")
@@ -163,7 +108,7 @@ def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
             os.kill(process.pid, signal.SIGKILL)
             process.wait(timeout=60)
     assert process.returncode == -signal.SIGKILL, log.read_text()
-    done = _done(killed)
+    done = cells_done(killed)
     assert 0 < done < 40, "the sweep must be killed mid-run"
 
     # the killed file opens, and the resumed run computes only the cells not done
@@ -232,7 +177,7 @@ def _progress(total: int, chunks: list[tuple[int, float, float]]):
     """A Progress fed (cells, cost per cell, wall seconds) chunks on a fake clock."""
     import io
 
-    from rocksweep.sweep.engine import Progress
+    from rocksweep.sweep.progress import Progress
 
     clock = _Clock()
     bar = Progress(total, 0, stream=io.StringIO(), enabled=False, clock=clock)

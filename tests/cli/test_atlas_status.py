@@ -9,7 +9,7 @@ from rocksweep.cli.main import main
 from rocksweep.jobspec import parse_job
 from rocksweep.cli.status import atlas_status
 
-from test_sweep import TINY
+from sweep_jobs import TINY
 
 
 def test_status_of_a_finished_atlas(tmp_path, capsys):

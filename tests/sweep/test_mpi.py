@@ -14,7 +14,7 @@ from rocksweep.sweep import engine as sweep
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
-from test_sweep import TINY, same_cells
+from sweep_jobs import TINY, same_cells
 
 pytestmark = pytest.mark.mpi
 
@@ -99,8 +99,7 @@ def test_mpiexec_run_equals_the_serial_run(tmp_path, serial_atlas, ranks):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_to_mpiexec_stops_every_rank_and_a_resume_is_exact(tmp_path, signum):
-    from test_safety import start_slow_run, wait_for_cells
-    from test_sweep import SLOW
+    from sweep_jobs import SLOW, start_slow_run, wait_for_cells
 
     out = tmp_path / "mpi.nc"
     process = start_slow_run(tmp_path, out, MPIEXEC, "-n", "3")
@@ -131,7 +130,7 @@ def test_mpiexec_basins_equals_the_serial_basins(tmp_path):
 
     from rocksweep.sweep.basins import default_basins_path, open_basins
     from rocksweep.cli.main import main
-    from test_basins import TINY_BASINS
+    from sweep_jobs import TINY_BASINS
 
     job_file = tmp_path / "basins.toml"
     job_file.write_text(TINY_BASINS)

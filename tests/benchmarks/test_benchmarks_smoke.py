@@ -22,7 +22,7 @@ import pytest
 
 from rocksweep.vocabulary import METHODS
 
-BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 CASE_NAMES = {"periodic", "damped_chaotic", "undamped_chaotic", "grazing", "free_rocking"}
 HEYOKA_INSTALLED = importlib.util.find_spec("heyoka") is not None
 # run a script as __main__ with heyoka's import failing, as where it is not installed

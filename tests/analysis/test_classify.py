@@ -276,7 +276,7 @@ def test_lift_off_cells_are_invalid():
 
 def test_a_fall_is_overturned_not_invalid():
     # past the pivot and moving away when N reaches zero: the block falls (docs/model.md §5); at
-    # Omega = 2 the first push tips it over (tau 3.5241, tests/test_contact.py), whatever the method
+    # Omega = 2 the first push tips it over (tau 3.5241, tests/kernel/test_contact.py), whatever the method
     fell = classify_cell(A_h=3.0, A_v=0.0, e=0.912, Omega=2.0)
     assert fell.regime == "overturned" and fell.status_code == STATUS_FELL
     assert fell.t_overturn == fell.t_liftoff and fell.t_unstable < fell.t_overturn

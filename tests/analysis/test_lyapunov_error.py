@@ -12,7 +12,7 @@ from rocksweep import simulate
 from rocksweep.analysis.lyapunov_error import (MIN_BLOCKS, batch_stderr, blocking_curve, honest_exponent, long_range_stderr,
                                       stretching_series, trajectory_exponent)
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "exponent_coverage.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "exponent_coverage.py"
 
 
 def coverage_script():

@@ -2,7 +2,7 @@
 by rocksweep.analysis.attractors' rules, the basins file, its figure, and a resumed run.
 
 The cell is A_h = 5 horizontal only at e = 0.912, where the (1, 1), (1, 3) and (1, 5) orbits
-coexist (tests/test_attractors.py) and fast starts overturn; the window is short (100 + 50 tau),
+coexist (tests/analysis/test_attractors.py) and fast starts overturn; the window is short (100 + 50 tau),
 so that the whole plane costs well under a second once the kernel is compiled."""
 import numpy as np
 import pytest
@@ -14,25 +14,7 @@ from rocksweep.cli.main import main
 from rocksweep.jobspec import JobError, parse_job
 from rocksweep.regimes import REGIMES
 
-TINY_BASINS = """
-schema_version = 1
-name = "tiny_basins"
-[parameters]
-A_h = 5.0
-e = 0.912
-Omega = 15.708
-[grid]
-theta0 = [-0.3, 0.0, 0.3]
-dtheta0 = [-1.0, -0.5, 0.0, 0.5]
-[settings]
-transient = 100.0
-window = 50.0
-[output]
-strobe_points = 256
-[sweep]
-flush_seconds = 0.05
-chunk_size = 2
-"""
+from sweep_jobs import TINY_BASINS
 
 
 def run_basins(tmp_path, name="b", *extra):

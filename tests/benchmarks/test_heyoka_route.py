@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("heyoka")
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 import _heyoka_route  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_PSI, exact_free_rocking  # noqa: E402

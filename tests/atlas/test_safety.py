@@ -7,7 +7,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import h5py
 import numpy as np
@@ -22,54 +21,13 @@ from rocksweep.cli.main import main as cli
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
-from test_sweep import SLOW, TINY, _done, same_cells, tiny_job
-
-# Each cell simulated ten times over: slow enough to be interrupted mid-run, with the time
-# spent inside numba (where Python's KeyboardInterrupt used to turn into a failed cell).
-SLOWER = """
-import importlib
-import sys
-
-classify = importlib.import_module("rocksweep.analysis.classify")
-original = classify.classify_cell
-
-
-def slower(settings=None, **kwargs):
-    for _ in range(10):
-        result = original(settings, **kwargs)
-    return result
-
-
-classify.classify_cell = slower
-from rocksweep.cli.main import main
-
-sys.exit(main(sys.argv[1:]))
-"""
-
+from sweep_jobs import SLOW, TINY, same_cells, start_slow_run, tiny_job, wait_for_cells
 
 @pytest.fixture(scope="module")
 def slow_reference(tmp_path_factory):
     path = tmp_path_factory.mktemp("reference") / "slow.nc"
     sweep.run(parse_job(SLOW), out=path, comm=None, progress=False)
     return path
-
-
-def start_slow_run(tmp_path, out, *launcher):
-    job_file = tmp_path / "slow.toml"
-    job_file.write_text(SLOW)
-    script = tmp_path / "slower.py"
-    script.write_text(SLOWER)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
-    command = list(launcher) + ([sys.executable, "-m", "mpi4py"] if launcher else [sys.executable])
-    return subprocess.Popen(command + [str(script), "run", str(job_file), "--out", str(out)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-
-
-def wait_for_cells(process, out, cells=2):
-    deadline = time.monotonic() + 120
-    while _done(out) < cells and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert process.poll() is None, process.communicate()
 
 
 def regimes(path):

@@ -9,7 +9,7 @@ import pytest
 from rocksweep.cli.main import build_parser
 from rocksweep.vocabulary import PARAMETERS
 
-README = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+README = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
 
 
 def _code_lines() -> list[str]:
