@@ -5,7 +5,8 @@ kernel_cache_dir()  # before any kernel module is compiled or loaded
 
 from rocksweep.model import Block, PAPER_BLOCK, housner_restitution
 # eager: the module and the function share the name `classify`; the classifier itself is light
-from rocksweep.analysis.classify import Classification, ClassifySettings, classify, classify_cell
+from rocksweep.settings import ClassifySettings
+from rocksweep.analysis.classify import Classification, classify, classify_cell
 # eager for the same reason, and as light: numba and scipy load only when a cell is run. (Lazily, the
 # first `import rocksweep.analysis.attractors` would bind the module, not the function, to the name.)
 from rocksweep.analysis.attractors import Attractors, attractors

@@ -60,6 +60,7 @@ import numpy as np
 from rocksweep.model import Block, housner_restitution
 from rocksweep.validation import RULES, RUN_RULES, problem
 from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # noqa: F401 - re-exported
+from rocksweep.settings import ClassifySettings
 
 SCHEMA_VERSION = 1
 TOP_LEVEL_KEYS = ("schema_version", "name", "description", "block", "parameters", "grid", "settings",
@@ -200,10 +201,8 @@ class JobSpec:
                 return axis
         raise KeyError(f"job {self.name!r} has no axis {name!r}; its axes: {', '.join(self.axis_names)}")
 
-    def classify_settings(self) -> Any:
-        """The ``rocksweep.analysis.classify.ClassifySettings`` of every cell (``lyapunov`` from ``output``)."""
-        from rocksweep.analysis.classify import ClassifySettings
-
+    def classify_settings(self) -> ClassifySettings:
+        """The ``rocksweep.settings.ClassifySettings`` of every cell (``lyapunov`` from ``output``)."""
         return ClassifySettings(**dict(self.settings), lyapunov=self.output.lyapunov)
 
     def cell_kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
@@ -369,8 +368,6 @@ def _block(reader: _Reader, doc: dict[str, Any], psi_on_grid: bool) -> tuple[tup
 
 
 def _settings(reader: _Reader, doc: dict[str, Any]) -> tuple[tuple[tuple[str, Any], ...], tuple[tuple[str, Any], ...]]:
-    from rocksweep.analysis.classify import ClassifySettings
-
     table = reader.table(doc, "settings")
     classifier_fields = {f.name: f for f in dataclasses.fields(ClassifySettings)}
     defaults = ClassifySettings()
@@ -463,8 +460,6 @@ def _check_with_psi(reader: _Reader, axes: tuple[Axis, ...], fixed: dict[str, An
     """The rules that tie an input to psi, at the job's largest psi (where they are strictest),
     and the run length the classifier will ask of simulate: what simulate would refuse in some
     cell is refused here, before any work starts."""
-    from rocksweep.analysis.classify import ClassifySettings
-
     grid = {axis.name: axis.values for axis in axes}
     psi_max = max(grid["psi"]) if "psi" in grid else fixed["psi"]
     where = f"the job's largest psi, {psi_max!r}" if "psi" in grid else f"psi = {psi_max!r}"

@@ -277,7 +277,7 @@ def make_figure(figure: Figure, quick: bool, mpi: int) -> None:
 def _settings(transient: float = 600.0, window: float = 200.0, **more: Any) -> Any:
     """The response table's settings: its columns are fixed windows, so an undecided cell is not run
     again over longer ones (``max_window = 0``; the undecided strip's section does that)."""
-    from rocksweep.analysis.classify import ClassifySettings
+    from rocksweep.settings import ClassifySettings
 
     return ClassifySettings(transient=transient, window=window, **{"max_window": 0.0, **more})
 

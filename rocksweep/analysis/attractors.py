@@ -65,7 +65,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from rocksweep.analysis.classify import Classification, ClassifySettings, classify_cell, mode_of
+from rocksweep.analysis.classify import Classification, classify_cell, mode_of
+from rocksweep.settings import ClassifySettings
 from rocksweep.regimes import REGIMES
 
 SAME_CYCLE_TOL = 1e-6

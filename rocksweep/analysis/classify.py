@@ -71,7 +71,7 @@ quasi-periodic ones K <= 0.19. Exponents of quasi-periodic cells over the defaul
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Mapping
 
@@ -80,6 +80,7 @@ import numpy as np
 from rocksweep.analysis.indicators import (band_period, converging_period, period_within, repeat_distances, zero_one_bands,
                                   zero_one_test)
 from rocksweep.regimes import REGIMES, REGIME_NAMES
+from rocksweep.settings import ClassifySettings
 from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
 from rocksweep.vocabulary import PAPER_OMEGA, RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
 
@@ -92,96 +93,6 @@ CONVERGING_MAX_PERIOD = 64
 # The 0-1 test needs this many strobe points (Gottwald & Melbourne recommend thousands; 100 is
 # the least at which its correlation over N/10 lags means anything).
 MIN_STROBES_ZERO_ONE = 100
-
-
-@dataclass(frozen=True)
-class ClassifySettings:
-    """How a cell is labelled. Times in tau, exponents per unit tau.
-
-    transient, window   strobes, impacts and the exponent are taken over [transient, transient +
-                        window]; the paper's 600 and 200 give 500 strobe points at Omega = 15.708
-    max_period          the longest period sought, in forcing cycles
-    period_tol          1e-8, in Theta units (max norm over (Theta, Theta'/Omega)): a converged
-                        periodic orbit repeats at the level of the integration error (1.5e-12,
-                        1.6e-12 and 1.2e-11 on the (1, 1), (2, 2) and (1, 3) cells at A_h = 3,
-                        A_v = 0 / 1.7 and A_h = 5 with the default rtol = 1e-10),
-                        and an elliptic island orbit at e = 1 that repeats to 1e-8 over 500
-                        cycles cannot be told from its periodic centre. Raise it with rtol.
-    converging_tol, converging_ratio
-                        e < 1 only: a period whose residuals are all <= 1e-3 and whose largest
-                        residual over the last quarter of the window is <= 0.5 times that over
-                        the first quarter (on the slow period-8 cell A_h = 3, A_v = 2.3, exponent
-                        -0.020 +- 0.015 per tau, it falls from 2.2e-5 to 1.5e-6)
-    lyapunov            integrate the tangent dynamics (0-17 % more time on the cells measured)
-    lyapunov_sigmas     the exponent's uncertainty multiplier (3: the kernel's stderr is that of
-                        the mean of 10 batch rates)
-    lyapunov_floor      0.01 per tau: below it no exponent counts as nonzero (a quasi-periodic
-                        orbit at e = 1 shows ln(800/600)/200 = 0.0014 from linear tangent growth)
-    lyapunov_zero_max   0.04 per tau: above it no exponent counts as zero, however noisy (sticky
-                        chaotic orbits at e = 1 gave 0.065 +- 0.024 over a 200 tau window)
-    zero_one_chaotic, zero_one_regular
-                        K >= 0.5 confirms chaos, K <= 0.3 regular motion (calibration: module doc)
-    rest_periods        forcing periods at rest after the last impact that count as rest for good
-    early_stop          stop a cell once its attractor is known (``classify_cell``): the kernel's
-                        online test finds a candidate period-n cycle (n <= max_period) in the strobe
-                        points, Newton on the n-th return map finds the periodic orbit and its Floquet
-                        multipliers (``rocksweep.analysis.periodic``), and a confirmed orbit ends the cell as
-                        periodic with its exact exponent; False runs the paper's full protocol
-    candidate_tol       the online test's threshold: |x_k - x_(k-n)| <= 1e-5 and not growing, in
-                        max(|Theta|, |Theta'|/Omega); Newton converges from there in 2-5 steps
-    max_window          an undecided cell is run again with its window doubled until it is decided
-                        or the window would exceed this (tau; 3200 = 16 default windows, 8000
-                        strobe points; <= window: never). On the e = 0.912 A_h x A_v atlas it
-                        decides the banded-chaos strip at A_h 4.3 (REPRODUCTION.md)
-    max_period_extended the longest period sought over an extended window (forcing cycles), as far
-                        as the window holds three of them
-    """
-
-    transient: float = 600.0
-    window: float = 200.0
-    max_period: int = 64
-    period_tol: float = 1e-8
-    converging_tol: float = 1e-3
-    converging_ratio: float = 0.5
-    lyapunov: bool = True
-    lyapunov_sigmas: float = 3.0
-    lyapunov_floor: float = 0.01
-    lyapunov_zero_max: float = 0.04
-    zero_one_chaotic: float = 0.5
-    zero_one_regular: float = 0.3
-    rest_periods: float = 2.0
-    early_stop: bool = True
-    candidate_tol: float = 1e-5
-    max_window: float = 3200.0
-    max_period_extended: int = 256
-
-    def __post_init__(self) -> None:
-        for name in ("transient", "period_tol", "converging_tol", "lyapunov_sigmas", "lyapunov_floor",
-                     "lyapunov_zero_max", "rest_periods", "candidate_tol", "max_window"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"`{name}` must be a finite number >= 0 (got {value!r})")
-        if not (isinstance(self.window, (int, float)) and math.isfinite(self.window) and self.window > 0.0):
-            raise ValueError(f"`window` must be a finite number > 0 (got {self.window!r})")
-        if not (isinstance(self.max_period, int) and 1 <= self.max_period <= 32767):
-            raise ValueError(f"`max_period` must be an integer in [1, 32767] (got {self.max_period!r})")
-        if not (isinstance(self.max_period_extended, int) and 1 <= self.max_period_extended <= 32767):
-            raise ValueError("`max_period_extended` must be an integer in [1, 32767] (got "
-                             f"{self.max_period_extended!r})")
-        if not 0.0 < self.converging_ratio < 1.0:
-            raise ValueError(f"`converging_ratio` must lie in (0, 1) (got {self.converging_ratio!r})")
-        if not 0.0 <= self.zero_one_regular < self.zero_one_chaotic <= 1.0:
-            raise ValueError("need 0 <= `zero_one_regular` < `zero_one_chaotic` <= 1 (got "
-                             f"{self.zero_one_regular!r}, {self.zero_one_chaotic!r})")
-
-    @property
-    def t_end(self) -> float:
-        return self.transient + self.window
-
-    def as_attributes(self) -> dict[str, Any]:
-        """The settings as flat attributes (prefixed ``classify_``), for an atlas's metadata."""
-        return {f"classify_{key}": (int(value) if isinstance(value, bool) else value)
-                for key, value in asdict(self).items()}
 
 
 @dataclass(frozen=True, eq=False)

@@ -105,7 +105,8 @@ def _run_cell(args: argparse.Namespace) -> int:
         raise ValueError(f"`--samples` must be >= 0 (got {samples})")
     t_eval = np.linspace(0.0, t_end, samples) if samples > 0 else None
 
-    from rocksweep.analysis.classify import ClassifySettings, classify_cell
+    from rocksweep.analysis.classify import classify_cell
+    from rocksweep.settings import ClassifySettings
 
     lyapunov = not args.no_lyapunov
     # the settings an atlas cell with this transient and window gets: the same label as the atlas

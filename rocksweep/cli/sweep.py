@@ -339,7 +339,7 @@ def bifurcation_job(args: argparse.Namespace) -> dict[str, Any]:
 
 def _window_strobes(args: argparse.Namespace, parameters: dict[str, Any], settings: dict[str, Any]) -> int:
     """Strobes in the window at the largest forcing frequency of the sweep (all of them are kept)."""
-    from rocksweep.analysis.classify import ClassifySettings
+    from rocksweep.settings import ClassifySettings
 
     window = settings.get("window", ClassifySettings().window)
     omega = parameters.get("Omega", PARAMETERS["Omega"].default)

@@ -15,6 +15,7 @@ from typing import Mapping
 
 from rocksweep.atlas.writer import AtlasWriteError, skeleton_bytes
 from rocksweep.jobspec import JobError, JobSpec
+from rocksweep.settings import ClassifySettings
 
 DEFAULT_MAX_CELLS = 1_000_000       # ~220 MB of skeleton, ~9 h of one core at the paper's settings
 MAX_SKELETON_BYTES = 4 << 30        # above this a confirmation is needed whatever the cell count
@@ -43,8 +44,6 @@ class Estimate:
 
 
 def estimate(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> Estimate:
-    from rocksweep.analysis.classify import ClassifySettings
-
     t_end = ClassifySettings(**dict(job.settings)).t_end
     omegas = [value for name, value in job.fixed if name in ("Omega", "Omega_v") and value is not None]
     omegas += [max(axis.values) for axis in job.axes if axis.name in ("Omega", "Omega_v")]

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from rocksweep.analysis.classify import ClassifySettings
+from rocksweep.settings import ClassifySettings
 from rocksweep.analysis.indicators import (band_period, birkhoff_digits, converging_period, detect_period,
                                   repeat_distances, theta_psd, zero_one_bands, zero_one_test)
 

@@ -7,7 +7,7 @@ import re
 import pytest
 
 import rocksweep
-from rocksweep.analysis.classify import ClassifySettings
+from rocksweep.settings import ClassifySettings
 from rocksweep.cli.main import build_parser, main, normalise_flags
 
 SHORT = ["--t_end", "40", "--transient", "30"]
