@@ -33,8 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from rocksweep.kernel import loop as kernel  # noqa: E402
-from rocksweep.cell import parameter_vector  # noqa: E402
+from rocksweep.cell import cell_run, parameter_vector  # noqa: E402
 
 PSI = math.atan(0.25)
 OMEGA = 15.708
@@ -63,7 +62,7 @@ CELLS = {
 
 
 def build(folder: Path) -> dict:
-    source = (ROOT / "rocksweep" / "kernel.py").read_text().replace("cache=True", "cache=False")
+    source = (ROOT / "rocksweep" / "kernel" / "loop.py").read_text().replace("cache=True", "cache=False")
     modules = {}
     sys.path.insert(0, str(folder))
     for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING)]):
@@ -81,12 +80,10 @@ def build(folder: Path) -> dict:
 def run(module, cell) -> np.void:
     A_h, A_v, e, theta0, dtheta0, t_end = cell
     par = parameter_vector(A_h, A_v, e, OMEGA, OMEGA, 0.0, 0.0, PSI)
-    result = np.zeros(1, dtype=kernel.RESULT)
     strobes = np.arange(0.75 * t_end, t_end, 2 * math.pi / OMEGA)
-    module.simulate_cell(par, 0.0, theta0, dtheta0, np.array([math.sqrt(0.5), math.sqrt(0.5)]), t_end, np.empty(0),
-                         strobes, 0.75 * t_end, False, 1e-10, 1e-12, (math.pi / 2) / PSI, False, 20_000_000, 2_000_000,
-                         kernel.METHOD_TAYLOR, kernel.PAPER_STEP, 0, 1e-5, 0.0, np.array([math.inf, 0.0]), result)
-    return result[0]
+    _, record = cell_run(par, method="taylor", rtol=1e-10, atol=1e-12).from_state(
+        0.0, (theta0, dtheta0), t_end, strobes=strobes, lyapunov_from=0.75 * t_end, kernel_function=module.simulate_cell)
+    return record
 
 
 def main() -> None:

@@ -53,7 +53,7 @@ from _cases import CASES_BY_NAME, PAPER_PSI  # noqa: E402
 
 from rocksweep.kernel import impact  # noqa: E402
 from rocksweep.kernel import loop as kernel  # noqa: E402
-from rocksweep.cell import parameter_vector  # noqa: E402
+from rocksweep.cell import cell_run, parameter_vector  # noqa: E402
 
 CASE = CASES_BY_NAME["periodic"]
 T_LONG = 800.0      # the throughput benchmark's run (4000 impacts)
@@ -144,14 +144,13 @@ def run_kernel(module, rtol: float, t_end: float, log_rows: int = 0):
     periodic case, atol = rtol/100 as in work_precision."""
     p = CASE.params
     par = parameter_vector(p["A_h"], p["A_v"], p["e"], p["Omega"], p["Omega"], 0.0, 0.0, PAPER_PSI)
-    result = np.zeros(1, dtype=kernel.RESULT)
     log = np.full((max(log_rows, 1), len(LOG_COLUMNS)), np.nan)
-    arrays = module.simulate_cell(par, 0.0, CASE.theta0, CASE.dtheta0, np.array([1.0, 0.0]), t_end,
-                                  np.array([t_end]), np.empty(0), 0.75 * t_end, False, rtol, rtol / 100.0,
-                                  OVERTURN_THETA, False, 20_000_000, 2_000_000, kernel.METHOD_TAYLOR,
-                                  kernel.PAPER_STEP, 0, 1e-5, 0.0, np.array([math.inf, 0.0]), result, log)
+    run = cell_run(par, method="taylor", rtol=rtol, atol=rtol / 100.0)
+    arrays, record = run.from_state(0.0, (CASE.theta0, CASE.dtheta0), t_end, t_eval=np.array([t_end]),
+                                    lyapunov_from=0.75 * t_end, tangent0=np.array([1.0, 0.0]),
+                                    kernel_function=module.simulate_cell, extra_arguments=(log,))
     theta, dtheta, times, velocities = arrays[0], arrays[1], arrays[2], arrays[3]
-    return result[0], times, velocities, float(theta[0]), float(dtheta[0]), log[:int(result[0]["n_steps"])]
+    return record, times, velocities, float(theta[0]), float(dtheta[0]), log[:int(record["n_steps"])]
 
 
 def histogram(counts) -> dict[int, int]:

@@ -7,7 +7,7 @@ in docs/model.md §1: Theta = theta/psi, tau = p t, Omega = omega/p, acceleratio
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -65,6 +65,7 @@ class Response:
     min_turning_height: float = math.inf  # smallest |Theta| at a turn towards the base that missed it
     candidate_period: int = 0       # the online periodicity test: period n of the candidate (0: none)
     candidate_strobe: int = -1      # and the index in strobe_times of its strobe point
+    run: CellRun | None = field(default=None, repr=False, compare=False)  # how it was run (None: no kernel run)
 
     @property
     def n_impacts(self) -> int:
@@ -82,8 +83,9 @@ class Response:
     def to_dict(self) -> dict[str, Any]:
         """Plain types only (arrays as lists, non-finite floats as None): ready for JSON."""
         out: dict[str, Any] = {}
-        for key, value in asdict(self).items():
-            out[key] = _plain(value)
+        for key, value in asdict(replace(self, run=None)).items():
+            if key != "run":
+                out[key] = _plain(value)
         out["n_impacts"] = self.n_impacts
         return out
 
@@ -221,11 +223,13 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
         # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
         return _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from)
 
-    over_pivot = overturn_criterion == "over_pivot"
-    theta_overturn = 1.0 if over_pivot else overturn_angle / psi
-    arrays, r = run_kernel(par, 0.0, theta0, dtheta0, t_end, times, strobes, lyapunov_from, bool(lyapunov),
-                           rtol, atol, theta_overturn, over_pivot, int(max_steps), int(max_events),
-                           METHODS[method], paper_step, periodic_candidates, candidate_tol, candidate_after)
+    run = cell_run(par, method=method, rtol=rtol, atol=atol, overturn_angle=overturn_angle,
+                   overturn_criterion=overturn_criterion, max_steps=max_steps, max_events=max_events,
+                   paper_step=paper_step, strobe_period=_spacing(strobes, Omega))
+    arrays, r = run.from_state(0.0, (theta0, dtheta0), t_end, t_eval=times, strobes=strobes,
+                               lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
+                               periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
+                               candidate_after=candidate_after)
     theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
     return Response(
         state=statuses.STATE_NAMES[r["state"]], status=statuses.STATUS_MESSAGES[r["status"]],
@@ -239,27 +243,93 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
         time_at_rest=float(r["time_at_rest"]), parameters=parameters, theta_final=float(r["theta_final"]),
         dtheta_final=float(r["dtheta_final"]), min_impact_speed=float(r["min_impact_speed"]),
         min_turning_height=float(r["min_turning_height"]), candidate_period=int(r["candidate_period"]),
-        candidate_strobe=int(r["candidate_strobe"]))
+        candidate_strobe=int(r["candidate_strobe"]), run=run)
+
+
+def _spacing(strobes: np.ndarray, Omega: float) -> float:
+    """The strobe period as the kernel sees it: the spacing of the first two strobe times (one
+    horizontal forcing period when there are fewer)."""
+    return float(strobes[1] - strobes[0]) if strobes.size > 1 else 2.0 * math.pi / Omega
 
 
 UNIT_TANGENT = np.array([math.sqrt(0.5), math.sqrt(0.5)])
+NO_TIMES = np.empty(0)
+NO_FORCE_SEED = (math.inf, 0.0)   # (smallest N, largest |F|/N) seen before a run: nothing yet
 
 
-def run_kernel(par: np.ndarray, t_start: float, theta0: float, dtheta0: float, t_end: float, times: np.ndarray,
-               strobes: np.ndarray, lyapunov_from: float, lyapunov: bool, rtol: float, atol: float,
-               theta_overturn: float, over_pivot: bool, max_steps: int, max_events: int, method: int,
-               paper_step: float, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
-               candidate_after: float = 0.0, tangent0: np.ndarray = UNIT_TANGENT,
-               force_seed: tuple[float, float] = (math.inf, 0.0)) -> tuple[tuple, np.void]:
-    """One call of the kernel with checked arguments: (its arrays, its ``kernel.RESULT`` record)."""
-    result = np.zeros(1, dtype=kernel.RESULT)
-    arrays = kernel.simulate_cell(par, float(t_start), float(theta0), float(dtheta0),
-                                  np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), times, strobes,
-                                  float(lyapunov_from), bool(lyapunov), float(rtol), float(atol),
-                                  float(theta_overturn), bool(over_pivot), int(max_steps), int(max_events),
-                                  int(method), float(paper_step), int(periodic_candidates), float(candidate_tol),
-                                  float(candidate_after), np.array(force_seed, dtype=np.float64), result)
-    return arrays, result[0]
+@dataclass(frozen=True, eq=False)
+class CellRun:
+    """How the kernel integrates one cell: its parameter vector and every setting and budget of
+    its runs, made once by ``simulate`` and kept on the ``Response`` (``Response.run``). Where a run
+    starts and ends, and what it records, is given per call (``from_state``), so that Newton on the
+    return map, the exponent's error and the benchmarks continue a cell from any state through the
+    same description instead of rebuilding the kernel's arguments.
+
+    par             the kernel's parameter vector (``parameter_vector``; layout ``kernel.dynamics.I_*``)
+    method          the kernel's method code (``METHODS``)
+    rtol, atol      tolerances of the adaptive methods
+    theta_overturn  |Theta| at which the block is overturned (1 with ``over_pivot``)
+    over_pivot      overturned at the first |Theta| > 1 instead of at the overturn angle
+    max_steps, max_events  budgets of each run
+    paper_step      the fixed step of the paper's scheme, in tau
+    Omega           the horizontal forcing frequency (the scale of Theta' in strobe distances)
+    strobe_period   the spacing of the cell's strobe times, in tau
+    force_seed      (smallest N/(m g), largest |F|/N) seen before a run starts: the contact scan
+                    refines only where a step could beat them (``seeded``)
+    """
+
+    par: np.ndarray
+    method: int
+    rtol: float
+    atol: float
+    theta_overturn: float
+    over_pivot: bool
+    max_steps: int
+    max_events: int
+    paper_step: float
+    Omega: float
+    strobe_period: float
+    force_seed: tuple[float, float] = NO_FORCE_SEED
+
+    def seeded(self, min_normal_force: float, mu_required: float) -> "CellRun":
+        """The same runs, told the force extremes already seen (a continuation of a cell's run)."""
+        return replace(self, force_seed=(float(min_normal_force), float(mu_required)))
+
+    def from_state(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
+                   strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
+                   tangent0: np.ndarray = UNIT_TANGENT, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
+                   candidate_after: float = 0.0, kernel_function: Any = None,
+                   extra_arguments: tuple = ()) -> tuple[tuple, np.void]:
+        """Run the kernel from the state x = (Theta, Theta') at tau0 to t_end: (its arrays, its
+        ``kernel.RESULT`` record). The arrays are Theta and Theta' at ``t_eval``, the impact times
+        and pre-impact speeds, Theta and Theta' at ``strobes``. With ``lyapunov`` the tangent starts
+        at ``tangent0`` and the exponent is estimated from ``lyapunov_from`` (None: tau0).
+        ``kernel_function`` replaces ``loop.simulate_cell`` by a compiled variant with the same
+        arguments (and ``extra_arguments`` after them), for benchmarks that modify the loop."""
+        result = np.zeros(1, dtype=kernel.RESULT)
+        function = kernel.simulate_cell if kernel_function is None else kernel_function
+        arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
+                          np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), t_eval, strobes,
+                          float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov), float(self.rtol),
+                          float(self.atol), float(self.theta_overturn), bool(self.over_pivot), int(self.max_steps),
+                          int(self.max_events), int(self.method), float(self.paper_step), int(periodic_candidates),
+                          float(candidate_tol), float(candidate_after), np.array(self.force_seed, dtype=np.float64),
+                          result, *extra_arguments)
+        return arrays, result[0]
+
+
+def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,
+             atol: float = DEFAULT_ATOL, overturn_angle: float = math.pi / 2, overturn_criterion: str = "fall",
+             max_steps: int = 20_000_000, max_events: int = 2_000_000, paper_step: float = kernel.PAPER_STEP,
+             strobe_period: float | None = None) -> CellRun:
+    """The ``CellRun`` of checked settings (the overturn criterion turned into the kernel's threshold
+    here only); ``strobe_period`` None: one horizontal forcing period."""
+    over_pivot = overturn_criterion == "over_pivot"
+    return CellRun(par=par, method=METHODS[method], rtol=rtol, atol=atol,
+                   theta_overturn=1.0 if over_pivot else overturn_angle / par[I_PSI], over_pivot=over_pivot,
+                   max_steps=int(max_steps), max_events=int(max_events), paper_step=paper_step,
+                   Omega=float(par[I_OMEGA_H]),
+                   strobe_period=2.0 * math.pi / par[I_OMEGA_H] if strobe_period is None else float(strobe_period))
 
 
 def _gravity_vanishes(par: np.ndarray) -> float:

@@ -81,7 +81,7 @@ for name, kw in cells.items():
                 r = rocksweep.simulate(**kw2, method=method, lyapunov=lyapunov, strobe_from=0.0,
                                        t_eval=np.linspace(0.0, kw2["t_end"], 301))
                 out[f"{name} | {method} | exponent {'on' if lyapunov else 'off'}"] = {
-                    k: v for k, v in vars(r).items() if k != "parameters"}
+                    k: v for k, v in vars(r).items() if k not in ("parameters", "run")}
             except Exception as exc:  # the same refusal on both sides is the same answer
                 out[f"{name} | {method} | exponent {'on' if lyapunov else 'off'}"] = repr(exc)
 import dataclasses

@@ -407,22 +407,22 @@ def _classify_early(settings: ClassifySettings, simulate_kwargs: dict[str, Any])
 
 def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classification | None:
     """The label of a cell whose run stopped at a candidate orbit, if Newton confirms it, else None."""
-    from rocksweep.analysis.periodic import candidate_period, newton_orbit, orbit_kernel_arguments
+    from rocksweep.analysis.periodic import candidate_period, newton_orbit, orbit_run
 
-    cell = orbit_kernel_arguments(response)
+    run = orbit_run(response)
     k = response.candidate_strobe
     tau0 = float(response.strobe_times[k])
     x0 = np.array([response.theta_final, response.dtheta_final])
     if x0[0] == 0.0 and x0[1] == 0.0:
-        at_rest = _rest_for_good(cell, tau0, response, settings)
+        at_rest = _rest_for_good(run, tau0, response, settings)
         if at_rest is not None:
             return at_rest
-    n = candidate_period(response.strobe_theta, response.strobe_dtheta, k, response.candidate_period, cell["Omega"],
+    n = candidate_period(response.strobe_theta, response.strobe_dtheta, k, response.candidate_period, run.Omega,
                          settings.candidate_tol)
-    orbit = newton_orbit(cell, tau0, x0, n)
+    orbit = newton_orbit(run, tau0, x0, n)
     if not orbit.confirmed and n != response.candidate_period:
         # the divisor's orbit may be another one (an unstable P8 beside the stable P16 at (3, 2.3))
-        orbit = newton_orbit(cell, tau0, x0, response.candidate_period)
+        orbit = newton_orbit(run, tau0, x0, response.candidate_period)
     if not orbit.confirmed:
         return None
     d = orbit.period
@@ -448,14 +448,14 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
         settings=settings, **summary)
 
 
-def _rest_for_good(cell: dict[str, Any], tau0: float, response: Response,
+def _rest_for_good(run: Any, tau0: float, response: Response,
                    settings: ClassifySettings) -> Classification | None:
     """A candidate at rest: if the block stays down for a whole forcing period it stays down for
     good (the uplift condition is periodic), and the cell is ``rest``; else None (no early stop)."""
     from rocksweep.analysis.periodic import stays_at_rest
 
     period = _single_period(response.parameters)
-    if math.isnan(period) or not stays_at_rest(cell, tau0):
+    if math.isnan(period) or not stays_at_rest(run, tau0):
         return None
     summary = _summary(response)
     summary.update(status=f"stopped early at tau {tau0:.6g}: at rest for good (no uplift over a forcing period)",

@@ -130,8 +130,7 @@ def stretching_series(t_from: float, t_to: float, piece: float | None = None,
     state, t_stopped): state "rocking" if the block rocked through the window, else the kernel's
     state where it stopped (overturned, invalid, rest) and the series up to there.
     """
-    from rocksweep.cell import run_kernel, simulate
-    from rocksweep.analysis.periodic import orbit_kernel_arguments
+    from rocksweep.cell import simulate
     from rocksweep.status import STATE_NAMES, STATUS_FINISHED
 
     if not t_to > t_from >= 0.0:
@@ -142,16 +141,12 @@ def stretching_series(t_from: float, t_to: float, piece: float | None = None,
     start = simulate(t_end=t_from, **simulate_kwargs)
     if start.state != "rocking":
         return np.empty(0), start.state, start.t_final
-    cell = orbit_kernel_arguments(start)
     t, theta, dtheta = t_from, start.theta_final, start.dtheta_final
     tangent = np.array([math.sqrt(0.5), math.sqrt(0.5)])
     growth: list[float] = []
-    empty = np.empty(0)
     while t < t_to - 1e-9 * t_to:
         t_next = min(t + piece, t_to)
-        _, r = run_kernel(cell["par"], t, theta, dtheta, t_next, empty, empty, t, True, cell["rtol"],
-                          cell["atol"], cell["theta_overturn"], cell["over_pivot"], cell["max_steps"],
-                          cell["max_events"], cell["method"], cell["paper_step"], tangent0=tangent)
+        _, r = start.run.from_state(t, (theta, dtheta), t_next, lyapunov=True, tangent0=tangent)
         state = STATE_NAMES[r["state"]]
         if r["status"] != STATUS_FINISHED or state != "rocking" or r["n_rest"] > 0:
             return np.array(growth), ("rest" if state == "rocking" else state), float(r["tau_final"])

@@ -39,8 +39,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the kernel (numba) is loaded by whoever made the run, not by importing this module
+    from rocksweep.cell import CellRun, Response
 
 NEWTON_TOL = 1e-9
 # a residual this small is the integration's noise floor: no further Newton step improves it
@@ -82,27 +86,15 @@ class PeriodicOrbit:
     rest_is_robust: bool = False      # through rest: at rest at a strobe point, perturbed starts come back
 
 
-def orbit_kernel_arguments(response) -> dict:
-    """The kernel arguments of ``newton_orbit`` for the cell of a ``Response``."""
-    from rocksweep.cell import METHODS, parameter_vector
-
-    p = response.parameters
-    psi = p["psi"]
-    over_pivot = p.get("overturn_criterion", "fall") == "over_pivot"
-    return dict(par=parameter_vector(p["A_h"], p["A_v"], p["e"], p["Omega"], p["Omega_v"], p["Phi_h"], p["Phi_v"], psi),
-                T=float(response.strobe_times[1] - response.strobe_times[0]) if response.strobe_times.size > 1
-                else 2.0 * math.pi / p["Omega"],
-                Omega=p["Omega"], rtol=p["rtol"], atol=p["atol"],
-                theta_overturn=1.0 if over_pivot else p["overturn_angle"] / psi, over_pivot=over_pivot,
-                max_steps=p.get("max_steps", 20_000_000), max_events=p.get("max_events", 2_000_000),
-                method=METHODS[p["method"]], paper_step=p["paper_step"],
-                # the orbit's runs scan N only where it could beat what the cell has already seen
-                force_seed=(response.min_normal_force, response.mu_required))
+def orbit_run(response: "Response") -> "CellRun":
+    """The runs of ``newton_orbit`` for the cell of a ``Response``: its own ``CellRun``, told the force
+    extremes the cell has already seen, so that the orbit's runs scan N only where it could beat them."""
+    return response.run.seeded(response.min_normal_force, response.mu_required)
 
 
-def stays_at_rest(cell: dict, tau0: float) -> bool:
+def stays_at_rest(run: "CellRun", tau0: float) -> bool:
     """Whether a block at rest at tau0 stays at rest through the next strobe period."""
-    arrays, record = _orbit_run(cell, tau0, np.zeros(2), 1, None)
+    arrays, record = _orbit_run(run, tau0, np.zeros(2), 1, None)
     return record["status"] == 0 and record["state"] == 0 and record["n_steps"] == 0
 
 
@@ -110,35 +102,30 @@ def _distance(a: np.ndarray, b: np.ndarray, omega: float) -> float:
     return float(max(abs(a[0] - b[0]), abs(a[1] - b[1]) / omega))
 
 
-def _orbit_run(cell: dict, tau0: float, x: np.ndarray, n: int, tangent: np.ndarray | None):
+def _orbit_run(run: "CellRun", tau0: float, x: np.ndarray, n: int, tangent: np.ndarray | None):
     """The kernel from (tau0, x) over n forcing periods, strobes at each period; the tangent from
     ``tangent`` when given. Returns (arrays, record)."""
-    from rocksweep.cell import run_kernel
-
-    period = cell["T"]
+    period = run.strobe_period
     t_end = tau0 + n * period
     strobes = tau0 + period * np.arange(1, n + 1, dtype=np.float64)
     strobes[-1] = t_end
-    return run_kernel(cell["par"], tau0, x[0], x[1], t_end, np.empty(0), strobes, tau0, tangent is not None,
-                      cell["rtol"], cell["atol"], cell["theta_overturn"], cell["over_pivot"], cell["max_steps"],
-                      cell["max_events"], cell["method"], cell["paper_step"],
-                      tangent0=np.array([1.0, 0.0]) if tangent is None else tangent,
-                      force_seed=cell.get("force_seed", (math.inf, 0.0)))
+    return run.from_state(tau0, x, t_end, strobes=strobes, lyapunov=tangent is not None, lyapunov_from=tau0,
+                          tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
 
 
-def _return_map(cell: dict, tau0: float, x: np.ndarray, n: int, monodromy: bool = True):
+def _return_map(run: "CellRun", tau0: float, x: np.ndarray, n: int, monodromy: bool = True):
     """(P^n(x), M, record of the state run, arrays of the state run); M = 0 through rest, None if
     the run did not end rocking or at rest at tau0 + nT (overturned, lift-off, budget), and None
     without ``monodromy`` (the state alone: one run instead of two)."""
     if not monodromy:
-        arrays, r = _orbit_run(cell, tau0, x, n, None)
+        arrays, r = _orbit_run(run, tau0, x, n, None)
         if r["status"] != 0:
             return None, None, r, arrays
         return np.array([r["theta_final"], r["dtheta_final"]]), None, r, arrays
     columns = []
     first = None
     for tangent in (np.array([1.0, 0.0]), np.array([0.0, 1.0])):
-        arrays, r = _orbit_run(cell, tau0, x, n, tangent)
+        arrays, r = _orbit_run(run, tau0, x, n, tangent)
         if first is None:
             first = (arrays, r)
         if r["status"] != 0:
@@ -151,13 +138,13 @@ def _return_map(cell: dict, tau0: float, x: np.ndarray, n: int, monodromy: bool 
     return end, monodromy, r, arrays
 
 
-def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrbit:
+def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> PeriodicOrbit:
     """Newton on P^n from the candidate ``x0`` at strobe time ``tau0`` (module doc), and the checks.
 
-    ``cell`` holds the kernel's arguments: par, T (the strobe period), Omega, rtol, atol,
-    theta_overturn, over_pivot, max_steps, max_events, method, paper_step.
+    ``run`` is the cell's ``CellRun`` (``orbit_run(response)`` for a simulated cell): its strobe
+    period is the return map's, its Omega scales Theta' in the residual.
     """
-    omega = cell["Omega"]
+    omega = run.Omega
     x = np.array(x0, dtype=float)
     converged = False
     residual = math.inf
@@ -165,7 +152,7 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
     end = monodromy = record = arrays = None
     for iterations in range(1, NEWTON_ITERATIONS + 1):
         # once within NEWTON_TOL, the last Newton step needs only the state: M there moved by < 1e-9
-        end, new_monodromy, record, arrays = _return_map(cell, tau0, x, n, monodromy=not converged)
+        end, new_monodromy, record, arrays = _return_map(run, tau0, x, n, monodromy=not converged)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model or a budget ran out near the candidate")
         monodromy = monodromy if new_monodromy is None else new_monodromy
@@ -174,7 +161,7 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
         if converged:
             if residual > previous:          # the step made it worse: keep the point before it
                 x = x_before
-                end, _, record, arrays = _return_map(cell, tau0, x, n, monodromy=False)
+                end, _, record, arrays = _return_map(run, tau0, x, n, monodromy=False)
                 residual = previous
             break
         if residual <= NEWTON_FLOOR:
@@ -189,7 +176,7 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
             return _failed(n, tau0, x, iterations, "Newton diverged")
         x_before, x = x, x - step
     else:
-        end, monodromy, record, arrays = _return_map(cell, tau0, x, n)
+        end, monodromy, record, arrays = _return_map(run, tau0, x, n)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model at the Newton point")
         residual = _distance(end, x, omega)
@@ -200,7 +187,7 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
     through_rest = record["n_rest"] > 0
     multipliers = np.linalg.eigvals(monodromy).astype(complex)
     largest = float(np.max(np.abs(multipliers)))
-    exponent = -math.inf if largest == 0.0 else math.log(largest) / (n * cell["T"])
+    exponent = -math.inf if largest == 0.0 else math.log(largest) / (n * run.strobe_period)
     orbit = PeriodicOrbit(
         period=n, tau0=tau0, points=points, multipliers=multipliers, exponent=exponent,
         impacts_per_period=int(arrays[2].size), residual=residual, newton_iterations=iterations,
@@ -215,25 +202,25 @@ def newton_orbit(cell: dict, tau0: float, x0: np.ndarray, n: int) -> PeriodicOrb
         # the uplift threshold with vertical excitation stopped on such orbits at tau 5-10 while the
         # full protocol found no period even over 1800-2000).
         at_rest = bool(np.any(np.all(points == 0.0, axis=1)))
-        orbit.rest_is_robust = at_rest and _rest_is_robust(cell, tau0, x, n, end, omega)
+        orbit.rest_is_robust = at_rest and _rest_is_robust(run, tau0, x, n, end, omega)
     d = minimal_period(points, omega)
     if d != n:
         # the candidate's n was a multiple of the orbit's period: Newton again on P^d from here
-        shorter = newton_orbit(cell, tau0, x, d)
+        shorter = newton_orbit(run, tau0, x, d)
         shorter.newton_iterations += iterations
         return shorter
     orbit.confirmed, orbit.reason = _confirm(orbit)
     return orbit
 
 
-def _rest_is_robust(cell: dict, tau0: float, x: np.ndarray, n: int, end: np.ndarray, omega: float) -> bool:
+def _rest_is_robust(run: "CellRun", tau0: float, x: np.ndarray, n: int, end: np.ndarray, omega: float) -> bool:
     """An orbit through rest has multipliers 0 only if its rest does not hang on the details of a
     chattering sequence (where the kernel sums the tail of a Zeno sequence, a tiny change of the
     state can decide between rest and rocking on): starts perturbed by ``REST_PERTURBATION`` in each
     direction must all come back to the same point after n cycles."""
     for dx in ((1.0, 0.0), (-1.0, 0.0), (0.0, omega), (0.0, -omega)):
         start = x + REST_PERTURBATION * np.array(dx)
-        arrays, record = _orbit_run(cell, tau0, start, n, None)
+        arrays, record = _orbit_run(run, tau0, start, n, None)
         if record["status"] != 0:
             return False
         landed = np.array([record["theta_final"], record["dtheta_final"]])
@@ -291,4 +278,4 @@ def _failed(n: int, tau0: float, x: np.ndarray, iterations: int, reason: str) ->
                          converged=False, confirmed=False, reason=reason)
 
 
-__all__ = ["PeriodicOrbit", "candidate_period", "minimal_period", "newton_orbit", "orbit_kernel_arguments"]
+__all__ = ["PeriodicOrbit", "candidate_period", "minimal_period", "newton_orbit", "orbit_run"]

@@ -8,7 +8,7 @@ import pytest
 import rocksweep
 from rocksweep import ClassifySettings, classify_cell
 from rocksweep.analysis import periodic
-from rocksweep.analysis.periodic import minimal_period, newton_orbit, orbit_kernel_arguments
+from rocksweep.analysis.periodic import minimal_period, newton_orbit, orbit_run
 from rocksweep.status import STATUS_CANDIDATE, STATUS_PERIODIC_CONFIRMED
 
 OMEGA = 15.708
@@ -37,7 +37,7 @@ def test_chaotic_cells_raise_no_candidate():
 
 def test_newton_finds_the_one_three_orbit_and_its_multipliers():
     r = rocksweep.simulate(A_h=5.0, A_v=0.0, e=0.912, Omega=OMEGA, t_end=800.0, periodic_candidates=64)
-    cell = orbit_kernel_arguments(r)
+    cell = orbit_run(r)
     orbit = newton_orbit(cell, r.strobe_times[r.candidate_strobe], np.array([r.theta_final, r.dtheta_final]),
                          r.candidate_period)
     assert orbit.confirmed and orbit.period == 3 and orbit.impacts_per_period == 2
@@ -53,7 +53,7 @@ def test_newton_finds_the_one_three_orbit_and_its_multipliers():
 
 def test_the_monodromy_matrix_matches_finite_differences_of_the_return_map():
     r = rocksweep.simulate(A_h=5.0, A_v=0.0, e=0.912, Omega=OMEGA, t_end=800.0, periodic_candidates=64)
-    cell = orbit_kernel_arguments(r)
+    cell = orbit_run(r)
     from rocksweep.analysis.periodic import _return_map
     tau0 = r.strobe_times[r.candidate_strobe]
     x = np.array([r.theta_final, r.dtheta_final])
@@ -75,7 +75,7 @@ def test_a_saddle_orbit_passed_near_is_rejected():
     r = rocksweep.simulate(A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA, t_end=294.1, strobe_from=0.0)
     k = int(np.searchsorted(r.strobe_times, 293.99))
     passed = np.array([-0.00521547982629358, 0.07372236576723308])
-    orbit = newton_orbit(orbit_kernel_arguments(r), r.strobe_times[k], passed, 16)
+    orbit = newton_orbit(orbit_run(r), r.strobe_times[k], passed, 16)
     assert orbit.converged and not orbit.confirmed
     assert np.max(np.abs(orbit.multipliers)) == pytest.approx(11.6478, abs=1e-3)
     assert np.max(np.abs(orbit.multipliers)) > 2.0 and "not attracting" in orbit.reason
