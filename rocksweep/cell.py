@@ -14,18 +14,15 @@ import numpy as np
 
 from rocksweep import status as statuses
 from rocksweep.kernel import loop as kernel
+from rocksweep.plain import plain
 from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
 from rocksweep.validation import check_cell
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
                                   PAPER_PSI)
 
-METHODS = {"taylor": kernel.METHOD_TAYLOR, "dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
-STROBE_ON = ("horizontal", "vertical")
-# "fall": the block lies flat (|theta| = overturn_angle) or loses contact while falling (docs/model.md §5);
-# "over_pivot": the first |Theta| > 1 (centre of mass over the pivot), the criterion of much of the
-# engineering literature on overturning spectra.
-OVERTURN_CRITERIA = ("fall", "over_pivot")
+# the kernel's code for each method of rocksweep.vocabulary.METHODS
+METHOD_CODES = {"taylor": kernel.METHOD_TAYLOR, "dop853": kernel.METHOD_DOP853, "paper": kernel.METHOD_PAPER}
 
 
 @dataclass
@@ -85,21 +82,9 @@ class Response:
         out: dict[str, Any] = {}
         for key, value in asdict(replace(self, run=None)).items():
             if key != "run":
-                out[key] = _plain(value)
+                out[key] = plain(value)
         out["n_impacts"] = self.n_impacts
         return out
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
 
 
 def _finite(name: str, value: Any) -> float:
@@ -266,7 +251,7 @@ class CellRun:
     same description instead of rebuilding the kernel's arguments.
 
     par             the kernel's parameter vector (``parameter_vector``; layout ``kernel.dynamics.I_*``)
-    method          the kernel's method code (``METHODS``)
+    method          the kernel's method code (``METHOD_CODES``)
     rtol, atol      tolerances of the adaptive methods
     theta_overturn  |Theta| at which the block is overturned (1 with ``over_pivot``)
     over_pivot      overturned at the first |Theta| > 1 instead of at the overturn angle
@@ -325,7 +310,7 @@ def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEF
     """The ``CellRun`` of checked settings (the overturn criterion turned into the kernel's threshold
     here only); ``strobe_period`` None: one horizontal forcing period."""
     over_pivot = overturn_criterion == "over_pivot"
-    return CellRun(par=par, method=METHODS[method], rtol=rtol, atol=atol,
+    return CellRun(par=par, method=METHOD_CODES[method], rtol=rtol, atol=atol,
                    theta_overturn=1.0 if over_pivot else overturn_angle / par[I_PSI], over_pivot=over_pivot,
                    max_steps=int(max_steps), max_events=int(max_events), paper_step=paper_step,
                    Omega=float(par[I_OMEGA_H]),

@@ -60,6 +60,7 @@ import numpy as np
 from rocksweep.model import Block, housner_restitution
 from rocksweep.validation import RULES, RUN_RULES, problem
 from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # noqa: F401 - re-exported
+from rocksweep.plain import plain
 from rocksweep.settings import ClassifySettings
 
 SCHEMA_VERSION = 1
@@ -222,7 +223,7 @@ class JobSpec:
             "fixed": {k: v for k, v in self.fixed},
             "axes": {axis.name: list(axis.values) for axis in self.axes},
             "run": {k: v for k, v in self.run},
-            "settings": {k: _plain(v) for k, v in settings.items()},
+            "settings": {k: plain(v) for k, v in settings.items()},
             "strobe_points": self.output.strobe_points,
         }
         if self.robustness is not None:  # absent otherwise: the atlases of earlier jobs keep their fingerprints
@@ -233,14 +234,6 @@ class JobSpec:
         """sha256 of the canonical form."""
         text = json.dumps(self.canonical(), sort_keys=True, allow_nan=True)
         return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, (np.generic,)):
-        return value.item()
-    if isinstance(value, (tuple, list)):
-        return [_plain(v) for v in value]
-    return value
 
 
 # --- parsing -----------------------------------------------------------------------------------

@@ -7,8 +7,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 GRAVITY = 9.80665  # m/s^2
+
+
+# --- distances between states on the strobe map ---------------------------------------------------
+# Theta' is measured in Theta per forcing period's radian, Theta'/Omega, so that both coordinates of
+# a strobe point are angles of one scale; distances are max norms of (Theta, Theta'/Omega). Every
+# tolerance on strobe points (period_tol, candidate_tol, NEWTON_TOL, SAME_CYCLE_TOL) is in this norm.
+# The kernel's online test keeps a compiled twin (``rocksweep.kernel.candidates.strobe_distance``).
+
+def strobe_coordinates(theta: Any, dtheta: Any, Omega: float) -> np.ndarray:
+    """Strobe points as rows (Theta, Theta'/Omega), the coordinates every strobe distance uses."""
+    return np.column_stack([theta, np.asarray(dtheta) / Omega])
+
+
+def strobe_distance(a: Any, b: Any, Omega: float) -> float:
+    """max(|Theta_a - Theta_b|, |Theta'_a - Theta'_b| / Omega) between two states (Theta, Theta')."""
+    return float(max(abs(a[0] - b[0]), abs(a[1] - b[1]) / Omega))
 
 
 @dataclass(frozen=True)

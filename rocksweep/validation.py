@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from rocksweep.model import housner_restitution
-from rocksweep.vocabulary import METHODS
+from rocksweep.vocabulary import METHODS, OVERTURN_CRITERIA
 
 # |A| psi g is the base acceleration. A = 1e3 is 10 g for the most slender block anyone rocks
 # (psi = 0.01, B/H = 1/100) and 250 g for the paper's (psi = 0.245): beyond any shaking table
@@ -94,7 +94,8 @@ RUN_RULES: dict[str, Rule] = {
     "method": Rule("one of " + ", ".join(f'"{m}"' for m in METHODS), lambda v, psi: v in METHODS, kind=str),
     # past psi the centre of mass is over the pivot; at pi/2 the block lies on its side
     "overturn_angle": Rule("an angle in (psi, pi/2] rad", lambda v, psi: psi < v <= math.pi / 2, needs_psi=True),
-    "overturn_criterion": Rule('one of "fall", "over_pivot"', lambda v, psi: v in ("fall", "over_pivot"), kind=str),
+    "overturn_criterion": Rule("one of " + ", ".join(f'"{c}"' for c in OVERTURN_CRITERIA),
+                               lambda v, psi: v in OVERTURN_CRITERIA, kind=str),
     "strobe_on": Rule('one of "horizontal", "vertical"', lambda v, psi: v in ("horizontal", "vertical"), kind=str),
     # the paper's 0.004; above 1 tau a step spans a sixth of a forcing period at Omega = 1
     "paper_step": Rule("a step in (0, 1] (tau)", _within(0.0, 1.0, low_open=True)),

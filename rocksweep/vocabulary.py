@@ -132,10 +132,10 @@ FIELD_LABELS: dict[str, str] = {
     "label_agreement": "fraction of extra starts with the cell's label",
 }
 
-# The integration methods of ``simulate(method=...)``.
+# The integration methods of ``simulate(method=...)`` (their kernel codes: ``rocksweep.cell.METHOD_CODES``).
 METHODS: dict[str, str] = {
     "taylor": "Taylor series of the equation, order and step from rtol (Jorba & Zou), events on the series",
-    "dop853": "adaptive Dormand-Prince 8(5,3), events located on its dense output (the default)",
+    "dop853": "adaptive Dormand-Prince 8(5,3), events located on its dense output",
     "paper": "the seed paper's scheme: Ralston RK2 at a fixed step (0.004), cut near impacts",
 }
 DEFAULT_METHOD = "taylor"

@@ -11,9 +11,9 @@ from rocksweep.jobspec import parse_job
 
 
 def test_methods_are_the_vocabularys():
-    from rocksweep.cell import METHODS, simulate
+    from rocksweep.cell import METHOD_CODES, simulate
 
-    assert set(METHODS) == set(vocabulary.METHODS)
+    assert set(METHOD_CODES) == set(vocabulary.METHODS)
     assert inspect.signature(simulate).parameters["method"].default == vocabulary.DEFAULT_METHOD
 
 
@@ -56,7 +56,10 @@ def test_the_atlas_describes_parameters_in_the_vocabularys_words(tmp_path):
             assert attrs["units"] == vocabulary.PARAMETERS[name].units
 
 
-def test_overturn_criteria_are_the_cells():
-    from rocksweep.cell import OVERTURN_CRITERIA
+def test_overturn_criteria_are_the_vocabularys_everywhere():
+    from rocksweep.analysis.falls import CRITERIA
+    from rocksweep.validation import problem
 
-    assert tuple(OVERTURN_CRITERIA) == tuple(vocabulary.OVERTURN_CRITERIA)
+    assert CRITERIA == tuple(vocabulary.OVERTURN_CRITERIA)
+    assert all(problem("overturn_criterion", c, 0.25) is None for c in vocabulary.OVERTURN_CRITERIA)
+    assert problem("overturn_criterion", "tipped", 0.25) is not None

@@ -66,6 +66,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from rocksweep.analysis.classify import Classification, classify_cell, mode_of
+from rocksweep.model import strobe_coordinates
+from rocksweep.plain import plain
 from rocksweep.settings import ClassifySettings
 from rocksweep.regimes import REGIMES
 
@@ -106,7 +108,7 @@ class Attractor:
     repeat_distance: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
-        out = {name: _plain(getattr(self, name)) for name in
+        out = {name: plain(getattr(self, name)) for name in
                ("id", "regime", "period", "mode", "lyapunov", "lyapunov_std", "count", "basin_fraction", "points",
                 "members", "confirmed", "repeat_distance")}
         out["multipliers"] = None if self.multipliers is None else \
@@ -130,7 +132,7 @@ class Outcome:
 
     def to_dict(self) -> dict[str, Any]:
         return dict(id=self.id, regime=self.regime, count=self.count, fraction=self.fraction,
-                    members=_plain(self.members), reasons=list(self.reasons))
+                    members=plain(self.members), reasons=list(self.reasons))
 
 
 @dataclass(eq=False)
@@ -176,9 +178,9 @@ class Attractors:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types only (non-finite floats as None): ready for JSON."""
-        return dict(cell=_plain(self.cell), settings=_plain(asdict(self.settings)),
-                    initial_conditions=_plain(self.initial_conditions), box=_plain(self.box), seed=self.seed,
-                    attractor_id=_plain(self.attractor_id), regime=list(self.regime),
+        return dict(cell=plain(self.cell), settings=plain(asdict(self.settings)),
+                    initial_conditions=plain(self.initial_conditions), box=plain(self.box), seed=self.seed,
+                    attractor_id=plain(self.attractor_id), regime=list(self.regime),
                     attractors=[a.to_dict() for a in self.attractors], outcomes=[o.to_dict() for o in self.outcomes])
 
 
@@ -188,7 +190,7 @@ def _scaled(points: np.ndarray, Omega: float) -> np.ndarray:
     """(Theta, Theta') -> (Theta, Theta'/Omega), finite rows only."""
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     points = points[np.all(np.isfinite(points), axis=1)]
-    return points / np.array([1.0, Omega])
+    return strobe_coordinates(points[:, 0], points[:, 1], Omega)
 
 
 def cycle_distance(a: np.ndarray, b: np.ndarray, Omega: float) -> float:
@@ -510,22 +512,6 @@ def attractors(*, initial_conditions: Sequence[Sequence[float]] | np.ndarray | N
     return Attractors(cell=dict(cell), settings=settings, initial_conditions=starts, attractor_id=attractor_id,
                       regime=labels, attractors=found, outcomes=outcomes, box=used_box,
                       seed=None if used_box is None else (0 if seed is None else seed))
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value
 
 
 __all__ = ["Attractor", "Attractors", "Outcome", "Run", "attractors", "group_runs", "run_from", "cloud_overlap", "cycle_distance", "same_cloud",

@@ -79,6 +79,7 @@ import numpy as np
 
 from rocksweep.analysis.indicators import (band_period, converging_period, period_within, repeat_distances, zero_one_bands,
                                   zero_one_test)
+from rocksweep.model import strobe_coordinates
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.settings import ClassifySettings
 from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
@@ -284,7 +285,7 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
                                   "forcing periods")
 
     Omega = parameters["Omega"]
-    points = np.column_stack([theta, dtheta / Omega])
+    points = strobe_coordinates(theta, dtheta, Omega)
     incommensurate = _incommensurate(parameters, settings.max_period)
     distances = repeat_distances(points, settings.max_period)
     period, repeat_distance = period_within(distances, settings.period_tol)

@@ -23,6 +23,7 @@ import numpy as np
 from rocksweep.regimes import REGIME_NAMES, REGIMES
 from rocksweep.status import (STATUS_FELL, STATUS_LIFTOFF, STATUS_LIFTOFF_PRECHECK, STATUS_OVER_PIVOT,
                               STATUS_OVERTURNED)
+from rocksweep.vocabulary import OVERTURN_CRITERIA
 
 OUTCOMES: dict[str, str] = {
     "overturned (lay flat)": "|theta| reached the overturn angle: the block lies on its side",
@@ -38,7 +39,7 @@ _BY_STATUS = {
     STATUS_LIFTOFF: "invalid (lifted off while rocking)",
     STATUS_LIFTOFF_PRECHECK: "invalid (|A_v| psi >= 1)",
 }
-CRITERIA = ("fall", "over_pivot")
+CRITERIA = tuple(OVERTURN_CRITERIA)   # the vocabulary's, in its order
 
 
 def outcome_names(ds: Any) -> np.ndarray:

@@ -43,6 +43,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rocksweep.model import strobe_distance
+
 if TYPE_CHECKING:  # the kernel (numba) is loaded by whoever made the run, not by importing this module
     from rocksweep.cell import CellRun, Response
 
@@ -96,10 +98,6 @@ def stays_at_rest(run: "CellRun", tau0: float) -> bool:
     """Whether a block at rest at tau0 stays at rest through the next strobe period."""
     arrays, record = _orbit_run(run, tau0, np.zeros(2), 1, None)
     return record["status"] == 0 and record["state"] == 0 and record["n_steps"] == 0
-
-
-def _distance(a: np.ndarray, b: np.ndarray, omega: float) -> float:
-    return float(max(abs(a[0] - b[0]), abs(a[1] - b[1]) / omega))
 
 
 def _orbit_run(run: "CellRun", tau0: float, x: np.ndarray, n: int, tangent: np.ndarray | None):
@@ -157,7 +155,7 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
             return _failed(n, tau0, x, iterations, "the orbit leaves the model or a budget ran out near the candidate")
         monodromy = monodromy if new_monodromy is None else new_monodromy
         previous = residual
-        residual = _distance(end, x, omega)
+        residual = strobe_distance(end, x, omega)
         if converged:
             if residual > previous:          # the step made it worse: keep the point before it
                 x = x_before
@@ -179,7 +177,7 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
         end, monodromy, record, arrays = _return_map(run, tau0, x, n)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model at the Newton point")
-        residual = _distance(end, x, omega)
+        residual = strobe_distance(end, x, omega)
         converged = residual <= NEWTON_TOL
     strobe_theta, strobe_dtheta = arrays[4], arrays[5]
     points = np.column_stack([np.concatenate([[x[0]], strobe_theta[:-1]]),
@@ -224,7 +222,7 @@ def _rest_is_robust(run: "CellRun", tau0: float, x: np.ndarray, n: int, end: np.
         if record["status"] != 0:
             return False
         landed = np.array([record["theta_final"], record["dtheta_final"]])
-        if _distance(landed, end, omega) > NEWTON_TOL:
+        if strobe_distance(landed, end, omega) > NEWTON_TOL:
             return False
     return True
 
@@ -236,7 +234,7 @@ def candidate_period(strobe_theta: np.ndarray, strobe_dtheta: np.ndarray, k: int
     at lag 1 oscillate while those at lag n fall), and Newton on P^d costs d/n as much."""
     for d in range(1, n):
         if n % d == 0 and k - d >= 0:
-            r = max(abs(strobe_theta[k] - strobe_theta[k - d]), abs(strobe_dtheta[k] - strobe_dtheta[k - d]) / omega)
+            r = strobe_distance((strobe_theta[k], strobe_dtheta[k]), (strobe_theta[k - d], strobe_dtheta[k - d]), omega)
             if r <= 10.0 * tol:
                 return d
     return n
@@ -246,7 +244,7 @@ def minimal_period(points: np.ndarray, omega: float) -> int:
     """The smallest d dividing n = len(points) with points[k + d] = points[k] (to ``SAME_POINT``)."""
     n = len(points)
     for d in range(1, n):
-        if n % d == 0 and all(_distance(points[k], points[(k + d) % n], omega) <= SAME_POINT for k in range(n)):
+        if n % d == 0 and all(strobe_distance(points[k], points[(k + d) % n], omega) <= SAME_POINT for k in range(n)):
             return d
     return n
 

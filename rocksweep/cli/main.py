@@ -141,9 +141,7 @@ def classification_dict(label) -> dict:
     """The regime, period and mode at the top level, and under ``classification`` the cell's atlas
     record (every RECORD_FIELDS value, the exponent the label rests on included), with the mode
     and the reason (JSON types; NaN as None)."""
-    def plain(value):
-        value = value.item() if hasattr(value, "item") else value
-        return None if isinstance(value, float) and not math.isfinite(value) else value
+    from rocksweep.plain import plain
 
     record = {name: plain(value) for name, value in label.as_record().items()}
     record.update(regime_name=label.regime, mode=label.mode, reason=label.reason, status=label.status)

@@ -16,13 +16,7 @@ import numpy as np
 
 from rocksweep.atlas.writer import AtlasError, _atlas_attrs, _scalar, _text
 from rocksweep.regimes import REGIME_NAMES, REGIMES
-
-
-def _duration(seconds: float) -> str:
-    seconds = int(round(seconds))
-    hours, rest = divmod(seconds, 3600)
-    minutes, secs = divmod(rest, 60)
-    return f"{hours}h{minutes:02d}m{secs:02d}s" if hours else f"{minutes}m{secs:02d}s"
+from rocksweep.sweep.progress import duration_text
 
 
 def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
@@ -72,7 +66,7 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
         eta = todo * costs.mean() / workers if costs.size else math.nan
         lines.append(f"running since {start}{since} (or killed: a run that stops without ending leaves "
                      "\"running\"); time left "
-                     + (f"about {_duration(eta)}" if math.isfinite(eta) else "unknown until cells are done")
+                     + (f"about {duration_text(eta)}" if math.isfinite(eta) else "unknown until cells are done")
                      + f" at the mean cost of the cells done, on {workers} worker(s)")
     elif todo:
         lines.append(f"not running: `rocksweep run` with the same job resumes the {todo} cells to do")
@@ -96,7 +90,7 @@ def _since(start: str, now: datetime.datetime) -> str:
         began = datetime.datetime.fromisoformat(start)
     except ValueError:
         return ""
-    return f" ({_duration((now - began).total_seconds())} ago)"
+    return f" ({duration_text((now - began).total_seconds())} ago)"
 
 
 def _dimension_names(variable: h5py.Dataset) -> list[str]:

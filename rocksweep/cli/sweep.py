@@ -21,7 +21,7 @@ import math
 import os
 import re
 import sys
-from typing import Any, Sequence
+from typing import Any
 
 from rocksweep.jobspec import JobError
 from rocksweep.vocabulary import DEFAULT_METHOD, METHODS, OVERTURN_CRITERIA, PARAMETERS, parameter_help

@@ -9,7 +9,8 @@ from numba import njit
 
 @njit(cache=True)
 def strobe_distance(strobe_theta, strobe_dtheta, i, j, omega):
-    """max(|dTheta|, |dTheta'| / Omega) between strobe points i and j (inf if either is NaN)."""
+    """``rocksweep.model.strobe_distance`` between strobe points i and j, compiled for the loop
+    (inf if either is NaN)."""
     d_theta = abs(strobe_theta[i] - strobe_theta[j])
     d_rate = abs(strobe_dtheta[i] - strobe_dtheta[j]) / omega
     distance = max(d_theta, d_rate)

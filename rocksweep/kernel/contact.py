@@ -22,9 +22,9 @@ import numpy as np
 from numba import njit
 
 from rocksweep.kernel import polynomial
+from rocksweep.kernel.polynomial import SCAN_POINTS  # the sub-intervals of a step a bound is checked on, as in the crossing search
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
-SCAN_POINTS = 8
 NORMAL, FRICTION = 0, 1   # the rows of the scan's samples
 # The minimum of a sub-interval is located to this fraction of its width, so that the extreme's
 # value is exact to ~ M (MINIMUM_XTOL h / 8)^2, far below 1e-12; a bounded number of iterations.

@@ -13,6 +13,9 @@ import math
 
 import numpy as np
 from numba import njit
+# A risk taken on purpose: ``scipy.integrate._ivp`` is private. Should scipy move or change it, this
+# import fails at once (never a silently different tableau), and tests/kernel/test_dop853.py checks
+# the tableau's consistency conditions (weights summing to 1, nodes equal to the rows of A).
 from scipy.integrate._ivp import dop853_coefficients as _tableau
 
 from rocksweep.kernel.dynamics import rhs

@@ -35,6 +35,18 @@ these with the caller's flags, so all they call runs without it too; ``simulate_
 ``_finish`` (the exponent's estimate allocates) and ``_grow`` keep it.
 
 Every loop is bounded by ``max_steps`` and ``max_events``; the status says why a cell ended.
+
+Risks taken here, on purpose, each with what would show it:
+
+- ``_nrt=False`` is a private numba compiler flag. It has been in numba's options for many
+  releases; should it go, ``njit`` refuses the unknown option at import (loudly, never a silent
+  change), and the reference-counting variant of ``benchmarks/kernel_ablation.py`` measures what
+  it buys.
+- ``_hold``: numba frees an array after the array's own last use even while records taken from it
+  are still in use (numba issue #9698; it segfaulted here). ``_hold`` is the record arrays' last
+  use, after the loop, and no record may be read after it. Should numba fix the issue, ``_hold`` is
+  a harmless no-op.
+- the DOP853 tableau comes from a private scipy module (``rocksweep.kernel.dop853``).
 """
 import math
 
@@ -522,32 +534,60 @@ def _taylor_events(s, m, r, run, par, y, y_new, poly):
         armed = side * poly[run.n, 0] > 0.0
     s.peak_inside = v0 > 0.0 and v1 < 0.0
     if polynomial.lower_bound(poly, impact_row, side, 1.0) <= 0.0:
-        x = polynomial.first_crossing(poly, impact_row, side, 0.0, 1.0, armed)
-        if x >= 0.0:
-            s.event = EVENT_IMPACT
-            s.x_stop = x
-        elif m.segment_start and f1 <= 0.0:
-            # an excursion the search could not resolve on this step: a shorter one
-            m.h_first = 0.5 * s.h
-            if m.h_first < STEP_FLOOR * max(1.0, m.tau):
-                m.at_rest = True
-                r.n_rest += 1
-            return RETRY
-        elif v0 < 0.0 and v1 > 0.0:
-            _turning_height(r, poly, side)
+        if not _find_impact(s, poly, impact_row, side, armed):
+            if m.segment_start and f1 <= 0.0:
+                # an excursion the search could not resolve on this step: a shorter one
+                m.h_first = 0.5 * s.h
+                if m.h_first < STEP_FLOOR * max(1.0, m.tau):
+                    m.at_rest = True
+                    r.n_rest += 1
+                return RETRY
+            if v0 < 0.0 and v1 > 0.0:
+                _turning_height(r, poly, side)
     highest = -polynomial.lower_bound(poly, 0, -side, s.x_stop)  # bound on side * Theta
     if highest >= run.theta_overturn:
-        x = polynomial.first_crossing(poly, 0, -side, -run.theta_overturn, s.x_stop, True)
-        if x >= 0.0:
-            s.event = EVENT_OVERTURN
-            s.x_stop = x
+        _find_overturn(s, run, poly, side)
     s.maybe_unstable = math.isnan(r.t_unstable) and highest > 1.0
     if s.event != EVENT_NONE:
-        s.normal_end, s.friction_end = contact.forces_at(poly, m.tau, s.h, s.x_stop, side, par)
+        _forces_at_event(s, m, par, poly, side)
     else:
         s.normal_end, s.friction_end = contact_forces(s.tau_new, y_new[0], y_new[1], side, par)
-    s.v_max = max(abs(v0), abs(v1)) + 0.5 * s.h * run.a_bound
+    _speed_bound(s, run, v0, v1)
     return GO_ON
+
+
+@njit(cache=True, _nrt=False)
+def _find_impact(s, poly, row, side, armed):
+    """The first impact on the step's polynomial (``row`` 0: Theta; n after deflation: Theta/x),
+    made the step's event; False if there is none. Shared by the adaptive methods."""
+    x = polynomial.first_crossing(poly, row, side, 0.0, 1.0, armed)
+    if x >= 0.0:
+        s.event = EVENT_IMPACT
+        s.x_stop = x
+        return True
+    return False
+
+
+@njit(cache=True, _nrt=False)
+def _find_overturn(s, run, poly, side):
+    """Overturning (side Theta reaching the threshold) before the event found so far, made the
+    step's event if there is one. Shared by the adaptive methods."""
+    x = polynomial.first_crossing(poly, 0, -side, -run.theta_overturn, s.x_stop, True)
+    if x >= 0.0:
+        s.event = EVENT_OVERTURN
+        s.x_stop = x
+
+
+@njit(cache=True, _nrt=False)
+def _forces_at_event(s, m, par, poly, side):
+    """N and F at the step's event, read on its polynomial. Shared by the adaptive methods."""
+    s.normal_end, s.friction_end = contact.forces_at(poly, m.tau, s.h, s.x_stop, side, par)
+
+
+@njit(cache=True, _nrt=False)
+def _speed_bound(s, run, v0, v1):
+    """A bound on |Theta'| over the step from its end speeds and the acceleration bound."""
+    s.v_max = max(abs(v0), abs(v1)) + 0.5 * s.h * run.a_bound
 
 
 @njit(cache=True, _nrt=False)
@@ -611,19 +651,12 @@ def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
         r.n_rhs += 3
         s.have_poly = True
         if maybe_impact and (m.segment_start or polynomial.lower_bound(poly, 0, side, 1.0) <= 0.0):
-            x = polynomial.first_crossing(poly, 0, side, 0.0, 1.0, not m.segment_start)
-            if x >= 0.0:
-                s.event = EVENT_IMPACT
-                s.x_stop = x
-            elif v0 < 0.0 and v1 > 0.0:
+            if not _find_impact(s, poly, 0, side, not m.segment_start) and v0 < 0.0 and v1 > 0.0:
                 _turning_height(r, poly, side)
         if maybe_overturn:
-            x = polynomial.first_crossing(poly, 0, -side, -run.theta_overturn, s.x_stop, True)
-            if x >= 0.0:
-                s.event = EVENT_OVERTURN
-                s.x_stop = x
+            _find_overturn(s, run, poly, side)
     if s.event != EVENT_NONE:
-        s.normal_end, s.friction_end = contact.forces_at(poly, m.tau, h, s.x_stop, side, par)
+        _forces_at_event(s, m, par, poly, side)
     else:
         # the last stage was evaluated at this very state: reuse its trigonometry
         terms = K[dop853.N_STAGES]
@@ -631,7 +664,7 @@ def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
         s.normal_end, s.friction_end = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
                                                          terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
                                                          y_new[1], side, run.psi)
-    s.v_max = max(abs(v0), abs(v1)) + 0.5 * h * run.a_bound
+    _speed_bound(s, run, v0, v1)
     return GO_ON
 
 

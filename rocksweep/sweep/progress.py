@@ -80,7 +80,7 @@ class Progress:
         rate = computed / elapsed if elapsed > 0 else 0.0
         eta = self.eta_seconds()
         percent = 100.0 * self.done / self.total if self.total else 100.0
-        eta_text = _duration(eta) if math.isfinite(eta) else "?"
+        eta_text = duration_text(eta) if math.isfinite(eta) else "?"
         return f"{self.done}/{self.total} cells ({percent:.1f} %), {rate:.1f} cells/s, ETA {eta_text}"
 
     def update(self, cells: int, costs: Any = None) -> None:
@@ -120,7 +120,8 @@ class Progress:
         self.stream.flush()
 
 
-def _duration(seconds: float) -> str:
+def duration_text(seconds: float) -> str:
+    """A duration as 1h02m03s, or 2m03s under an hour."""
     seconds = int(round(seconds))
     hours, rest = divmod(seconds, 3600)
     minutes, secs = divmod(rest, 60)

@@ -16,6 +16,7 @@ from typing import Mapping
 from rocksweep.atlas.writer import AtlasWriteError, skeleton_bytes
 from rocksweep.jobspec import JobError, JobSpec
 from rocksweep.settings import ClassifySettings
+from rocksweep.vocabulary import DEFAULT_T_END as PAPER_T_END, PAPER_OMEGA
 
 DEFAULT_MAX_CELLS = 1_000_000       # ~220 MB of skeleton, ~9 h of one core at the paper's settings
 MAX_SKELETON_BYTES = 4 << 30        # above this a confirmation is needed whatever the cell count
@@ -24,7 +25,6 @@ FREE_MARGIN = 16 << 20              # left free beside the skeleton: the provena
 # benchmark of record (README, "Speed against error"). A cell's cost grows with its length and,
 # roughly, with the forcing frequency (the steps per unit tau follow the forcing).
 SECONDS_PER_PAPER_CELL = 0.031
-PAPER_T_END, PAPER_OMEGA = 800.0, 15.708
 
 
 class TooLarge(JobError):
