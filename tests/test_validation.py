@@ -63,7 +63,7 @@ def test_a_parameter_parses_exactly_when_simulate_takes_it(name, value):
 
 
 def test_absurd_amplitudes_are_refused_with_key_and_value():
-    # issue 9: A_h = 1e200 used to end in a "step size underflow" in every cell
+    # A_h = 1e200 once ended in a "step size underflow" in every cell
     with pytest.raises(JobError, match=r"`grid.A_h` must hold only a number in \[-1000, 1000\].*1e\+200"):
         parse_job(JOB.format(parameters="", settings="").replace("A_h = [1.0, 2.0]", "A_h = [1.0, 1e200]"))
     with pytest.raises(ValueError, match=r"`A_h` must be a number in \[-1000, 1000\] .*\(got 1e\+200\)"):

@@ -30,7 +30,7 @@ compiler flag): they allocate nothing and only borrow the arrays ``simulate_cell
 numba wraps every array passed to every call in an atomic increment and decrement, which makes
 the split loop 1.22-1.35x slower (``benchmarks/kernel_ablation.py``, its reference-counting
 variant); without it the split kernel is faster than the one large function it replaced was
-(BENCHMARKS.md, "Fourth landing"). numba compiles a function called from one of
+(BENCHMARKS.md, "The kernel in small functions"). numba compiles a function called from one of
 these with the caller's flags, so all they call runs without it too; ``simulate_cell`` itself,
 ``_finish`` (the exponent's estimate allocates) and ``_grow`` keep it.
 

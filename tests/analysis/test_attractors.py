@@ -1,6 +1,6 @@
 """rocksweep.analysis.attractors: coexisting attractors of one cell, their basin fractions and the identity rules.
 
-The cells are the issue's (issue 12): A_h = 5 horizontal only, where the (1, 1) and (1, 3) orbits
+The cells: A_h = 5 horizontal only, where the (1, 1) and (1, 3) orbits
 coexist (docs/model.md §7), and (A_h, A_v) = (3, 2.3), the paper's Fig. 18, where period-8 and
 period-16 orbits and a chaotic attractor coexist. The starts are seeded draws, recorded here; the
 counts they give are pinned, so that a change of the kernel or the classifier that moves a basin

@@ -1,4 +1,4 @@
-"""What a user does by accident (issue 13's table), each ending as it should: Ctrl-C, two writers, a
+"""What a user does by accident, each ending as it should: Ctrl-C, two writers, a
 grid far too large, a full disk, flipped bits, bad output paths, advice that would destroy data."""
 import errno
 import json
