@@ -30,7 +30,7 @@ settings of every cell, what to keep, and where the atlas goes::
     max_cells = 2_000_000        # a new atlas above 10^6 cells must say so (or run with --yes)
     [robustness]                 # optional: extra starts per cell, for multistability
     starts = 3                   # each cell also runs from these 3 starts (the same in every cell)
-    theta0 = [-0.1, 0.1]         # drawn uniformly in this box (rocksweep.analysis.attractors.DEFAULT_BOX)
+    theta0 = [-0.1, 0.1]         # drawn uniformly in this box (rocksweep.starts.DEFAULT_BOX)
     dtheta0 = [-0.5, 0.5]
     seed = 0                     # numpy's default_rng(seed)
 
@@ -62,6 +62,7 @@ from rocksweep.validation import RULES, RUN_RULES, problem
 from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # noqa: F401 - re-exported
 from rocksweep.plain import plain
 from rocksweep.settings import ClassifySettings
+from rocksweep.starts import DEFAULT_BOX, initial_conditions_for
 
 SCHEMA_VERSION = 1
 TOP_LEVEL_KEYS = ("schema_version", "name", "description", "block", "parameters", "grid", "settings",
@@ -157,8 +158,6 @@ class RobustnessSpec:
 
     def initial_conditions(self) -> np.ndarray:
         """The (starts, 2) extra starts (Theta0, Theta0'), as ``rocksweep.analysis.attractors`` draws them."""
-        from rocksweep.analysis.attractors import initial_conditions_for
-
         return initial_conditions_for(n=self.starts, box=(self.theta0, self.dtheta0), seed=self.seed)[0]
 
     def canonical(self) -> dict[str, Any]:
@@ -422,8 +421,6 @@ def _robustness(reader: _Reader, doc: dict[str, Any], grid: dict[str, Any], fixe
         if name in grid:
             raise JobError(f"{reader.source}: `grid.{name}` cannot be swept with `[robustness]`, whose extra starts "
                            f"set theta0 and dtheta0 (got the axis `grid.{name}`)")
-    from rocksweep.analysis.attractors import DEFAULT_BOX
-
     starts = reader.integer("robustness.starts", table.get("starts", 3))
     if not 1 <= starts <= MAX_ROBUSTNESS_STARTS:
         raise reader.fail("robustness.starts", starts, f"an integer in [1, {MAX_ROBUSTNESS_STARTS}]")

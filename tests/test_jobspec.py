@@ -240,7 +240,7 @@ def test_robustness_table_gives_the_same_seeded_starts_in_the_box():
     assert spec.canonical()["robustness"] == {"starts": 4, "theta0": [-0.2, 0.2], "dtheta0": [-0.5, 0.5], "seed": 3}
     assert spec.fingerprint() != job(ROBUST.replace("seed = 3", "seed = 4")).fingerprint()
     # defaults: rocksweep.analysis.attractors' box and seed 0; a job without the table keeps its old canonical form
-    from rocksweep.analysis.attractors import DEFAULT_BOX
+    from rocksweep.starts import DEFAULT_BOX
 
     default = job("[robustness]\n").robustness
     assert (default.starts, (default.theta0, default.dtheta0), default.seed) == (3, DEFAULT_BOX, 0)

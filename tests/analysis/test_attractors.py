@@ -159,7 +159,7 @@ def test_falls_are_outcomes_with_their_own_fraction_and_a_negative_id():
 
 
 def test_the_starts_are_seeded_and_inside_the_box():
-    from rocksweep.analysis.attractors import DEFAULT_BOX, initial_conditions_for
+    from rocksweep.starts import DEFAULT_BOX, initial_conditions_for
 
     first, box = initial_conditions_for(n=50, seed=7)
     again, _ = initial_conditions_for(n=50, seed=7)
