@@ -7,6 +7,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 PSI = math.atan(0.25)
+DOCS = Path(__file__).parent / "docs"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test of tests/docs/ (the README's and the docs' commands, the examples, REPRODUCTION)
+    carries the ``docs`` marker, so that ``-m "not docs"`` leaves them out and ``-m docs`` runs them alone."""
+    for item in items:
+        if DOCS in Path(str(item.fspath)).parents:
+            item.add_marker(pytest.mark.docs)
 
 
 @pytest.fixture(scope="session", autouse=True)
