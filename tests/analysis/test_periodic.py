@@ -209,6 +209,7 @@ def test_early_stop_false_in_a_job_runs_the_full_protocol():
     assert parse_job(SMALL_JOB_TEXT).classify_settings().early_stop is True
 
 
+@pytest.mark.slow
 def test_a_rest_that_hangs_on_a_chattering_sequence_is_not_trusted():
     # (0.5, 2.5): near the uplift threshold with vertical excitation, the block chatters, rests now
     # and then, and the strobe points never settle (the full protocol: P64 by its convergence rule).

@@ -88,6 +88,7 @@ def test_a_job_simulate_would_refuse_in_some_cell_is_refused_before_any_work(tmp
     assert not list(tmp_path.glob("*.nc")) and not list(tmp_path.glob(".*"))
 
 
+@pytest.mark.slow
 def test_sigkill_mid_run_then_resume_equals_an_uninterrupted_run(tmp_path):
     job_file = tmp_path / "slow.toml"
     job_file.write_text(SLOW)
