@@ -216,6 +216,9 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                                periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
                                candidate_after=candidate_after)
     theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
+    # the record's fields as Python numbers in one call (a field read off a numpy record costs a
+    # microsecond, and there are twenty-five)
+    r = dict(zip(r.dtype.names, r.item()))
     return Response(
         state=statuses.STATE_NAMES[r["state"]], status=statuses.STATUS_MESSAGES[r["status"]],
         status_code=int(r["status"]), t_end=t_end, t_final=float(r["tau_final"]), t_eval=times, theta=theta,

@@ -111,7 +111,10 @@ def problem(name: str, value: Any, psi: float | None = None) -> str | None:
     rule = RULES[name]
     if rule.kind is str:
         return None if isinstance(value, str) and rule.ok(value, psi) else rule.expected
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    # Python's float and int first: the abstract-class check below costs a microsecond a call, and
+    # simulate checks some twenty inputs per cell
+    if type(value) is not float and type(value) is not int and (
+            isinstance(value, bool) or not isinstance(value, numbers.Real)):
         return rule.expected
     if rule.kind is int and value != int(value):
         return rule.expected
@@ -124,15 +127,16 @@ def problem(name: str, value: Any, psi: float | None = None) -> str | None:
 
 def check(name: str, value: Any, psi: float | None = None) -> Any:
     """``value`` as its kind (float, int, str); InvalidInput if it breaks the rule of ``name``."""
-    if RULES[name].kind is not str and not isinstance(value, bool):
+    kind = RULES[name].kind
+    if kind is float and type(value) is not float and not isinstance(value, bool):
         try:
-            value = float(value) if RULES[name].kind is float else value
+            value = float(value)
         except (TypeError, ValueError):
             raise InvalidInput(name, value, RULES[name].expected) from None
     expected = problem(name, value, psi)
     if expected is not None:
         raise InvalidInput(name, value, expected)
-    return int(value) if RULES[name].kind is int else value
+    return int(value) if kind is int else value
 
 
 def check_cell(*, psi: float, e: float | None, Omega_v: float | None, **inputs: Any) -> dict[str, Any]:
