@@ -12,39 +12,39 @@ from typing import Any
 
 @dataclass(frozen=True)
 class ClassifySettings:
-    """How a cell is labelled. Times in tau, exponents per unit tau.
+    """How a cell is labelled. Times in tau, exponents per unit tau, strobe distances in Theta units
+    (max norm over (Theta, Theta'/Omega)). The measurements each threshold rests on, and the command
+    that prints them (``scripts/calibration.py``), are in docs/calibration.md.
 
     transient, window   strobes, impacts and the exponent are taken over [transient, transient +
                         window]; the paper's 600 and 200 give 500 strobe points at Omega = 15.708
     max_period          the longest period sought, in forcing cycles
-    period_tol          1e-8, in Theta units (max norm over (Theta, Theta'/Omega)): a converged
-                        periodic orbit repeats at the level of the integration error (1.5e-12,
-                        1.6e-12 and 1.2e-11 on the (1, 1), (2, 2) and (1, 3) cells at A_h = 3,
-                        A_v = 0 / 1.7 and A_h = 5 with the default rtol = 1e-10),
-                        and an elliptic island orbit at e = 1 that repeats to 1e-8 over 500
-                        cycles cannot be told from its periodic centre. Raise it with rtol.
+    period_tol          a period n is accepted when every strobe point of the window repeats n
+                        cycles later within this (Theta units): above the integration error of a
+                        converged orbit, below the closest return of an elliptic island chain at
+                        e = 1. Raise it with rtol.
     converging_tol, converging_ratio
-                        e < 1 only: a period whose residuals are all <= 1e-3 and whose largest
-                        residual over the last quarter of the window is <= 0.5 times that over
-                        the first quarter (on the slow period-8 cell A_h = 3, A_v = 2.3, exponent
-                        -0.020 +- 0.015 per tau, it falls from 2.2e-5 to 1.5e-6)
-    lyapunov            integrate the tangent dynamics (0-17 % more time on the cells measured)
-    lyapunov_sigmas     the exponent's uncertainty multiplier (3: the kernel's stderr is that of
+                        e < 1 only: a period whose residuals are all <= converging_tol (Theta
+                        units) and whose largest residual over the last quarter of the window is
+                        <= converging_ratio times that over the first quarter: a slowly
+                        contracting orbit
+    lyapunov            integrate the tangent dynamics
+    lyapunov_sigmas     the exponent's uncertainty multiplier (the kernel's stderr is that of
                         the mean of 10 batch rates)
-    lyapunov_floor      0.01 per tau: below it no exponent counts as nonzero (a quasi-periodic
-                        orbit at e = 1 shows ln(800/600)/200 = 0.0014 from linear tangent growth)
-    lyapunov_zero_max   0.04 per tau: above it no exponent counts as zero, however noisy (sticky
-                        chaotic orbits at e = 1 gave 0.065 +- 0.024 over a 200 tau window)
+    lyapunov_floor      per tau: below it no exponent counts as nonzero (a neutral direction's
+                        linear tangent growth reads as ln(t_end/transient)/window)
+    lyapunov_zero_max   per tau: above it no exponent counts as zero, however noisy
     zero_one_chaotic, zero_one_regular
-                        K >= 0.5 confirms chaos, K <= 0.3 regular motion (calibration: module doc)
+                        K of the 0-1 test on the strobe Theta^2 (1: nondimensional): K >=
+                        zero_one_chaotic confirms chaos, K <= zero_one_regular regular motion
     rest_periods        forcing periods at rest after the last impact that count as rest for good
     early_stop          stop a cell once its attractor is known (``classify_cell``): the kernel's
                         online test finds a candidate period-n cycle (n <= max_period) in the strobe
                         points, Newton on the n-th return map finds the periodic orbit and its Floquet
                         multipliers (``rocksweep.analysis.periodic``), and a confirmed orbit ends the cell as
                         periodic with its exact exponent; False runs the paper's full protocol
-    candidate_tol       the online test's threshold: |x_k - x_(k-n)| <= 1e-5 and not growing, in
-                        max(|Theta|, |Theta'|/Omega); Newton converges from there in 2-5 steps
+    candidate_tol       the online test's threshold: |x_k - x_(k-n)| <= candidate_tol and not
+                        growing, in Theta units; Newton converges from there in a few steps
     max_window          an undecided cell is run again with its window doubled until it is decided
                         or the window would exceed this (tau; 3200 = 16 default windows, 8000
                         strobe points; <= window: never). On the e = 0.912 A_h x A_v atlas it

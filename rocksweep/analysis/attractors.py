@@ -19,28 +19,24 @@ When two runs reached the same attractor
 -----------------------------------------
 Periodic: the same period n and the same cycle as a *set* of n strobe points, whatever the phase
 at which each run entered it: every point of one cycle lies within ``tol`` of a point of the other
-and the other way round (a Hausdorff distance). ``tol`` is ``SAME_CYCLE_TOL`` = 1e-6, or ten times
-the larger repeat residual of the two cycles if that is larger. A cycle confirmed by Newton
-(the early stop) is known to its residual, 1e-12-1e-9, and one found over the window to its
-repeat residual, below ``period_tol`` = 1e-8 (or below ``converging_tol`` for a slowly contracting
-one: hence the factor on the residual). Distinct cycles of the cells measured lie 0.04 apart or
-more (the (1, 1), (1, 3), (1, 5) and (1, 7) orbits at A_h = 5: 0.045-0.21; the period-8 and
-period-16 orbits at (A_h, A_v) = (3, 2.3): 0.06). 1e-6 sits three decades above the noise and four
-below the spacing.
+and the other way round (a Hausdorff distance). ``tol`` is ``SAME_CYCLE_TOL`` (Theta units), or ten
+times the larger repeat residual of the two cycles if that is larger: a cycle confirmed by Newton
+is known to its Newton residual, one found over the window only to its repeat residual (below
+``period_tol``, or below ``converging_tol`` for a slowly contracting one). ``SAME_CYCLE_TOL`` sits
+decades above those residuals and decades below the distance between distinct cycles of one cell.
 
 Chaotic and quasi-periodic: the same regime and overlapping strobe clouds. For clouds A and B,
 let s(A) be the median distance from a point of A to its nearest other point of A (the cloud's own
 graininess) and d(A -> B) the median distance from a point of A to its nearest point of B. They are
-one attractor when max(d(A -> B), d(B -> A)) <= ``CLOUD_FACTOR`` * max(s(A), s(B)), with
-``CLOUD_FACTOR`` = 2, and when neither holds more than ``CLOUD_SIZES`` = 2 times the other's points
-(every run of one call has the same window, 500 strobe points by default). Two samples of one
-invariant measure interleave, and their cross distances are about their own: the ratio was
-0.9-1.5 between six runs of the chaotic cell A_h = 4, A_v = 2.8 from different starts and
-0.8-1.2 between the seven chaotic runs at (3, 2.3) of tests/analysis/test_attractors.py, whose windows
-spread differently (s differs by 2.7 between them: hence the larger s, not the smaller). The same cloud shifted by 0.05
-in Theta (0.8 of its spread) gave 3.1, and the chaos of (3, 2.3) against that of (4, 2.8) 3.2. A
-few points, a cycle, cannot be told by distances from a sample of a cloud they lie in: the size
-rule keeps them apart. The median keeps a few transient points from deciding.
+one attractor when max(d(A -> B), d(B -> A)) <= ``CLOUD_FACTOR`` * max(s(A), s(B)) (a ratio, 1:
+nondimensional), and when neither holds more than ``CLOUD_SIZES`` times the other's points (every
+run of one call has the same window, 500 strobe points by default). Two samples of one invariant
+measure interleave, and their cross distances are about their own; a shifted cloud or another
+cell's cloud lies farther. The larger s, not the smaller, because windows of one attractor spread
+differently. A few points, a cycle, cannot be told by distances from a sample of a cloud they lie
+in: the size rule keeps them apart. The median keeps a few transient points from deciding.
+The distances and ratios these thresholds were set on, and the command that prints them, are in
+docs/calibration.md.
 
 A new run is compared with the group's pooled cloud: evenly spaced points of the clouds of up to
 ``CLOUD_POOL`` runs, as many as one run has; the runs that join the pool are those that match the
@@ -71,9 +67,10 @@ from rocksweep.plain import plain
 from rocksweep.settings import ClassifySettings
 from rocksweep.regimes import REGIMES
 
-SAME_CYCLE_TOL = 1e-6
-CLOUD_FACTOR = 2.0
-CLOUD_SIZES = 2.0
+# the identity rules' thresholds (module doc; the measurements behind them: docs/calibration.md)
+SAME_CYCLE_TOL = 1e-6      # Theta units: two cycles this close, as sets, are one
+CLOUD_FACTOR = 2.0         # overlap ratio (1): cross over own nearest-neighbour distance
+CLOUD_SIZES = 2.0          # the largest ratio of two clouds' point counts that may be one attractor
 CLOUD_SAMPLE = 500
 CLOUD_POOL = 8             # runs whose clouds make a group's pooled cloud
 # The default box: |Theta0| <= 0.1, |Theta0'| <= 0.5. A start in it is a disturbed block near

@@ -60,13 +60,10 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    run that falls, lifts off or exhausts a budget ends the extension: the cell stays undecided (a
    fall after the job's t_end is not what its atlas asks about).
 
-The thresholds were calibrated on sequences of known type (tests/analysis/test_indicators.py,
-tests/analysis/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
-and the standard map's chaotic sea and <= 0.26 on circle rotations and KAM tori; on rocking cells
-the chaotic ones seen gave K >= 0.51 on Theta^2 (sticky orbits near islands at e = 1 lower it:
-Theta itself, whose sign follows the pivot, gave K down to 0.004 on chaotic cells) and the
-quasi-periodic ones K <= 0.19. Exponents of quasi-periodic cells over the default window were
-|lambda| <= 0.021 per tau (free rocking at e = 1: 0.001-0.005), chaotic ones 0.19-0.92 per tau.
+The thresholds (``ClassifySettings``) were calibrated on sequences of known type (the logistic
+and standard maps, circle rotations, KAM tori) and checked on rocking cells: the measurements, and
+the command that prints them, are in docs/calibration.md; tests/analysis/test_indicators.py and
+tests/analysis/test_classify.py hold the sequences and cells as tests.
 """
 from __future__ import annotations
 

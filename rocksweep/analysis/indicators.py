@@ -1,7 +1,8 @@
 """Indicators computed from a strobe (Poincare) sequence or a time history (docs/model.md §6-7).
 
 Pure numpy/scipy functions of arrays; no simulation and no regime names (``rocksweep.analysis.classify``
-combines them). Each one is calibrated on sequences of known type in ``tests/analysis/test_indicators.py``.
+combines them). Each one is tested on sequences of known type in ``tests/analysis/test_indicators.py``;
+the measurements behind the classifier's thresholds on them are in docs/calibration.md.
 
 - ``repeat_distances`` / ``detect_period``: does the sequence repeat after ``n`` samples, over
   the whole sequence and not just at a few points?
@@ -172,9 +173,9 @@ def zero_one_test(sequence: np.ndarray, n_c: int = ZERO_ONE_N_C, seed: int = ZER
     return float(np.median(k_c))
 
 
-# A sequence is banded at lag n when it comes back within this fraction of its extent after n samples
-# (a chaotic sequence without bands returns anywhere: D(n) is its whole extent; the four bands of the
-# logistic map at r = 3.58 return within 0.22 of it, those of the rocking strip within 0.02).
+# A sequence is banded at lag n when it comes back within this fraction (1: nondimensional) of its
+# extent after n samples; a chaotic sequence without bands returns anywhere, D(n) being its whole
+# extent (the banded sequences it was set on: docs/calibration.md).
 BAND_FRACTION = 0.5
 
 

@@ -34,6 +34,9 @@ An orbit is *confirmed*, and a cell may stop on it, only when all of these hold:
   point starts perturbed by 1e-5 (``REST_PERTURBATION``) in each direction. A rest reached between
   strobes ends a chattering sequence whose summed tail can tip on a tiny change (near the uplift
   threshold with vertical excitation): such a cell runs the full protocol.
+
+The Newton residuals, steps and multipliers of the orbits these margins were set against, and the
+command that prints them, are in docs/calibration.md.
 """
 from __future__ import annotations
 
