@@ -5,18 +5,16 @@ basins are, and where the falls are.
 
 Interleaving: of the pairs of neighbouring starts (along each axis) that both reached an
 attractor, the share that reached different ones. Falls: the share of the overturned starts with
-Theta0' < -0.3 and > 0.3.
+Theta0' < -0.3 and > 0.3. The computations are ``rocksweep.analysis.basin_statistics``.
 """
 from __future__ import annotations
 
 import sys
 
-import numpy as np
-
 
 def main(argv: list[str] | None = None) -> int:
     import rocksweep
-    from rocksweep.regimes import REGIMES
+    from rocksweep.analysis.basin_statistics import fall_shares, interleaving
 
     for path in (sys.argv[1:] if argv is None else argv):
         ds = rocksweep.open_basins(path)
@@ -25,16 +23,11 @@ def main(argv: list[str] | None = None) -> int:
             dtheta0 = ds["dtheta0"].values
         finally:
             ds.close()
-        shares = []
-        for axis in (0, 1):
-            a, b = np.moveaxis(ids, axis, 0)[1:], np.moveaxis(ids, axis, 0)[:-1]
-            both = (a >= 0) & (b >= 0)
-            shares.append(float((a[both] != b[both]).mean()) if both.any() else float("nan"))
-        falls = ids == -REGIMES["overturned"]
-        low = (falls & (dtheta0[None, :] < -0.3)).sum() / max(1, falls.sum())
-        high = (falls & (dtheta0[None, :] > 0.3)).sum() / max(1, falls.sum())
-        print(f"{path}: neighbours on different attractors {shares[0]:.3f} along theta0, {shares[1]:.3f} along "
-              f"dtheta0; falls {int(falls.sum())} of {ids.size}, with dtheta0 < -0.3 {low:.3f}, > 0.3 {high:.3f}")
+        along_theta0, along_dtheta0 = interleaving(ids)
+        falls = fall_shares(ids, dtheta0[None, :], split=0.3)
+        print(f"{path}: neighbours on different attractors {along_theta0:.3f} along theta0, {along_dtheta0:.3f} along "
+              f"dtheta0; falls {falls.falls} of {falls.starts}, with dtheta0 < -0.3 {falls.below:.3f}, > 0.3 "
+              f"{falls.above:.3f}")
     return 0
 
 
