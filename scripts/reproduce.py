@@ -371,35 +371,13 @@ def fig18_transient(quick: bool) -> None:
 
 
 def two_trajectory(params: dict[str, float], d0: float, start: float, window: float, **extra: Any) -> float:
-    """The largest exponent (per tau) by the two-trajectory method: a copy of the trajectory
-    displaced by ``d0`` (Euclidean, in (Theta, Theta')), both advanced one forcing period, the
-    log of their separation over d0 summed, the copy put back at distance d0 along the
-    separation; from ``start`` for ``window``. ``extra`` goes to simulate (method, paper_step, rtol).
-    NaN if either trajectory leaves the model."""
-    from rocksweep import simulate
+    """The largest exponent (per tau) by the two-trajectory method
+    (``rocksweep.analysis.divergence.two_trajectory_exponent``: a copy d0 away in Theta, both
+    renormalised every forcing period) from ``start`` for ``window``, at Omega = 15.708. ``extra``
+    goes to simulate (method, paper_step, rtol). NaN if either trajectory leaves the model."""
+    from rocksweep.analysis.divergence import two_trajectory_exponent
 
-    period = 2 * math.pi / OMEGA
-    ref = simulate(Omega=OMEGA, t_end=start, t_eval=np.array([start]), **params, **extra)
-    a = np.array([ref.theta[0], ref.dtheta[0]])
-    b = a + np.array([d0, 0.0])
-    base = {k: v for k, v in params.items() if k not in ("theta0", "dtheta0")}
-    total, steps = 0.0, int(round(window / period))
-    for k in range(steps):
-        phase = (OMEGA * (start + k * period)) % (2 * math.pi)
-        ends = []
-        for state in (a, b):
-            r = simulate(Omega=OMEGA, t_end=period, t_eval=np.array([period]), theta0=float(state[0]),
-                         dtheta0=float(state[1]), Phi_h=phase, Phi_v=phase, **base, **extra)
-            if r.state in ("invalid", "overturned"):
-                return math.nan
-            ends.append(np.array([r.theta[0], r.dtheta[0]]))
-        a, b = ends
-        gap = float(np.hypot(*(b - a)))
-        if gap == 0.0:
-            return -math.inf
-        total += math.log(gap / d0)
-        b = a + (b - a) * (d0 / gap)
-    return total / (steps * period)
+    return two_trajectory_exponent(dict(params, Omega=OMEGA), d0, start, window, **extra)
 
 
 def two_trajectory_table(quick: bool) -> None:
@@ -429,13 +407,6 @@ def _history(params: dict[str, float], t_end: float, samples: int, **extra: Any)
     return t, r.theta
 
 
-def divergence_time(t: np.ndarray, a: np.ndarray, b: np.ndarray, threshold: float) -> float:
-    """First tau at which |a - b| exceeds ``threshold`` (NaN if never, or where either is undefined)."""
-    gap = np.abs(a - b)
-    over = np.flatnonzero(~(gap <= threshold))   # NaN (left the model) counts as diverged
-    return float(t[over[0]]) if over.size else math.nan
-
-
 def sensitivity(quick: bool, plot: bool = True) -> None:
     """Two experiments on the cell of Figs. 19-21 (A_h = 4, A_v = 2.8, e = 0.912).
 
@@ -446,8 +417,11 @@ def sensitivity(quick: bool, plot: bool = True) -> None:
         delta0 = 1e-10 ... 1e-4, restarted with the excitation phase of tau = 600; divergence time
         to |Delta Theta| > 0.1 against the prediction ln(0.1 / delta0) / lambda, lambda the largest
         exponent over 600-800.
+    The computations are ``rocksweep.analysis.divergence``.
     """
     from rocksweep import simulate
+    from rocksweep.analysis.divergence import (divergence_slope, divergence_time, perturbed_restarts,
+                                               predicted_divergence_time)
 
     params = dict(FIGURES["sensitivity"].cell)
     horizon = 150.0 if quick else 300.0
@@ -482,30 +456,27 @@ def sensitivity(quick: bool, plot: bool = True) -> None:
     ts = np.linspace(0.0, span, int(span * 200) + 1)
     deltas = [1e-12, 1e-10, 1e-8, 1e-6, 1e-4]
     growth: dict[float, np.ndarray] = {}
-    xs, ys = [], []
+    fitted_deltas: list[float] = []
+    fitted_times: list[float] = []
     times = {d: [] for d in deltas}
     for k, tau0 in enumerate(restarts):
-        theta_s, dtheta_s = float(ref.theta[k]), float(ref.dtheta[k])
-        phase = (OMEGA * tau0) % (2 * math.pi)
-        restart = dict(params, Phi_h=phase, Phi_v=phase, dtheta0=dtheta_s)
-        base = simulate(Omega=OMEGA, t_end=span, t_eval=ts, **{**restart, "theta0": theta_s})
-        for delta0 in deltas:
-            other = simulate(Omega=OMEGA, t_end=span, t_eval=ts, **{**restart, "theta0": theta_s + delta0})
+        found, separations = perturbed_restarts(dict(params, Omega=OMEGA), tau0, float(ref.theta[k]),
+                                                float(ref.dtheta[k]), deltas, ts, 0.1)
+        for delta0, td, separation in zip(deltas, found, separations):
             if k == 0:
-                growth[delta0] = np.abs(other.theta - base.theta)
-            td = divergence_time(ts, base.theta, other.theta, 0.1)
+                growth[delta0] = separation
             times[delta0].append(td)
             if math.isfinite(td):
-                xs.append(math.log(0.1 / delta0))
-                ys.append(td)
+                fitted_deltas.append(delta0)
+                fitted_times.append(td)
     for delta0 in deltas:
         values = np.array(times[delta0])
-        tp = math.log(0.1 / delta0) / lam if lam > 0 else math.nan
+        tp = predicted_divergence_time(delta0, 0.1, lam)
         print(f"| {delta0:.0e} | {np.nanmean(values):.2f} ± {np.nanstd(values):.2f} | {tp:.2f} |")
-    if len(xs) >= 3:
-        (slope, _), cov = np.polyfit(xs, ys, 1, cov=True)
-        print(f"fit: divergence time = a + b ln(0.1/delta0), b = {slope:.3f} ± {math.sqrt(cov[0, 0]):.3f} tau "
-              f"over {len(xs)} runs; 1/lambda = {1 / lam:.3f} ± {err / lam ** 2:.3f} tau")
+    if len(fitted_times) >= 3:
+        slope, slope_error = divergence_slope(fitted_deltas, fitted_times, 0.1)
+        print(f"fit: divergence time = a + b ln(0.1/delta0), b = {slope:.3f} ± {slope_error:.3f} tau "
+              f"over {len(fitted_times)} runs; 1/lambda = {1 / lam:.3f} ± {err / lam ** 2:.3f} tau")
     if plot:
         _plot_sensitivity(t, reference, histories, ts, growth, lam, quick)
 
