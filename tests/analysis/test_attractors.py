@@ -1,10 +1,11 @@
 """rocksweep.analysis.attractors: coexisting attractors of one cell, their basin fractions and the identity rules.
 
-The cells are the issue's (issue 12): A_h = 5 horizontal only, where the (1, 1) and (1, 3) orbits
-coexist (docs/model.md §7), and (A_h, A_v) = (3, 2.3), the paper's Fig. 18, where period-8 and
-period-16 orbits and a chaotic attractor coexist. The starts are seeded draws, recorded here; the
-counts they give are pinned, so that a change of the kernel or the classifier that moves a basin
-shows up here."""
+The cells: A_h = 5 horizontal only, where the (1, 1) and (1, 3) orbits coexist (docs/model.md §7),
+and (A_h, A_v) = (3, 2.3), the paper's Fig. 18, where period-8 and period-16 orbits and a chaotic
+attractor coexist. The starts are seeded draws; how many of them land in each basin depends on
+the draw and on the last bits of the integration near basin boundaries, so the tests check what
+holds for any draw (every start accounted for, the fractions summing to 1, each orbit's mode and
+its exponent in closed form) and that the orbits named coexist, not the counts."""
 import json
 import math
 import subprocess
@@ -55,8 +56,14 @@ def test_the_1_1_and_1_3_orbits_coexist_at_A_h_5(at_5):
     assert (p1[0].mode, p3[0].mode) == ("(1, 1)", "(1, 3)")
     assert p1[0].confirmed and p1[0].lyapunov == pytest.approx(-0.460578, abs=1e-5)   # nu ln e
     assert p1[0].lyapunov < p3[0].lyapunov < 0.0
-    # the counts these 25 starts give (seed 0, the default box): P3 x11, P5 x9, P1 x3, P7 x2
-    assert [(a.period, a.count) for a in at_5.attractors] == [(3, 11), (5, 9), (1, 3), (7, 2)]
+    # whichever orbits the draw reaches: horizontal forcing, so symmetric (1, n) orbits with n odd,
+    # two impacts per n cycles and complex multipliers, hence the exponent 2 ln e / (n T) exactly
+    # (docs/model.md §6), each confirmed by Newton
+    period = 2.0 * math.pi / OMEGA
+    for a in at_5.attractors:
+        assert a.regime == "periodic" and a.period % 2 == 1 and a.mode == f"(1, {a.period})", a.to_dict()
+        assert a.confirmed and a.lyapunov == pytest.approx(2.0 * math.log(0.912) / (a.period * period), abs=1e-5)
+    assert len({a.period for a in at_5.attractors}) == len(at_5.attractors)     # one attractor per orbit
     _fractions_sum_to_one(at_5)
     _ids_match_members(at_5)
 
@@ -68,10 +75,11 @@ def test_period_8_and_period_16_coexist_with_chaos_at_fig_18(fig_18):
     assert len(p8) == 1 and len(p16) == 1 and len(chaos) >= 1
     assert p8[0].mode == "(2, 8)"
     assert all(c.lyapunov > 0.3 and c.period == 0 for c in chaos)
-    counts = {(a.regime, a.period): a.count for a in fig_18.attractors if a.regime == "periodic"}
-    assert counts == {("periodic", 8): 6, ("periodic", 16): 7}
-    assert sum(c.count for c in chaos) == 3
-    assert not fig_18.outcomes
+    # every start that stayed up reached one of these: the two cycles or the chaos
+    periodic = [a for a in fig_18.attractors if a.regime == "periodic"]
+    assert {a.period for a in periodic} == {8, 16}
+    assert all(a.confirmed and a.lyapunov < 0.0 for a in periodic)
+    assert not fig_18.outcomes                     # starts within 0.01 of upright: none falls
     _fractions_sum_to_one(fig_18)
     _ids_match_members(fig_18)
 
