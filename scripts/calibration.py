@@ -333,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer seeds, cells and starts (a check, not for the doc)")
     parser.add_argument("--only", default=None, help=f"comma-separated sections ({', '.join(SECTIONS)})")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="the JSON file (default: benchmarks/results/calibration.json for a full run, "
+                             "calibration_partial.json beside it otherwise)")
     args = parser.parse_args(argv)
     names = list(SECTIONS) if args.only is None else args.only.split(",")
     unknown = [name for name in names if name not in SECTIONS]
@@ -343,12 +346,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         out[name] = SECTIONS[name](args.quick)
     out["seconds"] = time.time() - started
-    RESULTS.mkdir(parents=True, exist_ok=True)
     # only the full run of every section is the record; a partial or quick run goes beside it
     partial = args.quick or args.only is not None
-    path = RESULTS / ("calibration_partial.json" if partial else "calibration.json")
+    path = args.out or RESULTS / ("calibration_partial.json" if partial else "calibration.json")
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1, default=lambda v: float(v) if np.isscalar(v) else str(v)) + "\n")
-    print(f"{out['seconds']:.0f} s; wrote {path.relative_to(ROOT)}")
+    print(f"{out['seconds']:.0f} s; wrote {path}")
     return 0
 
 
