@@ -303,23 +303,28 @@ CONFIRMED_CELLS = (dict(A_h=3.0, A_v=0.0, e=0.912), dict(A_h=3.0, A_v=1.7, e=0.9
 
 
 def confirmed_orbits(quick: bool) -> dict[str, Any]:
-    print("## NEWTON_TOL, MULTIPLIER_MARGIN: the orbits the early stop confirms\n")
-    print("| cell | period | Newton steps | residual | largest multiplier modulus | exponent (per tau) |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("## NEWTON_TOL, MULTIPLIER_MARGIN, the grazing margins: the orbits the early stop confirms\n")
+    print("| cell | period | Newton steps | residual | largest multiplier modulus | exponent (per tau) | "
+          "slowest impact (dTheta/dtau) | lowest turn without impact (Theta) | least N/(m g) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for cell in CONFIRMED_CELLS:
         c = classify_cell(Omega=OMEGA, **cell)
         orbit = c.orbit
         if orbit is None:
-            print(f"| {cell_name(cell)} | no confirmed orbit ({c.regime}, {c.reason}) | | | | |")
+            print(f"| {cell_name(cell)} | no confirmed orbit ({c.regime}, {c.reason}) | | | | | | | |")
             continue
         largest = float(np.max(np.abs(orbit.multipliers)))
         rows.append(dict(cell=cell, period=orbit.period, iterations=orbit.newton_iterations, residual=orbit.residual,
-                         largest_modulus=largest, exponent=orbit.exponent))
+                         largest_modulus=largest, exponent=orbit.exponent, min_impact_speed=orbit.min_impact_speed,
+                         min_turning_height=orbit.min_turning_height, min_normal_force=orbit.min_normal_force))
         print(f"| {cell_name(cell)} | {orbit.period} | {orbit.newton_iterations} | {orbit.residual:.1e} | "
-              f"{largest:.4f} | {orbit.exponent:+.4f} |")
+              f"{largest:.4f} | {orbit.exponent:+.4f} | {orbit.min_impact_speed:.3g} | {orbit.min_turning_height:.3g} | "
+              f"{orbit.min_normal_force:.3g} |")
     print(f"thresholds: NEWTON_TOL = {periodic.NEWTON_TOL:g}, MULTIPLIER_MARGIN = {periodic.MULTIPLIER_MARGIN:g} "
-          f"(|mu| <= {1 - periodic.MULTIPLIER_MARGIN:g}), candidate_tol = {DEFAULTS.candidate_tol:g}\n")
+          f"(|mu| <= {1 - periodic.MULTIPLIER_MARGIN:g}), candidate_tol = {DEFAULTS.candidate_tol:g}, GRAZING_SPEED = "
+          f"{periodic.GRAZING_SPEED:g}, GRAZING_HEIGHT = {periodic.GRAZING_HEIGHT:g}, NORMAL_MARGIN = "
+          f"{periodic.NORMAL_MARGIN:g}\n")
     return dict(orbits=rows)
 
 

@@ -73,7 +73,8 @@ def test_the_quoted_numbers_are_the_recorded_ones(doc, record):
     quoted += [f"{min(rules['same_attractor']):.2f}-{max(rules['same_attractor']):.2f}", f"{rules['shifted']:.2f}"]
     quoted += [f"{d:.3f}" for _, _, d in rules["A_h = 5, A_v = 0"]["distances"]]
     for orbit in record["confirmed_orbits"]["orbits"]:
-        quoted += [f"{orbit['residual']:.1e}", f"{orbit['largest_modulus']:.4f}", f"{orbit['exponent']:+.4f}"]
+        quoted += [f"{orbit['residual']:.1e}", f"{orbit['largest_modulus']:.4f}", f"{orbit['exponent']:+.4f}",
+                   f"| {orbit['min_impact_speed']:.3g} | {orbit['min_turning_height']:.3g} | {orbit['min_normal_force']:.3g} |"]
     missing = [number for number in quoted if number not in doc]
     assert not missing, f"recorded by scripts/calibration.py but not on the page: {missing}"
 
