@@ -1,0 +1,575 @@
+"""Following a periodic orbit as one parameter moves: pseudo-arclength continuation of
+P^n(x; p) - x = 0, the orbit's multipliers along the way, and its bifurcations located.
+
+Why: an atlas cell is one run from one start, so a regime boundary in an atlas is where that start
+stops reaching an orbit, not where the orbit ends or loses stability. Here the orbit itself is
+followed, stable or not, until it turns, loses stability or stops existing.
+
+The unknowns are z = (Theta, Theta'/Omega_0, p): the strobe point and the parameter, Theta' scaled
+by the seed's forcing frequency so that both components are O(1). Each step predicts along the
+branch's unit tangent t and corrects by Newton on
+
+    P^n(x; p) - x = 0,     t . (z - z_predicted) = 0,
+
+whose Jacobian is [[M - I, dP/dp], [t]] (M = dP^n/dx, ``orbit_map``). The tangent at a point is
+the cross product c of the two rows of [M - I, dP/dp] (the null vector of a 2 x 3 matrix), oriented
+along the previous one; its last component is det(M - I). The step grows after an easy correction
+and shrinks after a hard or failed one.
+
+What is located, between two accepted points where its test function changes sign, by the secant
+(Illinois) method on the arclength with a correction at each trial point:
+
+- ``fold``: the parameter turns (t_p = 0; a multiplier +1);
+- ``branch_point``: c passes through 0 (a multiplier +1 without a turn: det(M - I) = 0 on a
+  branch that goes on, as at the symmetry-breaking pitchfork of a symmetric orbit);
+- ``period_doubling``: det(M + I) = 0 (a multiplier -1);
+- ``neimark_sacker``: det M = 1 with a complex pair. The flow between impacts keeps areas
+  (Theta'' has no Theta' term) and each impact's saltation matrix has determinant e^2, so det M =
+  e^(2k) for an orbit with k impacts per period: no Neimark-Sacker bifurcation exists for e < 1, and
+  at e = 1 det M = 1 everywhere (the test is kept for what a changed model might do).
+
+And the ends a branch of an impacting orbit has, where the orbit changes its kind of motion
+(found by bisection on the step, to ``END_TOLERANCE`` in arclength):
+
+- ``grazing``: the impact sequence changes (an impact speed or a near miss goes to zero);
+- ``lift_off``: the normal force reaches zero on the orbit (the model ends);
+- ``overturn``: the orbit reaches |Theta| = 1 (the centre of mass over the pivot), or falls;
+- ``rest``: the orbit starts (or stops) passing through rest;
+- ``bound``: the parameter reaches the limit of its rule (``rocksweep.validation``);
+- ``newton_failure``: the corrector fails at steps below ``MIN_STEP`` for no reason seen above.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rocksweep import status as statuses
+from rocksweep.analysis.orbit_map import PARAMETERS, MapPoint, OrbitMap
+from rocksweep.validation import InvalidInput
+
+# Newton's corrector: residual |P^n(x) - x| (max norm of (Theta, Theta'/Omega_0)) at most this
+CORRECTOR_TOL = 1e-10
+CORRECTOR_ITERATIONS = 7
+# arclength steps (in the scaled z): first, largest, smallest; growth after an easy correction
+FIRST_STEP, MAX_STEP, MIN_STEP = 0.01, 0.1, 1e-7
+GROWTH, SHRINK = 1.5, 0.5
+# successive tangents closer than this in angle (cos 30 deg): a larger turn is a step too long
+MIN_TANGENT_COSINE = math.cos(math.radians(30.0))
+# a non-smooth end is bracketed to this in arclength; a smooth bifurcation to this in the parameter
+END_TOLERANCE = 1e-10
+LOCATE_TOLERANCE = 1e-11
+LOCATE_ITERATIONS = 40
+# a period-n orbit whose half map returns its point to this is symmetric (followed through the half map)
+SYMMETRIC_TOL = 1e-8
+KINDS = ("fold", "branch_point", "period_doubling", "neimark_sacker")
+ENDS = ("stop", "max_points", "grazing", "lift_off", "overturn", "rest", "bound", "newton_failure", "budget")
+
+
+class SeedError(ValueError):
+    """A seed that gives no periodic orbit to follow (chaotic, at rest, fell, Newton failed)."""
+
+
+@dataclass
+class Bifurcation:
+    """A located bifurcation: ``kind`` (``KINDS``), the parameter ``value``, the periodic point
+    (Theta, Theta') at the strobe phase and the multipliers there; ``precision`` is the width in the
+    parameter of the last bracket (or secant step) of its location."""
+
+    kind: str
+    value: float
+    theta: float
+    dtheta: float
+    multipliers: np.ndarray
+    precision: float
+    index: int                      # its position in the branch's points
+    period: int
+
+    def __str__(self) -> str:
+        mods = ", ".join(f"{m:.6g}" for m in self.multipliers)
+        return (f"{self.kind} at {self.value:.12g} (+- {self.precision:.1e}): point ({self.theta:.8g}, "
+                f"{self.dtheta:.8g}), multipliers {mods}")
+
+
+@dataclass
+class _Point:
+    z: np.ndarray
+    tangent: np.ndarray
+    cross: np.ndarray
+    map_point: MapPoint
+    iterations: int
+    s: float = 0.0
+
+
+@dataclass
+class Branch:
+    """A followed branch of period-n orbits. Arrays along the branch, in order of arclength;
+    ``end`` (one of ``ENDS``) and ``end_reason`` say why it stops; ``complete`` is False when it
+    stopped on a budget (``max_points``) with the branch going on."""
+
+    param: str
+    period: int
+    stop: float
+    cell: dict[str, Any]
+    arclength: np.ndarray
+    value: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    multipliers: np.ndarray          # (points, 2) complex, largest modulus first
+    impacts: np.ndarray
+    min_impact_speed: np.ndarray
+    min_turning_height: np.ndarray
+    min_normal_force: np.ndarray
+    max_abs_theta: np.ndarray
+    mu_required: np.ndarray
+    newton_iterations: np.ndarray
+    bifurcations: list[Bifurcation]
+    end: str
+    end_reason: str
+    end_value: float
+    end_precision: float
+    kernel_runs: int
+    seconds: float
+    located: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=object))   # kind at the point, or ""
+
+    @property
+    def complete(self) -> bool:
+        return self.end != "max_points"
+
+    @property
+    def stable(self) -> np.ndarray:
+        return np.max(np.abs(self.multipliers), axis=1) < 1.0
+
+    @property
+    def mode(self) -> list[tuple[int, int]]:
+        """(m, n) at each point: n forcing cycles, 2m impacts per period (docs/model.md §7)."""
+        return [(int(k) // 2, self.period) for k in self.impacts]
+
+    def __len__(self) -> int:
+        return int(self.value.size)
+
+    def summary(self) -> str:
+        lines = [f"period-{self.period} branch in {self.param}: {len(self)} points, {self.param} from "
+                 f"{self.value[0]:.8g} to {self.value[-1]:.8g}; ends ({self.end}) {self.end_reason}"]
+        lines += [f"  {b}" for b in self.bifurcations]
+        lines.append(f"  cost: {self.kernel_runs} kernel runs, {self.seconds:.3g} s")
+        return "\n".join(lines)
+
+    def to_dataset(self):
+        """The branch as an xarray Dataset over ``point``, the bifurcations over ``bifurcation``, each
+        variable with its ``long_name`` and ``units``; the cell and the end in the attributes."""
+        import xarray as xr
+
+        from rocksweep.vocabulary import PARAMETERS as VOCABULARY
+
+        unit = VOCABULARY[self.param].units if self.param in VOCABULARY else "1"
+        mu = self.multipliers
+        point_vars = {
+            self.param: (self.value, f"continued parameter {self.param}", unit),
+            "arclength": (self.arclength, "arclength along the branch in (Theta, Theta'/Omega, parameter)", "1"),
+            "theta": (self.theta, "Theta of the periodic point at the strobe phase", "1"),
+            "dtheta": (self.dtheta, "dTheta/dtau of the periodic point at the strobe phase", "1"),
+            "multiplier_1_re": (mu[:, 0].real, "Floquet multiplier of largest modulus, real part", "1"),
+            "multiplier_1_im": (mu[:, 0].imag, "Floquet multiplier of largest modulus, imaginary part", "1"),
+            "multiplier_2_re": (mu[:, 1].real, "second Floquet multiplier, real part", "1"),
+            "multiplier_2_im": (mu[:, 1].imag, "second Floquet multiplier, imaginary part", "1"),
+            "stable": (self.stable.astype(np.int8), "1 if both multipliers lie inside the unit circle", "1"),
+            "impacts_per_period": (self.impacts.astype(np.int32), "impacts per period (2m of the mode (m, n))", "1"),
+            "min_impact_speed": (self.min_impact_speed, "smallest |dTheta/dtau| at an impact", "1"),
+            "min_turning_height": (self.min_turning_height, "smallest |Theta| at a turn that misses the base", "1"),
+            "min_normal_force": (self.min_normal_force, "smallest normal force N/(m g) on the orbit", "1"),
+            "max_abs_theta": (self.max_abs_theta, "largest |Theta| on the orbit", "1"),
+            "mu_required": (self.mu_required, "largest |F|/N on the orbit (friction needed not to slide)", "1"),
+            "newton_iterations": (self.newton_iterations.astype(np.int32), "Newton iterations of the corrector", "1"),
+            "located": (np.array([str(k) for k in self.located], dtype=str), "bifurcation located at this point, or empty", "1"),
+        }
+        data = {name: ("point", values, {"long_name": long, "units": u}) for name, (values, long, u) in point_vars.items()}
+        b = self.bifurcations
+        bif_vars = {
+            "bifurcation_kind": (np.array([x.kind for x in b], dtype=str), "kind of the bifurcation", "1"),
+            "bifurcation_value": (np.array([x.value for x in b], dtype=float), f"{self.param} at the bifurcation", unit),
+            "bifurcation_precision": (np.array([x.precision for x in b], dtype=float), "width of the last bracket in the parameter", unit),
+            "bifurcation_theta": (np.array([x.theta for x in b], dtype=float), "Theta of the periodic point there", "1"),
+            "bifurcation_dtheta": (np.array([x.dtheta for x in b], dtype=float), "dTheta/dtau of the periodic point there", "1"),
+            "bifurcation_point": (np.array([x.index for x in b], dtype=np.int32), "index of its point on the branch", "1"),
+        }
+        for i in (0, 1):
+            m = np.array([x.multipliers[i] for x in b], dtype=complex)
+            bif_vars[f"bifurcation_multiplier_{i + 1}_re"] = (m.real, f"multiplier {i + 1} there, real part", "1")
+            bif_vars[f"bifurcation_multiplier_{i + 1}_im"] = (m.imag, f"multiplier {i + 1} there, imaginary part", "1")
+        data.update({name: ("bifurcation", values, {"long_name": long, "units": u})
+                     for name, (values, long, u) in bif_vars.items()})
+        attrs = {f"cell_{k}": (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.cell.items()}
+        attrs.update(param=self.param, period=self.period, stop=self.stop, end=self.end, end_reason=self.end_reason,
+                     end_value=self.end_value, end_precision=self.end_precision, complete=int(self.complete),
+                     kernel_runs=self.kernel_runs, seconds=self.seconds)
+        return xr.Dataset(data, attrs=attrs)
+
+
+def continuation(param: str, stop: float, *, point: tuple[float, float] | None = None, period: int | None = None,
+                 theta0: float = 0.0, dtheta0: float = 0.0, max_points: int = 1000, first_step: float = FIRST_STEP,
+                 max_step: float = MAX_STEP, min_step: float = MIN_STEP, **cell: Any) -> Branch:
+    """Follow a period-n orbit in parameter ``param`` from its value in ``cell`` towards ``stop``.
+
+    The seed is either ``point`` = (Theta, Theta') at the strobe phase of the horizontal forcing with
+    its ``period`` n (a fixed point of P^n found from there by Newton), or the orbit a run from
+    ``theta0``, ``dtheta0`` settles on (the atlas's early stop: its Newton confirms the orbit).
+    ``cell`` holds the keywords of ``rocksweep.simulate`` (A_h required; e None: Housner's). Steps
+    are arclengths in (Theta, Theta'/Omega, p). Raises ``SeedError`` (one line: what the seed reached)
+    or ``ValueError`` (a bad input, named with its value); a branch that cannot go on ends with its
+    reason in ``Branch.end`` and ``Branch.end_reason``.
+    """
+    started = time.perf_counter()
+    if param not in PARAMETERS:
+        raise ValueError(f"`param` must be one of {', '.join(PARAMETERS)} (got {param!r})")
+    if "A_h" not in cell:
+        raise ValueError("`A_h` is required (the horizontal amplitude, as in rocksweep.simulate)")
+    orbit_map = OrbitMap.from_cell(**cell)
+    start_value = orbit_map.values[param]
+    try:
+        stop = float(stop)
+    except (TypeError, ValueError):
+        raise ValueError(f"`stop` must be a number (got {stop!r})") from None
+    try:
+        orbit_map.with_value(param, stop)
+    except InvalidInput as error:
+        raise ValueError(f"`stop` for {param} must be {error.expected} (got stop={stop!r})") from None
+    if stop == start_value:
+        raise ValueError(f"`stop` must differ from the start {param}={start_value!r} (got stop={stop!r})")
+    if param == "Omega_v" and orbit_map.values["A_v"] != 0.0:
+        raise ValueError("continuation in `Omega_v` moves Omega_v/Omega off the integers, where no strobe map "
+                         f"exists (A_v={orbit_map.values['A_v']!r}); continue in `Omega` instead")
+    for name, value in (("max_points", max_points),):
+        if not (isinstance(value, int) and value >= 2):
+            raise ValueError(f"`{name}` must be an integer >= 2 (got {value!r})")
+    if not 0.0 < min_step <= first_step <= max_step:
+        raise ValueError(f"steps must obey 0 < min_step <= first_step <= max_step (got {min_step!r}, "
+                         f"{first_step!r}, {max_step!r})")
+    x, n = _seed(orbit_map, point, period, theta0, dtheta0)
+    follower = _Follower(orbit_map, param, n)
+    first = follower.natural_newton(x, start_value)
+    direction = math.copysign(1.0, stop - start_value)
+    if first.cross[2] == 0.0 or not np.all(np.isfinite(first.cross)):
+        raise SeedError(f"the seed orbit at {param}={start_value!r} has a multiplier 1 (det(M - I) = 0): "
+                        "it sits on a fold or branch point; start a little away from it")
+    first.tangent = first.cross / np.linalg.norm(first.cross) * math.copysign(1.0, first.cross[2]) * direction
+    return follower.run(first, stop, direction, max_points, first_step, max_step, min_step, started)
+
+
+def _seed(orbit_map: OrbitMap, point, period, theta0: float, dtheta0: float) -> tuple[np.ndarray, int]:
+    """(x, n): a start for Newton on P^n at the strobe phase."""
+    if point is not None:
+        if period is None or not isinstance(period, (int, np.integer)) or period < 1:
+            raise ValueError(f"`period` must be an integer >= 1 with `point` (got {period!r})")
+        x = np.asarray(point, dtype=float)
+        if x.shape != (2,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"`point` must be two finite numbers (Theta, Theta') (got {point!r})")
+        return x, int(period)
+    from rocksweep.analysis.classify import classify_cell
+
+    v = orbit_map.values
+    keys = ("A_h", "A_v", "e", "Omega", "Phi_h", "Phi_v", "psi", "rtol", "atol", "method", "overturn_criterion",
+            "overturn_angle")
+    kwargs = {k: v[k] for k in keys}
+    kwargs["Omega_v"] = None if orbit_map.Omega_v_tied else v["Omega_v"]
+    label = classify_cell(theta0=theta0, dtheta0=dtheta0, **kwargs)
+    where = f"the run from theta0={theta0!r}, dtheta0={dtheta0!r}"
+    if label.orbit is None:
+        raise SeedError(f"{where} reaches no periodic orbit the early stop confirms: {label.regime} ({label.reason})")
+    if period is not None and label.period != period:
+        raise SeedError(f"{where} reaches a period-{label.period} orbit, not the period {period} asked for")
+    return np.array(label.orbit.points[0], dtype=float), int(label.period)
+
+
+class _Follower:
+    """The stepping, correcting and locating of one branch (module doc)."""
+
+    def __init__(self, orbit_map: OrbitMap, param: str, n: int) -> None:
+        self.base, self.param, self.n = orbit_map, param, n
+        self.scale = np.array([1.0, 1.0 / orbit_map.values["Omega"], 1.0])
+        self.runs = 0
+        self.reference: MapPoint | None = None
+        self.half = False        # follow the symmetric half map H (orbit_map's doc), set by the seed
+
+    # --- the map in the scaled unknowns ---
+    def _evaluate(self, z: np.ndarray) -> tuple[MapPoint, np.ndarray | None, np.ndarray | None]:
+        """(map point, residual G, Jacobian [M - I, dP/dp] scaled) at z; G None if the run left the model."""
+        y = z / self.scale
+        orbit_map = self.base.with_value(self.param, float(y[2]))   # InvalidInput past a rule
+        mp = orbit_map.evaluate(y[:2], self.n, monodromy=True, parameter=self.param, half=self.half)
+        self.runs += orbit_map.runs
+        if not mp.ok or mp.dP_dp is None or not np.all(np.isfinite(mp.dP_dp)):
+            return mp, None, None
+        s2 = self.scale[:2]
+        residual = s2 * (mp.end - y[:2])
+        jacobian = np.column_stack([(mp.monodromy - np.eye(2)) * s2[:, None] / s2[None, :], s2 * mp.dP_dp])
+        return mp, residual, jacobian
+
+    def natural_newton(self, x: np.ndarray, value: float) -> _Point:
+        z = np.array([x[0], x[1], value]) * self.scale
+        for iteration in range(1, 2 * CORRECTOR_ITERATIONS + 1):
+            mp, residual, jacobian = self._evaluate(z)
+            if residual is None:
+                raise SeedError(f"Newton on P^{self.n} from ({float(x[0])!r}, {float(x[1])!r}) at {self.param}={value!r}: the orbit "
+                                f"leaves the model ({statuses.STATUS_MESSAGES[mp.status]})")
+            if np.max(np.abs(residual)) <= CORRECTOR_TOL:
+                from rocksweep.analysis.periodic import minimal_period
+
+                if not self.half:
+                    d = minimal_period(mp.points, self.base.values["Omega"])
+                    if d != self.n:
+                        raise SeedError(f"the seed's orbit has period {d}, not {self.n}: continue it as period {d}")
+                    if self._symmetric(z / self.scale):
+                        self.half = True
+                        return self.natural_newton(x, value)
+                self.reference = mp
+                return _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration)
+            try:
+                step = np.linalg.solve(jacobian[:, :2], residual)
+            except np.linalg.LinAlgError:
+                break
+            z = z - np.append(step, 0.0)
+        raise SeedError(f"Newton on P^{self.n} from ({float(x[0])!r}, {float(x[1])!r}) at {self.param}={value!r} does not "
+                        f"converge (residual {np.max(np.abs(residual)):.2e} > {CORRECTOR_TOL:g})")
+
+    def _symmetric(self, y: np.ndarray) -> bool:
+        """A symmetric orbit under horizontal forcing alone, in a parameter that keeps it so."""
+        if self.base.values["A_v"] != 0.0 or self.param == "A_v" or self.n % 2 == 0:
+            return False
+        orbit_map = self.base.with_value(self.param, float(y[2]))
+        h = orbit_map.evaluate(y[:2], self.n, monodromy=False, half=True)
+        self.runs += orbit_map.runs
+        return h.ok and float(np.max(np.abs(self.scale[:2] * (h.end - y[:2])))) <= SYMMETRIC_TOL
+
+    def correct(self, z_predicted: np.ndarray, tangent: np.ndarray) -> tuple[_Point | None, str, str]:
+        """Newton on the augmented system; (point, "", "") or (None, end kind, reason)."""
+        z = z_predicted.copy()
+        for iteration in range(1, CORRECTOR_ITERATIONS + 1):
+            try:
+                mp, residual, jacobian = self._evaluate(z)
+            except InvalidInput as error:
+                return None, "bound", f"{self.param} leaves its rule: {error}"
+            if residual is None:
+                return None, *_left_model(mp)
+            if np.max(np.abs(residual)) <= CORRECTOR_TOL and iteration > 1:
+                change = self._changed(mp)
+                if change is not None:
+                    return None, *change
+                return _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration), "", ""
+            augmented = np.vstack([jacobian, tangent])
+            rhs = np.append(residual, tangent @ (z - z_predicted))
+            try:
+                step = np.linalg.solve(augmented, rhs)
+            except np.linalg.LinAlgError:
+                return None, "newton_failure", "the augmented Jacobian is singular"
+            z = z - step
+        return None, "newton_failure", (f"the corrector does not converge in {CORRECTOR_ITERATIONS} steps "
+                                        f"(residual {np.max(np.abs(residual)):.2e})")
+
+    def _changed(self, mp: MapPoint) -> tuple[str, str] | None:
+        """The orbit's kind of motion changed from the seed's: which end that is, in words."""
+        ref = self.reference
+        if mp.impacts != ref.impacts:
+            return "grazing", (f"the impact sequence changes ({ref.impacts} -> {mp.impacts} impacts per period): "
+                               f"an impact speed or a near miss reaches 0")
+        if (mp.n_rest > 0) != (ref.n_rest > 0):
+            return "rest", "the orbit " + ("starts" if mp.n_rest > 0 else "stops") + " passing through rest"
+        if mp.max_abs_theta > 1.0 >= ref.max_abs_theta:
+            return "overturn", "the orbit reaches |Theta| = 1 (the centre of mass over the pivot)"
+        return None
+
+    # --- the branch ---
+    def run(self, first: _Point, stop: float, direction: float, max_points: int, ds: float, max_step: float,
+            min_step: float, started: float) -> Branch:
+        points = [first]
+        located: list[str] = [""]
+        bifurcations: list[Bifurcation] = []
+        stop_z = stop * self.scale[2]
+        end, reason, end_value, end_precision = "max_points", "", math.nan, math.nan
+        current = first
+        while len(points) < max_points:
+            trial, kind, why = self.correct(current.z + ds * current.tangent, current.tangent)
+            if trial is not None:
+                trial.tangent = _oriented(trial.cross, current.tangent)
+                if trial.tangent @ current.tangent < MIN_TANGENT_COSINE and ds > min_step:
+                    ds *= SHRINK
+                    continue
+                trial.s = current.s + ds
+            if trial is None:
+                if ds > min_step and kind == "newton_failure":
+                    ds *= SHRINK
+                    continue
+                last, kind, why, precision = self._bisect_end(current, ds, kind, why)
+                if last is not None:
+                    points.append(last)
+                    located.append("")
+                    current = last
+                end, reason = kind, why
+                end_value, end_precision = current.z[2] / self.scale[2], precision
+                break
+            for found in self._smooth_events(current, trial, ds):
+                bifurcations.append(found[0])
+                found[0].index = len(points)
+                points.append(found[1])
+                located.append(found[0].kind)
+            if (trial.z[2] - stop_z) * (current.z[2] - stop_z) <= 0.0:
+                final = self._locate(current, ds, lambda q: q.z[2] - stop_z)[0]
+                points.append(final)
+                located.append("")
+                end, reason = "stop", f"reached stop {self.param}={stop!r}"
+                end_value, end_precision = stop, 0.0
+                break
+            points.append(trial)
+            located.append("")
+            current = trial
+            ds = min(max_step, ds * GROWTH) if trial.iterations <= 3 else (ds * SHRINK if trial.iterations >= 5 else ds)
+            ds = max(ds, min_step)
+        if end == "max_points":
+            reason = f"the budget of {max_points} points ran out at {self.param}={current.z[2] / self.scale[2]:.10g}: the branch goes on"
+            end_value = current.z[2] / self.scale[2]
+        order = sorted(range(len(bifurcations)), key=lambda i: bifurcations[i].index)
+        return self._branch(points, located, [bifurcations[i] for i in order], stop, end, reason, end_value,
+                            end_precision, started)
+
+    def _bisect_end(self, good: _Point, ds: float, kind: str, why: str):
+        """Bisect the step between the last good point and a failed trial to ``END_TOLERANCE``."""
+        low, high = 0.0, ds
+        last = None
+        while high - low > END_TOLERANCE:
+            mid = 0.5 * (low + high)
+            trial, k, w = self.correct(good.z + mid * good.tangent, good.tangent)
+            if trial is None:
+                high, kind, why = mid, k, w
+            else:
+                trial.tangent = _oriented(trial.cross, good.tangent)
+                trial.s = good.s + mid
+                low, last = mid, trial
+        if kind == "newton_failure":
+            kind, why = _failure_kind(last or good, why)
+        end_point = last or good
+        precision = abs(good.tangent[2] / self.scale[2]) * (high - low) if last is None else \
+            abs(end_point.tangent[2] / self.scale[2]) * (high - low)
+        return last, kind, why, max(precision, 0.0)
+
+    def _smooth_events(self, a: _Point, b: _Point, ds: float) -> list[tuple[Bifurcation, _Point]]:
+        found = []
+        full = self._full
+        tests = [
+            ("fold", lambda q: q.tangent[2]),
+            ("branch_point", lambda q: q.cross @ a.cross),
+            ("period_doubling", lambda q: np.linalg.det(full(q) + np.eye(2))),
+            ("neimark_sacker", lambda q: np.linalg.det(full(q)) - 1.0),
+        ]
+        if self.half:
+            # H's period doubling is P^n's symmetry-breaking pitchfork: a multiplier +1 without a turn
+            tests.append(("branch_point", lambda q: np.linalg.det(q.map_point.monodromy + np.eye(2))))
+        for kind, test in tests:
+            fa, fb = test(a), test(b)
+            if kind == "neimark_sacker" and not (_complex_pair(full(a)) or _complex_pair(full(b))):
+                continue
+            if kind == "fold" and a.tangent[2] * b.tangent[2] < 0.0 and (b.cross @ a.cross) < 0.0:
+                continue      # the sign of t_p flipped with c itself: a branch point, not a turn
+            if fa * fb < 0.0:
+                q, precision = self._locate(a, ds, test, fa, fb)
+                y = q.z / self.scale
+                mults = _multipliers(full(q))
+                found.append((Bifurcation(kind, float(y[2]), float(y[0]), float(y[1]), mults, precision, 0, self.n), q))
+        found.sort(key=lambda f: f[1].s)
+        return found
+
+    def _full(self, q: _Point) -> np.ndarray:
+        """P^n's monodromy matrix at q (through the half map: M_H squared)."""
+        m = q.map_point.monodromy
+        return m @ m if self.half else m
+
+    def _locate(self, a: _Point, ds: float, test, fa: float | None = None, fb: float | None = None):
+        """The root in (0, ds) of ``test`` along the step from ``a``: Illinois on the arclength."""
+        s0, s1 = 0.0, ds
+        f0 = test(a) if fa is None else fa
+        q1, _, _ = self.correct(a.z + s1 * a.tangent, a.tangent)
+        if q1 is None:
+            return a, math.inf
+        q1.tangent = _oriented(q1.cross, a.tangent)
+        f1 = test(q1) if fb is None else fb
+        best, precision, side = q1, math.inf, 0
+        p_previous = a.z[2]
+        for _ in range(LOCATE_ITERATIONS):
+            s = s1 - f1 * (s1 - s0) / (f1 - f0) if f1 != f0 else 0.5 * (s0 + s1)
+            if not min(s0, s1) < s < max(s0, s1):
+                s = 0.5 * (s0 + s1)
+            q, _, _ = self.correct(a.z + s * a.tangent, a.tangent)
+            if q is None:
+                break
+            q.tangent = _oriented(q.cross, a.tangent)
+            q.s = a.s + s
+            f = test(q)
+            precision = abs(q.z[2] - p_previous) / self.scale[2]
+            p_previous, best = q.z[2], q
+            if f == 0.0 or precision <= LOCATE_TOLERANCE or abs(s1 - s0) <= END_TOLERANCE:
+                break
+            if f * f1 < 0.0:
+                s0, f0 = s1, f1
+                side = 0
+            else:
+                side += 1
+                if side >= 2:
+                    f0 *= 0.5        # Illinois: halve the stale end so the bracket shrinks from both sides
+            s1, f1 = s, f
+        return best, precision
+
+    def _branch(self, points, located, bifurcations, stop, end, reason, end_value, end_precision, started) -> Branch:
+        y = np.array([p.z / self.scale for p in points])
+        mps = [p.map_point for p in points]
+        return Branch(
+            param=self.param, period=self.n, stop=stop, cell=dict(self.base.values),
+            arclength=np.array([p.s for p in points]), value=y[:, 2], theta=y[:, 0], dtheta=y[:, 1],
+            multipliers=np.array([_multipliers(self._full(p)) for p in points]),
+            impacts=np.array([m.impacts for m in mps]) * (2 if self.half else 1), min_impact_speed=np.array([m.min_impact_speed for m in mps]),
+            min_turning_height=np.array([m.min_turning_height for m in mps]),
+            min_normal_force=np.array([m.min_normal_force for m in mps]),
+            max_abs_theta=np.array([m.max_abs_theta for m in mps]), mu_required=np.array([m.mu_required for m in mps]),
+            newton_iterations=np.array([p.iterations for p in points]), bifurcations=bifurcations, end=end,
+            end_reason=reason, end_value=float(end_value), end_precision=float(end_precision), kernel_runs=self.runs,
+            seconds=time.perf_counter() - started, located=np.array(located, dtype=object))
+
+
+def _oriented(cross: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    t = cross / np.linalg.norm(cross)
+    return t if t @ previous >= 0.0 else -t
+
+
+def _multipliers(monodromy: np.ndarray) -> np.ndarray:
+    mu = np.linalg.eigvals(monodromy).astype(complex)
+    return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def _complex_pair(m: np.ndarray) -> bool:
+    return np.trace(m) ** 2 < 4.0 * np.linalg.det(m)
+
+
+def _left_model(mp: MapPoint) -> tuple[str, str]:
+    message = statuses.STATUS_MESSAGES[mp.status] if 0 <= mp.status < len(statuses.STATUS_MESSAGES) else str(mp.status)
+    if mp.status in statuses.OVERTURN_STATUSES:
+        return "overturn", f"the orbit overturns ({message})"
+    if mp.status in statuses.LIFTOFF_STATUSES:
+        return "lift_off", f"the normal force reaches 0 on the orbit ({message})"
+    if mp.status in statuses.BUDGET_STATUSES:
+        return "budget", f"a kernel budget ran out ({message})"
+    return "newton_failure", f"the run ended with status {message}"
+
+
+def _failure_kind(last: _Point, why: str) -> tuple[str, str]:
+    """A corrector that fails with no change seen: the margin of the last good orbit that is
+    nearly gone says which end it is."""
+    mp = last.map_point
+    margins = {"grazing": min(mp.min_impact_speed, mp.min_turning_height), "lift_off": mp.min_normal_force}
+    kind = min(margins, key=margins.get)
+    if margins[kind] < 1e-3:
+        return kind, f"{why}; the last orbit has {'min impact speed / near miss' if kind == 'grazing' else 'min N'} {margins[kind]:.2e}"
+    return "newton_failure", why
+
+
+__all__ = ["Bifurcation", "Branch", "ENDS", "KINDS", "SeedError", "continuation"]
