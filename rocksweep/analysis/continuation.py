@@ -54,6 +54,7 @@ from rocksweep.validation import InvalidInput
 # Newton's corrector: residual |P^n(x) - x| (max norm of (Theta, Theta'/Omega_0)) at most this
 CORRECTOR_TOL = 1e-10
 CORRECTOR_ITERATIONS = 7
+FLOOR_GAIN = 3.0
 # arclength steps (in the scaled z): first, largest, smallest; growth after an easy correction
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.01, 0.1, 1e-7
 GROWTH, SHRINK = 1.5, 0.5
@@ -344,21 +345,33 @@ class _Follower:
         self.runs += orbit_map.runs
         return h.ok and float(np.max(np.abs(self.scale[:2] * (h.end - y[:2])))) <= SYMMETRIC_TOL
 
-    def correct(self, z_predicted: np.ndarray, tangent: np.ndarray) -> tuple[_Point | None, str, str]:
-        """Newton on the augmented system; (point, "", "") or (None, end kind, reason)."""
+    def correct(self, z_predicted: np.ndarray, tangent: np.ndarray,
+                to_floor: bool = False) -> tuple[_Point | None, str, str]:
+        """Newton on the augmented system; (point, "", "") or (None, end kind, reason). ``to_floor``:
+        past ``CORRECTOR_TOL`` go on while a step still divides the residual by ``FLOOR_GAIN`` (the
+        integration's noise floor, ~1e-13): a located bifurcation rests on its point's accuracy."""
         z = z_predicted.copy()
-        for iteration in range(1, CORRECTOR_ITERATIONS + 1):
+        accepted, previous = None, math.inf
+        for iteration in range(1, CORRECTOR_ITERATIONS + 3):
             try:
                 mp, residual, jacobian = self._evaluate(z)
             except InvalidInput as error:
                 return None, "bound", f"{self.param} leaves its rule: {error}"
             if residual is None:
-                return None, *_left_model(mp)
-            if np.max(np.abs(residual)) <= CORRECTOR_TOL and iteration > 1:
+                return (accepted, "", "") if accepted is not None else (None, *_left_model(mp))
+            size = float(np.max(np.abs(residual)))
+            if accepted is not None and size * FLOOR_GAIN > previous:
+                return accepted, "", ""            # no better: the last point was at the floor
+            if size <= CORRECTOR_TOL and iteration > 1:
                 change = self._changed(mp)
                 if change is not None:
                     return None, *change
-                return _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration), "", ""
+                accepted = _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration)
+                if not to_floor or iteration >= CORRECTOR_ITERATIONS + 2:
+                    return accepted, "", ""
+            elif iteration > CORRECTOR_ITERATIONS:
+                break
+            previous = size
             augmented = np.vstack([jacobian, tangent])
             rhs = np.append(residual, tangent @ (z - z_predicted))
             try:
@@ -366,6 +379,8 @@ class _Follower:
             except np.linalg.LinAlgError:
                 return None, "newton_failure", "the augmented Jacobian is singular"
             z = z - step
+        if accepted is not None:
+            return accepted, "", ""
         return None, "newton_failure", (f"the corrector does not converge in {CORRECTOR_ITERATIONS} steps "
                                         f"(residual {np.max(np.abs(residual)):.2e})")
 
@@ -417,6 +432,11 @@ class _Follower:
                 located.append(found[0].kind)
             if (trial.z[2] - stop_z) * (current.z[2] - stop_z) <= 0.0:
                 final = self._locate(current, ds, lambda q: q.z[2] - stop_z)[0]
+                # the last point at stop exactly: Newton in x alone at p = stop
+                exact, _, _ = self.correct(np.append(final.z[:2], stop_z), np.array([0.0, 0.0, 1.0]), to_floor=True)
+                if exact is not None:
+                    exact.tangent, exact.s = _oriented(exact.cross, final.tangent), final.s
+                    final = exact
                 points.append(final)
                 located.append("")
                 end, reason = "stop", f"reached stop {self.param}={stop!r}"
@@ -500,7 +520,7 @@ class _Follower:
             s = s1 - f1 * (s1 - s0) / (f1 - f0) if f1 != f0 else 0.5 * (s0 + s1)
             if not min(s0, s1) < s < max(s0, s1):
                 s = 0.5 * (s0 + s1)
-            q, _, _ = self.correct(a.z + s * a.tangent, a.tangent)
+            q, _, _ = self.correct(a.z + s * a.tangent, a.tangent, to_floor=True)
             if q is None:
                 break
             q.tangent = _oriented(q.cross, a.tangent)
