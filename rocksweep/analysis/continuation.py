@@ -66,6 +66,10 @@ LOCATE_TOLERANCE = 1e-11
 LOCATE_ITERATIONS = 40
 # a period-n orbit whose half map returns its point to this is symmetric (followed through the half map)
 SYMMETRIC_TOL = 1e-8
+# the section is moved when the orbit crosses it this close to an impact (a fraction of the period)
+SECTION_MARGIN = 0.05
+# a margin (impact speed, near miss, N) below this at the last point names a failed corrector's end
+FAILURE_MARGIN = 1e-3
 KINDS = ("fold", "branch_point", "period_doubling", "neimark_sacker")
 ENDS = ("stop", "max_points", "grazing", "lift_off", "overturn", "rest", "bound", "newton_failure", "budget")
 
@@ -103,6 +107,7 @@ class _Point:
     map_point: MapPoint
     iterations: int
     s: float = 0.0
+    phase: float = 0.0                # the section's forcing phase (rad) where z is taken
 
 
 @dataclass
@@ -117,8 +122,13 @@ class Branch:
     cell: dict[str, Any]
     arclength: np.ndarray
     value: np.ndarray
-    theta: np.ndarray
+    theta: np.ndarray                # the periodic point at the paper's strobe phase 0 (first of the cycle)
     dtheta: np.ndarray
+    strobe_theta: np.ndarray         # (points, n): the whole cycle at phase 0, the bifurcation diagram's dots
+    strobe_dtheta: np.ndarray
+    section_phase: np.ndarray        # the section's forcing phase (rad) Newton worked on (module doc)
+    section_theta: np.ndarray
+    section_dtheta: np.ndarray
     multipliers: np.ndarray          # (points, 2) complex, largest modulus first
     impacts: np.ndarray
     min_impact_speed: np.ndarray
@@ -172,6 +182,9 @@ class Branch:
             self.param: (self.value, f"continued parameter {self.param}", unit),
             "arclength": (self.arclength, "arclength along the branch in (Theta, Theta'/Omega, parameter)", "1"),
             "theta": (self.theta, "Theta of the periodic point at the strobe phase", "1"),
+            "section_phase": (self.section_phase, "forcing phase of the section Newton worked on", "rad"),
+            "section_theta": (self.section_theta, "Theta of the periodic point on that section", "1"),
+            "section_dtheta": (self.section_dtheta, "dTheta/dtau of the periodic point on that section", "1"),
             "dtheta": (self.dtheta, "dTheta/dtau of the periodic point at the strobe phase", "1"),
             "multiplier_1_re": (mu[:, 0].real, "Floquet multiplier of largest modulus, real part", "1"),
             "multiplier_1_im": (mu[:, 0].imag, "Floquet multiplier of largest modulus, imaginary part", "1"),
@@ -188,6 +201,10 @@ class Branch:
             "located": (np.array([str(k) for k in self.located], dtype=str), "bifurcation located at this point, or empty", "1"),
         }
         data = {name: ("point", values, {"long_name": long, "units": u}) for name, (values, long, u) in point_vars.items()}
+        data["strobe_theta"] = (("point", "cycle"), self.strobe_theta,
+                                {"long_name": "Theta at the strobe phase, each point of the cycle", "units": "1"})
+        data["strobe_dtheta"] = (("point", "cycle"), self.strobe_dtheta,
+                                 {"long_name": "dTheta/dtau at the strobe phase, each point of the cycle", "units": "1"})
         b = self.bifurcations
         bif_vars = {
             "bifurcation_kind": (np.array([x.kind for x in b], dtype=str), "kind of the bifurcation", "1"),
@@ -257,6 +274,8 @@ def continuation(param: str, stop: float, *, point: tuple[float, float] | None =
         raise SeedError(f"the seed orbit at {param}={start_value!r} has a multiplier 1 (det(M - I) = 0): "
                         "it sits on a fold or branch point; start a little away from it")
     first.tangent = first.cross / np.linalg.norm(first.cross) * math.copysign(1.0, first.cross[2]) * direction
+    if follower._near_section(first.z / follower.scale):
+        first = follower._move_section(first)
     return follower.run(first, stop, direction, max_points, first_step, max_step, min_step, started)
 
 
@@ -294,12 +313,13 @@ class _Follower:
         self.runs = 0
         self.reference: MapPoint | None = None
         self.half = False        # follow the symmetric half map H (orbit_map's doc), set by the seed
+        self.phase = 0.0         # the section's forcing phase, moved away from impacts (``_move_section``)
 
     # --- the map in the scaled unknowns ---
     def _evaluate(self, z: np.ndarray) -> tuple[MapPoint, np.ndarray | None, np.ndarray | None]:
         """(map point, residual G, Jacobian [M - I, dP/dp] scaled) at z; G None if the run left the model."""
         y = z / self.scale
-        orbit_map = self.base.with_value(self.param, float(y[2]))   # InvalidInput past a rule
+        orbit_map = self.base.at_phase(self.phase).with_value(self.param, float(y[2]))   # InvalidInput past a rule
         mp = orbit_map.evaluate(y[:2], self.n, monodromy=True, parameter=self.param, half=self.half)
         self.runs += orbit_map.runs
         if not mp.ok or mp.dP_dp is None or not np.all(np.isfinite(mp.dP_dp)):
@@ -327,7 +347,7 @@ class _Follower:
                         self.half = True
                         return self.natural_newton(x, value)
                 self.reference = mp
-                return _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration)
+                return _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration, phase=self.phase)
             try:
                 step = np.linalg.solve(jacobian[:, :2], residual)
             except np.linalg.LinAlgError:
@@ -335,6 +355,41 @@ class _Follower:
             z = z - np.append(step, 0.0)
         raise SeedError(f"Newton on P^{self.n} from ({float(x[0])!r}, {float(x[1])!r}) at {self.param}={value!r} does not "
                         f"converge (residual {np.max(np.abs(residual)):.2e} > {CORRECTOR_TOL:g})")
+
+    def _near_section(self, y: np.ndarray, factor: float = 1.0) -> bool:
+        """Whether the orbit is at Theta = 0 within ``SECTION_MARGIN`` of a period of the section
+        (|Theta / Theta'| estimates the time to the base)."""
+        period = 2.0 * math.pi / (y[2] if self.param == "Omega" else self.base.values["Omega"])
+        return abs(y[0]) < factor * SECTION_MARGIN * period * abs(y[1])
+
+    def _move_section(self, q: _Point) -> _Point:
+        """The same point of the branch on a section moved by a fraction of the period, away from
+        the orbit's impacts. Why: where an impact falls on the section, the strobe map is not
+        smooth (a start just before the impact lands after it, with its rate times e), and the fixed
+        point jumps across; Newton and the test functions need the orbit to cross the section in
+        mid-flight. The tangent is carried over by the advance's Jacobian."""
+        y = q.z / self.scale
+        for offset in (0.25, 0.125, 0.375, 0.0625):
+            orbit_map = self.base.at_phase(self.phase).with_value(self.param, float(y[2]))
+            advance = orbit_map.evaluate(y[:2], 1, monodromy=True, parameter=self.param, fraction=offset)
+            self.runs += orbit_map.runs
+            if not advance.ok or not np.all(np.isfinite(advance.dP_dp)):
+                continue
+            if self._near_section(np.append(advance.end, y[2]), 2.0):
+                continue
+            t = q.tangent / self.scale
+            carried = np.append(advance.monodromy @ t[:2] + advance.dP_dp * t[2], t[2]) * self.scale
+            old_phase = self.phase
+            self.phase = (self.phase + 2.0 * math.pi * offset) % (2.0 * math.pi)
+            moved, _, _ = self.correct(np.append(advance.end * self.scale[:2], q.z[2]), np.array([0.0, 0.0, 1.0]),
+                                       to_floor=True)
+            if moved is None:
+                self.phase = old_phase
+                continue
+            moved.tangent = _oriented(moved.cross, carried / np.linalg.norm(carried))
+            moved.s, moved.phase = q.s, self.phase
+            return moved
+        return q
 
     def _symmetric(self, y: np.ndarray) -> bool:
         """A symmetric orbit under horizontal forcing alone, in a parameter that keeps it so."""
@@ -366,7 +421,7 @@ class _Follower:
                 change = self._changed(mp)
                 if change is not None:
                     return None, *change
-                accepted = _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration)
+                accepted = _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration, phase=self.phase)
                 if not to_floor or iteration >= CORRECTOR_ITERATIONS + 2:
                     return accepted, "", ""
             elif iteration > CORRECTOR_ITERATIONS:
@@ -407,6 +462,9 @@ class _Follower:
         current = first
         while len(points) < max_points:
             trial, kind, why = self.correct(current.z + ds * current.tangent, current.tangent)
+            if trial is not None and np.linalg.norm(trial.z - current.z - ds * current.tangent) > ds:
+                # corrected farther than the step: Newton jumped to another orbit
+                trial, kind, why = None, "newton_failure", "the corrector jumps off the branch at every step"
             if trial is not None:
                 trial.tangent = _oriented(trial.cross, current.tangent)
                 if trial.tangent @ current.tangent < MIN_TANGENT_COSINE and ds > min_step:
@@ -442,6 +500,8 @@ class _Follower:
                 end, reason = "stop", f"reached stop {self.param}={stop!r}"
                 end_value, end_precision = stop, 0.0
                 break
+            if self._near_section(trial.z / self.scale):
+                trial = self._move_section(trial)
             points.append(trial)
             located.append("")
             current = trial
@@ -540,12 +600,33 @@ class _Follower:
             s1, f1 = s, f
         return best, precision
 
+    def _strobe_cycle(self, q: _Point) -> np.ndarray:
+        """(n, 2): the cycle's points at the paper's strobe phase 0, in order (NaN if a run fails)."""
+        y = q.z / self.scale
+        x = y[:2]
+        if q.phase != 0.0:
+            orbit_map = self.base.at_phase(q.phase).with_value(self.param, float(y[2]))
+            advance = orbit_map.evaluate(x, 1, monodromy=False, fraction=(2.0 * math.pi - q.phase) / (2.0 * math.pi))
+            self.runs += orbit_map.runs
+            if not advance.ok:
+                return np.full((self.n, 2), np.nan)
+            x = advance.end
+        orbit_map = self.base.with_value(self.param, float(y[2]))
+        cycle = orbit_map.evaluate(x, self.n, monodromy=False)
+        self.runs += orbit_map.runs
+        return cycle.points if cycle.ok else np.full((self.n, 2), np.nan)
+
     def _branch(self, points, located, bifurcations, stop, end, reason, end_value, end_precision, started) -> Branch:
         y = np.array([p.z / self.scale for p in points])
         mps = [p.map_point for p in points]
+        cycles = np.array([self._strobe_cycle(p) for p in points])
+        for b in bifurcations:
+            b.theta, b.dtheta = float(cycles[b.index, 0, 0]), float(cycles[b.index, 0, 1])
         return Branch(
             param=self.param, period=self.n, stop=stop, cell=dict(self.base.values),
-            arclength=np.array([p.s for p in points]), value=y[:, 2], theta=y[:, 0], dtheta=y[:, 1],
+            arclength=np.array([p.s for p in points]), value=y[:, 2], theta=cycles[:, 0, 0], dtheta=cycles[:, 0, 1],
+            strobe_theta=cycles[:, :, 0], strobe_dtheta=cycles[:, :, 1], section_phase=np.array([p.phase for p in points]),
+            section_theta=y[:, 0], section_dtheta=y[:, 1],
             multipliers=np.array([_multipliers(self._full(p)) for p in points]),
             impacts=np.array([m.impacts for m in mps]) * (2 if self.half else 1), min_impact_speed=np.array([m.min_impact_speed for m in mps]),
             min_turning_height=np.array([m.min_turning_height for m in mps]),
@@ -585,10 +666,12 @@ def _failure_kind(last: _Point, why: str) -> tuple[str, str]:
     """A corrector that fails with no change seen: the margin of the last good orbit that is
     nearly gone says which end it is."""
     mp = last.map_point
-    margins = {"grazing": min(mp.min_impact_speed, mp.min_turning_height), "lift_off": mp.min_normal_force}
-    kind = min(margins, key=margins.get)
-    if margins[kind] < 1e-3:
-        return kind, f"{why}; the last orbit has {'min impact speed / near miss' if kind == 'grazing' else 'min N'} {margins[kind]:.2e}"
+    margins = {"impact speed": mp.min_impact_speed, "near miss |Theta|": mp.min_turning_height,
+               "normal force N/(m g)": mp.min_normal_force}
+    name = min(margins, key=margins.get)
+    if margins[name] < FAILURE_MARGIN:
+        kind = "lift_off" if name.startswith("normal") else "grazing"
+        return kind, f"the smallest {name} on the orbit goes to 0 ({margins[name]:.2e} at the last point); beyond, {why}"
     return "newton_failure", why
 
 

@@ -79,6 +79,8 @@ class OrbitMap:
 
     values: dict[str, Any]
     Omega_v_tied: bool = True
+    # the section: the phase of the horizontal forcing (rad) at which x is taken; 0 is the paper's strobe
+    phase: float = 0.0
     runs: int = field(default=0, compare=False)   # kernel runs so far (the cost of a branch)
 
     @classmethod
@@ -116,9 +118,11 @@ class OrbitMap:
         tied = self.Omega_v_tied and name != "Omega_v"
         if name == "Omega" and tied:
             values["Omega_v"] = values["Omega"]
-        out = OrbitMap(values=values, Omega_v_tied=tied)
-        out.runs = 0
-        return out
+        return OrbitMap(values=values, Omega_v_tied=tied, phase=self.phase)
+
+    def at_phase(self, phase: float) -> "OrbitMap":
+        """The same cell with its section at forcing phase ``phase`` (rad)."""
+        return OrbitMap(values=dict(self.values), Omega_v_tied=self.Omega_v_tied, phase=float(phase))
 
     @property
     def period(self) -> float:
@@ -126,16 +130,18 @@ class OrbitMap:
 
     @property
     def tau0(self) -> float:
-        """The first strobe time at or after 0: phase 0 of the horizontal forcing."""
+        """The first time at or after 0 at which the horizontal forcing is at the section's phase."""
         v = self.values
-        k = math.ceil(v["Phi_h"] / (2.0 * math.pi))
-        return (2.0 * math.pi * k - v["Phi_h"]) / v["Omega"]
+        k = math.ceil((v["Phi_h"] - self.phase) / (2.0 * math.pi))
+        return (2.0 * math.pi * k + self.phase - v["Phi_h"]) / v["Omega"]
 
     def evaluate(self, x: np.ndarray, n: int, monodromy: bool = True, parameter: str | None = None,
-                 half: bool = False) -> MapPoint:
+                 half: bool = False, fraction: float | None = None) -> MapPoint:
         """P^n(x) with, on request, M = dP^n/dx and dP^n/d``parameter``. ``half``: the symmetric
-        half map H(x) = -(the state n T/2 later) instead (module doc), n odd."""
+        half map H(x) = -(the state n T/2 later) instead (module doc), n odd. ``fraction``: the
+        state ``fraction`` of one period later instead (to move the section)."""
         x = np.asarray(x, dtype=float)
+        self._fraction = fraction
         if monodromy:
             first = self._run_periods(x, n, np.array([1.0, 0.0]), half)
             point = first
@@ -153,6 +159,9 @@ class OrbitMap:
         if parameter is not None and point.ok:
             point.dP_dp = self.parameter_derivative(x, n, parameter, half=half)
             point.runs += 2
+            if not np.all(np.isfinite(point.dP_dp)):
+                # a run a difference step away left the model: the orbit is at that edge
+                point.status = self.failed_status
         return point
 
     def parameter_derivative(self, x: np.ndarray, n: int, name: str, forward: MapPoint | None = None,
@@ -161,15 +170,19 @@ class OrbitMap:
         point itself) at ``step`` times max(1, |p|); NaN if a shifted run leaves the model."""
         value = self.values[name]
         h = step * max(1.0, abs(value))
-        up = self._shifted(name, value + h)._run_periods(x, n, None, half)
+        shifted_up, shifted_down = self._shifted(name, value + h), self._shifted(name, value - h)
+        shifted_up._fraction = shifted_down._fraction = getattr(self, "_fraction", None)
+        up = shifted_up._run_periods(x, n, None, half)
         if forward is not None:
             self.runs += 1
             if not up.ok:
+                self.failed_status = up.status
                 return np.full(2, np.nan)
             return (up.end - forward.end) / h
-        down = self._shifted(name, value - h)._run_periods(x, n, None, half)
+        down = shifted_down._run_periods(x, n, None, half)
         self.runs += 2
         if not (up.ok and down.ok):
+            self.failed_status = up.status if not up.ok else down.status
             return np.full(2, np.nan)
         return (up.end - down.end) / (2.0 * h)
 
@@ -179,7 +192,7 @@ class OrbitMap:
         values[name] = value
         if name == "Omega" and self.Omega_v_tied:
             values["Omega_v"] = value
-        return OrbitMap(values=values, Omega_v_tied=self.Omega_v_tied and name != "Omega_v")
+        return OrbitMap(values=values, Omega_v_tied=self.Omega_v_tied and name != "Omega_v", phase=self.phase)
 
     def _run_periods(self, x: np.ndarray, n: int, tangent: np.ndarray | None, half: bool = False) -> MapPoint:
         """The one kernel call: from x at tau0 over n forcing periods, strobing at each; the tangent
@@ -193,6 +206,9 @@ class OrbitMap:
             return _left_model(statuses.STATUS_LIFTOFF_PRECHECK, x, n)
         par = parameter_vector(v["A_h"], v["A_v"], v["e"], v["Omega"], v["Omega_v"], v["Phi_h"], v["Phi_v"], v["psi"])
         tau0, period = self.tau0, self.period * (0.5 if half else 1.0)
+        fraction = getattr(self, "_fraction", None)
+        if fraction is not None:
+            n, period = 1, self.period * fraction
         strobes = tau0 + period * np.arange(1, n + 1, dtype=np.float64)
         t_end = float(strobes[-1])
         over_pivot = v["overturn_criterion"] == "over_pivot"

@@ -148,3 +148,15 @@ def test_the_dataset_holds_the_branch_and_its_bifurcations(fig13_branch):
     i = int(ds["bifurcation_point"].values[0])
     assert str(ds["located"].values[i]) == "period_doubling"
     assert float(ds["A_v"].values[i]) == fig13_branch.bifurcations[0].value
+
+
+def test_the_unstable_orbit_past_the_fold_ends_where_a_near_miss_grazes_the_base():
+    """Omega = 3: down from A_h = 1.5 the (1, 1) orbit folds at A_h = 0.108 and comes back unstable;
+    that orbit's near miss (a turn towards the base that does not reach it) closes on Theta = 0."""
+    branch = continuation("A_h", 0.01, A_h=1.5, Omega=3.0, max_points=1000)
+    assert [b.kind for b in branch.bifurcations] == ["fold"]
+    assert branch.end == "grazing" and "near miss" in branch.end_reason, branch.summary()
+    assert branch.min_turning_height[-1] < 1e-5 and branch.end_precision < 1e-8
+    assert not branch.stable[branch.bifurcations[0].index + 1:].any()
+    # where the strobe fell near an impact the section was moved off it
+    assert np.any(branch.section_phase != 0.0)
