@@ -26,6 +26,7 @@ __all__ = ["Block", "PAPER_BLOCK", "Response", "housner_restitution", "simulate"
 __all__ += ["Classification", "ClassifySettings", "classify", "classify_cell"]
 __all__ += ["Attractors", "attractors"]
 __all__ += ["open_atlas", "open_basins"]
+__all__ += ["continuation"]
 
 
 # Loaded on first use, not with every import: the kernel brings numba (and LLVM), the atlas h5py
@@ -33,6 +34,7 @@ __all__ += ["open_atlas", "open_basins"]
 _LAZY = {
     "simulate": "rocksweep.cell", "Response": "rocksweep.cell",
     "open_atlas": "rocksweep.atlas.writer", "open_basins": "rocksweep.sweep.basins",
+    "continuation": "rocksweep.analysis.continuation",
 }
 
 

@@ -92,6 +92,8 @@ class Bifurcation:
     precision: float
     index: int                      # its position in the branch's points
     period: int
+    section_phase: float = 0.0      # where Newton located it: the section's phase and point there
+    section_point: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
 
     def __str__(self) -> str:
         mods = ", ".join(f"{m:.6g}" for m in self.multipliers)
@@ -145,6 +147,7 @@ class Branch:
     kernel_runs: int
     seconds: float
     located: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=object))   # kind at the point, or ""
+    Omega_v_tied: bool = True        # Omega_v moves with Omega (it was not given)
 
     @property
     def complete(self) -> bool:
@@ -277,6 +280,95 @@ def continuation(param: str, stop: float, *, point: tuple[float, float] | None =
     if follower._near_section(first.z / follower.scale):
         first = follower._move_section(first)
     return follower.run(first, stop, direction, max_points, first_step, max_step, min_step, started)
+
+
+def switch_at_period_doubling(branch: Branch, bifurcation: Bifurcation, stop: float, *, amplitude: float = 1e-3,
+                              max_points: int = 1000, first_step: float = FIRST_STEP, max_step: float = MAX_STEP,
+                              min_step: float = MIN_STEP) -> Branch:
+    """The period-2n branch born at ``bifurcation`` (a ``period_doubling`` of ``branch``), followed
+    towards ``stop``.
+
+    At the doubling P^n has the multiplier -1 with eigenvector v, and the period-2n orbits leave
+    the period-n point x* along v (a pitchfork of P^2n). The first point is corrected from
+    x* + ``amplitude`` v on the plane through it normal to v, which meets the new branch and
+    not the old one; the branch is then followed away from the doubling.
+    """
+    started = time.perf_counter()
+    if bifurcation.kind != "period_doubling":
+        raise ValueError(f"`bifurcation` must be a period_doubling to switch at (got {bifurcation.kind!r})")
+    n = branch.period
+    base = OrbitMap(values=dict(branch.cell), Omega_v_tied=branch.Omega_v_tied)
+    orbit_map = base.at_phase(bifurcation.section_phase).with_value(branch.param, bifurcation.value)
+    x_star = np.asarray(bifurcation.section_point, dtype=float)
+    old = orbit_map.evaluate(x_star, n, monodromy=True)
+    if not old.ok:
+        raise SeedError(f"the period-{n} orbit at the doubling {branch.param}={bifurcation.value!r} leaves the model")
+    mu, vectors = np.linalg.eig(old.monodromy)
+    v = np.real(vectors[:, int(np.argmin(np.abs(mu + 1.0)))])
+    follower = _Follower(base, branch.param, 2 * n)
+    follower.phase = bifurcation.section_phase
+    follower.runs = orbit_map.runs
+    reference = orbit_map.evaluate(x_star, 2 * n, monodromy=False)
+    follower.reference = reference
+    v_scaled = v * follower.scale[:2]
+    direction = np.append(v_scaled / np.linalg.norm(v_scaled), 0.0)
+    z_star = np.append(x_star, bifurcation.value) * follower.scale
+    for size in (amplitude, amplitude / 10.0, amplitude / 100.0):
+        # the cascade's branches lie ever closer: a smaller offset when the first overshoots
+        first, kind, why = follower.correct(z_star + size * direction, direction, to_floor=True)
+        if first is not None and np.max(np.abs(first.z - z_star)) < 10.0 * size:
+            amplitude = size
+            break
+        first = None if first is None or np.max(np.abs(first.z - z_star)) >= 10.0 * size else first
+        why = why or "the correction went far from the doubling"
+    if first is None:
+        raise SeedError(f"no period-{2 * n} orbit found {amplitude:g} from the doubling at {branch.param}="
+                        f"{bifurcation.value!r} along its eigenvector ({kind}: {why})")
+    y = first.z / follower.scale
+    if np.max(np.abs(follower.scale[:2] * (y[:2] - x_star))) < 0.1 * amplitude:
+        raise SeedError(f"the correction from the doubling at {branch.param}={bifurcation.value!r} fell back onto the "
+                        f"period-{n} orbit: try another `amplitude` (got {amplitude!r})")
+    away = first.z - z_star
+    first.tangent = _oriented(first.cross, away / np.linalg.norm(away))
+    return follower.run(first, float(stop), 1.0, max_points, first_step, max_step, min_step, started)
+
+
+def seed_from_atlas(atlas: Any, **where: float) -> dict[str, Any]:
+    """The keywords of ``continuation`` that start from the periodic point an atlas cell stored.
+
+    ``atlas`` is an open atlas (``rocksweep.open_atlas``); ``where`` gives the cell's value on every
+    axis (the nearest cell is taken). The cell's parameters are its axis values and the atlas's fixed
+    ones; its periodic point (``periodic_theta``, ``periodic_dtheta``, at the strobe phase) and
+    ``period`` exist where the early stop confirmed an orbit. SeedError otherwise, naming the regime.
+    """
+    from rocksweep.regimes import REGIME_NAMES
+    from rocksweep.vocabulary import PARAMETERS as VOCABULARY
+
+    axes = [d for d in atlas["regime"].dims]
+    missing = [a for a in axes if a not in where]
+    if missing:
+        raise ValueError(f"give the cell's value on every axis of the atlas: missing {', '.join(missing)} "
+                         f"(axes: {', '.join(axes)})")
+    unknown = [k for k in where if k not in axes]
+    if unknown:
+        raise ValueError(f"`{unknown[0]}` is not an axis of the atlas (axes: {', '.join(axes)})")
+    cell = atlas.sel({k: float(v) for k, v in where.items()}, method="nearest")
+    kwargs: dict[str, Any] = {}
+    for name in VOCABULARY:
+        if name in cell.variables and cell[name].ndim == 0:
+            kwargs[name] = float(cell[name].values)
+    if "psi" not in kwargs and "B" in cell.variables and "H" in cell.variables:
+        kwargs["psi"] = math.atan(float(cell["B"].values) / float(cell["H"].values))
+    at = ", ".join(f"{a}={float(cell[a].values):.6g}" for a in axes)
+    regime = REGIME_NAMES.get(int(cell["regime"].values), "unknown")
+    names = ("periodic_theta", "periodic_dtheta", "period")
+    if not all(n in cell.variables for n in names):
+        raise SeedError(f"the atlas keeps no periodic points ({', '.join(names)}): it was made without the early stop")
+    theta, dtheta, period = (float(cell[n].values) for n in names)
+    if not (math.isfinite(theta) and math.isfinite(dtheta)) or not period >= 1:
+        raise SeedError(f"the atlas cell at {at} is {regime} with no confirmed periodic orbit stored: nothing to follow")
+    kwargs.pop("theta0", None), kwargs.pop("dtheta0", None)
+    return dict(point=(theta, dtheta), period=int(period), **kwargs)
 
 
 def _seed(orbit_map: OrbitMap, point, period, theta0: float, dtheta0: float) -> tuple[np.ndarray, int]:
@@ -556,7 +648,8 @@ class _Follower:
                 q, precision = self._locate(a, ds, test, fa, fb)
                 y = q.z / self.scale
                 mults = _multipliers(full(q))
-                found.append((Bifurcation(kind, float(y[2]), float(y[0]), float(y[1]), mults, precision, 0, self.n), q))
+                found.append((Bifurcation(kind, float(y[2]), float(y[0]), float(y[1]), mults, precision, 0, self.n,
+                                          q.phase, y[:2].copy()), q))
         found.sort(key=lambda f: f[1].s)
         return found
 
@@ -623,7 +716,7 @@ class _Follower:
         for b in bifurcations:
             b.theta, b.dtheta = float(cycles[b.index, 0, 0]), float(cycles[b.index, 0, 1])
         return Branch(
-            param=self.param, period=self.n, stop=stop, cell=dict(self.base.values),
+            param=self.param, period=self.n, stop=stop, cell=dict(self.base.values), Omega_v_tied=self.base.Omega_v_tied,
             arclength=np.array([p.s for p in points]), value=y[:, 2], theta=cycles[:, 0, 0], dtheta=cycles[:, 0, 1],
             strobe_theta=cycles[:, :, 0], strobe_dtheta=cycles[:, :, 1], section_phase=np.array([p.phase for p in points]),
             section_theta=y[:, 0], section_dtheta=y[:, 1],
@@ -675,4 +768,5 @@ def _failure_kind(last: _Point, why: str) -> tuple[str, str]:
     return "newton_failure", why
 
 
-__all__ = ["Bifurcation", "Branch", "ENDS", "KINDS", "SeedError", "continuation"]
+__all__ = ["Bifurcation", "Branch", "ENDS", "KINDS", "SeedError", "continuation", "seed_from_atlas",
+           "switch_at_period_doubling"]

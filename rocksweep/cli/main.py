@@ -220,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_cell_parser(subparsers)
     cli_sweep.register(subparsers)
+    from rocksweep.cli import continuation as cli_continuation
+    cli_continuation.register(subparsers)
     return parser
 
 

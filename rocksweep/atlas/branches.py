@@ -1,0 +1,42 @@
+"""A continued branch (``rocksweep.analysis.continuation.Branch.to_dataset``) on disk: one netCDF
+file per branch, written whole into a temporary name and renamed into place, so that a path holds
+either the old file or the complete new one, never a half-written branch."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from rocksweep.atlas.errors import AtlasError, AtlasWriteError, os_cause
+
+
+def write_branch(dataset: Any, path: str | Path) -> Path:
+    """Write a branch's Dataset to ``path`` (netCDF4 through h5netcdf); returns the path."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        dataset.to_netcdf(tmp, engine="h5netcdf")
+        os.replace(tmp, path)
+    except OSError as err:
+        raise AtlasWriteError(f"{path}: cannot write the branch: {os_cause(err)}; nothing was changed") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def open_branch(path: str | Path) -> Any:
+    """A branch file as an xarray Dataset (AtlasError if it is not one)."""
+    import xarray as xr
+
+    try:
+        ds = xr.open_dataset(path, engine="h5netcdf")
+    except (OSError, ValueError) as err:
+        raise AtlasError(f"{path}: not a readable netCDF file ({str(err).splitlines()[0][:200]})") from None
+    if "param" not in ds.attrs or "point" not in ds.sizes:
+        ds.close()
+        raise AtlasError(f"{path}: not a continued branch (no `param` attribute or `point` dimension)")
+    return ds
+
+
+__all__ = ["open_branch", "write_branch"]

@@ -1,0 +1,100 @@
+"""Continued branches drawn over a bifurcation diagram: each branch's cycle at the strobe phase
+against its parameter, solid where the orbit is stable and dashed where it is not, every located
+bifurcation marked and named, and the branch's end marked with its reason.
+
+Input: branch Datasets (``Branch.to_dataset()`` or files from ``rocksweep continue``) and, on
+request, a one-axis atlas with strobe points (``rocksweep bifurcation``) drawn beneath in the
+regime colours, so that where a start reaches an orbit stands next to where the orbit exists.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from rocksweep.plot.maps import bifurcation_diagram
+
+MARKERS = {"fold": "o", "branch_point": "s", "period_doubling": "D", "neimark_sacker": "*"}
+SHORT = {"fold": "fold", "branch_point": "BP", "period_doubling": "PD", "neimark_sacker": "NS"}
+# one colour per period of the branch (1, 2, 4, 8, ...), away from the regime colours beneath
+PERIOD_LINE_COLOURS = ("#08306b", "#a50f15", "#00441b", "#3f007d", "#7f2704", "#252525")
+
+
+def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
+    """Runs of equal stability as (first, last + 1, stable), overlapping by one point so the line is unbroken."""
+    runs, start = [], 0
+    for i in range(1, stable.size + 1):
+        if i == stable.size or stable[i] != stable[start]:
+            runs.append((start, min(i + 1, stable.size), bool(stable[start])))
+            start = i
+    return runs
+
+
+def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = None, title: str | None = None,
+                  dpi: float = 150.0) -> Any:
+    """Draw ``branches`` (Datasets) into ``out`` (PNG, PDF or SVG; None: return the figure)."""
+    if not branches:
+        raise ValueError("`branches` must hold at least one branch")
+    param = branches[0].attrs["param"]
+    for ds in branches:
+        if ds.attrs["param"] != param:
+            raise ValueError(f"every branch must be continued in the same parameter (got {param!r} and "
+                             f"{ds.attrs['param']!r})")
+    if atlas is not None:
+        if param not in atlas.dims:
+            raise ValueError(f"the atlas must be a one-axis atlas over `{param}` (its axes: {', '.join(atlas.dims)})")
+        figure = bifurcation_diagram(atlas, param, None, title=title)
+        ax = figure.axes[0]
+    else:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        figure = Figure(figsize=(8.0, 5.0), dpi=150, layout="constrained")
+        FigureCanvasAgg(figure)
+        ax = figure.subplots()
+        ax.set_xlabel(param)
+        ax.set_ylabel(r"$\Theta = \theta/\psi$ at the strobe phase")
+        ax.set_title(title or f"branches in {param}", fontsize="small")
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for number, ds in enumerate(branches):
+        period = int(ds.attrs["period"])
+        colour = PERIOD_LINE_COLOURS[min(int(np.log2(period)) if period & (period - 1) == 0 else len(PERIOD_LINE_COLOURS) - 1,
+                                         len(PERIOD_LINE_COLOURS) - 1)]
+        x = ds[param].values
+        cycle = ds["strobe_theta"].values
+        stable = ds["stable"].values.astype(bool)
+        for first, last, is_stable in _segments(stable):
+            for c in range(cycle.shape[1]):
+                ax.plot(x[first:last], cycle[first:last, c], linestyle="-" if is_stable else "--", color=colour,
+                        linewidth=1.4 if is_stable else 1.0)
+        handles.append(Line2D([], [], color=colour, label=f"period {period} (solid: stable, dashed: unstable)"))
+        for k in range(ds.sizes.get("bifurcation", 0)):
+            kind = str(ds["bifurcation_kind"].values[k])
+            i = int(ds["bifurcation_point"].values[k])
+            value = float(ds["bifurcation_value"].values[k])
+            ys = cycle[i]
+            ax.plot(np.full(ys.size, value), ys, MARKERS.get(kind, "o"), color=colour, markerfacecolor="white",
+                    markersize=6, zorder=5)
+            ax.annotate(f"{SHORT.get(kind, kind)} {value:.5g}", (value, float(np.nanmax(ys))), textcoords="offset points",
+                        xytext=(3, 6), fontsize="x-small", color=colour, rotation=60)
+        end = ds.attrs.get("end", "")
+        if end not in ("stop", "max_points", ""):
+            ax.plot(np.full(cycle.shape[1], x[-1]), cycle[-1], "x", color=colour, markersize=7, zorder=5)
+            ax.annotate(end, (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
+                        fontsize="x-small", color=colour)
+    kinds = sorted({str(k) for ds in branches for k in (ds["bifurcation_kind"].values if "bifurcation_kind" in ds else [])})
+    handles += [Line2D([], [], marker=MARKERS.get(k, "o"), linestyle="none", color="#444444", markerfacecolor="white",
+                       label=f"{SHORT.get(k, k)}: {k.replace('_', ' ')}") for k in kinds]
+    ax.legend(handles=handles, fontsize="x-small", loc="best")
+    if out is None:
+        return figure
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=dpi)
+    return out
+
+
+__all__ = ["MARKERS", "plot_branches"]
