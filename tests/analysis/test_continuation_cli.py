@@ -1,0 +1,94 @@
+"""``rocksweep continue``, the branch file, the branch plot, seeds from an atlas cell, and the
+switch onto the period-doubled branch."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from rocksweep.analysis.continuation import SeedError, continuation, seed_from_atlas, switch_at_period_doubling
+from rocksweep.atlas.branches import open_branch, write_branch
+from rocksweep.atlas.writer import open_atlas
+from rocksweep.cli.main import main
+
+FIG13 = dict(A_h=3.0, e=0.912)
+
+
+@pytest.fixture(scope="module")
+def period_one():
+    return continuation("A_v", 2.3, **FIG13, max_points=300)
+
+
+def test_the_period_two_branch_is_born_at_the_doubling_and_doubles_again(period_one):
+    pd = period_one.bifurcations[0]
+    doubled = switch_at_period_doubling(period_one, pd, 2.3)
+    assert doubled.period == 2 and doubled.end == "stop"
+    # supercritical: the period-2 orbits exist past the doubling and are stable there
+    assert doubled.value[0] > pd.value and doubled.stable[0]
+    # its two strobe points close on the period-1 point towards the doubling (a square-root pitchfork)
+    gap = np.abs(doubled.strobe_theta[0, 0] - doubled.strobe_theta[0, 1])
+    assert gap < 0.05 and gap > 0.0
+    x = np.array([doubled.strobe_theta[0, 0], doubled.strobe_dtheta[0, 0]])
+    assert np.hypot(*(x - [pd.theta, pd.dtheta])) < 0.02
+    assert [b.kind for b in doubled.bifurcations][:1] == ["period_doubling"]
+    assert doubled.bifurcations[0].value > pd.value
+    assert doubled.bifurcations[0].multipliers[0].real == pytest.approx(-1.0, abs=1e-7)
+
+
+def test_switching_needs_a_period_doubling(period_one):
+    fake = period_one.bifurcations[0]
+    other = type(fake)(**{**fake.__dict__, "kind": "fold"})
+    with pytest.raises(ValueError, match="must be a period_doubling"):
+        switch_at_period_doubling(period_one, other, 2.3)
+
+
+def test_the_branch_file_round_trips(period_one, tmp_path):
+    path = write_branch(period_one.to_dataset(), tmp_path / "b.nc")
+    with open_branch(path) as ds:
+        assert ds.attrs["param"] == "A_v" and ds.sizes["point"] == len(period_one)
+        np.testing.assert_array_equal(ds["A_v"].values, period_one.value)
+        assert str(ds["bifurcation_kind"].values[0]) == "period_doubling"
+    (tmp_path / "not.nc").write_text("no")
+    with pytest.raises(Exception, match="not a readable netCDF file"):
+        open_branch(tmp_path / "not.nc")
+
+
+def test_a_seed_from_an_atlas_cell_follows_its_stored_orbit(tmp_path):
+    atlas = tmp_path / "atlas.nc"
+    assert main(["bifurcation", "--param", "A_v", "--start", "1.0", "--stop", "1.2", "--step", "0.1", "--A_h", "3",
+                 "--e", "0.912", "--out", str(atlas), "--quiet"]) == 0
+    with open_atlas(atlas) as ds:
+        seed = seed_from_atlas(ds, A_v=1.1)
+        stored = float(ds["periodic_theta"].sel(A_v=1.1, method="nearest"))
+        with pytest.raises(ValueError, match="missing A_v"):
+            seed_from_atlas(ds)
+    assert seed["period"] == 1 and seed["A_v"] == pytest.approx(1.1)
+    branch = continuation("A_v", 1.2, **seed)
+    assert branch.theta[0] == pytest.approx(stored, abs=1e-9)
+
+
+def test_rocksweep_continue_writes_branches_and_a_figure(tmp_path, capsys):
+    out, figure = tmp_path / "fig13.nc", tmp_path / "fig13.png"
+    code = main(["continue", "--param", "A_v", "--stop", "2.0", "--A_h", "3", "--e", "0.912", "--out", str(out),
+                 "--plot", str(figure), "--period_doublings", "1"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "period_doubling at 1.6536652" in printed and "period-2 branch" in printed
+    assert figure.stat().st_size > 10_000
+    with xr.open_dataset(tmp_path / "fig13_period2.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["period"] == 2 and ds.sizes["cycle"] == 2
+
+
+def test_rocksweep_continue_exits_1_when_the_budget_runs_out(tmp_path, capsys):
+    assert main(["continue", "--param", "A_v", "--stop", "2.0", "--A_h", "3", "--e", "0.912", "--max_points", "3"]) == 1
+    assert "goes on" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--param", "e", "--stop", "1.5", "--A_h", "3"], "`stop` for e must be a number in [0, 1] (got stop=1.5)"),
+    (["--param", "A_h", "--stop", "4", "--A_h", "0.5", "--Omega", "3"], "reaches no periodic orbit"),
+])
+def test_rocksweep_continue_refuses_in_one_line(argv, words, capsys):
+    assert main(["continue"] + argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert words in err[-1] and err[-1].startswith("rocksweep continue: error:")
