@@ -232,7 +232,8 @@ class Branch:
 
 def continuation(param: str, stop: float, *, point: tuple[float, float] | None = None, period: int | None = None,
                  theta0: float = 0.0, dtheta0: float = 0.0, max_points: int = 1000, first_step: float = FIRST_STEP,
-                 max_step: float = MAX_STEP, min_step: float = MIN_STEP, **cell: Any) -> Branch:
+                 max_step: float = MAX_STEP, min_step: float = MIN_STEP, difference: str = "central",
+                 **cell: Any) -> Branch:
     """Follow a period-n orbit in parameter ``param`` from its value in ``cell`` towards ``stop``.
 
     The seed is either ``point`` = (Theta, Theta') at the strobe phase of the horizontal forcing with
@@ -241,7 +242,8 @@ def continuation(param: str, stop: float, *, point: tuple[float, float] | None =
     ``cell`` holds the keywords of ``rocksweep.simulate`` (A_h required; e None: Housner's). Steps
     are arclengths in (Theta, Theta'/Omega, p). Raises ``SeedError`` (one line: what the seed reached)
     or ``ValueError`` (a bad input, named with its value); a branch that cannot go on ends with its
-    reason in ``Branch.end`` and ``Branch.end_reason``.
+    reason in ``Branch.end`` and ``Branch.end_reason``. ``difference``: dP/dp by "central" (the
+    default) or "forward" differences (benchmarks/continuation_cost.py compares them).
     """
     started = time.perf_counter()
     if param not in PARAMETERS:
@@ -270,7 +272,10 @@ def continuation(param: str, stop: float, *, point: tuple[float, float] | None =
         raise ValueError(f"steps must obey 0 < min_step <= first_step <= max_step (got {min_step!r}, "
                          f"{first_step!r}, {max_step!r})")
     x, n = _seed(orbit_map, point, period, theta0, dtheta0)
+    if difference not in ("central", "forward"):
+        raise ValueError(f'`difference` must be "central" or "forward" (got {difference!r})')
     follower = _Follower(orbit_map, param, n)
+    follower.difference = difference
     first = follower.natural_newton(x, start_value)
     direction = math.copysign(1.0, stop - start_value)
     if first.cross[2] == 0.0 or not np.all(np.isfinite(first.cross)):
@@ -406,13 +411,15 @@ class _Follower:
         self.reference: MapPoint | None = None
         self.half = False        # follow the symmetric half map H (orbit_map's doc), set by the seed
         self.phase = 0.0         # the section's forcing phase, moved away from impacts (``_move_section``)
+        self.difference = "central"
 
     # --- the map in the scaled unknowns ---
     def _evaluate(self, z: np.ndarray) -> tuple[MapPoint, np.ndarray | None, np.ndarray | None]:
         """(map point, residual G, Jacobian [M - I, dP/dp] scaled) at z; G None if the run left the model."""
         y = z / self.scale
         orbit_map = self.base.at_phase(self.phase).with_value(self.param, float(y[2]))   # InvalidInput past a rule
-        mp = orbit_map.evaluate(y[:2], self.n, monodromy=True, parameter=self.param, half=self.half)
+        mp = orbit_map.evaluate(y[:2], self.n, monodromy=True, parameter=self.param, half=self.half,
+                                difference=self.difference)
         self.runs += orbit_map.runs
         if not mp.ok or mp.dP_dp is None or not np.all(np.isfinite(mp.dP_dp)):
             return mp, None, None

@@ -136,10 +136,11 @@ class OrbitMap:
         return (2.0 * math.pi * k + self.phase - v["Phi_h"]) / v["Omega"]
 
     def evaluate(self, x: np.ndarray, n: int, monodromy: bool = True, parameter: str | None = None,
-                 half: bool = False, fraction: float | None = None) -> MapPoint:
+                 half: bool = False, fraction: float | None = None, difference: str = "central") -> MapPoint:
         """P^n(x) with, on request, M = dP^n/dx and dP^n/d``parameter``. ``half``: the symmetric
         half map H(x) = -(the state n T/2 later) instead (module doc), n odd. ``fraction``: the
-        state ``fraction`` of one period later instead (to move the section)."""
+        state ``fraction`` of one period later instead (to move the section). ``difference``:
+        "central" (two runs) or "forward" (one run) for dP/dp."""
         x = np.asarray(x, dtype=float)
         self._fraction = fraction
         if monodromy:
@@ -157,8 +158,9 @@ class OrbitMap:
         else:
             point = self._run_periods(x, n, None, half)
         if parameter is not None and point.ok:
-            point.dP_dp = self.parameter_derivative(x, n, parameter, half=half)
-            point.runs += 2
+            forward = point if difference == "forward" else None
+            point.dP_dp = self.parameter_derivative(x, n, parameter, forward=forward, half=half)
+            point.runs += 1 if forward is not None else 2
             if not np.all(np.isfinite(point.dP_dp)):
                 # a run a difference step away left the model: the orbit is at that edge
                 point.status = self.failed_status
