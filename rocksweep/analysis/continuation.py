@@ -35,6 +35,7 @@ And the ends a branch of an impacting orbit has, where the orbit changes its kin
 - ``lift_off``: the normal force reaches zero on the orbit (the model ends);
 - ``overturn``: the orbit reaches |Theta| = 1 (the centre of mass over the pivot), or falls;
 - ``rest``: the orbit starts (or stops) passing through rest;
+- ``period_drop``: a period-2n orbit closes onto the period-n orbit it was born from;
 - ``bound``: the parameter reaches the limit of its rule (``rocksweep.validation``);
 - ``newton_failure``: the corrector fails at steps below ``MIN_STEP`` for no reason seen above.
 """
@@ -52,8 +53,12 @@ from rocksweep.analysis.orbit_map import PARAMETERS, MapPoint, OrbitMap
 from rocksweep.validation import InvalidInput
 
 # Newton's corrector: residual |P^n(x) - x| (max norm of (Theta, Theta'/Omega_0)) at most this
+# per forcing period of the orbit: the integration error of P^n grows with n (and with the
+# orbit's instability), and a period-8 orbit's residual stalls near 1e-10
 CORRECTOR_TOL = 1e-10
-CORRECTOR_ITERATIONS = 7
+# a residual below this that a Newton step no longer divides by FLOOR_GAIN is at the floor: accepted
+STALL_TOL = 1e-8
+CORRECTOR_ITERATIONS = 10
 FLOOR_GAIN = 3.0
 # arclength steps (in the scaled z): first, largest, smallest; growth after an easy correction
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.01, 0.1, 1e-7
@@ -71,7 +76,8 @@ SECTION_MARGIN = 0.05
 # a margin (impact speed, near miss, N) below this at the last point names a failed corrector's end
 FAILURE_MARGIN = 1e-3
 KINDS = ("fold", "branch_point", "period_doubling", "neimark_sacker")
-ENDS = ("stop", "max_points", "grazing", "lift_off", "overturn", "rest", "bound", "newton_failure", "budget")
+ENDS = ("stop", "max_points", "grazing", "lift_off", "overturn", "rest", "period_drop", "bound", "newton_failure",
+        "budget")
 
 
 class SeedError(ValueError):
@@ -315,26 +321,47 @@ def switch_at_period_doubling(branch: Branch, bifurcation: Bifurcation, stop: fl
     follower.runs = orbit_map.runs
     reference = orbit_map.evaluate(x_star, 2 * n, monodromy=False)
     follower.reference = reference
-    v_scaled = v * follower.scale[:2]
-    direction = np.append(v_scaled / np.linalg.norm(v_scaled), 0.0)
+    from rocksweep.analysis.periodic import minimal_period
+
+    # Newton on P^2n at a parameter a little past the doubling, from the period-n point pushed
+    # along v: far enough from the pitchfork (where the period-n branch crosses and the branch
+    # curves sharply, p - p* ~ c eps^2 with c up to 1e5 in the Fig. 13 cascade) for the tangent to
+    # be well defined, near enough for Newton
     z_star = np.append(x_star, bifurcation.value) * follower.scale
-    for size in (amplitude, amplitude / 10.0, amplitude / 100.0):
-        # the cascade's branches lie ever closer: a smaller offset when the first overshoots
-        first, kind, why = follower.correct(z_star + size * direction, direction, to_floor=True)
-        if first is not None and np.max(np.abs(first.z - z_star)) < 10.0 * size:
-            amplitude = size
+    along_p = np.array([0.0, 0.0, 1.0])
+    unit = max(1.0, abs(bifurcation.value)) * follower.scale[2]
+    first = None
+    # 1e-3 of the parameter first (nearer, Newton can land on another period-2n orbit), then nearer
+    # and no farther than a tenth of the way back to where this branch began: a cascade's doublings close in
+    gap = abs(bifurcation.value - float(branch.value[0])) * follower.scale[2] / unit
+    sizes = (min(1e-3, 0.1 * gap) if gap > 0.0 else 1e-3, 1e-4, 1e-5)
+    for delta in (s * size * unit for size in sizes for s in (1.0, -1.0)):
+        for size in (amplitude * 10.0, amplitude, amplitude / 10.0, amplitude / 100.0):
+            for sign in (1.0, -1.0):
+                guess = np.append(x_star + sign * size * v, bifurcation.value) * follower.scale + delta * along_p
+                trial, _, _ = follower.correct(guess, along_p, to_floor=True)
+                if trial is None:
+                    continue
+                y = trial.z / follower.scale
+                if minimal_period(trial.map_point.points, base.values["Omega"]) != 2 * n:
+                    continue      # fell back onto the period-n orbit, or onto another
+                if np.max(np.abs(y[:2] - x_star)) > 0.2 * max(1.0, float(np.max(np.abs(x_star)))):
+                    continue      # another orbit far away
+                first = trial
+                break
+            if first is not None:
+                break
+        if first is not None:
             break
-        first = None if first is None or np.max(np.abs(first.z - z_star)) >= 10.0 * size else first
-        why = why or "the correction went far from the doubling"
     if first is None:
-        raise SeedError(f"no period-{2 * n} orbit found {amplitude:g} from the doubling at {branch.param}="
-                        f"{bifurcation.value!r} along its eigenvector ({kind}: {why})")
-    y = first.z / follower.scale
-    if np.max(np.abs(follower.scale[:2] * (y[:2] - x_star))) < 0.1 * amplitude:
-        raise SeedError(f"the correction from the doubling at {branch.param}={bifurcation.value!r} fell back onto the "
-                        f"period-{n} orbit: try another `amplitude` (got {amplitude!r})")
-    away = first.z - z_star
-    first.tangent = _oriented(first.cross, away / np.linalg.norm(away))
+        raise SeedError(f"no period-{2 * n} orbit found near the doubling at {branch.param}={bifurcation.value!r} "
+                        f"(+- {bifurcation.precision:.1e}) on either side")
+    first.tangent = _oriented(first.cross, np.sign(first.z[2] - z_star[2]) * along_p)
+    # steps no longer than the way from the doubling, and a tenth of the mother branch's span: the
+    # next doubling of a cascade comes about 4.7 times sooner than this one did
+    first_step = min(first_step, abs(float(first.z[2] - z_star[2])))
+    if gap > 0.0:
+        max_step = max(min(max_step, 0.1 * gap * unit * 2 * n), first_step)
     return follower.run(first, float(stop), 1.0, max_points, first_step, max_step, min_step, started)
 
 
@@ -435,7 +462,7 @@ class _Follower:
             if residual is None:
                 raise SeedError(f"Newton on P^{self.n} from ({float(x[0])!r}, {float(x[1])!r}) at {self.param}={value!r}: the orbit "
                                 f"leaves the model ({statuses.STATUS_MESSAGES[mp.status]})")
-            if np.max(np.abs(residual)) <= CORRECTOR_TOL:
+            if np.max(np.abs(residual)) <= CORRECTOR_TOL * self.n:
                 from rocksweep.analysis.periodic import minimal_period
 
                 if not self.half:
@@ -453,7 +480,7 @@ class _Follower:
                 break
             z = z - np.append(step, 0.0)
         raise SeedError(f"Newton on P^{self.n} from ({float(x[0])!r}, {float(x[1])!r}) at {self.param}={value!r} does not "
-                        f"converge (residual {np.max(np.abs(residual)):.2e} > {CORRECTOR_TOL:g})")
+                        f"converge (residual {np.max(np.abs(residual)):.2e} > {CORRECTOR_TOL * self.n:g})")
 
     def _near_section(self, y: np.ndarray, factor: float = 1.0) -> bool:
         """Whether the orbit is at Theta = 0 within ``SECTION_MARGIN`` of a period of the section
@@ -506,25 +533,30 @@ class _Follower:
         integration's noise floor, ~1e-13): a located bifurcation rests on its point's accuracy."""
         z = z_predicted.copy()
         accepted, previous = None, math.inf
-        for iteration in range(1, CORRECTOR_ITERATIONS + 3):
+        for iteration in range(1, CORRECTOR_ITERATIONS + 5):
             try:
                 mp, residual, jacobian = self._evaluate(z)
             except InvalidInput as error:
                 return None, "bound", f"{self.param} leaves its rule: {error}"
             if residual is None:
-                return (accepted, "", "") if accepted is not None else (None, *_left_model(mp))
+                if accepted is not None:
+                    return accepted, "", ""
+                # a Newton iterate (or the predictor) that leaves the model says little about the
+                # orbit: the margins of the last good orbit name the end (``_failure_kind``)
+                return None, "newton_failure", f"a corrector iterate {_left_model(mp)[1].removeprefix('the orbit ')}"
             size = float(np.max(np.abs(residual)))
             if accepted is not None and size * FLOOR_GAIN > previous:
                 return accepted, "", ""            # no better: the last point was at the floor
-            if size <= CORRECTOR_TOL and iteration > 1:
+            stalled = iteration > 2 and size <= STALL_TOL and size * FLOOR_GAIN > previous
+            if (size <= CORRECTOR_TOL * self.n or stalled) and iteration > 1:
                 change = self._changed(mp)
                 if change is not None:
                     return None, *change
                 accepted = _Point(z, np.zeros(3), np.cross(jacobian[0], jacobian[1]), mp, iteration, phase=self.phase)
-                if not to_floor or iteration >= CORRECTOR_ITERATIONS + 2:
+                if not to_floor or iteration >= CORRECTOR_ITERATIONS + 4:
                     return accepted, "", ""
-            elif iteration > CORRECTOR_ITERATIONS:
-                break
+            elif iteration >= CORRECTOR_ITERATIONS and not (size <= STALL_TOL and size * FLOOR_GAIN < previous):
+                break            # out of iterations, unless still converging fast within reach of the tolerance
             previous = size
             augmented = np.vstack([jacobian, tangent])
             rhs = np.append(residual, tangent @ (z - z_predicted))
@@ -546,6 +578,13 @@ class _Follower:
                                f"an impact speed or a near miss reaches 0")
         if (mp.n_rest > 0) != (ref.n_rest > 0):
             return "rest", "the orbit " + ("starts" if mp.n_rest > 0 else "stops") + " passing through rest"
+        if self.n > 1 and not self.half:
+            from rocksweep.analysis.periodic import minimal_period
+
+            d = minimal_period(mp.points, self.base.values["Omega"])
+            if d < self.n:
+                return "period_drop", (f"the orbit's period falls to {d}: the branch merges with a period-{d} orbit "
+                                       "at its period doubling")
         if mp.max_abs_theta > 1.0 >= ref.max_abs_theta:
             return "overturn", "the orbit reaches |Theta| = 1 (the centre of mass over the pivot)"
         return None
@@ -553,6 +592,9 @@ class _Follower:
     # --- the branch ---
     def run(self, first: _Point, stop: float, direction: float, max_points: int, ds: float, max_step: float,
             min_step: float, started: float) -> Branch:
+        # a period-n orbit's point moves about n times as fast along the branch as a period-1 orbit's
+        max_step = max(min_step, max_step / self.n)
+        ds = min(ds, max_step)
         points = [first]
         located: list[str] = [""]
         bifurcations: list[Bifurcation] = []
@@ -666,15 +708,19 @@ class _Follower:
         return m @ m if self.half else m
 
     def _locate(self, a: _Point, ds: float, test, fa: float | None = None, fb: float | None = None):
-        """The root in (0, ds) of ``test`` along the step from ``a``: Illinois on the arclength."""
+        """The root in (0, ds) of ``test`` along the step from ``a``: Illinois on the arclength.
+        Returns (point, precision): the parameter's change over the last secant step, or the
+        bracket's width in the parameter where a trial point failed to correct."""
         s0, s1 = 0.0, ds
         f0 = test(a) if fa is None else fa
         q1, _, _ = self.correct(a.z + s1 * a.tangent, a.tangent)
         if q1 is None:
             return a, math.inf
         q1.tangent = _oriented(q1.cross, a.tangent)
+        q1.s = a.s + s1
         f1 = test(q1) if fb is None else fb
         best, precision, side = q1, math.inf, 0
+        p0, p1 = a.z[2], q1.z[2]
         p_previous = a.z[2]
         for _ in range(LOCATE_ITERATIONS):
             s = s1 - f1 * (s1 - s0) / (f1 - f0) if f1 != f0 else 0.5 * (s0 + s1)
@@ -682,6 +728,9 @@ class _Follower:
                 s = 0.5 * (s0 + s1)
             q, _, _ = self.correct(a.z + s * a.tangent, a.tangent, to_floor=True)
             if q is None:
+                q, _, _ = self.correct(a.z + s * a.tangent, a.tangent)
+            if q is None:
+                precision = abs(p1 - p0) / self.scale[2]
                 break
             q.tangent = _oriented(q.cross, a.tangent)
             q.s = a.s + s
@@ -691,13 +740,13 @@ class _Follower:
             if f == 0.0 or precision <= LOCATE_TOLERANCE or abs(s1 - s0) <= END_TOLERANCE:
                 break
             if f * f1 < 0.0:
-                s0, f0 = s1, f1
+                s0, f0, p0 = s1, f1, p1
                 side = 0
             else:
                 side += 1
                 if side >= 2:
                     f0 *= 0.5        # Illinois: halve the stale end so the bracket shrinks from both sides
-            s1, f1 = s, f
+            s1, f1, p1 = s, f, q.z[2]
         return best, precision
 
     def _strobe_cycle(self, q: _Point) -> np.ndarray:
@@ -767,10 +816,12 @@ def _failure_kind(last: _Point, why: str) -> tuple[str, str]:
     nearly gone says which end it is."""
     mp = last.map_point
     margins = {"impact speed": mp.min_impact_speed, "near miss |Theta|": mp.min_turning_height,
-               "normal force N/(m g)": mp.min_normal_force}
+               "normal force N/(m g)": mp.min_normal_force, "distance 1 - max |Theta| to the pivot": 1.0 - mp.max_abs_theta}
+    kinds = {"impact speed": "grazing", "near miss |Theta|": "grazing", "normal force N/(m g)": "lift_off",
+             "distance 1 - max |Theta| to the pivot": "overturn"}
     name = min(margins, key=margins.get)
     if margins[name] < FAILURE_MARGIN:
-        kind = "lift_off" if name.startswith("normal") else "grazing"
+        kind = kinds[name]
         return kind, f"the smallest {name} on the orbit goes to 0 ({margins[name]:.2e} at the last point); beyond, {why}"
     return "newton_failure", why
 

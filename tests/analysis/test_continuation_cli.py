@@ -92,3 +92,28 @@ def test_rocksweep_continue_refuses_in_one_line(argv, words, capsys):
     assert main(["continue"] + argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert words in err[-1] and err[-1].startswith("rocksweep continue: error:")
+
+
+def test_the_fig13_cascade_doubles_with_feigenbaum_ratios_and_brute_force_agrees():
+    """Five doublings followed one into the next; each period is what a run from rest settles on
+    between two located doublings, and the ratios of successive intervals approach 4.669."""
+    from rocksweep.analysis.classify import classify_cell
+
+    chain = [continuation("A_v", 2.24, **FIG13)]
+    while len(chain) < 6:
+        doublings = [b for b in chain[-1].bifurcations if b.kind == "period_doubling"]
+        assert doublings, chain[-1].summary()
+        chain.append(switch_at_period_doubling(chain[-1], doublings[0], 2.24))
+    values = [next(b.value for b in c.bifurcations if b.kind == "period_doubling") for c in chain[:5]]
+    assert all(b > a for a, b in zip(values, values[1:]))
+    for branch, (low, high) in zip(chain[1:5], zip(values, values[1:])):
+        # started 1e-4 off the branch's orbit (from rest, A_v = 2.21 reaches a coexisting period-6 orbit)
+        i = int(np.argmin(np.abs(branch.value - 0.5 * (low + high))))
+        cell = classify_cell(A_v=float(branch.value[i]), theta0=float(branch.theta[i]) + 1e-4,
+                             dtheta0=float(branch.dtheta[i]), **FIG13)
+        assert (cell.regime, cell.period) == ("periodic", branch.period), (low, high, cell.reason)
+        assert cell.periodic_theta == pytest.approx(float(branch.theta[i]), abs=1e-8) or \
+            np.min(np.abs(branch.strobe_theta[i] - cell.periodic_theta)) < 1e-8
+    gaps = np.diff(values)
+    ratios = gaps[:-1] / gaps[1:]
+    assert ratios[-1] == pytest.approx(4.669, rel=0.1), ratios
