@@ -21,6 +21,12 @@ SHORT = {"fold": "fold", "branch_point": "BP", "period_doubling": "PD", "neimark
 PERIOD_LINE_COLOURS = ("#08306b", "#a50f15", "#00441b", "#3f007d", "#7f2704", "#252525")
 
 
+def _axis_label(name: str) -> str:
+    from rocksweep.vocabulary import PARAMETERS
+
+    return PARAMETERS[name].label if name in PARAMETERS else name
+
+
 def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
     """Runs of equal stability as (first, last + 1, stable), overlapping by one point so the line is unbroken."""
     runs, start = [], 0
@@ -53,12 +59,13 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         figure = Figure(figsize=(8.0, 5.0), dpi=150, layout="constrained")
         FigureCanvasAgg(figure)
         ax = figure.subplots()
-        ax.set_xlabel(param)
+        ax.set_xlabel(_axis_label(param))
         ax.set_ylabel(r"$\Theta = \theta/\psi$ at the strobe phase")
         ax.set_title(title or f"branches in {param}", fontsize="small")
     from matplotlib.lines import Line2D
 
-    handles = []
+    handles, periods_drawn, annotated = [], set(), []
+    span = max(float(np.nanmax(ds[param].values)) for ds in branches) - min(float(np.nanmin(ds[param].values)) for ds in branches)
     for number, ds in enumerate(branches):
         period = int(ds.attrs["period"])
         colour = PERIOD_LINE_COLOURS[min(int(np.log2(period)) if period & (period - 1) == 0 else len(PERIOD_LINE_COLOURS) - 1,
@@ -70,7 +77,9 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
             for c in range(cycle.shape[1]):
                 ax.plot(x[first:last], cycle[first:last, c], linestyle="-" if is_stable else "--", color=colour,
                         linewidth=1.4 if is_stable else 1.0)
-        handles.append(Line2D([], [], color=colour, label=f"period {period} (solid: stable, dashed: unstable)"))
+        if period not in periods_drawn:
+            periods_drawn.add(period)
+            handles.append(Line2D([], [], color=colour, label=f"period {period} (solid: stable, dashed: unstable)"))
         for k in range(ds.sizes.get("bifurcation", 0)):
             kind = str(ds["bifurcation_kind"].values[k])
             i = int(ds["bifurcation_point"].values[k])
@@ -78,8 +87,10 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
             ys = cycle[i]
             ax.plot(np.full(ys.size, value), ys, MARKERS.get(kind, "o"), color=colour, markerfacecolor="white",
                     markersize=6, zorder=5)
-            ax.annotate(f"{SHORT.get(kind, kind)} {value:.5g}", (value, float(np.nanmax(ys))), textcoords="offset points",
-                        xytext=(3, 6), fontsize="x-small", color=colour, rotation=60)
+            if all(abs(value - a) > 0.03 * span for a in annotated):    # a cascade's doublings crowd: name the first
+                annotated.append(value)
+                ax.annotate(f"{SHORT.get(kind, kind)} {value:.5g}", (value, float(np.nanmax(ys))),
+                            textcoords="offset points", xytext=(3, 6), fontsize="x-small", color=colour, rotation=60)
         end = ds.attrs.get("end", "")
         if end not in ("stop", "max_points", ""):
             ax.plot(np.full(cycle.shape[1], x[-1]), cycle[-1], "x", color=colour, markersize=7, zorder=5)
@@ -97,4 +108,45 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
     return out
 
 
-__all__ = ["MARKERS", "plot_branches"]
+def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas: Any = None,
+                            title: str | None = None, dpi: float = 150.0) -> Any:
+    """Two-parameter curves (``BifurcationCurve.to_dataset()``) over a regime map of ``atlas``
+    (its axes the curves' two parameters) or on their own axes; into ``out`` (None: the figure)."""
+    if not curves:
+        raise ValueError("`curves` must hold at least one curve")
+    param, second = curves[0].attrs["param"], curves[0].attrs["second"]
+    if atlas is not None:
+        from rocksweep.plot.maps import regime_map
+
+        missing = [a for a in (param, second) if a not in atlas.dims]
+        if missing:
+            raise ValueError(f"the atlas has no axis {', '.join(missing)} (its axes: {', '.join(atlas.dims)})")
+        figure = regime_map(atlas, second, param, None, title=title)
+        ax = figure.axes[0]
+    else:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        figure = Figure(figsize=(7.5, 5.0), dpi=150, layout="constrained")
+        FigureCanvasAgg(figure)
+        ax = figure.subplots()
+        ax.set_xlabel(second)
+        ax.set_ylabel(param)
+        ax.set_title(title or "bifurcation curves", fontsize="small")
+    for number, ds in enumerate(curves):
+        colour = PERIOD_LINE_COLOURS[number % len(PERIOD_LINE_COLOURS)]
+        kind, period = ds.attrs["kind"], int(ds.attrs["period"])
+        x, y = ds[second].values, ds[param].values
+        order = np.argsort(x)
+        ax.plot(x[order], y[order], "-", marker=MARKERS.get(kind, "o"), markersize=3.5, color=colour, linewidth=1.6,
+                label=f"{kind.replace('_', ' ')} of the period-{period} orbit")
+    ax.legend(fontsize="x-small", loc="upper left")
+    if out is None:
+        return figure
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=dpi)
+    return out
+
+
+__all__ = ["MARKERS", "plot_bifurcation_curves", "plot_branches"]
