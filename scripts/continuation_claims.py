@@ -71,7 +71,19 @@ def main(argv: list[str] | None = None) -> int:
         report_cascade(name, chain)
         whole = continuation("A_v", 3.0, **cell)
         print(f"  the period-1 branch to A_v = 3: {whole.summary().splitlines()[0]}")
-        print(f"  figure: {plot_branches([whole.to_dataset()] + [c.to_dataset() for c in chain[1:]], args.figures / figure, atlas=atlas(path), title=f'{name}: branches over the atlas from rest')}")
+        extra = []
+        if name == "Fig. 13":
+            # the period-8 orbit a run from rest reaches over A_v = 2.28-2.70 (the atlas's window)
+            label = classify_cell(A_v=2.5, **cell)
+            seed8 = dict(point=tuple(label.orbit.points[0]), period=label.period, A_v=2.5, max_points=2000, **cell)
+            down, up = continuation("A_v", 0.0, **seed8), continuation("A_v", 3.0, **seed8)
+            print(f"  the orbit reached from rest at A_v = 2.5: period {label.period}, mode {label.mode}")
+            for b in (down, up):
+                print(f"    {b.summary().splitlines()[0]} (+- {b.end_precision:.1e})")
+                for x in b.bifurcations:
+                    print(f"      {x}")
+            extra = [down.to_dataset(), up.to_dataset()]
+        print(f"  figure: {plot_branches([whole.to_dataset()] + [c.to_dataset() for c in chain[1:]] + extra, args.figures / figure, atlas=atlas(path), title=f'{name}: branches over the atlas from rest')}")
 
     # Fig. 12: the (1, 1) and (1, 3) orbits in A_h, horizontal forcing only
     one = continuation("A_h", 10.0, A_h=2.0, e=0.912, max_points=3000)

@@ -109,9 +109,10 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
 
 
 def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas: Any = None,
-                            title: str | None = None, dpi: float = 150.0) -> Any:
-    """Two-parameter curves (``BifurcationCurve.to_dataset()``) over a regime map of ``atlas``
-    (its axes the curves' two parameters) or on their own axes; into ``out`` (None: the figure)."""
+                            title: str | None = None, color_by: str = "period", dpi: float = 150.0) -> Any:
+    """Two-parameter curves (``BifurcationCurve.to_dataset()``) over a map of ``atlas`` coloured by
+    ``color_by`` (the period by default: a period doubling shows as a change of colour) with the
+    curves' two parameters as its axes, or on their own axes; into ``out`` (None: the figure)."""
     if not curves:
         raise ValueError("`curves` must hold at least one curve")
     param, second = curves[0].attrs["param"], curves[0].attrs["second"]
@@ -121,7 +122,7 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
         missing = [a for a in (param, second) if a not in atlas.dims]
         if missing:
             raise ValueError(f"the atlas has no axis {', '.join(missing)} (its axes: {', '.join(atlas.dims)})")
-        figure = regime_map(atlas, second, param, None, title=title)
+        figure = regime_map(atlas, second, param, None, title=title, color_by=color_by)
         ax = figure.axes[0]
     else:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
