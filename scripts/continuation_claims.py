@@ -69,6 +69,10 @@ def main(argv: list[str] | None = None) -> int:
                                                    ("Fig. 14", FIG14, 2.8, 4, args.fig14, "continuation_fig14.png")):
         chain = cascade(stop, levels, **cell)
         report_cascade(name, chain)
+        if name == "Fig. 13":
+            for A_v in (2.2372, 2.2378):
+                rest = classify_cell(A_v=A_v, **cell)
+                print(f"  from rest at A_v = {A_v}: {rest.regime}, period {rest.period} ({rest.reason[:60]})")
         whole = continuation("A_v", 3.0, **cell)
         print(f"  the period-1 branch to A_v = 3: {whole.summary().splitlines()[0]}")
         extra = []

@@ -15,7 +15,6 @@ on, the file says so); 2: a bad input or a seed with no orbit, in one line on st
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from typing import Any
 

@@ -141,7 +141,7 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
         order = np.argsort(x)
         ax.plot(x[order], y[order], "-", marker=MARKERS.get(kind, "o"), markersize=3.5, color=colour, linewidth=1.6,
                 label=f"{kind.replace('_', ' ')} of the period-{period} orbit")
-    ax.legend(fontsize="x-small", loc="upper left")
+    ax.legend(fontsize="x-small", loc="lower right")
     if out is None:
         return figure
     out = Path(out)

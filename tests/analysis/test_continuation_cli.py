@@ -117,3 +117,50 @@ def test_the_fig13_cascade_doubles_with_feigenbaum_ratios_and_brute_force_agrees
     gaps = np.diff(values)
     ratios = gaps[:-1] / gaps[1:]
     assert ratios[-1] == pytest.approx(4.669, rel=0.1), ratios
+
+
+def test_a_period_doubling_curve_agrees_with_the_branch_at_each_value(period_one):
+    from rocksweep.analysis.bifurcation_curves import bifurcation_curve
+
+    point = (float(period_one.theta[0]), float(period_one.dtheta[0]))
+    curve = bifurcation_curve("period_doubling", "A_v", 0.0, 3.0, "A_h", [3.0, 3.5, 2.5], point=point, period=1, e=0.912)
+    assert curve.values[0] == pytest.approx(period_one.bifurcations[0].value, abs=1e-9)
+    assert curve.values[2] < curve.values[0] < curve.values[1]     # later with more horizontal forcing
+    direct = continuation("A_v", 3.0, A_h=3.5, e=0.912)
+    assert curve.values[1] == pytest.approx(direct.bifurcations[0].value, abs=1e-8)
+    ds = curve.to_dataset()
+    assert ds.attrs["kind"] == "period_doubling" and list(ds["A_h"].values) == [3.0, 3.5, 2.5]
+    with pytest.raises(ValueError, match="`kind` must be one of"):
+        bifurcation_curve("crisis", "A_v", 0.0, 3.0, "A_h", [3.0], point=point, period=1, e=0.912)
+
+
+def test_the_plots_draw_branches_and_curves_and_refuse_mixed_parameters(period_one, tmp_path):
+    from rocksweep.plot.branches import plot_bifurcation_curves, plot_branches
+
+    ds = period_one.to_dataset()
+    assert plot_branches([ds], tmp_path / "b.png").stat().st_size > 10_000
+    other = continuation("A_h", 3.2, A_h=3.0, e=0.912, max_points=20).to_dataset()
+    with pytest.raises(ValueError, match="same parameter"):
+        plot_branches([ds, other], tmp_path / "c.png")
+    from rocksweep.analysis.bifurcation_curves import BifurcationCurve
+
+    curve = BifurcationCurve("period_doubling", "A_v", "A_h", 1, np.array([2.0, 3.0]), np.array([0.84, 1.65]),
+                             np.array([1e-12, 1e-12]), ["located", "located"], {})
+    assert plot_bifurcation_curves([curve.to_dataset()], tmp_path / "d.png").stat().st_size > 10_000
+
+
+def test_the_cost_benchmark_runs_quick(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "continuation_cost.py"
+    done = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    results = json.loads((tmp_path / "continuation_cost_quick.json").read_text())
+    assert {r["difference"] for r in results["branch_cost"]} == {"central", "forward"}
+    assert all(r["points"] == 100 for r in results["branch_cost"])
+    central = [r["central"] for r in results["derivative_accuracy"] if r["step"] == 1e-5]
+    assert central and central[0] < 1e-8
