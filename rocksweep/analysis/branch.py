@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+# |mu| this close to 1 is the unit circle, within the noise of M (~1e-12 at the default tolerances)
+STABILITY_NOISE = 1e-9
 KINDS = ("fold", "branch_point", "period_doubling", "neimark_sacker")
 ENDS = ("stop", "max_points", "grazing", "lift_off", "overturn", "rest", "period_drop", "bound", "newton_failure",
         "budget")
@@ -83,7 +85,9 @@ class Branch:
 
     @property
     def stable(self) -> np.ndarray:
-        return np.max(np.abs(self.multipliers), axis=1) < 1.0
+        """Attracting: both multipliers inside the unit circle by more than the integration's noise
+        (at e = 1 the map keeps areas and no orbit attracts: |mu| = 1 to ~1e-12 is neutral, not stable)."""
+        return np.max(np.abs(self.multipliers), axis=1) < 1.0 - STABILITY_NOISE
 
     @property
     def mode(self) -> list[tuple[int, int]]:

@@ -76,6 +76,8 @@ SYMMETRIC_TOL = 1e-8
 SECTION_MARGIN = 0.05
 # a margin (impact speed, near miss, N) below this at the last point names a failed corrector's end
 FAILURE_MARGIN = 1e-3
+# det M - 1 smaller than this on both sides of a step is the noise of an area-preserving map (e = 1)
+NOISE_DET = 1e-8
 
 
 @dataclass
@@ -542,8 +544,9 @@ class _Follower:
             tests.append(("branch_point", lambda q: np.linalg.det(q.map_point.monodromy + np.eye(2))))
         for kind, test in tests:
             fa, fb = test(a), test(b)
-            if kind == "neimark_sacker" and not (_complex_pair(full(a)) or _complex_pair(full(b))):
-                continue
+            if kind == "neimark_sacker" and (not (_complex_pair(full(a)) or _complex_pair(full(b)))
+                                             or max(abs(fa), abs(fb)) < NOISE_DET):
+                continue      # at e = 1, det M = 1 on every orbit: its sign is noise, not a crossing
             if kind == "fold" and a.tangent[2] * b.tangent[2] < 0.0 and (b.cross @ a.cross) < 0.0:
                 continue      # the sign of t_p flipped with c itself: a branch point, not a turn
             if fa * fb < 0.0:

@@ -29,6 +29,8 @@ def open_branch(path: str | Path) -> Any:
     """A branch file as an xarray Dataset (AtlasError if it is not one)."""
     import xarray as xr
 
+    if not Path(path).is_file():
+        raise AtlasError(f"{path}: no such file")
     try:
         ds = xr.open_dataset(path, engine="h5netcdf")
     except (OSError, ValueError) as err:

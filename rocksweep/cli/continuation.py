@@ -114,3 +114,28 @@ def continue_command(args: argparse.Namespace) -> int:
         else:
             print(f"figure: {plot_branches(datasets, args.plot)}")
     return EXIT_INCOMPLETE if not all(b.complete for b in branches) else 0
+
+
+def plot_branches_over(atlas_path: str, branch_paths: list[str], out: str | None, dpi: float) -> int:
+    """``rocksweep plot ATLAS --branch B.nc ...``: the branches over the atlas's bifurcation diagram."""
+    from pathlib import Path
+
+    from rocksweep.atlas.branches import open_branch
+    from rocksweep.atlas.writer import open_atlas
+    from rocksweep.plot.branches import plot_branches
+
+    from rocksweep.atlas.errors import AtlasError
+
+    out = out or str(Path(atlas_path).with_suffix(".png"))
+    branches = []
+    try:
+        branches = [open_branch(path) for path in branch_paths]
+        with open_atlas(atlas_path) as atlas:
+            print(plot_branches(branches, out, atlas=atlas, dpi=dpi))
+    except (AtlasError, ValueError) as err:
+        print(f"rocksweep plot: error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        for ds in branches:
+            ds.close()
+    return 0

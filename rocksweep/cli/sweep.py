@@ -84,6 +84,8 @@ def register(subparsers: Any) -> None:
                            "among a [robustness] job's runs (n_attractors); cells without "
                            "that value keep their regime's colour (default: regime)")
     plot.add_argument("--dpi", type=float, default=150.0, help="resolution of a PNG (default: 150)")
+    plot.add_argument("--branch", nargs="+", default=None, metavar="BRANCH.nc",
+                      help="draw these branches (rocksweep continue --out) over a one-axis atlas's bifurcation diagram")
     plot.set_defaults(handler=plot_command)  # readers never wait for a run: plotting a live atlas is safe
 
     bif = subparsers.add_parser(
@@ -273,6 +275,9 @@ def plot_command(args: argparse.Namespace) -> int:
     from rocksweep.sweep.basins import is_basins_file
     from rocksweep.plot.maps import plot_atlas
 
+    if args.branch:
+        from rocksweep.cli.continuation import plot_branches_over
+        return plot_branches_over(args.atlas, args.branch, args.out, args.dpi)
     if is_basins_file(args.atlas):
         from rocksweep.plot.basins import plot_basins
 

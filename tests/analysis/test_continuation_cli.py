@@ -164,3 +164,16 @@ def test_the_cost_benchmark_runs_quick(tmp_path):
     assert all(r["points"] == 100 for r in results["branch_cost"])
     central = [r["central"] for r in results["derivative_accuracy"] if r["step"] == 1e-5]
     assert central and central[0] < 1e-8
+
+
+def test_rocksweep_plot_draws_branch_files_over_a_one_axis_atlas(tmp_path, capsys):
+    atlas, branch, figure = tmp_path / "atlas.nc", tmp_path / "branch.nc", tmp_path / "over.png"
+    assert main(["bifurcation", "--param", "A_v", "--start", "1.5", "--stop", "1.8", "--step", "0.1", "--A_h", "3",
+                 "--e", "0.912", "--out", str(atlas), "--quiet"]) == 0
+    assert main(["continue", "--param", "A_v", "--stop", "1.8", "--A_h", "3", "--e", "0.912", "--A_v", "1.5",
+                 "--out", str(branch)]) == 0
+    assert main(["plot", str(atlas), "--branch", str(branch), "--out", str(figure)]) == 0
+    assert figure.stat().st_size > 10_000
+    capsys.readouterr()
+    assert main(["plot", str(atlas), "--branch", str(tmp_path / "none.nc")]) == 2
+    assert "none.nc: no such file" in capsys.readouterr().err

@@ -160,3 +160,13 @@ def test_the_unstable_orbit_past_the_fold_ends_where_a_near_miss_grazes_the_base
     assert not branch.stable[branch.bifurcations[0].index + 1:].any()
     # where the strobe fell near an impact the section was moved off it
     assert np.any(branch.section_phase != 0.0)
+
+
+def test_without_damping_the_map_keeps_areas_and_no_orbit_attracts_or_reports_a_neimark_sacker():
+    """e = 1: det M = 1 on every orbit (model.md §7: no attracting periodic orbit), so the
+    Neimark-Sacker test function is identically zero and its sign is noise."""
+    branch = continuation("A_h", 3.0, point=(0.0395, 0.83), period=1, A_h=1.5, Omega=3.0, e=1.0, max_points=300)
+    det = (branch.multipliers[:, 0] * branch.multipliers[:, 1]).real
+    assert det == pytest.approx(1.0, abs=1e-9)
+    assert not branch.stable.any()
+    assert "neimark_sacker" not in [b.kind for b in branch.bifurcations]
