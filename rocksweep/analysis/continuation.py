@@ -126,15 +126,14 @@ def continuation(param: str, stop: float, *, point: tuple[float, float] | None =
     if param == "Omega_v" and orbit_map.values["A_v"] != 0.0:
         raise ValueError("continuation in `Omega_v` moves Omega_v/Omega off the integers, where no strobe map "
                          f"exists (A_v={orbit_map.values['A_v']!r}); continue in `Omega` instead")
-    for name, value in (("max_points", max_points),):
-        if not (isinstance(value, int) and value >= 2):
-            raise ValueError(f"`{name}` must be an integer >= 2 (got {value!r})")
+    if not (isinstance(max_points, int) and max_points >= 2):
+        raise ValueError(f"`max_points` must be an integer >= 2 (got {max_points!r})")
     if not 0.0 < min_step <= first_step <= max_step:
         raise ValueError(f"steps must obey 0 < min_step <= first_step <= max_step (got {min_step!r}, "
                          f"{first_step!r}, {max_step!r})")
-    x, n = _seed(orbit_map, point, period, theta0, dtheta0)
     if difference not in ("central", "forward"):
         raise ValueError(f'`difference` must be "central" or "forward" (got {difference!r})')
+    x, n = _seed(orbit_map, point, period, theta0, dtheta0)
     follower = _Follower(orbit_map, param, n)
     follower.difference = difference
     first = follower.natural_newton(x, start_value)
@@ -145,7 +144,7 @@ def continuation(param: str, stop: float, *, point: tuple[float, float] | None =
     first.tangent = first.cross / np.linalg.norm(first.cross) * math.copysign(1.0, first.cross[2]) * direction
     if follower._near_section(first.z / follower.scale):
         first = follower._move_section(first)
-    return follower.run(first, stop, direction, max_points, first_step, max_step, min_step, started)
+    return follower.run(first, stop, max_points, first_step, max_step, min_step, started)
 
 
 def switch_at_period_doubling(branch: Branch, bifurcation: Bifurcation, stop: float, *, amplitude: float = 1e-3,
@@ -217,7 +216,7 @@ def switch_at_period_doubling(branch: Branch, bifurcation: Bifurcation, stop: fl
     first_step = min(first_step, abs(float(first.z[2] - z_star[2])))
     if gap > 0.0:
         max_step = max(min(max_step, 0.1 * gap * unit * 2 * n), first_step)
-    return follower.run(first, float(stop), 1.0, max_points, first_step, max_step, min_step, started)
+    return follower.run(first, float(stop), max_points, first_step, max_step, min_step, started)
 
 
 def seed_from_atlas(atlas: Any, **where: float) -> dict[str, Any]:
@@ -445,8 +444,8 @@ class _Follower:
         return None
 
     # --- the branch ---
-    def run(self, first: _Point, stop: float, direction: float, max_points: int, ds: float, max_step: float,
-            min_step: float, started: float) -> Branch:
+    def run(self, first: _Point, stop: float, max_points: int, ds: float, max_step: float, min_step: float,
+            started: float) -> Branch:
         # a period-n orbit's point moves about n times as fast along the branch as a period-1 orbit's
         max_step = max(min_step, max_step / self.n)
         ds = min(ds, max_step)
