@@ -30,29 +30,30 @@ def register(subparsers: Any) -> None:
         description="Follow a period-n orbit as one parameter moves (pseudo-arclength continuation of the "
                     "strobe map), stable or not, and locate its folds, branch points, period doublings and the "
                     "ends where its impacts, contact or rest change (docs/continuation.md).")
-    p.add_argument("--param", required=True, choices=CONTINUABLE, help="the parameter to follow the orbit in")
-    p.add_argument("--stop", required=True, type=float, help="the value of --param to follow it to")
+    p.add_argument("--param", required=True, choices=CONTINUABLE, help="the parameter to follow the orbit in (required)")
+    p.add_argument("--stop", required=True, type=float, help="the value of --param to follow it to (required)")
     for name, parameter in PARAMETERS.items():
         p.add_argument(f"--{name}", type=float, default=None, metavar="X",
                        required=parameter.default == REQUIRED and name != "A_h", help=parameter_help(name))
     p.add_argument("--point", type=float, nargs=2, default=None, metavar=("THETA", "DTHETA"),
-                   help="seed: the periodic point (Theta, dTheta/dtau) at the strobe phase (with --period)")
-    p.add_argument("--period", type=int, default=None, metavar="N", help="the seed's period in forcing cycles")
+                   help="seed: the periodic point (Theta, dTheta/dtau) at the strobe phase, with --period "
+                        "(default: none, the orbit a run from --theta0, --dtheta0 settles on)")
+    p.add_argument("--period", type=int, default=None, metavar="N", help="the seed's period in forcing cycles (default: the one the run settles on)")
     p.add_argument("--atlas", default=None, metavar="ATLAS",
-                   help="seed: the periodic point the atlas stored for the cell the parameter flags select")
+                   help="seed: the periodic point the atlas stored for the cell the parameter flags select (default: none)")
     p.add_argument("--max_points", type=int, default=1000, help="point budget of each branch (default: 1000)")
     p.add_argument("--max_step", type=float, default=0.1,
                    help="largest arclength step in (Theta, dTheta/dtau / Omega, parameter) (default: 0.1)")
     p.add_argument("--period_doublings", type=int, default=0, metavar="K",
                    help="switch onto the period-2n branch at the first period doubling, K times (default: 0)")
-    p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD, help="integration method")
+    p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD, help=f"integration method (default: {DEFAULT_METHOD})")
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help=f"relative tolerance (default: {DEFAULT_RTOL:g})")
     p.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default: {DEFAULT_ATOL:g})")
     p.add_argument("--out", default=None, metavar="FILE.nc",
-                   help="write the branch (and each switched branch, as FILE_period2.nc, ...) to netCDF")
-    p.add_argument("--plot", default=None, metavar="FIG.png", help="draw the branches (stable solid, unstable dashed)")
+                   help="write the branch (and each switched branch, as FILE_period2.nc, ...) to netCDF (default: not written)")
+    p.add_argument("--plot", default=None, metavar="FIG.png", help="draw the branches (stable solid, unstable dashed) (default: not drawn)")
     p.add_argument("--over", default=None, metavar="ATLAS",
-                   help="with --plot: draw the branches over this one-axis atlas's bifurcation diagram")
+                   help="with --plot: draw the branches over this one-axis atlas's bifurcation diagram (default: none)")
     p.set_defaults(handler=continue_command)
 
 

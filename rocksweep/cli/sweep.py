@@ -85,7 +85,8 @@ def register(subparsers: Any) -> None:
                            "that value keep their regime's colour (default: regime)")
     plot.add_argument("--dpi", type=float, default=150.0, help="resolution of a PNG (default: 150)")
     plot.add_argument("--branch", nargs="+", default=None, metavar="BRANCH.nc",
-                      help="draw these branches (rocksweep continue --out) over a one-axis atlas's bifurcation diagram")
+                      help="draw these branches (rocksweep continue --out) over a one-axis atlas's bifurcation diagram "
+                           "(default: none)")
     plot.set_defaults(handler=plot_command)  # readers never wait for a run: plotting a live atlas is safe
 
     bif = subparsers.add_parser(

@@ -17,7 +17,7 @@ from rocksweep.plot.maps import bifurcation_diagram
 
 MARKERS = {"fold": "o", "branch_point": "s", "period_doubling": "D", "neimark_sacker": "*"}
 SHORT = {"fold": "fold", "branch_point": "BP", "period_doubling": "PD", "neimark_sacker": "NS"}
-# one colour per period of the branch (1, 2, 4, 8, ...), away from the regime colours beneath
+# one colour per period among the branches drawn, in order, away from the regime colours beneath
 PERIOD_LINE_COLOURS = ("#08306b", "#a50f15", "#00441b", "#3f007d", "#7f2704", "#252525")
 
 
@@ -64,12 +64,13 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         ax.set_title(title or f"branches in {param}", fontsize="small")
     from matplotlib.lines import Line2D
 
-    handles, periods_drawn, annotated = [], set(), []
+    handles, periods_drawn, annotated, colours = [], set(), [], {}
     span = max(float(np.nanmax(ds[param].values)) for ds in branches) - min(float(np.nanmin(ds[param].values)) for ds in branches)
     for number, ds in enumerate(branches):
         period = int(ds.attrs["period"])
-        colour = PERIOD_LINE_COLOURS[min(int(np.log2(period)) if period & (period - 1) == 0 else len(PERIOD_LINE_COLOURS) - 1,
-                                         len(PERIOD_LINE_COLOURS) - 1)]
+        if period not in colours:
+            colours[period] = PERIOD_LINE_COLOURS[len(colours) % len(PERIOD_LINE_COLOURS)]
+        colour = colours[period]
         x = ds[param].values
         cycle = ds["strobe_theta"].values
         stable = ds["stable"].values.astype(bool)

@@ -177,3 +177,20 @@ def test_rocksweep_plot_draws_branch_files_over_a_one_axis_atlas(tmp_path, capsy
     capsys.readouterr()
     assert main(["plot", str(atlas), "--branch", str(tmp_path / "none.nc")]) == 2
     assert "none.nc: no such file" in capsys.readouterr().err
+
+
+def test_every_option_of_continue_states_its_default(capsys):
+    with pytest.raises(SystemExit):
+        main(["continue", "--help"])
+    text = capsys.readouterr().out.split("options:", 1)[1]
+    blocks, current = [], []
+    for line in text.splitlines():
+        if line.startswith("  -") and current:
+            blocks.append(" ".join(current))
+            current = []
+        if line.strip():
+            current.append(line.strip())
+    blocks.append(" ".join(current))
+    for block in blocks:
+        if not block.startswith("-h, --help"):
+            assert "default" in block or "required" in block, block
