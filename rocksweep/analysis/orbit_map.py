@@ -200,7 +200,7 @@ class OrbitMap:
         """The one kernel call: from x at tau0 over n forcing periods, strobing at each; the tangent
         from ``tangent`` when given (its end, times its growth, is the column of M it starts).
         ``half``: over n half periods, the end state and tangent reflected (-x)."""
-        from rocksweep.cell import METHODS, parameter_vector, run_kernel
+        from rocksweep.cell import cell_run, parameter_vector
 
         v = self.values
         self.runs += 1
@@ -213,12 +213,12 @@ class OrbitMap:
             n, period = 1, self.period * fraction
         strobes = tau0 + period * np.arange(1, n + 1, dtype=np.float64)
         t_end = float(strobes[-1])
-        over_pivot = v["overturn_criterion"] == "over_pivot"
-        theta_overturn = 1.0 if over_pivot else v["overturn_angle"] / v["psi"]
-        arrays, r = run_kernel(par, tau0, float(x[0]), float(x[1]), t_end, np.empty(0), strobes, tau0,
-                               tangent is not None, v["rtol"], v["atol"], theta_overturn, over_pivot,
-                               int(v["max_steps"]), int(v["max_events"]), METHODS[v["method"]], 0.004,
-                               tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
+        run = cell_run(par, method=v["method"], rtol=v["rtol"], atol=v["atol"], overturn_angle=v["overturn_angle"],
+                       overturn_criterion=v["overturn_criterion"], max_steps=int(v["max_steps"]),
+                       max_events=int(v["max_events"]), strobe_period=period)
+        arrays, r = run.from_state(tau0, (float(x[0]), float(x[1])), t_end, strobes=strobes,
+                                   lyapunov=tangent is not None, lyapunov_from=tau0,
+                                   tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
         status = int(r["status"])
         if status != statuses.STATUS_FINISHED:
             return _left_model(status, x, n, r)
