@@ -66,21 +66,36 @@ from rocksweep.status import (STATE_INVALID, STATE_OVERTURNED, STATE_REST, STATE
 # --- the scalars of a cell's result, filled by field (numba compiles and caches record access;
 # a jitclass could not be cached). rocksweep.cell allocates one and names it in the Response.
 RESULT = np.dtype([
-    ("status", np.int64), ("state", np.int64), ("tau_final", np.float64),
+    # _start; then whatever ends the run (_lose_contact, _overturn, _impact, _rest_segment, _dop853_step,
+    # _periodic_candidate, the loop's budgets)
+    ("status", np.int64), ("state", np.int64),
+    # _finish
+    ("tau_final", np.float64),
     ("theta_final", np.float64), ("dtheta_final", np.float64),           # the state at tau_final
+    # _start; then t_overturn: _overturn, _lose_contact; t_unstable: _close_step, _paper_events,
+    # _overturn; t_liftoff: _lose_contact, _impact, _rest_segment
     ("t_overturn", np.float64), ("t_unstable", np.float64), ("t_liftoff", np.float64),
-    ("max_abs_theta", np.float64), ("min_normal_force", np.float64), ("mu_required", np.float64),
+    # _start, the loop (each step's end), _micro_step, _close_step, _overturn
+    ("max_abs_theta", np.float64),
+    # _finish (min_normal_force, mu_required from the running force_extremes)
+    ("min_normal_force", np.float64), ("mu_required", np.float64),
     ("lyapunov", np.float64), ("lyapunov_stderr", np.float64),
     ("tangent_theta", np.float64), ("tangent_dtheta", np.float64),       # tangent at tau_final is
+    # _start, _track_tangent, _impact
     ("log_growth", np.float64),                                          # exp(log_growth) * this
+    # _start; then _impact, _turning_height
     ("min_impact_speed", np.float64),     # smallest |Theta'| at an impact (a grazing impact: -> 0)
     ("min_turning_height", np.float64),   # smallest |Theta| at a turn towards the base without impact
+    # _start, _periodic_candidate
     ("candidate_period", np.int64), ("candidate_strobe", np.int64),      # online periodicity test
+    # _start; then n_steps: the methods' steps, _micro_step; n_rhs: those, the event searches, _scan_contact
+    # and the loop; n_rest: _impact, _taylor_events, _dop853_step; time_at_rest: _rest_segment
     ("n_steps", np.int64), ("n_rhs", np.int64), ("n_rest", np.int64), ("time_at_rest", np.float64),
 ], align=True)
 
-# --- the settings of one run, fixed once it starts (``_settings``)
+# --- the settings of one run, fixed once it starts
 RUN = np.dtype([
+    # every field: _settings, once; read-only after it
     ("method", np.int64), ("n", np.int64),     # METHOD_*; 2 (Theta, Theta') or 4 (with the tangent)
     ("order", np.int64),                       # the Taylor order (DOP853: its dense output's degree)
     ("t_end", np.float64), ("lyapunov_from", np.float64),
@@ -97,16 +112,27 @@ RUN = np.dtype([
 
 # --- where the loop is, between passes
 MOTION = np.dtype([
+    # tau: _start, then what moves the loop on (_rest_segment, _impact, _accept_step, _lose_contact,
+    # _overturn, the loop at the impact budget); side: _start, _rest_segment, _impact
     ("tau", np.float64), ("side", np.float64),      # time; pivot (+1: Theta > 0 side, -1: the other)
+    # h: _start, _dop853_step (a rejection), _paper_events (cut by 10), _impact, _accept_step;
+    # h_next: _start, the methods' steps, _micro_step; h_first: _start, _rest_segment, _impact (halved
+    # by _taylor_events, _dop853_step)
     ("h", np.float64),                              # the step to try next
     ("h_next", np.float64),                         # the step after this one (DOP853's controller;
                                                     # the others keep h)
     ("h_first", np.float64),                        # cap on a segment's first step (inf: none)
+    # _start, _rest_segment, _impact, _accept_step
     ("normal_start", np.float64), ("friction_start", np.float64),   # N, F at the step's start
+    # i_eval, i_strobe: _rest_until, _close_step, _paper_events; i_checked: _periodic_candidate;
+    # i_batch: _track_tangent; n_impacts: the loop (trimmed by _finish)
     ("i_eval", np.int64), ("i_strobe", np.int64),   # samples and strobes filled so far
     ("i_checked", np.int64),                        # strobes the online test has seen
     ("i_batch", np.int64),                          # the exponent's batch edges passed
     ("n_impacts", np.int64),
+    # at_rest: _start, _rest_segment, _impact, _taylor_events, _dop853_step; segment_start: _start,
+    # _rest_segment, _impact, _accept_step; micro_next: _impact, _micro_step; need_rhs: _start,
+    # _rest_segment, _impact, the loop; rest_in_window: _rest_segment
     ("at_rest", np.bool_),
     ("segment_start", np.bool_),                    # the state is on the base, leaving it
     ("micro_next", np.bool_),                       # the next excursion is taken by its polynomial
@@ -116,11 +142,20 @@ MOTION = np.dtype([
 
 # --- the step in hand: its span, the event that ends it, and the state and forces there
 STEP = np.dtype([
+    # _open_step (from each method's step and _micro_step); tau_new also _paper_events (an impact)
     ("h", np.float64), ("tau_new", np.float64), ("last", np.bool_),  # span, end, ends at t_end
+    # _open_step, then the event searches (_find_impact, _find_overturn, _micro_step, _paper_events,
+    # _scan_contact)
     ("event", np.int64), ("x_stop", np.float64),    # EVENT_*, and where, as a fraction of h
+    # tau_stop: _close_step, _paper_events; theta_stop, dtheta_stop: _open_step, then _micro_step,
+    # _close_step, _paper_events
     ("tau_stop", np.float64), ("theta_stop", np.float64), ("dtheta_stop", np.float64),
+    # the event searches (_taylor_events, _dop853_events, _paper_events, _micro_step), _scan_contact
     ("normal_end", np.float64), ("friction_end", np.float64),
+    # _open_step, then _micro_step, _speed_bound
     ("v_max", np.float64),                          # bound on |Theta'| over the step
+    # _open_step, then have_poly: _taylor_step, _micro_step, _dop853_events, _scan_contact; micro:
+    # _micro_step; peak_inside, maybe_unstable: _taylor_events, _dop853_events
     ("have_poly", np.bool_),                        # poly holds the step's polynomial
     ("micro", np.bool_),                            # this step is a brief excursion's polynomial
     ("peak_inside", np.bool_),                      # Theta' changes sign away from the base
@@ -301,7 +336,11 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
 
 @njit(cache=True, _nrt=False)
 def _settings(run, par, n, t_end, lyapunov_from, rtol, atol, theta_overturn, over_pivot, method, paper_step):
-    """Fill the run's fixed settings: the caller's, and what follows from them and the forcing."""
+    """Fill the run's fixed settings: the caller's, and what follows from them and the forcing.
+
+    Reads par (e, psi, and the forcing: its periods, the bound on Theta''). Writes every field of run, and
+    nothing else.
+    """
     run.method = method
     run.n = n
     run.order = taylor.order_for(rtol) if method == METHOD_TAYLOR else dop853.DEGREE
@@ -328,7 +367,17 @@ def _settings(run, par, n, t_end, lyapunov_from, rtol, atol, theta_overturn, ove
 @njit(cache=True, _nrt=False)
 def _start(m, r, run, par, t_start, theta0, dtheta0, tangent0, y, force_extremes):
     """The record and the loop at the initial state; False if the cell ends there (it starts past
-    the overturn angle, or with no contact)."""
+    the overturn angle, or with no contact).
+
+    Reads run.method, run.n, run.shortest, run.paper_step, run.theta_overturn, run.over_pivot,
+    run.overturn_status and par. Writes r.status, r.state, r.t_overturn, r.t_unstable, r.t_liftoff,
+    r.max_abs_theta, r.min_impact_speed, r.min_turning_height, r.candidate_period, r.candidate_strobe,
+    r.log_growth, r.n_steps, r.n_rhs, r.n_rest and r.time_at_rest; m.tau, m.side, m.h, m.h_next, m.h_first,
+    m.normal_start, m.friction_start, m.need_rhs, m.segment_start, and m.at_rest when the state is (0, 0)
+    (the other fields of m keep the zeros they were allocated with); y (Theta, Theta' unless at rest; with
+    n = 4 the tangent from tangent0); force_extremes, with the initial forces (a start that rocks and is not
+    past the overturn angle). Returns whether the loop runs.
+    """
     r.status = STATUS_FINISHED
     r.state = STATE_ROCKING
     r.t_overturn = math.nan
@@ -390,7 +439,12 @@ def _start(m, r, run, par, t_start, theta0, dtheta0, tangent0, y, force_extremes
 @njit(cache=True, _nrt=False)
 def _periodic_candidate(m, r, trace, max_period, candidate_tol, candidate_after, omega):
     """The online test on the strobes emitted since it last ran; True (and the status set) if they
-    converge on a cycle (``rocksweep.kernel.candidates``)."""
+    converge on a cycle (``rocksweep.kernel.candidates``).
+
+    Reads m.i_checked, m.i_strobe and the strobes (strobe_times, strobe_theta, strobe_dtheta of trace).
+    Writes r.candidate_strobe, r.candidate_period, m.i_checked (= m.i_strobe), and
+    r.status = STATUS_CANDIDATE when a candidate is found.
+    """
     _, _, _, strobe_times, strobe_theta, strobe_dtheta = trace
     r.candidate_strobe, r.candidate_period = candidates.find_candidate(
         strobe_theta, strobe_dtheta, strobe_times, m.i_checked, m.i_strobe, max_period, candidate_tol,
@@ -404,7 +458,11 @@ def _periodic_candidate(m, r, trace, max_period, candidate_tol, candidate_after,
 
 @njit(cache=True, _nrt=False)
 def _rest_until(tau_stop, m, trace):
-    """Samples and strobes up to tau_stop read the rest state (0, 0)."""
+    """Samples and strobes up to tau_stop read the rest state (0, 0).
+
+    Reads and advances m.i_eval and m.i_strobe; writes zeros into theta_eval, dtheta_eval, strobe_theta and
+    strobe_dtheta (of trace) at the times <= tau_stop not filled yet.
+    """
     t_eval, theta_eval, dtheta_eval, strobe_times, strobe_theta, strobe_dtheta = trace
     m.i_eval = samples.emit_rest(tau_stop, t_eval, m.i_eval, theta_eval, dtheta_eval)
     m.i_strobe = samples.emit_rest(tau_stop, strobe_times, m.i_strobe, strobe_theta, strobe_dtheta)
@@ -413,7 +471,16 @@ def _rest_until(tau_stop, m, trace):
 @njit(cache=True, _nrt=False)
 def _rest_segment(m, r, run, par, y, force_extremes, trace):
     """At rest: wait, analytically, for the uplift condition (``rocksweep.kernel.rest``), then leave the
-    base on its pivot with no speed. STOP if the run ends at rest or without contact at uplift."""
+    base on its pivot with no speed. STOP if the run ends at rest or without contact at uplift.
+
+    Reads m.tau, run.t_end, run.lyapunov_from, run.n, run.shortest and par. Writes r.time_at_rest,
+    m.rest_in_window (True when the rest reaches into the exponent's window), m.tau (the uplift time, or
+    t_end), the rest's samples and strobes (``_rest_until``: m.i_eval, m.i_strobe and the trace's arrays)
+    and force_extremes (the rest forces, then the forces at uplift). Resting to t_end: r.state = STATE_REST,
+    STOP. No contact at uplift: r.t_liftoff, r.status, r.state, STOP. Otherwise m.at_rest = False, m.side,
+    m.normal_start, m.friction_start, y (Theta = Theta' = 0; with n = 4 the tangent (1, 1)/sqrt(2)),
+    m.segment_start = True, m.h_first, m.need_rhs = True; GO_ON.
+    """
     t_up, side_up = find_uplift(m.tau, run.t_end, par, force_extremes)
     t_leave = min(t_up, run.t_end)
     if t_leave > run.lyapunov_from:
@@ -446,7 +513,12 @@ def _rest_segment(m, r, run, par, y, force_extremes, trace):
 
 @njit(cache=True, _nrt=False)
 def _open_step(s, h, tau_new, last, y_new):
-    """A step of span h to tau_new, no event found yet: it would end at y_new."""
+    """A step of span h to tau_new, no event found yet: it would end at y_new.
+
+    Reads y_new[0], y_new[1]. Writes s.h, s.tau_new, s.last, s.event = EVENT_NONE, s.x_stop = 1,
+    s.theta_stop, s.dtheta_stop, s.v_max = 0 and s.have_poly, s.micro, s.peak_inside,
+    s.maybe_unstable = False; s.tau_stop, s.normal_end and s.friction_end are left to the event search.
+    """
     s.h = h
     s.tau_new = tau_new
     s.last = last
@@ -465,7 +537,15 @@ def _open_step(s, h, tau_new, last, y_new):
 def _micro_step(s, m, r, run, par, y, y_new, poly):
     """A brief excursion after an impact, far shorter than the forcing period, taken whole by its
     Taylor polynomial, which is exact to far below the tolerance (``rocksweep.kernel.impact``); the step
-    ends in the next impact. False if this pass is not such an excursion."""
+    ends in the next impact. False if this pass is not such an excursion.
+
+    Reads m.micro_next, m.tau, m.side, m.h, y (Theta'; the tangent with n = 4), run.t_end, run.n,
+    run.a_bound and par. Writes m.micro_next = False whenever it was set. When the excursion is taken:
+    r.n_steps (+1), r.n_rhs (+2), the step record (``_open_step``, then s.micro = True,
+    s.event = EVENT_IMPACT, s.theta_stop = 0, s.dtheta_stop, s.have_poly = True, s.normal_end,
+    s.friction_end, s.v_max), m.h_next (= m.h), r.max_abs_theta (the excursion's peak), poly, and with n = 4
+    y_new[2], y_new[3] (y_new[0], y_new[1] are not written: what follows reads s.theta_stop, s.dtheta_stop).
+    """
     if not m.micro_next:
         return False
     m.micro_next = False
@@ -494,7 +574,10 @@ def _micro_step(s, m, r, run, par, y, y_new, poly):
 @njit(cache=True, _nrt=False)
 def _span(m, run, h):
     """The step to take from a proposal h: capped by the segment's first-step cap and by t_end.
-    Returns (span, whether it ends the run)."""
+    Returns (span, whether it ends the run).
+
+    Reads m.segment_start, m.h_first, m.tau and run.t_end; writes nothing.
+    """
     if m.segment_start:
         h = min(h, m.h_first)
     last = h >= run.t_end - m.tau
@@ -506,7 +589,13 @@ def _span(m, run, h):
 @njit(cache=True, _nrt=False)
 def _taylor_step(s, m, r, run, par, y, y_new, series_rows, poly):
     """A Taylor step: the series at the step's start is the step; its radius of convergence sets
-    the span (``rocksweep.kernel.taylor``), and it is never rejected."""
+    the span (``rocksweep.kernel.taylor``), and it is never rejected.
+
+    Reads m.tau, m.side, m.h, y, run.n, run.order, run.h_max, run.t_end, par (and m.segment_start, m.h_first
+    through ``_span``). Writes series_rows (the series), poly and y_new (the step's polynomial and its end),
+    r.n_steps (+1), m.h_next (= m.h: no step controller), the step record (``_open_step``) and
+    s.have_poly = True.
+    """
     h, last = _span(m, run, min(taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows), run.h_max,
                                 run.t_end - m.tau))
     taylor.to_polynomial(series_rows, run.n, run.order, h, poly, y_new)
@@ -520,7 +609,15 @@ def _taylor_step(s, m, r, run, par, y, y_new, series_rows, poly):
 def _taylor_events(s, m, r, run, par, y, y_new, poly):
     """Impact and overturning on the Taylor step's series: a crossing is searched only where the
     bound from its coefficients cannot exclude it (``rocksweep.kernel.polynomial.lower_bound``). RETRY with
-    a shorter first step when a segment's excursion is not resolved on this one."""
+    a shorter first step when a segment's excursion is not resolved on this one.
+
+    Reads m.tau, m.side, m.segment_start, y[1], y_new, poly, s.h, s.x_stop, s.tau_new, r.t_unstable, run.n,
+    run.theta_overturn, run.a_bound and par. Writes poly's row n (Theta/x, at a segment's start),
+    s.peak_inside, the event found (s.event, s.x_stop: ``_find_impact``, ``_find_overturn``),
+    r.min_turning_height (``_turning_height``), s.maybe_unstable, s.normal_end, s.friction_end and s.v_max;
+    GO_ON. A segment's first step that ends across the base with no return located: m.h_first = s.h / 2 and,
+    when that is below the step floor, m.at_rest = True and r.n_rest (+1); RETRY.
+    """
     side = m.side
     f1 = side * y_new[0]
     v0 = side * y[1]
@@ -559,7 +656,11 @@ def _taylor_events(s, m, r, run, par, y, y_new, poly):
 @njit(cache=True, _nrt=False)
 def _find_impact(s, poly, row, side, armed):
     """The first impact on the step's polynomial (``row`` 0: Theta; n after deflation: Theta/x),
-    made the step's event; False if there is none. Shared by the adaptive methods."""
+    made the step's event; False if there is none. Shared by the adaptive methods.
+
+    Reads poly's row ``row``. Writes s.event = EVENT_IMPACT and s.x_stop when it finds an impact, nothing
+    otherwise.
+    """
     x = polynomial.first_crossing(poly, row, side, 0.0, 1.0, armed)
     if x >= 0.0:
         s.event = EVENT_IMPACT
@@ -571,7 +672,11 @@ def _find_impact(s, poly, row, side, armed):
 @njit(cache=True, _nrt=False)
 def _find_overturn(s, run, poly, side):
     """Overturning (side Theta reaching the threshold) before the event found so far, made the
-    step's event if there is one. Shared by the adaptive methods."""
+    step's event if there is one. Shared by the adaptive methods.
+
+    Reads poly's row 0, run.theta_overturn and s.x_stop (the search ends there). Writes
+    s.event = EVENT_OVERTURN and s.x_stop when it finds a crossing, nothing otherwise.
+    """
     x = polynomial.first_crossing(poly, 0, -side, -run.theta_overturn, s.x_stop, True)
     if x >= 0.0:
         s.event = EVENT_OVERTURN
@@ -580,19 +685,28 @@ def _find_overturn(s, run, poly, side):
 
 @njit(cache=True, _nrt=False)
 def _forces_at_event(s, m, par, poly, side):
-    """N and F at the step's event, read on its polynomial. Shared by the adaptive methods."""
+    """N and F at the step's event, read on its polynomial. Shared by the adaptive methods.
+
+    Reads poly, m.tau, s.h, s.x_stop and par; writes s.normal_end, s.friction_end.
+    """
     s.normal_end, s.friction_end = contact.forces_at(poly, m.tau, s.h, s.x_stop, side, par)
 
 
 @njit(cache=True, _nrt=False)
 def _speed_bound(s, run, v0, v1):
-    """A bound on |Theta'| over the step from its end speeds and the acceleration bound."""
+    """A bound on |Theta'| over the step from its end speeds and the acceleration bound.
+
+    Reads s.h and run.a_bound; writes s.v_max.
+    """
     s.v_max = max(abs(v0), abs(v1)) + 0.5 * s.h * run.a_bound
 
 
 @njit(cache=True, _nrt=False)
 def _turning_height(r, poly, side):
-    """A turn towards the base that misses it: how close it came (a grazing impact, almost)."""
+    """A turn towards the base that misses it: how close it came (a grazing impact, almost).
+
+    Reads poly's row 0; writes r.min_turning_height (lowered, never raised).
+    """
     x_turn = polynomial.slope_root(poly, 0, side, 0.0, 1.0)
     r.min_turning_height = min(r.min_turning_height, side * polynomial.poly_value(poly, 0, x_turn))
 
@@ -600,7 +714,16 @@ def _turning_height(r, poly, side):
 @njit(cache=True, _nrt=False)
 def _dop853_step(s, m, r, run, par, y, y_new, y_stage, K):
     """A DOP853 step with its error control: RETRY after a rejected step or a segment's first step
-    that does not end on the segment's side; STOP if the step underflows."""
+    that does not end on the segment's side; STOP if the step underflows.
+
+    Reads m.tau, m.side, m.h, y, K[0] (f at the step's start), run.n, run.h_max, run.t_end, run.rtol,
+    run.atol, par (and m.segment_start, m.h_first through ``_span``). Writes K[1..N_STAGES] (K[N_STAGES]: f
+    at the step's end), y_stage, y_new, r.n_rhs (+N_STAGES) and r.n_steps (+1), whether the step is kept or
+    not. Rejected: m.h (the controller's shorter step), RETRY, or r.status = STATUS_STEP_UNDERFLOW and STOP
+    when that is below the step floor. A segment's first step that ends off the segment's side:
+    m.h_first = h / 2 (below the step floor: m.at_rest = True, r.n_rest + 1), RETRY. Kept: m.h_next (the
+    controller's next step) and the step record (``_open_step``), GO_ON.
+    """
     h, last = _span(m, run, min(m.h, run.h_max, run.t_end - m.tau))
     err = dop853.step(m.tau, y, h, m.side, par, run.n, K, y_new, y_stage, run.rtol, run.atol)
     r.n_rhs += dop853.N_STAGES
@@ -627,7 +750,16 @@ def _dop853_step(s, m, r, run, par, y, y_new, y_stage, K):
 @njit(cache=True, _nrt=False)
 def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
     """Impact and overturning on a DOP853 step. Its dense output is built only when a rigorous
-    bound leaves room for an event, or a sample or strobe falls in the step."""
+    bound leaves room for an event, or a sample or strobe falls in the step.
+
+    Reads m.tau, m.side, m.segment_start, m.i_eval, m.i_strobe, y, y_new, K (the step's stages;
+    K[N_STAGES]'s trigonometry for the forces at the step's end), s.h, s.tau_new, s.x_stop, r.t_unstable,
+    run.n, run.a_bound, run.theta_overturn, run.psi, the sample and strobe times (t_eval, strobe_times of
+    trace) and par. Writes s.peak_inside and s.maybe_unstable; when the dense output is built,
+    K[N_STAGES + 1..N_STAGES + 3], y_stage, poly (its row n as workspace), r.n_rhs (+3), s.have_poly = True,
+    the event found (s.event, s.x_stop) and r.min_turning_height; then s.normal_end, s.friction_end and
+    s.v_max. Returns GO_ON.
+    """
     t_eval, _, _, strobe_times, _, _ = trace
     side = m.side
     f0 = side * y[0]
@@ -670,7 +802,12 @@ def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
 
 @njit(cache=True, _nrt=False)
 def _paper_step(s, m, r, run, par, y, y_new, y_stage, K):
-    """The paper's scheme: Ralston's RK2 at a fixed step (no first-step cap: its impacts cut it)."""
+    """The paper's scheme: Ralston's RK2 at a fixed step (no first-step cap: its impacts cut it).
+
+    Reads m.tau, m.side, m.h, y, K[0] (f at the step's start), run.n, run.t_end and par. Writes K[1] (the
+    second stage), y_stage, y_new, r.n_rhs (+1), r.n_steps (+1), m.h_next (= m.h) and the step record
+    (``_open_step``). Returns nothing: the scheme rejects no step (its events may RETRY).
+    """
     h = min(m.h, run.t_end - m.tau)
     last = h >= run.t_end - m.tau
     if last:
@@ -687,7 +824,17 @@ def _paper_events(s, m, r, run, par, y, y_new, K, f_paper_new, trace):
     """The paper's events, read at its points only: an impact is approached by cutting the step by
     10 (RETRY) until |Theta| <= PAPER_IMPACT_TOL, and declared at the last point before the
     crossing; overturning and |Theta| = 1 at the first point past them. Samples are cubic Hermite
-    between the points."""
+    between the points.
+
+    Reads m.tau, m.side, m.segment_start, m.i_eval, m.i_strobe, y, y_new, K[0] (f at the step's start), s.h,
+    s.tau_new, s.event, r.t_unstable, run.n, run.theta_overturn, run.psi, the sample and strobe times and
+    par. Writes f_paper_new[0] (f at the step's end) and r.n_rhs (+1); then RETRY with m.h = s.h / 10 while
+    an impact is not yet within PAPER_IMPACT_TOL (or a segment's first step crosses the base). Otherwise: at
+    an impact s.event, s.x_stop = 0, s.theta_stop = 0, s.dtheta_stop, s.tau_new (= m.tau) and y_new (= y);
+    at overturning s.event, s.theta_stop, s.dtheta_stop; r.t_unstable (the first point past |Theta| = 1);
+    the samples and strobes up to s.tau_new (m.i_eval, m.i_strobe and the trace's arrays); s.normal_end,
+    s.friction_end and s.tau_stop; GO_ON.
+    """
     t_eval, theta_eval, dtheta_eval, strobe_times, strobe_theta, strobe_dtheta = trace
     n = run.n
     side = m.side
@@ -736,7 +883,17 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
                   scan_samples):
     """The normal force between the step's ends (``rocksweep.kernel.contact``): screened by a bound, scanned
     where the bound leaves room for N = 0 or for a new extreme of N or |F|/N. N = 0 ends the step
-    there (EVENT_CONTACT_LOST)."""
+    there (EVENT_CONTACT_LOST).
+
+    Reads m.tau, m.side, m.normal_start, m.friction_start, s.h, s.x_stop, s.v_max, s.normal_end,
+    s.friction_end, s.micro, s.have_poly, run.method, run.order, run.n, force_extremes and par, and what the
+    scan reads the step on: series_rows (a Taylor step) or poly (else; built from y, y_new and K when the
+    step has none yet). When the bound leaves room it writes scan_samples (workspace), force_extremes (the
+    step's extremes of N and |F|/N) and either force_poly (the forces' series; series_rows' product rows as
+    workspace) or, for a step without its polynomial, poly, K[N_STAGES + 1..N_STAGES + 3], y_stage, r.n_rhs
+    (+3) and s.have_poly = True; where N reaches 0: s.event = EVENT_CONTACT_LOST, s.x_stop, s.normal_end and
+    s.friction_end.
+    """
     side = m.side
     h = s.h
     span = s.x_stop * h
@@ -767,7 +924,15 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
 @njit(cache=True, _nrt=False)
 def _close_step(s, m, r, run, y_new, poly, trace):
     """Read the step's polynomial once its end is known: the first |Theta| = 1, the peak of
-    |Theta|, the state at the event, and the samples and strobes up to the step's end."""
+    |Theta|, the state at the event, and the samples and strobes up to the step's end.
+
+    Reads s.have_poly, s.micro, s.maybe_unstable, s.peak_inside, s.event, s.x_stop, s.h, s.tau_new, m.tau,
+    m.side, m.i_eval, m.i_strobe, run.n, poly and the sample and strobe times. Writes r.t_unstable (when
+    |Theta| = 1 may be crossed), r.max_abs_theta (a peak inside the step), s.theta_stop and s.dtheta_stop at
+    an event read on the step's polynomial (with n = 4 also the tangent there, y_new[2], y_new[3]; a brief
+    excursion's: at contact lost only), s.tau_stop, and, when the step has its polynomial, the samples and
+    strobes up to s.tau_stop (m.i_eval, m.i_strobe and the trace's arrays).
+    """
     side = m.side
     if s.have_poly and not s.micro:
         if s.maybe_unstable:
@@ -798,7 +963,11 @@ def _close_step(s, m, r, run, y_new, poly, trace):
 def _lose_contact(s, m, r, force_extremes):
     """N reached zero: a fall if past the pivot and moving away, else lift-off (docs/model.md §5).
     As N falls continuously to 0+ with F != 0, |F|/N is unbounded: no friction coefficient holds
-    the block until it lifts off."""
+    the block until it lifts off.
+
+    Reads s.tau_stop, s.theta_stop and s.dtheta_stop. Writes force_extremes (min N <= 0, max |F|/N = inf),
+    m.tau, r.t_liftoff, r.status, r.state and, for a fall, r.t_overturn. The loop stops after it.
+    """
     force_extremes[0] = min(force_extremes[0], 0.0)  # (located on N's own series, read on the state's)
     force_extremes[1] = math.inf
     m.tau = s.tau_stop
@@ -810,7 +979,12 @@ def _lose_contact(s, m, r, force_extremes):
 
 @njit(cache=True, _nrt=False)
 def _overturn(s, m, r, run):
-    """|Theta| reached the overturn angle (or, with over_pivot, 1): the block is down."""
+    """|Theta| reached the overturn angle (or, with over_pivot, 1): the block is down.
+
+    Reads s.tau_stop, r.t_unstable, r.max_abs_theta, run.over_pivot, run.theta_overturn and
+    run.overturn_status. Writes m.tau, r.t_overturn, r.t_unstable (with over_pivot, when not set yet),
+    r.max_abs_theta, r.status and r.state. The loop stops after it.
+    """
     m.tau = s.tau_stop
     r.t_overturn = s.tau_stop
     if run.over_pivot and math.isnan(r.t_unstable):
@@ -823,7 +997,12 @@ def _overturn(s, m, r, run):
 @njit(cache=True, _nrt=False)
 def _track_tangent(s, m, r, y_new, K, f_paper_new, batch_edges, batch_t, batch_log):
     """The tangent is linear: it is rescaled only when it nears over- or underflow, and its log
-    growth is read off at the batch edges the step passed."""
+    growth is read off at the batch edges the step passed.
+
+    Reads y_new[2], y_new[3], s.tau_stop, m.i_batch, batch_edges and r.log_growth. Writes, when it rescales,
+    y_new[2], y_new[3], r.log_growth, K[N_STAGES, 2:4] and f_paper_new[0, 2:4]; at each batch edge passed,
+    batch_t, batch_log and m.i_batch.
+    """
     size = max(abs(y_new[2]), abs(y_new[3]))
     if size > tangent.TANGENT_RESCALE or size < 1.0 / tangent.TANGENT_RESCALE:
         norm = tangent.normalise(y_new)
@@ -842,9 +1021,21 @@ def _track_tangent(s, m, r, y_new, K, f_paper_new, batch_edges, batch_t, batch_l
 @njit(cache=True, _nrt=False)
 def _impact(s, m, r, run, par, y, y_new, force_extremes, trace):
     """The step ended on the base (the loop has recorded the impact and checked max_events): the
-    restitution law, the saltation
-    matrix, and what follows: rest (chattering that accumulates, ``rocksweep.kernel.impact``) or the next
-    segment on the other pivot. STOP if contact is lost at once or the run ends at rest."""
+    restitution law, the saltation matrix, and what follows: rest (chattering that accumulates,
+    ``rocksweep.kernel.impact``) or the next segment on the other pivot. STOP if contact is lost at once or
+    the run ends at rest.
+
+    Reads s.tau_stop, s.dtheta_stop, m.side, m.h_next, y_new[2], y_new[3] (n = 4), run.e, run.n, run.t_end,
+    run.method, run.chatter_amplitude, run.micro_phase, run.omega_max, run.paper_step, force_extremes and
+    par. Writes r.min_impact_speed, m.tau (the impact's time), m.normal_start, m.friction_start and
+    force_extremes (the forces on the new pivot; the rest forces the chattering test reads). No contact on
+    the new pivot: r.t_liftoff, r.status, r.state, STOP. With n = 4: y_new[2], y_new[3] (the saltation, then
+    normalised) and r.log_growth. Chattering that accumulates: m.tau (its rest time, at most t_end),
+    m.at_rest = True, r.n_rest (+1), the samples and strobes up to it (``_rest_until``: m.i_eval, m.i_strobe
+    and the trace's arrays), and at t_end r.state = STATE_REST, STOP; else GO_ON. Otherwise the next
+    segment: m.side, y (Theta = 0, Theta' = e times the impact speed, the tangent), m.segment_start = True,
+    m.h_first, m.micro_next, m.h (m.h_next; the paper's scheme: run.paper_step), m.need_rhs = True; GO_ON.
+    """
     e = run.e
     side = m.side
     new_side = -side
@@ -900,7 +1091,13 @@ def _impact(s, m, r, run, par, y, y_new, force_extremes, trace):
 
 @njit(cache=True, _nrt=False)
 def _accept_step(s, m, run, y, y_new, K, f_paper_new):
-    """A step that ended in no event: its end is the next step's start."""
+    """A step that ended in no event: its end is the next step's start.
+
+    Reads s.tau_new, s.normal_end, s.friction_end, y_new, m.h_next, run.n, run.method, and K[N_STAGES]
+    (DOP853) or f_paper_new[0] (the others). Writes m.tau, m.normal_start, m.friction_start, y, K[0, :n] (f
+    at the new start: the next DOP853 or paper step's first stage; the Taylor step reads none),
+    m.segment_start = False and m.h (= m.h_next).
+    """
     m.tau = s.tau_new
     m.normal_start = s.normal_end
     m.friction_start = s.friction_end
@@ -919,7 +1116,14 @@ def _accept_step(s, m, run, y, y_new, K, f_paper_new):
 @njit(cache=True)
 def _finish(m, r, run, y, force_extremes, batch_t, batch_log, impact_times, trace):
     """Fill the rest of the record: the final state, the force extremes and the exponent. A run
-    stopped by the online test ends at its candidate's strobe: what came after it is dropped."""
+    stopped by the online test ends at its candidate's strobe: what came after it is dropped.
+
+    Reads run.n, r.status, r.state, r.candidate_strobe, m.tau, m.at_rest, m.rest_in_window, m.i_batch,
+    m.n_impacts, y, force_extremes, batch_t, batch_log, impact_times and the strobes. Writes r.lyapunov,
+    r.lyapunov_stderr, r.tau_final, r.theta_final, r.dtheta_final, r.min_normal_force, r.mu_required,
+    r.tangent_theta and r.tangent_dtheta; after a candidate also m.n_impacts (the impacts after its strobe
+    dropped) and NaN into strobe_theta, strobe_dtheta after it.
+    """
     _, _, _, strobe_times, strobe_theta, strobe_dtheta = trace
     r.lyapunov = math.nan
     r.lyapunov_stderr = math.nan
@@ -957,7 +1161,10 @@ def _finish(m, r, run, y, force_extremes, batch_t, batch_log, impact_times, trac
 @njit(cache=True)
 def _contact_lost(theta, dtheta):
     """(status, state) of a cell whose normal force reached zero at (theta, dtheta): a fall if past
-    the pivot and moving away from the upright, else lift-off while rocking (docs/model.md §5)."""
+    the pivot and moving away from the upright, else lift-off while rocking (docs/model.md §5).
+
+    Reads and writes no record.
+    """
     if contact.is_falling(theta, dtheta):
         return STATUS_FELL, STATE_OVERTURNED
     return STATUS_LIFTOFF, STATE_INVALID
@@ -965,12 +1172,17 @@ def _contact_lost(theta, dtheta):
 
 @njit(cache=True)
 def _hold(runs, motions, steps):
-    """Nothing: a use of the record arrays after the loop, so that they live as long as their records."""
+    """Nothing: a use of the record arrays after the loop, so that they live as long as their records.
+
+    Reads the three arrays' sizes; writes nothing.
+    """
     return runs.size + motions.size + steps.size
 
 
 @njit(cache=True)
 def _grow(values, n_used):
+    """A copy of ``values`` twice as long with its first ``n_used`` entries (the impact arrays, when full).
+    Writes nothing of the caller's; returns the new array."""
     bigger = np.empty(2 * values.size)
     bigger[:n_used] = values[:n_used]
     return bigger
@@ -978,7 +1190,10 @@ def _grow(values, n_used):
 
 @njit(cache=True)
 def _ralston_step(tau, y, h, side, par, n, K, y_new, y_stage):
-    """Ralston's second-order Runge-Kutta step; K[0] holds f(tau, y)."""
+    """Ralston's second-order Runge-Kutta step; K[0] holds f(tau, y).
+
+    Reads y and K[0, :n]; writes y_stage, K[1] (f at the second stage) and y_new.
+    """
     for i in range(n):
         y_stage[i] = y[i] + (2.0 / 3.0) * h * K[0, i]
     rhs(tau + (2.0 / 3.0) * h, y_stage, side, par, n, K, 1)
