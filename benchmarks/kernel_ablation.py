@@ -3,13 +3,15 @@ the kernel as it is, interleaved in one process.
 
     python benchmarks/kernel_ablation.py [--rounds 12] [--out DIR]
 
-Each variant is ``rocksweep/kernel/loop.py`` with one block of source replaced (the replacements are the
-``VARIANTS`` table below; each must match exactly once, or, marked ``EVERY``, at least twice, so a
-kernel edit that moves the block makes this script fail rather than time something else). One
-variant cuts nothing: the loop's functions compiled with numba's reference counting, to show what
-leaving it out (``_nrt=False``) buys. The variants are compiled from a
-temporary folder as modules of their own (numba cache off), then every round times each of them
-once per cell (CPU seconds, ``time.process_time``); the fastest round is kept. A cut variant no
+Each variant is the kernel loop's three files (``rocksweep/kernel/loop.py``, ``records.py``,
+``paper.py``) with one block of source replaced (the replacements are the ``VARIANTS`` table below,
+each naming the file that holds its block; each must match exactly once, or, marked ``EVERY``, at
+least twice, so a kernel edit that moves the block makes this script fail rather than time
+something else). One variant cuts nothing: the loop's functions compiled with numba's reference
+counting, to show what leaving it out (``_nrt=False``) buys. The variants are compiled from a
+temporary folder as modules of their own (numba cache off; ``kernel_copy``, which
+``step_count.py`` uses too), then every round times each of them once per cell (CPU seconds,
+``time.process_time``); the fastest round is kept. A cut variant no
 longer computes what it cut (the normal-force extremes, say): only its time is of interest, and
 its answers are not checked.
 
@@ -23,6 +25,7 @@ import argparse
 import importlib
 import json
 import math
+import re
 import sys
 import tempfile
 import time
@@ -42,17 +45,24 @@ PEAK = """        if s.peak_inside:
             x_peak"""
 NO_REFCOUNT = "@njit(cache=False, _nrt=False)"
 EVERY = "every"  # a replacement made wherever its block stands (at least twice), not exactly once
+# a cut: (file of rocksweep/kernel/, old block, new block[, EVERY])
 VARIANTS = {
     "kernel": [],
-    "no contact scan (screen and scan cut)": [(SCAN, SCAN.replace("if not contact", "if True or not contact"))],
-    "no peak search (max |Theta| inside a step)": [(PEAK, PEAK.replace("if s.peak_inside", "if False"))],
+    "no contact scan (screen and scan cut)": [("loop.py", SCAN,
+                                               SCAN.replace("if not contact", "if True or not contact"))],
+    "no peak search (max |Theta| inside a step)": [("loop.py", PEAK, PEAK.replace("if s.peak_inside", "if False"))],
     # not a cut: the loop's functions compiled with numba's reference counting, its default
-    "with reference counting (numba's default)": [(NO_REFCOUNT, "@njit(cache=False)", EVERY)],
+    "with reference counting (numba's default)": [("loop.py", NO_REFCOUNT, "@njit(cache=False)", EVERY),
+                                                  ("records.py", NO_REFCOUNT, "@njit(cache=False)"),
+                                                  ("paper.py", NO_REFCOUNT, "@njit(cache=False)", EVERY)],
 }
 # Not timed: the kernel with its Taylor contact scans counted in n_rhs (which the Taylor method
 # otherwise uses only for the brief excursions' polynomials, left uncounted here)
 SCANNED = "        taylor.force_series(series_rows, side, par, run.order, h, force_poly)\n"
-COUNTING = [(SCANNED, "        r.n_rhs += 1\n" + SCANNED), ("    r.n_rhs += 2\n", "")]
+COUNTING = [("loop.py", SCANNED, "        r.n_rhs += 1\n" + SCANNED), ("loop.py", "    r.n_rhs += 2\n", "")]
+KERNEL = ROOT / "rocksweep" / "kernel"
+# the files of rocksweep/kernel/ a copy of the loop is made of, each importing the others' copies
+LOOP_FILES = ("records", "paper", "loop")
 # name -> (A_h, A_v, e, theta0, dtheta0, t_end)
 CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
@@ -61,20 +71,51 @@ CELLS = {
 }
 
 
-def build(folder: Path) -> dict:
-    source = (ROOT / "rocksweep" / "kernel" / "loop.py").read_text().replace("cache=True", "cache=False")
-    modules = {}
-    sys.path.insert(0, str(folder))
-    for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING)]):
-        text = source
-        for old, new, *where in cuts:
+def _redirect_imports(text: str, copies: dict[str, str]) -> str:
+    """The source with its imports of the kernel modules in ``copies`` pointed at their copies."""
+    for stem, copy in copies.items():
+        text = text.replace(f"from rocksweep.kernel.{stem} import", f"from {copy} import")
+
+    def split(match: re.Match) -> str:
+        names = [name.strip() for name in match.group(1).split(",")]
+        kept = [name for name in names if name not in copies]
+        lines = [f"from rocksweep.kernel import {', '.join(kept)}"] if kept else []
+        return "\n".join(lines + [f"import {copies[name]} as {name}" for name in names if name in copies])
+
+    return re.sub(r"^from rocksweep\.kernel import ([\w, ]+)$", split, text, flags=re.MULTILINE)
+
+
+def kernel_copy(folder: Path, name: str, cuts: list[tuple], others: dict[str, str] | None = None):
+    """Import a copy of the kernel loop with ``cuts`` made, compiled afresh (numba cache off).
+
+    The loop's files (LOOP_FILES of rocksweep/kernel/) are written into ``folder`` as modules of their
+    own, ``{name}_records``, ``{name}_paper`` and ``{name}`` (the loop), importing one another's
+    copies; ``others`` maps further kernel modules to copies the caller wrote there (``step_count``'s
+    taylor.py). A cut is (file, old, new) made exactly once in that file, or (file, old, new, EVERY)
+    wherever it stands, at least twice; a block that is not there stops the script. Returns the
+    loop's module."""
+    copies = {stem: f"{name}_{stem}" for stem in LOOP_FILES if stem != "loop"} | {"loop": name} | (others or {})
+    unknown = {cut[0] for cut in cuts} - {f"{stem}.py" for stem in LOOP_FILES}
+    if unknown:
+        raise SystemExit(f"{name}: a cut names {sorted(unknown)}, not one of the loop's files {LOOP_FILES}")
+    for stem in LOOP_FILES:
+        text = (KERNEL / f"{stem}.py").read_text().replace("cache=True", "cache=False")
+        for file, old, new, *where in cuts:
+            if file != f"{stem}.py":
+                continue
             if (text.count(old) < 2) if where == [EVERY] else (text.count(old) != 1):
-                raise SystemExit(f"variant {name!r}: its block is not in kernel.py "
+                raise SystemExit(f"{name}: its block is not in {file} "
                                  f"{'twice or more' if where else 'exactly once'}: {old[:60]!r}")
             text = text.replace(old, new)
-        (folder / f"kernel_variant_{i}.py").write_text(text)
-        modules[name] = importlib.import_module(f"kernel_variant_{i}")
-    return modules
+        (folder / f"{copies[stem]}.py").write_text(_redirect_imports(text, copies))
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))
+    return importlib.import_module(name)
+
+
+def build(folder: Path) -> dict:
+    return {name: kernel_copy(folder, f"kernel_variant_{i}", cuts)
+            for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING)])}
 
 
 def run(module, cell) -> np.void:

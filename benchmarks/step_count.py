@@ -7,9 +7,10 @@ On the periodic case of ``_cases`` (A_h = 3, A_v = 0, e = 0.912: an impact every
 the last two orders and the numerator m = max(1, |state|). Printed and written
 (``step_count.json``):
 
-- the kernel: steps over tau 0-800 and per impact segment (a histogram, from a copy of
-  ``rocksweep/kernel/loop.py`` that logs every step, compiled from a temporary folder as
-  ``kernel_ablation.py`` does), the rule's step, how many steps a cap (h_max, t_end) shortened,
+- the kernel: steps over tau 0-800 and per impact segment (a histogram, from a copy of the
+  kernel loop (``rocksweep/kernel/loop.py`` and ``records.py``, whose STEP record keeps the rule's
+  step) that logs every step, compiled from a temporary folder by ``kernel_ablation.kernel_copy``),
+  the rule's step, how many steps a cap (h_max, t_end) shortened,
   and the fraction of the segment's last step used before the impact;
 - heyoka, stepped by hand with ``_heyoka_route``'s integrator: the same histogram, the steps it
   took against the rule recomputed from its Taylor coefficients (``ta.tc``) with m = max(1,
@@ -33,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import importlib
 import json
 import math
 import sys
@@ -50,6 +50,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import _heyoka_route as hr  # noqa: E402
 import work_precision as wp  # noqa: E402
 from _cases import CASES_BY_NAME, PAPER_PSI  # noqa: E402
+from kernel_ablation import kernel_copy  # noqa: E402
 
 from rocksweep.kernel import impact  # noqa: E402
 from rocksweep.kernel import loop as kernel  # noqa: E402
@@ -68,23 +69,23 @@ ORDER_LINE = "    p = int(math.ceil(1.0 - 0.5 * math.log(tol)))\n"
 # orders above Jorba & Zou's at rtol AWARE_EPS, each with the step that aims at AWARE_EPS itself
 ORDER_SHIFTS = (0, 1, 2, 3, 5)
 AWARE_EPS = 1e-10
-IMPORT_LINE = "from rocksweep.kernel import candidates, contact, dop853, impact, polynomial, samples, taylor, tangent\n"
-# the step log: a kernel argument, the rule's step kept in the step's record, one row per step
-# written after its events
+# the step log (cuts in kernel_ablation.kernel_copy's form: the file of rocksweep/kernel/, old, new):
+# a kernel argument, the rule's step kept in the step's record, one row per step written after its events
 LOGGING = [
-    ("max_period, candidate_tol, candidate_after, force_seed, result):",
+    ("loop.py", "max_period, candidate_tol, candidate_after, force_seed, result):",
      "max_period, candidate_tol, candidate_after, force_seed, result, steplog):"),
-    ("    (\"maybe_unstable\", np.bool_),",
+    ("records.py", "    (\"maybe_unstable\", np.bool_),",
      "    (\"h_rule\", np.float64), (\"maybe_unstable\", np.bool_),"),
-    ("    s.v_max = 0.0\n", "    s.v_max = 0.0\n    s.h_rule = -1.0\n"),
-    ("    h, last = _span(m, run, min(taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows), run.h_max,\n"
+    ("records.py", "    s.v_max = 0.0\n", "    s.v_max = 0.0\n    s.h_rule = -1.0\n"),
+    ("loop.py",
+     "    h, last = _span(m, run, min(taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows), run.h_max,\n"
      "                                run.t_end - m.tau))\n",
      "    h_rule = taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows)\n"
      "    h, last = _span(m, run, min(h_rule, run.h_max, run.t_end - m.tau))\n"),
-    ("    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)\n    s.have_poly = True\n",
-     "    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)\n    s.have_poly = True\n"
+    ("loop.py", "    open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)\n    s.have_poly = True\n",
+     "    open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)\n    s.have_poly = True\n"
      "    s.h_rule = h_rule\n"),
-    ("        r.max_abs_theta = max(r.max_abs_theta, abs(s.theta_stop))\n",
+    ("loop.py", "        r.max_abs_theta = max(r.max_abs_theta, abs(s.theta_stop))\n",
      "        r.max_abs_theta = max(r.max_abs_theta, abs(s.theta_stop))\n"
      "        if r.n_steps <= steplog.shape[0]:\n"
      "            steplog[r.n_steps - 1, 0] = m.tau\n"
@@ -120,22 +121,14 @@ def variant_sources() -> dict[str, tuple[str, str | None]]:
 
 def build(folder: Path) -> dict[str, object]:
     """One logging kernel per variant, each with its own copy of taylor.py (numba cache off)."""
-    kernel_src = (ROOT / "rocksweep" / "kernel" / "loop.py").read_text().replace("cache=True", "cache=False")
     taylor_src = (ROOT / "rocksweep" / "kernel" / "taylor.py").read_text().replace("cache=True", "cache=False")
-    sys.path.insert(0, str(folder))
     modules = {}
     for i, (name, (order_line, factor_line)) in enumerate(variant_sources().items()):
         t_text = _replace_once(taylor_src, ORDER_LINE, order_line, "taylor.py order")
         if factor_line is not None:
             t_text = _replace_once(t_text, FACTOR_LINE, factor_line, "taylor.py factor")
         (folder / f"taylor_steps_{i}.py").write_text(t_text)
-        k_text = _replace_once(kernel_src, IMPORT_LINE,
-                               "from rocksweep.kernel import candidates, contact, dop853, impact, polynomial, samples, tangent\n"
-                               f"import taylor_steps_{i} as taylor\n", "kernel.py import")
-        for old, new in LOGGING:
-            k_text = _replace_once(k_text, old, new, "kernel.py step log")
-        (folder / f"kernel_steps_{i}.py").write_text(k_text)
-        modules[name] = importlib.import_module(f"kernel_steps_{i}")
+        modules[name] = kernel_copy(folder, f"kernel_steps_{i}", LOGGING, others={"taylor": f"taylor_steps_{i}"})
     return modules
 
 

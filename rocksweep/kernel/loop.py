@@ -7,32 +7,35 @@ each step hands over its polynomial in the step fraction, and an event located o
 (Theta = 0), overturning (|Theta| = overturn angle / psi), contact lost (N = 0, located on the
 continuous trajectory by ``rocksweep.kernel.contact``; a fall if the block is past the pivot and moving
 away, lift-off otherwise) or the end time. A step is searched for a crossing only where a rigorous
-bound cannot exclude one. ``METHOD_PAPER`` is the seed paper's fixed-step scheme. A
-rest segment waits, analytically, for the uplift condition (``rocksweep.kernel.rest``). Impacts apply
-the restitution law and, when the exponent is asked for, the saltation matrix to the tangent
-vector (``rocksweep.kernel.tangent``). Chattering (a Zeno sequence of impacts) ends at a velocity floor
-with the sum of the remaining geometric series, then rest or uplift follows by the same rule as
-any rest (``rocksweep.kernel.impact``).
+bound cannot exclude one. ``METHOD_PAPER`` is the seed paper's fixed-step scheme
+(``rocksweep.kernel.paper``). A rest segment waits, analytically, for the uplift condition
+(``rocksweep.kernel.rest``). Impacts apply the restitution law and, when the exponent is asked for,
+the saltation matrix to the tangent vector (``rocksweep.kernel.tangent``). Chattering (a Zeno
+sequence of impacts) ends at a velocity floor with the sum of the remaining geometric series, then
+rest or uplift follows by the same rule as any rest (``rocksweep.kernel.impact``).
 
 Reading order: ``simulate_cell`` allocates the run's arrays and runs the loop, one pass per step
 or rest (it also keeps the step and impact budgets and the impact list); each pass calls, in
 order, ``_rest_segment`` (at rest) or one method's step (``_micro_step``, ``_taylor_step``,
-``_dop853_step``, ``_paper_step``) and its event search (``_taylor_events``, ``_dop853_events``,
-``_paper_events``), then, for the adaptive methods, ``_scan_contact`` and ``_close_step`` (the
+``_dop853_step``, ``paper.step``) and its event search (``_taylor_events``, ``_dop853_events``,
+``paper.events``), then, for the adaptive methods, ``_scan_contact`` and ``_close_step`` (the
 common event reading on the step's polynomial; the paper's scheme reads its points in
-``_paper_events``), and last what the step ended in: ``_lose_contact``, ``_overturn``,
+``paper.events``), and last what the step ended in: ``_lose_contact``, ``_overturn``,
 ``_impact`` or ``_accept_step``. The state they share is three records, each filled by field:
 ``RUN`` (the settings of the run, fixed), ``MOTION`` (where the loop is) and ``STEP`` (the step
-in hand); what the cell did goes straight into the caller's ``RESULT``.
+in hand); what the cell did goes straight into the caller's ``RESULT``. Their dtypes, with the
+functions that write each field, the event and flow codes and the loop's constants are in
+``rocksweep.kernel.records``.
 
-The loop's functions are compiled without numba's reference counting (``_nrt=False``, a numba
-compiler flag): they allocate nothing and only borrow the arrays ``simulate_cell`` owns. With it,
-numba wraps every array passed to every call in an atomic increment and decrement, which makes
-the split loop 1.22-1.35x slower (``benchmarks/kernel_ablation.py``, its reference-counting
-variant); without it the split kernel is faster than the one large function it replaced was
-(BENCHMARKS.md, "The kernel in small functions"). numba compiles a function called from one of
-these with the caller's flags, so all they call runs without it too; ``simulate_cell`` itself,
-``_finish`` (the exponent's estimate allocates) and ``_grow`` keep it.
+The loop's functions (with ``records.open_step`` and the paper's ``step`` and ``events``) are
+compiled without numba's reference counting (``_nrt=False``, a numba compiler flag): they allocate
+nothing and only borrow the arrays ``simulate_cell`` owns. With it, numba wraps every array passed
+to every call in an atomic increment and decrement, which makes the split loop 1.22-1.35x slower
+(``benchmarks/kernel_ablation.py``, its reference-counting variant); without it the split kernel is
+faster than the one large function it replaced was (BENCHMARKS.md, "The kernel in small functions").
+numba compiles a function called from one of these with the caller's flags, so all they call runs
+without it too; ``simulate_cell`` itself, ``_finish`` (the exponent's estimate allocates) and
+``_grow`` keep it.
 
 Every loop is bounded by ``max_steps`` and ``max_events``; the status says why a cell ended.
 
@@ -53,137 +56,21 @@ import math
 import numpy as np
 from numba import njit
 
-from rocksweep.kernel import candidates, contact, dop853, impact, polynomial, samples, taylor, tangent
+from rocksweep.kernel import candidates, contact, dop853, impact, paper, polynomial, samples, taylor, tangent
 from rocksweep.kernel.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_E, I_OMEGA_H, I_PSI,
                                        N_AUX, acceleration, contact_forces, forces_from_terms, rhs)
+# RESULT and PAPER_STEP are not used here: they are read from this module by its callers
+# (rocksweep.cell, the benchmarks), with the method codes, as loop.RESULT, loop.PAPER_STEP
+from rocksweep.kernel.paper import PAPER_STEP  # noqa: F401
+from rocksweep.kernel.records import (EVENT_CONTACT_LOST, EVENT_IMPACT, EVENT_NONE, EVENT_OVERTURN,  # noqa: F401
+                                      FIRST_STEP_FRACTION, GO_ON, IMPACTS_FIRST_SIZE, METHOD_DOP853, METHOD_PAPER,
+                                      METHOD_TAYLOR, MOTION, RESULT, RETRY, RUN, STEP, STEP_FLOOR, STOP, open_step)
 from rocksweep.kernel.rest import find_uplift, forcing_periods
 
 # Status codes and their messages live in rocksweep.status (numba-free, read by the classifier).
 from rocksweep.status import (STATE_INVALID, STATE_OVERTURNED, STATE_REST, STATE_ROCKING,  # noqa: E402
                               STATUS_CANDIDATE, STATUS_FELL, STATUS_FINISHED, STATUS_LIFTOFF, STATUS_MAX_EVENTS, STATUS_MAX_STEPS,
                               STATUS_OVER_PIVOT, STATUS_OVERTURNED, STATUS_STEP_UNDERFLOW)
-
-# --- the scalars of a cell's result, filled by field (numba compiles and caches record access;
-# a jitclass could not be cached). rocksweep.cell allocates one and names it in the Response.
-RESULT = np.dtype([
-    # _start; then whatever ends the run (_lose_contact, _overturn, _impact, _rest_segment, _dop853_step,
-    # _periodic_candidate, the loop's budgets)
-    ("status", np.int64), ("state", np.int64),
-    # _finish
-    ("tau_final", np.float64),
-    ("theta_final", np.float64), ("dtheta_final", np.float64),           # the state at tau_final
-    # _start; then t_overturn: _overturn, _lose_contact; t_unstable: _close_step, _paper_events,
-    # _overturn; t_liftoff: _lose_contact, _impact, _rest_segment
-    ("t_overturn", np.float64), ("t_unstable", np.float64), ("t_liftoff", np.float64),
-    # _start, the loop (each step's end), _micro_step, _close_step, _overturn
-    ("max_abs_theta", np.float64),
-    # _finish (min_normal_force, mu_required from the running force_extremes)
-    ("min_normal_force", np.float64), ("mu_required", np.float64),
-    ("lyapunov", np.float64), ("lyapunov_stderr", np.float64),
-    ("tangent_theta", np.float64), ("tangent_dtheta", np.float64),       # tangent at tau_final is
-    # _start, _track_tangent, _impact
-    ("log_growth", np.float64),                                          # exp(log_growth) * this
-    # _start; then _impact, _turning_height
-    ("min_impact_speed", np.float64),     # smallest |Theta'| at an impact (a grazing impact: -> 0)
-    ("min_turning_height", np.float64),   # smallest |Theta| at a turn towards the base without impact
-    # _start, _periodic_candidate
-    ("candidate_period", np.int64), ("candidate_strobe", np.int64),      # online periodicity test
-    # _start; then n_steps: the methods' steps, _micro_step; n_rhs: those, the event searches, _scan_contact
-    # and the loop; n_rest: _impact, _taylor_events, _dop853_step; time_at_rest: _rest_segment
-    ("n_steps", np.int64), ("n_rhs", np.int64), ("n_rest", np.int64), ("time_at_rest", np.float64),
-], align=True)
-
-# --- the settings of one run, fixed once it starts
-RUN = np.dtype([
-    # every field: _settings, once; read-only after it
-    ("method", np.int64), ("n", np.int64),     # METHOD_*; 2 (Theta, Theta') or 4 (with the tangent)
-    ("order", np.int64),                       # the Taylor order (DOP853: its dense output's degree)
-    ("t_end", np.float64), ("lyapunov_from", np.float64),
-    ("e", np.float64), ("psi", np.float64),
-    ("theta_overturn", np.float64), ("over_pivot", np.bool_), ("overturn_status", np.int64),
-    ("rtol", np.float64), ("atol", np.float64), ("paper_step", np.float64),
-    ("shortest", np.float64),                  # the shortest forcing period
-    ("h_max", np.float64),                     # no step is longer than a quarter of it
-    ("omega_max", np.float64),                 # the fastest forcing frequency
-    ("a_bound", np.float64),                   # bound on |Theta''| at any angle, either pivot
-    ("micro_phase", np.float64),               # an excursion shorter than this / omega_max: micro
-    ("chatter_amplitude", np.float64),         # excursions below this (in Theta) are summed
-], align=True)
-
-# --- where the loop is, between passes
-MOTION = np.dtype([
-    # tau: _start, then what moves the loop on (_rest_segment, _impact, _accept_step, _lose_contact,
-    # _overturn, the loop at the impact budget); side: _start, _rest_segment, _impact
-    ("tau", np.float64), ("side", np.float64),      # time; pivot (+1: Theta > 0 side, -1: the other)
-    # h: _start, _dop853_step (a rejection), _paper_events (cut by 10), _impact, _accept_step;
-    # h_next: _start, the methods' steps, _micro_step; h_first: _start, _rest_segment, _impact (halved
-    # by _taylor_events, _dop853_step)
-    ("h", np.float64),                              # the step to try next
-    ("h_next", np.float64),                         # the step after this one (DOP853's controller;
-                                                    # the others keep h)
-    ("h_first", np.float64),                        # cap on a segment's first step (inf: none)
-    # _start, _rest_segment, _impact, _accept_step
-    ("normal_start", np.float64), ("friction_start", np.float64),   # N, F at the step's start
-    # i_eval, i_strobe: _rest_until, _close_step, _paper_events; i_checked: _periodic_candidate;
-    # i_batch: _track_tangent; n_impacts: the loop (trimmed by _finish)
-    ("i_eval", np.int64), ("i_strobe", np.int64),   # samples and strobes filled so far
-    ("i_checked", np.int64),                        # strobes the online test has seen
-    ("i_batch", np.int64),                          # the exponent's batch edges passed
-    ("n_impacts", np.int64),
-    # at_rest: _start, _rest_segment, _impact, _taylor_events, _dop853_step; segment_start: _start,
-    # _rest_segment, _impact, _accept_step; micro_next: _impact, _micro_step; need_rhs: _start,
-    # _rest_segment, _impact, the loop; rest_in_window: _rest_segment
-    ("at_rest", np.bool_),
-    ("segment_start", np.bool_),                    # the state is on the base, leaving it
-    ("micro_next", np.bool_),                       # the next excursion is taken by its polynomial
-    ("need_rhs", np.bool_),                         # DOP853 / paper: K[0] is stale
-    ("rest_in_window", np.bool_),                   # a rest inside the exponent's window
-], align=True)
-
-# --- the step in hand: its span, the event that ends it, and the state and forces there
-STEP = np.dtype([
-    # _open_step (from each method's step and _micro_step); tau_new also _paper_events (an impact)
-    ("h", np.float64), ("tau_new", np.float64), ("last", np.bool_),  # span, end, ends at t_end
-    # _open_step, then the event searches (_find_impact, _find_overturn, _micro_step, _paper_events,
-    # _scan_contact)
-    ("event", np.int64), ("x_stop", np.float64),    # EVENT_*, and where, as a fraction of h
-    # tau_stop: _close_step, _paper_events; theta_stop, dtheta_stop: _open_step, then _micro_step,
-    # _close_step, _paper_events
-    ("tau_stop", np.float64), ("theta_stop", np.float64), ("dtheta_stop", np.float64),
-    # the event searches (_taylor_events, _dop853_events, _paper_events, _micro_step), _scan_contact
-    ("normal_end", np.float64), ("friction_end", np.float64),
-    # _open_step, then _micro_step, _speed_bound
-    ("v_max", np.float64),                          # bound on |Theta'| over the step
-    # _open_step, then have_poly: _taylor_step, _micro_step, _dop853_events, _scan_contact; micro:
-    # _micro_step; peak_inside, maybe_unstable: _taylor_events, _dop853_events
-    ("have_poly", np.bool_),                        # poly holds the step's polynomial
-    ("micro", np.bool_),                            # this step is a brief excursion's polynomial
-    ("peak_inside", np.bool_),                      # Theta' changes sign away from the base
-    ("maybe_unstable", np.bool_),                   # |Theta| = 1 may be crossed for the first time
-], align=True)
-
-# --- events that end a step early (located on the step's polynomial)
-EVENT_NONE, EVENT_IMPACT, EVENT_OVERTURN, EVENT_CONTACT_LOST = 0, 1, 2, 3
-
-# --- what a function of the loop tells it: go on with this pass, try the step again, stop the run
-GO_ON, RETRY, STOP = 0, 1, 2
-
-# --- integration methods
-METHOD_DOP853 = 0
-METHOD_PAPER = 1
-METHOD_TAYLOR = 2
-
-# Strictest first-step fraction of a short excursion (its estimated duration 2|V|/|Theta''|).
-FIRST_STEP_FRACTION = 0.25
-# A step shorter than this times max(1, tau) cannot advance time: the step underflows.
-STEP_FLOOR = 1e-15
-# The paper's scheme: Ralston RK2 at a fixed step, cut by 10 at an impact until |Theta| <= tol.
-PAPER_STEP = 0.004
-PAPER_IMPACT_TOL = 1e-6
-PAPER_MIN_STEP = 1e-14
-# Impacts are stored in arrays of this size, doubled when full.
-IMPACTS_FIRST_SIZE = 256
-
 
 @njit(cache=True)
 def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe_times, lyapunov_from,
@@ -283,8 +170,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
                 if outcome == GO_ON:
                     outcome = _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace)
             else:
-                _paper_step(s, m, r, run, par, y, y_new, y_stage, K)
-                outcome = _paper_events(s, m, r, run, par, y, y_new, K, f_paper_new, trace)
+                paper.step(s, m, r, run, par, y, y_new, y_stage, K)
+                outcome = paper.events(s, m, r, run, par, y, y_new, K, f_paper_new, trace)
             if outcome == RETRY:
                 continue
             if outcome == STOP:
@@ -512,28 +399,6 @@ def _rest_segment(m, r, run, par, y, force_extremes, trace):
 
 
 @njit(cache=True, _nrt=False)
-def _open_step(s, h, tau_new, last, y_new):
-    """A step of span h to tau_new, no event found yet: it would end at y_new.
-
-    Reads y_new[0], y_new[1]. Writes s.h, s.tau_new, s.last, s.event = EVENT_NONE, s.x_stop = 1,
-    s.theta_stop, s.dtheta_stop, s.v_max = 0 and s.have_poly, s.micro, s.peak_inside,
-    s.maybe_unstable = False; s.tau_stop, s.normal_end and s.friction_end are left to the event search.
-    """
-    s.h = h
-    s.tau_new = tau_new
-    s.last = last
-    s.event = EVENT_NONE
-    s.x_stop = 1.0
-    s.theta_stop = y_new[0]
-    s.dtheta_stop = y_new[1]
-    s.have_poly = False
-    s.micro = False
-    s.peak_inside = False
-    s.maybe_unstable = False
-    s.v_max = 0.0
-
-
-@njit(cache=True, _nrt=False)
 def _micro_step(s, m, r, run, par, y, y_new, poly):
     """A brief excursion after an impact, far shorter than the forcing period, taken whole by its
     Taylor polynomial, which is exact to far below the tolerance (``rocksweep.kernel.impact``); the step
@@ -541,7 +406,7 @@ def _micro_step(s, m, r, run, par, y, y_new, poly):
 
     Reads m.micro_next, m.tau, m.side, m.h, y (Theta'; the tangent with n = 4), run.t_end, run.n,
     run.a_bound and par. Writes m.micro_next = False whenever it was set. When the excursion is taken:
-    r.n_steps (+1), r.n_rhs (+2), the step record (``_open_step``, then s.micro = True,
+    r.n_steps (+1), r.n_rhs (+2), the step record (``open_step``, then s.micro = True,
     s.event = EVENT_IMPACT, s.theta_stop = 0, s.dtheta_stop, s.have_poly = True, s.normal_end,
     s.friction_end, s.v_max), m.h_next (= m.h), r.max_abs_theta (the excursion's peak), poly, and with n = 4
     y_new[2], y_new[3] (y_new[0], y_new[1] are not written: what follows reads s.theta_stop, s.dtheta_stop).
@@ -555,7 +420,7 @@ def _micro_step(s, m, r, run, par, y, y_new, poly):
         return False
     r.n_steps += 1
     r.n_rhs += 2
-    _open_step(s, delta, m.tau + delta, False, y_new)
+    open_step(s, delta, m.tau + delta, False, y_new)
     s.micro = True
     s.event = EVENT_IMPACT
     s.theta_stop = 0.0
@@ -593,7 +458,7 @@ def _taylor_step(s, m, r, run, par, y, y_new, series_rows, poly):
 
     Reads m.tau, m.side, m.h, y, run.n, run.order, run.h_max, run.t_end, par (and m.segment_start, m.h_first
     through ``_span``). Writes series_rows (the series), poly and y_new (the step's polynomial and its end),
-    r.n_steps (+1), m.h_next (= m.h: no step controller), the step record (``_open_step``) and
+    r.n_steps (+1), m.h_next (= m.h: no step controller), the step record (``open_step``) and
     s.have_poly = True.
     """
     h, last = _span(m, run, min(taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows), run.h_max,
@@ -601,7 +466,7 @@ def _taylor_step(s, m, r, run, par, y, y_new, series_rows, poly):
     taylor.to_polynomial(series_rows, run.n, run.order, h, poly, y_new)
     r.n_steps += 1
     m.h_next = m.h
-    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)
+    open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)
     s.have_poly = True
 
 
@@ -722,7 +587,7 @@ def _dop853_step(s, m, r, run, par, y, y_new, y_stage, K):
     not. Rejected: m.h (the controller's shorter step), RETRY, or r.status = STATUS_STEP_UNDERFLOW and STOP
     when that is below the step floor. A segment's first step that ends off the segment's side:
     m.h_first = h / 2 (below the step floor: m.at_rest = True, r.n_rest + 1), RETRY. Kept: m.h_next (the
-    controller's next step) and the step record (``_open_step``), GO_ON.
+    controller's next step) and the step record (``open_step``), GO_ON.
     """
     h, last = _span(m, run, min(m.h, run.h_max, run.t_end - m.tau))
     err = dop853.step(m.tau, y, h, m.side, par, run.n, K, y_new, y_stage, run.rtol, run.atol)
@@ -743,7 +608,7 @@ def _dop853_step(s, m, r, run, par, y, y_new, y_stage, K):
             r.n_rest += 1
         return RETRY
     m.h_next = h * dop853.step_factor(err)
-    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)
+    open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)
     return GO_ON
 
 
@@ -797,84 +662,6 @@ def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
                                                          terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
                                                          y_new[1], side, run.psi)
     _speed_bound(s, run, v0, v1)
-    return GO_ON
-
-
-@njit(cache=True, _nrt=False)
-def _paper_step(s, m, r, run, par, y, y_new, y_stage, K):
-    """The paper's scheme: Ralston's RK2 at a fixed step (no first-step cap: its impacts cut it).
-
-    Reads m.tau, m.side, m.h, y, K[0] (f at the step's start), run.n, run.t_end and par. Writes K[1] (the
-    second stage), y_stage, y_new, r.n_rhs (+1), r.n_steps (+1), m.h_next (= m.h) and the step record
-    (``_open_step``). Returns nothing: the scheme rejects no step (its events may RETRY).
-    """
-    h = min(m.h, run.t_end - m.tau)
-    last = h >= run.t_end - m.tau
-    if last:
-        h = run.t_end - m.tau
-    _ralston_step(m.tau, y, h, m.side, par, run.n, K, y_new, y_stage)
-    r.n_rhs += 1
-    r.n_steps += 1
-    m.h_next = m.h
-    _open_step(s, h, m.tau + h if not last else run.t_end, last, y_new)
-
-
-@njit(cache=True, _nrt=False)
-def _paper_events(s, m, r, run, par, y, y_new, K, f_paper_new, trace):
-    """The paper's events, read at its points only: an impact is approached by cutting the step by
-    10 (RETRY) until |Theta| <= PAPER_IMPACT_TOL, and declared at the last point before the
-    crossing; overturning and |Theta| = 1 at the first point past them. Samples are cubic Hermite
-    between the points.
-
-    Reads m.tau, m.side, m.segment_start, m.i_eval, m.i_strobe, y, y_new, K[0] (f at the step's start), s.h,
-    s.tau_new, s.event, r.t_unstable, run.n, run.theta_overturn, run.psi, the sample and strobe times and
-    par. Writes f_paper_new[0] (f at the step's end) and r.n_rhs (+1); then RETRY with m.h = s.h / 10 while
-    an impact is not yet within PAPER_IMPACT_TOL (or a segment's first step crosses the base). Otherwise: at
-    an impact s.event, s.x_stop = 0, s.theta_stop = 0, s.dtheta_stop, s.tau_new (= m.tau) and y_new (= y);
-    at overturning s.event, s.theta_stop, s.dtheta_stop; r.t_unstable (the first point past |Theta| = 1);
-    the samples and strobes up to s.tau_new (m.i_eval, m.i_strobe and the trace's arrays); s.normal_end,
-    s.friction_end and s.tau_stop; GO_ON.
-    """
-    t_eval, theta_eval, dtheta_eval, strobe_times, strobe_theta, strobe_dtheta = trace
-    n = run.n
-    side = m.side
-    f1 = side * y_new[0]
-    h = s.h
-    rhs(s.tau_new, y_new, side, par, n, f_paper_new, 0)
-    r.n_rhs += 1
-    if f1 <= 0.0:
-        if m.segment_start and h > PAPER_MIN_STEP:
-            m.h = h / 10.0  # the excursion is shorter than the step: shorten it
-            return RETRY
-        if abs(y[0]) <= PAPER_IMPACT_TOL or h <= PAPER_MIN_STEP:
-            s.event = EVENT_IMPACT  # impact declared at the last point before the crossing
-            s.x_stop = 0.0
-            s.theta_stop = 0.0
-            s.dtheta_stop = y[1]
-            s.tau_new = m.tau
-            for k in range(n):
-                y_new[k] = y[k]
-        else:
-            m.h = h / 10.0  # retry the step from the same point, ten times shorter
-            return RETRY
-    if f1 >= run.theta_overturn and s.event == EVENT_NONE:
-        s.event = EVENT_OVERTURN
-        s.theta_stop = y_new[0]
-        s.dtheta_stop = y_new[1]
-    if math.isnan(r.t_unstable) and f1 > 1.0 and s.event != EVENT_IMPACT:
-        r.t_unstable = s.tau_new
-    m.i_eval = samples.emit_hermite(m.tau, y, K, s.tau_new, y_new, f_paper_new, s.tau_new, t_eval, m.i_eval,
-                                    theta_eval, dtheta_eval)
-    m.i_strobe = samples.emit_hermite(m.tau, y, K, s.tau_new, y_new, f_paper_new, s.tau_new, strobe_times,
-                                      m.i_strobe, strobe_theta, strobe_dtheta)
-    if s.event == EVENT_NONE:
-        terms = f_paper_new[0]
-        s.normal_end, s.friction_end = forces_from_terms(terms[n + AUX_SIN_PHI], terms[n + AUX_COS_PHI],
-                                                         terms[n + AUX_HORIZONTAL], terms[n + AUX_GRAVITY],
-                                                         s.dtheta_stop, side, run.psi)
-    else:
-        s.normal_end, s.friction_end = contact_forces(s.tau_new, s.theta_stop, s.dtheta_stop, side, par)
-    s.tau_stop = m.tau if s.event == EVENT_IMPACT else s.tau_new
     return GO_ON
 
 
@@ -1186,16 +973,3 @@ def _grow(values, n_used):
     bigger = np.empty(2 * values.size)
     bigger[:n_used] = values[:n_used]
     return bigger
-
-
-@njit(cache=True)
-def _ralston_step(tau, y, h, side, par, n, K, y_new, y_stage):
-    """Ralston's second-order Runge-Kutta step; K[0] holds f(tau, y).
-
-    Reads y and K[0, :n]; writes y_stage, K[1] (f at the second stage) and y_new.
-    """
-    for i in range(n):
-        y_stage[i] = y[i] + (2.0 / 3.0) * h * K[0, i]
-    rhs(tau + (2.0 / 3.0) * h, y_stage, side, par, n, K, 1)
-    for i in range(n):
-        y_new[i] = y[i] + h * (0.25 * K[0, i] + 0.75 * K[1, i])
