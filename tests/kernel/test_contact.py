@@ -9,7 +9,6 @@ import pytest
 import rocksweep
 from rocksweep import status
 from rocksweep.kernel import impact
-from rocksweep.kernel import loop as kernel
 from reference import contact_reference, normal_and_friction
 
 PSI = math.atan(0.25)
