@@ -1,0 +1,364 @@
+"""The MPI master's ceiling: how many cells a second one master absorbs, and what that means at scale.
+
+    python benchmarks/master_ceiling.py                 # every section (about 15 min on 2 shared cores)
+    python benchmarks/master_ceiling.py --quick         # small grids, for a smoke run
+    python benchmarks/master_ceiling.py --only chunks ranks   # some sections
+
+The real ``rocksweep.sweep.engine.run`` (master loop, mpi4py.futures, ``AtlasWriter``) runs under
+``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
+result precomputed once per worker (no simulation), so that all the time measured is the
+master's; ``sleeping_chunk`` sleeps a cell's cost per cell, for the correctness run at many ranks.
+The machine has 2 cores shared with other work, so the rates are lower bounds and the ratios
+between rows of one run are what to read.
+
+Sections (each in fresh processes):
+- ``chunks``: cells/s and master CPU per cell (all its threads, MPI polling included) by chunk size, 3 ranks;
+- ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed);
+- ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one pickled task;
+- ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
+- ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
+- ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
+- ``model``: the efficiency at 10^3, 10^4 and 10^5 ranks for 2.3 ms and 46 ms cells and 10^8 cells,
+  from the costs measured in the other sections (see ``model``).
+
+Results are printed and written to ``benchmarks/results/master_ceiling[_quick].json``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+ROOT = HERE.parent
+
+JOB = """\
+schema_version = 1
+name = "master_ceiling"
+[block]
+psi = 0.245
+[parameters]
+Omega = 15.708
+{parameters}[grid]
+{grid}
+[sweep]
+{chunk}flush_seconds = 2.0
+max_cells = 1000000000
+"""
+
+# A cell cost and the cells of the atlas the model is asked about
+MODEL_CELLS = 10 ** 8
+MODEL_CELL_SECONDS = (2.3e-3, 46e-3)
+MODEL_RANKS = (10 ** 3, 10 ** 4, 10 ** 5)
+
+_PRECOMPUTED: dict[int, object] = {}
+
+
+def instant_chunk(recipe, cells):
+    """A fake worker: the result of a chunk of ``len(cells)`` cells, built once per chunk length on
+    this worker and handed back with the chunk's indices (no simulation, no per-cell work)."""
+    from dataclasses import replace
+
+    from rocksweep.regimes import REGIMES
+    from rocksweep.sweep.engine import empty_results
+
+    n = len(cells)
+    template = _PRECOMPUTED.get(n)
+    if template is None:
+        template = empty_results(recipe, cells)
+        template.columns["regime"][:] = REGIMES["undecided"]
+        template.columns["cpu_seconds"][:] = 0.0
+        _set_status(template, "reached t_end")
+        _PRECOMPUTED[n] = template
+    return replace(template, cols=np.asarray(cells, dtype=np.int64))
+
+
+def _set_status(results, message: str) -> None:
+    from rocksweep.atlas.writer import encode_status
+
+    results.status = np.repeat(encode_status([message]), len(results), axis=0)
+
+
+SLEEP_SECONDS = 2e-3
+
+
+def sleeping_chunk(recipe, cells):
+    """A fake worker whose cells take SLEEP_SECONDS each (a sleep, so that 33 ranks share 2 cores),
+    with values that depend on the cell's grid values, so that a misplaced cell is seen."""
+    from rocksweep.regimes import REGIMES
+    from rocksweep.sweep.engine import empty_results
+
+    out = empty_results(recipe, cells)
+    time.sleep(SLEEP_SECONDS * len(cells))
+    kwargs = [recipe.kwargs(recipe.index(c)) for c in cells]
+    out.columns["regime"][:] = [REGIMES["periodic"] if k["A_h"] < 0.5 else REGIMES["chaotic"] for k in kwargs]
+    if "period" in out.columns:
+        out.columns["period"][:] = [1 + int(10 * k["A_h"]) for k in kwargs]
+    out.columns["cpu_seconds"][:] = SLEEP_SECONDS
+    _set_status(out, "reached t_end")
+    return out
+
+
+FAKES = {"instant": instant_chunk, "sleeping": sleeping_chunk}
+
+
+def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str]) -> None:
+    """One sweep in this process (under mpiexec: one rank); the master (of each group) writes its summary."""
+    from rocksweep.jobspec import load_job
+    from rocksweep.sweep import engine as sweep
+
+    job = load_job(job_path)
+    options = json.loads(extra[0]) if extra else {}
+    summary = sweep.run(job, out=out, restart=True, progress=False, evaluate=FAKES[fake], yes=True, **options)
+    if summary is None:
+        return
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    record = {
+        "cells": summary.cells_computed, "chunks": summary.chunks, "chunk_size": summary.chunk_size,
+        "ranks": summary.ranks, "workers": summary.workers, "wall_seconds": summary.wall_seconds,
+        "loop_seconds": summary.loop_seconds, "master_cpu_seconds": summary.master_cpu_seconds,
+        "master_cpu_per_cell": summary.master_cpu_seconds / max(1, summary.cells_computed),
+        "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
+        "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak,
+        "groups": getattr(summary, "groups", 1),
+    }
+    rank = int(os.environ.get("PMI_RANK", "0"))
+    Path(f"{result}.{rank}").write_text(json.dumps(record))
+
+
+def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
+           timeout: float = 3600) -> dict:
+    """Run the job on ``ranks`` ranks; the record of the (first) master, with every master's in ``masters``."""
+    for old in result.parent.glob(result.name + ".*"):
+        old.unlink()
+    command = [sys.executable, str(Path(__file__).resolve()), "--child-run", str(job), str(out), str(result), fake]
+    if options:
+        command.append(json.dumps(options))
+    if ranks > 1:
+        mpiexec = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
+        command = [mpiexec, "-n", str(ranks), sys.executable, "-m", "mpi4py"] + command[1:]
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout, cwd=ROOT)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-4000:]}")
+    masters = [json.loads(p.read_text()) for p in sorted(result.parent.glob(result.name + ".*"))]
+    record = dict(masters[0])
+    record["masters"] = masters
+    record["command_wall_seconds"] = wall
+    # all masters together: cells over the longest loop, CPU per cell over all cells
+    cells = sum(m["cells"] for m in masters)
+    record["cells_all_groups"] = cells
+    record["cells_per_second_all_groups"] = cells / max(m["loop_seconds"] for m in masters)
+    record["master_cpu_per_cell_all_groups"] = sum(m["master_cpu_seconds"] for m in masters) / max(1, cells)
+    return record
+
+
+def write_job(work: Path, name: str, grid: str, chunk_size: int | None = None) -> Path:
+    path = work / f"{name}.toml"
+    chunk = f"chunk_size = {chunk_size}\n" if chunk_size else ""
+    parameters = "" if "A_v" in grid else "A_v = 0.0\n"
+    path.write_text(JOB.format(grid=grid, chunk=chunk, parameters=parameters))
+    return path
+
+
+def grid_2d(n_ah: int, n_av: int) -> str:
+    return (f"A_h = {{ start = 0.0, stop = 1.0, num = {n_ah} }}\n"
+            f"A_v = {{ start = 0.0, stop = 2.0, num = {n_av} }}")
+
+
+def grid_1d(n: int) -> str:
+    return f"A_h = {{ start = 0.0, stop = 1.0, num = {n} }}"
+
+
+def show(label: str, r: dict) -> None:
+    print(f"{label}: {r['cells_all_groups']} cells, chunk {r['chunk_size']}, {r['ranks']} ranks: "
+          f"{r['cells_per_second_all_groups']:.0f} cells/s, master CPU {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} "
+          f"us/cell, task {r['task_bytes']} B, peak RSS {r['peak_rss_mib']:.0f} MiB", flush=True)
+
+
+def section_chunks(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    for chunk in (16, 64, 256, 1024, 4096):
+        cells = min(20_000 if quick else 400_000, chunk * (200 if quick else 2000))
+        n_ah = max(1, cells // 100)
+        job = write_job(work, f"chunks{chunk}", grid_2d(n_ah, 100), chunk)
+        r = launch(3, job, work / "chunks.nc", work / "chunks.json")
+        r["chunk"] = chunk
+        show(f"chunk {chunk}", r)
+        rows.append(r)
+    return rows
+
+
+def section_ranks(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    cells = 20_000 if quick else 400_000
+    for ranks in (3, 9, 17, 33):
+        job = write_job(work, f"ranks{ranks}", grid_2d(cells // 100, 100))
+        r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
+        show(f"{ranks} ranks", r)
+        rows.append(r)
+    return rows
+
+
+def section_axes(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    cells = 20_000 if quick else 1_000_000
+    for label, grid in (("10^2-long axes", grid_2d(cells // 100, 100)), ("one 10^6-long axis", grid_1d(cells))):
+        if quick and "10^6" in label:
+            grid = grid_1d(10 ** 6 // 50)  # the bytes of a long axis, without its run time
+        job = write_job(work, "axes", grid)
+        r = launch(3, job, work / "axes.nc", work / "axes.json")
+        r["label"] = label
+        show(label, r)
+        rows.append(r)
+    return rows
+
+
+def section_memory(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    for cells in ((10 ** 5,) if quick else (10 ** 6, 10 ** 7)):
+        job = write_job(work, "memory", grid_2d(cells // 1000, 1000))
+        out = work / "memory.nc"
+        r = launch(3, job, out, work / "memory.json")
+        r["grid_cells"] = cells
+        r["atlas_bytes"] = sum(p.stat().st_size for p in work.glob("memory*.nc"))
+        r["bytes_per_cell"] = r["atlas_bytes"] / cells
+        show(f"memory {cells}", r)
+        for p in work.glob("memory*.nc"):
+            p.unlink()
+        rows.append(r)
+    return rows
+
+
+def section_groups(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    cells = 20_000 if quick else 400_000
+    job = write_job(work, "groups", grid_2d(cells // 100, 100))
+    for ranks, groups in ((9, 1), (9, 2), (9, 4), (33, 1), (33, 4)):
+        options = {} if groups == 1 else {"ranks_per_group": ranks // groups}
+        r = launch(ranks, job, work / "groups.nc", work / "groups.json", options=options)
+        r["groups_asked"] = groups
+        show(f"{ranks} ranks, {groups} group(s)", r)
+        rows.append(r)
+    return rows
+
+
+def section_correct(work: Path, quick: bool) -> dict:
+    """33 ranks in 4 groups, sleeping workers: the atlas equals a serial run's, cell for cell."""
+    from rocksweep.atlas.reader import same_values
+
+    job = write_job(work, "correct", grid_2d(40 if quick else 64, 20), 4)
+    serial = launch(1, job, work / "serial.nc", work / "serial.json", fake="sleeping")
+    grouped = launch(33, job, work / "grouped.nc", work / "grouped.json", fake="sleeping",
+                     options={"ranks_per_group": 8}, timeout=1800)
+    differences = same_values(work / "serial.nc", work / "grouped.nc", ignore=("cpu_seconds",))
+    out = {"cells": serial["cells"], "serial_wall_seconds": serial["wall_seconds"],
+           "grouped_wall_seconds": grouped["command_wall_seconds"], "groups": len(grouped["masters"]),
+           "identical": not differences, "differences": differences}
+    print(f"33 ranks in {out['groups']} groups vs serial, {out['cells']} cells: identical = {out['identical']}",
+          flush=True)
+    return out
+
+
+def model(master_cpu_per_cell: float, task_overhead_seconds: float, chunk_target_seconds: float,
+          ranks: int, cell_seconds: float, cells: int, ranks_per_group: int) -> dict:
+    """Parallel efficiency of one run from measured costs.
+
+    A run on ``ranks`` ranks in groups of ``ranks_per_group`` has one master per group, which
+    computes no cell; the other ranks are workers. A master absorbs at most 1 / (CPU per cell)
+    cells a second; its workers produce W / cell_seconds. A group runs at the smaller of the two.
+    The tail: the chunks end at random times within the last chunk's duration, so about half a
+    chunk's time per worker is idle at the end, out of the run's time. The fixed cost per task
+    (a round trip hidden by the tasks queued per worker) is counted as master CPU per chunk.
+    """
+    groups = max(1, ranks // ranks_per_group)
+    workers_per_group = ranks_per_group - 1
+    chunk_cells = max(1.0, chunk_target_seconds / cell_seconds)
+    master_seconds_per_cell = master_cpu_per_cell + task_overhead_seconds / chunk_cells
+    produced = workers_per_group / cell_seconds                 # cells/s a group's workers make
+    absorbed = 1.0 / master_seconds_per_cell                      # cells/s its master takes
+    rate = groups * min(produced, absorbed)
+    ideal = ranks / cell_seconds
+    run_seconds = cells / rate
+    tail = 0.5 * chunk_cells * cell_seconds
+    efficiency = (rate / ideal) * run_seconds / (run_seconds + tail)
+    return {"ranks": ranks, "cell_seconds": cell_seconds, "cells": cells, "ranks_per_group": ranks_per_group,
+            "groups": groups, "chunk_cells": chunk_cells, "master_load": produced / absorbed,
+            "run_hours": (run_seconds + tail) / 3600, "efficiency": efficiency}
+
+
+def section_model(report: dict) -> list[dict]:
+    ranks = report.get("ranks") or report.get("chunks")
+    if not ranks:
+        return []
+    from rocksweep.sweep.engine import DEFAULT_RANKS_PER_GROUP
+    from rocksweep.sweep.sizing import TARGET_CHUNK_SECONDS
+
+    # the master's CPU per cell at its chosen chunk size, the worst over the rank counts measured
+    per_cell = max(r["master_cpu_per_cell_all_groups"] for r in ranks)
+    # a fixed cost per task: the CPU per cell at 16-cell chunks beyond that at the largest ones
+    chunks = report.get("chunks") or []
+    overhead = 0.0
+    if len(chunks) >= 2:
+        small, large = chunks[0], chunks[-1]
+        overhead = max(0.0, (small["master_cpu_per_cell"] - large["master_cpu_per_cell"]) * small["chunk"])
+    rows = []
+    for cell_seconds in MODEL_CELL_SECONDS:
+        for n in MODEL_RANKS:
+            row = model(per_cell, overhead, TARGET_CHUNK_SECONDS, n, cell_seconds, MODEL_CELLS,
+                        DEFAULT_RANKS_PER_GROUP)
+            row.update(master_cpu_per_cell=per_cell, task_overhead_seconds=overhead)
+            rows.append(row)
+            print(f"model: {n} ranks, {cell_seconds * 1e3:g} ms cells, {MODEL_CELLS:.0e} cells, "
+                  f"{row['groups']} groups of {row['ranks_per_group']}: efficiency {row['efficiency']:.3f} "
+                  f"({row['run_hours']:.2f} h)", flush=True)
+    return rows
+
+
+SECTIONS = ("chunks", "ranks", "axes", "memory", "groups", "correct", "model")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
+    parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
+    parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child_run:
+        job, out, result, fake, *extra = args.child_run
+        child_run(job, out, result, fake, extra)
+        return
+    work = Path(tempfile.mkdtemp(prefix="master_ceiling_", dir=os.environ.get("TMPDIR", "/tmp")))
+    report: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                                "load_average": os.getloadavg()}, "quick": args.quick}
+    try:
+        for name in args.only:
+            if name == "model":
+                continue
+            report[name] = globals()[f"section_{name}"](work, args.quick)
+        if "model" in args.only:
+            report["model"] = section_model(report)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / f"master_ceiling{args.name}{'_quick' if args.quick else ''}.json"
+    path.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    print(f"written: {path}")
+
+
+if __name__ == "__main__":
+    main()
