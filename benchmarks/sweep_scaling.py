@@ -77,15 +77,16 @@ flush_seconds = 2.0
 """
 
 
-def instant_chunk(recipe, lead, cols):
+def instant_chunk(recipe, cells):
     """A chunk of cells that end at once, without simulating: for the master's cost and memory."""
+    from rocksweep.atlas.writer import encode_status
     from rocksweep.regimes import REGIMES
     from rocksweep.sweep.engine import empty_results
 
-    out = empty_results(recipe, lead, cols)
+    out = empty_results(recipe, cells)
     out.columns["regime"][:] = REGIMES["undecided"]
     out.columns["cpu_seconds"][:] = 0.0
-    out.status = ["benchmark cell: not simulated"] * len(out)
+    out.status = np.repeat(encode_status(["benchmark cell: not simulated"]), len(out), axis=0)
     return out
 
 

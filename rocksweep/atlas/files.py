@@ -21,16 +21,16 @@ from rocksweep.atlas.errors import AtlasError, AtlasWriteError, os_cause  # noqa
 from rocksweep.atlas.lock import HELD
 
 
-def open_h5(path: Path, mode: str = "r") -> h5py.File:
+def open_h5(path: Path, mode: str = "r", **options: Any) -> h5py.File:
     """``h5py.File`` without HDF5 file locking, or with the locking an open handle in this process
     already uses (HDF5 refuses to open one file twice with different settings), with an error that
-    says so instead of HDF5's."""
+    says so instead of HDF5's. ``options`` go to ``h5py.File`` (e.g. ``rdcc_nbytes``)."""
     try:
-        return h5py.File(path, mode, locking=False)
+        return h5py.File(path, mode, locking=False, **options)
     except OSError as err:
         text = str(err)
         if "file locking flag values don't match" in text and mode == "r":
-            return h5py.File(path, mode)
+            return h5py.File(path, mode, **options)
         if "locking flag" in text or "already open" in text:
             raise AtlasError(f"{path} is already open in this process (an xarray dataset or h5py file not "
                              "closed?): close it (ds.close()) and try again; the file itself is fine") from None

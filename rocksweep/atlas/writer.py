@@ -60,6 +60,9 @@ STRING_DIM = "status_length"
 STROBE_DIM = "strobe"
 SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
 CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
+# HDF5's chunk cache per dataset of the writer: it writes runs of cells in order, so a few chunks
+# suffice, and the master's memory stays flat (a cache per dataset, ~28 datasets, is most of it)
+WRITER_CHUNK_CACHE = 1 << 20
 CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
                              # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
 
@@ -74,18 +77,37 @@ class AtlasDamaged(AtlasError):
 
 @dataclass
 class CellResults:
-    """Results for cells ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
-    last): one array per record field, the status messages, and the kept strobe points."""
+    """Results for a set of cells, packed: one array per record field, the status messages
+    (encoded, an (n, STATUS_LENGTH) byte array, or as text), and the kept strobe points.
 
-    lead: tuple[int, ...]
+    The cells are ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
+    last), or, with ``lead=None``, the flat C-order indices ``cols`` of the whole grid (what the
+    sweep hands out: a chunk may span rows)."""
+
+    lead: tuple[int, ...] | None
     cols: np.ndarray
     columns: dict[str, np.ndarray]
-    status: list[str]
+    status: Sequence[str] | np.ndarray
     strobe_theta: np.ndarray | None = None   # (n, strobe_points)
     strobe_dtheta: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.cols.size)
+
+    def status_text(self) -> list[str]:
+        """The status messages as text."""
+        if isinstance(self.status, np.ndarray):
+            return decode_status(self.status)
+        return list(self.status)
+
+    def flat_cells(self, shape: tuple[int, ...]) -> np.ndarray:
+        """The flat C-order indices of the cells in a grid of ``shape``."""
+        cols = np.asarray(self.cols, dtype=np.int64)
+        if self.lead is None:
+            return cols
+        if len(self.lead) + 1 != len(shape):
+            raise AtlasError(f"results for row {self.lead} do not fit a grid of shape {shape}")
+        return int(np.ravel_multi_index(tuple(self.lead) + (0,), shape)) + cols
 
 
 def missing_value(dtype: str | np.dtype) -> Any:
@@ -153,15 +175,25 @@ def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_poi
     return variables
 
 
-def encode_status(messages: Sequence[str], length: int = STATUS_LENGTH) -> np.ndarray:
-    """Messages as an (n, length) char array, cut on a UTF-8 character boundary."""
-    out = np.zeros((len(messages), length), dtype="S1")
-    for i, message in enumerate(messages):
-        raw = message.encode("utf-8")
-        if len(raw) > length:
-            raw = raw[:length].decode("utf-8", errors="ignore").encode("utf-8")
-        out[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
-    return out
+def encode_status(messages: Sequence[str] | np.ndarray, length: int = STATUS_LENGTH) -> np.ndarray:
+    """Messages as an (n, length) char array, cut on a UTF-8 character boundary (an array that is
+    already encoded is returned as it is)."""
+    if isinstance(messages, np.ndarray) and messages.dtype == np.dtype("S1") and messages.ndim == 2:
+        if messages.shape[1] != length:
+            raise AtlasError(f"encoded status of {messages.shape[1]} bytes a cell, expected {length}")
+        return messages
+    raw = [message.encode("utf-8") for message in messages]
+    fixed = np.array(raw, dtype=f"S{length}") if raw else np.zeros(0, dtype=f"S{length}")  # numpy cuts at length
+    for i, text in enumerate(raw):
+        if len(text) > length:  # cut on a character boundary, not inside one
+            fixed[i] = text[:length].decode("utf-8", errors="ignore").encode("utf-8")
+    return fixed.view("S1").reshape(len(raw), length)
+
+
+def decode_status(encoded: np.ndarray) -> list[str]:
+    """The text of an (n, length) char array of status messages."""
+    rows = np.ascontiguousarray(encoded).view(f"S{encoded.shape[-1]}").reshape(-1)
+    return [row.decode("utf-8", errors="replace") for row in rows]
 
 
 def _now() -> str:
@@ -314,7 +346,7 @@ class AtlasWriter:
                 fmt = check_matches(path, job)
                 repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT)
                 notes += note
-            h5 = open_h5(path, "r+")
+            h5 = open_h5(path, "r+", rdcc_nbytes=WRITER_CHUNK_CACHE)
             nc = h5netcdf.File(h5, "r+")
         except BaseException:
             lock.release()
@@ -440,6 +472,18 @@ class AtlasWriter:
             for i in range(0, cols.size, chunk_size):
                 yield lead, cols[i:i + chunk_size]
 
+    def todo_cells(self) -> Iterator[np.ndarray]:
+        """Flat C-order indices of the cells not computed yet, one array per slab read (lazily:
+        the master holds one slab of the regime codes at a time)."""
+        regime = self._variables["regime"]
+        for index in _slabs(self.shape, 1):
+            block = np.asarray(regime[index])
+            first = tuple(s.start if isinstance(s, slice) else int(s) for s in index)
+            base = int(np.ravel_multi_index(first + (0,) * (len(self.shape) - len(first)), self.shape))
+            cells = np.flatnonzero(block.reshape(-1) == REGIMES["not_computed"])
+            if cells.size:
+                yield cells.astype(np.int64) + base
+
     # --- writing --------------------------------------------------------------------------------
     def write(self, results: Sequence[CellResults]) -> None:
         """Commit a batch: values first (flushed), then regime codes (flushed)."""
@@ -447,60 +491,73 @@ class AtlasWriter:
             self._write(results)
 
     def _write(self, results: Sequence[CellResults]) -> None:
-        merged = _merge_runs(results)
-        for block in merged:
-            index = block.lead + (_column_index(block.cols),)
-            for name, values in block.columns.items():
-                if name == "regime":
-                    continue
-                self._variables[name][index] = values
-            self._variables["status"][index + (slice(None),)] = encode_status(block.status)
-            if block.strobe_theta is not None and "strobe_theta" in self._variables:
-                self._variables["strobe_theta"][index + (slice(None),)] = block.strobe_theta
-                self._variables["strobe_dtheta"][index + (slice(None),)] = block.strobe_dtheta
-        self._h5.flush()
-        for block in merged:
-            index = block.lead + (_column_index(block.cols),)
-            self._variables["regime"][index] = block.columns["regime"]
-        self._h5.flush()
-
-
-def _column_index(cols: np.ndarray) -> slice | np.ndarray:
-    if cols.size and cols[-1] - cols[0] == cols.size - 1:
-        return slice(int(cols[0]), int(cols[-1]) + 1)
-    return cols
-
-
-def _merge_runs(results: Sequence[CellResults]) -> list[CellResults]:
-    """Join results of the same row whose columns follow each other, so that a batch costs one
-    HDF5 write per variable and run of cells rather than per chunk."""
-    ordered = sorted((r for r in results if len(r)), key=lambda r: (r.lead, int(r.cols[0])))
-    merged: list[list[CellResults]] = []
-    for result in ordered:
-        if merged:
-            last = merged[-1][-1]
-            if last.lead == result.lead and int(last.cols[-1]) + 1 == int(result.cols[0]) \
-                    and _contiguous(last.cols) and _contiguous(result.cols):
-                merged[-1].append(result)
+        pieces, batch = _pack(self.shape, results)
+        if not pieces:
+            return
+        for name, values in batch.items():
+            if name == "regime" or name not in self._variables:
                 continue
-        merged.append([result])
+            dset = self._variables[name]
+            for index, start, stop, block_shape in pieces:
+                dset[index] = values[start:stop].reshape(block_shape + values.shape[1:])
+        self._h5.flush()
+        regime = self._variables["regime"]
+        for index, start, stop, block_shape in pieces:
+            regime[index] = batch["regime"][start:stop].reshape(block_shape)
+        self._h5.flush()
+
+
+def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[tuple], dict[str, np.ndarray]]:
+    """A batch of results as one set of arrays sorted by cell, and the few rectangular blocks of
+    the grid that hold them: (index, start, stop, block shape) into the arrays. A run of
+    consecutive cells is at most a partial row, a block of whole rows and a partial row, so a
+    batch costs a few HDF5 writes per variable, however many chunks it gathers."""
+    results = [r for r in results if len(r)]
+    if not results:
+        return [], {}
+    flat = np.concatenate([r.flat_cells(shape) for r in results])
+    order = np.argsort(flat, kind="stable")
+    flat = flat[order]
+    if flat.size > 1 and not (np.diff(flat) > 0).all():
+        raise AtlasError("a batch of results holds a cell twice")
+    batch = {name: np.concatenate([r.columns[name] for r in results])[order] for name in results[0].columns}
+    batch["status"] = np.concatenate([encode_status(r.status) for r in results])[order]
+    if results[0].strobe_theta is not None:
+        batch["strobe_theta"] = np.concatenate([r.strobe_theta for r in results])[order]
+        batch["strobe_dtheta"] = np.concatenate([r.strobe_dtheta for r in results])[order]
+    breaks = np.flatnonzero(np.diff(flat) != 1) + 1
+    pieces: list[tuple] = []
+    for start, stop in zip(np.concatenate([[0], breaks]), np.concatenate([breaks, [flat.size]])):
+        pieces.extend(_rectangles(shape, int(flat[start]), int(flat[stop - 1]) + 1, int(start)))
+    return pieces, batch
+
+
+def _rectangles(shape: tuple[int, ...], first: int, end: int, offset: int) -> list[tuple]:
+    """The flat cells [first, end) of a grid of ``shape`` as blocks (index, start, stop, shape),
+    with ``start``/``stop`` counted from ``offset``."""
+    if len(shape) == 1:
+        return [((slice(first, end),), offset, offset + end - first, (end - first,))]
+    row_length = shape[-1]
     out = []
-    for group in merged:
-        if len(group) == 1:
-            out.append(group[0])
+    cell = first
+    while cell < end:
+        row, col = divmod(cell, row_length)
+        if col or end - cell < row_length:  # a partial row
+            stop = min(end, (row + 1) * row_length)
+            lead = tuple(int(i) for i in np.unravel_index(row, shape[:-1]))
+            out.append((lead + (slice(col, col + stop - cell),), offset + cell - first, offset + stop - first,
+                        (stop - cell,)))
+            cell = stop
             continue
-        first = group[0]
-        out.append(CellResults(
-            lead=first.lead, cols=np.concatenate([g.cols for g in group]),
-            columns={name: np.concatenate([g.columns[name] for g in group]) for name in first.columns},
-            status=[s for g in group for s in g.status],
-            strobe_theta=None if first.strobe_theta is None else np.concatenate([g.strobe_theta for g in group]),
-            strobe_dtheta=None if first.strobe_dtheta is None else np.concatenate([g.strobe_dtheta for g in group])))
+        # whole rows, as far as they go without crossing a boundary of the second-last axis
+        rows_here = min((end - cell) // row_length, shape[-2] - row % shape[-2])
+        outer = tuple(int(i) for i in np.unravel_index(row // shape[-2], shape[:-2])) if len(shape) > 2 else ()
+        inner = row % shape[-2]
+        stop = cell + rows_here * row_length
+        out.append((outer + (slice(inner, inner + rows_here), slice(None)), offset + cell - first, offset + stop - first,
+                    (rows_here, row_length)))
+        cell = stop
     return out
-
-
-def _contiguous(cols: np.ndarray) -> bool:
-    return bool(cols.size) and int(cols[-1]) - int(cols[0]) == cols.size - 1
 
 
 # --- skeleton --------------------------------------------------------------------------------------
@@ -537,6 +594,29 @@ def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[st
 
 
 def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    scalar_names = write_frame(nc, job)
+    axis_dims = tuple(axis.name for axis in job.axes)
+    for spec in cell_variables(record_fields, job.output.strobe_points):
+        dims_of = axis_dims + spec.trailing
+        fill = None if spec.name in ("regime", "status") else spec.fill
+        trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
+        chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM)
+        var.attrs.update(variable_attrs(spec, scalar_names))
+        _fill(var, spec, job.shape)
+
+
+def variable_attrs(spec: VariableSpec, scalar_names: Sequence[str]) -> dict[str, Any]:
+    """The netCDF attributes of a cell variable: its own and the scalar coordinates it has."""
+    attrs = dict(spec.attrs)
+    if scalar_names:
+        attrs["coordinates"] = " ".join(scalar_names)
+    return attrs
+
+
+def write_frame(nc: h5netcdf.File, job: JobSpec) -> list[str]:
+    """Everything of an atlas but its cell variables: dimensions, coordinates, the fixed parameters
+    as scalar coordinates, the global attributes. The names of the scalar coordinates."""
     dims = {axis.name: axis.size for axis in job.axes}
     dims[STRING_DIM] = STATUS_LENGTH
     if job.output.strobe_points:
@@ -567,19 +647,6 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
         strobe[:] = np.arange(job.output.strobe_points, dtype="i4")
         strobe.attrs.update(units="1", long_name="index of the strobe point among the last ones of the window")
 
-    axis_dims = tuple(axis.name for axis in job.axes)
-    for spec in cell_variables(record_fields, job.output.strobe_points):
-        dims_of = axis_dims + spec.trailing
-        fill = None if spec.name in ("regime", "status") else spec.fill
-        trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
-        chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
-        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM)
-        attrs = dict(spec.attrs)
-        if scalar_names:
-            attrs["coordinates"] = " ".join(scalar_names)
-        var.attrs.update(attrs)
-        _fill(var, spec, job.shape)
-
     attrs = nc.attrs
     attrs["Conventions"] = "CF-1.10"
     attrs["title"] = f"rocksweep regime atlas: {job.name}"
@@ -597,6 +664,7 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
     attrs["rocksweep_runs"] = 0
     attrs["history"] = f"{attrs['rocksweep_created']} skeleton of {job.n_cells} cells from {job.source}\n"
     attrs["source"] = software_versions()
+    return scalar_names
 
 
 def _fill(var: Any, spec: VariableSpec, shape: tuple[int, ...]) -> None:

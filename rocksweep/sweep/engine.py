@@ -5,14 +5,18 @@ under an MPI launcher (``mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml
 serial path works where mpi4py is absent.
 
 With N > 1 ranks, rank 0 is the master and the others are workers of one
-``mpi4py.futures.MPICommExecutor``: the master reads the atlas for the cells not computed yet,
-hands out chunks of them (cells of one grid row; dynamic load balancing, since an overturning
-cell ends in microseconds and a chaotic one runs the whole window), keeps a few chunks per worker
-queued and writes results as they come back. It waits on futures (a condition variable) and the
-executor's manager thread polls MPI with a sleeping backoff, so the master leaves its core to the
-workers. Cells are independent and every result is written at its grid index, so the atlas is the
-same, cell for cell, whatever the number of ranks or the order in which chunks finish (only
-``cpu_seconds``, a measurement, differs).
+``mpi4py.futures.MPICommExecutor``. The job's ``CellRecipe`` is broadcast to the workers once,
+before the first task; a task is then a key and the flat indices of its cells, whatever the size
+of the grid. The master reads the atlas for the cells not computed yet and hands out chunks of
+them (consecutive cells in C order, across rows; dynamic load balancing, since an overturning
+cell ends in microseconds and a chaotic one runs the whole window). The chunk size follows the
+measured cost of the cells so far (``rocksweep.sweep.sizing.ChunkSizer``: a target time per
+chunk, shorter chunks as the work runs out). Replies come back as packed arrays (no Python object
+per cell; the status messages already encoded by the worker) into a queue filled by the futures'
+callbacks, so the master's cost per reply does not grow with the tasks in flight; several tasks
+per worker are queued, and results are written in batches. Cells are independent and every
+result is written at its grid index, so the atlas is the same, cell for cell, whatever the
+number of ranks or the order in which chunks finish (only ``cpu_seconds``, a measurement, differs).
 
 A cell that raises is recorded as ``failed`` with its message; the sweep goes on (``retry_failed``
 computes those cells again). SIGINT and SIGTERM stop a run between cells on every rank
@@ -22,19 +26,21 @@ and the free disk (``rocksweep.sweep.sizing``); the atlas's lock keeps a second 
 """
 from __future__ import annotations
 
+import itertools
 import math
 import os
+import pickle
+import queue
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, TextIO
 
 import numpy as np
 
 from rocksweep.sweep import sizing
-from rocksweep.atlas.writer import AtlasWriter, CellResults, missing_value
+from rocksweep.atlas.writer import AtlasWriter, CellResults, encode_status, missing_value
 from rocksweep.sweep.interrupt import STOP
 from rocksweep.sweep.progress import Progress
 from rocksweep.jobspec import JobSpec
@@ -43,10 +49,10 @@ from rocksweep.regimes import REGIMES
 # Launchers set one of these in every rank's environment (MPICH/Hydra and PMI-based schedulers,
 # Open MPI, PMIx): their presence is what makes `run` import mpi4py.
 MPI_ENVIRONMENT = ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK")
-MAX_CHUNK = 64            # cells per chunk at most, when the job does not set `sweep.chunk_size`
-CHUNKS_PER_WORKER = 32    # at least this many chunks per worker: the last chunks finish close together
-QUEUED_PER_WORKER = 2     # chunks submitted ahead per worker, so none waits for the master
-MAX_PENDING_CELLS = 8192  # results held before a write even if `flush_seconds` has not passed
+DEFAULT_RANKS_PER_GROUP = 256  # one master keeps ~10^3 workers busy on 2.3 ms cells (BENCHMARKS.md,
+                               # "The master's ceiling"); a group this size leaves it a wide margin
+IN_FLIGHT_PER_WORKER = 3  # chunks handed out per worker at a time: one computing, the next ones queued
+MAX_PENDING_CELLS = 1 << 16  # results held before a write even if `flush_seconds` has not passed
 POLL_SECONDS = 0.2        # how often the MPI master looks at the interrupt flag while it waits
 INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress after a signal; workers
                           # that got it too return within a cell, others are stopped by MPI_Abort
@@ -54,7 +60,8 @@ INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress afte
 
 @dataclass(frozen=True)
 class CellRecipe:
-    """What a worker needs to compute any cell of a job: pickled with every chunk."""
+    """What a worker needs to compute any cell of a job: made once from the job, sent to each
+    worker once (``run`` broadcasts it), immutable."""
 
     axes: tuple[tuple[str, tuple[float, ...]], ...]
     fixed: tuple[tuple[str, Any], ...]
@@ -69,6 +76,14 @@ class CellRecipe:
             (float(t), float(d)) for t, d in job.robustness.initial_conditions())
         return cls(axes=tuple((axis.name, axis.values) for axis in job.axes), fixed=job.fixed, run=job.run,
                    settings=job.classify_settings(), strobe_points=job.output.strobe_points, extra_starts=extra)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(values) for _, values in self.axes)
+
+    def index(self, cell: int) -> tuple[int, ...]:
+        """The grid index of the flat (C-order) cell number ``cell``."""
+        return tuple(int(i) for i in np.unravel_index(int(cell), self.shape))
 
     def kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
         kwargs = dict(self.fixed)
@@ -88,9 +103,9 @@ def record_fields(job: JobSpec | None = None, robust: bool | None = None) -> dic
     return {**RECORD_FIELDS, **(ROBUSTNESS_FIELDS if robust else {})}
 
 
-def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
-    """Results for cells ``cols`` of row ``lead`` with every value missing and status "not computed"."""
-    n = int(cols.size)
+def empty_results(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
+    """Results for the flat cells ``cells`` with every value missing and status "not computed"."""
+    n = int(np.asarray(cells).size)
     columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
                              else np.dtype(dtype))
                for name, (dtype, _, _) in record_fields(robust=bool(recipe.extra_starts)).items()}
@@ -98,8 +113,9 @@ def empty_results(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -
     columns["cpu_seconds"] = np.full(n, np.nan)
     k = recipe.strobe_points
     strobes = (np.full((n, k), np.nan), np.full((n, k), np.nan)) if k else (None, None)
-    return CellResults(lead=tuple(lead), cols=np.asarray(cols, dtype=np.int64), columns=columns,
-                       status=["not computed"] * n, strobe_theta=strobes[0], strobe_dtheta=strobes[1])
+    status = np.repeat(encode_status(["not computed"]), n, axis=0)
+    return CellResults(lead=None, cols=np.asarray(cells, dtype=np.int64), columns=columns,
+                       status=status, strobe_theta=strobes[0], strobe_dtheta=strobes[1])
 
 
 def failure_message(exc: BaseException) -> str:
@@ -114,28 +130,34 @@ def _last(points: np.ndarray, k: int) -> np.ndarray:
     return points
 
 
-def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) -> CellResults:
-    """Classify cells ``cols`` of grid row ``lead``. Runs on a worker (or on the only rank)."""
+def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
+    """Classify the flat (C-order) cells ``cells``. Runs on a worker (or on the only rank).
+
+    This is the default of ``run(evaluate=...)``; any function of the same signature that returns
+    a ``CellResults`` for exactly ``cells`` (``empty_results(recipe, cells)`` filled in) may take
+    its place, e.g. a fake worker in a benchmark of the master."""
     from rocksweep.analysis.classify import classify_cell
 
-    out = empty_results(recipe, lead, cols)
+    out = empty_results(recipe, cells)
     k = recipe.strobe_points
-    for j, col in enumerate(out.cols):
+    messages: list[str] = []
+    for j, cell in enumerate(out.cols):
         if STOP.requested:  # the rest of the chunk stays not computed, as in the skeleton
             break
         start = time.process_time()
         try:
-            result = classify_cell(recipe.settings, **recipe.kwargs(tuple(lead) + (int(col),)))
+            index = recipe.index(cell)
+            result = classify_cell(recipe.settings, **recipe.kwargs(index))
             record = result.as_record()
             for name, column in out.columns.items():
                 if name in record:
                     column[j] = record[name]
-            out.status[j] = str(result.status)
+            message = str(result.status)
             if k:
                 out.strobe_theta[j] = _last(result.strobe_theta, k)
                 out.strobe_dtheta[j] = _last(result.strobe_dtheta, k)
             if recipe.extra_starts:
-                n_attractors, agreement = robustness(recipe, tuple(lead) + (int(col),), result)
+                n_attractors, agreement = robustness(recipe, index, result)
                 out.columns["n_attractors"][j] = n_attractors
                 out.columns["label_agreement"][j] = agreement
         except Exception as exc:  # one cell's error is that cell's result, not the sweep's end
@@ -145,8 +167,11 @@ def evaluate_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray) 
                 out.strobe_theta[j] = np.nan
                 out.strobe_dtheta[j] = np.nan
             out.columns["regime"][j] = REGIMES["failed"]
-            out.status[j] = failure_message(exc)
+            message = failure_message(exc)
+        messages.append(message)
         out.columns["cpu_seconds"][j] = time.process_time() - start
+    # encoded here, on the worker: the master receives bytes, not a string per cell
+    out.status[:len(messages)] = encode_status(messages)
     return out
 
 
@@ -168,13 +193,35 @@ def robustness(recipe: CellRecipe, index: tuple[int, ...], main: Any) -> tuple[i
     return len(attractors), same / len(extra)
 
 
-def failed_chunk(recipe: CellRecipe, lead: tuple[int, ...], cols: np.ndarray, exc: BaseException) -> CellResults:
+def failed_chunk(recipe: CellRecipe, cells: np.ndarray, exc: BaseException) -> CellResults:
     """Every cell of a chunk whose evaluation raised as a whole (e.g. on a worker that lost its
     environment), recorded as failed with the message."""
-    out = empty_results(recipe, lead, cols)
+    out = empty_results(recipe, cells)
     out.columns["regime"][:] = REGIMES["failed"]
-    out.status = [failure_message(exc)] * len(out)
+    out.status = np.repeat(encode_status([failure_message(exc)]), len(out), axis=0)
     return out
+
+
+# --- the recipe on the workers -------------------------------------------------------------------
+
+# (evaluate, recipe) of the runs this worker serves, by key: set once per run by the broadcast
+_SHARED: dict[str, tuple[Any, CellRecipe]] = {}
+_RUN_KEYS = itertools.count()
+
+
+def share_recipe(comm: Any, evaluate: "Evaluate", recipe: CellRecipe) -> str:
+    """Broadcast ``(evaluate, recipe)`` from rank 0 of ``comm`` to every rank of it, once, and keep
+    it under a key that the tasks carry instead of the recipe. Every rank calls it."""
+    key = f"{os.getpid()}-{next(_RUN_KEYS)}" if comm.Get_rank() == 0 else None
+    key, shared = comm.bcast((key, (evaluate, recipe)) if comm.Get_rank() == 0 else None, root=0)
+    _SHARED[key] = shared
+    return key
+
+
+def evaluate_shared(key: str, cells: np.ndarray) -> CellResults:
+    """A task on a worker: the cells ``cells`` of the run ``key`` (see ``share_recipe``)."""
+    evaluate, recipe = _SHARED[key]
+    return evaluate(recipe, cells)
 
 
 # --- the run ---------------------------------------------------------------------------------------
@@ -200,6 +247,8 @@ class RunSummary:
     cells_retried: int = 0         # failed cells of earlier runs computed again (retry_failed)
     cells_repaired: int = 0        # damaged cells found on opening and computed again
     abandoned_chunks: int = 0      # chunks still on workers when an interrupted master stopped waiting
+    groups: list["RunSummary"] = field(default_factory=list)   # a run in groups: each master's own
+    task_bytes: int = 0            # bytes of the first task sent to a worker, pickled (0: serial run)
 
     @property
     def cells_left(self) -> int:
@@ -257,52 +306,134 @@ def launcher_rank() -> int:
     return 0
 
 
-def auto_chunk_size(todo: int, workers: int) -> int:
-    """Cells per chunk: at least CHUNKS_PER_WORKER chunks per worker, at most MAX_CHUNK cells."""
-    return int(max(1, min(MAX_CHUNK, todo // max(1, workers * CHUNKS_PER_WORKER))))
+Evaluate = Callable[[CellRecipe, np.ndarray], CellResults]
 
 
-Evaluate = Callable[[CellRecipe, tuple, np.ndarray], CellResults]
+def ranks_per_group(asked: int | None = None) -> int:
+    """Ranks per group of an MPI run: ``asked``, else $ROCKSWEEP_RANKS_PER_GROUP, else
+    DEFAULT_RANKS_PER_GROUP. A group is one master and its workers, writing its own part files."""
+    if asked is None:
+        text = os.environ.get("ROCKSWEEP_RANKS_PER_GROUP", "")
+        if text:
+            if not text.isdigit():
+                raise ValueError(f"ROCKSWEEP_RANKS_PER_GROUP must be an integer >= 2 (got {text!r})")
+            asked = int(text)
+    value = DEFAULT_RANKS_PER_GROUP if asked is None else int(asked)
+    if value < 2:
+        raise ValueError(f"`ranks_per_group` must be >= 2: a master and at least one worker (got {value})")
+    return value
 
 
 def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, command: str | None = None,
         progress: bool = True, stream: TextIO | None = None, comm: Any = "auto",
-        evaluate: Evaluate = evaluate_chunk, retry_failed: bool = False, yes: bool = False) -> RunSummary | None:
+        evaluate: Evaluate = evaluate_chunk, retry_failed: bool = False, yes: bool = False,
+        ranks_per_group: int | None = None) -> RunSummary | None:
     """Compute every cell of ``job`` not yet in its atlas (``out`` overrides the job's path).
 
     ``comm="auto"``: MPI when launched by mpiexec with more than one rank, else serial; ``None``
-    forces the serial path. Under MPI every rank calls ``run``: the master returns the summary,
-    workers return None. Raises ``rocksweep.atlas.writer.AtlasMismatch`` (on the master) when the file
+    forces the serial path. Under MPI every rank calls ``run``: rank 0 returns the summary (of
+    every group), the other ranks None. Raises ``rocksweep.atlas.writer.AtlasMismatch`` (on the master) when the file
     at the path was made by another job, unless ``restart``; ``rocksweep.atlas.writer.AtlasBusy`` when
     another run writes it; ``rocksweep.sweep.sizing.TooLarge`` for a new atlas above the size limit
     unless ``yes``. ``retry_failed`` computes the failed cells again. SIGINT and SIGTERM stop the
     run between cells (``RunSummary.interrupted``; the master of an MPI run whose workers do not
     come back within INTERRUPT_GRACE seconds ends the job with MPI_Abort, after the atlas is closed).
+
+    ``evaluate(recipe, cells)`` computes a chunk (``evaluate_chunk``; a fake worker for a benchmark
+    of the master may take its place). With more ranks than ``ranks_per_group`` (see that function)
+    the ranks split into groups, each with its own master, and the atlas is written in parts
+    (``rocksweep.atlas.parts``): one file per part beside an index file at the path, which readers
+    open as the whole atlas. An atlas already in parts is resumed in parts, at any rank count.
     """
     path = Path(out if out is not None else job.output.path)
     command = command or " ".join(["rocksweep"] + sys.argv[1:])
     recipe = CellRecipe.from_job(job)
     world = mpi_world() if comm == "auto" else comm
-    master = world is None or world.Get_rank() == 0
+    size = 1 if world is None else world.Get_size()
+    rank = 0 if world is None else world.Get_rank()
+    per_group = _ranks_per_group_or_one(ranks_per_group, size)
+    groups = max(1, size // per_group) if size > 1 else 1
     options = dict(restart=restart, retry_failed=retry_failed, yes=yes, command=command)
-    with STOP.install(announce=_announce if master and progress else None):
-        if world is None or world.Get_size() == 1:
-            return _master(job, path, 1, 1, recipe, progress, stream, options,
-                           lambda chunks: _serial_map(evaluate, recipe, chunks))
+    with STOP.install(announce=_announce if rank == 0 and progress else None):
+        layout = _layout(world, job, path, groups, options)
+        if world is None or size == 1:
+            return _run_group(job, path, layout, 0, 1, 1, 1, recipe, progress, stream, options,
+                              lambda cells, sizer: _serial_map(evaluate, recipe, cells, sizer))
+        group = min(rank // per_group, groups - 1)  # the last group takes the ranks left over
+        comm_ = world if groups == 1 else world.Split(color=group, key=rank)
+        key = share_recipe(comm_, evaluate, recipe)
         from mpi4py.futures import MPICommExecutor
 
-        with MPICommExecutor(world, root=0) as executor:
-            if executor is None:
-                return None
-            pool = _Pool(executor, evaluate, recipe, world.Get_size() - 1)
-            summary = _master(job, path, world.Get_size(), pool.workers, recipe, progress, stream, options, pool.map)
-            summary.abandoned_chunks = pool.abandoned
-            if summary.abandoned_chunks:
-                # the atlas is closed and sound; workers still computing would hold the job open
-                sys.stdout.flush()
-                sys.stderr.flush()
-                world.Abort(summary.exit_status)
+        summary = None
+        with MPICommExecutor(comm_, root=0) as executor:
+            if executor is not None:
+                pool = _Pool(executor, key, recipe, comm_.Get_size() - 1)
+                summary = _run_group(job, path, layout, group, groups, size, pool.workers, recipe,
+                                     progress and rank == 0, stream, options, pool.map)
+                summary.abandoned_chunks = pool.abandoned
+                summary.task_bytes = pool.task_bytes
+                if summary.abandoned_chunks:
+                    # the atlas is closed and sound; workers still computing would hold the job open
+                    sys.stdout.flush()
+                    sys.stderr.flush()
+                    world.Abort(summary.exit_status)
+        if groups == 1:
             return summary
+        everyone = world.gather(summary, root=0)
+        if rank != 0:
+            return None
+        return _merge_summaries(path, [s for s in everyone if s is not None], size)
+
+
+def _ranks_per_group_or_one(asked: int | None, size: int) -> int:
+    return ranks_per_group(asked) if size > 1 else max(2, size)
+
+
+def _layout(world: Any, job: JobSpec, path: Path, groups: int, options: dict[str, Any]) -> Any:
+    """The parts of the atlas at ``path`` (None: one file), decided on rank 0 and told to all:
+    an existing atlas in parts keeps its parts; a new one on several groups gets one per group."""
+    from rocksweep.atlas import parts
+
+    rank = 0 if world is None else world.Get_rank()
+    layout, error = None, None
+    if rank == 0:
+        try:
+            layout = parts.prepare(path, job, record_fields(job), groups, restart=options["restart"],
+                                   before_create=lambda: _check_new_atlas(job, path, options))
+        except Exception as exc:  # told to every rank, raised on rank 0
+            error = exc
+    if world is not None and world.Get_size() > 1:
+        layout, failed = world.bcast((layout, error is not None), root=0)
+        if failed and rank != 0:
+            raise SystemExit(2)   # rank 0 says why
+    if error is not None:
+        raise error
+    return layout
+
+
+def _check_new_atlas(job: JobSpec, path: Path, options: dict[str, Any]) -> None:
+    est = sizing.estimate(job, record_fields(job))
+    sizing.check_size(est, job, confirmed=options["yes"])
+    sizing.check_disk(path, est)
+
+
+def _merge_summaries(path: Path, summaries: list["RunSummary"], ranks: int) -> "RunSummary":
+    """One summary of a run in groups: cells summed, times the longest, the groups' own kept."""
+    first = summaries[0]
+    merged = RunSummary(
+        path=path, cells_total=sum(s.cells_total for s in summaries),
+        cells_done_before=sum(s.cells_done_before for s in summaries),
+        cells_computed=sum(s.cells_computed for s in summaries), cells_failed=sum(s.cells_failed for s in summaries),
+        chunks=sum(s.chunks for s in summaries), chunk_size=max(s.chunk_size for s in summaries), ranks=ranks,
+        wall_seconds=max(s.wall_seconds for s in summaries), loop_seconds=max(s.loop_seconds for s in summaries),
+        master_cpu_seconds=sum(s.master_cpu_seconds for s in summaries),
+        master_busy_seconds=sum(s.master_busy_seconds for s in summaries),
+        interrupted=next((s.interrupted for s in summaries if s.interrupted), ""),
+        cells_failed_total=sum(s.cells_failed_total for s in summaries),
+        cells_retried=sum(s.cells_retried for s in summaries), cells_repaired=sum(s.cells_repaired for s in summaries),
+        abandoned_chunks=sum(s.abandoned_chunks for s in summaries), task_bytes=first.task_bytes)
+    merged.groups = summaries
+    return merged
 
 
 def _announce(text: str) -> None:
@@ -310,68 +441,133 @@ def _announce(text: str) -> None:
     sys.stderr.flush()
 
 
-def _serial_map(evaluate: Evaluate, recipe: CellRecipe,
-                chunks: Iterable[tuple[tuple[int, ...], np.ndarray]]) -> Iterator[CellResults]:
-    for lead, cols in chunks:
-        if STOP.requested:
+class _Cells:
+    """The cells to do, as flat indices of the whole grid, handed out in chunks of the size asked
+    at each moment (``rocksweep.sweep.sizing.ChunkSizer``)."""
+
+    def __init__(self, slabs: Iterable[np.ndarray], todo: int, offset: int) -> None:
+        self._slabs = iter(slabs)
+        self._buffer = np.zeros(0, dtype=np.int64)
+        self.left = todo
+        self.offset = offset
+
+    def take(self, n: int) -> np.ndarray | None:
+        while self._buffer.size < n:
+            slab = next(self._slabs, None)
+            if slab is None:
+                break
+            self._buffer = np.concatenate([self._buffer, slab]) if self._buffer.size else slab
+        if not self._buffer.size:
+            return None
+        chunk, self._buffer = self._buffer[:n], self._buffer[n:]
+        self.left -= chunk.size
+        return chunk + self.offset
+
+
+def _serial_map(evaluate: Evaluate, recipe: CellRecipe, cells: _Cells,
+                sizer: sizing.ChunkSizer) -> Iterator[CellResults]:
+    while not STOP.requested:
+        chunk = cells.take(sizer.next_size(cells.left))
+        if chunk is None:
             return
         try:
-            yield evaluate(recipe, lead, cols)
+            yield evaluate(recipe, chunk)
         except Exception as exc:
-            yield failed_chunk(recipe, lead, cols, exc)
+            yield failed_chunk(recipe, chunk, exc)
 
 
 class _Pool:
-    """The MPI master's side of the executor: results as chunks finish, with QUEUED_PER_WORKER
-    chunks per worker in flight (enough that no worker waits while the master writes, few enough
-    that the master's memory does not grow with the job). ``abandoned`` counts the chunks still
-    on workers when an interrupted run stopped waiting for them."""
+    """The MPI master's side of the executor: results as chunks finish, with IN_FLIGHT_PER_WORKER
+    chunks per worker handed out (one computing, the next already there when it ends, so that no
+    worker waits for a round trip; few enough that the master's memory does not grow with the job).
+    A finished future puts itself in a queue (its callback, in the executor's thread): the master
+    takes replies one by one, at a cost that does not grow with the tasks in flight. ``abandoned``
+    counts the chunks still on workers when an interrupted run stopped waiting for them."""
 
-    def __init__(self, executor: Any, evaluate: Evaluate, recipe: CellRecipe, workers: int) -> None:
-        self.executor, self.evaluate, self.recipe, self.workers = executor, evaluate, recipe, workers
+    def __init__(self, executor: Any, key: str, recipe: CellRecipe, workers: int) -> None:
+        self.executor, self.key, self.recipe, self.workers = executor, key, recipe, workers
         self.abandoned = 0
+        self.task_bytes = 0
 
-    def map(self, chunks: Iterable[tuple[tuple[int, ...], np.ndarray]]) -> Iterator[CellResults]:
-        source = iter(chunks)
-        in_flight: dict[Any, tuple[tuple[int, ...], np.ndarray]] = {}
+    def map(self, cells: _Cells, sizer: sizing.ChunkSizer) -> Iterator[CellResults]:
+        finished: queue.SimpleQueue = queue.SimpleQueue()
+        in_flight: dict[Any, np.ndarray] = {}
 
         def submit() -> None:
             if STOP.requested:
                 return
-            for lead, cols in source:
-                in_flight[self.executor.submit(self.evaluate, self.recipe, lead, cols)] = (lead, cols)
+            chunk = cells.take(sizer.next_size(cells.left))
+            if chunk is None:
                 return
+            if not self.task_bytes:  # what mpi4py pickles for a task: the callable and its arguments
+                self.task_bytes = len(pickle.dumps((evaluate_shared, (self.key, chunk), {}), protocol=-1))
+            future = self.executor.submit(evaluate_shared, self.key, chunk)
+            in_flight[future] = chunk
+            future.add_done_callback(finished.put)
 
-        for _ in range(QUEUED_PER_WORKER * self.workers + 1):
+        for _ in range(IN_FLIGHT_PER_WORKER * self.workers):
             submit()
         grace_end = math.inf
         while in_flight:
-            # with a timeout, so that a signal is seen while every worker is busy
-            done, _ = wait(tuple(in_flight), timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+            try:  # with a timeout, so that a signal is seen while every worker is busy
+                future = finished.get(timeout=POLL_SECONDS)
+            except queue.Empty:
+                future = None
             if STOP.requested and grace_end == math.inf:
                 grace_end = time.monotonic() + INTERRUPT_GRACE
-                for future in list(in_flight):
-                    if future.cancel():  # not handed to a worker yet
-                        in_flight.pop(future)
-            for future in done:
-                lead, cols = in_flight.pop(future)
-                submit()
+                for pending in list(in_flight):
+                    if pending.cancel():  # not handed to a worker yet
+                        in_flight.pop(pending)
+            if future is not None and future in in_flight:
+                chunk = in_flight.pop(future)
                 try:
-                    yield future.result()
+                    result = future.result()
                 except Exception as exc:
-                    yield failed_chunk(self.recipe, lead, cols, exc)
+                    result = failed_chunk(self.recipe, chunk, exc)
+                yield result
+                submit()
             if time.monotonic() > grace_end:
                 self.abandoned = len(in_flight)
                 return
 
 
+Mapper = Callable[[_Cells, sizing.ChunkSizer], Iterator[CellResults]]
+
+
+def _run_group(job: JobSpec, path: Path, layout: Any, group: int, groups: int, ranks: int, workers: int,
+               recipe: CellRecipe, progress: bool, stream: TextIO | None, options: dict[str, Any],
+               mapper: Mapper) -> RunSummary:
+    """The atlas at ``path`` (one file), or the parts of it this group computes, one after the other."""
+    if layout is None and group == 0:
+        return _master(job, path, ranks, workers, recipe, progress, stream, options, mapper, 0, check_new=True)
+    summaries = []
+    if layout is None:  # an atlas in one file has one writer: the first group's master
+        return RunSummary(path=path, cells_total=0, cells_done_before=0, cells_computed=0, cells_failed=0,
+                          chunks=0, chunk_size=0, ranks=ranks, wall_seconds=0.0, loop_seconds=0.0,
+                          master_cpu_seconds=0.0, master_busy_seconds=0.0)
+    for part in layout.parts[group::groups]:
+        part_options = dict(options, restart=False)  # a restart made the parts anew already
+        summaries.append(_master(part.job, part.path, ranks, workers, recipe, progress, stream, part_options,
+                                 mapper, part.offset, check_new=False))
+        if STOP.requested:
+            break
+    if not summaries:  # more groups than parts: nothing to do here
+        return RunSummary(path=path, cells_total=0, cells_done_before=0, cells_computed=0, cells_failed=0,
+                          chunks=0, chunk_size=0, ranks=ranks, wall_seconds=0.0, loop_seconds=0.0,
+                          master_cpu_seconds=0.0, master_busy_seconds=0.0)
+    merged = _merge_summaries(path, summaries, ranks) if len(summaries) > 1 else summaries[0]
+    return merged
+
+
 def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellRecipe, progress: bool,
-            stream: TextIO | None, options: dict[str, Any],
-            mapper: Callable[[Iterable[tuple[tuple[int, ...], np.ndarray]]], Iterator[CellResults]]) -> RunSummary:
+            stream: TextIO | None, options: dict[str, Any], mapper: Mapper, offset: int,
+            check_new: bool) -> RunSummary:
+    """One master writing one atlas file (a whole atlas, or a part whose first cell is the whole
+    grid's cell ``offset``)."""
     wall_start = time.perf_counter()
     fields = record_fields(job)
     est = sizing.estimate(job, fields)
-    if options["restart"] or not Path(os.path.realpath(path)).exists():  # a new atlas: its size first
+    if check_new and (options["restart"] or not Path(os.path.realpath(path)).exists()):  # a new atlas: its size
         sizing.check_size(est, job, confirmed=options["yes"])
     with AtlasWriter.open(path, job, fields, restart=options["restart"], retry_failed=options["retry_failed"],
                           command=options["command"], before_create=lambda p: sizing.check_disk(p, est)) as atlas:
@@ -382,23 +578,31 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
             bar.message(f"{atlas.path}: {atlas.retried} failed cell(s) of earlier runs to compute again")
         atlas.begin_run(options["command"], ranks)
         todo = atlas.count_todo()
-        chunk_size = job.sweep.chunk_size or auto_chunk_size(todo, workers)
+        sizer = sizing.ChunkSizer(workers, job.sweep.chunk_size)
         bar.done_before = bar.done = job.n_cells - todo
         cpu_left = est.cpu_seconds * todo / max(1, job.n_cells)
+        how = (f"{job.sweep.chunk_size} cells per chunk" if job.sweep.chunk_size else
+               f"chunks of about {sizing.TARGET_CHUNK_SECONDS:g} s of CPU at the measured cost of the cells")
         bar.message(f"{atlas.path}: {todo} of {job.n_cells} cells to compute on {workers} worker(s), "
-                    f"{chunk_size} cells per chunk; about {sizing.hours(cpu_left)} of CPU")
+                    f"{how}; about {sizing.hours(cpu_left)} of CPU")
         pending: list[CellResults] = []
         pending_cells = computed = failed = chunks = 0
         busy = 0.0
         interrupted = ""
         last_write = time.monotonic()
         loop_start, cpu_start = time.perf_counter(), time.process_time()
+        cells = _Cells(atlas.todo_cells(), todo, offset)
         try:
-            for result in mapper(atlas.todo_chunks(chunk_size)):
+            for result in mapper(cells, sizer):
                 started = time.perf_counter()
+                if offset:  # the whole grid's cells -> this part's
+                    result.cols = result.cols - offset
                 pending.append(result)
                 regimes = result.columns["regime"]
                 done = int(np.count_nonzero(regimes != REGIMES["not_computed"]))
+                costs = result.columns.get("cpu_seconds")
+                if costs is not None and done:
+                    sizer.observe(done, float(np.nansum(costs)))
                 pending_cells += len(result)
                 chunks += 1
                 computed += done
@@ -406,7 +610,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
                 if pending_cells >= MAX_PENDING_CELLS or time.monotonic() - last_write >= job.sweep.flush_seconds:
                     atlas.write(pending)
                     pending, pending_cells, last_write = [], 0, time.monotonic()
-                bar.update(done, result.columns.get("cpu_seconds"))  # not-done cells are NaN
+                bar.update(done, costs)  # not-done cells are NaN
                 busy += time.perf_counter() - started
                 if done < len(result) and not interrupted:
                     interrupted = STOP.name or "a signal to a worker"  # a worker stopped mid-chunk
@@ -425,7 +629,8 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
         bar.close()
         failed_total = atlas.count_failed()
     summary = RunSummary(path=atlas.path, cells_total=job.n_cells, cells_done_before=job.n_cells - todo,
-                         cells_computed=computed, cells_failed=failed, chunks=chunks, chunk_size=chunk_size,
+                         cells_computed=computed, cells_failed=failed, chunks=chunks,
+                         chunk_size=job.sweep.chunk_size or sizer.largest,
                          ranks=ranks, wall_seconds=time.perf_counter() - wall_start, loop_seconds=loop_seconds,
                          master_cpu_seconds=cpu_seconds, master_busy_seconds=busy, interrupted=interrupted,
                          cells_failed_total=failed_total, cells_retried=atlas.retried,

@@ -8,6 +8,7 @@ skeleton is written, so that a full disk is a sentence, not a half-written file.
 """
 from __future__ import annotations
 
+import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,3 +100,61 @@ def hours(seconds: float) -> str:
     if seconds < 7200:
         return f"{seconds / 60:.0f} min"
     return f"{seconds / 3600:.1f} h"
+
+
+# --- the chunk size ------------------------------------------------------------------------------
+
+TARGET_CHUNK_SECONDS = 2.0   # a chunk's compute time: the master's cost per chunk (~0.1-1 ms) and a
+                             # round trip (~10 ms) are then well under 1 % of a worker's time
+FIRST_CHUNK_CELLS = 4        # before a cost is known (a worker's first chunk also loads the kernel)
+MAX_CHUNK_CELLS = 16384      # bounds a reply's bytes (~300 B a cell) and the cells a kill loses
+TAIL_CHUNKS_PER_WORKER = 4   # the cells left are cut in at least this many chunks per worker, so that
+                             # the last chunks end close together
+
+
+class ChunkSizer:
+    """Cells per chunk from the measured cost of the cells so far.
+
+    The first chunk of each worker is small and does not count in the cost (it carries the
+    kernel's compilation or cache load); after that a chunk holds TARGET_CHUNK_SECONDS of CPU at
+    the mean cost of the recent cells, at most MAX_CHUNK_CELLS, and at most the cells left over
+    ``workers`` x TAIL_CHUNKS_PER_WORKER, so that chunks shrink as the work runs out and the tail
+    stays short. ``fixed`` (the job's ``sweep.chunk_size``) overrides all of it."""
+
+    RECENT_CELLS = 1 << 16   # the cost is a running mean over about this many cells
+
+    def __init__(self, workers: int, fixed: int | None = None) -> None:
+        self.workers = max(1, workers)
+        self.fixed = fixed
+        self._first_chunks = 0
+        self._cells = 0.0
+        self._seconds = 0.0
+        self.largest = 0
+
+    def observe(self, cells: int, cpu_seconds: float) -> None:
+        """A chunk of ``cells`` cells came back having cost ``cpu_seconds`` of CPU."""
+        if cells <= 0 or not math.isfinite(cpu_seconds):
+            return
+        if self._first_chunks < self.workers:
+            self._first_chunks += 1
+            return
+        keep = min(1.0, self.RECENT_CELLS / max(1.0, self._cells + cells))
+        self._cells = self._cells * keep + cells
+        self._seconds = self._seconds * keep + cpu_seconds
+
+    @property
+    def seconds_per_cell(self) -> float:
+        return self._seconds / self._cells if self._cells else math.nan
+
+    def next_size(self, cells_left: int) -> int:
+        if self.fixed:
+            size = self.fixed
+        elif not self._cells:
+            size = FIRST_CHUNK_CELLS
+        else:
+            per_cell = self.seconds_per_cell
+            size = MAX_CHUNK_CELLS if per_cell <= 0 else int(min(MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS / per_cell))
+            size = min(size, cells_left // (self.workers * TAIL_CHUNKS_PER_WORKER))
+        size = max(1, size)
+        self.largest = max(self.largest, size)
+        return size

@@ -65,9 +65,9 @@ def test_a_chunk_cut_short_by_a_signal_leaves_its_other_cells_to_do(tmp_path, mo
 
     recipe = sweep.CellRecipe.from_job(tiny_job())
     monkeypatch.setattr(STOP, "signum", signal.SIGINT)
-    out = sweep.evaluate_chunk(recipe, (1,), np.array([0, 1, 2]))
+    out = sweep.evaluate_chunk(recipe, np.array([3, 4, 5]))
     assert (out.columns["regime"] == REGIMES["not_computed"]).all()
-    assert out.status == ["not computed"] * 3 and np.isnan(out.columns["lyapunov"]).all()
+    assert out.status_text() == ["not computed"] * 3 and np.isnan(out.columns["lyapunov"]).all()
 
 
 def test_retry_failed_computes_the_failed_cells_again_and_the_summary_counts_them(tmp_path, monkeypatch, capsys):

@@ -75,10 +75,11 @@ def test_a_resumed_basins_run_computes_only_what_is_left_and_gives_the_same_file
     job = parse_job(TINY_BASINS)
     atlas = tmp_path / "partial.nc"
 
-    def first_row_only(recipe, lead, cols):
-        if lead == (0,):
-            return sweep.evaluate_chunk(recipe, lead, cols)
-        return sweep.empty_results(recipe, lead, cols)   # as a run killed after the first row leaves it
+    def first_row_only(recipe, cells):
+        first_row = cells[cells < recipe.shape[1]]
+        if first_row.size == cells.size:
+            return sweep.evaluate_chunk(recipe, cells)
+        return sweep.empty_results(recipe, cells)   # as a run killed after the first row leaves it
 
     sweep.run(job, out=atlas, comm=None, progress=False, evaluate=first_row_only)
     with pytest.raises(ValueError, match="8 start\\(s\\) not computed yet"):
