@@ -30,18 +30,18 @@ import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Callable, Mapping
 
 import h5netcdf
 import h5py
 import numpy as np
 
 from rocksweep.atlas.files import AtlasError, open_h5, writable_path
+from rocksweep.atlas.reader import PARTS_ATTRIBUTE, text as _text
 from rocksweep.atlas.writer import (STATUS_LENGTH, STRING_DIM, _write_then_replace, cell_variables, check_matches,
                                     variable_attrs, write_frame)
 from rocksweep.jobspec import JobSpec
 
-PARTS_ATTRIBUTE = "rocksweep_parts"   # in an index file: how many parts
 
 
 @dataclass(frozen=True)
@@ -103,13 +103,6 @@ def layout_of(path: Path, job: JobSpec) -> Layout:
     parts = tuple(Part(number=i, path=path.parent / name, job=part_job(job, tuple(r)), rows=tuple(r),
                        offset=r[0] * row_cells) for i, (name, r) in enumerate(zip(names, rows)))
     return Layout(path=path, parts=parts)
-
-
-def part_files(path: Path) -> list[Path]:
-    """The part files an index names (without a job: for readers, verify, compact)."""
-    with open_h5(path) as h5:
-        names = json.loads(_text(h5.attrs["rocksweep_part_files"]))
-    return [path.parent / name for name in names]
 
 
 def prepare(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]], groups: int,
@@ -174,9 +167,3 @@ def _build_index(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str,
             dset.attrs[key] = value
     h5.flush()
     h5.close()
-
-
-def _text(value: Any) -> str:
-    if isinstance(value, np.ndarray):
-        value = value.reshape(-1)[0]
-    return value.decode() if isinstance(value, bytes) else str(value)

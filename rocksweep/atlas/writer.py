@@ -37,7 +37,6 @@ import math
 import os
 import platform
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
@@ -50,10 +49,13 @@ from rocksweep.atlas import check as atlas_check
 from rocksweep.atlas.files import (AtlasError, AtlasWriteError, in_child, open_h5, os_cause, remove_leftover_skeletons,
                                    skeleton_name, writable_path)
 from rocksweep.atlas.lock import WriterLock
+from rocksweep.atlas.reader import (AtlasDamaged, _register_accessor, atlas_attrs as _atlas_attrs, check_regime,  # noqa: F401
+                                    open_atlas, regime_mask, scalar as _scalar, text as _text)
 from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
 from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
 
+COMPACTED_ATTRIBUTE = "rocksweep_compacted"  # set by rocksweep.atlas.compact: chunks compressed
 ATLAS_FORMAT = 2             # 2: chunked, a Fletcher-32 checksum on every chunk; 1: contiguous
 STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
 STRING_DIM = "status_length"
@@ -69,10 +71,6 @@ CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this mu
 
 class AtlasMismatch(AtlasError):
     """An atlas made by a different job than the one asked to resume it."""
-
-
-class AtlasDamaged(AtlasError):
-    """An atlas with cells whose bytes changed on disk (``rocksweep verify`` lists them)."""
 
 
 @dataclass
@@ -344,7 +342,8 @@ class AtlasWriter:
                 create_skeleton(path, job, record_fields)
             else:
                 fmt = check_matches(path, job)
-                repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT)
+                compacted = COMPACTED_ATTRIBUTE in _atlas_attrs(path)  # compressed chunks move as they change
+                repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT or compacted)
                 notes += note
             h5 = open_h5(path, "r+", rdcc_nbytes=WRITER_CHUNK_CACHE)
             nc = h5netcdf.File(h5, "r+")
@@ -694,21 +693,6 @@ def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple
     return tuple(out) + shape[len(index):]
 
 
-def _atlas_attrs(path: Path) -> dict[str, Any]:
-    """The global attributes of the atlas at ``path``; AtlasError if it is not one."""
-    try:
-        with open_h5(path) as h5:
-            attrs = dict(h5.attrs)
-            has_regime = "regime" in h5
-    except OSError as err:
-        raise AtlasError(f"{path}: cannot open as an atlas: {os_cause(err)}. If it is not an atlas, write "
-                         "elsewhere with --out, or move it away yourself") from None
-    if "rocksweep_atlas_format" not in attrs or not has_regime:
-        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`); "
-                         "write elsewhere with --out, or move it away yourself")
-    return attrs
-
-
 def user_key(key: str) -> str:
     """A key of ``JobSpec.canonical`` in the job file's words: ``grid.A_h``, ``parameters.e``."""
     head, _, rest = key.partition(".")
@@ -766,7 +750,7 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
     def rebuild() -> None:  # in the child; no `with`, as in build_skeleton
         build_skeleton(tmp, job, record_fields)
         old, new = open_h5(path), h5py.File(tmp, "r+", locking=False)
-        atlas_check.copy_sound_chunks(old, new, report.mask)
+        atlas_check.copy_sound_chunks(old, new, report.mask, keep=("rocksweep_atlas_format", COMPACTED_ATTRIBUTE))
         new.close()
         old.close()
 
@@ -776,133 +760,6 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
         notes.append(f"{report.damaged} damaged cell(s) reset to not computed, coordinates rewritten from the job: "
                      + "; ".join(report.describe(limit=3)))
     if upgrade:
-        notes.append(f"rewritten as atlas format {ATLAS_FORMAT} (checksums on every chunk)")
+        notes.append(f"rewritten as atlas format {ATLAS_FORMAT}, uncompressed (checksums on every chunk, each "
+                     "chunk at a fixed place, so that a run can write it)")
     return report.damaged, notes
-
-
-def _text(value: Any) -> str:
-    value = _scalar(value)
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
-def _scalar(value: Any) -> Any:
-    """netCDF stores a number attribute as a 1-element array: its one value."""
-    if isinstance(value, np.ndarray):
-        return value.reshape(-1)[0].item() if value.size == 1 else value
-    return value
-
-
-# --- reading ---------------------------------------------------------------------------------------
-
-def open_atlas(path: str | Path) -> Any:
-    """The atlas at ``path`` as an ``xarray.Dataset`` (lazily loaded; ``regime`` stays int8).
-
-    ``ds.regimes`` holds the helpers: ``ds.regimes.mask("chaotic", "quasi_periodic")``,
-    ``ds.regimes.select("periodic")`` (the dataset where the regime is one of those),
-    ``ds.regimes.names()`` (regime names per cell), ``ds.regimes.counts()``,
-    ``ds.regimes.fractions()`` (over computed cells).
-    """
-    import xarray as xr
-
-    path = Path(path)
-    if not path.exists():
-        raise AtlasError(f"{path}: no such atlas")
-    _atlas_attrs(path)
-    check_regime(path)
-    _register_accessor()
-    return xr.open_dataset(path, engine="h5netcdf")
-
-
-def check_regime(path: Path) -> None:
-    """AtlasDamaged if a chunk of ``regime`` or of a coordinate fails its checksum, or a regime
-    code is outside the flag table: such cells are not read back as results (the other variables'
-    chunks are checked by HDF5 as they are read). A read that races a write of the same chunk can
-    see it half-written: a second read decides."""
-    for attempt in range(2):
-        with open_h5(path) as h5:
-            small = ("regime", STROBE_DIM) + atlas_check.axis_names(h5)
-            report = atlas_check.scan(h5, path, only=small)
-        if not report.problems:
-            return
-        if attempt == 0:
-            time.sleep(0.5)
-    raise AtlasDamaged(f"{path} is damaged, {report.damaged} cell(s) and {len(report.problems)} place(s) in all: "
-                       f"{'; '.join(report.describe(limit=2))}. `rocksweep verify {path}` lists them, running the "
-                       "atlas's job again recomputes them")
-
-
-def regime_mask(ds: Any, *names: str) -> Any:
-    """Boolean DataArray: cells whose regime is one of ``names`` (ValueError names an unknown one)."""
-    from rocksweep.regimes import regime_code
-
-    if not names:
-        raise ValueError("give at least one regime name; known: " + ", ".join(REGIMES))
-    codes = [regime_code(name) for name in names]
-    return ds["regime"].isin(codes)
-
-
-_ACCESSOR_REGISTERED = False
-
-
-def _register_accessor() -> None:
-    global _ACCESSOR_REGISTERED
-    if _ACCESSOR_REGISTERED:
-        return
-    import xarray as xr
-
-    @xr.register_dataset_accessor("regimes")
-    class RegimeAccessor:
-        """Selections of an atlas by regime name."""
-
-        def __init__(self, ds: xr.Dataset) -> None:
-            self._ds = ds
-
-        def mask(self, *names: str) -> xr.DataArray:
-            return regime_mask(self._ds, *names)
-
-        def select(self, *names: str) -> xr.Dataset:
-            return self._ds.where(regime_mask(self._ds, *names))
-
-        def names(self) -> xr.DataArray:
-            lookup = np.array([REGIME_NAMES.get(code, "unknown") for code in range(256)], dtype=object)
-            return xr.apply_ufunc(lambda codes: lookup[codes.astype(np.intp) % 256], self._ds["regime"])
-
-        def counts(self) -> dict[str, int]:
-            codes = np.asarray(self._ds["regime"].values).ravel().astype(np.intp)
-            known = np.isin(codes, sorted(REGIME_NAMES))
-            tally = np.bincount(codes[known], minlength=max(REGIME_NAMES) + 1)
-            counts = {REGIME_NAMES[c]: int(tally[c]) for c in sorted(REGIME_NAMES)}
-            if not known.all():  # never dropped: a code outside the table is damage, and counted
-                counts["unknown"] = int(np.count_nonzero(~known))
-            return counts
-
-        def fractions(self) -> dict[str, float]:
-            counts = self.counts()
-            done = sum(n for name, n in counts.items() if name != "not_computed")
-            return {name: (n / done if done else math.nan) for name, n in counts.items()
-                    if name not in ("not_computed", "unknown")}
-
-        def outcomes(self) -> xr.DataArray:
-            """Regime names with overturned and invalid cells told apart by how they ended
-            (``rocksweep.analysis.falls.OUTCOMES``: lay flat, lost contact while falling, lifted off ...)."""
-            from rocksweep.analysis.falls import outcome_names
-
-            return xr.DataArray(outcome_names(self._ds), dims=self._ds["regime"].dims,
-                                coords=self._ds["regime"].coords, name="outcome")
-
-        def outcome_fractions(self) -> dict[str, float]:
-            """Fractions of the computed cells by outcome (``outcomes``), largest first."""
-            names = self.outcomes().values.ravel()
-            names = names[names != "not_computed"]
-            values, counts = np.unique(names.astype(str), return_counts=True)
-            order = np.argsort(-counts, kind="stable")
-            return {str(values[i]): float(counts[i] / names.size) for i in order}
-
-        def overturning_spectrum(self, along: str = "A_h", criterion: str = "fall") -> xr.Dataset:
-            """The smallest ``along`` that overturns the block, per value of the other axis
-            (``rocksweep.analysis.falls.overturning_spectrum``)."""
-            from rocksweep.analysis.falls import overturning_spectrum
-
-            return overturning_spectrum(self._ds, along, criterion)
-
-    _ACCESSOR_REGISTERED = True

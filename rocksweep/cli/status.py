@@ -1,7 +1,8 @@
 """``rocksweep status ATLAS``: what an atlas holds, readable while a run writes it.
 
-Reads the atlas with h5py only (no xarray, no kernel), without file locking, as any reader may
-while the writer runs (atlas.py's opening explains why that is safe). The estimate of the time
+Reads the atlas through ``rocksweep.atlas.reader`` (h5py only: no xarray, no kernel), without
+file locking, as any reader may while the writer runs; an atlas in parts is read whole through
+its index, and the parts are listed with their own progress. The estimate of the time
 left is the mean CPU cost of the cells done so far times the cells to do, spread over the run's
 workers: it weights the cells by what they were seen to cost, not by their count.
 """
@@ -11,10 +12,9 @@ import datetime
 import math
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-from rocksweep.atlas.writer import AtlasError, _atlas_attrs, _scalar, _text
+from rocksweep.atlas.reader import AtlasError, atlas_attrs, dimensions, part_files, read_cells, scalar, text
 from rocksweep.regimes import REGIME_NAMES, REGIMES
 
 
@@ -31,19 +31,29 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
     path = Path(path)
     if not path.exists():
         raise AtlasError(f"{path}: no such atlas")
-    attrs = _atlas_attrs(path)
-    with h5py.File(path, "r", locking=False) as h5:
-        regime = np.asarray(h5["regime"][...]).ravel()
-        cpu = np.asarray(h5["cpu_seconds"][...]).ravel() if "cpu_seconds" in h5 else np.full(regime.size, np.nan)
-        robust = ({name: np.asarray(h5[name][...]).ravel() for name in ("n_attractors", "label_agreement")}
-                  if "n_attractors" in h5 else None)
-        dims = [(name, h5[name].size) for name in _dimension_names(h5["regime"])]
+    attrs = atlas_attrs(path)
+    cells = read_cells(path, ("regime", "cpu_seconds", "n_attractors", "label_agreement"))
+    regime = cells["regime"].ravel()
+    cpu = cells["cpu_seconds"].ravel() if "cpu_seconds" in cells else np.full(regime.size, np.nan)
+    robust = ({name: cells[name].ravel() for name in ("n_attractors", "label_agreement")}
+              if "n_attractors" in cells else None)
+    dims = dimensions(path)
+    parts = part_files(path)
+    if parts:  # the runs' provenance is in the parts: the last one begun speaks for the run
+        attrs = dict(attrs)
+        begun = [atlas_attrs(p) for p in parts if p.exists()]
+        if begun:
+            last = max(begun, key=lambda a: text(a.get("rocksweep_start_time", "")))
+            for key in ("rocksweep_runs", "rocksweep_ranks", "rocksweep_start_time", "rocksweep_end_time",
+                        "rocksweep_command"):
+                if key in last:
+                    attrs[key] = last[key]
     total = int(regime.size)
     counts = np.bincount(regime.astype(np.intp), minlength=max(REGIME_NAMES) + 1)
     todo = int(counts[REGIMES["not_computed"]])
     done = total - todo
-    name = _text(attrs.get("rocksweep_job_name", "?"))
-    source = _text(attrs.get("rocksweep_job_source", "?"))
+    name = text(attrs.get("rocksweep_job_name", "?"))
+    source = text(attrs.get("rocksweep_job_source", "?"))
     axes = " x ".join(f"{axis} ({size})" for axis, size in dims)
     lines = [f"{path}: atlas of job `{name}` ({source}), axes {axes} = {total} cells",
              f"done {done} of {total} cells ({100.0 * done / total if total else 100.0:.1f} %), {todo} to do, "
@@ -54,17 +64,21 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
         lines.append("regimes of the cells done: " + ", ".join(f"{n} {f:.3f}" for f, n in shares))
     if robust is not None and done:
         lines.append(_robustness_line(regime, robust["n_attractors"], robust["label_agreement"]))
-    runs = int(_scalar(attrs.get("rocksweep_runs", 0)))
-    ranks = int(_scalar(attrs.get("rocksweep_ranks", 1)))
-    start = _text(attrs.get("rocksweep_start_time", ""))
-    end = _text(attrs.get("rocksweep_end_time", ""))
-    command = _text(attrs.get("rocksweep_command", ""))
+    runs = int(scalar(attrs.get("rocksweep_runs", 0)))
+    ranks = int(scalar(attrs.get("rocksweep_ranks", 1)))
+    start = text(attrs.get("rocksweep_start_time", ""))
+    end = text(attrs.get("rocksweep_end_time", ""))
+    command = text(attrs.get("rocksweep_command", ""))
     if runs:
         lines.append(f"runs: {runs}; the last on {ranks} rank(s) from {start} to {end}: {command}")
     costs = cpu[np.isfinite(cpu)]
     if costs.size:
         lines.append(f"cost: {costs.mean():.3g} s of CPU per cell done (mean of {costs.size}), "
                      f"{costs.sum():.4g} s in all")
+    if parts:
+        begun = sum(1 for p in parts if p.exists())
+        lines.append(f"in {len(parts)} part(s) in {parts[0].parent} ({begun} begun); `rocksweep status PART` "
+                     "tells one part")
     if end == "running" and todo:
         workers = max(1, ranks - 1)
         now = now or datetime.datetime.now(datetime.timezone.utc)
@@ -97,14 +111,3 @@ def _since(start: str, now: datetime.datetime) -> str:
     except ValueError:
         return ""
     return f" ({_duration((now - began).total_seconds())} ago)"
-
-
-def _dimension_names(variable: h5py.Dataset) -> list[str]:
-    """The names of a netCDF-4 variable's dimensions, from its HDF5 dimension scales."""
-    names = []
-    for dim in variable.dims:
-        if len(dim):
-            names.append(Path(dim[0].name).name)
-        else:
-            names.append(dim.label or "?")
-    return names

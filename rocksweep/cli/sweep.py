@@ -1,4 +1,4 @@
-"""The sweep's subcommands: ``run``, ``verify``, ``plot``, ``bifurcation``, ``status`` and ``basins``.
+"""The sweep's subcommands: ``run``, ``verify``, ``compact``, ``plot``, ``bifurcation``, ``status`` and ``basins``.
 
 ``register(subparsers)`` adds them to the ``rocksweep`` command; each sets ``handler`` to a function
 that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`` found damage,
@@ -7,7 +7,8 @@ that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`
 
     rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry_failed] [--yes]   (no JOB: the packaged small job)
     rocksweep verify ATLAS
-    mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml
+    rocksweep compact ATLAS [--allow_unfinished]
+    mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml [--ranks_per_group 256]
     rocksweep plot ATLAS [--out FILE] [--x A_h] [--y A_v] [--by e] [--color_by period] [--dpi 300]
     rocksweep bifurcation --param A_v --start 0 --stop 3 --step 0.02 --A_h 3 --e 0.912 \\
         --out fig13.nc --plot fig13.png
@@ -21,7 +22,7 @@ import math
 import os
 import re
 import sys
-from typing import Any, Sequence
+from typing import Any
 
 from rocksweep.jobspec import JobError
 from rocksweep.vocabulary import DEFAULT_METHOD, METHODS, OVERTURN_CRITERIA, PARAMETERS, parameter_help
@@ -50,15 +51,31 @@ def register(subparsers: Any) -> None:
     run.add_argument("--yes", action="store_true",
                      help="confirm a job above the size limit (10^6 cells or 4 GiB; or set sweep.max_cells; "
                           "default: refuse it)")
+    run.add_argument("--ranks_per_group", type=int, default=None, metavar="N",
+                     help="under mpiexec, split the ranks into groups of N (one master and N - 1 workers each), "
+                          "each writing its own part files of the atlas, read as one atlas through the file at "
+                          "the path (default: $ROCKSWEEP_RANKS_PER_GROUP, else 256: one group up to 256 ranks)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
     run.set_defaults(handler=run_command)
+
+    compact = subparsers.add_parser(
+        "compact", help="rewrite a finished atlas compressed (shuffle + zlib), in one file",
+        description="Rewrite every cell variable of a finished atlas with HDF5's shuffle and zlib filters and "
+                    "its checksums, as one netCDF-4 file readable with plain xarray (an atlas in parts becomes one "
+                    "file). During a run the atlas stays uncompressed, so that it survives kill -9; a later run "
+                    "of the job rewrites a compacted atlas uncompressed first.")
+    compact.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc), or the index of an atlas in parts")
+    compact.add_argument("--allow_unfinished", action="store_true",
+                         help="compact an atlas with cells still to compute (default: refuse it)")
+    compact.set_defaults(handler=compact_command)
 
     verify = subparsers.add_parser(
         "verify", help="check every chunk of an atlas against its checksum and every regime code",
         description="Read every chunk of an atlas once and say which cells are damaged (bytes changed on "
                     "disk, or regime codes outside the flag table). Exit status 0: sound, 1: damaged. "
                     "Running the atlas's job again recomputes the damaged cells.")
-    verify.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc)")
+    verify.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc); for an atlas in parts, its index "
+                                                      "(every part is checked) or one part")
     verify.set_defaults(handler=verify_command)
 
     plot = subparsers.add_parser(
@@ -195,7 +212,7 @@ def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
             sys.stderr.flush()
             os._exit(code)
         return code
-    except (JobError, AtlasError) as err:  # AtlasBusy, AtlasMismatch, AtlasDamaged among them
+    except (JobError, AtlasError, ValueError) as err:  # AtlasBusy, AtlasMismatch, AtlasDamaged among them
         return _fail(command, err)
 
 
@@ -224,7 +241,7 @@ def run_command(args: argparse.Namespace) -> int:
         return _fail("run", err)
     _prepare_kernel(args.quiet)
     summary = _sweep("run", job, out=args.out, restart=args.restart, progress=not args.quiet,
-                     retry_failed=args.retry_failed, yes=args.yes)
+                     retry_failed=args.retry_failed, yes=args.yes, ranks_per_group=args.ranks_per_group)
     if isinstance(summary, int):
         return summary
     if summary is None:  # a worker rank under mpiexec
@@ -250,22 +267,43 @@ def verify_command(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from rocksweep.atlas import check as atlas_check
-    from rocksweep.atlas.writer import AtlasError, _atlas_attrs, open_h5
+    from rocksweep.atlas.reader import AtlasError, atlas_attrs, part_files
+    from rocksweep.atlas.files import open_h5
 
     path = Path(args.atlas)
+    damaged = False
     try:
         if not path.exists():
             raise AtlasError(f"{path}: no such atlas")
-        _atlas_attrs(path)
-        with open_h5(path) as h5:
-            report = atlas_check.scan(h5, path)
-            coordinates = atlas_check.coordinates(h5, report.axes)
+        atlas_attrs(path)
+        parts = part_files(path)
+        for one in parts or [path]:
+            if not one.exists():
+                print(f"{one}: not begun yet (its cells are not computed)")
+                continue
+            with open_h5(one) as h5:
+                report = atlas_check.scan(h5, one)
+                coordinates = atlas_check.coordinates(h5, report.axes)
+            print(atlas_check.summary_line(report))
+            for line in report.describe(coordinates):
+                print(f"  {line}")
+            damaged = damaged or bool(report.problems)
+        if parts:
+            print(f"{path}: index of {len(parts)} part(s): " + ("damage found" if damaged else "no damage found"))
     except (AtlasError, OSError) as err:
         return _fail("verify", err)
-    print(atlas_check.summary_line(report))
-    for line in report.describe(coordinates):
-        print(f"  {line}")
-    return EXIT_DAMAGED if report.problems else 0
+    return EXIT_DAMAGED if damaged else 0
+
+
+def compact_command(args: argparse.Namespace) -> int:
+    from rocksweep.atlas.compact import compact
+    from rocksweep.atlas.reader import AtlasError
+
+    try:
+        print(compact(args.atlas, allow_unfinished=args.allow_unfinished).describe())
+    except AtlasError as err:
+        return _fail("compact", err)
+    return 0
 
 
 def plot_command(args: argparse.Namespace) -> int:
@@ -359,7 +397,7 @@ def _flag_terms(message: str, param: str) -> str:
 
 
 def bifurcation_command(args: argparse.Namespace) -> int:
-    from rocksweep.atlas.writer import open_atlas
+    from rocksweep.atlas.reader import open_atlas
     from rocksweep.jobspec import job_from_mapping
     from rocksweep.plot.maps import bifurcation_diagram
 

@@ -466,7 +466,7 @@ def plot_atlas(path: str | Path, out: str | Path | None = None, x: str | None = 
     invalid cells by how they ended (2 axes); ``kind="spectrum"`` draws the overturning spectrum
     (2 axes, one of them A_h, or ``y``). ``color_by`` (COLOR_BY) colours a regimes map by a stored
     value. ``out`` defaults to the atlas path with .png; its extension sets the format."""
-    from rocksweep.atlas.writer import open_atlas
+    from rocksweep.atlas.reader import open_atlas
 
     if kind not in PLOT_KINDS:
         raise ValueError(f"`kind` must be one of {PLOT_KINDS} (got {kind!r})")

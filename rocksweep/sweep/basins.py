@@ -83,20 +83,20 @@ def basins_from_atlas(path: str | Path, job: JobSpec) -> Attractors:
     """The attractors of the basins atlas at ``path`` (made by ``job``), grouped by
     ``rocksweep.analysis.attractors.group_runs``. ``initial_conditions`` are the grid's (theta0, dtheta0)
     in the C order of the job's axes, and ``attractor_id`` the id each reached, in that order."""
-    from rocksweep.atlas.files import open_h5
+    from rocksweep.atlas.reader import read_cells, read_status
 
     names = job.axis_names
-    with open_h5(Path(path)) as h5:
-        regime = np.asarray(h5["regime"][...]).ravel()
-        todo = int(np.count_nonzero(regime == REGIMES["not_computed"]))
-        if todo:
-            raise ValueError(f"{path}: {todo} start(s) not computed yet; run `rocksweep basins` on the job again "
-                             "to finish them")
-        fields = {name: np.asarray(h5[name][...]).ravel() for name in RECORD_FIELDS if name != "regime"}
-        theta = np.asarray(h5["strobe_theta"][...]).reshape(regime.size, -1)
-        dtheta = np.asarray(h5["strobe_dtheta"][...]).reshape(regime.size, -1)
-        status = [bytes(row).rstrip(b"\0").decode("utf-8", errors="replace")
-                  for row in np.asarray(h5["status"][...]).reshape(regime.size, -1)]
+    regime = read_cells(Path(path), ("regime",))["regime"].ravel()
+    todo = int(np.count_nonzero(regime == REGIMES["not_computed"]))
+    if todo:
+        raise ValueError(f"{path}: {todo} start(s) not computed yet; run `rocksweep basins` on the job again "
+                         "to finish them")
+    cells = read_cells(Path(path), [name for name in RECORD_FIELDS if name != "regime"]
+                       + ["strobe_theta", "strobe_dtheta"])
+    fields = {name: values.ravel() for name, values in cells.items() if not name.startswith("strobe_")}
+    theta = cells["strobe_theta"].reshape(regime.size, -1)
+    dtheta = cells["strobe_dtheta"].reshape(regime.size, -1)
+    status = list(read_status(Path(path)).ravel())
     runs = []
     for i in range(regime.size):
         record = {name: values[i] for name, values in fields.items()}

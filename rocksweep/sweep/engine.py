@@ -51,8 +51,8 @@ from rocksweep.regimes import REGIMES
 MPI_ENVIRONMENT = ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK")
 DEFAULT_RANKS_PER_GROUP = 256  # one master keeps ~10^3 workers busy on 2.3 ms cells (BENCHMARKS.md,
                                # "The master's ceiling"); a group this size leaves it a wide margin
-IN_FLIGHT_PER_WORKER = 3  # chunks handed out per worker at a time: one computing, the next ones queued
-MAX_PENDING_CELLS = 1 << 16  # results held before a write even if `flush_seconds` has not passed
+IN_FLIGHT_PER_WORKER = 2  # chunks handed out per worker at a time: one computing, the next one queued
+MAX_PENDING_CELLS = 1 << 14  # results held before a write even if `flush_seconds` has not passed
 POLL_SECONDS = 0.2        # how often the MPI master looks at the interrupt flag while it waits
 INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress after a signal; workers
                           # that got it too return within a cell, others are stopped by MPI_Abort
@@ -218,10 +218,29 @@ def share_recipe(comm: Any, evaluate: "Evaluate", recipe: CellRecipe) -> str:
     return key
 
 
-def evaluate_shared(key: str, cells: np.ndarray) -> CellResults:
-    """A task on a worker: the cells ``cells`` of the run ``key`` (see ``share_recipe``)."""
+def evaluate_shared(key: str, runs: np.ndarray) -> CellResults:
+    """A task on a worker: the cells ``runs`` (see ``cell_runs``) of the run ``key`` (see ``share_recipe``)."""
     evaluate, recipe = _SHARED[key]
-    return evaluate(recipe, cells)
+    return evaluate(recipe, cells_of_runs(runs))
+
+
+def cell_runs(cells: np.ndarray) -> np.ndarray:
+    """Increasing cell numbers as (first, end) pairs of their runs of consecutive numbers: what a
+    task carries, a few numbers for a chunk of any size."""
+    cells = np.asarray(cells, dtype=np.int64)
+    if not cells.size:
+        return np.zeros((0, 2), dtype=np.int64)
+    breaks = np.flatnonzero(np.diff(cells) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [cells.size]])
+    return np.stack([cells[starts], cells[ends - 1] + 1], axis=1)
+
+
+def cells_of_runs(runs: np.ndarray) -> np.ndarray:
+    """The cell numbers of ``cell_runs``' pairs."""
+    if not len(runs):
+        return np.zeros(0, dtype=np.int64)
+    return np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in runs])
 
 
 # --- the run ---------------------------------------------------------------------------------------
@@ -248,6 +267,7 @@ class RunSummary:
     cells_repaired: int = 0        # damaged cells found on opening and computed again
     abandoned_chunks: int = 0      # chunks still on workers when an interrupted master stopped waiting
     groups: list["RunSummary"] = field(default_factory=list)   # a run in groups: each master's own
+    worker_ranks: int = 0          # ranks that computed cells (0: ranks - 1, or 1 for a serial run)
     task_bytes: int = 0            # bytes of the first task sent to a worker, pickled (0: serial run)
 
     @property
@@ -261,7 +281,7 @@ class RunSummary:
 
     @property
     def workers(self) -> int:
-        return max(1, self.ranks - 1)
+        return self.worker_ranks or max(1, self.ranks - 1)
 
     @property
     def cells_per_second(self) -> float:
@@ -382,7 +402,8 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
         everyone = world.gather(summary, root=0)
         if rank != 0:
             return None
-        return _merge_summaries(path, [s for s in everyone if s is not None], size)
+        summaries = [s for s in everyone if s is not None]
+        return _merge_summaries(path, summaries, size, sum(s.workers for s in summaries))
 
 
 def _ranks_per_group_or_one(asked: int | None, size: int) -> int:
@@ -417,8 +438,9 @@ def _check_new_atlas(job: JobSpec, path: Path, options: dict[str, Any]) -> None:
     sizing.check_disk(path, est)
 
 
-def _merge_summaries(path: Path, summaries: list["RunSummary"], ranks: int) -> "RunSummary":
-    """One summary of a run in groups: cells summed, times the longest, the groups' own kept."""
+def _merge_summaries(path: Path, summaries: list["RunSummary"], ranks: int, workers: int) -> "RunSummary":
+    """One summary of a run in groups (or of a group's parts): cells summed, times the longest,
+    the summaries merged kept in ``groups``."""
     first = summaries[0]
     merged = RunSummary(
         path=path, cells_total=sum(s.cells_total for s in summaries),
@@ -431,7 +453,8 @@ def _merge_summaries(path: Path, summaries: list["RunSummary"], ranks: int) -> "
         interrupted=next((s.interrupted for s in summaries if s.interrupted), ""),
         cells_failed_total=sum(s.cells_failed_total for s in summaries),
         cells_retried=sum(s.cells_retried for s in summaries), cells_repaired=sum(s.cells_repaired for s in summaries),
-        abandoned_chunks=sum(s.abandoned_chunks for s in summaries), task_bytes=first.task_bytes)
+        abandoned_chunks=sum(s.abandoned_chunks for s in summaries), task_bytes=first.task_bytes,
+        worker_ranks=workers)
     merged.groups = summaries
     return merged
 
@@ -499,9 +522,10 @@ class _Pool:
             chunk = cells.take(sizer.next_size(cells.left))
             if chunk is None:
                 return
+            runs = cell_runs(chunk)
             if not self.task_bytes:  # what mpi4py pickles for a task: the callable and its arguments
-                self.task_bytes = len(pickle.dumps((evaluate_shared, (self.key, chunk), {}), protocol=-1))
-            future = self.executor.submit(evaluate_shared, self.key, chunk)
+                self.task_bytes = len(pickle.dumps((evaluate_shared, (self.key, runs), {}), protocol=-1))
+            future = self.executor.submit(evaluate_shared, self.key, runs)
             in_flight[future] = chunk
             future.add_done_callback(finished.put)
 
@@ -544,7 +568,7 @@ def _run_group(job: JobSpec, path: Path, layout: Any, group: int, groups: int, r
     if layout is None:  # an atlas in one file has one writer: the first group's master
         return RunSummary(path=path, cells_total=0, cells_done_before=0, cells_computed=0, cells_failed=0,
                           chunks=0, chunk_size=0, ranks=ranks, wall_seconds=0.0, loop_seconds=0.0,
-                          master_cpu_seconds=0.0, master_busy_seconds=0.0)
+                          master_cpu_seconds=0.0, master_busy_seconds=0.0, worker_ranks=workers)
     for part in layout.parts[group::groups]:
         part_options = dict(options, restart=False)  # a restart made the parts anew already
         summaries.append(_master(part.job, part.path, ranks, workers, recipe, progress, stream, part_options,
@@ -554,9 +578,8 @@ def _run_group(job: JobSpec, path: Path, layout: Any, group: int, groups: int, r
     if not summaries:  # more groups than parts: nothing to do here
         return RunSummary(path=path, cells_total=0, cells_done_before=0, cells_computed=0, cells_failed=0,
                           chunks=0, chunk_size=0, ranks=ranks, wall_seconds=0.0, loop_seconds=0.0,
-                          master_cpu_seconds=0.0, master_busy_seconds=0.0)
-    merged = _merge_summaries(path, summaries, ranks) if len(summaries) > 1 else summaries[0]
-    return merged
+                          master_cpu_seconds=0.0, master_busy_seconds=0.0, worker_ranks=workers)
+    return _merge_summaries(path, summaries, ranks, workers) if len(summaries) > 1 else summaries[0]
 
 
 def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellRecipe, progress: bool,
@@ -634,7 +657,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
                          ranks=ranks, wall_seconds=time.perf_counter() - wall_start, loop_seconds=loop_seconds,
                          master_cpu_seconds=cpu_seconds, master_busy_seconds=busy, interrupted=interrupted,
                          cells_failed_total=failed_total, cells_retried=atlas.retried,
-                         cells_repaired=atlas.repaired)
+                         cells_repaired=atlas.repaired, worker_ranks=workers)
     if interrupted:
         bar.message(f"{atlas.path}: interrupted by {interrupted}: {computed} cell(s) computed, "
                     f"{summary.cells_left} left; run the same command again to resume")

@@ -107,7 +107,7 @@ def hours(seconds: float) -> str:
 TARGET_CHUNK_SECONDS = 2.0   # a chunk's compute time: the master's cost per chunk (~0.1-1 ms) and a
                              # round trip (~10 ms) are then well under 1 % of a worker's time
 FIRST_CHUNK_CELLS = 4        # before a cost is known (a worker's first chunk also loads the kernel)
-MAX_CHUNK_CELLS = 16384      # bounds a reply's bytes (~300 B a cell) and the cells a kill loses
+MAX_CHUNK_CELLS = 4096       # bounds a reply's bytes (~300 B a cell: 1.2 MB) and the master's memory
 TAIL_CHUNKS_PER_WORKER = 4   # the cells left are cut in at least this many chunks per worker, so that
                              # the last chunks end close together
 

@@ -1,0 +1,169 @@
+"""``rocksweep compact ATLAS``: a finished atlas rewritten small, as one ordinary netCDF-4 file.
+
+Why not compressed from the start: during a run every chunk keeps its size and place on disk, so
+that a write changes no HDF5 metadata and the file survives SIGKILL (``rocksweep.atlas.writer``);
+a compressed chunk changes size with its content. So the atlas is written uncompressed and
+compacted once it is done: every cell variable is rewritten with HDF5's shuffle and zlib
+(deflate) filters and its Fletcher-32 checksum, with the same chunks, values, attributes and
+provenance. The status messages, mostly a few repeated strings, and the fields that are NaN for
+most regimes shrink the most. An atlas in parts (``rocksweep.atlas.parts``) becomes one file: the
+index is replaced, the parts' directory removed. The compacted file reads with plain xarray (any
+netCDF-4 reader with zlib); a later run of its job rewrites it uncompressed first (as it upgrades
+an old format) and goes on.
+
+The new file is written beside the old one and renamed over it, with every writer's lock held,
+so that the atlas is at every moment either the old file or the new one.
+"""
+from __future__ import annotations
+
+import contextlib
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import h5netcdf
+import h5py
+import numpy as np
+
+from rocksweep.atlas import check as atlas_check
+from rocksweep.atlas.errors import AtlasError
+from rocksweep.atlas.files import open_h5
+from rocksweep.atlas.lock import WriterLock
+from rocksweep.atlas.reader import PARTS_ATTRIBUTE, atlas_attrs, atlas_files, part_files
+from rocksweep.atlas.writer import CHECKSUM, COMPACTED_ATTRIBUTE, _now, _write_then_replace
+from rocksweep.regimes import REGIMES
+
+ZLIB_LEVEL = 4               # deflate level: past 4 the file shrinks by a few % for twice the time
+# attributes HDF5, netCDF-4 and h5netcdf manage themselves: not copied by hand
+_MANAGED = ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid", "_Netcdf4Coordinates",
+            "_FillValue", "_NCProperties")
+
+
+@dataclass(frozen=True)
+class Compacted:
+    path: Path
+    bytes_before: int
+    bytes_after: int
+    cells: int
+
+    def describe(self) -> str:
+        return (f"{self.path}: compacted, {self.bytes_before} -> {self.bytes_after} bytes "
+                f"({self.bytes_before / max(1, self.cells):.0f} -> {self.bytes_after / max(1, self.cells):.0f} "
+                f"bytes a cell, {self.cells} cells)")
+
+
+def compact(path: str | Path, allow_unfinished: bool = False) -> Compacted:
+    """Rewrite the atlas at ``path`` compressed, in one file. AtlasError if cells are still to
+    compute (unless ``allow_unfinished``), or if a run holds it (AtlasBusy)."""
+    path = Path(path)
+    if not path.exists():
+        raise AtlasError(f"{path}: no such atlas")
+    attrs = atlas_attrs(path)
+    files = atlas_files(path)
+    parts = part_files(path)
+    before = sum(f.stat().st_size for f in [path] + parts if f.exists())
+    with _locked([path] + parts):
+        with open_h5(path) as h5:
+            regime = h5["regime"]
+            todo = sum(int(np.count_nonzero(regime[r] == REGIMES["not_computed"])) for r in atlas_check.regions(regime))
+            cells = int(np.prod(regime.shape))
+        if todo and not allow_unfinished:
+            raise AtlasError(f"{path}: {todo} of {cells} cells not computed yet: finish the run first (a run "
+                             "resumes it), or compact it anyway with --allow_unfinished (a later run rewrites it "
+                             "uncompressed first)")
+        missing = [f for f in files if not f.exists()]
+        if missing:
+            raise AtlasError(f"{path}: part file {missing[0]} is missing: the atlas cannot be compacted whole")
+        tmp = path.with_name(f".{path.name}.compact")
+        _write_then_replace(path, tmp, lambda: _rewrite(path, tmp, attrs), "write the compacted atlas")
+    if parts:
+        shutil.rmtree(parts[0].parent, ignore_errors=True)
+        for part in parts:  # the parts' locks, left beside the directory
+            with contextlib.suppress(OSError):
+                part.with_name(part.name + ".lock").unlink()
+    return Compacted(path=path, bytes_before=before, bytes_after=path.stat().st_size, cells=cells)
+
+
+@contextlib.contextmanager
+def _locked(paths: list[Path]) -> Iterator[None]:
+    """Every writer's lock of ``paths`` held (AtlasBusy if a run holds one)."""
+    locks = []
+    try:
+        for path in paths:
+            lock = WriterLock(path, "rocksweep compact")
+            lock.acquire()
+            locks.append(lock)
+        yield
+    finally:
+        for lock in locks:
+            lock.release()
+
+
+def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any]) -> None:
+    # in a child (writer._write_then_replace); no `with` on the new file, as in writer.build_skeleton
+    source = open_h5(source_path)
+    h5 = h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest")
+    nc = h5netcdf.File(h5, "w")
+    regime = source["regime"]
+    grid = atlas_check.axis_names(source)
+    per_cell = atlas_check.cell_variables(source)
+    dims: dict[str, int] = {}
+    for name in per_cell:
+        for i, dim in enumerate(source[name].dims):
+            label = grid[i] if i < len(grid) else _dimension_name(dim)
+            dims[label] = source[name].shape[i]
+    nc.dimensions = dims
+    for name, obj in source.items():  # coordinates and scalar coordinates, as they are
+        if not isinstance(obj, h5py.Dataset) or name in per_cell:
+            continue
+        if name in dims and bytes(obj.attrs.get("NAME", b"")).startswith(b"This is a netCDF dimension"):
+            continue  # a dimension without a coordinate variable: made by nc.dimensions
+        var_dims = (name,) if name in dims else ()
+        var = nc.create_variable(name, var_dims, obj.dtype, **({"chunks": obj.chunks, **CHECKSUM} if var_dims else {}))
+        var[...] = obj[...]
+        _copy_attrs(obj, var)
+    for name in per_cell:
+        dset = source[name]
+        var_dims = tuple(grid) + tuple(_dimension_name(d) for d in list(dset.dims)[len(grid):])
+        chunks = dset.chunks or _chunks_of(dset, len(grid))
+        fill = None if name in ("regime", "status") else dset.fillvalue
+        var = nc.create_variable(name, var_dims, dset.dtype, chunks=chunks, fillvalue=fill, compression="gzip",
+                                 compression_opts=ZLIB_LEVEL, shuffle=True, **CHECKSUM)
+        for region in atlas_check.regions(regime):
+            var[region] = dset[region]
+        _copy_attrs(dset, var)
+    for key, value in attrs.items():
+        if not key.startswith("_") and not key.startswith(("rocksweep_part", PARTS_ATTRIBUTE)):
+            nc.attrs[key] = value
+    nc.attrs[COMPACTED_ATTRIBUTE] = f"shuffle + zlib level {ZLIB_LEVEL}"
+    history = attrs.get("history", "")
+    history = history.decode() if isinstance(history, bytes) else str(history)
+    nc.attrs["history"] = f"{history}{_now()} compacted: shuffle + zlib level {ZLIB_LEVEL}\n"
+    nc.close()
+    h5.flush()
+    h5.close()
+    source.close()
+
+
+def _chunks_of(dset: h5py.Dataset, n_grid: int) -> tuple[int, ...]:
+    """Chunks for a variable read through a virtual dataset (which has none of its own): whole
+    trailing dimensions, about the writer's chunk size."""
+    from rocksweep.atlas.writer import chunk_shape
+
+    grid, trailing = dset.shape[:n_grid], dset.shape[n_grid:]
+    cell_bytes = dset.dtype.itemsize * int(np.prod(trailing, dtype=np.int64))
+    return chunk_shape(grid, cell_bytes) + tuple(trailing)
+
+
+def _dimension_name(dim: Any) -> str:
+    try:
+        return Path(dim[0].name).name
+    except (IndexError, RuntimeError):
+        return dim.label
+
+
+def _copy_attrs(source: h5py.Dataset, var: Any) -> None:
+    for key, value in source.attrs.items():
+        if key not in _MANAGED:
+            var.attrs[key] = value
