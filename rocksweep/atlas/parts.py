@@ -159,7 +159,8 @@ def _build_index(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str,
         layout = h5py.VirtualLayout(shape=job.shape + trailing, dtype=spec.dtype)
         for name, (a, b) in zip(names, rows):
             layout[a:b] = h5py.VirtualSource(name, spec.name, shape=(b - a,) + row_cells_shape + trailing)
-        fill = spec.fill if spec.name != "status" else b""
+        # HDF5's default fill (zero bytes) for the status text: h5py passes a bytes fill value wrongly
+        fill = spec.fill if spec.name != "status" else None
         dset = h5.create_virtual_dataset(spec.name, layout, fillvalue=fill)
         for i, dim in enumerate(axis_dims + list(spec.trailing)):
             dset.dims[i].attach_scale(h5[dim])

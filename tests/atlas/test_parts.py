@@ -1,0 +1,198 @@
+"""Writing a batch as rectangular blocks, an atlas in parts behind its index, compaction, the
+chunk size from the cells' cost and the tasks' cell runs."""
+import math
+
+import h5py
+import numpy as np
+import pytest
+import xarray as xr
+
+from rocksweep.atlas import parts as atlas_parts
+from rocksweep.atlas.compact import compact
+from rocksweep.atlas.reader import AtlasError, part_files, read_status, same_values
+from rocksweep.atlas.writer import (AtlasWriter, CellResults, _rectangles, decode_status, encode_status)
+from rocksweep.jobspec import parse_job
+from rocksweep.regimes import REGIMES
+from rocksweep.sweep import engine as sweep
+from rocksweep.sweep.sizing import FIRST_CHUNK_CELLS, MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS, ChunkSizer
+
+FIELDS = {
+    "regime": ("int8", "1", "regime of the cell"),
+    "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
+    "period": ("int32", "1", "period in forcing cycles"),
+}
+
+JOB_3D = """
+schema_version = 1
+name = "three-axes"
+[block]
+psi = 0.25
+[parameters]
+Omega = 15.708
+[grid]
+A_h = { start = 1.0, stop = 2.0, num = 3 }
+A_v = [0.0, 0.5, 1.0, 1.5]
+e = [0.8, 0.85, 0.9, 0.95, 0.99]
+[settings]
+transient = 10.0
+window = 5.0
+[output]
+strobe_points = 2
+"""
+
+
+def flat_results(cells, shape):
+    """Results whose every value names its cell: lyapunov = the flat index, period = its last index."""
+    cells = np.asarray(cells, dtype=np.int64)
+    n = cells.size
+    return CellResults(lead=None, cols=cells,
+                       columns={"regime": np.full(n, REGIMES["periodic"], dtype="i1"),
+                                "lyapunov": cells.astype(float), "period": (cells % shape[-1]).astype("i4"),
+                                "cpu_seconds": np.full(n, 0.01)},
+                       status=[f"cell {c}" for c in cells], strobe_theta=np.stack([cells, -cells], axis=1) * 1.0,
+                       strobe_dtheta=np.zeros((n, 2)))
+
+
+@pytest.mark.parametrize("first,end", [(0, 60), (3, 4), (2, 17), (5, 45), (19, 41), (0, 20), (17, 23)])
+def test_a_run_of_cells_is_cut_into_blocks_that_cover_it_once_in_order(first, end):
+    shape = (3, 4, 5)
+    covered = []
+    for index, start, stop, block_shape in _rectangles(shape, first, end, offset=100):
+        grid = np.arange(math.prod(shape)).reshape(shape)
+        covered.extend(grid[index].reshape(-1).tolist())
+        assert stop - start == math.prod(block_shape) and grid[index].shape == block_shape
+        assert start - 100 == covered[-(stop - start)] - first  # its values' place in the run
+    assert covered == list(range(first, end))
+    assert len(_rectangles(shape, first, end, 0)) <= 5  # a partial row, whole rows per plane, a partial row
+
+
+def test_scattered_cells_of_a_three_axis_grid_are_written_where_they_belong(tmp_path):
+    job = parse_job(JOB_3D)
+    shape = job.shape
+    rng = np.random.default_rng(7)
+    chosen = np.sort(rng.choice(math.prod(shape), size=37, replace=False))
+    with AtlasWriter.open(tmp_path / "a.nc", job, FIELDS) as writer:
+        halves = np.array_split(rng.permutation(chosen), 3)  # chunks in any order, one batch
+        writer.write([flat_results(np.sort(h), shape) for h in halves])
+        assert writer.count_todo() == math.prod(shape) - chosen.size
+        left = np.concatenate(list(writer.todo_cells()))
+    np.testing.assert_array_equal(np.sort(np.concatenate([left, chosen])), np.arange(math.prod(shape)))
+    with h5py.File(tmp_path / "a.nc", "r") as h5:
+        lyapunov = h5["lyapunov"][...].reshape(-1)
+        regime = h5["regime"][...].reshape(-1)
+        theta = h5["strobe_theta"][...].reshape(-1, 2)
+        period = h5["period"][...]
+    np.testing.assert_array_equal(lyapunov[chosen], chosen)
+    assert np.isnan(np.delete(lyapunov, chosen)).all()
+    assert (regime[chosen] == REGIMES["periodic"]).all() and (np.delete(regime, chosen) == 0).all()
+    np.testing.assert_array_equal(theta[chosen], np.stack([chosen, -chosen], axis=1))
+    index = np.unravel_index(chosen, shape)
+    np.testing.assert_array_equal(period[index], index[-1])
+    status = read_status(tmp_path / "a.nc").reshape(-1)
+    assert status[chosen[0]] == f"cell {chosen[0]}" and np.delete(status, chosen)[0] == "not computed"
+
+
+def test_a_batch_with_a_cell_twice_is_refused(tmp_path):
+    job = parse_job(JOB_3D)
+    with AtlasWriter.open(tmp_path / "a.nc", job, FIELDS) as writer:
+        with pytest.raises(AtlasError, match="a cell twice"):
+            writer.write([flat_results([1, 2], job.shape), flat_results([2, 3], job.shape)])
+
+
+def test_encoded_status_round_trips_and_is_cut_on_a_character_boundary():
+    messages = ["reached t_end", "é" * 100, "", "x" * 300]
+    encoded = encode_status(messages)
+    assert encoded.shape == (4, 128) and encode_status(encoded) is encoded
+    back = decode_status(encoded)
+    assert back[0] == "reached t_end" and back[1] == "é" * 64 and back[2] == "" and back[3] == "x" * 128
+
+
+def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
+    job = parse_job(JOB_3D)
+    assert atlas_parts.split_rows(10, 3) == [(0, 3), (3, 7), (7, 10)]
+    path = tmp_path / "whole.nc"
+    layout = atlas_parts.prepare(path, job, FIELDS, groups=2)
+    assert [p.rows for p in layout.parts] == [(0, 2), (2, 3)]
+    assert [p.offset for p in layout.parts] == [0, 40]
+    assert layout.parts[1].job.axes[0].values == job.axes[0].values[2:]
+    # before any part exists, the whole grid reads as not computed
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert ds["regime"].shape == (3, 4, 5) and (ds["regime"].values == 0).all()
+        np.testing.assert_array_equal(ds["e"].values, [0.8, 0.85, 0.9, 0.95, 0.99])
+    part = layout.parts[1]
+    with AtlasWriter.open(part.path, part.job, FIELDS) as writer:
+        writer.write([flat_results(np.arange(3, 9), part.job.shape)])
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        lyapunov = ds["lyapunov"].values.reshape(-1)
+        np.testing.assert_array_equal(lyapunov[40 + 3:40 + 9], np.arange(3, 9))
+        assert np.isnan(lyapunov[:43]).all() and int((ds["regime"].values != 0).sum()) == 6
+        assert ds["status"].values.reshape(-1)[43] == "cell 3"
+    # the same job finds the same parts; another job is refused; a restart on one group makes one file
+    assert atlas_parts.prepare(path, job, FIELDS, groups=5).parts == layout.parts
+    with pytest.raises(AtlasError, match="made by a different job"):
+        atlas_parts.prepare(path, parse_job(JOB_3D.replace("window = 5.0", "window = 6.0")), FIELDS, groups=2)
+    assert atlas_parts.prepare(path, job, FIELDS, groups=1, restart=True) is None
+    assert not path.exists() and not atlas_parts.parts_directory(path).exists()
+
+
+def test_compact_keeps_every_value_in_a_smaller_file_that_a_run_rewrites_uncompressed(tmp_path):
+    job = parse_job(JOB_3D.replace("e = [0.8, 0.85, 0.9, 0.95, 0.99]", "e = { start = 0.5, stop = 0.99, num = 200 }"))
+    path = tmp_path / "a.nc"
+    n = math.prod(job.shape)
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        writer.write([flat_results(np.arange(n - 1), job.shape)])
+    with pytest.raises(AtlasError, match="1 of 2400 cells not computed yet"):
+        compact(path)
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        writer.write([flat_results([n - 1], job.shape)])
+    kept = tmp_path / "kept.nc"
+    kept.write_bytes(path.read_bytes())
+    result = compact(path)
+    assert result.bytes_after < result.bytes_before / 2
+    assert same_values(path, kept, ignore=()) == []
+    with h5py.File(path, "r") as h5:
+        assert h5["lyapunov"].compression == "gzip" and h5["lyapunov"].shuffle and h5["lyapunov"].fletcher32
+        assert "compacted" in h5.attrs["history"]
+    with xr.open_dataset(path) as ds:  # plain xarray, its default engine
+        assert ds["status"].values[0, 0, 0] == "cell 0"
+    # a run of the job (with cells to retry, say) rewrites it uncompressed first, keeping every value
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        assert any("uncompressed" in note for note in writer.notes)
+    assert same_values(path, kept, ignore=()) == []
+    with h5py.File(path, "r") as h5:
+        assert h5["lyapunov"].compression is None
+
+
+def test_the_chunk_size_follows_the_measured_cost_and_shrinks_at_the_end():
+    sizer = ChunkSizer(workers=4)
+    assert sizer.next_size(10 ** 6) == FIRST_CHUNK_CELLS
+    for _ in range(4):  # each worker's first chunk (compiling the kernel) does not count
+        sizer.observe(FIRST_CHUNK_CELLS, 30.0)
+    assert sizer.next_size(10 ** 6) == FIRST_CHUNK_CELLS
+    sizer.observe(100, 100 * 2.5e-3)   # 2.5 ms a cell
+    assert sizer.next_size(10 ** 6) == int(TARGET_CHUNK_SECONDS / 2.5e-3)
+    assert sizer.next_size(800) == 800 // (4 * 4)   # the last cells in short chunks
+    assert sizer.next_size(3) == 1
+    sizer.observe(1000, 0.0)  # cells that cost nothing measurable: the cap
+    assert ChunkSizer(workers=1, fixed=7).next_size(10 ** 6) == 7
+    cheap = ChunkSizer(workers=1)
+    cheap.observe(1, 0.0)
+    cheap.observe(10, 1e-6)
+    assert cheap.next_size(10 ** 9) == MAX_CHUNK_CELLS
+
+
+def test_a_task_carries_the_runs_of_its_cells():
+    cells = np.array([3, 4, 5, 9, 11, 12])
+    runs = sweep.cell_runs(cells)
+    np.testing.assert_array_equal(runs, [[3, 6], [9, 10], [11, 13]])
+    np.testing.assert_array_equal(sweep.cells_of_runs(runs), cells)
+    assert sweep.cell_runs(np.arange(10 ** 6)).shape == (1, 2)
+
+
+def test_a_recipe_gives_every_cell_its_grid_values():
+    job = parse_job(JOB_3D)
+    recipe = sweep.CellRecipe.from_job(job)
+    for cell in (0, 7, 59):
+        index = recipe.index(cell)
+        assert index == tuple(int(i) for i in np.unravel_index(cell, job.shape))
+        assert recipe.kwargs(index) == job.cell_kwargs(index)
