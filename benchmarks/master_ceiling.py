@@ -18,6 +18,7 @@ Sections (each in fresh processes):
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
 - ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
 - ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
+- ``disk``: bytes a cell on disk of an atlas of real cells, during a run and after ``rocksweep compact``;
 - ``model``: the efficiency at 10^3, 10^4 and 10^5 ranks for 2.3 ms and 46 ms cells and 10^8 cells,
   from the costs measured in the other sections (see ``model``).
 
@@ -273,6 +274,60 @@ def section_correct(work: Path, quick: bool) -> dict:
     return out
 
 
+REAL_JOB = """\
+schema_version = 1
+name = "master_ceiling_disk"
+[block]
+psi = 0.245
+[parameters]
+e = 0.912
+Omega = 15.708
+[grid]
+A_h = {{ start = 0.5, stop = 6.0, num = {n_ah} }}
+A_v = {{ start = 0.0, stop = 3.5, num = {n_av} }}
+[settings]
+transient = 100.0
+window = 40.0
+"""
+
+
+def section_disk(work: Path, quick: bool) -> dict:
+    """Bytes a cell on disk of an atlas of real cells (simulated, serially), during a run and
+    compacted, by variable: the fake workers' constant values would compress to nothing."""
+    import h5py
+
+    from rocksweep.atlas.compact import compact
+
+    n_ah, n_av = (10, 8) if quick else (40, 30)
+    job = work / "disk.toml"
+    job.write_text(REAL_JOB.format(n_ah=n_ah, n_av=n_av))
+    out = work / "disk.nc"
+    done = subprocess.run([sys.executable, "-m", "rocksweep", "run", str(job), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=3600)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-2000:])
+    cells = n_ah * n_av
+
+    def by_variable(path: Path) -> dict:
+        with h5py.File(path, "r") as h5:
+            return {name: obj.id.get_storage_size() / cells for name, obj in h5.items()
+                    if isinstance(obj, h5py.Dataset) and obj.shape[:2] == (n_ah, n_av)}
+
+    running = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out)}
+    started = time.perf_counter()
+    result = compact(out)
+    seconds = time.perf_counter() - started
+    compacted = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out),
+                 "seconds": seconds}
+    r = {"cells": cells, "running": running, "compacted": compacted, "bytes_before": result.bytes_before,
+         "bytes_after": result.bytes_after}
+    print(f"disk: {cells} real cells: {running['file_bytes_per_cell']:.0f} B a cell during a run "
+          f"(status {running['by_variable'].get('status', 0):.0f} B), {compacted['file_bytes_per_cell']:.0f} B "
+          f"compacted (status {compacted['by_variable'].get('status', 0):.1f} B), compacted in {seconds:.2f} s",
+          flush=True)
+    return r
+
+
 def model(master_cpu_per_cell: float, task_overhead_seconds: float, chunk_target_seconds: float,
           ranks: int, cell_seconds: float, cells: int, ranks_per_group: int) -> dict:
     """Parallel efficiency of one run from measured costs.
@@ -328,7 +383,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "ranks", "axes", "memory", "groups", "correct", "model")
+SECTIONS = ("chunks", "ranks", "axes", "memory", "groups", "correct", "disk", "model")
 
 
 def main() -> None:

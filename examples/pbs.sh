@@ -1,13 +1,15 @@
 #!/bin/bash
-# One regime atlas computed by one multi-node MPI job under PBS Pro / OpenPBS: rank 0 hands out the
-# cells and writes the atlas, every other rank computes. Submit from the repository's root:
+# One regime atlas computed by one multi-node MPI job under PBS Pro / OpenPBS: the ranks split into groups
+# of RANKS_PER_GROUP (one master handing out cells and writing its part of the atlas, the others
+# computing); up to that many ranks, one group and one atlas file. Submit from the repository's root:
 #
 #     qsub examples/pbs.sh
 #     qsub -v JOB=$PWD/jobs/atlas_ah_omega.toml,OUT=/scratch/$USER/ah_omega.nc examples/pbs.sh
 #
 # A job that hits its walltime leaves a valid, partial atlas: submit the same script again and it
 # computes only the cells not done (`rocksweep status "$OUT"` says how far it got).
-# README.md, "Running on a cluster", says how to choose the number of ranks.
+# docs/cluster.md says how to choose the ranks, what an atlas in parts is, and what it costs.
+# A finished atlas (in parts or not) becomes one compressed file with `rocksweep compact "$OUT"`.
 #PBS -N rocksweep
 #PBS -l select=2:ncpus=32:mpiprocs=32
 #PBS -l walltime=01:00:00
@@ -20,6 +22,9 @@ cd "$ROOT"
 JOB=${JOB:-$ROOT/jobs/atlas_ah_av_e0912.toml}
 OUT=${OUT:-$ROOT/out/atlas_ah_av_e0912.nc}
 VENV=${VENV:-$ROOT/.venv}
+# Ranks per group: one master keeps this many busy with room to spare (docs/cluster.md); above it
+# the atlas is written in parts, one per group, in "$OUT.parts/", read whole through "$OUT".
+RANKS_PER_GROUP=${RANKS_PER_GROUP:-256}
 RANKS=${RANKS:-$(wc -l < "${PBS_NODEFILE:?submit this script with qsub}")}   # one rank per mpiprocs slot
 
 # module load python openmpi     # the site's Python and MPI (names differ between sites)
@@ -30,5 +35,5 @@ export ROCKSWEEP_NUMBA_CACHE=${ROCKSWEEP_NUMBA_CACHE:-$ROOT/.numba-cache}
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 
 rocksweep cell --A_h 0 --t_end 1 > /dev/null   # compile the kernel here, not on every rank at once
-mpiexec -n "$RANKS" python -m mpi4py -m rocksweep run "$JOB" --out "$OUT"
+mpiexec -n "$RANKS" python -m mpi4py -m rocksweep run "$JOB" --out "$OUT" --ranks_per_group "$RANKS_PER_GROUP"
 rocksweep status "$OUT"

@@ -85,7 +85,7 @@ class CellResults:
     lead: tuple[int, ...] | None
     cols: np.ndarray
     columns: dict[str, np.ndarray]
-    status: Sequence[str] | np.ndarray
+    status: Sequence[str] | np.ndarray | "PackedStatus"
     strobe_theta: np.ndarray | None = None   # (n, strobe_points)
     strobe_dtheta: np.ndarray | None = None
 
@@ -94,8 +94,8 @@ class CellResults:
 
     def status_text(self) -> list[str]:
         """The status messages as text."""
-        if isinstance(self.status, np.ndarray):
-            return decode_status(self.status)
+        if isinstance(self.status, (np.ndarray, PackedStatus)):
+            return decode_status(encode_status(self.status))
         return list(self.status)
 
     def flat_cells(self, shape: tuple[int, ...]) -> np.ndarray:
@@ -173,9 +173,29 @@ def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_poi
     return variables
 
 
-def encode_status(messages: Sequence[str] | np.ndarray, length: int = STATUS_LENGTH) -> np.ndarray:
+@dataclass(frozen=True)
+class PackedStatus:
+    """Status messages as the table of the distinct ones (an (k, length) char array) and each
+    cell's row in it: what a worker sends, a few rows for a chunk of cells that ended alike."""
+
+    table: np.ndarray
+    rows: np.ndarray
+
+    @classmethod
+    def pack(cls, encoded: np.ndarray) -> "PackedStatus":
+        length = encoded.shape[1]
+        table, rows = np.unique(np.ascontiguousarray(encoded).view(f"S{length}").reshape(-1), return_inverse=True)
+        return cls(table=np.ascontiguousarray(table).view("S1").reshape(-1, length), rows=rows.astype(np.int32))
+
+    def __len__(self) -> int:
+        return int(self.rows.size)
+
+
+def encode_status(messages: Sequence[str] | np.ndarray | PackedStatus, length: int = STATUS_LENGTH) -> np.ndarray:
     """Messages as an (n, length) char array, cut on a UTF-8 character boundary (an array that is
     already encoded is returned as it is)."""
+    if isinstance(messages, PackedStatus):
+        messages = messages.table[messages.rows]
     if isinstance(messages, np.ndarray) and messages.dtype == np.dtype("S1") and messages.ndim == 2:
         if messages.shape[1] != length:
             raise AtlasError(f"encoded status of {messages.shape[1]} bytes a cell, expected {length}")

@@ -40,7 +40,7 @@ from typing import Any, Callable, Iterable, Iterator, TextIO
 import numpy as np
 
 from rocksweep.sweep import sizing
-from rocksweep.atlas.writer import AtlasWriter, CellResults, encode_status, missing_value
+from rocksweep.atlas.writer import AtlasWriter, CellResults, PackedStatus, encode_status, missing_value
 from rocksweep.sweep.interrupt import STOP
 from rocksweep.sweep.progress import Progress
 from rocksweep.jobspec import JobSpec
@@ -221,7 +221,10 @@ def share_recipe(comm: Any, evaluate: "Evaluate", recipe: CellRecipe) -> str:
 def evaluate_shared(key: str, runs: np.ndarray) -> CellResults:
     """A task on a worker: the cells ``runs`` (see ``cell_runs``) of the run ``key`` (see ``share_recipe``)."""
     evaluate, recipe = _SHARED[key]
-    return evaluate(recipe, cells_of_runs(runs))
+    result = evaluate(recipe, cells_of_runs(runs))
+    if isinstance(result.status, np.ndarray):  # the reply's bytes: most cells of a chunk end alike
+        result.status = PackedStatus.pack(encode_status(result.status))
+    return result
 
 
 def cell_runs(cells: np.ndarray) -> np.ndarray:

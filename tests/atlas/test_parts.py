@@ -196,3 +196,12 @@ def test_a_recipe_gives_every_cell_its_grid_values():
         index = recipe.index(cell)
         assert index == tuple(int(i) for i in np.unravel_index(cell, job.shape))
         assert recipe.kwargs(index) == job.cell_kwargs(index)
+
+
+def test_packed_status_keeps_every_message():
+    from rocksweep.atlas.writer import PackedStatus
+
+    messages = ["reached t_end", "failed: RuntimeError: x", "reached t_end", "stopped early at tau 12.5", ""]
+    packed = PackedStatus.pack(encode_status(messages))
+    assert len(packed) == 5 and packed.table.shape == (4, 128)
+    assert decode_status(encode_status(packed)) == messages
