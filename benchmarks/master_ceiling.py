@@ -3,6 +3,7 @@
     python benchmarks/master_ceiling.py                 # every section (about 15 min on 2 shared cores)
     python benchmarks/master_ceiling.py --quick         # small grids, for a smoke run
     python benchmarks/master_ceiling.py --only chunks ranks   # some sections
+    python benchmarks/master_ceiling.py --model-from benchmarks/results/master_ceiling.json   # the model again
 
 The real ``rocksweep.sweep.engine.run`` (master loop, mpi4py.futures, ``AtlasWriter``) runs under
 ``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
@@ -58,10 +59,11 @@ Omega = 15.708
 max_cells = 1000000000
 """
 
-# A cell cost and the cells of the atlas the model is asked about
+# The cells of the atlas, the cell costs and the rank counts the model is asked about
 MODEL_CELLS = 10 ** 8
 MODEL_CELL_SECONDS = (2.3e-3, 46e-3)
 MODEL_RANKS = (10 ** 3, 10 ** 4, 10 ** 5)
+GROUP_SIZES = (32, 64, 128, 256, 512, 1024)   # ranks a group, for the best one the model finds
 
 _PRECOMPUTED: dict[int, object] = {}
 
@@ -328,58 +330,93 @@ def section_disk(work: Path, quick: bool) -> dict:
     return r
 
 
-def model(master_cpu_per_cell: float, task_overhead_seconds: float, chunk_target_seconds: float,
-          ranks: int, cell_seconds: float, cells: int, ranks_per_group: int) -> dict:
-    """Parallel efficiency of one run from measured costs.
+def chunk_sizes(cells: int, workers: int, cell_seconds: float) -> list[int]:
+    """The chunks ``rocksweep.sweep.sizing.ChunkSizer`` hands out for ``cells`` cells of a known
+    cost over ``workers`` workers (after each worker's first chunk)."""
+    from rocksweep.sweep import sizing
 
-    A run on ``ranks`` ranks in groups of ``ranks_per_group`` has one master per group, which
-    computes no cell; the other ranks are workers. A master absorbs at most 1 / (CPU per cell)
-    cells a second; its workers produce W / cell_seconds. A group runs at the smaller of the two.
-    The tail: the chunks end at random times within the last chunk's duration, so about half a
-    chunk's time per worker is idle at the end, out of the run's time. The fixed cost per task
-    (a round trip hidden by the tasks queued per worker) is counted as master CPU per chunk.
+    from rocksweep.sweep.engine import IN_FLIGHT_PER_WORKER
+
+    sizer = sizing.ChunkSizer(workers, in_flight=IN_FLIGHT_PER_WORKER)
+    for _ in range(workers):
+        sizer.observe(sizing.FIRST_CHUNK_CELLS, 0.0)
+    sizer.observe(1000, 1000 * cell_seconds)
+    sizes, left = [], cells
+    while left > 0:
+        size = min(left, sizer.next_size(left))
+        sizes.append(size)
+        left -= size
+    return sizes
+
+
+def model(master_cpu_per_cell: float, master_cpu_per_task: float, skeleton_seconds_per_cell: float,
+          ranks: int, cell_seconds: float, cells: int, ranks_per_group: int) -> dict:
+    """Parallel efficiency of one run, from measured costs.
+
+    The ranks are in groups of ``ranks_per_group`` (one master, the others workers); each group
+    computes cells / groups cells. A group's time is the longest of its workers' compute time
+    (cells x cost / workers) and its master's time (cells x CPU per cell + chunks x CPU per task,
+    the chunks as ``ChunkSizer`` cuts them), plus its skeleton (written before the first chunk,
+    at the measured seconds a cell: the file system is assumed to take the groups' skeletons in
+    parallel), plus the tail: half the last chunk's time, the workers ending at random within it.
+    The efficiency is the ideal time (cells x cost / ranks) over the longest group's time. Not in
+    the model: the start-up of the ranks (Python, imports, the kernel's cache load), which is
+    the same whatever rocksweep does.
     """
     groups = max(1, ranks // ranks_per_group)
-    workers_per_group = ranks_per_group - 1
-    chunk_cells = max(1.0, chunk_target_seconds / cell_seconds)
-    master_seconds_per_cell = master_cpu_per_cell + task_overhead_seconds / chunk_cells
-    produced = workers_per_group / cell_seconds                 # cells/s a group's workers make
-    absorbed = 1.0 / master_seconds_per_cell                      # cells/s its master takes
-    rate = groups * min(produced, absorbed)
-    ideal = ranks / cell_seconds
-    run_seconds = cells / rate
-    tail = 0.5 * chunk_cells * cell_seconds
-    efficiency = (rate / ideal) * run_seconds / (run_seconds + tail)
+    workers = ranks_per_group - 1
+    group_cells = math.ceil(cells / groups)
+    sizes = chunk_sizes(group_cells, workers, cell_seconds)
+    compute = group_cells * cell_seconds / workers
+    master = group_cells * master_cpu_per_cell + len(sizes) * master_cpu_per_task
+    skeleton = group_cells * skeleton_seconds_per_cell
+    tail = 0.5 * sizes[-1] * cell_seconds
+    group_seconds = max(compute, master) + skeleton + tail
+    ideal = cells * cell_seconds / ranks
     return {"ranks": ranks, "cell_seconds": cell_seconds, "cells": cells, "ranks_per_group": ranks_per_group,
-            "groups": groups, "chunk_cells": chunk_cells, "master_load": produced / absorbed,
-            "run_hours": (run_seconds + tail) / 3600, "efficiency": efficiency}
+            "groups": groups, "chunks_per_group": len(sizes), "largest_chunk": max(sizes),
+            "master_load": master / compute, "compute_seconds": compute, "skeleton_seconds": skeleton,
+            "tail_seconds": tail, "run_seconds": group_seconds, "efficiency": ideal / group_seconds}
 
 
 def section_model(report: dict) -> list[dict]:
-    ranks = report.get("ranks") or report.get("chunks")
-    if not ranks:
+    ranks = report.get("ranks")
+    chunks = report.get("chunks")
+    memory = report.get("memory")
+    if not ranks or not chunks or not memory:
         return []
     from rocksweep.sweep.engine import DEFAULT_RANKS_PER_GROUP
-    from rocksweep.sweep.sizing import TARGET_CHUNK_SECONDS
 
-    # the master's CPU per cell at its chosen chunk size, the worst over the rank counts measured
+    # the master's CPU a cell at its chosen chunk size: the worst over the rank counts measured
     per_cell = max(r["master_cpu_per_cell_all_groups"] for r in ranks)
-    # a fixed cost per task: the CPU per cell at 16-cell chunks beyond that at the largest ones
-    chunks = report.get("chunks") or []
-    overhead = 0.0
-    if len(chunks) >= 2:
-        small, large = chunks[0], chunks[-1]
-        overhead = max(0.0, (small["master_cpu_per_cell"] - large["master_cpu_per_cell"]) * small["chunk"])
+    # its CPU a task: what 16-cell chunks cost a cell beyond 4096-cell ones, times 16
+    small, large = chunks[0], chunks[-1]
+    per_task = max(0.0, (small["master_cpu_per_cell"] - large["master_cpu_per_cell"]) * small["chunk"])
+    biggest = max(memory, key=lambda r: r["grid_cells"])
+    skeleton = (biggest["wall_seconds"] - biggest["loop_seconds"]) / biggest["grid_cells"]
     rows = []
     for cell_seconds in MODEL_CELL_SECONDS:
         for n in MODEL_RANKS:
-            row = model(per_cell, overhead, TARGET_CHUNK_SECONDS, n, cell_seconds, MODEL_CELLS,
-                        DEFAULT_RANKS_PER_GROUP)
-            row.update(master_cpu_per_cell=per_cell, task_overhead_seconds=overhead)
+            row = model(per_cell, per_task, skeleton, n, cell_seconds, MODEL_CELLS, DEFAULT_RANKS_PER_GROUP)
+            row.update(master_cpu_per_cell=per_cell, master_cpu_per_task=per_task, skeleton_seconds_per_cell=skeleton)
+            best = max((model(per_cell, per_task, skeleton, n, cell_seconds, MODEL_CELLS, g) for g in GROUP_SIZES),
+                       key=lambda r: r["efficiency"])
+            row["best_ranks_per_group"], row["best_efficiency"] = best["ranks_per_group"], best["efficiency"]
             rows.append(row)
-            print(f"model: {n} ranks, {cell_seconds * 1e3:g} ms cells, {MODEL_CELLS:.0e} cells, "
-                  f"{row['groups']} groups of {row['ranks_per_group']}: efficiency {row['efficiency']:.3f} "
-                  f"({row['run_hours']:.2f} h)", flush=True)
+            print(f"model: {n} ranks, {cell_seconds * 1e3:g} ms cells, {MODEL_CELLS:.0e} cells, {row['groups']} "
+                  f"group(s) of {row['ranks_per_group']}: efficiency {row['efficiency']:.3f} (compute "
+                  f"{row['compute_seconds']:.1f} s, master load {row['master_load']:.2f}, skeleton "
+                  f"{row['skeleton_seconds']:.1f} s, tail {row['tail_seconds']:.3f} s); best of {GROUP_SIZES} ranks a group: "
+                  f"{row['best_ranks_per_group']}, efficiency {row['best_efficiency']:.3f}", flush=True)
+    # the master's memory at 10^8 cells: its peak RSS grows with the cells by the slope measured
+    # between 10^6 and 10^7 (a master of a group holds 10^8 / groups cells)
+    if len(memory) >= 2:
+        low, high = sorted(memory, key=lambda r: r["grid_cells"])[:2]
+        slope = (high["peak_rss_mib"] - low["peak_rss_mib"]) / (high["grid_cells"] - low["grid_cells"])
+        one_master = high["peak_rss_mib"] + slope * (MODEL_CELLS - high["grid_cells"])
+        rows.append({"rss_mib_per_million_cells": slope * 1e6, "rss_mib_one_master_1e8_cells": one_master})
+        print(f"model: master peak RSS {slope * 1e6:.2f} MiB per 10^6 cells: {one_master:.0f} MiB for one master "
+              f"of 10^8 cells", flush=True)
     return rows
 
 
@@ -391,8 +428,17 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
+    parser.add_argument("--model-from", default=None, metavar="JSON",
+                        help="only the model, from the measurements in a results file (written back into it)")
     parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.model_from:
+        path = Path(args.model_from)
+        report = json.loads(path.read_text())
+        report["model"] = section_model(report)
+        path.write_text(json.dumps(report, indent=2, default=str) + "\n")
+        print(f"written: {path}")
+        return
     if args.child_run:
         job, out, result, fake, *extra = args.child_run
         child_run(job, out, result, fake, extra)

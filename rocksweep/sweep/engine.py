@@ -604,7 +604,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
             bar.message(f"{atlas.path}: {atlas.retried} failed cell(s) of earlier runs to compute again")
         atlas.begin_run(options["command"], ranks)
         todo = atlas.count_todo()
-        sizer = sizing.ChunkSizer(workers, job.sweep.chunk_size)
+        sizer = sizing.ChunkSizer(workers, job.sweep.chunk_size, in_flight=IN_FLIGHT_PER_WORKER if ranks > 1 else 1)
         bar.done_before = bar.done = job.n_cells - todo
         cpu_left = est.cpu_seconds * todo / max(1, job.n_cells)
         how = (f"{job.sweep.chunk_size} cells per chunk" if job.sweep.chunk_size else

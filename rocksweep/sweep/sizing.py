@@ -108,6 +108,8 @@ TARGET_CHUNK_SECONDS = 2.0   # a chunk's compute time: the master's cost per chu
                              # round trip (~10 ms) are then well under 1 % of a worker's time
 FIRST_CHUNK_CELLS = 4        # before a cost is known (a worker's first chunk also loads the kernel)
 MAX_CHUNK_CELLS = 4096       # bounds a reply's bytes (~300 B a cell: 1.2 MB) and the master's memory
+MAX_CELLS_IN_FLIGHT = 1 << 17  # cells handed out and not yet written, over all workers: the replies a
+                             # master may hold at once (~200 B a cell), so its memory does not grow with the ranks
 TAIL_CHUNKS_PER_WORKER = 4   # the cells left are cut in at least this many chunks per worker, so that
                              # the last chunks end close together
 
@@ -119,13 +121,15 @@ class ChunkSizer:
     kernel's compilation or cache load); after that a chunk holds TARGET_CHUNK_SECONDS of CPU at
     the mean cost of the recent cells, at most MAX_CHUNK_CELLS, and at most the cells left over
     ``workers`` x TAIL_CHUNKS_PER_WORKER, so that chunks shrink as the work runs out and the tail
-    stays short. ``fixed`` (the job's ``sweep.chunk_size``) overrides all of it."""
+    stays short; and at most MAX_CELLS_IN_FLIGHT over the ``in_flight`` chunks of every worker.
+    ``fixed`` (the job's ``sweep.chunk_size``) overrides all of it."""
 
     RECENT_CELLS = 1 << 16   # the cost is a running mean over about this many cells
 
-    def __init__(self, workers: int, fixed: int | None = None) -> None:
+    def __init__(self, workers: int, fixed: int | None = None, in_flight: int = 2) -> None:
         self.workers = max(1, workers)
         self.fixed = fixed
+        self.in_flight = max(1, in_flight)
         self._first_chunks = 0
         self._cells = 0.0
         self._seconds = 0.0
@@ -154,7 +158,8 @@ class ChunkSizer:
         else:
             per_cell = self.seconds_per_cell
             size = MAX_CHUNK_CELLS if per_cell <= 0 else int(min(MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS / per_cell))
-            size = min(size, cells_left // (self.workers * TAIL_CHUNKS_PER_WORKER))
+            size = min(size, cells_left // (self.workers * TAIL_CHUNKS_PER_WORKER),
+                       MAX_CELLS_IN_FLIGHT // (self.workers * self.in_flight))
         size = max(1, size)
         self.largest = max(self.largest, size)
         return size

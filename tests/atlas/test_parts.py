@@ -14,7 +14,8 @@ from rocksweep.atlas.writer import (AtlasWriter, CellResults, _rectangles, decod
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 from rocksweep.sweep import engine as sweep
-from rocksweep.sweep.sizing import FIRST_CHUNK_CELLS, MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS, ChunkSizer
+from rocksweep.sweep.sizing import (FIRST_CHUNK_CELLS, MAX_CELLS_IN_FLIGHT, MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS,
+                                    ChunkSizer)
 
 FIELDS = {
     "regime": ("int8", "1", "regime of the cell"),
@@ -179,6 +180,10 @@ def test_the_chunk_size_follows_the_measured_cost_and_shrinks_at_the_end():
     cheap.observe(1, 0.0)
     cheap.observe(10, 1e-6)
     assert cheap.next_size(10 ** 9) == MAX_CHUNK_CELLS
+    many = ChunkSizer(workers=1000, in_flight=2)  # the replies a master may hold stay bounded
+    for _ in range(1001):
+        many.observe(10, 1e-6)
+    assert many.next_size(10 ** 9) == MAX_CELLS_IN_FLIGHT // 2000
 
 
 def test_a_task_carries_the_runs_of_its_cells():
