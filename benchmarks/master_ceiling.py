@@ -19,6 +19,7 @@ Sections (each in fresh processes):
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
 - ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
 - ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
+- ``candidates``: reading an atlas in parts through its index, through xarray's combine, as one file;
 - ``disk``: bytes a cell on disk of an atlas of real cells, during a run and after ``rocksweep compact``;
 - ``model``: the efficiency at 10^3, 10^4 and 10^5 ranks for 2.3 ms and 46 ms cells and 10^8 cells,
   from the costs measured in the other sections (see ``model``).
@@ -123,6 +124,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
 
     job = load_job(job_path)
     options = json.loads(extra[0]) if extra else {}
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MPI is initialised already
     summary = sweep.run(job, out=out, restart=True, progress=False, evaluate=FAKES[fake], yes=True, **options)
     if summary is None:
         return
@@ -133,7 +135,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
         "loop_seconds": summary.loop_seconds, "master_cpu_seconds": summary.master_cpu_seconds,
         "master_cpu_per_cell": summary.master_cpu_seconds / max(1, summary.cells_computed),
         "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
-        "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak,
+        "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
         "groups": getattr(summary, "groups", 1),
     }
     rank = int(os.environ.get("PMI_RANK", "0"))
@@ -330,6 +332,77 @@ def section_disk(work: Path, quick: bool) -> dict:
     return r
 
 
+def section_candidates(work: Path, quick: bool) -> dict:
+    """How a reader sees an atlas in parts, by candidate: the index's virtual datasets (through
+    h5py and through xarray), the parts combined by xarray (``combine_nested``: what
+    ``open_mfdataset`` does, without dask, which is not installed here), and the same cells in one
+    file (what ``rocksweep compact`` makes). Each read: open, regime and lyapunov whole, close;
+    best of three. Parallel HDF5 (an MPI-enabled h5py) and zarr are not installed: not measured."""
+    import h5py
+    import xarray as xr
+
+    from rocksweep.atlas import parts as atlas_parts
+    from rocksweep.atlas.compact import compact
+    from rocksweep.atlas.writer import AtlasWriter
+    from rocksweep.jobspec import load_job
+    from rocksweep.sweep.engine import CellRecipe, record_fields
+
+    n_ah, n_av = (100, 100) if quick else (1000, 1000)
+    job = load_job(write_job(work, "candidates", grid_2d(n_ah, n_av)))
+    index = work / "candidates.nc"
+    layout = atlas_parts.prepare(index, job, record_fields(job), groups=4, restart=True)
+    recipe = CellRecipe.from_job(job)
+    for part in layout.parts:
+        with AtlasWriter.open(part.path, part.job, record_fields(job)) as writer:
+            cells = np.arange(math.prod(part.job.shape))
+            for block in np.array_split(cells, max(1, cells.size // 4096)):
+                result = instant_chunk(recipe, block)
+                result.columns["lyapunov"] = (block + part.offset).astype(float)
+                writer.write([result])
+
+    def timed(read) -> float:
+        best = math.inf
+        for _ in range(3):
+            started = time.perf_counter()
+            values = read()
+            best = min(best, time.perf_counter() - started)
+        assert values.shape == (n_ah, n_av) and values[-1, -1] == n_ah * n_av - 1
+        return best
+
+    def through_h5py() -> np.ndarray:
+        with h5py.File(index, "r", locking=False) as h5:
+            h5["regime"][...]
+            return h5["lyapunov"][...]
+
+    def through_xarray(path: Path) -> np.ndarray:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds["regime"].values
+            return ds["lyapunov"].values
+
+    def combined() -> np.ndarray:
+        pieces = [xr.open_dataset(p.path, engine="h5netcdf") for p in layout.parts]
+        try:
+            ds = xr.combine_nested(pieces, concat_dim="A_h", data_vars="all", coords="different", compat="equals",
+                                   join="outer", combine_attrs="drop_conflicts")
+            ds["regime"].values
+            return ds["lyapunov"].values
+        finally:
+            for piece in pieces:
+                piece.close()
+
+    out = {"cells": n_ah * n_av, "parts": len(layout.parts),
+           "index_h5py_seconds": timed(through_h5py), "index_xarray_seconds": timed(lambda: through_xarray(index)),
+           "combine_nested_seconds": timed(combined)}
+    compact(index)  # the parts joined into one file (compressed)
+    out["one_file_compacted_xarray_seconds"] = timed(lambda: through_xarray(index))
+    out["mpi_h5py"] = bool(h5py.get_config().mpi)
+    print(f"candidates, {out['cells']} cells in {out['parts']} parts: index through h5py "
+          f"{out['index_h5py_seconds']:.3f} s, through xarray {out['index_xarray_seconds']:.3f} s, xarray "
+          f"combine_nested of the parts {out['combine_nested_seconds']:.3f} s, one compacted file "
+          f"{out['one_file_compacted_xarray_seconds']:.3f} s (regime and lyapunov whole)", flush=True)
+    return out
+
+
 def chunk_sizes(cells: int, workers: int, cell_seconds: float) -> list[int]:
     """The chunks ``rocksweep.sweep.sizing.ChunkSizer`` hands out for ``cells`` cells of a known
     cost over ``workers`` workers (after each worker's first chunk)."""
@@ -420,7 +493,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "ranks", "axes", "memory", "groups", "correct", "disk", "model")
+SECTIONS = ("chunks", "ranks", "axes", "memory", "groups", "correct", "disk", "candidates", "model")
 
 
 def main() -> None:

@@ -378,7 +378,9 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
     groups = max(1, size // per_group) if size > 1 else 1
     options = dict(restart=restart, retry_failed=retry_failed, yes=yes, command=command)
     with STOP.install(announce=_announce if rank == 0 and progress else None):
-        layout = _layout(world, job, path, groups, options)
+        layout, refused = _layout(world, job, path, groups, options)
+        if refused:  # rank 0 raised why (a job that does not match the atlas, a size refused ...)
+            return None
         if world is None or size == 1:
             return _run_group(job, path, layout, 0, 1, 1, 1, recipe, progress, stream, options,
                               lambda cells, sizer: _serial_map(evaluate, recipe, cells, sizer))
@@ -413,9 +415,10 @@ def _ranks_per_group_or_one(asked: int | None, size: int) -> int:
     return ranks_per_group(asked) if size > 1 else max(2, size)
 
 
-def _layout(world: Any, job: JobSpec, path: Path, groups: int, options: dict[str, Any]) -> Any:
-    """The parts of the atlas at ``path`` (None: one file), decided on rank 0 and told to all:
-    an existing atlas in parts keeps its parts; a new one on several groups gets one per group."""
+def _layout(world: Any, job: JobSpec, path: Path, groups: int, options: dict[str, Any]) -> tuple[Any, bool]:
+    """(the parts of the atlas at ``path``, or None: one file; whether rank 0 refused the run),
+    decided on rank 0 and told to all: an existing atlas in parts keeps its parts, a new one on
+    several groups gets one per group. Rank 0 raises the refusal; the others are told of it."""
     from rocksweep.atlas import parts
 
     rank = 0 if world is None else world.Get_rank()
@@ -426,13 +429,12 @@ def _layout(world: Any, job: JobSpec, path: Path, groups: int, options: dict[str
                                    before_create=lambda: _check_new_atlas(job, path, options))
         except Exception as exc:  # told to every rank, raised on rank 0
             error = exc
+    refused = error is not None
     if world is not None and world.Get_size() > 1:
-        layout, failed = world.bcast((layout, error is not None), root=0)
-        if failed and rank != 0:
-            raise SystemExit(2)   # rank 0 says why
+        layout, refused = world.bcast((layout, refused), root=0)
     if error is not None:
         raise error
-    return layout
+    return layout, refused
 
 
 def _check_new_atlas(job: JobSpec, path: Path, options: dict[str, Any]) -> None:

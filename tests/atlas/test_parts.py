@@ -210,3 +210,19 @@ def test_packed_status_keeps_every_message():
     packed = PackedStatus.pack(encode_status(messages))
     assert len(packed) == 5 and packed.table.shape == (4, 128)
     assert decode_status(encode_status(packed)) == messages
+
+
+def test_every_rocksweep_command_of_the_cluster_page_parses():
+    import re
+    import shlex
+    from pathlib import Path
+
+    from rocksweep.cli.main import build_parser
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "cluster.md").read_text(encoding="utf-8")
+    commands = [shlex.split(line.split("-m rocksweep", 1)[-1] if "-m rocksweep" in line else line[len("rocksweep"):])
+                for line in re.findall(r"^(?:mpiexec .*-m rocksweep .*|rocksweep \w+ .*)$", text, flags=re.MULTILINE)]
+    assert len(commands) >= 3
+    parser = build_parser()
+    for argv in commands:
+        parser.parse_args(argv)
