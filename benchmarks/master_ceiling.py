@@ -136,7 +136,9 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
         "master_cpu_per_cell": summary.master_cpu_seconds / max(1, summary.cells_computed),
         "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
         "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
-        "groups": getattr(summary, "groups", 1),
+        "groups": len(summary.groups) or 1,
+        "group_masters": [{"cells": g.cells_computed, "loop_seconds": g.loop_seconds,
+                           "master_cpu_seconds": g.master_cpu_seconds} for g in summary.groups],
     }
     rank = int(os.environ.get("PMI_RANK", "0"))
     Path(f"{result}.{rank}").write_text(json.dumps(record))
@@ -517,20 +519,21 @@ def main() -> None:
         child_run(job, out, result, fake, extra)
         return
     work = Path(tempfile.mkdtemp(prefix="master_ceiling_", dir=os.environ.get("TMPDIR", "/tmp")))
-    report: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
-                                "load_average": os.getloadavg()}, "quick": args.quick}
-    try:
-        for name in args.only:
-            if name == "model":
-                continue
-            report[name] = globals()[f"section_{name}"](work, args.quick)
-        if "model" in args.only:
-            report["model"] = section_model(report)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / f"master_ceiling{args.name}{'_quick' if args.quick else ''}.json"
-    path.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    # sections accumulate in the results file: each is written as soon as it is measured
+    report: dict = json.loads(path.read_text()) if path.exists() else {}
+    report.update(machine={"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                           "load_average_at_start": os.getloadavg()}, quick=args.quick)
+    try:
+        for name in args.only:
+            if name != "model":
+                report[name] = globals()[f"section_{name}"](work, args.quick)
+            else:
+                report["model"] = section_model(report)
+            path.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     print(f"written: {path}")
 
 

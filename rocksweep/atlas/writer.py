@@ -64,7 +64,9 @@ SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the 
 CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
 # HDF5's chunk cache per dataset of the writer: it writes runs of cells in order, so a few chunks
 # suffice, and the master's memory stays flat (a cache per dataset, ~28 datasets, is most of it)
-WRITER_CHUNK_CACHE = 1 << 20
+WRITER_CHUNK_CACHE = 1 << 18
+WRITER_METADATA_CACHE = 4 << 20
+TODO_SLAB_CELLS = 1 << 17    # cells of the regime read at once when listing the cells to do
 CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
                              # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
 
@@ -366,6 +368,7 @@ class AtlasWriter:
                 repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT or compacted)
                 notes += note
             h5 = open_h5(path, "r+", rdcc_nbytes=WRITER_CHUNK_CACHE)
+            _bound_metadata_cache(h5)
             nc = h5netcdf.File(h5, "r+")
         except BaseException:
             lock.release()
@@ -495,7 +498,7 @@ class AtlasWriter:
         """Flat C-order indices of the cells not computed yet, one array per slab read (lazily:
         the master holds one slab of the regime codes at a time)."""
         regime = self._variables["regime"]
-        for index in _slabs(self.shape, 1):
+        for index in _slabs(self.shape, SLAB_BYTES // TODO_SLAB_CELLS):  # TODO_SLAB_CELLS cells a slab
             block = np.asarray(regime[index])
             first = tuple(s.start if isinstance(s, slice) else int(s) for s in index)
             base = int(np.ravel_multi_index(first + (0,) * (len(self.shape) - len(first)), self.shape))
@@ -524,6 +527,17 @@ class AtlasWriter:
         for index, start, stop, block_shape in pieces:
             regime[index] = batch["regime"][start:stop].reshape(block_shape)
         self._h5.flush()
+
+
+def _bound_metadata_cache(h5: h5py.File) -> None:
+    """HDF5's metadata cache (chunk indices, object headers) held to WRITER_METADATA_CACHE: by
+    default it grows with the chunks a run touches, and with it the master's memory."""
+    config = h5.id.get_mdc_config()
+    config.set_initial_size = True
+    config.initial_size = WRITER_METADATA_CACHE // 2
+    config.min_size = WRITER_METADATA_CACHE // 4
+    config.max_size = WRITER_METADATA_CACHE
+    h5.id.set_mdc_config(config)
 
 
 def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[tuple], dict[str, np.ndarray]]:
