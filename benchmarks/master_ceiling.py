@@ -14,6 +14,7 @@ between rows of one run are what to read.
 
 Sections (each in fresh processes):
 - ``chunks``: cells/s and master CPU per cell (all its threads, MPI polling included) by chunk size, 3 ranks;
+- ``serial``: the master's own work (writer, loop) without MPI, one rank;
 - ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed);
 - ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one pickled task;
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
@@ -207,6 +208,16 @@ def section_chunks(work: Path, quick: bool) -> list[dict]:
         show(f"chunk {chunk}", r)
         rows.append(r)
     return rows
+
+
+def section_serial(work: Path, quick: bool) -> dict:
+    """The master's own work without MPI: one rank, the fake worker called in the master's
+    process (its cost, a copy of a template, is included), the same writer and loop."""
+    cells = 20_000 if quick else 1_000_000
+    job = write_job(work, "serial", grid_2d(cells // 100, 100))
+    r = launch(1, job, work / "serial.nc", work / "serial.json")
+    show("1 rank (no MPI)", r)
+    return r
 
 
 def section_ranks(work: Path, quick: bool) -> list[dict]:
@@ -495,7 +506,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "ranks", "axes", "memory", "groups", "correct", "disk", "candidates", "model")
+SECTIONS = ("chunks", "serial", "ranks", "axes", "memory", "groups", "correct", "disk", "candidates", "model")
 
 
 def main() -> None:

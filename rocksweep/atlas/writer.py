@@ -1,7 +1,8 @@
 """The regime atlas: one netCDF-4 file (through h5netcdf) per job.
 
-This module, ``atlas_check`` and ``atlas_files`` are the only ones that write an atlas (``basins``
-writes the basins file derived from one; ``atlas_status`` only reads).
+This module, ``check`` and ``files`` write an atlas, ``parts`` the index of an atlas in parts and
+``compact`` its compressed copy (``basins`` writes the basins file derived from one); readers go
+through ``reader``.
 
 Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
 fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is

@@ -5,7 +5,7 @@ that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`
 2 a job or atlas that cannot be used, the message on stderr; 128 + N a run stopped by signal N,
 130 for Ctrl-C, with every cell done kept).
 
-    rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry_failed] [--yes]   (no JOB: the packaged small job)
+    rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry_failed] [--yes] [--compact]   (no JOB: the packaged small job)
     rocksweep verify ATLAS
     rocksweep compact ATLAS [--allow_unfinished]
     mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml [--ranks_per_group 256]
@@ -55,6 +55,9 @@ def register(subparsers: Any) -> None:
                      help="under mpiexec, split the ranks into groups of N (one master and N - 1 workers each), "
                           "each writing its own part files of the atlas, read as one atlas through the file at "
                           "the path (default: $ROCKSWEEP_RANKS_PER_GROUP, else 256: one group up to 256 ranks)")
+    run.add_argument("--compact", action="store_true",
+                     help="when every cell is done, rewrite the atlas compressed in one file, as `rocksweep "
+                          "compact` does (default: leave it as the run wrote it)")
     run.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
     run.set_defaults(handler=run_command)
 
@@ -247,6 +250,14 @@ def run_command(args: argparse.Namespace) -> int:
     if summary is None:  # a worker rank under mpiexec
         return 0
     _report(summary)
+    if args.compact and not summary.interrupted and summary.cells_left == 0:
+        from rocksweep.atlas.compact import compact
+        from rocksweep.atlas.reader import AtlasError
+
+        try:
+            print(compact(summary.path).describe())
+        except AtlasError as err:
+            return _fail("run", err)
     return summary.exit_status
 
 

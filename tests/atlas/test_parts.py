@@ -226,3 +226,19 @@ def test_every_rocksweep_command_of_the_cluster_page_parses():
     parser = build_parser()
     for argv in commands:
         parser.parse_args(argv)
+
+
+def test_run_compact_leaves_one_compressed_atlas_of_the_same_cells(tmp_path, capsys):
+    from rocksweep.cli.main import main
+
+    from sweep_jobs import TINY, same_cells
+
+    job_file = tmp_path / "tiny.toml"
+    job_file.write_text(TINY)
+    plain, small = tmp_path / "plain.nc", tmp_path / "small.nc"
+    assert main(["run", str(job_file), "--out", str(plain), "--quiet"]) == 0
+    assert main(["run", str(job_file), "--out", str(small), "--quiet", "--compact"]) == 0
+    assert f"{small}: compacted" in capsys.readouterr().out
+    same_cells(plain, small)
+    with h5py.File(small, "r") as h5:
+        assert h5["regime"].compression == "gzip"
