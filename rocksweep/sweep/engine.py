@@ -332,7 +332,7 @@ def launcher_rank() -> int:
 Evaluate = Callable[[CellRecipe, np.ndarray], CellResults]
 
 
-def ranks_per_group(asked: int | None = None) -> int:
+def resolve_ranks_per_group(asked: int | None = None) -> int:
     """Ranks per group of an MPI run: ``asked``, else $ROCKSWEEP_RANKS_PER_GROUP, else
     DEFAULT_RANKS_PER_GROUP. A group is one master and its workers, writing its own part files."""
     if asked is None:
@@ -363,7 +363,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
     come back within INTERRUPT_GRACE seconds ends the job with MPI_Abort, after the atlas is closed).
 
     ``evaluate(recipe, cells)`` computes a chunk (``evaluate_chunk``; a fake worker for a benchmark
-    of the master may take its place). With more ranks than ``ranks_per_group`` (see that function)
+    of the master may take its place). With more ranks than ``ranks_per_group`` (``resolve_ranks_per_group``)
     the ranks split into groups, each with its own master, and the atlas is written in parts
     (``rocksweep.atlas.parts``): one file per part beside an index file at the path, which readers
     open as the whole atlas. An atlas already in parts is resumed in parts, at any rank count.
@@ -374,7 +374,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
     world = mpi_world() if comm == "auto" else comm
     size = 1 if world is None else world.Get_size()
     rank = 0 if world is None else world.Get_rank()
-    per_group = _ranks_per_group_or_one(ranks_per_group, size)
+    per_group = resolve_ranks_per_group(ranks_per_group) if size > 1 else 2
     groups = max(1, size // per_group) if size > 1 else 1
     options = dict(restart=restart, retry_failed=retry_failed, yes=yes, command=command)
     with STOP.install(announce=_announce if rank == 0 and progress else None):
@@ -385,14 +385,14 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
             return _run_group(job, path, layout, 0, 1, 1, 1, recipe, progress, stream, options,
                               lambda cells, sizer: _serial_map(evaluate, recipe, cells, sizer))
         group = min(rank // per_group, groups - 1)  # the last group takes the ranks left over
-        comm_ = world if groups == 1 else world.Split(color=group, key=rank)
-        key = share_recipe(comm_, evaluate, recipe)
+        group_comm = world if groups == 1 else world.Split(color=group, key=rank)
+        key = share_recipe(group_comm, evaluate, recipe)
         from mpi4py.futures import MPICommExecutor
 
         summary = None
-        with MPICommExecutor(comm_, root=0) as executor:
+        with MPICommExecutor(group_comm, root=0) as executor:
             if executor is not None:
-                pool = _Pool(executor, key, recipe, comm_.Get_size() - 1)
+                pool = _Pool(executor, key, recipe, group_comm.Get_size() - 1)
                 summary = _run_group(job, path, layout, group, groups, size, pool.workers, recipe,
                                      progress and rank == 0, stream, options, pool.map)
                 summary.abandoned_chunks = pool.abandoned
@@ -409,10 +409,6 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
             return None
         summaries = [s for s in everyone if s is not None]
         return _merge_summaries(path, summaries, size, sum(s.workers for s in summaries))
-
-
-def _ranks_per_group_or_one(asked: int | None, size: int) -> int:
-    return ranks_per_group(asked) if size > 1 else max(2, size)
 
 
 def _layout(world: Any, job: JobSpec, path: Path, groups: int, options: dict[str, Any]) -> tuple[Any, bool]:

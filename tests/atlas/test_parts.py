@@ -242,3 +242,15 @@ def test_run_compact_leaves_one_compressed_atlas_of_the_same_cells(tmp_path, cap
     same_cells(plain, small)
     with h5py.File(small, "r") as h5:
         assert h5["regime"].compression == "gzip"
+
+
+def test_ranks_per_group_falls_back_from_the_keyword_to_the_environment_to_the_default(monkeypatch):
+    monkeypatch.delenv("ROCKSWEEP_RANKS_PER_GROUP", raising=False)
+    assert sweep.resolve_ranks_per_group() == sweep.DEFAULT_RANKS_PER_GROUP
+    monkeypatch.setenv("ROCKSWEEP_RANKS_PER_GROUP", "64")
+    assert sweep.resolve_ranks_per_group() == 64 and sweep.resolve_ranks_per_group(8) == 8
+    with pytest.raises(ValueError, match=r"`ranks_per_group` must be >= 2: a master and at least one worker \(got 1\)"):
+        sweep.resolve_ranks_per_group(1)
+    monkeypatch.setenv("ROCKSWEEP_RANKS_PER_GROUP", "many")
+    with pytest.raises(ValueError, match="ROCKSWEEP_RANKS_PER_GROUP must be an integer >= 2 \\(got 'many'\\)"):
+        sweep.resolve_ranks_per_group()
