@@ -284,7 +284,7 @@ def section_correct(work: Path, quick: bool) -> dict:
                      options={"ranks_per_group": 8}, timeout=1800)
     differences = same_values(work / "serial.nc", work / "grouped.nc", ignore=("cpu_seconds",))
     out = {"cells": serial["cells"], "serial_wall_seconds": serial["wall_seconds"],
-           "grouped_wall_seconds": grouped["command_wall_seconds"], "groups": len(grouped["masters"]),
+           "grouped_wall_seconds": grouped["command_wall_seconds"], "groups": grouped["groups"],
            "identical": not differences, "differences": differences}
     print(f"33 ranks in {out['groups']} groups vs serial, {out['cells']} cells: identical = {out['identical']}",
           flush=True)
@@ -315,7 +315,7 @@ def section_disk(work: Path, quick: bool) -> dict:
 
     from rocksweep.atlas.compact import compact
 
-    n_ah, n_av = (10, 8) if quick else (40, 30)
+    n_ah, n_av = (10, 8) if quick else (80, 60)
     job = work / "disk.toml"
     job.write_text(REAL_JOB.format(n_ah=n_ah, n_av=n_av))
     out = work / "disk.nc"
@@ -450,7 +450,7 @@ def model(master_cpu_per_cell: float, master_cpu_per_task: float, skeleton_secon
     the same whatever rocksweep does.
     """
     groups = max(1, ranks // ranks_per_group)
-    workers = ranks_per_group - 1
+    workers = ranks // groups - 1   # the ranks are spread over the groups; the smallest group decides
     group_cells = math.ceil(cells / groups)
     sizes = chunk_sizes(group_cells, workers, cell_seconds)
     compute = group_cells * cell_seconds / workers
@@ -459,7 +459,7 @@ def model(master_cpu_per_cell: float, master_cpu_per_task: float, skeleton_secon
     tail = 0.5 * sizes[-1] * cell_seconds
     group_seconds = max(compute, master) + skeleton + tail
     ideal = cells * cell_seconds / ranks
-    return {"ranks": ranks, "cell_seconds": cell_seconds, "cells": cells, "ranks_per_group": ranks_per_group,
+    return {"ranks": ranks, "cell_seconds": cell_seconds, "cells": cells, "ranks_per_group": ranks // groups,
             "groups": groups, "chunks_per_group": len(sizes), "largest_chunk": max(sizes),
             "master_load": master / compute, "compute_seconds": compute, "skeleton_seconds": skeleton,
             "tail_seconds": tail, "run_seconds": group_seconds, "efficiency": ideal / group_seconds}
@@ -500,9 +500,13 @@ def section_model(report: dict) -> list[dict]:
         low, high = sorted(memory, key=lambda r: r["grid_cells"])[:2]
         slope = (high["peak_rss_mib"] - low["peak_rss_mib"]) / (high["grid_cells"] - low["grid_cells"])
         one_master = high["peak_rss_mib"] + slope * (MODEL_CELLS - high["grid_cells"])
-        rows.append({"rss_mib_per_million_cells": slope * 1e6, "rss_mib_one_master_1e8_cells": one_master})
+        groups = 10 ** 4 // DEFAULT_RANKS_PER_GROUP
+        per_group = high["peak_rss_mib"] + slope * (MODEL_CELLS / groups - high["grid_cells"])
+        rows.append({"rss_mib_per_million_cells": slope * 1e6, "rss_mib_one_master_1e8_cells": one_master,
+                     "rss_mib_group_master_1e8_cells_1e4_ranks": per_group})
         print(f"model: master peak RSS {slope * 1e6:.2f} MiB per 10^6 cells: {one_master:.0f} MiB for one master "
-              f"of 10^8 cells", flush=True)
+              f"of 10^8 cells, {per_group:.0f} MiB for each of the {groups} masters of 10^4 ranks in groups of "
+              f"{DEFAULT_RANKS_PER_GROUP}", flush=True)
     return rows
 
 

@@ -24,7 +24,7 @@ OUT=${OUT:-$ROOT/out/atlas_ah_av_e0912.nc}
 VENV=${VENV:-$ROOT/.venv}
 # Ranks per group: one master keeps this many busy with room to spare (docs/cluster.md); above it
 # the atlas is written in parts, one per group, in "$OUT.parts/", read whole through "$OUT".
-RANKS_PER_GROUP=${RANKS_PER_GROUP:-256}
+RANKS_PER_GROUP=${RANKS_PER_GROUP:-64}
 RANKS=${RANKS:-$(wc -l < "${PBS_NODEFILE:?submit this script with qsub}")}   # one rank per mpiprocs slot
 
 # module load python openmpi     # the site's Python and MPI (names differ between sites)

@@ -8,7 +8,7 @@ that takes the parsed arguments and returns the exit status (0 done, 1 ``verify`
     rocksweep run [JOB.toml] [--out PATH] [--restart] [--retry_failed] [--yes] [--compact]   (no JOB: the packaged small job)
     rocksweep verify ATLAS
     rocksweep compact ATLAS [--allow_unfinished]
-    mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml [--ranks_per_group 256]
+    mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml [--ranks_per_group 64]
     rocksweep plot ATLAS [--out FILE] [--x A_h] [--y A_v] [--by e] [--color_by period] [--dpi 300]
     rocksweep bifurcation --param A_v --start 0 --stop 3 --step 0.02 --A_h 3 --e 0.912 \\
         --out fig13.nc --plot fig13.png
@@ -54,7 +54,7 @@ def register(subparsers: Any) -> None:
     run.add_argument("--ranks_per_group", type=int, default=None, metavar="N",
                      help="under mpiexec, split the ranks into groups of N (one master and N - 1 workers each), "
                           "each writing its own part files of the atlas, read as one atlas through the file at "
-                          "the path (default: $ROCKSWEEP_RANKS_PER_GROUP, else 256: one group up to 256 ranks)")
+                          "the path (default: $ROCKSWEEP_RANKS_PER_GROUP, else 64: one group up to 127 ranks)")
     run.add_argument("--compact", action="store_true",
                      help="when every cell is done, rewrite the atlas compressed in one file, as `rocksweep "
                           "compact` does (default: leave it as the run wrote it)")

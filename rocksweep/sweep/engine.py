@@ -49,8 +49,10 @@ from rocksweep.regimes import REGIMES
 # Launchers set one of these in every rank's environment (MPICH/Hydra and PMI-based schedulers,
 # Open MPI, PMIx): their presence is what makes `run` import mpi4py.
 MPI_ENVIRONMENT = ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK")
-DEFAULT_RANKS_PER_GROUP = 256  # one master keeps ~10^3 workers busy on 2.3 ms cells (BENCHMARKS.md,
-                               # "The master's ceiling"); a group this size leaves it a wide margin
+# Ranks per group (a master and its workers, writing one part of the atlas): with the master's
+# measured costs, 64 keeps a master below its limit on 2.3 ms cells and each part's skeleton short
+# (BENCHMARKS.md, "The master's ceiling": the model's efficiency at 10^3-10^5 ranks by group size)
+DEFAULT_RANKS_PER_GROUP = 64
 IN_FLIGHT_PER_WORKER = 2  # chunks handed out per worker at a time: one computing, the next one queued
 MAX_PENDING_CELLS = 1 << 14  # results held before a write even if `flush_seconds` has not passed
 POLL_SECONDS = 0.2        # how often the MPI master looks at the interrupt flag while it waits
@@ -384,7 +386,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
         if world is None or size == 1:
             return _run_group(job, path, layout, 0, 1, 1, 1, recipe, progress, stream, options,
                               lambda cells, sizer: _serial_map(evaluate, recipe, cells, sizer))
-        group = min(rank // per_group, groups - 1)  # the last group takes the ranks left over
+        group = rank * groups // size  # contiguous groups whose sizes differ by one at most
         group_comm = world if groups == 1 else world.Split(color=group, key=rank)
         key = share_recipe(group_comm, evaluate, recipe)
         from mpi4py.futures import MPICommExecutor
