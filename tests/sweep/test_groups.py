@@ -151,3 +151,35 @@ def test_a_group_master_killed_mid_run_then_resumed_equals_an_uninterrupted_run(
     reference = tmp_path / "reference.nc"
     sweep.run(parse_job(SLOW), out=reference, comm=None, progress=False)
     same_cells(out, reference)
+
+
+def test_ctrl_c_to_mpiexec_stops_every_group_and_a_resume_is_exact(tmp_path):
+    job_file = tmp_path / "slow.toml"
+    job_file.write_text(SLOW)
+    script = tmp_path / "slower.py"
+    script.write_text(SLOWER)
+    out = tmp_path / "interrupted.nc"
+    process = subprocess.Popen([MPIEXEC, "-n", "4", sys.executable, "-m", "mpi4py", str(script), "run", str(job_file),
+                                "--out", str(out), "--ranks_per_group", "2"], env=mpi_env(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while process.poll() is None and time.monotonic() < deadline:
+        if out.exists() and len(part_files(out)) == 2 and all(cells_done(p) >= 1 for p in part_files(out)):
+            break
+        time.sleep(0.02)
+    assert process.poll() is None, process.communicate()
+    process.send_signal(signal.SIGINT)  # to mpiexec, which passes it on to every rank, as Ctrl-C does
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 128 + signal.SIGINT, stderr
+    assert "interrupted by SIGINT" in stdout + stderr
+    done = sum(cells_done(p) for p in part_files(out))
+    assert 0 < done < 40
+    for part in part_files(out):  # no cell cut short is taken for a result
+        with h5py.File(part, "r") as h5:
+            assert not (h5["regime"][...] == REGIMES["failed"]).any()
+            assert "interrupted by SIGINT" in h5.attrs["history"]
+    summary = sweep.run(parse_job(SLOW), out=out, comm=None, progress=False)
+    assert summary.cells_computed == 40 - done
+    reference = tmp_path / "reference.nc"
+    sweep.run(parse_job(SLOW), out=reference, comm=None, progress=False)
+    same_cells(out, reference)
