@@ -252,7 +252,7 @@ def render(report: dict) -> str:
               f"- mean cost of a cell of the job above: {report['mean_cell_seconds'] * 1e3:.1f} ms; a chunk of that "
               f"job ({report['throughput']['3']['chunk_size']} cells): {ceiling['chunk_of_this_job']['seconds']:.3f} s "
               f"-> one master keeps {ceiling['chunk_of_this_job']['ranks']:.0f} ranks busy",
-              f"- with 64-cell chunks (the default cap for large jobs): {ceiling['chunk_of_64_cells']['seconds']:.2f} s "
+              f"- with 64-cell chunks: {ceiling['chunk_of_64_cells']['seconds']:.2f} s "
               f"per chunk -> {ceiling['chunk_of_64_cells']['ranks']:.0f} ranks",
               "", "## The master's peak memory (-n 3, cells that end at once)", "",
               "| cells | master RSS before the sweep (MiB) | master peak RSS (MiB) | atlas file (MiB) | wall (s) |",

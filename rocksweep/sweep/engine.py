@@ -6,15 +6,21 @@ serial path works where mpi4py is absent.
 
 With N > 1 ranks, rank 0 is the master and the others are workers of one
 ``mpi4py.futures.MPICommExecutor``. The job's ``CellRecipe`` is broadcast to the workers once,
-before the first task; a task is then a key and the flat indices of its cells, whatever the size
-of the grid. The master reads the atlas for the cells not computed yet and hands out chunks of
+before the first task; a task is then a key and the runs of its cells' flat indices (a few
+numbers), whatever the size of the grid. The master reads the atlas for the cells not computed yet and hands out chunks of
 them (consecutive cells in C order, across rows; dynamic load balancing, since an overturning
 cell ends in microseconds and a chaotic one runs the whole window). The chunk size follows the
 measured cost of the cells so far (``rocksweep.sweep.sizing.ChunkSizer``: a target time per
 chunk, shorter chunks as the work runs out). Replies come back as packed arrays (no Python object
-per cell; the status messages already encoded by the worker) into a queue filled by the futures'
-callbacks, so the master's cost per reply does not grow with the tasks in flight; several tasks
-per worker are queued, and results are written in batches. Cells are independent and every
+per cell; the status messages encoded by the worker, as a table of a chunk's distinct messages)
+into a queue filled by the futures' callbacks, so the master's cost per reply does not grow with
+the tasks in flight; two chunks per worker are handed out at a time, so a worker finds its next
+chunk waiting, and results are written in batches.
+
+With more ranks than ``ranks_per_group`` (``resolve_ranks_per_group``) the ranks split into groups
+(``COMM_WORLD.Split``), each with its own master and executor, and the atlas is written in parts,
+one group's master writing each (``rocksweep.atlas.parts``); rank 0 decides the parts and tells
+everyone, and gathers the groups' summaries at the end. Cells are independent and every
 result is written at its grid index, so the atlas is the same, cell for cell, whatever the
 number of ranks or the order in which chunks finish (only ``cpu_seconds``, a measurement, differs).
 
