@@ -635,9 +635,23 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
         fill = None if spec.name in ("regime", "status") else spec.fill
         trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
         chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
-        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM)
+        # every chunk allocated and written with the fill value by HDF5 as the variable is made
+        # (faster than writing it slab by slab); the status's fill is a text, written by hand
+        by_hdf5 = spec.name != "status"
+        early = {"dcpl": _filled_at_creation()} if by_hdf5 else {}
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM, **early)
         var.attrs.update(variable_attrs(spec, scalar_names))
-        _fill(var, spec, job.shape)
+        if not by_hdf5:
+            _fill(var, spec, job.shape)
+
+
+def _filled_at_creation() -> h5py.h5p.PropDCID:
+    """A dataset creation property list whose chunks are all allocated, and filled, when the
+    dataset is created: no later write changes the file's structure."""
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+    dcpl.set_fill_time(h5py.h5d.FILL_TIME_ALLOC)
+    return dcpl
 
 
 def variable_attrs(spec: VariableSpec, scalar_names: Sequence[str]) -> dict[str, Any]:
