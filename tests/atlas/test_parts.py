@@ -254,3 +254,42 @@ def test_ranks_per_group_falls_back_from_the_keyword_to_the_environment_to_the_d
     monkeypatch.setenv("ROCKSWEEP_RANKS_PER_GROUP", "many")
     with pytest.raises(ValueError, match="ROCKSWEEP_RANKS_PER_GROUP must be an integer >= 2 \\(got 'many'\\)"):
         sweep.resolve_ranks_per_group()
+
+
+def test_an_atlas_in_parts_resumes_retries_its_failed_cells_and_keeps_its_lock_serially(tmp_path, monkeypatch):
+    """The parts' path without MPI: an index made for two groups, then serial runs over it."""
+    import importlib
+
+    from rocksweep.atlas.lock import AtlasBusy
+    from rocksweep.sweep.engine import record_fields
+
+    from sweep_jobs import TINY, same_cells
+
+    job = parse_job(TINY)
+    whole = tmp_path / "whole.nc"
+    layout = atlas_parts.prepare(whole, job, record_fields(job), groups=2)
+    assert [p.rows for p in layout.parts] == [(0, 2), (2, 4)]
+    classify = importlib.import_module("rocksweep.analysis.classify")
+    original = classify.classify_cell
+
+    def flaky(settings=None, **kwargs):
+        if kwargs["A_h"] == 3.0:  # the second part's first row
+            raise RuntimeError("injected at A_h = 3")
+        return original(settings, **kwargs)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(classify, "classify_cell", flaky)
+        summary = sweep.run(job, out=whole, comm=None, progress=False)
+    assert summary.cells_computed == 12 and summary.cells_failed == 3 and summary.cells_failed_total == 3
+    status = read_status(whole)
+    assert status[2, 0] == "failed: RuntimeError: injected at A_h = 3"
+    # a part held by another writer keeps a run of the whole out
+    with AtlasWriter.open(layout.parts[1].path, layout.parts[1].job, record_fields(job)):
+        with pytest.raises(AtlasBusy):
+            sweep.run(job, out=whole, comm=None, progress=False, retry_failed=True)
+    summary = sweep.run(job, out=whole, comm=None, progress=False, retry_failed=True)
+    assert summary.cells_retried == 3 and summary.cells_computed == 3 and summary.cells_failed_total == 0
+    reference = tmp_path / "reference.nc"
+    sweep.run(job, out=reference, comm=None, progress=False)
+    same_cells(whole, reference)
+    assert part_files(whole) == [p.path for p in layout.parts]
