@@ -1,7 +1,8 @@
 """The regime atlas: one netCDF-4 file (through h5netcdf) per job.
 
-This module, ``atlas_check`` and ``atlas_files`` are the only ones that write an atlas (``basins``
-writes the basins file derived from one; ``atlas_status`` only reads).
+This module, ``check`` and ``files`` write an atlas, ``parts`` the index of an atlas in parts and
+``compact`` its compressed copy (``basins`` writes the basins file derived from one); readers go
+through ``reader``.
 
 Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
 fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is
@@ -37,7 +38,6 @@ import math
 import os
 import platform
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
@@ -50,16 +50,24 @@ from rocksweep.atlas import check as atlas_check
 from rocksweep.atlas.files import (AtlasError, AtlasWriteError, in_child, open_h5, os_cause, remove_leftover_skeletons,
                                    skeleton_name, writable_path)
 from rocksweep.atlas.lock import WriterLock
+from rocksweep.atlas.reader import (AtlasDamaged, _register_accessor, atlas_attrs as _atlas_attrs, check_regime,  # noqa: F401
+                                    open_atlas, regime_mask, scalar as _scalar, text as _text)
 from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
 from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
 
+COMPACTED_ATTRIBUTE = "rocksweep_compacted"  # set by rocksweep.atlas.compact: chunks compressed
 ATLAS_FORMAT = 2             # 2: chunked, a Fletcher-32 checksum on every chunk; 1: contiguous
 STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
 STRING_DIM = "status_length"
 STROBE_DIM = "strobe"
 SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
 CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
+# HDF5's chunk cache per dataset of the writer: it writes runs of cells in order, so a few chunks
+# suffice, and the master's memory stays flat (a cache per dataset, ~28 datasets, is most of it)
+WRITER_CHUNK_CACHE = 1 << 18
+WRITER_METADATA_CACHE = 4 << 20
+TODO_SLAB_CELLS = 1 << 17    # cells of the regime read at once when listing the cells to do
 CHUNK_BYTES = 1 << 16        # target size of a chunk: a checksum covers this much, a repair recomputes
                              # its cells, and HDF5's default chunk cache (1 MiB) holds 16 of them
 
@@ -68,24 +76,39 @@ class AtlasMismatch(AtlasError):
     """An atlas made by a different job than the one asked to resume it."""
 
 
-class AtlasDamaged(AtlasError):
-    """An atlas with cells whose bytes changed on disk (``rocksweep verify`` lists them)."""
-
-
 @dataclass
 class CellResults:
-    """Results for cells ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
-    last): one array per record field, the status messages, and the kept strobe points."""
+    """Results for a set of cells, packed: one array per record field, the status messages
+    (encoded, an (n, STATUS_LENGTH) byte array, or as text), and the kept strobe points.
 
-    lead: tuple[int, ...]
+    The cells are ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
+    last), or, with ``lead=None``, the flat C-order indices ``cols`` of the whole grid (what the
+    sweep hands out: a chunk may span rows)."""
+
+    lead: tuple[int, ...] | None
     cols: np.ndarray
     columns: dict[str, np.ndarray]
-    status: list[str]
+    status: Sequence[str] | np.ndarray | "PackedStatus"
     strobe_theta: np.ndarray | None = None   # (n, strobe_points)
     strobe_dtheta: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.cols.size)
+
+    def status_text(self) -> list[str]:
+        """The status messages as text."""
+        if isinstance(self.status, (np.ndarray, PackedStatus)):
+            return decode_status(encode_status(self.status))
+        return list(self.status)
+
+    def flat_cells(self, shape: tuple[int, ...]) -> np.ndarray:
+        """The flat C-order indices of the cells in a grid of ``shape``."""
+        cols = np.asarray(self.cols, dtype=np.int64)
+        if self.lead is None:
+            return cols
+        if len(self.lead) + 1 != len(shape):
+            raise AtlasError(f"results for row {self.lead} do not fit a grid of shape {shape}")
+        return int(np.ravel_multi_index(tuple(self.lead) + (0,), shape)) + cols
 
 
 def missing_value(dtype: str | np.dtype) -> Any:
@@ -153,15 +176,45 @@ def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_poi
     return variables
 
 
-def encode_status(messages: Sequence[str], length: int = STATUS_LENGTH) -> np.ndarray:
-    """Messages as an (n, length) char array, cut on a UTF-8 character boundary."""
-    out = np.zeros((len(messages), length), dtype="S1")
-    for i, message in enumerate(messages):
-        raw = message.encode("utf-8")
-        if len(raw) > length:
-            raw = raw[:length].decode("utf-8", errors="ignore").encode("utf-8")
-        out[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
-    return out
+@dataclass(frozen=True)
+class PackedStatus:
+    """Status messages as the table of the distinct ones (an (k, length) char array) and each
+    cell's row in it: what a worker sends, a few rows for a chunk of cells that ended alike."""
+
+    table: np.ndarray
+    rows: np.ndarray
+
+    @classmethod
+    def pack(cls, encoded: np.ndarray) -> "PackedStatus":
+        length = encoded.shape[1]
+        table, rows = np.unique(np.ascontiguousarray(encoded).view(f"S{length}").reshape(-1), return_inverse=True)
+        return cls(table=np.ascontiguousarray(table).view("S1").reshape(-1, length), rows=rows.astype(np.int32))
+
+    def __len__(self) -> int:
+        return int(self.rows.size)
+
+
+def encode_status(messages: Sequence[str] | np.ndarray | PackedStatus, length: int = STATUS_LENGTH) -> np.ndarray:
+    """Messages as an (n, length) char array, cut on a UTF-8 character boundary (an array that is
+    already encoded is returned as it is)."""
+    if isinstance(messages, PackedStatus):
+        messages = messages.table[messages.rows]
+    if isinstance(messages, np.ndarray) and messages.dtype == np.dtype("S1") and messages.ndim == 2:
+        if messages.shape[1] != length:
+            raise AtlasError(f"encoded status of {messages.shape[1]} bytes a cell, expected {length}")
+        return messages
+    raw = [message.encode("utf-8") for message in messages]
+    fixed = np.array(raw, dtype=f"S{length}") if raw else np.zeros(0, dtype=f"S{length}")  # numpy cuts at length
+    for i, text in enumerate(raw):
+        if len(text) > length:  # cut on a character boundary, not inside one
+            fixed[i] = text[:length].decode("utf-8", errors="ignore").encode("utf-8")
+    return fixed.view("S1").reshape(len(raw), length)
+
+
+def decode_status(encoded: np.ndarray) -> list[str]:
+    """The text of an (n, length) char array of status messages."""
+    rows = np.ascontiguousarray(encoded).view(f"S{encoded.shape[-1]}").reshape(-1)
+    return [row.decode("utf-8", errors="replace") for row in rows]
 
 
 def _now() -> str:
@@ -312,9 +365,11 @@ class AtlasWriter:
                 create_skeleton(path, job, record_fields)
             else:
                 fmt = check_matches(path, job)
-                repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT)
+                compacted = COMPACTED_ATTRIBUTE in _atlas_attrs(path)  # compressed chunks move as they change
+                repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT or compacted)
                 notes += note
-            h5 = open_h5(path, "r+")
+            h5 = open_h5(path, "r+", rdcc_nbytes=WRITER_CHUNK_CACHE)
+            _bound_metadata_cache(h5)
             nc = h5netcdf.File(h5, "r+")
         except BaseException:
             lock.release()
@@ -440,6 +495,18 @@ class AtlasWriter:
             for i in range(0, cols.size, chunk_size):
                 yield lead, cols[i:i + chunk_size]
 
+    def todo_cells(self) -> Iterator[np.ndarray]:
+        """Flat C-order indices of the cells not computed yet, one array per slab read (lazily:
+        the master holds one slab of the regime codes at a time)."""
+        regime = self._variables["regime"]
+        for index in _slabs(self.shape, SLAB_BYTES // TODO_SLAB_CELLS):  # TODO_SLAB_CELLS cells a slab
+            block = np.asarray(regime[index])
+            first = tuple(s.start if isinstance(s, slice) else int(s) for s in index)
+            base = int(np.ravel_multi_index(first + (0,) * (len(self.shape) - len(first)), self.shape))
+            cells = np.flatnonzero(block.reshape(-1) == REGIMES["not_computed"])
+            if cells.size:
+                yield cells.astype(np.int64) + base
+
     # --- writing --------------------------------------------------------------------------------
     def write(self, results: Sequence[CellResults]) -> None:
         """Commit a batch: values first (flushed), then regime codes (flushed)."""
@@ -447,60 +514,84 @@ class AtlasWriter:
             self._write(results)
 
     def _write(self, results: Sequence[CellResults]) -> None:
-        merged = _merge_runs(results)
-        for block in merged:
-            index = block.lead + (_column_index(block.cols),)
-            for name, values in block.columns.items():
-                if name == "regime":
-                    continue
-                self._variables[name][index] = values
-            self._variables["status"][index + (slice(None),)] = encode_status(block.status)
-            if block.strobe_theta is not None and "strobe_theta" in self._variables:
-                self._variables["strobe_theta"][index + (slice(None),)] = block.strobe_theta
-                self._variables["strobe_dtheta"][index + (slice(None),)] = block.strobe_dtheta
-        self._h5.flush()
-        for block in merged:
-            index = block.lead + (_column_index(block.cols),)
-            self._variables["regime"][index] = block.columns["regime"]
-        self._h5.flush()
-
-
-def _column_index(cols: np.ndarray) -> slice | np.ndarray:
-    if cols.size and cols[-1] - cols[0] == cols.size - 1:
-        return slice(int(cols[0]), int(cols[-1]) + 1)
-    return cols
-
-
-def _merge_runs(results: Sequence[CellResults]) -> list[CellResults]:
-    """Join results of the same row whose columns follow each other, so that a batch costs one
-    HDF5 write per variable and run of cells rather than per chunk."""
-    ordered = sorted((r for r in results if len(r)), key=lambda r: (r.lead, int(r.cols[0])))
-    merged: list[list[CellResults]] = []
-    for result in ordered:
-        if merged:
-            last = merged[-1][-1]
-            if last.lead == result.lead and int(last.cols[-1]) + 1 == int(result.cols[0]) \
-                    and _contiguous(last.cols) and _contiguous(result.cols):
-                merged[-1].append(result)
+        pieces, batch = _pack(self.shape, results)
+        if not pieces:
+            return
+        for name, values in batch.items():
+            if name == "regime" or name not in self._variables:
                 continue
-        merged.append([result])
+            dset = self._variables[name]
+            for index, start, stop, block_shape in pieces:
+                dset[index] = values[start:stop].reshape(block_shape + values.shape[1:])
+        self._h5.flush()
+        regime = self._variables["regime"]
+        for index, start, stop, block_shape in pieces:
+            regime[index] = batch["regime"][start:stop].reshape(block_shape)
+        self._h5.flush()
+
+
+def _bound_metadata_cache(h5: h5py.File) -> None:
+    """HDF5's metadata cache (chunk indices, object headers) held to WRITER_METADATA_CACHE: by
+    default it grows with the chunks a run touches, and with it the master's memory."""
+    config = h5.id.get_mdc_config()
+    config.set_initial_size = True
+    config.initial_size = WRITER_METADATA_CACHE // 2
+    config.min_size = WRITER_METADATA_CACHE // 4
+    config.max_size = WRITER_METADATA_CACHE
+    h5.id.set_mdc_config(config)
+
+
+def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[tuple], dict[str, np.ndarray]]:
+    """A batch of results as one set of arrays sorted by cell, and the few rectangular blocks of
+    the grid that hold them: (index, start, stop, block shape) into the arrays. A run of
+    consecutive cells is at most a partial row, a block of whole rows and a partial row, so a
+    batch costs a few HDF5 writes per variable, however many chunks it gathers."""
+    results = [r for r in results if len(r)]
+    if not results:
+        return [], {}
+    flat = np.concatenate([r.flat_cells(shape) for r in results])
+    order = np.argsort(flat, kind="stable")
+    flat = flat[order]
+    if flat.size > 1 and not (np.diff(flat) > 0).all():
+        raise AtlasError("a batch of results holds a cell twice")
+    batch = {name: np.concatenate([r.columns[name] for r in results])[order] for name in results[0].columns}
+    batch["status"] = np.concatenate([encode_status(r.status) for r in results])[order]
+    if results[0].strobe_theta is not None:
+        batch["strobe_theta"] = np.concatenate([r.strobe_theta for r in results])[order]
+        batch["strobe_dtheta"] = np.concatenate([r.strobe_dtheta for r in results])[order]
+    breaks = np.flatnonzero(np.diff(flat) != 1) + 1
+    pieces: list[tuple] = []
+    for start, stop in zip(np.concatenate([[0], breaks]), np.concatenate([breaks, [flat.size]])):
+        pieces.extend(_rectangles(shape, int(flat[start]), int(flat[stop - 1]) + 1, int(start)))
+    return pieces, batch
+
+
+def _rectangles(shape: tuple[int, ...], first: int, end: int, offset: int) -> list[tuple]:
+    """The flat cells [first, end) of a grid of ``shape`` as blocks (index, start, stop, shape),
+    with ``start``/``stop`` counted from ``offset``."""
+    if len(shape) == 1:
+        return [((slice(first, end),), offset, offset + end - first, (end - first,))]
+    row_length = shape[-1]
     out = []
-    for group in merged:
-        if len(group) == 1:
-            out.append(group[0])
+    cell = first
+    while cell < end:
+        row, col = divmod(cell, row_length)
+        if col or end - cell < row_length:  # a partial row
+            stop = min(end, (row + 1) * row_length)
+            lead = tuple(int(i) for i in np.unravel_index(row, shape[:-1]))
+            out.append((lead + (slice(col, col + stop - cell),), offset + cell - first, offset + stop - first,
+                        (stop - cell,)))
+            cell = stop
             continue
-        first = group[0]
-        out.append(CellResults(
-            lead=first.lead, cols=np.concatenate([g.cols for g in group]),
-            columns={name: np.concatenate([g.columns[name] for g in group]) for name in first.columns},
-            status=[s for g in group for s in g.status],
-            strobe_theta=None if first.strobe_theta is None else np.concatenate([g.strobe_theta for g in group]),
-            strobe_dtheta=None if first.strobe_dtheta is None else np.concatenate([g.strobe_dtheta for g in group])))
+        # whole rows, as far as they go without crossing a boundary of the second-last axis
+        rows_here = min((end - cell) // row_length, shape[-2] - row % shape[-2])
+        outer = tuple(int(i) for i in np.unravel_index(row // shape[-2], shape[:-2])) if len(shape) > 2 else ()
+        inner = row % shape[-2]
+        stop = cell + rows_here * row_length
+        out.append((outer + (slice(inner, inner + rows_here), slice(None)), offset + cell - first, offset + stop - first,
+                    (rows_here, row_length)))
+        cell = stop
     return out
-
-
-def _contiguous(cols: np.ndarray) -> bool:
-    return bool(cols.size) and int(cols[-1]) - int(cols[0]) == cols.size - 1
 
 
 # --- skeleton --------------------------------------------------------------------------------------
@@ -510,10 +601,10 @@ def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[
     file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton
     (and keeps what it held if the write fails)."""
     tmp = skeleton_name(path)
-    _write_then_replace(path, tmp, lambda: build_skeleton(tmp, job, record_fields), "write the atlas's skeleton")
+    write_then_replace(path, tmp, lambda: build_skeleton(tmp, job, record_fields), "write the atlas's skeleton")
 
 
-def _write_then_replace(path: Path, tmp: Path, write: Any, what: str) -> None:
+def write_then_replace(path: Path, tmp: Path, write: Any, what: str) -> None:
     """Run ``write`` (which fills ``tmp``) in a child process, then rename ``tmp`` over ``path``: on
     any OS error ``path`` keeps what it held and ``tmp`` is removed."""
     try:
@@ -537,6 +628,43 @@ def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[st
 
 
 def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+    scalar_names = write_frame(nc, job)
+    axis_dims = tuple(axis.name for axis in job.axes)
+    for spec in cell_variables(record_fields, job.output.strobe_points):
+        dims_of = axis_dims + spec.trailing
+        fill = None if spec.name in ("regime", "status") else spec.fill
+        trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
+        chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
+        # every chunk allocated and written with the fill value by HDF5 as the variable is made
+        # (faster than writing it slab by slab); the status's fill is a text, written by hand
+        by_hdf5 = spec.name != "status"
+        early = {"dcpl": _filled_at_creation()} if by_hdf5 else {}
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM, **early)
+        var.attrs.update(variable_attrs(spec, scalar_names))
+        if not by_hdf5:
+            _fill(var, spec, job.shape)
+
+
+def _filled_at_creation() -> h5py.h5p.PropDCID:
+    """A dataset creation property list whose chunks are all allocated, and filled, when the
+    dataset is created: no later write changes the file's structure."""
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+    dcpl.set_fill_time(h5py.h5d.FILL_TIME_ALLOC)
+    return dcpl
+
+
+def variable_attrs(spec: VariableSpec, scalar_names: Sequence[str]) -> dict[str, Any]:
+    """The netCDF attributes of a cell variable: its own and the scalar coordinates it has."""
+    attrs = dict(spec.attrs)
+    if scalar_names:
+        attrs["coordinates"] = " ".join(scalar_names)
+    return attrs
+
+
+def write_frame(nc: h5netcdf.File, job: JobSpec) -> list[str]:
+    """Everything of an atlas but its cell variables: dimensions, coordinates, the fixed parameters
+    as scalar coordinates, the global attributes. The names of the scalar coordinates."""
     dims = {axis.name: axis.size for axis in job.axes}
     dims[STRING_DIM] = STATUS_LENGTH
     if job.output.strobe_points:
@@ -567,19 +695,6 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
         strobe[:] = np.arange(job.output.strobe_points, dtype="i4")
         strobe.attrs.update(units="1", long_name="index of the strobe point among the last ones of the window")
 
-    axis_dims = tuple(axis.name for axis in job.axes)
-    for spec in cell_variables(record_fields, job.output.strobe_points):
-        dims_of = axis_dims + spec.trailing
-        fill = None if spec.name in ("regime", "status") else spec.fill
-        trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
-        chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
-        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM)
-        attrs = dict(spec.attrs)
-        if scalar_names:
-            attrs["coordinates"] = " ".join(scalar_names)
-        var.attrs.update(attrs)
-        _fill(var, spec, job.shape)
-
     attrs = nc.attrs
     attrs["Conventions"] = "CF-1.10"
     attrs["title"] = f"rocksweep regime atlas: {job.name}"
@@ -597,6 +712,7 @@ def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str,
     attrs["rocksweep_runs"] = 0
     attrs["history"] = f"{attrs['rocksweep_created']} skeleton of {job.n_cells} cells from {job.source}\n"
     attrs["source"] = software_versions()
+    return scalar_names
 
 
 def _fill(var: Any, spec: VariableSpec, shape: tuple[int, ...]) -> None:
@@ -624,21 +740,6 @@ def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple
         if isinstance(s, slice):
             out.append(len(range(*s.indices(n))))
     return tuple(out) + shape[len(index):]
-
-
-def _atlas_attrs(path: Path) -> dict[str, Any]:
-    """The global attributes of the atlas at ``path``; AtlasError if it is not one."""
-    try:
-        with open_h5(path) as h5:
-            attrs = dict(h5.attrs)
-            has_regime = "regime" in h5
-    except OSError as err:
-        raise AtlasError(f"{path}: cannot open as an atlas: {os_cause(err)}. If it is not an atlas, write "
-                         "elsewhere with --out, or move it away yourself") from None
-    if "rocksweep_atlas_format" not in attrs or not has_regime:
-        raise AtlasError(f"{path}: not a rocksweep atlas (no `rocksweep_atlas_format` attribute or `regime`); "
-                         "write elsewhere with --out, or move it away yourself")
-    return attrs
 
 
 def user_key(key: str) -> str:
@@ -698,143 +799,16 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
     def rebuild() -> None:  # in the child; no `with`, as in build_skeleton
         build_skeleton(tmp, job, record_fields)
         old, new = open_h5(path), h5py.File(tmp, "r+", locking=False)
-        atlas_check.copy_sound_chunks(old, new, report.mask)
+        atlas_check.copy_sound_chunks(old, new, report.mask, keep=("rocksweep_atlas_format", COMPACTED_ATTRIBUTE))
         new.close()
         old.close()
 
-    _write_then_replace(path, tmp, rebuild, "rebuild the atlas")
+    write_then_replace(path, tmp, rebuild, "rebuild the atlas")
     notes = []
     if report.problems:
         notes.append(f"{report.damaged} damaged cell(s) reset to not computed, coordinates rewritten from the job: "
                      + "; ".join(report.describe(limit=3)))
     if upgrade:
-        notes.append(f"rewritten as atlas format {ATLAS_FORMAT} (checksums on every chunk)")
+        notes.append(f"rewritten as atlas format {ATLAS_FORMAT}, uncompressed (checksums on every chunk, each "
+                     "chunk at a fixed place, so that a run can write it)")
     return report.damaged, notes
-
-
-def _text(value: Any) -> str:
-    value = _scalar(value)
-    return value.decode() if isinstance(value, bytes) else str(value)
-
-
-def _scalar(value: Any) -> Any:
-    """netCDF stores a number attribute as a 1-element array: its one value."""
-    if isinstance(value, np.ndarray):
-        return value.reshape(-1)[0].item() if value.size == 1 else value
-    return value
-
-
-# --- reading ---------------------------------------------------------------------------------------
-
-def open_atlas(path: str | Path) -> Any:
-    """The atlas at ``path`` as an ``xarray.Dataset`` (lazily loaded; ``regime`` stays int8).
-
-    ``ds.regimes`` holds the helpers: ``ds.regimes.mask("chaotic", "quasi_periodic")``,
-    ``ds.regimes.select("periodic")`` (the dataset where the regime is one of those),
-    ``ds.regimes.names()`` (regime names per cell), ``ds.regimes.counts()``,
-    ``ds.regimes.fractions()`` (over computed cells).
-    """
-    import xarray as xr
-
-    path = Path(path)
-    if not path.exists():
-        raise AtlasError(f"{path}: no such atlas")
-    _atlas_attrs(path)
-    check_regime(path)
-    _register_accessor()
-    return xr.open_dataset(path, engine="h5netcdf")
-
-
-def check_regime(path: Path) -> None:
-    """AtlasDamaged if a chunk of ``regime`` or of a coordinate fails its checksum, or a regime
-    code is outside the flag table: such cells are not read back as results (the other variables'
-    chunks are checked by HDF5 as they are read). A read that races a write of the same chunk can
-    see it half-written: a second read decides."""
-    for attempt in range(2):
-        with open_h5(path) as h5:
-            small = ("regime", STROBE_DIM) + atlas_check.axis_names(h5)
-            report = atlas_check.scan(h5, path, only=small)
-        if not report.problems:
-            return
-        if attempt == 0:
-            time.sleep(0.5)
-    raise AtlasDamaged(f"{path} is damaged, {report.damaged} cell(s) and {len(report.problems)} place(s) in all: "
-                       f"{'; '.join(report.describe(limit=2))}. `rocksweep verify {path}` lists them, running the "
-                       "atlas's job again recomputes them")
-
-
-def regime_mask(ds: Any, *names: str) -> Any:
-    """Boolean DataArray: cells whose regime is one of ``names`` (ValueError names an unknown one)."""
-    from rocksweep.regimes import regime_code
-
-    if not names:
-        raise ValueError("give at least one regime name; known: " + ", ".join(REGIMES))
-    codes = [regime_code(name) for name in names]
-    return ds["regime"].isin(codes)
-
-
-_ACCESSOR_REGISTERED = False
-
-
-def _register_accessor() -> None:
-    global _ACCESSOR_REGISTERED
-    if _ACCESSOR_REGISTERED:
-        return
-    import xarray as xr
-
-    @xr.register_dataset_accessor("regimes")
-    class RegimeAccessor:
-        """Selections of an atlas by regime name."""
-
-        def __init__(self, ds: xr.Dataset) -> None:
-            self._ds = ds
-
-        def mask(self, *names: str) -> xr.DataArray:
-            return regime_mask(self._ds, *names)
-
-        def select(self, *names: str) -> xr.Dataset:
-            return self._ds.where(regime_mask(self._ds, *names))
-
-        def names(self) -> xr.DataArray:
-            lookup = np.array([REGIME_NAMES.get(code, "unknown") for code in range(256)], dtype=object)
-            return xr.apply_ufunc(lambda codes: lookup[codes.astype(np.intp) % 256], self._ds["regime"])
-
-        def counts(self) -> dict[str, int]:
-            codes = np.asarray(self._ds["regime"].values).ravel().astype(np.intp)
-            known = np.isin(codes, sorted(REGIME_NAMES))
-            tally = np.bincount(codes[known], minlength=max(REGIME_NAMES) + 1)
-            counts = {REGIME_NAMES[c]: int(tally[c]) for c in sorted(REGIME_NAMES)}
-            if not known.all():  # never dropped: a code outside the table is damage, and counted
-                counts["unknown"] = int(np.count_nonzero(~known))
-            return counts
-
-        def fractions(self) -> dict[str, float]:
-            counts = self.counts()
-            done = sum(n for name, n in counts.items() if name != "not_computed")
-            return {name: (n / done if done else math.nan) for name, n in counts.items()
-                    if name not in ("not_computed", "unknown")}
-
-        def outcomes(self) -> xr.DataArray:
-            """Regime names with overturned and invalid cells told apart by how they ended
-            (``rocksweep.analysis.falls.OUTCOMES``: lay flat, lost contact while falling, lifted off ...)."""
-            from rocksweep.analysis.falls import outcome_names
-
-            return xr.DataArray(outcome_names(self._ds), dims=self._ds["regime"].dims,
-                                coords=self._ds["regime"].coords, name="outcome")
-
-        def outcome_fractions(self) -> dict[str, float]:
-            """Fractions of the computed cells by outcome (``outcomes``), largest first."""
-            names = self.outcomes().values.ravel()
-            names = names[names != "not_computed"]
-            values, counts = np.unique(names.astype(str), return_counts=True)
-            order = np.argsort(-counts, kind="stable")
-            return {str(values[i]): float(counts[i] / names.size) for i in order}
-
-        def overturning_spectrum(self, along: str = "A_h", criterion: str = "fall") -> xr.Dataset:
-            """The smallest ``along`` that overturns the block, per value of the other axis
-            (``rocksweep.analysis.falls.overturning_spectrum``)."""
-            from rocksweep.analysis.falls import overturning_spectrum
-
-            return overturning_spectrum(self._ds, along, criterion)
-
-    _ACCESSOR_REGISTERED = True

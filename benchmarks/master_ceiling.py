@@ -1,0 +1,556 @@
+"""The MPI master's ceiling: how many cells a second one master absorbs, and what that means at scale.
+
+    python benchmarks/master_ceiling.py                 # every section (about 15 min on 2 shared cores)
+    python benchmarks/master_ceiling.py --quick         # small grids, for a smoke run
+    python benchmarks/master_ceiling.py --only chunks ranks   # some sections
+    python benchmarks/master_ceiling.py --model-from benchmarks/results/master_ceiling.json   # the model again
+
+The real ``rocksweep.sweep.engine.run`` (master loop, mpi4py.futures, ``AtlasWriter``) runs under
+``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
+result precomputed once per worker (no simulation), so that all the time measured is the
+master's; ``sleeping_chunk`` sleeps a cell's cost per cell, for the correctness run at many ranks.
+The machine has 2 cores shared with other work, so the rates are lower bounds and the ratios
+between rows of one run are what to read.
+
+Sections (each in fresh processes):
+- ``chunks``: cells/s and master CPU per cell (all its threads, MPI polling included) by chunk size, 3 ranks;
+- ``serial``: the master's own work (writer, loop) without MPI, one rank;
+- ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed);
+- ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one pickled task;
+- ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
+- ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
+- ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
+- ``candidates``: reading an atlas in parts through its index, through xarray's combine, as one file;
+- ``disk``: bytes a cell on disk of an atlas of real cells, during a run and after ``rocksweep compact``;
+- ``model``: the efficiency at 10^3, 10^4 and 10^5 ranks for 2.3 ms and 46 ms cells and 10^8 cells,
+  from the costs measured in the other sections (see ``model``).
+
+Results are printed and written to ``benchmarks/results/master_ceiling[_quick].json``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+ROOT = HERE.parent
+
+JOB = """\
+schema_version = 1
+name = "master_ceiling"
+[block]
+psi = 0.245
+[parameters]
+Omega = 15.708
+{parameters}[grid]
+{grid}
+[sweep]
+{chunk}flush_seconds = 2.0
+max_cells = 1000000000
+"""
+
+# The cells of the atlas, the cell costs and the rank counts the model is asked about
+MODEL_CELLS = 10 ** 8
+MODEL_CELL_SECONDS = (2.3e-3, 46e-3)
+MODEL_RANKS = (10 ** 3, 10 ** 4, 10 ** 5)
+GROUP_SIZES = (32, 64, 128, 256, 512, 1024)   # ranks a group, for the best one the model finds
+
+_PRECOMPUTED: dict[int, object] = {}
+
+
+def instant_chunk(recipe, cells):
+    """A fake worker: the result of a chunk of ``len(cells)`` cells, built once per chunk length on
+    this worker and handed back with the chunk's indices (no simulation, no per-cell work)."""
+    from dataclasses import replace
+
+    from rocksweep.regimes import REGIMES
+    from rocksweep.sweep.engine import empty_results
+
+    n = len(cells)
+    template = _PRECOMPUTED.get(n)
+    if template is None:
+        template = empty_results(recipe, cells)
+        template.columns["regime"][:] = REGIMES["undecided"]
+        template.columns["cpu_seconds"][:] = 0.0
+        _set_status(template, "reached t_end")
+        _PRECOMPUTED[n] = template
+    return replace(template, cols=np.asarray(cells, dtype=np.int64))
+
+
+def _set_status(results, message: str) -> None:
+    from rocksweep.atlas.writer import encode_status
+
+    results.status = np.repeat(encode_status([message]), len(results), axis=0)
+
+
+SLEEP_SECONDS = 2e-3
+
+
+def sleeping_chunk(recipe, cells):
+    """A fake worker whose cells take SLEEP_SECONDS each (a sleep, so that 33 ranks share 2 cores),
+    with values that depend on the cell's grid values, so that a misplaced cell is seen."""
+    from rocksweep.regimes import REGIMES
+    from rocksweep.sweep.engine import empty_results
+
+    out = empty_results(recipe, cells)
+    time.sleep(SLEEP_SECONDS * len(cells))
+    kwargs = [recipe.kwargs(recipe.index(c)) for c in cells]
+    out.columns["regime"][:] = [REGIMES["periodic"] if k["A_h"] < 0.5 else REGIMES["chaotic"] for k in kwargs]
+    if "period" in out.columns:
+        out.columns["period"][:] = [1 + int(10 * k["A_h"]) for k in kwargs]
+    out.columns["cpu_seconds"][:] = SLEEP_SECONDS
+    _set_status(out, "reached t_end")
+    return out
+
+
+FAKES = {"instant": instant_chunk, "sleeping": sleeping_chunk}
+
+
+def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str]) -> None:
+    """One sweep in this process (under mpiexec: one rank); the master (of each group) writes its summary."""
+    from rocksweep.jobspec import load_job
+    from rocksweep.sweep import engine as sweep
+
+    job = load_job(job_path)
+    options = json.loads(extra[0]) if extra else {}
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MPI is initialised already
+    summary = sweep.run(job, out=out, restart=True, progress=False, evaluate=FAKES[fake], yes=True, **options)
+    if summary is None:
+        return
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    record = {
+        "cells": summary.cells_computed, "chunks": summary.chunks, "chunk_size": summary.chunk_size,
+        "ranks": summary.ranks, "workers": summary.workers, "wall_seconds": summary.wall_seconds,
+        "loop_seconds": summary.loop_seconds, "master_cpu_seconds": summary.master_cpu_seconds,
+        "master_cpu_per_cell": summary.master_cpu_seconds / max(1, summary.cells_computed),
+        "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
+        "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
+        "groups": len(summary.groups) or 1,
+        "group_masters": [{"cells": g.cells_computed, "loop_seconds": g.loop_seconds,
+                           "master_cpu_seconds": g.master_cpu_seconds} for g in summary.groups],
+    }
+    rank = int(os.environ.get("PMI_RANK", "0"))
+    Path(f"{result}.{rank}").write_text(json.dumps(record))
+
+
+def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
+           timeout: float = 3600) -> dict:
+    """Run the job on ``ranks`` ranks; the record of the (first) master, with every master's in ``masters``."""
+    for old in result.parent.glob(result.name + ".*"):
+        old.unlink()
+    command = [sys.executable, str(Path(__file__).resolve()), "--child-run", str(job), str(out), str(result), fake]
+    if options:
+        command.append(json.dumps(options))
+    if ranks > 1:
+        mpiexec = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
+        command = [mpiexec, "-n", str(ranks), sys.executable, "-m", "mpi4py"] + command[1:]
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout, cwd=ROOT)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-4000:]}")
+    masters = [json.loads(p.read_text()) for p in sorted(result.parent.glob(result.name + ".*"))]
+    record = dict(masters[0])
+    record["masters"] = masters
+    record["command_wall_seconds"] = wall
+    # all masters together: cells over the longest loop, CPU per cell over all cells
+    cells = sum(m["cells"] for m in masters)
+    record["cells_all_groups"] = cells
+    record["cells_per_second_all_groups"] = cells / max(m["loop_seconds"] for m in masters)
+    record["master_cpu_per_cell_all_groups"] = sum(m["master_cpu_seconds"] for m in masters) / max(1, cells)
+    return record
+
+
+def write_job(work: Path, name: str, grid: str, chunk_size: int | None = None) -> Path:
+    path = work / f"{name}.toml"
+    chunk = f"chunk_size = {chunk_size}\n" if chunk_size else ""
+    parameters = "" if "A_v" in grid else "A_v = 0.0\n"
+    path.write_text(JOB.format(grid=grid, chunk=chunk, parameters=parameters))
+    return path
+
+
+def grid_2d(n_ah: int, n_av: int) -> str:
+    return (f"A_h = {{ start = 0.0, stop = 1.0, num = {n_ah} }}\n"
+            f"A_v = {{ start = 0.0, stop = 2.0, num = {n_av} }}")
+
+
+def grid_1d(n: int) -> str:
+    return f"A_h = {{ start = 0.0, stop = 1.0, num = {n} }}"
+
+
+def show(label: str, r: dict) -> None:
+    print(f"{label}: {r['cells_all_groups']} cells, chunk {r['chunk_size']}, {r['ranks']} ranks: "
+          f"{r['cells_per_second_all_groups']:.0f} cells/s, master CPU {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} "
+          f"us/cell, task {r['task_bytes']} B, peak RSS {r['peak_rss_mib']:.0f} MiB", flush=True)
+
+
+def section_chunks(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    for chunk in (16, 64, 256, 1024, 4096):
+        cells = min(20_000 if quick else 400_000, chunk * (200 if quick else 2000))
+        n_ah = max(1, cells // 100)
+        job = write_job(work, f"chunks{chunk}", grid_2d(n_ah, 100), chunk)
+        r = launch(3, job, work / "chunks.nc", work / "chunks.json")
+        r["chunk"] = chunk
+        show(f"chunk {chunk}", r)
+        rows.append(r)
+    return rows
+
+
+def section_serial(work: Path, quick: bool) -> dict:
+    """The master's own work without MPI: one rank, the fake worker called in the master's
+    process (its cost, a copy of a template, is included), the same writer and loop."""
+    cells = 20_000 if quick else 1_000_000
+    job = write_job(work, "serial", grid_2d(cells // 100, 100))
+    r = launch(1, job, work / "serial.nc", work / "serial.json")
+    show("1 rank (no MPI)", r)
+    return r
+
+
+def section_ranks(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    cells = 20_000 if quick else 400_000
+    for ranks in (3, 9, 17, 33):
+        job = write_job(work, f"ranks{ranks}", grid_2d(cells // 100, 100))
+        r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
+        show(f"{ranks} ranks", r)
+        rows.append(r)
+    return rows
+
+
+def section_axes(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    cells = 20_000 if quick else 1_000_000
+    for label, grid in (("10^2-long axes", grid_2d(cells // 100, 100)), ("one 10^6-long axis", grid_1d(cells))):
+        if quick and "10^6" in label:
+            grid = grid_1d(10 ** 6 // 50)  # the bytes of a long axis, without its run time
+        job = write_job(work, "axes", grid)
+        r = launch(3, job, work / "axes.nc", work / "axes.json")
+        r["label"] = label
+        show(label, r)
+        rows.append(r)
+    return rows
+
+
+def section_memory(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    for cells in ((10 ** 5,) if quick else (10 ** 6, 10 ** 7)):
+        job = write_job(work, "memory", grid_2d(cells // 1000, 1000))
+        out = work / "memory.nc"
+        r = launch(3, job, out, work / "memory.json")
+        r["grid_cells"] = cells
+        r["atlas_bytes"] = sum(p.stat().st_size for p in work.glob("memory*.nc"))
+        r["bytes_per_cell"] = r["atlas_bytes"] / cells
+        show(f"memory {cells}", r)
+        for p in work.glob("memory*.nc"):
+            p.unlink()
+        rows.append(r)
+    return rows
+
+
+def section_groups(work: Path, quick: bool) -> list[dict]:
+    rows = []
+    cells = 20_000 if quick else 400_000
+    job = write_job(work, "groups", grid_2d(cells // 100, 100))
+    for ranks, groups in ((9, 1), (9, 2), (9, 4), (33, 1), (33, 4)):
+        options = {} if groups == 1 else {"ranks_per_group": ranks // groups}
+        r = launch(ranks, job, work / "groups.nc", work / "groups.json", options=options)
+        r["groups_asked"] = groups
+        show(f"{ranks} ranks, {groups} group(s)", r)
+        rows.append(r)
+    return rows
+
+
+def section_correct(work: Path, quick: bool) -> dict:
+    """33 ranks in 4 groups, sleeping workers: the atlas equals a serial run's, cell for cell."""
+    from rocksweep.atlas.reader import same_values
+
+    job = write_job(work, "correct", grid_2d(40 if quick else 64, 20), 4)
+    serial = launch(1, job, work / "serial.nc", work / "serial.json", fake="sleeping")
+    grouped = launch(33, job, work / "grouped.nc", work / "grouped.json", fake="sleeping",
+                     options={"ranks_per_group": 8}, timeout=1800)
+    differences = same_values(work / "serial.nc", work / "grouped.nc", ignore=("cpu_seconds",))
+    out = {"cells": serial["cells"], "serial_wall_seconds": serial["wall_seconds"],
+           "grouped_wall_seconds": grouped["command_wall_seconds"], "groups": grouped["groups"],
+           "identical": not differences, "differences": differences}
+    print(f"33 ranks in {out['groups']} groups vs serial, {out['cells']} cells: identical = {out['identical']}",
+          flush=True)
+    return out
+
+
+REAL_JOB = """\
+schema_version = 1
+name = "master_ceiling_disk"
+[block]
+psi = 0.245
+[parameters]
+e = 0.912
+Omega = 15.708
+[grid]
+A_h = {{ start = 0.5, stop = 6.0, num = {n_ah} }}
+A_v = {{ start = 0.0, stop = 3.5, num = {n_av} }}
+[settings]
+transient = 100.0
+window = 40.0
+"""
+
+
+def section_disk(work: Path, quick: bool) -> dict:
+    """Bytes a cell on disk of an atlas of real cells (simulated, serially), during a run and
+    compacted, by variable: the fake workers' constant values would compress to nothing."""
+    import h5py
+
+    from rocksweep.atlas.compact import compact
+
+    n_ah, n_av = (10, 8) if quick else (80, 60)
+    job = work / "disk.toml"
+    job.write_text(REAL_JOB.format(n_ah=n_ah, n_av=n_av))
+    out = work / "disk.nc"
+    done = subprocess.run([sys.executable, "-m", "rocksweep", "run", str(job), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=3600)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-2000:])
+    cells = n_ah * n_av
+
+    def by_variable(path: Path) -> dict:
+        with h5py.File(path, "r") as h5:
+            return {name: obj.id.get_storage_size() / cells for name, obj in h5.items()
+                    if isinstance(obj, h5py.Dataset) and obj.shape[:2] == (n_ah, n_av)}
+
+    running = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out)}
+    started = time.perf_counter()
+    result = compact(out)
+    seconds = time.perf_counter() - started
+    compacted = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out),
+                 "seconds": seconds}
+    r = {"cells": cells, "running": running, "compacted": compacted, "bytes_before": result.bytes_before,
+         "bytes_after": result.bytes_after}
+    print(f"disk: {cells} real cells: {running['file_bytes_per_cell']:.0f} B a cell during a run "
+          f"(status {running['by_variable'].get('status', 0):.0f} B), {compacted['file_bytes_per_cell']:.0f} B "
+          f"compacted (status {compacted['by_variable'].get('status', 0):.1f} B), compacted in {seconds:.2f} s",
+          flush=True)
+    return r
+
+
+def section_candidates(work: Path, quick: bool) -> dict:
+    """How a reader sees an atlas in parts, by candidate: the index's virtual datasets (through
+    h5py and through xarray), the parts combined by xarray (``combine_nested``: what
+    ``open_mfdataset`` does, without dask, which is not installed here), and the same cells in one
+    file (what ``rocksweep compact`` makes). Each read: open, regime and lyapunov whole, close;
+    best of three. Parallel HDF5 (an MPI-enabled h5py) and zarr are not installed: not measured."""
+    import h5py
+    import xarray as xr
+
+    from rocksweep.atlas import parts as atlas_parts
+    from rocksweep.atlas.compact import compact
+    from rocksweep.atlas.writer import AtlasWriter
+    from rocksweep.jobspec import load_job
+    from rocksweep.sweep.engine import CellRecipe, record_fields
+
+    n_ah, n_av = (100, 100) if quick else (1000, 1000)
+    job = load_job(write_job(work, "candidates", grid_2d(n_ah, n_av)))
+    index = work / "candidates.nc"
+    layout = atlas_parts.prepare(index, job, record_fields(job), groups=4, restart=True)
+    recipe = CellRecipe.from_job(job)
+    for part in layout.parts:
+        with AtlasWriter.open(part.path, part.job, record_fields(job)) as writer:
+            cells = np.arange(math.prod(part.job.shape))
+            for block in np.array_split(cells, max(1, cells.size // 4096)):
+                result = instant_chunk(recipe, block)
+                result.columns["lyapunov"] = (block + part.offset).astype(float)
+                writer.write([result])
+
+    def timed(read) -> float:
+        best = math.inf
+        for _ in range(3):
+            started = time.perf_counter()
+            values = read()
+            best = min(best, time.perf_counter() - started)
+        assert values.shape == (n_ah, n_av) and values[-1, -1] == n_ah * n_av - 1
+        return best
+
+    def through_h5py() -> np.ndarray:
+        with h5py.File(index, "r", locking=False) as h5:
+            h5["regime"][...]
+            return h5["lyapunov"][...]
+
+    def through_xarray(path: Path) -> np.ndarray:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds["regime"].values
+            return ds["lyapunov"].values
+
+    def combined() -> np.ndarray:
+        pieces = [xr.open_dataset(p.path, engine="h5netcdf") for p in layout.parts]
+        try:
+            ds = xr.combine_nested(pieces, concat_dim="A_h", data_vars="all", coords="different", compat="equals",
+                                   join="outer", combine_attrs="drop_conflicts")
+            ds["regime"].values
+            return ds["lyapunov"].values
+        finally:
+            for piece in pieces:
+                piece.close()
+
+    out = {"cells": n_ah * n_av, "parts": len(layout.parts),
+           "index_h5py_seconds": timed(through_h5py), "index_xarray_seconds": timed(lambda: through_xarray(index)),
+           "combine_nested_seconds": timed(combined)}
+    compact(index)  # the parts joined into one file (compressed)
+    out["one_file_compacted_xarray_seconds"] = timed(lambda: through_xarray(index))
+    out["mpi_h5py"] = bool(h5py.get_config().mpi)
+    print(f"candidates, {out['cells']} cells in {out['parts']} parts: index through h5py "
+          f"{out['index_h5py_seconds']:.3f} s, through xarray {out['index_xarray_seconds']:.3f} s, xarray "
+          f"combine_nested of the parts {out['combine_nested_seconds']:.3f} s, one compacted file "
+          f"{out['one_file_compacted_xarray_seconds']:.3f} s (regime and lyapunov whole)", flush=True)
+    return out
+
+
+def chunk_sizes(cells: int, workers: int, cell_seconds: float) -> list[int]:
+    """The chunks ``rocksweep.sweep.sizing.ChunkSizer`` hands out for ``cells`` cells of a known
+    cost over ``workers`` workers (after each worker's first chunk)."""
+    from rocksweep.sweep import sizing
+
+    from rocksweep.sweep.engine import IN_FLIGHT_PER_WORKER
+
+    sizer = sizing.ChunkSizer(workers, in_flight=IN_FLIGHT_PER_WORKER)
+    for _ in range(workers):
+        sizer.observe(sizing.FIRST_CHUNK_CELLS, 0.0)
+    sizer.observe(1000, 1000 * cell_seconds)
+    sizes, left = [], cells
+    while left > 0:
+        size = min(left, sizer.next_size(left))
+        sizes.append(size)
+        left -= size
+    return sizes
+
+
+def model(master_cpu_per_cell: float, master_cpu_per_task: float, skeleton_seconds_per_cell: float,
+          ranks: int, cell_seconds: float, cells: int, ranks_per_group: int) -> dict:
+    """Parallel efficiency of one run, from measured costs.
+
+    The ranks are in groups of ``ranks_per_group`` (one master, the others workers); each group
+    computes cells / groups cells. A group's time is the longest of its workers' compute time
+    (cells x cost / workers) and its master's time (cells x CPU per cell + chunks x CPU per task,
+    the chunks as ``ChunkSizer`` cuts them), plus its skeleton (written before the first chunk,
+    at the measured seconds a cell: the file system is assumed to take the groups' skeletons in
+    parallel), plus the tail: half the last chunk's time, the workers ending at random within it.
+    The efficiency is the ideal time (cells x cost / ranks) over the longest group's time. Not in
+    the model: the start-up of the ranks (Python, imports, the kernel's cache load), which is
+    the same whatever rocksweep does.
+    """
+    groups = max(1, ranks // ranks_per_group)
+    workers = ranks // groups - 1   # the ranks are spread over the groups; the smallest group decides
+    group_cells = math.ceil(cells / groups)
+    sizes = chunk_sizes(group_cells, workers, cell_seconds)
+    compute = group_cells * cell_seconds / workers
+    master = group_cells * master_cpu_per_cell + len(sizes) * master_cpu_per_task
+    skeleton = group_cells * skeleton_seconds_per_cell
+    tail = 0.5 * sizes[-1] * cell_seconds
+    group_seconds = max(compute, master) + skeleton + tail
+    ideal = cells * cell_seconds / ranks
+    return {"ranks": ranks, "cell_seconds": cell_seconds, "cells": cells, "ranks_per_group": ranks // groups,
+            "groups": groups, "chunks_per_group": len(sizes), "largest_chunk": max(sizes),
+            "master_load": master / compute, "compute_seconds": compute, "skeleton_seconds": skeleton,
+            "tail_seconds": tail, "run_seconds": group_seconds, "efficiency": ideal / group_seconds}
+
+
+def section_model(report: dict) -> list[dict]:
+    ranks = report.get("ranks")
+    chunks = report.get("chunks")
+    memory = report.get("memory")
+    if not ranks or not chunks or not memory:
+        return []
+    from rocksweep.sweep.engine import DEFAULT_RANKS_PER_GROUP
+
+    # the master's CPU a cell at its chosen chunk size: the worst over the rank counts measured
+    per_cell = max(r["master_cpu_per_cell_all_groups"] for r in ranks)
+    # its CPU a task: what 16-cell chunks cost a cell beyond 4096-cell ones, times 16
+    small, large = chunks[0], chunks[-1]
+    per_task = max(0.0, (small["master_cpu_per_cell"] - large["master_cpu_per_cell"]) * small["chunk"])
+    biggest = max(memory, key=lambda r: r["grid_cells"])
+    skeleton = (biggest["wall_seconds"] - biggest["loop_seconds"]) / biggest["grid_cells"]
+    rows = []
+    for cell_seconds in MODEL_CELL_SECONDS:
+        for n in MODEL_RANKS:
+            row = model(per_cell, per_task, skeleton, n, cell_seconds, MODEL_CELLS, DEFAULT_RANKS_PER_GROUP)
+            row.update(master_cpu_per_cell=per_cell, master_cpu_per_task=per_task, skeleton_seconds_per_cell=skeleton)
+            best = max((model(per_cell, per_task, skeleton, n, cell_seconds, MODEL_CELLS, g) for g in GROUP_SIZES),
+                       key=lambda r: r["efficiency"])
+            row["best_ranks_per_group"], row["best_efficiency"] = best["ranks_per_group"], best["efficiency"]
+            rows.append(row)
+            print(f"model: {n} ranks, {cell_seconds * 1e3:g} ms cells, {MODEL_CELLS:.0e} cells, {row['groups']} "
+                  f"group(s) of {row['ranks_per_group']}: efficiency {row['efficiency']:.3f} (compute "
+                  f"{row['compute_seconds']:.1f} s, master load {row['master_load']:.2f}, skeleton "
+                  f"{row['skeleton_seconds']:.1f} s, tail {row['tail_seconds']:.3f} s); best of {GROUP_SIZES} ranks a group: "
+                  f"{row['best_ranks_per_group']}, efficiency {row['best_efficiency']:.3f}", flush=True)
+    # the master's memory at 10^8 cells: its peak RSS grows with the cells by the slope measured
+    # between 10^6 and 10^7 (a master of a group holds 10^8 / groups cells)
+    if len(memory) >= 2:
+        low, high = sorted(memory, key=lambda r: r["grid_cells"])[:2]
+        slope = (high["peak_rss_mib"] - low["peak_rss_mib"]) / (high["grid_cells"] - low["grid_cells"])
+        one_master = high["peak_rss_mib"] + slope * (MODEL_CELLS - high["grid_cells"])
+        groups = 10 ** 4 // DEFAULT_RANKS_PER_GROUP
+        per_group = high["peak_rss_mib"] + slope * (MODEL_CELLS / groups - high["grid_cells"])
+        rows.append({"rss_mib_per_million_cells": slope * 1e6, "rss_mib_one_master_1e8_cells": one_master,
+                     "rss_mib_group_master_1e8_cells_1e4_ranks": per_group})
+        print(f"model: master peak RSS {slope * 1e6:.2f} MiB per 10^6 cells: {one_master:.0f} MiB for one master "
+              f"of 10^8 cells, {per_group:.0f} MiB for each of the {groups} masters of 10^4 ranks in groups of "
+              f"{DEFAULT_RANKS_PER_GROUP}", flush=True)
+    return rows
+
+
+SECTIONS = ("chunks", "serial", "ranks", "axes", "memory", "groups", "correct", "disk", "candidates", "model")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
+    parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
+    parser.add_argument("--model-from", default=None, metavar="JSON",
+                        help="only the model, from the measurements in a results file (written back into it)")
+    parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.model_from:
+        path = Path(args.model_from)
+        report = json.loads(path.read_text())
+        report["model"] = section_model(report)
+        path.write_text(json.dumps(report, indent=2, default=str) + "\n")
+        print(f"written: {path}")
+        return
+    if args.child_run:
+        job, out, result, fake, *extra = args.child_run
+        child_run(job, out, result, fake, extra)
+        return
+    work = Path(tempfile.mkdtemp(prefix="master_ceiling_", dir=os.environ.get("TMPDIR", "/tmp")))
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / f"master_ceiling{args.name}{'_quick' if args.quick else ''}.json"
+    # sections accumulate in the results file: each is written as soon as it is measured
+    report: dict = json.loads(path.read_text()) if path.exists() else {}
+    report.update(machine={"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                           "load_average_at_start": os.getloadavg()}, quick=args.quick)
+    try:
+        for name in args.only:
+            if name != "model":
+                report[name] = globals()[f"section_{name}"](work, args.quick)
+            else:
+                report["model"] = section_model(report)
+            path.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    print(f"written: {path}")
+
+
+if __name__ == "__main__":
+    main()
