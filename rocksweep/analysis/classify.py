@@ -20,6 +20,10 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    strobe map preserves area and has no attracting orbit: only the strict tolerance applies, so
    that the island chain of a quasi-periodic orbit, whose points come back near but never onto
    themselves, is not called periodic.
+   Either way the period reported is the minimal one of the orbit the window ends on
+   (``indicators.minimal_period``): a transient that spirals onto a period-d orbit can pass at a
+   multiple k d first, so a divisor of n at which the last half of the window repeats (within
+   ``period_tol``, or within ``converging_tol`` and shrinking where e < 1) replaces n.
    Mode (m, n) (Hogan; Granados, Hogan & Seara): n forcing cycles per period and 2m impacts per
    period, m = impacts_per_period / 2; "" when the impacts per period are 0 or odd.
 5. Otherwise the largest Lyapunov exponent (per unit tau, from the kernel's tangent dynamics with
@@ -77,8 +81,8 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from rocksweep.analysis.indicators import (band_period, converging_period, period_within, repeat_distances, zero_one_bands,
-                                  zero_one_test)
+from rocksweep.analysis.indicators import (band_period, converging_period, minimal_period, period_within,
+                                          repeat_distances, zero_one_bands, zero_one_test)
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.settings import ClassifySettings
 from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
@@ -302,6 +306,17 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     if period:
         if how.startswith("strobes repeat"):
             repeat_distance = float(distances[period - 1])
+        # the first lag that passes over the whole window may be a multiple of the tail's period (a
+        # transient spiralling onto the orbit); the period reported is the tail's minimal one
+        dissipative = parameters["e"] < 1.0 and not incommensurate
+        minimal = minimal_period(points, period, settings.period_tol,
+                                 settings.converging_tol if dissipative else settings.period_tol,
+                                 settings.converging_ratio)
+        if minimal != period:
+            how += f" at lag {period}; the last half of the window repeats at lag {minimal}, its minimal period"
+            period = minimal
+            repeat_distance = float(np.max(np.abs(points[len(points) // 2 + period:] -
+                                                  points[len(points) // 2:-period])))
         impacts_per_period = _impacts_per_period(impacts, strobe_times, period)
         mode = mode_of(impacts_per_period, period)
         return result("periodic", f"period {period}: {how}", period=period, impacts_per_period=impacts_per_period,
@@ -339,6 +354,7 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
                          f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
     from rocksweep.cell import simulate
 
+    _check_cell_keys(simulate, simulate_kwargs)
     if settings.early_stop:
         label = _classify_early(settings, simulate_kwargs)
     else:
@@ -346,6 +362,25 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
                             lyapunov_from=settings.transient, **simulate_kwargs)
         label = classify(response, settings)
     return _extend_window(label, settings, simulate_kwargs)
+
+
+def _check_cell_keys(simulate: Any, simulate_kwargs: Mapping[str, Any]) -> None:
+    """A keyword that ``simulate`` does not take, named in one line: a classifier setting points to
+    ``ClassifySettings``, anything else lists the cell's keywords."""
+    import inspect
+    from dataclasses import fields
+
+    known = set(inspect.signature(simulate).parameters)
+    unknown = [key for key in simulate_kwargs if key not in known]
+    if not unknown:
+        return
+    key, value = unknown[0], simulate_kwargs[unknown[0]]
+    if key in {f.name for f in fields(ClassifySettings)}:
+        raise TypeError(f"`{key}` is a classifier setting, not a cell parameter: pass "
+                        f"settings=ClassifySettings({key}={value!r}) to classify_cell")
+    keywords = ", ".join(sorted(known - set(_CELL_KEYS)))
+    raise TypeError(f"classify_cell got an unknown cell keyword `{key}` (got {key}={value!r}); "
+                    f"it takes {keywords}")
 
 
 def _extend_window(label: Classification, settings: ClassifySettings,

@@ -118,6 +118,41 @@ def converging_period(sequence: np.ndarray, max_period: int, tol: float, ratio: 
     return 0, math.nan
 
 
+def minimal_period(sequence: np.ndarray, n: int, tol: float, converging_tol: float, ratio: float,
+                   tail_fraction: float = 0.5) -> int:
+    """The minimal period of the orbit a sequence found to repeat (or converge) at lag ``n`` ends on.
+
+    A rule that looks at the whole window reports the first lag that passes over all of it. A
+    sequence that converges onto a period-d orbit while spiralling about it with multipliers near
+    the k-th roots of unity comes back closer after k d samples than after d during the approach,
+    so that k d can pass first (a P1 orbit read as P3 at A_h = 4.75, A_v = 0.9, e = 0.912). The
+    attractor is the tail's: a divisor d of n is the period when, over the last ``tail_fraction``
+    of the sequence, the residuals at lag d either all lie within ``tol`` (the orbit has
+    converged) or all lie within ``converging_tol`` and shrink (largest of the tail's last quarter
+    <= ``ratio`` times the largest of its first quarter). The smallest such divisor is returned,
+    ``n`` when none passes. A genuine period-n orbit is untouched: at a divisor its residuals are
+    the distances between distinct points of the orbit, which neither vanish nor shrink.
+    """
+    points = _as_points(sequence)
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"`n` must be >= 1 (got {n!r})")
+    if not 0.0 < tail_fraction <= 1.0:
+        raise ValueError(f"`tail_fraction` must lie in (0, 1] (got {tail_fraction!r})")
+    tail = points[int(math.floor((1.0 - tail_fraction) * points.shape[0])):]
+    for d in range(1, n):
+        if n % d or 3 * d > tail.shape[0] or not np.all(np.isfinite(tail)):
+            continue
+        residual = np.max(np.abs(tail[d:] - tail[:-d]), axis=1)
+        largest = float(residual.max())
+        if largest <= tol:
+            return d
+        quarter = max(1, residual.size // 4)
+        if largest <= converging_tol and residual[-quarter:].max() <= ratio * residual[:quarter].max():
+            return d
+    return n
+
+
 def zero_one_test(sequence: np.ndarray, n_c: int = ZERO_ONE_N_C, seed: int = ZERO_ONE_SEED) -> float:
     """K of the 0-1 test for chaos on a scalar sequence phi_1..phi_N (correlation method).
 

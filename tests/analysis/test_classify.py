@@ -201,6 +201,23 @@ def test_damped_horizontal_multistability_at_A_h_5():
     assert (continued.regime, continued.mode) == ("periodic", "(1, 1)")
 
 
+def test_full_protocol_reports_the_minimal_period_of_a_spiral_onto_a_one_one_orbit():
+    # from rest the strobes spiral onto the (1, 1) orbit with multipliers near the cube roots of
+    # unity: over the whole window lag 3 shrinks first; the tail repeats at lag 1
+    full = classify_cell(ClassifySettings(early_stop=False), A_h=4.75, A_v=0.9, e=0.912, Omega=OMEGA)
+    early = classify_cell(A_h=4.75, A_v=0.9, e=0.912, Omega=OMEGA)
+    assert (full.regime, full.period, full.mode) == ("periodic", 1, "(1, 1)")
+    assert "minimal period" in full.reason and full.repeat_distance <= SETTINGS.period_tol
+    assert (early.period, early.mode) == (full.period, full.mode)
+
+
+def test_minimal_period_rule_keeps_a_genuine_period_three_orbit():
+    # three distinct points 1e-4 apart (closer than converging_tol) that never shrink: period 3
+    orbit = np.array([[0.1, 0.0], [0.1001, 0.0], [0.1, 0.0001]])
+    result = classify(synthetic(np.tile(orbit, (170, 1)), impacts_per_cycle=2.0 / 3.0))
+    assert (result.regime, result.period) == ("periodic", 3)
+
+
 def test_slowly_contracting_period_eight_orbit_is_periodic():
     # A_h = 3, A_v = 2.3 (the paper's Fig. 18 cell): exponent near -0.02 per tau, residuals 1e-5 -> 4e-7
     result = classify_cell(ClassifySettings(early_stop=False), A_h=3.0, A_v=2.3, e=0.912, Omega=OMEGA)
@@ -489,3 +506,10 @@ def test_settings_as_attributes_are_flat_numbers():
     attributes = SETTINGS.as_attributes()
     assert attributes["classify_period_tol"] == SETTINGS.period_tol
     assert attributes["classify_lyapunov"] == 1
+
+
+def test_classify_cell_points_a_classifier_setting_to_classify_settings():
+    with pytest.raises(TypeError, match=r"`transient` is a classifier setting.*ClassifySettings\(transient=900\)"):
+        classify_cell(A_h=3.0, transient=900)
+    with pytest.raises(TypeError, match=r"unknown cell keyword `Omega_h` \(got Omega_h=15.0\).*A_h"):
+        classify_cell(A_h=3.0, Omega_h=15.0)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from rocksweep.settings import ClassifySettings
-from rocksweep.analysis.indicators import (band_period, birkhoff_digits, converging_period, detect_period,
+from rocksweep.analysis.indicators import (band_period, birkhoff_digits, converging_period, detect_period, minimal_period,
                                   repeat_distances, theta_psd, zero_one_bands, zero_one_test)
 
 N = 500
@@ -102,6 +102,32 @@ def test_contracting_sequence_converges_onto_its_period():
     n, residual = converging_period(points, 64, SETTINGS.converging_tol, SETTINGS.converging_ratio)
     assert n == 4
     assert 1e-6 < residual <= 2e-5
+
+
+def spiral(period, turn, contraction, size=500, amplitude=1e-3):
+    """A period-``period`` orbit approached along a spiral turning ``turn`` (rad) per sample."""
+    k = np.arange(size)
+    orbit = np.column_stack([0.3 * np.cos(2.0 * np.pi * k / period), 0.2 * np.sin(2.0 * np.pi * k / period)])
+    offset = amplitude * contraction ** k
+    return orbit + np.column_stack([offset * np.cos(turn * k), offset * np.sin(turn * k)])
+
+
+@pytest.mark.parametrize("period", [1, 2])
+def test_minimal_period_of_a_spiral_that_passes_at_a_multiple_first(period):
+    # turning by a third of a revolution per period, the sequence comes back closest after three periods
+    points = spiral(period, 2.0 * np.pi / (3.0 * period) * 1.01, 0.985 ** (1.0 / period))
+    found, _ = converging_period(points, 64, SETTINGS.converging_tol, SETTINGS.converging_ratio)
+    assert found == 3 * period
+    assert minimal_period(points, found, SETTINGS.period_tol, SETTINGS.converging_tol,
+                          SETTINGS.converging_ratio) == period
+
+
+def test_minimal_period_keeps_an_orbit_whose_divisors_do_not_repeat():
+    points = spiral(6, 0.4, 0.97)
+    assert minimal_period(points, 6, SETTINGS.period_tol, SETTINGS.converging_tol, SETTINGS.converging_ratio) == 6
+    assert minimal_period(points, 12, SETTINGS.period_tol, SETTINGS.converging_tol, SETTINGS.converging_ratio) == 6
+    with pytest.raises(ValueError, match="`n`"):
+        minimal_period(points, 0, 1e-8, 1e-3, 0.5)
 
 
 def test_non_finite_strobes_have_no_period():
