@@ -135,14 +135,14 @@ FIELD_LABELS: dict[str, str] = {
 # The integration methods of ``simulate(method=...)``.
 METHODS: dict[str, str] = {
     "taylor": "Taylor series of the equation, order and step from rtol (Jorba & Zou), events on the series",
-    "dop853": "adaptive Dormand-Prince 8(5,3), events located on its dense output (the default)",
+    "dop853": "adaptive Dormand-Prince 8(5,3), events located on its dense output",
     "paper": "the seed paper's scheme: Ralston RK2 at a fixed step (0.004), cut near impacts",
 }
 DEFAULT_METHOD = "taylor"
 
 # What counts as overturning (``simulate(overturn_criterion=...)``, docs/model.md §5).
 OVERTURN_CRITERIA: dict[str, str] = {
-    "fall": "the block lies flat, or loses contact past the pivot moving away (the default)",
+    "fall": "the block lies flat, or loses contact past the pivot moving away",
     "over_pivot": "the first |Theta| > 1, the centre of mass over the pivot",
 }
 

@@ -15,8 +15,8 @@ The decision, in order (``Classification.reason`` says which branch was taken):
 4. ``periodic``: the strobe points (Theta, Theta'/Omega) repeat after n forcing cycles, n the
    smallest in 1..``max_period``: every point of the window within ``period_tol`` (max norm) of
    the point n cycles later; or, with e < 1 only, the residuals are all below ``converging_tol``
-   and shrink over the window (a slowly contracting orbit, ``converging_ratio``; n <= 64, and not
-   where the exponent is positive: a contracting orbit's is negative). With e = 1 the
+   and shrink over the window (a slowly contracting orbit, ``converging_ratio``; n <= 64, at least
+   32 strobe points, and not where the exponent is positive: a contracting orbit's is negative). With e = 1 the
    strobe map preserves area and has no attracting orbit: only the strict tolerance applies, so
    that the island chain of a quasi-periodic orbit, whose points come back near but never onto
    themselves, is not called periodic.
@@ -97,6 +97,9 @@ CONVERGING_MAX_PERIOD = 64
 # The 0-1 test needs this many strobe points (Gottwald & Melbourne recommend thousands; 100 is
 # the least at which its correlation over N/10 lags means anything).
 MIN_STROBES_ZERO_ONE = 100
+# The slow-convergence rule compares the residuals of the first and last quarters of the window: a
+# trend needs at least 8 residuals in each (a handful of points shrink or grow by chance).
+MIN_STROBES_CONVERGING = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,7 +269,14 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
                 lyapunov=response.lyapunov, lyapunov_stderr=response.lyapunov_stderr, settings=settings,
                 window=min(response.t_end, settings.t_end) - settings.transient)
 
+    # a window of few strobe points decides little: the label says so (the default window has 500)
+    short = (f"; a short window: {theta.size} strobe point(s), the 0-1 test needs {MIN_STROBES_ZERO_ONE}"
+             if theta.size < MIN_STROBES_ZERO_ONE else "")
+
     def result(regime: str, reason: str, **values: Any) -> Classification:
+        if regime in ("periodic", "quasi_periodic", "chaotic", "undecided") and \
+                response.status_code not in BUDGET_STATUSES:
+            reason += short
         return Classification(regime=regime, code=REGIMES[regime], reason=reason, **{**base, **values})
 
     if response.state in ("overturned", "invalid"):
@@ -295,7 +305,7 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     how = f"strobes repeat within period_tol = {settings.period_tol:g}"
     # a contracting orbit has a negative exponent; and the rule's "shrinking" means little at lags
     # beyond the ones it was calibrated on (a band attractor 1e-3 wide passed at lag 240)
-    if parameters["e"] < 1.0 and not incommensurate and \
+    if parameters["e"] < 1.0 and not incommensurate and theta.size >= MIN_STROBES_CONVERGING and \
             exponent_class(response.lyapunov, response.lyapunov_stderr, settings) != "positive":
         longest = min(period - 1 if period else settings.max_period, CONVERGING_MAX_PERIOD)
         slow, slow_residual = converging_period(points, longest, settings.converging_tol, settings.converging_ratio,

@@ -63,9 +63,11 @@ def _add_cell_parser(subparsers) -> None:
                    help="what counts as overturning (default: fall): "
                         + "; ".join(f"{k}: {v}" for k, v in OVERTURN_CRITERIA.items()))
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
-                   help=f"relative tolerance of dop853 (default: {DEFAULT_RTOL:g})")
+                   help="relative tolerance: dop853's error per step, and taylor's order and step size "
+                        f"(default: {DEFAULT_RTOL:g}; method paper ignores it)")
     p.add_argument("--atol", type=float, default=DEFAULT_ATOL,
-                   help=f"absolute tolerance of dop853, Theta units (default: {DEFAULT_ATOL:g})")
+                   help=f"absolute tolerance of dop853, Theta units (default: {DEFAULT_ATOL:g}; taylor and "
+                        "paper ignore it)")
     p.add_argument("--samples", type=int, default=None, metavar="N",
                    help="time-history samples over [0, --t_end] (default: 20 per forcing period with "
                         "--plot or --json, none otherwise)")
@@ -175,7 +177,17 @@ def summary(r, transient: float, label=None) -> str:
         if label.window > label.settings.window:   # decided over an extended window (classify, rule 6)
             start = label.settings.transient + label.window - label.settings.window
             end = start + label.window
-        lines.append(f"regime {regime_text(label)}  (window tau {start:g}-{end:g}: {label.reason})")
+        ended = _ended_at(r)
+        if label.regime in ("overturned", "invalid") and ended < start:
+            lines.append(f"regime {regime_text(label)}  (no window: the motion ended at tau {ended:.4g}, before "
+                         f"tau {start:g}: {label.reason})")
+        else:
+            lines.append(f"regime {regime_text(label)}  (window tau {start:g}-{end:g}: {label.reason})")
+        strobes = int(np.count_nonzero(np.isfinite(label.strobe_theta)))
+        if label.regime in ("periodic", "quasi_periodic", "chaotic", "undecided") and strobes < 100 \
+                and not label.status.startswith("stopped early"):
+            lines.append(f"warning: the window holds {strobes} strobe point(s); the label needs about 100 or more "
+                         "(the default window 600-800 holds 500): lengthen --t_end")
         if math.isfinite(label.lyapunov) or label.lyapunov == -math.inf:
             spread = "(Floquet)" if label.lyapunov_stderr == 0.0 else f"+- {label.lyapunov_stderr:.2g}"
             lines.append(f"exponent of the label {label.lyapunov:.4g} per tau {spread}"
@@ -210,10 +222,28 @@ def summary(r, transient: float, label=None) -> str:
     return "\n".join(lines)
 
 
+def _ended_at(r) -> float:
+    """When the motion ended: contact lost, overturned, or the run's last time."""
+    for t in (getattr(r, "t_liftoff", math.nan), r.t_overturn):
+        if math.isfinite(t):
+            return float(t)
+    return float(r.t_final)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse without abbreviations: a prefix (`--t_en`) is an error, not a flag it happens to
+    start (`--t_end`), so that a typo never sets another value. Every subcommand's parser is one of
+    these (``add_subparsers`` makes its parsers of the parent's class)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from rocksweep.cli import sweep as cli_sweep
 
-    parser = argparse.ArgumentParser(prog="rocksweep", description=DESCRIPTION,
+    parser = Parser(prog="rocksweep", description=DESCRIPTION,
                                      epilog="`rocksweep COMMAND --help` gives each command's flags, units "
                                             "and defaults. README.md has the table of defaults.")
     parser.add_argument("--version", action="version", version=version_text())
@@ -246,6 +276,25 @@ def normalise_flags(argv: Sequence[str], stream=None) -> list[str]:
     return out
 
 
+EXIT_SIGPIPE = 128 + 13
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout went away (`rocksweep status ATLAS | head -1`): stop quietly, as a
+    command killed by SIGPIPE does. stdout is pointed at /dev/null so that the interpreter's own
+    flush at exit does not fail on the closed pipe once more."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):   # stdout is not a file descriptor (a test's capture)
+        pass
+    finally:
+        os.close(devnull)
+    return EXIT_SIGPIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -258,6 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.handler(args) or 0)
+    except BrokenPipeError:
+        return _closed_pipe()
     except ValueError as error:
         message = _user_terms(str(error)) if args.command == "cell" else str(error)
         print(f"rocksweep {args.command}: error: {message}", file=sys.stderr)

@@ -234,3 +234,65 @@ def test_the_cache_key_covers_every_module_the_kernel_compiles():
                 else:  # from rocksweep.kernel import a, b: modules of a package
                     todo += [f"{base}.{alias.name}".lstrip(".") for alias in node.names]
     assert {package / (name.replace(".", "/") + ".py") for name in seen} <= set(kernel_sources())
+
+
+@pytest.mark.parametrize("argv, prefix", [(["cell", "--A_h", "3", "--t_en", "10"], "--t_en"),
+                                          (["run", "--ye"], "--ye"),
+                                          (["plot", "x.nc", "--colo", "period"], "--colo")])
+def test_flag_prefixes_are_refused(argv, prefix, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    assert f"unrecognized arguments: {prefix}" in capsys.readouterr().err
+
+
+def test_every_parser_refuses_abbreviations():
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert not parser.allow_abbrev
+    assert subparsers.choices and all(not p.allow_abbrev for p in subparsers.choices.values())
+
+
+def test_status_into_a_closed_pipe_ends_quietly(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from rocksweep.jobspec import parse_job
+    from rocksweep.sweep import engine as sweep
+    from sweep_jobs import TINY
+
+    out = tmp_path / "tiny.nc"
+    sweep.run(parse_job(TINY), out=out, comm=None, progress=False)
+    # the reader has gone before anything is written: the first write meets a closed pipe
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run([sys.executable, "-m", "rocksweep", "status", str(out)], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 128 + 13
+    assert done.stderr == "", done.stderr
+
+
+def test_a_short_window_is_said_to_be_short(capsys):
+    assert main(["cell", "--A_h", "3", "--t_end", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: the window holds" in out and "lengthen --t_end" in out
+    assert "a short window:" in out
+
+
+def test_a_cell_that_lost_contact_at_once_has_no_window(capsys):
+    assert main(["cell", "--A_h", "3", "--A_v", "5"]) == 0
+    regime = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("regime"))
+    assert "no window: the motion ended at tau 0.2608, before tau 600" in regime
+    assert "window tau 600-800" not in regime
+
+
+def test_cell_help_states_one_default_method_and_what_rtol_sets(capsys):
+    with pytest.raises(SystemExit):
+        main(["cell", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.count("default") and "(the default)" not in text
+    assert "taylor's order and step size" in text
