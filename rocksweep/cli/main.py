@@ -108,7 +108,10 @@ def _run_cell(args: argparse.Namespace) -> int:
     t_eval = np.linspace(0.0, t_end, samples) if samples > 0 else None
 
     from rocksweep.analysis.classify import classify_cell
+    from rocksweep.cli.paths import figure_target
     from rocksweep.settings import ClassifySettings
+
+    figure = figure_target("--plot", args.plot)   # refused now, not after the run
 
     lyapunov = not args.no_lyapunov
     # the settings an atlas cell with this transient and window gets: the same label as the atlas
@@ -123,10 +126,10 @@ def _run_cell(args: argparse.Namespace) -> int:
     label = classify_cell(settings, **kwargs)
     r = simulate(t_end=settings.t_end, t_eval=t_eval, strobe_from=settings.transient, lyapunov=lyapunov,
                  lyapunov_from=settings.transient, **kwargs)
-    if args.plot:
+    if figure is not None:
         from rocksweep.plot.cell import plot_cell
 
-        plot_cell(r, args.plot, transient=transient, classification=label, dpi=args.dpi)
+        figure = plot_cell(r, figure, transient=transient, classification=label, dpi=args.dpi)
     if args.json:
         out = r.to_dict()
         out.update(classification_dict(label))
@@ -134,8 +137,8 @@ def _run_cell(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(summary(r, transient, label))
-        if args.plot:
-            print(f"figure: {args.plot}")
+        if figure is not None:
+            print(f"figure: {figure}")
     return 0
 
 

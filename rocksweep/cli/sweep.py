@@ -119,6 +119,8 @@ def register(subparsers: Any) -> None:
     bif.add_argument("--plot", default=None, metavar="FILE",
                      help="draw the diagram into FILE, .png, .pdf or .svg (default: no figure)")
     bif.add_argument("--restart", action="store_true", help="start over instead of resuming --out (default: resume)")
+    bif.add_argument("--yes", action="store_true",
+                     help="confirm a sweep above the size limit (10^6 values or 4 GiB; default: refuse it)")
     bif.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
     bif.set_defaults(handler=bifurcation_command)
 
@@ -196,6 +198,8 @@ def _sweep(command: str, job: Any, **kwargs: Any) -> Any:
             os._exit(code)
         return code
     except (JobError, AtlasError) as err:  # AtlasBusy, AtlasMismatch, AtlasDamaged among them
+        if command == "bifurcation" and isinstance(err, JobError):   # its job is made of flags
+            err = JobError(_flag_terms(str(err), job.axes[0].name))
         return _fail(command, err)
 
 
@@ -222,6 +226,9 @@ def run_command(args: argparse.Namespace) -> int:
         job = load_job(args.job)
     except JobError as err:
         return _fail("run", err)
+    from rocksweep.cli.paths import announce_new_folder
+
+    announce_new_folder("--out", args.out)
     _prepare_kernel(args.quiet)
     summary = _sweep("run", job, out=args.out, restart=args.restart, progress=not args.quiet,
                      retry_failed=args.retry_failed, yes=args.yes)
@@ -273,15 +280,18 @@ def plot_command(args: argparse.Namespace) -> int:
     from rocksweep.sweep.basins import is_basins_file
     from rocksweep.plot.maps import plot_atlas
 
-    if is_basins_file(args.atlas):
-        from rocksweep.plot.basins import plot_basins
+    from rocksweep.cli.paths import figure_target
 
-        print(plot_basins(args.atlas, args.out, dpi=args.dpi))
-        return 0
     try:
-        out = plot_atlas(args.atlas, out=args.out, x=args.x, y=args.y, by=args.by, kind=args.kind,
+        target = figure_target("--out", args.out)
+        if is_basins_file(args.atlas):
+            from rocksweep.plot.basins import plot_basins
+
+            print(plot_basins(args.atlas, target, dpi=args.dpi))
+            return 0
+        out = plot_atlas(args.atlas, out=target, x=args.x, y=args.y, by=args.by, kind=args.kind,
                          color_by=args.color_by, dpi=args.dpi)
-    except (AtlasError, ValueError) as err:
+    except (AtlasError, ValueError) as err:   # a FigureError (the image, not the atlas) among them
         return _fail("plot", err)
     except OSError as err:  # a chunk that fails its checksum as it is read, or a file that went away
         cause = str(err).splitlines()[0] if str(err) else type(err).__name__
@@ -353,6 +363,10 @@ def _flag_terms(message: str, param: str) -> str:
     is `--step`, `parameters.e` is `--e`, `settings.rtol` is `--rtol`, `output.strobe_points` is
     `--strobe_points`."""
     message = message.removeprefix("<rocksweep bifurcation>: ")
+    message = re.sub(r"or the axis `grid\.([A-Za-z_]+)`", r"or sweep it with `--param \1`", message)
+    # the size guard speaks of the job file: here the grid is --start/--stop/--step and --yes confirms
+    message = re.sub(r"Check the grid's steps; to run it, confirm with --yes or set `sweep\.max_cells = \d+` in "
+                     r"the job", "Check --step or --num; to run it, confirm with --yes", message)
     message = re.sub(rf"`grid\.{re.escape(param)}\.(start|stop|step|num)`", r"`--\1`", message)
     message = re.sub(rf"`grid\.{re.escape(param)}`", "`--start`/`--stop`", message)
     return re.sub(r"`(?:parameters|settings|output|block)\.([A-Za-z_]+)`", r"`--\1`", message)
@@ -363,17 +377,27 @@ def bifurcation_command(args: argparse.Namespace) -> int:
     from rocksweep.jobspec import job_from_mapping
     from rocksweep.plot.maps import bifurcation_diagram
 
+    from rocksweep.cli.paths import announce_new_folder, figure_target
+    from rocksweep.plot.files import FigureError
+
     try:
         job = job_from_mapping(bifurcation_job(args), source="<rocksweep bifurcation>")
+        figure = figure_target("--plot", args.plot)
     except JobError as err:
         return _fail("bifurcation", JobError(_flag_terms(str(err), args.param)))
-    summary, status = _sweep_reported("bifurcation", job, args)
+    except FigureError as err:
+        return _fail("bifurcation", err)
+    announce_new_folder("--out", args.out)
+    summary, status = _sweep_reported("bifurcation", job, args, yes=args.yes)
     if summary is None:
         return status
-    if args.plot:
+    if figure is not None:
         ds = open_atlas(summary.path)
         try:
-            print(bifurcation_diagram(ds, args.param, args.plot))
+            print(bifurcation_diagram(ds, args.param, figure))
+        except FigureError as err:   # the atlas is complete: only its drawing is missing
+            return _fail("bifurcation", FigureError(f"{err}; the atlas {summary.path} is complete: "
+                                                    f"`rocksweep plot {summary.path} --out FILE` draws it"))
         finally:
             ds.close()
     return 0
@@ -384,11 +408,17 @@ def basins_command(args: argparse.Namespace) -> int:
     from rocksweep.sweep.basins import basins_from_atlas, check_basins_job, default_basins_path, grid_text, write_basins
     from rocksweep.jobspec import load_job
 
+    from rocksweep.cli.paths import announce_new_folder, figure_target
+    from rocksweep.plot.files import FigureError
+
     try:
         job = load_job(args.job)
         check_basins_job(job)
-    except JobError as err:
+        figure = figure_target("--plot", args.plot)
+    except (JobError, FigureError) as err:
         return _fail("basins", err)
+    announce_new_folder("--out", args.out)
+    announce_new_folder("--basins", args.basins)
     summary, status = _sweep_reported("basins", job, args, out=args.out)
     if summary is None:
         return status
@@ -403,10 +433,14 @@ def basins_command(args: argparse.Namespace) -> int:
     print(f"starts: {grid_text(job)} = {len(result.attractor_id)}")
     print(result.summary())
     print(f"basins: {path}")
-    if args.plot:
+    if figure is not None:
         from rocksweep.plot.basins import plot_basins
 
-        print(f"figure: {plot_basins(path, args.plot, dpi=args.dpi)}")
+        try:
+            print(f"figure: {plot_basins(path, figure, dpi=args.dpi)}")
+        except FigureError as err:   # the basins file is written: only its drawing is missing
+            return _fail("basins", FigureError(f"{err}; {path} is complete: `rocksweep plot {path} --out FILE` "
+                                               "draws it"))
     return 0
 
 

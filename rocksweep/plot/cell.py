@@ -19,6 +19,7 @@ import numpy as np
 
 from rocksweep.cell import Response
 from rocksweep.analysis.indicators import theta_psd
+from rocksweep.plot.files import write_figure
 
 LAST_CYCLES = 8           # forcing cycles in the close-up of the time history, at least
 LAST_IMPACTS = 6          # ... and enough to hold this many impacts (three rocking cycles) ...
@@ -216,9 +217,7 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
             poincare.set_ylim(*frame[1])
 
     figure.suptitle(cell_title(r, classification), fontsize="medium")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=dpi)
-    return path
+    return write_figure(figure, path, dpi)
 
 
 def _ended_early(r: Response, path: Path, transient: float, classification: Any, ending: str,
@@ -252,6 +251,4 @@ def _ended_early(r: Response, path: Path, transient: float, classification: Any,
     note.text(0.0, 1.0, "\n".join(textwrap.fill(line, 44) for line in facts), va="top", ha="left",
               transform=note.transAxes, fontsize="small")
     figure.suptitle(cell_title(r, classification), fontsize="medium")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=dpi)
-    return path
+    return write_figure(figure, path, dpi)

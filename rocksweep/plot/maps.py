@@ -518,10 +518,9 @@ def _save(figure: Any, out: str | Path | None, dpi: float = 150.0) -> Any:
     None return the figure itself, for a caller that saves it with its own settings."""
     if out is None:
         return figure
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=dpi)
-    return out
+    from rocksweep.plot.files import write_figure
+
+    return write_figure(figure, out, dpi)
 
 
 __all__ = ["COLOR_BY", "OUTCOME_COLOURS", "PERIOD_COLOURS", "PLOT_KINDS", "REGIME_COLOURS", "bifurcation_diagram", "outcome_map", "plot_atlas",

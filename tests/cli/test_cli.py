@@ -296,3 +296,18 @@ def test_cell_help_states_one_default_method_and_what_rtol_sets(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert text.count("default") and "(the default)" not in text
     assert "taylor's order and step size" in text
+
+
+def test_bifurcation_size_guard_and_missing_amplitude_speak_in_its_flags(tmp_path, capsys):
+    out = tmp_path / "b.nc"
+    assert main(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "3", "--step", "0.02",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "give `--A_h` or sweep it with `--param A_h`" in err and "grid." not in err
+    assert main(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "3", "--step", "1e-6", "--A_h", "3",
+                 "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "Check --step or --num; to run it, confirm with --yes" in err
+    assert "sweep.max_cells" not in err and "<rocksweep bifurcation>" not in err and not out.exists()
+    assert build_parser().parse_args(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "1",
+                                      "--num", "2", "--out", "x.nc", "--yes"]).yes

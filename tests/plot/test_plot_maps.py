@@ -1,11 +1,17 @@
-"""Figures of an atlas: the right kind for its axes, with the regimes' colours where the cells are."""
+"""Figures of an atlas: the right kind for its axes, with the regimes' colours where the cells are; and
+figures that cannot be written."""
+import errno
+import os
+import subprocess
 import sys
 
 import numpy as np
 import pytest
 
 from rocksweep.atlas.writer import AtlasWriter, CellResults
+from rocksweep.cli.main import main
 from rocksweep.jobspec import parse_job
+from rocksweep.plot.files import FigureError, check_figure_path, figure_path, write_figure
 from rocksweep.plot.maps import REGIME_COLOURS, plot_atlas
 from rocksweep.regimes import REGIMES
 
@@ -194,3 +200,108 @@ def test_color_by_is_refused_where_it_has_no_meaning(tmp_path):
         plot_atlas(atlas, color_by="zero_one")
     with pytest.raises(ValueError, match="`color_by` colours a regimes map"):
         plot_atlas(atlas, color_by="period", kind="outcomes")
+
+
+# --- writing figures (rocksweep.plot.files and the figure flags of the command line): a figure that
+# cannot be written is one line naming the file and the reason, after the work is kept, and never
+# blamed on the atlas; a path without an extension prints the file actually written.
+
+class _Refusing:
+    """A figure whose save fails as a file system would."""
+
+    def __init__(self, code):
+        self.code = code
+
+    def savefig(self, path, dpi=None):
+        path.write_bytes(b"half a PNG")
+        raise OSError(self.code, os.strerror(self.code), str(path))
+
+
+@pytest.fixture()
+def read_only_tmpfs(tmp_path):
+    """A read-only tmpfs (as root, where mount works), else skip: the simulated EACCES tests run anyway."""
+    mount = tmp_path / "ro"
+    mount.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k,ro", "tmpfs", str(mount)], capture_output=True)
+    if done.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_a_path_without_extension_gets_png_and_says_so():
+    assert figure_path("out/fig").name == "fig.png"
+    assert figure_path("out/fig.PDF").name == "fig.PDF"
+    with pytest.raises(FigureError, match=r"fig.txt: cannot write a figure as `.txt`; use one of .png"):
+        figure_path("fig.txt")
+
+
+@pytest.mark.parametrize("code", [errno.EACCES, errno.EROFS, errno.ENOSPC])
+def test_a_refused_write_is_one_line_and_leaves_no_partial_file(code, tmp_path):
+    with pytest.raises(FigureError) as caught:
+        write_figure(_Refusing(code), tmp_path / "x.png")
+    message = str(caught.value)
+    assert message.startswith(f"{tmp_path / 'x.png'}: cannot write the figure: {os.strerror(code)}")
+    assert "\n" not in message
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_read_only_place_is_refused_before_the_work(read_only_tmpfs, capsys):
+    with pytest.raises(FigureError, match="Read-only file system"):
+        check_figure_path(read_only_tmpfs / "x.png")
+    # rocksweep cell refuses before it simulates: one line, no traceback
+    assert main(["cell", "--A_h", "3", "--t_end", "20", "--plot", str(read_only_tmpfs / "x.png")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and "cannot write the figure: Read-only file system" in captured.err
+
+
+def test_plot_to_a_read_only_place_blames_the_image_not_the_atlas(read_only_tmpfs, tmp_path, capsys):
+    atlas = tmp_path / "a.nc"
+    make_atlas(atlas, "A_h = [1.0, 2.0]\nA_v = [0.0, 1.0]\n", lambda lead, col: 2)
+    assert main(["plot", str(atlas), "--out", str(read_only_tmpfs / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Read-only file system" in err
+    assert "verify" not in err and "cannot read" not in err
+
+
+def test_plot_that_fails_as_it_writes_blames_the_image(tmp_path, monkeypatch, capsys):
+    from matplotlib.figure import Figure
+
+    atlas = tmp_path / "a.nc"
+    make_atlas(atlas, "A_h = [1.0, 2.0]\nA_v = [0.0, 1.0]\n", lambda lead, col: 2)
+
+    def refuse(self, path, **kwargs):
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+
+    monkeypatch.setattr(Figure, "savefig", refuse)
+    assert main(["plot", str(atlas), "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{tmp_path / 'x.png'}: cannot write the figure: Permission denied" in err
+    assert "verify" not in err
+
+
+def test_plot_without_extension_prints_the_file_written_and_a_new_folder(tmp_path, capsys):
+    atlas = tmp_path / "a.nc"
+    make_atlas(atlas, "A_h = [1.0, 2.0]\nA_v = [0.0, 1.0]\n", lambda lead, col: 2)
+    assert main(["plot", str(atlas), "--out", str(tmp_path / "new" / "map")]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == str(tmp_path / "new" / "map.png")
+    assert (tmp_path / "new" / "map.png").exists()
+    assert f"creating the folder {tmp_path / 'new'}" in captured.err
+
+
+def test_bifurcation_keeps_its_atlas_when_the_figure_cannot_be_written(tmp_path, monkeypatch, capsys):
+    from matplotlib.figure import Figure
+
+    def refuse(self, path, **kwargs):
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+
+    monkeypatch.setattr(Figure, "savefig", refuse)
+    out = tmp_path / "b.nc"
+    argv = ["bifurcation", "--param", "A_h", "--start", "2", "--stop", "3", "--num", "2", "--transient", "20",
+            "--window", "10", "--out", str(out), "--plot", str(tmp_path / "b.png"), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Permission denied" in err and f"the atlas {out} is complete" in err
+    assert out.exists()
