@@ -246,6 +246,11 @@ def _report(summary: Any) -> None:
         extra += f", {summary.cells_retried} failed cell(s) retried"
     if summary.cells_repaired:
         extra += f", {summary.cells_repaired} damaged cell(s) recomputed"
+    if summary.cells_computed == 0 and summary.cells_left == 0 and not summary.interrupted and not extra:
+        print(f"{summary.path}: already complete, all {summary.cells_total} cells done; nothing to compute"
+              + (f" ({summary.cells_failed_total} failed cell(s) in the atlas: --retry_failed computes them again)"
+                 if summary.cells_failed_total else ""))
+        return
     print(f"{summary.path}: {summary.cells_computed} cell(s) computed ({summary.cells_failed} failed{extra}), "
           f"{summary.cells_left} left, {summary.cells_per_second:.1f} cells/s on {summary.workers} worker(s)"
           + (f"; interrupted by {summary.interrupted}" if summary.interrupted else "")

@@ -16,13 +16,17 @@ class Progress:
     ``log_seconds`` otherwise.
 
     The ETA weights cells by what they cost, not by their count: cells differ by orders of
-    magnitude (an overturning cell ends in microseconds, a chaotic one runs the whole window), and
-    cells are handed out in grid order, so the next cells cost what the last ones did rather than
-    what the average did. It is (cells to do) x (CPU seconds per cell over the last chunks) /
-    (CPU seconds of cells done per wall second so far, the workers' measured throughput). The first
-    chunk of each worker may carry the kernel's compilation (seconds, once per process): it is
-    left out of the cost per cell once other chunks are in, and kept in the throughput, since the
-    workers did spend that CPU. No ETA is shown before MIN_CHUNKS chunks are in.
+    magnitude (an overturning cell ends in microseconds, a chaotic one runs the whole window). It
+    is (cells to do) x (the mean CPU seconds per cell of every cell done) / (CPU seconds of cells
+    done per wall second so far, the workers' measured throughput); for the last cells, no more
+    than the recent chunks held, the recent cost per cell replaces the mean (cells are handed out
+    in grid order: the last ones are neighbours of the recent ones). Taking the recent cost for
+    every cell left made the ETA of a 350 007-cell job leap from 1 h to 18 h and back within a
+    minute, as chunks of chaotic cells came and went; the mean moves only by what those cells add
+    to it (tests/sweep/test_progress.py: 3.9 times at most within a minute, against 38).
+    The first chunk of each worker may carry the kernel's compilation (seconds, once per process):
+    it is left out of the cost per cell once other chunks are in, and kept in the throughput, since
+    the workers did spend that CPU. No ETA is shown before MIN_CHUNKS chunks are in.
     """
 
     MIN_CHUNKS = 3
@@ -46,19 +50,30 @@ class Progress:
         self._recent: deque[tuple[float, int]] = deque(maxlen=max(self.RECENT_CHUNKS, 2 * workers))
         self._cost_done = 0.0
         self._chunks = 0
+        self._steady = [0.0, 0]   # CPU seconds and cells of every chunk that was no worker's first
 
     def _account(self, cells: int, costs: Any) -> None:
         if costs is None or cells == 0:
             return
         cost = float(np.nansum(np.asarray(costs, dtype=np.float64)))
         self._cost_done += cost   # compiling is CPU the workers spent: it counts in the throughput
-        (self._first if len(self._first) < self.workers else self._recent).append((cost, cells))
+        if len(self._first) < self.workers:
+            self._first.append((cost, cells))
+        else:
+            self._recent.append((cost, cells))
+            self._steady[0] += cost
+            self._steady[1] += cells
 
-    def _recent_cost_per_cell(self) -> float:
-        """CPU seconds per cell over the recent chunks (the first chunk of each worker only while
-        there are no others)."""
+    def _cost_left(self, remaining: int) -> float:
+        """CPU seconds of the cells left: at the mean cost of every cell done, or, for the last
+        cells (no more than the recent chunks held), at the recent cost (the first chunk of each
+        worker counts only while there are no others)."""
         chunks = self._recent or self._first
-        return sum(c for c, _ in chunks) / sum(n for _, n in chunks)
+        recent_cost, recent_cells = sum(c for c, _ in chunks), sum(n for _, n in chunks)
+        steady_cost, steady_cells = self._steady if self._steady[1] else (recent_cost, recent_cells)
+        if remaining <= recent_cells:   # the last cells: neighbours of the recent ones
+            return remaining * recent_cost / recent_cells
+        return remaining * steady_cost / steady_cells
 
     def eta_seconds(self) -> float:
         """Seconds left (NaN while unknown)."""
@@ -70,7 +85,7 @@ class Progress:
             return math.nan
         if self._cost_done > 0.0 and (self._recent or self._first):
             throughput = self._cost_done / elapsed                       # CPU s of cells per wall s
-            return remaining * self._recent_cost_per_cell() / throughput
+            return self._cost_left(remaining) / throughput
         computed = self.done - self.done_before                          # no costs given: by count
         return remaining * elapsed / computed if computed else math.nan
 
@@ -112,7 +127,10 @@ class Progress:
             return
         if self.tty:
             self.stream.write("\r\033[K")
-        self._log(self.line())
+        if self.total and self.done_before >= self.total:   # a rate of 0 cells/s would read as a stall
+            self._log(f"already complete: all {self.total} cells were done before this run")
+        else:
+            self._log(self.line())
 
     def _log(self, text: str) -> None:
         stamp = time.strftime("%H:%M:%S")

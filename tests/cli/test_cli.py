@@ -311,3 +311,18 @@ def test_bifurcation_size_guard_and_missing_amplitude_speak_in_its_flags(tmp_pat
     assert "sweep.max_cells" not in err and "<rocksweep bifurcation>" not in err and not out.exists()
     assert build_parser().parse_args(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "1",
                                       "--num", "2", "--out", "x.nc", "--yes"]).yes
+
+
+def test_a_complete_atlas_run_again_says_it_is_complete(tmp_path, capsys):
+    from sweep_jobs import TINY
+
+    job = tmp_path / "tiny.toml"
+    job.write_text(TINY)
+    out = tmp_path / "tiny.nc"
+    assert main(["run", str(job), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["run", str(job), "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == f"{out}: already complete, all 12 cells done; nothing to compute"
+    assert "already complete: all 12 cells were done before this run" in captured.err
+    assert "0.0 cells/s" not in captured.out + captured.err
