@@ -23,12 +23,31 @@ VENV=${VENV:-$ROOT/.venv}
 RANKS=${RANKS:-$(wc -l < "${PBS_NODEFILE:?submit this script with qsub}")}   # one rank per mpiprocs slot
 
 # module load python openmpi     # the site's Python and MPI (names differ between sites)
-source "$VENV/bin/activate"      # see README.md: mpi4py built against the site MPI
+# The site's mpiexec, found before the venv is activated: a venv made with the `[mpi]` extra holds
+# the mpich wheel, whose own mpiexec would come first on PATH and start ranks that know nothing of
+# PBS's nodes. On a cluster install mpi4py against the site MPI instead of the extra
+# (README.md, "Running on a cluster": `pip install -e .`, then mpi4py built with the site's mpicc).
+MPIEXEC=${MPIEXEC:-$(command -v mpiexec || true)}
+source "$VENV/bin/activate"
+if [[ -z "$MPIEXEC" ]]; then
+    MPIEXEC=$(command -v mpiexec)
+fi
+if [[ "$MPIEXEC" == "$VENV"/* ]]; then
+    echo "pbs.sh: warning: $MPIEXEC is the mpich wheel's, not the site's; it may not start ranks on" \
+         "PBS's nodes (load the site MPI first, or set MPIEXEC)" >&2
+fi
 # The compiled kernel, on the shared file system: compiled once below, loaded by every rank.
 export ROCKSWEEP_NUMBA_CACHE=${ROCKSWEEP_NUMBA_CACHE:-$ROOT/.numba-cache}
 # One thread per rank: the ranks are the parallelism.
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 
 rocksweep cell --A_h 0 --t_end 1 > /dev/null   # compile the kernel here, not on every rank at once
-mpiexec -n "$RANKS" python -m mpi4py -m rocksweep run "$JOB" --out "$OUT"
+# At the walltime PBS sends SIGTERM to the job: the run keeps every cell done and exits 143, and
+# this shell, told to note the signal rather than die of it, still says how far the atlas got.
+trap 'echo "pbs.sh: SIGTERM (walltime?): the atlas keeps every cell done; submit again to resume" >&2' TERM
+set +e                           # a run stopped by the walltime must not skip the status below
+"$MPIEXEC" -n "$RANKS" python -m mpi4py -m rocksweep run "$JOB" --out "$OUT"
+status=$?
+set -e
 rocksweep status "$OUT"
+exit "$status"
