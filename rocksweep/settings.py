@@ -51,6 +51,11 @@ class ClassifySettings:
                         decides the banded-chaos strip at A_h 4.3 (REPRODUCTION.md)
     max_period_extended the longest period sought over an extended window (forcing cycles), as far
                         as the window holds three of them
+    confirm_chaos_until 0 (off), or a tau beyond transient + window: a cell labelled chaotic is run
+                        again to this tau and labelled over the window that ends there, so that
+                        chaos that is a transient is not called chaotic (the Fig. 18 cell's chaos
+                        of the 600-800 window ends on a period-8 orbit; ``rocksweep.analysis.
+                        transient_chaos``). It costs the chaotic cells' run to this tau again.
     """
 
     transient: float = 600.0
@@ -70,6 +75,7 @@ class ClassifySettings:
     candidate_tol: float = 1e-5
     max_window: float = 3200.0
     max_period_extended: int = 256
+    confirm_chaos_until: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("transient", "period_tol", "converging_tol", "lyapunov_sigmas", "lyapunov_floor",
@@ -84,6 +90,10 @@ class ClassifySettings:
         if not (isinstance(self.max_period_extended, int) and 1 <= self.max_period_extended <= 32767):
             raise ValueError("`max_period_extended` must be an integer in [1, 32767] (got "
                              f"{self.max_period_extended!r})")
+        until = self.confirm_chaos_until
+        if not (isinstance(until, (int, float)) and math.isfinite(until) and (until == 0.0 or until > self.t_end)):
+            raise ValueError("`confirm_chaos_until` must be 0 (off) or a tau after transient + window = "
+                             f"{self.t_end:g} (got {until!r})")
         if not 0.0 < self.converging_ratio < 1.0:
             raise ValueError(f"`converging_ratio` must lie in (0, 1) (got {self.converging_ratio!r})")
         if not 0.0 <= self.zero_one_regular < self.zero_one_chaotic <= 1.0:

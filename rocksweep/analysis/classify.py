@@ -64,6 +64,14 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    run that falls, lifts off or exhausts a budget ends the extension: the cell stays undecided (a
    fall after the job's t_end is not what its atlas asks about).
 
+7. With ``confirm_chaos_until`` (off by default), a cell labelled chaotic is run again to that
+   tau and labelled over the window of the same length that ends there (the full protocol, periods
+   up to ``max_period_extended``): chaos that ends on an orbit later is a transient, and the cell
+   takes the later label, its reason saying so (``window_start`` is where the later window
+   starts). Still chaotic there, the label stays; a run that falls or lifts off before that tau
+   keeps the label with a note. ``rocksweep.analysis.transient_chaos`` measures how often it
+   matters.
+
 The thresholds were calibrated on sequences of known type (tests/analysis/test_indicators.py,
 tests/analysis/test_classify.py): K of the 0-1 test at 500 points is >= 0.99 on the logistic map at r = 4
 and the standard map's chaotic sea and <= 0.26 on circle rotations and KAM tori; on rocking cells
@@ -118,6 +126,7 @@ class Classification:
     bands: int = 0                    # n of a chaotic attractor in n bands (0: not banded or not tested)
     zero_one_K_bands: float = math.nan  # K of the 0-1 test on every n-th strobe point
     window: float = math.nan          # the window (tau) the label was decided over
+    window_start: float = math.nan    # where that window starts (tau), when not transient + window - window
     repeat_distance: float = math.nan
     strobe_theta: np.ndarray = field(default_factory=lambda: np.empty(0))
     strobe_dtheta: np.ndarray = field(default_factory=lambda: np.empty(0))
@@ -371,7 +380,43 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
         response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
                             lyapunov_from=settings.transient, **simulate_kwargs)
         label = classify(response, settings)
-    return _extend_window(label, settings, simulate_kwargs)
+    label = _extend_window(label, settings, simulate_kwargs)
+    if label.regime == "chaotic" and settings.confirm_chaos_until:
+        label = _confirm_chaos(label, settings, simulate_kwargs)
+    return label
+
+
+def late_settings(settings: ClassifySettings, until: float, Omega: float = PAPER_OMEGA) -> ClassifySettings:
+    """The settings of the window of ``settings.window`` that ends at ``until`` (tau), with periods
+    sought up to ``max_period_extended`` as far as the window holds three of them, the full
+    protocol, and no further extension or check."""
+    longest = max(settings.max_period,
+                  min(settings.max_period_extended, int(settings.window * Omega / (2.0 * math.pi)) // 3))
+    return replace(settings, transient=until - settings.window, max_period=longest, early_stop=False,
+                   max_window=settings.window, confirm_chaos_until=0.0)
+
+
+def _confirm_chaos(label: Classification, settings: ClassifySettings,
+                   simulate_kwargs: dict[str, Any]) -> Classification:
+    """A chaotic cell run again to ``settings.confirm_chaos_until`` and labelled over the window that
+    ends there (module doc, 7.): still chaotic, the label stays and says so; else the later label,
+    which says that the chaos was a transient."""
+    from rocksweep.cell import simulate
+
+    late = late_settings(settings, settings.confirm_chaos_until, simulate_kwargs.get("Omega", PAPER_OMEGA))
+    response = simulate(t_end=late.t_end, strobe_from=late.transient, lyapunov=late.lyapunov,
+                        lyapunov_from=late.transient, **simulate_kwargs)
+    span = f"tau {late.transient:g}-{late.t_end:g}"
+    if response.state in ("overturned", "invalid") or response.status_code in BUDGET_STATUSES:
+        return replace(label, reason=f"{label.reason}; the run to tau {late.t_end:g} ended: {response.status}")
+    later = classify(response, late)
+    if later.regime == "chaotic":
+        return replace(label, reason=f"{label.reason}; still chaotic over {span}")
+    first = label.window_start if math.isfinite(label.window_start) else \
+        settings.transient + label.window - settings.window
+    return replace(later, settings=settings, window_start=late.transient,
+                   reason=f"{later.reason} (over {span}; chaotic over tau {first:g}-{first + label.window:g} "
+                          "was a transient)")
 
 
 def _check_cell_keys(simulate: Any, simulate_kwargs: Mapping[str, Any]) -> None:

@@ -55,6 +55,10 @@ def _add_cell_parser(subparsers) -> None:
     p.add_argument("--no_lyapunov", action="store_true",
                    help="skip the largest Lyapunov exponent (default: computed, as in an atlas; "
                         "without it an irregular cell is labelled by the 0-1 test alone)")
+    p.add_argument("--confirm_chaos_until", type=float, default=0.0, metavar="TAU",
+                   help="run a cell labelled chaotic again to this tau and label it over the window that ends "
+                        "there, so that chaos that is a transient is not called chaotic (default: 0, off; "
+                        "e.g. 10000)")
     p.add_argument("--lyapunov", action="store_true", help=argparse.SUPPRESS)  # the exponent is on by default
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD,
                    help=f"integration method (default: {DEFAULT_METHOD}): "
@@ -115,7 +119,8 @@ def _run_cell(args: argparse.Namespace) -> int:
 
     lyapunov = not args.no_lyapunov
     # the settings an atlas cell with this transient and window gets: the same label as the atlas
-    settings = ClassifySettings(transient=transient, window=t_end - transient, lyapunov=lyapunov)
+    settings = ClassifySettings(transient=transient, window=t_end - transient, lyapunov=lyapunov,
+                                confirm_chaos_until=args.confirm_chaos_until)
     _compile_notice()
     from rocksweep.cell import simulate  # the kernel (numba) only where a cell is simulated
 
@@ -177,7 +182,9 @@ def summary(r, transient: float, label=None) -> str:
     ]
     if label is not None:
         start, end = transient, r.t_end
-        if label.window > label.settings.window:   # decided over an extended window (classify, rule 6)
+        if math.isfinite(label.window_start):      # decided over a later window (classify, rule 7)
+            start, end = label.window_start, label.window_start + label.window
+        elif label.window > label.settings.window:   # decided over an extended window (classify, rule 6)
             start = label.settings.transient + label.window - label.settings.window
             end = start + label.window
         ended = _ended_at(r)
@@ -215,7 +222,10 @@ def summary(r, transient: float, label=None) -> str:
         lines.append(f"0-1 test K = {label.zero_one_K:.3g} on the strobe Theta^2")
     if label is not None and label.bands > 1 and not math.isnan(label.zero_one_K_bands):
         lines.append(f"strobes in {label.bands} bands: K = {label.zero_one_K_bands:.3g} on every {label.bands}th point")
-    if label is not None and label.window > label.settings.window:
+    if label is not None and math.isfinite(label.window_start):
+        lines.append(f"chaotic over the window {label.settings.transient:g}-{label.settings.t_end:g}, not later: the "
+                     "label, its exponent and K are from the later window above")
+    elif label is not None and label.window > label.settings.window:
         lines.append(f"undecided over the window {label.settings.transient:g}-{label.settings.t_end:g}: the label, its "
                      "exponent, K and bands are from the longer window above")
     finite = r.strobe_theta[np.isfinite(r.strobe_theta)] if r.strobe_theta.size else r.strobe_theta
