@@ -68,8 +68,8 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    tau and labelled over the window of the same length that ends there (the full protocol, periods
    up to ``max_period_extended``): chaos that ends on an orbit later is a transient, and the cell
    takes the later label, its reason saying so (``window_start`` is where the later window
-   starts). Still chaotic there, the label stays; a run that falls or lifts off before that tau
-   keeps the label with a note. ``rocksweep.analysis.transient_chaos`` measures how often it
+   starts). Still chaotic there, or undecided, the label stays with a note; a run that falls or
+   lifts off before that tau keeps the label with a note. ``rocksweep.analysis.transient_chaos`` measures how often it
    matters.
 
 The thresholds were calibrated on sequences of known type (tests/analysis/test_indicators.py,
@@ -410,8 +410,9 @@ def _confirm_chaos(label: Classification, settings: ClassifySettings,
     if response.state in ("overturned", "invalid") or response.status_code in BUDGET_STATUSES:
         return replace(label, reason=f"{label.reason}; the run to tau {late.t_end:g} ended: {response.status}")
     later = classify(response, late)
-    if later.regime == "chaotic":
-        return replace(label, reason=f"{label.reason}; still chaotic over {span}")
+    if later.regime in ("chaotic", "undecided"):   # an undecided window does not overrule the chaotic one
+        return replace(label, reason=f"{label.reason}; {'still chaotic' if later.regime == 'chaotic' else 'undecided'}"
+                                     f" over {span}")
     first = label.window_start if math.isfinite(label.window_start) else \
         settings.transient + label.window - settings.window
     return replace(later, settings=settings, window_start=late.transient,

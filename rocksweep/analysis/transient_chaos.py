@@ -35,8 +35,13 @@ class ChaosCheck:
 
     @property
     def transient(self) -> bool:
-        """Chaotic over the atlas's window, something else later (a fall or lift-off included)."""
-        return self.late is not None and self.late.regime != "chaotic"
+        """Chaotic over the atlas's window, decided as something else later (an orbit, rest, a fall
+        or a lift-off); a later window whose indicators disagree does not count."""
+        return self.late is not None and self.late.regime not in ("chaotic", "undecided")
+
+    @property
+    def undecided_later(self) -> bool:
+        return self.late is not None and self.late.regime == "undecided"
 
 
 def persistence(cells: Iterable[Mapping[str, Any]], until: float = 10_000.0,
@@ -63,7 +68,9 @@ def persistence(cells: Iterable[Mapping[str, Any]], until: float = 10_000.0,
 class ChaosSummary:
     cells: int
     chaotic: int                   # labelled chaotic by the atlas's protocol
-    transient: int                 # of those, not chaotic over the late window
+    transient: int                 # of those, decided as something else over the late window
+    undecided_later: int           # of those, undecided over the late window (neither)
+    later: dict[str, int]          # the late labels of the chaotic cells ("P8", "chaotic", ...), counted
     cpu_seconds: float             # the atlas's protocol, all cells
     check_cpu_seconds: float       # the late runs of the chaotic cells (what confirm_chaos_until adds)
 
@@ -80,7 +87,13 @@ class ChaosSummary:
 def summarise(checks: Iterable[ChaosCheck]) -> ChaosSummary:
     checks = list(checks)
     chaotic = [c for c in checks if c.label.regime == "chaotic"]
+    later: dict[str, int] = {}
+    for check in chaotic:
+        late = check.late
+        key = f"P{late.period}" if late.regime == "periodic" else late.regime
+        later[key] = later.get(key, 0) + 1
     return ChaosSummary(cells=len(checks), chaotic=len(chaotic), transient=sum(c.transient for c in chaotic),
+                        undecided_later=sum(c.undecided_later for c in chaotic), later=later,
                         cpu_seconds=sum(c.cpu_seconds for c in checks),
                         check_cpu_seconds=sum(c.late_cpu_seconds for c in chaotic))
 

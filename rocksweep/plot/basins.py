@@ -1,12 +1,14 @@
 """The figure of a basins file (``rocksweep basins``): which attractor each start reached, and the
 attractors themselves.
 
-Left, the (Theta0, Theta0') plane with one colour per attractor (a qualitative palette, in the
-table's order: most visited first) and the outcomes in the regime colours of the atlas maps
-(overturned near black, invalid purple, rest pale yellow, ...). Right, the attractors' strobe
-points in the (Theta, Theta') plane in the same colours: a cycle as its n points, a chaotic cloud
-as a sample. The legend gives each one's period, mode, exponent and basin fraction. Drawn on the
-Agg canvas without pyplot, as every rocksweep figure.
+Left, the (Theta0, Theta0') plane; right, the attractors' strobe points in the (Theta, Theta')
+plane: a cycle as its n points, a chaotic cloud as a sample. Colours are those of every other
+rocksweep figure (``rocksweep.plot.colours``): a cycle in its period's colour (a P8 is the same
+colour here as in a period map), a chaotic or quasi-periodic attractor in its regime's, and the
+outcomes (falls, lift-offs, rest) in theirs. Two attractors of one colour (two P1 cycles, mirror
+images of each other) are told apart by hatching on the left and by the marker on the right. The
+legend gives each one's period, mode, exponent and basin fraction. Drawn on the Agg canvas
+without pyplot, as every rocksweep figure.
 """
 from __future__ import annotations
 
@@ -16,13 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from rocksweep.plot.maps import REGIME_COLOURS, _figure, _save
+from rocksweep.plot.colours import REGIME_COLOURS, period_colour
+from rocksweep.plot.maps import _figure, _save, _scalar_note
 from rocksweep.regimes import REGIME_NAMES
 from rocksweep.vocabulary import axis_label
 
-# attractors: far from the outcome colours (black, purple, pale yellow, orange, pink)
-ATTRACTOR_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#17becf", "#8c564b", "#bcbd22", "#ff7f0e", "#9edae5",
-                     "#aec7e8", "#98df8a", "#ff9896", "#c49c94")
+# the second, third, ... attractor of one colour: hatched on the map, another marker among the points
+HATCHES = ("", "////", "\\\\\\\\", "xxxx", "....", "++++")
+CYCLE_MARKERS = ("o", "s", "D", "^", "v", "P")
 
 
 
@@ -56,43 +59,51 @@ def basins_figure(ds: Any, title: str | None = None) -> Any:
     n = int(ds.sizes["attractor"])
     outcome_ids = [int(v) for v in ds["outcome_id"].values] if "outcome_id" in ds else []
     keys = list(range(n)) + outcome_ids
-    colours = [ATTRACTOR_COLOURS[i % len(ATTRACTOR_COLOURS)] for i in range(n)]
+    regimes = [REGIME_NAMES[int(ds["attractor_regime"].values[i])] for i in range(n)]
+    periods = [int(ds["attractor_period"].values[i]) for i in range(n)]
+    colours = [period_colour(periods[i]) if regimes[i] == "periodic" else REGIME_COLOURS[regimes[i]] for i in range(n)]
+    # the k-th attractor of a colour gets the k-th hatch and marker
+    rank = [colours[:i].count(colours[i]) for i in range(n)]
     colours += [REGIME_COLOURS[REGIME_NAMES[-i]] for i in outcome_ids]
     index = np.vectorize(keys.index)(ids) if keys else np.zeros_like(ids)
     figure = _figure(12.5, 5.2)
     left, right = figure.subplots(1, 2, width_ratios=[1, 1])
-    left.pcolormesh(ds[x].values, ds[y].values, index, cmap=ListedColormap(colours or ["#cccccc"]),
+    xs, ys = ds[x].values, ds[y].values
+    left.pcolormesh(xs, ys, index, cmap=ListedColormap(colours or ["#cccccc"]),
                     vmin=-0.5, vmax=max(len(keys), 1) - 0.5, shading="nearest")
+    for i in range(n):
+        if rank[i]:
+            mask = (index == i).astype(float)
+            left.contourf(xs, ys, mask, levels=[0.5, 1.5], colors="none", hatches=[HATCHES[rank[i] % len(HATCHES)]])
     left.set_xlabel(axis_label(x))
     left.set_ylabel(axis_label(y))
     left.set_title("what each start reached", fontsize="small")
     handles = []
     for i in reversed(range(n)):   # the largest basins drawn last, on top
-        regime = REGIME_NAMES[int(ds["attractor_regime"].values[i])]
-        period = int(ds["attractor_period"].values[i])
+        regime, period = regimes[i], periods[i]
         mode = _text(ds["attractor_mode"].values[i])
         label = attractor_label(regime, period, mode, float(ds["attractor_lyapunov"].values[i]),
                                 float(ds["attractor_basin_fraction"].values[i]), i)
-        handles.insert(0, Patch(facecolor=colours[i], edgecolor="#777777", label=label))
+        hatch = HATCHES[rank[i] % len(HATCHES)] or None
+        handles.insert(0, Patch(facecolor=colours[i], edgecolor="#777777", hatch=hatch, label=label))
         theta = ds["attractor_points_theta"].values[i]
         dtheta = ds["attractor_points_dtheta"].values[i]
         finite = np.isfinite(theta) & np.isfinite(dtheta)
         cycle = regime == "periodic"
-        right.plot(theta[finite], dtheta[finite], "o" if cycle else ".", color=colours[i], linestyle="none",
+        marker = CYCLE_MARKERS[rank[i] % len(CYCLE_MARKERS)] if cycle else "."
+        right.plot(theta[finite], dtheta[finite], marker, color=colours[i], linestyle="none",
                    markersize=5 if cycle else 2, markeredgecolor="#000000" if cycle else "none",
                    markeredgewidth=0.4, zorder=3 if cycle else 2)
     for j, outcome in enumerate(outcome_ids):
         fraction = float(ds["outcome_fraction"].values[j])
         handles.append(Patch(facecolor=colours[n + j], edgecolor="#777777",
                              label=f"{REGIME_NAMES[-outcome]} (an outcome), {_fraction(fraction)}"))
-    right.set_xlabel(r"$\Theta$ at the strobe times")
+    right.set_xlabel(r"$\Theta$ at the strobe times $\tau_k = (2\pi k - \Phi_h)/\Omega$")
     right.set_ylabel(r"$\Theta' = d\Theta/d\tau$ at the strobe times")
-    right.set_title("the attractors: cycles (circles), chaotic clouds (dots)", fontsize="small")
+    right.set_title("the attractors: cycles (markers with an edge), chaotic clouds (dots)", fontsize="small")
     figure.legend(handles=handles, loc="outside right upper", fontsize="small", frameon=False)
-    cell = ", ".join(f"{name} = {float(ds[name]):.6g}" for name in ("A_h", "A_v", "e", "Omega", "psi")
-                     if name in ds.variables and ds[name].ndim == 0)
-    figure.suptitle(title or f"{ds.attrs.get('rocksweep_job_name', 'basins')}: {cell}; "
-                             f"{ds.sizes[x]} x {ds.sizes[y]} starts", fontsize="small")
+    figure.suptitle(title or f"basins of attraction: {_scalar_note(ds, (x, y))}; {ds.sizes[x]} x {ds.sizes[y]} "
+                             "starts $(\\Theta_0, \\Theta'_0)$", fontsize="small")
     return figure
 
 
@@ -108,4 +119,4 @@ def plot_basins(path: str | Path, out: str | Path | None = None, dpi: float = 15
         ds.close()
 
 
-__all__ = ["ATTRACTOR_COLOURS", "attractor_label", "basins_figure", "plot_basins"]
+__all__ = ["attractor_label", "basins_figure", "plot_basins"]

@@ -37,30 +37,9 @@ import numpy as np
 from rocksweep.regimes import REGIME_NAMES
 from rocksweep.vocabulary import PARAMETERS, axis_label
 
-# One colour per regime code, no two alike: light grey for a cell not computed yet, pale yellow for
-# rest, and the others far apart (white stays the background: no cell there).
-REGIME_COLOURS: dict[str, str] = {
-    "not_computed": "#cccccc",
-    "rest": "#fff7bc",
-    "periodic": "#2166ac",
-    "quasi_periodic": "#4dac26",
-    "chaotic": "#d7301f",
-    "overturned": "#252525",
-    "invalid": "#7b3294",
-    "undecided": "#f1a340",
-    "failed": "#e7298a",
-}
-# ``color_by="period"``: the periodic cells by their period (blues and teals, away from every other
-# regime's colour); longer periods share one colour.
-PERIOD_COLOURS: dict[str, str] = {
-    "P1": "#08306b", "P2": "#2171b5", "P3": "#6baed6", "P4": "#c6dbef", "P5": "#35978f", "P6": "#01665e",
-    "P8": "#80cdc1", "longer period": "#8c510a",
-}
+from rocksweep.plot.colours import N_ATTRACTORS_COLOURS, OUTCOME_COLOURS, PERIOD_COLOURS, REGIME_COLOURS
+
 COLOR_BY = ("regime", "period", "lyapunov", "mu_required", "n_attractors")
-# ``color_by="n_attractors"`` (a job with [robustness]): 0 (every run came to rest or fell), 1, 2, 3,
-# 4 or more distinct attractors among a cell's runs; greys to oranges, away from the regime colours.
-N_ATTRACTORS_COLOURS: dict[str, str] = {"0": "#f0f0f0", "1": "#bdbdbd", "2": "#fdae6b", "3": "#e6550d",
-                                        "4 or more": "#7f2704"}
 MU_SCALE_MAX = 1.0        # top of the mu_required colour scale (larger values saturate)
 STROBE_VARIABLE = "strobe_theta"
 
@@ -93,7 +72,8 @@ def _legend(figure: Any, codes_present: Sequence[int], ax: Any = None, extra: Se
     from matplotlib.patches import Patch
 
     handles = list(extra) + [Patch(facecolor=REGIME_COLOURS[REGIME_NAMES[c]], edgecolor="#777777",
-                                   label=REGIME_NAMES[c]) for c in sorted(set(int(c) for c in codes_present))]
+                                   label=REGIME_NAMES[c].replace("_", " ").replace("quasi periodic", "quasi-periodic"))
+                             for c in sorted(set(int(c) for c in codes_present))]
     axes = [ax] if ax is not None else figure.axes[:1]
     lines = [h for a in axes for h in a.get_legend_handles_labels()[0]]
     figure.legend(handles=handles + lines[:1], loc="outside right upper", fontsize="small", frameon=False)
@@ -233,6 +213,12 @@ def _value_key(figure: Any, axes: Any, color_by: str, scale: Any, ds: Any) -> li
     bar = figure.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes, location="bottom", shrink=0.6,
                           aspect=40, pad=0.02, extend="max" if beyond else "neither")
     bar.set_label(axis_label(color_by))
+    if color_by == "lyapunov":
+        # ticks on both sides of zero, and what each side means
+        low, high = float(norm.vmin), float(norm.vmax)
+        ticks = sorted({low, low / 2.0, 0.0, high / 2.0, high})   # inside the norm: a tick beyond it is NaN
+        bar.set_ticks(ticks, labels=[f"{t:+.2g}" if t else "0" for t in ticks])
+        bar.set_label(axis_label(color_by) + "\nbelow 0: an attracting orbit;  above 0: chaos")
     return []
 
 
@@ -274,18 +260,61 @@ def _draw_uplift(ax: Any, ds: Any, x: str, y: str) -> None:
         value = float(uplift_threshold(A_v, psi))
         span = ds[other].values
         xs, ys = ([value, value], [span[0], span[-1]]) if x == "A_h" else ([span[0], span[-1]], [value, value])
-    ax.plot(xs, ys, color="#000000", lw=0.8, ls="--", label="uplift threshold (1 - psi A_v) tan(psi)/psi")
+    ax.plot(xs, ys, color="#000000", lw=0.8, ls="--", label=r"uplift threshold $(1 - \psi A_v)\,\tan\psi/\psi$")
+
+
+# the symbols of the parameters in a title (mathtext), in the reader's terms
+SYMBOLS = {"e": "$e$", "Omega": r"$\Omega$", "Omega_v": r"$\Omega_v$", "A_h": "$A_h$", "A_v": "$A_v$",
+           "Phi_h": r"$\Phi_h$", "Phi_v": r"$\Phi_v$", "psi": r"$\psi$", "theta0": r"$\Theta_0$",
+           "dtheta0": r"$\Theta'_0$"}
+
+
+def _slenderness(psi: float) -> str:
+    """psi, and the block's B/H when it is a simple fraction (1/4 for the paper's block)."""
+    import math
+    from fractions import Fraction
+
+    ratio = math.tan(psi)
+    nearest = Fraction(ratio).limit_denominator(20)
+    aspect = f" ($B/H$ = {nearest})" if abs(float(nearest) - ratio) < 1e-9 * ratio else f" ($B/H$ = {ratio:.4g})"
+    return f"{SYMBOLS['psi']} = {psi:.4g}{aspect}"
+
+
+def _settings(ds: Any) -> dict[str, Any]:
+    import json
+
+    try:
+        return dict(json.loads(ds.attrs.get("rocksweep_job_canonical", "{}")).get("settings", {}))
+    except (TypeError, ValueError):
+        return {}
 
 
 def _scalar_note(ds: Any, skip: Sequence[str]) -> str:
+    """The cell's fixed parameters in mathtext, the block (psi and B/H), the initial state ("from
+    rest") and the window the labels come from ("labels over tau = 600-800"). ``skip``: the axes
+    of the figure, whose values it does not repeat."""
+    fixed = {name: float(ds[name]) for name in SYMBOLS
+             if name in ds.variables and name not in skip and ds[name].ndim == 0}
     parts = []
-    for name in ("e", "Omega", "Omega_v", "A_h", "A_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0"):
-        if name in ds.coords and name not in skip and ds[name].ndim == 0:
-            value = float(ds[name])
-            if value == 0.0 and name in ("Phi_h", "Phi_v", "theta0", "dtheta0"):
-                continue  # the defaults: in phase, from rest
-            parts.append(f"{name} = {value:.6g}")
-    return ", ".join(parts)
+    for name in ("e", "Omega", "Omega_v", "A_h", "A_v", "Phi_h", "Phi_v"):
+        if name not in fixed or (name in ("Phi_h", "Phi_v") and fixed[name] == 0.0):
+            continue   # phases 0: in phase, the default
+        if name == "Omega_v" and fixed.get("Omega") == fixed[name]:
+            continue
+        parts.append(f"{SYMBOLS[name]} = {fixed[name]:.6g}")
+    if "psi" in fixed:
+        parts.append(_slenderness(fixed["psi"]))
+    start = [name for name in ("theta0", "dtheta0") if name not in skip]
+    if all(fixed.get(name, 0.0) == 0.0 for name in start) and len(start) == 2:
+        parts.append("from rest")
+    else:
+        parts.extend(f"{SYMBOLS[name]} = {fixed[name]:.6g}" for name in start if name in fixed)
+    settings = _settings(ds)
+    text = ", ".join(parts)
+    if "transient" in settings and "window" in settings:
+        transient, window = float(settings["transient"]), float(settings["window"])
+        text += f"\nlabels over $\\tau$ = {transient:g}-{transient + window:g}"
+    return text
 
 
 def _coloured_by(color_by: str) -> str:
@@ -300,8 +329,7 @@ def regime_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = Non
     ax = figure.subplots()
     scale = _value_scale(ds, color_by)
     present = _draw_map(ax, ds, x, y, color_by, scale)
-    ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y))}"
-                          f"{_coloured_by(color_by)}", fontsize="small")
+    ax.set_title(title or f"{_scalar_note(ds, (x, y))}{_coloured_by(color_by)}", fontsize="small")
     extra = _value_key(figure, ax, color_by, scale, ds) if color_by != "regime" else []
     _legend(figure, present, extra=extra + (_multistable_key(ds, x, y) if color_by != "n_attractors" else []))
     return _save(figure, out, dpi)
@@ -319,32 +347,13 @@ def regime_maps(ds: Any, x: str, y: str, by: str, out: str | Path, columns: int 
     present: set[int] = set()
     for ax, value in zip(axes, values):
         present.update(int(c) for c in _draw_map(ax, ds.sel({by: value}), x, y, color_by, scale))
-        ax.set_title(f"{by} = {value:.6g}", fontsize="small")
+        ax.set_title(f"{SYMBOLS.get(by, by)} = {value:.6g}", fontsize="small")
     for ax in axes[values.size:]:
         ax.set_visible(False)
-    figure.suptitle(f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y, by))}"
-                    f"{_coloured_by(color_by)}", fontsize="small")
+    figure.suptitle(f"{_scalar_note(ds, (x, y, by))}{_coloured_by(color_by)}", fontsize="small")
     extra = _value_key(figure, list(axes[:values.size]), color_by, scale, ds) if color_by != "regime" else []
     _legend(figure, sorted(present), extra=extra + (_multistable_key(ds, x, y) if color_by != "n_attractors" else []))
     return _save(figure, out, dpi)
-
-
-OUTCOME_COLOURS: dict[str, str] = {
-    "not_computed": REGIME_COLOURS["not_computed"],
-    "rest": REGIME_COLOURS["rest"],
-    "periodic": "#2166ac",
-    "quasi_periodic": "#4dac26",
-    "chaotic": "#d7301f",
-    "undecided": "#f1a340",
-    "overturned (lay flat)": "#000000",
-    "overturned (lost contact while falling)": "#525252",
-    "overturned (over the pivot)": "#969696",
-    "invalid (lifted off while rocking)": "#7b3294",
-    "invalid (|A_v| psi >= 1)": "#c2a5cf",
-    "invalid (over the pivot, then lifted off)": "#542788",
-    "failed": "#e7298a",
-    "unknown": "#ffff33",
-}
 
 
 def outcome_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = None) -> Path:
@@ -368,12 +377,13 @@ def outcome_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = No
     ax.set_xlabel(_label(ds, x))
     ax.set_ylabel(_label(ds, y))
     _draw_uplift(ax, ds, x, y)
+    ax.set_xlim(*_extent(ds[x].values))   # the regime map's limits: the grid, not the uplift line's length
+    ax.set_ylim(*_extent(ds[y].values))
     present = [k for k in keys if (names == k).any()]
     handles = [Patch(facecolor=OUTCOME_COLOURS[k], edgecolor="#777777", label=k) for k in present]
     handles += ax.get_legend_handles_labels()[0]
     figure.legend(handles=handles, loc="outside right upper", fontsize="small", frameon=False)
-    ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: {_scalar_note(ds, (x, y))}; "
-                          "how the cells ended", fontsize="small")
+    ax.set_title(title or f"how the cells ended: {_scalar_note(ds, (x, y))}", fontsize="small")
     return _save(figure, out)
 
 
@@ -389,11 +399,37 @@ def spectrum_figure(ds: Any, out: str | Path, along: str = "A_h", title: str | N
     x = falls[other].values
     figure = _figure(7.5, 4.6)
     ax = figure.subplots()
-    ax.plot(x, falls["onset"].values, color="#000000", lw=1.4, label=f"smallest {along} that falls")
-    ax.plot(x, falls["all_above"].values, color="#000000", lw=0.9, ls=":",
-            label=f"every cell falls above this {along}")
-    ax.plot(x, over["onset"].values, color="#d7301f", lw=1.1, ls="-.",
-            label=f"smallest {along} over the pivot (|Theta| > 1)")
+    onset, all_above, over_onset = falls["onset"].values, falls["all_above"].values, over["onset"].values
+    grid = ds[along].values
+    lowest, top = float(grid[0]), float(grid[-1])
+    ax.set_xlabel(_label(ds, other))
+    ax.set_ylabel(_label(ds, along))
+    ax.set_ylim(0.0, top * 1.02)
+    ax.set_xlim(float(x[0]), float(x[-1]))
+    note = _scalar_note(ds, (along, other))
+    if not np.isfinite(onset).any() and not np.isfinite(over_onset).any():
+        # nothing to draw: say so instead of an empty axis with a legend
+        ax.text(0.5, 0.5, f"no cell overturns or passes over the pivot\nup to {SYMBOLS.get(along, along)} = {top:g}",
+                ha="center", va="center", transform=ax.transAxes, color="#444444")
+        ax.set_title(title or f"overturning spectrum: {note}", fontsize="small")
+        return _save(figure, out)
+    ax.plot(x, onset, color="#000000", lw=1.4, label=f"smallest {SYMBOLS.get(along, along)} that falls")
+    ax.plot(x, all_above, color="#000000", lw=0.9, ls=":",
+            label=f"every cell falls above this {SYMBOLS.get(along, along)}")
+    ax.plot(x, over_onset, color=REGIME_COLOURS["chaotic"], lw=1.1, ls="-.",
+            label=f"smallest {SYMBOLS.get(along, along)} over the pivot ($|\\Theta| > 1$)")
+    # an onset at the grid's first value may lie below it; none up to the top may lie beyond it
+    for values, colour in ((onset, "#000000"), (over_onset, REGIME_COLOURS["chaotic"])):
+        cut = np.isfinite(values) & (values <= lowest)
+        if cut.any():
+            ax.plot(x[cut], values[cut], "v", color=colour, ms=5, linestyle="none")
+    beyond = ~np.isfinite(onset)
+    if beyond.any():
+        ax.plot(x[beyond], np.full(beyond.sum(), top), "^", color="#000000", ms=4, linestyle="none",
+                label=f"no fall up to {SYMBOLS.get(along, along)} = {top:g} (beyond the grid)")
+    if (np.isfinite(onset) & (onset <= lowest)).any() or (np.isfinite(over_onset) & (over_onset <= lowest)).any():
+        ax.plot([], [], "v", color="#000000", ms=5, linestyle="none",
+                label=f"at the grid's first {SYMBOLS.get(along, along)} = {lowest:g}: the onset may lie below")
     if along == "A_h" and _uplift_applies(ds):
         psi = _psi(ds)
         if other == "A_v":
@@ -401,14 +437,8 @@ def spectrum_figure(ds: Any, out: str | Path, along: str = "A_h", title: str | N
         else:
             A_v = float(ds["A_v"]) if "A_v" in ds.coords and ds["A_v"].ndim == 0 else 0.0
             ax.axhline(float(uplift_threshold(A_v, psi)), color="#777777", lw=0.8, ls="--", label="uplift threshold")
-    ax.set_xlabel(_label(ds, other))
-    ax.set_ylabel(_label(ds, along))
-    top = float(ds[along].values[-1])
-    ax.set_ylim(0.0, top * 1.02)
     ax.legend(fontsize="small", frameon=False, loc="best")
-    ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'atlas')}: overturning spectrum; "
-                          f"{_scalar_note(ds, (along, other))} (NaN: no fall up to {along} = {top:g})",
-                 fontsize="small")
+    ax.set_title(title or f"overturning spectrum: {note}", fontsize="small")
     return _save(figure, out)
 
 
@@ -432,8 +462,7 @@ def bifurcation_diagram(ds: Any, param: str, out: str | Path, variable: str = ST
                     alpha=0.8, rasterized=True)
     ax.set_ylabel(r"$\Theta = \theta/\psi$ at the strobe times $\tau_k = (2\pi k - \Phi_h)/\Omega$"
                   if variable == STROBE_VARIABLE else variable)
-    ax.set_title(title or f"{ds.attrs.get('rocksweep_job_name', 'bifurcation')}: {_scalar_note(ds, (param,))}",
-                 fontsize="small")
+    ax.set_title(title or _scalar_note(ds, (param,)), fontsize="small")
     cmap, norm = _regime_cmap()
     strip.pcolormesh(x, [0.0, 1.0], np.vstack([regime, regime]), cmap=cmap, norm=norm, shading="nearest")
     strip.set_yticks([])

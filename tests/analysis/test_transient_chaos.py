@@ -20,6 +20,7 @@ def test_persistence_finds_the_transient_and_the_lasting_chaos():
     summary = summarise([transient, lasting])
     assert (summary.cells, summary.chaotic, summary.transient) == (2, 2, 1)
     assert summary.transient_fraction == 0.5
+    assert summary.later == {"P8": 1, "chaotic": 1} and summary.undecided_later == 0
     assert summary.check_cpu_seconds > 0.0 and summary.cpu_seconds > 0.0   # both measured (scripts/transient_chaos.py)
 
 

@@ -95,24 +95,26 @@ def test_importing_rocksweep_does_not_import_matplotlib():
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
 
 
-def _distance(a, b):
-    ha, hb = a.lstrip("#"), b.lstrip("#")
-    return sum((int(ha[i:i + 2], 16) - int(hb[i:i + 2], 16)) ** 2 for i in (0, 2, 4)) ** 0.5 / 255
-
-
-def test_every_regime_code_has_its_own_colour():
-    from rocksweep.plot.maps import PERIOD_COLOURS
+def test_every_regime_has_its_own_colour_for_every_kind_of_vision():
+    from rocksweep.plot.colours import (MIN_OUTCOME_SEPARATION, MIN_SEPARATION, OUTCOME_COLOURS, PERIOD_COLOURS,
+                                        separation)
 
     assert set(REGIME_COLOURS) == set(REGIMES)
-    names = list(REGIME_COLOURS)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            assert _distance(REGIME_COLOURS[a], REGIME_COLOURS[b]) > 0.2, (a, b)
-        assert _distance(REGIME_COLOURS[a], "#ffffff") > 0.15, a   # white is the background, not a regime
-    for period, colour in PERIOD_COLOURS.items():   # a period never looks like another regime
-        for name in names:
-            if name != "periodic":
-                assert _distance(colour, REGIME_COLOURS[name]) > 0.15, (period, name)
+    # Delta E between the closest two, as seen normally and with protanopia, deuteranopia, tritanopia
+    assert separation(REGIME_COLOURS.values())[0] >= MIN_SEPARATION
+    assert separation(list(REGIME_COLOURS.values()) + ["#ffffff"])[0] >= MIN_SEPARATION   # white: no cell
+    # a period map shows the periods beside every other regime
+    beside = [c for name, c in REGIME_COLOURS.items() if name != "periodic"] + list(PERIOD_COLOURS.values())
+    assert separation(beside)[0] >= MIN_SEPARATION
+    assert separation(OUTCOME_COLOURS.values())[0] >= MIN_OUTCOME_SEPARATION
+
+
+def test_the_old_palette_fails_the_colour_vision_check():
+    # chaotic red beside quasi-periodic green, as a deuteranope sees them: the check can fail
+    from rocksweep.plot.colours import MIN_SEPARATION, separation
+
+    distance, vision, *_ = separation(["#d7301f", "#4dac26"])
+    assert distance < MIN_SEPARATION and vision == "deuteranopia"
 
 
 VALUED = {"regime": ("int8", "1", "regime"), "period": ("int16", "1", "period"),
