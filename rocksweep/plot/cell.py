@@ -26,6 +26,7 @@ LAST_IMPACTS = 6          # ... and enough to hold this many impacts (three rock
 MAX_CYCLES = 64           # ... up to this many forcing cycles
 CONVERGED_FRACTION = 1e-3   # strobe points within this fraction of the motion's range: drawn in its frame
 VECTOR_FORMATS = (".pdf", ".svg", ".eps")
+PSD_RANGE = 1e-10         # the spectrum is drawn down to this fraction of its peak: below, numerical floor
 
 
 def _figure(width: float, height: float) -> Any:
@@ -39,12 +40,20 @@ def _figure(width: float, height: float) -> Any:
 
 def cell_title(response: Response, classification: Any = None) -> str:
     """Parameters, then the regime (period and mode if periodic) and the exponent."""
+    from rocksweep.plot.maps import _slenderness
+
     p = response.parameters
     head = (f"$A_h$ = {p['A_h']:g}, $A_v$ = {p['A_v']:g}, $e$ = {p['e']:.4g}, $\\Omega$ = {p['Omega']:g}")
     if p["Omega_v"] != p["Omega"]:
         head += f", $\\Omega_v$ = {p['Omega_v']:g}"
+    for phase, symbol in (("Phi_h", "\\Phi_h"), ("Phi_v", "\\Phi_v")):
+        if p.get(phase):
+            head += f", ${symbol}$ = {p[phase]:g}"
+    head += f", {_slenderness(p['psi'])}"
     if p["theta0"] or p["dtheta0"]:
         head += f", $\\Theta_0$ = {p['theta0']:g}, $\\Theta'_0$ = {p['dtheta0']:g}"
+    else:
+        head += ", from rest"
     if classification is None:
         label = response.state
     else:
@@ -60,7 +69,13 @@ def cell_title(response: Response, classification: Any = None) -> str:
         label += f";  $\\lambda$ = {lam:.3g} per $\\tau$ (Floquet)"
     elif math.isfinite(lam):
         label += f";  $\\lambda$ = {lam:.3g} $\\pm$ {err:.2g} per $\\tau$"
-    return f"{head}  —  {label}"
+    if classification is not None:
+        settings = classification.settings
+        length = classification.window if math.isfinite(classification.window) else settings.window
+        start = classification.window_start if math.isfinite(classification.window_start) else \
+            settings.transient + length - settings.window
+        label += f";  labelled over $\\tau$ = {start:g}-{start + length:g}"
+    return f"{head}\n{label}"
 
 
 def _ending(response: Response) -> str | None:
@@ -103,6 +118,16 @@ def close_up_cycles(impact_times: np.ndarray, t_stop: float, T: float, period: i
     return int(min(MAX_CYCLES, cycles))
 
 
+def cycle_envelope(t: np.ndarray, theta: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The smallest and largest Theta in each block [k T, (k + 1) T) that holds samples, and the
+    blocks' middle times: the envelope of a run too long to draw as a line."""
+    cycle = np.floor(t / T).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, cycle[1:] != cycle[:-1]])
+    low = np.minimum.reduceat(theta, starts)
+    high = np.maximum.reduceat(theta, starts)
+    return low, high, (cycle[starts] + 0.5) * T
+
+
 def _no_data(ax: Any, text: str, width: int = 36) -> None:
     import textwrap
 
@@ -126,7 +151,7 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
     finite = np.isfinite(theta)
     if ending and not np.isfinite(r.strobe_theta).any():
         return _ended_early(r, path, transient, classification, ending, dpi)
-    figure = _figure(12.0, 7.0)
+    figure = _figure(12.0, 7.4)
     grid = figure.add_gridspec(2, 3, height_ratios=[0.85, 1.5])
     whole = figure.add_subplot(grid[0, :])
     close, spectrum, poincare = (figure.add_subplot(grid[1, k]) for k in range(3))
@@ -137,10 +162,21 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
     cycles = close_up_cycles(r.impact_times, t_stop, T, period)
     t_close = max(0.0, t_stop - cycles * T)
     if t.size and finite.any():
-        whole.plot(t[finite], theta[finite], lw=0.4, color="k", rasterized=True)
+        # thousands of cycles are a solid band as a line: the envelope per forcing cycle, and the
+        # strobe points, which show the settling onto an orbit (n lines for period n) or its absence
+        # blocks of whole forcing cycles, at least a period of the orbit and 1/200 of the run: the
+        # envelope of a rocking cycle longer than a forcing cycle would oscillate otherwise
+        block = T * max(1, period, int(math.ceil(r.t_end / (200.0 * T))))
+        low, high, middle = cycle_envelope(t[finite], theta[finite], block)
+        whole.fill_between(middle, low, high, color="#bbbbbb", lw=0, label="range of $\\Theta$",
+                           rasterized=True)
+        strobes = np.isfinite(r.strobe_theta)
+        if strobes.any():
+            whole.plot(r.strobe_times[strobes], r.strobe_theta[strobes], ".", ms=1.2, color="k", rasterized=True,
+                       label="$\\Theta$ at the strobe times")
         whole.axvspan(t_close, t_stop, color="tab:blue", alpha=0.15, lw=0, label="panel (b)")
         whole.axvline(transient, color="tab:red", lw=0.8, ls="--", label=f"window from $\\tau$ = {transient:g}")
-        whole.legend(loc="upper left", fontsize="small", frameon=True, framealpha=0.9)
+        whole.legend(loc="upper left", fontsize="small", frameon=True, framealpha=0.9, ncols=2)
     else:
         _no_data(whole, "no time history sampled (use --samples, or --plot samples 20 per cycle)")
     if ending:
@@ -175,7 +211,10 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
         area = float(np.trapezoid(psd, omega))
         if area > 0.0:
             positive = psd > 0
-            spectrum.semilogy(omega[positive], psd[positive] / area, lw=0.8, color="k")
+            density = psd[positive] / area
+            spectrum.semilogy(omega[positive], density, lw=0.8, color="k")
+            # below this the density is the window's leakage and rounding, not the motion
+            spectrum.set_ylim(bottom=float(density.max()) * PSD_RANGE, top=float(density.max()) * 3.0)
             spectrum.axvline(p["Omega"], color="tab:red", lw=0.7, ls=":", label=r"$\Omega$")
             if p["Omega_v"] != p["Omega"]:
                 spectrum.axvline(p["Omega_v"], color="tab:orange", lw=0.7, ls=":", label=r"$\Omega_v$")
@@ -192,8 +231,8 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
         _no_data(spectrum, f"no spectrum: {why}")
     spectrum.set_xlabel(r"$\omega / p$ (rad per unit $\tau$)")
     spectrum.set_ylabel(r"$S_\Theta(\omega)\,/\,\sigma_\Theta^2$")
-    spectrum.set_title(f"(c) PSD of $\\Theta$, $\\tau \\geq {transient:g}$, unit area", fontsize="medium",
-                       loc="left")
+    spectrum.set_title(f"(c) PSD of $\\Theta$, $\\tau \\geq {transient:g}$, unit area, "
+                       f"{-int(round(math.log10(PSD_RANGE)))} decades", fontsize="medium", loc="left")
 
     # (d) Poincare map at the horizontal excitation's phase
     points = np.isfinite(r.strobe_theta)
@@ -203,8 +242,11 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
         _no_data(poincare, f"no strobe point after $\\tau$ = {transient:g}" + (f": {ending}" if ending else ""))
     poincare.set_xlabel(r"$\Theta$")
     poincare.set_ylabel(r"$\Theta' = d\Theta / d\tau$")
-    on = f" on {period}" if period else ""   # a periodic orbit's strobes fall on `period` points
-    poincare.set_title(f"(d) Poincaré map, {int(points.sum())} points{on}", fontsize="medium", loc="left")
+    # a periodic orbit's strobes fall on `period` points
+    on = f", {period} distinct" if period else ""
+    poincare.set_title(f"(d) Poincaré map: {int(points.sum())} strobe points{on}", fontsize="medium", loc="left")
+    poincare.text(0.01, 0.01, "one point per forcing cycle, at $\\Omega\\tau + \\Phi_h = 2\\pi k$",
+                  transform=poincare.transAxes, fontsize="x-small", color="#444444", va="bottom")
     if points.any():
         from matplotlib.ticker import MaxNLocator
 
