@@ -99,7 +99,7 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "t_liftoff": ("float64", "1", "normalised time tau at which the normal force reached zero (NaN: never)"),
     "n_impacts": ("int32", "1", "impacts over the whole run"),
     "mu_required": ("float64", "1", "largest |F|/N seen: friction coefficient needed not to slide"),
-    "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(m g)"),
+    "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(M g), M the block's mass"),
     "status_code": ("int8", "1", "how the integration ended (rocksweep.status.STATUS_MESSAGES; -1: none)"),
     "t_stopped": ("float64", "1", "normalised time tau at which an early-stopped cell stopped (NaN: full protocol)"),
     "floquet_1_re": ("float64", "1", "Floquet multiplier of largest modulus of the periodic orbit, real part (NaN: none)"),
@@ -127,7 +127,7 @@ FIELD_LABELS: dict[str, str] = {
     "mu_required": r"friction needed not to slide, $\max |F|/N$",
     "zero_one_K": "K of the 0-1 test",
     "max_abs_theta": r"$\max |\Theta|$",
-    "min_normal_force": r"$\min N/(m g)$",
+    "min_normal_force": r"$\min N/(M g)$",
     "n_attractors": "distinct attractors from the extra starts",
     "label_agreement": "fraction of extra starts with the cell's label",
 }

@@ -212,7 +212,7 @@ def summary(r, transient: float, label=None) -> str:
     t_liftoff = getattr(r, "t_liftoff", math.nan)
     if not math.isnan(t_liftoff):
         lines.append(f"contact lost (normal force 0) at tau = {t_liftoff:.6g}")
-    lines.append(f"min N/(m g) = {r.min_normal_force:.4g},  friction needed mu = {r.mu_required:.4g}")
+    lines.append(f"min N/(M g) = {r.min_normal_force:.4g},  friction needed mu = {r.mu_required:.4g}")
     if r.n_rest:
         lines.append(f"came to rest {r.n_rest} times, {r.time_at_rest:g} tau at rest")
     if not math.isnan(r.lyapunov):

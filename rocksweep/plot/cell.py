@@ -284,7 +284,7 @@ def _ended_early(r: Response, path: Path, transient: float, classification: Any,
     facts = [f"regime: {regime}", ending, f"({r.status})", "", f"max |Theta| = {r.max_abs_theta:.4g}"]
     if math.isfinite(r.t_unstable):
         facts.append(f"first |Theta| > 1 at tau = {r.t_unstable:.4g}")
-    facts.append(f"min N/(m g) = {r.min_normal_force:.4g}")
+    facts.append(f"min N/(M g) = {r.min_normal_force:.4g}")
     facts += ["", f"No spectrum or Poincare map: they are taken over the window tau >= {transient:g}, "
               f"and the motion ended at tau = {r.t_final:.4g}."]
     note.axis("off")
