@@ -56,8 +56,11 @@ def report(title: str, checks) -> None:
               f"(exponent {check.label.lyapunov:.3g}); over {check.until - 200:g}-{check.until:g}: {_words(late)}"
               + (f" (exponent {late.lyapunov:.3g})" if late is not None else ""))
     s = summarise(checks)
-    print(f"  {s.cells} cells, {s.chaotic} chaotic over the atlas's window, {s.transient} of them not chaotic by "
-          f"tau {checks[0].until:g}: transient fraction {s.transient_fraction:.3f}")
+    later = ", ".join(f"{k} {v}" for k, v in sorted(s.later.items(), key=lambda kv: -kv[1]))
+    print(f"  {s.cells} cells, {s.chaotic} chaotic over the atlas's window; over the window ending at tau "
+          f"{checks[0].until:g}: {later}")
+    print(f"  transient (decided as something else later): {s.transient} of {s.chaotic} = "
+          f"{s.transient_fraction:.3f}; undecided later: {s.undecided_later}")
     print(f"  CPU: atlas protocol {s.cpu_seconds:.1f} s, check of the chaotic cells {s.check_cpu_seconds:.1f} s "
           f"(x {s.cost_ratio:.2f} in all)")
 
