@@ -69,7 +69,10 @@ def cell_title(response: Response, classification: Any = None) -> str:
         label += f";  $\\lambda$ = {lam:.3g} per $\\tau$ (Floquet)"
     elif math.isfinite(lam):
         label += f";  $\\lambda$ = {lam:.3g} $\\pm$ {err:.2g} per $\\tau$"
-    if classification is not None:
+    ending = _ending(response)
+    if ending is not None:   # no window to speak of: when and how the motion ended
+        label += ";  " + ending.replace("tau", r"$\tau$")
+    elif classification is not None:
         settings = classification.settings
         length = classification.window if math.isfinite(classification.window) else settings.window
         start = classification.window_start if math.isfinite(classification.window_start) else \
