@@ -134,3 +134,32 @@ def test_plot_command_draws_outcomes_and_the_spectrum_of_a_real_atlas(tmp_path):
     assert plot_atlas(path, tmp_path / "default.png").exists()
     with pytest.raises(ValueError, match="`kind` must be one of"):
         plot_atlas(path, tmp_path / "x.png", kind="basins")
+
+
+def _spectrum_texts(ds):
+    ax = spectrum_figure(ds, None).axes[0]
+    legend = ax.get_legend()
+    return [t.get_text() for t in ax.texts], [t.get_text() for t in legend.get_texts()] if legend else []
+
+
+def test_a_spectrum_where_nothing_falls_says_so_instead_of_an_empty_legend():
+    texts, legend = _spectrum_texts(dataset(["PPPPP", "PPPPP"]))
+    assert any("no cell overturns" in t for t in texts) and legend == []
+
+
+def test_a_spectrum_marks_onsets_cut_off_by_the_grid():
+    # at Omega 2 every A_h falls, from the grid's first one: the onset may lie below it; at Omega 10
+    # none falls up to A_h 5: beyond the grid
+    texts, legend = _spectrum_texts(dataset(["FFFFF", "PPPFF", "PPPPP"]))
+    assert texts == []
+    assert any("the onset may lie below" in t for t in legend) and any("beyond the grid" in t for t in legend)
+    _, plain = _spectrum_texts(dataset(["PPFFF", "PPPFF"]))
+    assert not any("may lie below" in t or "beyond the grid" in t for t in plain)
+
+
+def test_outcome_map_has_the_regime_maps_limits():
+    # the grid's cells, half a cell beyond each end (as the regime map), not the uplift line's length
+    # (the grid from A_h = 3: the uplift threshold, 1.02, lies outside it)
+    ds = dataset().assign_coords(A_h=A_H + 2.0)
+    ax = outcome_map(ds, "A_h", "Omega", None).axes[0]
+    assert ax.get_xlim() == pytest.approx((2.5, 7.5)) and ax.get_ylim() == pytest.approx((0.5, 12.5))

@@ -307,3 +307,30 @@ def test_bifurcation_keeps_its_atlas_when_the_figure_cannot_be_written(tmp_path,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Permission denied" in err and f"the atlas {out} is complete" in err
     assert out.exists()
+
+
+# --- the cell figure's parts ----------------------------------------------------------------------
+
+def test_cycle_envelope_is_the_range_of_each_block():
+    from rocksweep.plot.cell import cycle_envelope
+
+    t = np.linspace(0.0, 10.0, 10_001)
+    theta = np.exp(-0.1 * t) * np.sin(2.0 * np.pi * 3.0 * t)   # 3 oscillations per unit block, decaying
+    low, high, middle = cycle_envelope(t, theta, 1.0)
+    assert middle.tolist() == pytest.approx([k + 0.5 for k in range(10)] + [10.5])
+    assert high[:10] == pytest.approx(np.exp(-0.1 * (np.arange(10) + 1 / 12.0)), rel=2e-3)
+    assert np.all(low[:10] < 0.0) and np.all(high[:10] > -low[:10] * 0.9)
+
+
+def test_cell_title_names_the_block_the_start_and_the_window():
+    from rocksweep import ClassifySettings, classify_cell, simulate
+    from rocksweep.plot.cell import cell_title
+
+    label = classify_cell(ClassifySettings(transient=60.0, window=20.0), A_h=3.0, e=0.912)
+    response = simulate(A_h=3.0, e=0.912, t_end=80.0, strobe_from=60.0)
+    title = cell_title(response, label)
+    assert "($B/H$ = 1/4), from rest" in title and "labelled over $\\tau$ = 60-80" in title
+    assert "periodic, period 1, mode (1, 1)" in title
+    fell = simulate(A_h=3.0, A_v=5.0)
+    assert "left the model at once" in cell_title(fell) and "labelled over" not in cell_title(fell)
+
