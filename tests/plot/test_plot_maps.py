@@ -334,3 +334,15 @@ def test_cell_title_names_the_block_the_start_and_the_window():
     fell = simulate(A_h=3.0, A_v=5.0)
     assert "left the model at once" in cell_title(fell) and "labelled over" not in cell_title(fell)
 
+
+
+def test_basins_refuses_a_read_only_figure_before_its_runs(read_only_tmpfs, tmp_path, capsys):
+    from sweep_jobs import TINY_BASINS
+
+    job = tmp_path / "b.toml"
+    job.write_text(TINY_BASINS)
+    out = tmp_path / "b.nc"
+    assert main(["basins", str(job), "--out", str(out), "--plot", str(read_only_tmpfs / "b.png"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write the figure: Read-only file system" in err
+    assert not out.exists()   # refused before any start was run
