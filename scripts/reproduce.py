@@ -223,14 +223,34 @@ def _run(argv: list[str]) -> None:
 
 
 def shrink(source: Path, target: Path, width: int) -> int:
-    """Resample ``source`` to ``width`` pixels wide, 128 colours, into ``target``; returns its bytes."""
+    """Resample ``source`` to ``width`` pixels wide, 256 colours, into ``target``; returns its bytes.
+
+    The palette holds every rocksweep colour exactly (``rocksweep.plot.colours``) and the image's
+    own most common ones besides: a median cut alone drops a regime seen in a few cells (undecided
+    orange became chaotic vermillion) and no figure may change a regime's colour."""
     from PIL import Image
+
+    from rocksweep.plot import colours
 
     image = Image.open(source).convert("RGB")
     if image.width > width:
         image = image.resize((width, round(image.height * width / image.width)), Image.LANCZOS)
     target.parent.mkdir(parents=True, exist_ok=True)
-    image.quantize(colors=128, method=Image.Quantize.MEDIANCUT).save(target, optimize=True)
+    fixed = list(dict.fromkeys(["#ffffff", "#000000"] + [
+        c.lower() for table in (colours.REGIME_COLOURS, colours.PERIOD_COLOURS, colours.OUTCOME_COLOURS,
+                                colours.N_ATTRACTORS_COLOURS) for c in table.values()]))
+    rest = image.quantize(colors=256 - len(fixed), method=Image.Quantize.MEDIANCUT).getpalette()
+    palette = np.array([[int(c[i:i + 2], 16) for i in (1, 3, 5)] for c in fixed]
+                       + np.asarray(rest[:3 * (256 - len(fixed))]).reshape(-1, 3).tolist(), dtype=np.int64)
+    # each colour of the image to its nearest palette entry: a rocksweep colour maps to itself
+    pixels = np.asarray(image, dtype=np.int64)
+    packed = (pixels[..., 0] << 16) | (pixels[..., 1] << 8) | pixels[..., 2]
+    unique, inverse = np.unique(packed.ravel(), return_inverse=True)
+    rgb = np.stack([(unique >> 16) & 255, (unique >> 8) & 255, unique & 255], axis=1)
+    nearest = np.argmin(((rgb[:, None, :] - palette[None, :, :]) ** 2).sum(axis=2), axis=1)
+    indexed = Image.fromarray(nearest[inverse].reshape(packed.shape).astype(np.uint8), mode="P")
+    indexed.putpalette(palette.astype(np.uint8).ravel().tolist())
+    indexed.save(target, optimize=True)
     return target.stat().st_size
 
 

@@ -33,10 +33,11 @@ REGIME_COLOURS: dict[str, str] = {
     "failed": "#882255",
 }
 # ``color_by="period"`` and the cycles of a basins figure: the periodic cells by their period;
-# other periods share "longer period" (a map) or take it too (basins)
+# other periods share "longer period" (a map) or take it too (basins). The periods of a doubling
+# cascade (2, 4, 8, 16), which sit beside chaos, take the colours farthest from chaotic vermillion.
 PERIOD_COLOURS: dict[str, str] = {
-    "P1": "#0077bb", "P2": "#a6d854", "P3": "#8c564b", "P4": "#17becf", "P5": "#999933", "P6": "#00441b",
-    "P8": "#4b0082", "P16": "#a65628", "longer period": "#40004b",
+    "P1": "#0077bb", "P2": "#a6d854", "P3": "#8c564b", "P4": "#00441b", "P5": "#e5c494", "P6": "#40004b",
+    "P8": "#4b0082", "P16": "#17becf", "longer period": "#999933",
 }
 # ``kind="outcomes"``: overturned and invalid cells split by how they ended, in the greys and purples
 # of their regimes, the other regimes in theirs

@@ -89,7 +89,7 @@ def test_retry_failed_computes_the_failed_cells_again_and_the_summary_counts_the
     assert "3 failed cell(s) in the atlas (--retry_failed computes them again)" in capsys.readouterr().out
     monkeypatch.setattr(classify, "classify_cell", original)
     assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 0
-    assert "0 cell(s) computed" in capsys.readouterr().out  # a resume leaves failed cells alone
+    assert "already complete, all 12 cells done; nothing to compute" in capsys.readouterr().out  # failed cells left alone
     assert cli(["run", str(job_file), "--out", str(out), "--quiet", "--retry_failed"]) == 0
     printed = capsys.readouterr().out
     assert "3 cell(s) computed (0 failed, 3 failed cell(s) retried), 0 left" in printed

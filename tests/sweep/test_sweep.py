@@ -132,7 +132,7 @@ def test_cli_run_resume_mismatch_and_restart(tmp_path, capsys):
     assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 0
     assert "12 cell(s) computed (0 failed), 0 left" in capsys.readouterr().out
     assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 0
-    assert "0 cell(s) computed" in capsys.readouterr().out
+    assert "already complete, all 12 cells done; nothing to compute" in capsys.readouterr().out
 
     job_file.write_text(TINY.replace("window = 10.0", "window = 12.0"))
     assert cli(["run", str(job_file), "--out", str(out), "--quiet"]) == 2
