@@ -281,12 +281,23 @@ def _slenderness(psi: float) -> str:
 
 
 def _settings(ds: Any) -> dict[str, Any]:
+    """The classifier settings of the job behind ``ds``: an atlas's canonical job, or the job
+    text a basins file keeps (with the defaults for what it leaves out)."""
     import json
+    import tomllib
+
+    from rocksweep.settings import ClassifySettings
 
     try:
-        return dict(json.loads(ds.attrs.get("rocksweep_job_canonical", "{}")).get("settings", {}))
+        if "rocksweep_job_canonical" in ds.attrs:
+            return dict(json.loads(ds.attrs["rocksweep_job_canonical"]).get("settings", {}))
+        if "rocksweep_job_text" in ds.attrs:
+            given = tomllib.loads(str(ds.attrs["rocksweep_job_text"])).get("settings", {})
+            defaults = ClassifySettings()
+            return {"transient": given.get("transient", defaults.transient), "window": given.get("window", defaults.window)}
     except (TypeError, ValueError):
-        return {}
+        pass
+    return {}
 
 
 def _scalar_note(ds: Any, skip: Sequence[str]) -> str:
