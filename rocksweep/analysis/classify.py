@@ -15,11 +15,15 @@ The decision, in order (``Classification.reason`` says which branch was taken):
 4. ``periodic``: the strobe points (Theta, Theta'/Omega) repeat after n forcing cycles, n the
    smallest in 1..``max_period``: every point of the window within ``period_tol`` (max norm) of
    the point n cycles later; or, with e < 1 only, the residuals are all below ``converging_tol``
-   and shrink over the window (a slowly contracting orbit, ``converging_ratio``; n <= 64, and not
-   where the exponent is positive: a contracting orbit's is negative). With e = 1 the
+   and shrink over the window (a slowly contracting orbit, ``converging_ratio``; n <= 64, at least
+   32 strobe points, and not where the exponent is positive: a contracting orbit's is negative). With e = 1 the
    strobe map preserves area and has no attracting orbit: only the strict tolerance applies, so
    that the island chain of a quasi-periodic orbit, whose points come back near but never onto
    themselves, is not called periodic.
+   Either way the period reported is the minimal one of the orbit the window ends on
+   (``indicators.minimal_period``): a transient that spirals onto a period-d orbit can pass at a
+   multiple k d first, so a divisor of n at which the last half of the window repeats (within
+   ``period_tol``, or within ``converging_tol`` and shrinking where e < 1) replaces n.
    Mode (m, n) (Hogan; Granados, Hogan & Seara): n forcing cycles per period and 2m impacts per
    period, m = impacts_per_period / 2; "" when the impacts per period are 0 or odd.
 5. Otherwise the largest Lyapunov exponent (per unit tau, from the kernel's tangent dynamics with
@@ -60,6 +64,14 @@ The decision, in order (``Classification.reason`` says which branch was taken):
    run that falls, lifts off or exhausts a budget ends the extension: the cell stays undecided (a
    fall after the job's t_end is not what its atlas asks about).
 
+7. With ``confirm_chaos_until`` (off by default), a cell labelled chaotic is run again to that
+   tau and labelled over the window of the same length that ends there (the full protocol, periods
+   up to ``max_period_extended``): chaos that ends on an orbit later is a transient, and the cell
+   takes the later label, its reason saying so (``window_start`` is where the later window
+   starts). Still chaotic there, or undecided, the label stays with a note; a run that falls or
+   lifts off before that tau keeps the label with a note. ``rocksweep.analysis.transient_chaos``
+   measures how often it matters.
+
 The thresholds (``ClassifySettings``) were calibrated on sequences of known type (the logistic
 and standard maps, circle rotations, KAM tori) and checked on rocking cells: the measurements, and
 the command that prints them, are in docs/calibration.md; tests/analysis/test_indicators.py and
@@ -74,8 +86,8 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from rocksweep.analysis.indicators import (band_period, converging_period, period_within, repeat_distances, zero_one_bands,
-                                  zero_one_test)
+from rocksweep.analysis.indicators import (band_period, converging_period, minimal_period, period_within,
+                                          repeat_distances, zero_one_bands, zero_one_test)
 from rocksweep.model import strobe_coordinates
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.settings import ClassifySettings
@@ -91,6 +103,9 @@ CONVERGING_MAX_PERIOD = 64
 # The 0-1 test needs this many strobe points (Gottwald & Melbourne recommend thousands; 100 is
 # the least at which its correlation over N/10 lags means anything).
 MIN_STROBES_ZERO_ONE = 100
+# The slow-convergence rule compares the residuals of the first and last quarters of the window: a
+# trend needs at least 8 residuals in each (a handful of points shrink or grow by chance).
+MIN_STROBES_CONVERGING = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +124,7 @@ class Classification:
     bands: int = 0                    # n of a chaotic attractor in n bands (0: not banded or not tested)
     zero_one_K_bands: float = math.nan  # K of the 0-1 test on every n-th strobe point
     window: float = math.nan          # the window (tau) the label was decided over
+    window_start: float = math.nan    # where that window starts (tau), when not transient + window - window
     repeat_distance: float = math.nan
     strobe_theta: np.ndarray = field(default_factory=lambda: np.empty(0))
     strobe_dtheta: np.ndarray = field(default_factory=lambda: np.empty(0))
@@ -260,7 +276,14 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
                 lyapunov=response.lyapunov, lyapunov_stderr=response.lyapunov_stderr, settings=settings,
                 window=min(response.t_end, settings.t_end) - settings.transient)
 
+    # a window of few strobe points decides little: the label says so (the default window has 500)
+    short = (f"; a short window: {theta.size} strobe point(s), the 0-1 test needs {MIN_STROBES_ZERO_ONE}"
+             if theta.size < MIN_STROBES_ZERO_ONE else "")
+
     def result(regime: str, reason: str, **values: Any) -> Classification:
+        if regime in ("periodic", "quasi_periodic", "chaotic", "undecided") and \
+                response.status_code not in BUDGET_STATUSES:
+            reason += short
         return Classification(regime=regime, code=REGIMES[regime], reason=reason, **{**base, **values})
 
     if response.state in ("overturned", "invalid"):
@@ -289,7 +312,7 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     how = f"strobes repeat within period_tol = {settings.period_tol:g}"
     # a contracting orbit has a negative exponent; and the rule's "shrinking" means little at lags
     # beyond the ones it was calibrated on (a band attractor 1e-3 wide passed at lag 240)
-    if parameters["e"] < 1.0 and not incommensurate and \
+    if parameters["e"] < 1.0 and not incommensurate and theta.size >= MIN_STROBES_CONVERGING and \
             exponent_class(response.lyapunov, response.lyapunov_stderr, settings) != "positive":
         longest = min(period - 1 if period else settings.max_period, CONVERGING_MAX_PERIOD)
         slow, slow_residual = converging_period(points, longest, settings.converging_tol, settings.converging_ratio,
@@ -300,6 +323,17 @@ def classify(response: Response, settings: ClassifySettings = ClassifySettings()
     if period:
         if how.startswith("strobes repeat"):
             repeat_distance = float(distances[period - 1])
+        # the first lag that passes over the whole window may be a multiple of the tail's period (a
+        # transient spiralling onto the orbit); the period reported is the tail's minimal one
+        dissipative = parameters["e"] < 1.0 and not incommensurate
+        minimal = minimal_period(points, period, settings.period_tol,
+                                 settings.converging_tol if dissipative else settings.period_tol,
+                                 settings.converging_ratio)
+        if minimal != period:
+            how += f" at lag {period}; the last half of the window repeats at lag {minimal}, its minimal period"
+            period = minimal
+            repeat_distance = float(np.max(np.abs(points[len(points) // 2 + period:] -
+                                                  points[len(points) // 2:-period])))
         impacts_per_period = _impacts_per_period(impacts, strobe_times, period)
         mode = mode_of(impacts_per_period, period)
         return result("periodic", f"period {period}: {how}", period=period, impacts_per_period=impacts_per_period,
@@ -337,13 +371,70 @@ def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: A
                          f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
     from rocksweep.cell import simulate
 
+    _check_cell_keys(simulate, simulate_kwargs)
     if settings.early_stop:
         label = _classify_early(settings, simulate_kwargs)
     else:
         response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
                             lyapunov_from=settings.transient, **simulate_kwargs)
         label = classify(response, settings)
-    return _extend_window(label, settings, simulate_kwargs)
+    label = _extend_window(label, settings, simulate_kwargs)
+    if label.regime == "chaotic" and settings.confirm_chaos_until:
+        label = _confirm_chaos(label, settings, simulate_kwargs)
+    return label
+
+
+def late_settings(settings: ClassifySettings, until: float, Omega: float = PAPER_OMEGA) -> ClassifySettings:
+    """The settings of the window of ``settings.window`` that ends at ``until`` (tau), with periods
+    sought up to ``max_period_extended`` as far as the window holds three of them, the full
+    protocol, and no further extension or check."""
+    longest = max(settings.max_period,
+                  min(settings.max_period_extended, int(settings.window * Omega / (2.0 * math.pi)) // 3))
+    return replace(settings, transient=until - settings.window, max_period=longest, early_stop=False,
+                   max_window=settings.window, confirm_chaos_until=0.0)
+
+
+def _confirm_chaos(label: Classification, settings: ClassifySettings,
+                   simulate_kwargs: dict[str, Any]) -> Classification:
+    """A chaotic cell run again to ``settings.confirm_chaos_until`` and labelled over the window that
+    ends there (module doc, 7.): still chaotic, the label stays and says so; else the later label,
+    which says that the chaos was a transient."""
+    from rocksweep.cell import simulate
+
+    late = late_settings(settings, settings.confirm_chaos_until, simulate_kwargs.get("Omega", PAPER_OMEGA))
+    response = simulate(t_end=late.t_end, strobe_from=late.transient, lyapunov=late.lyapunov,
+                        lyapunov_from=late.transient, **simulate_kwargs)
+    span = f"tau {late.transient:g}-{late.t_end:g}"
+    if response.state in ("overturned", "invalid") or response.status_code in BUDGET_STATUSES:
+        return replace(label, reason=f"{label.reason}; the run to tau {late.t_end:g} ended: {response.status}")
+    later = classify(response, late)
+    if later.regime in ("chaotic", "undecided"):   # an undecided window does not overrule the chaotic one
+        return replace(label, reason=f"{label.reason}; {'still chaotic' if later.regime == 'chaotic' else 'undecided'}"
+                                     f" over {span}")
+    first = label.window_start if math.isfinite(label.window_start) else \
+        settings.transient + label.window - settings.window
+    return replace(later, settings=settings, window_start=late.transient,
+                   reason=f"{later.reason} (over {span}; chaotic over tau {first:g}-{first + label.window:g} "
+                          "was a transient)")
+
+
+def _check_cell_keys(simulate: Any, simulate_kwargs: Mapping[str, Any]) -> None:
+    """A keyword that ``simulate`` does not take, named in one line: a classifier setting points to
+    ``ClassifySettings``, anything else lists the cell's keywords."""
+    import inspect
+    from dataclasses import fields
+
+    known = set(inspect.signature(simulate).parameters)
+    unknown = [key for key in simulate_kwargs if key not in known]
+    if not unknown:
+        return
+    key, value = unknown[0], simulate_kwargs[unknown[0]]
+    if key in {f.name for f in fields(ClassifySettings)}:
+        raise TypeError(f"`{key}` is a classifier setting, not a cell parameter: pass "
+                        f"settings=ClassifySettings({key}={value!r}) to classify_cell")
+    keywords = ", ".join(sorted(known - set(_CELL_KEYS)))
+    raise TypeError(f"classify_cell got an unknown cell keyword `{key}` (got {key}={value!r}); "
+                    f"it takes {keywords}")
 
 
 def _extend_window(label: Classification, settings: ClassifySettings,

@@ -55,6 +55,10 @@ def _add_cell_parser(subparsers) -> None:
     p.add_argument("--no_lyapunov", action="store_true",
                    help="skip the largest Lyapunov exponent (default: computed, as in an atlas; "
                         "without it an irregular cell is labelled by the 0-1 test alone)")
+    p.add_argument("--confirm_chaos_until", type=float, default=0.0, metavar="TAU",
+                   help="run a cell labelled chaotic again to this tau and label it over the window that ends "
+                        "there, so that chaos that is a transient is not called chaotic (default: 0, off; "
+                        "e.g. 10000)")
     p.add_argument("--lyapunov", action="store_true", help=argparse.SUPPRESS)  # the exponent is on by default
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD,
                    help=f"integration method (default: {DEFAULT_METHOD}): "
@@ -63,9 +67,11 @@ def _add_cell_parser(subparsers) -> None:
                    help="what counts as overturning (default: fall): "
                         + "; ".join(f"{k}: {v}" for k, v in OVERTURN_CRITERIA.items()))
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
-                   help=f"relative tolerance of dop853 (default: {DEFAULT_RTOL:g})")
+                   help="relative tolerance: dop853's error per step, and taylor's order and step size "
+                        f"(default: {DEFAULT_RTOL:g}; method paper ignores it)")
     p.add_argument("--atol", type=float, default=DEFAULT_ATOL,
-                   help=f"absolute tolerance of dop853, Theta units (default: {DEFAULT_ATOL:g})")
+                   help=f"absolute tolerance of dop853, Theta units (default: {DEFAULT_ATOL:g}; taylor and "
+                        "paper ignore it)")
     p.add_argument("--samples", type=int, default=None, metavar="N",
                    help="time-history samples over [0, --t_end] (default: 20 per forcing period with "
                         "--plot or --json, none otherwise)")
@@ -106,11 +112,15 @@ def _run_cell(args: argparse.Namespace) -> int:
     t_eval = np.linspace(0.0, t_end, samples) if samples > 0 else None
 
     from rocksweep.analysis.classify import classify_cell
+    from rocksweep.cli.paths import figure_target
     from rocksweep.settings import ClassifySettings
+
+    figure = figure_target("--plot", args.plot)   # refused now, not after the run
 
     lyapunov = not args.no_lyapunov
     # the settings an atlas cell with this transient and window gets: the same label as the atlas
-    settings = ClassifySettings(transient=transient, window=t_end - transient, lyapunov=lyapunov)
+    settings = ClassifySettings(transient=transient, window=t_end - transient, lyapunov=lyapunov,
+                                confirm_chaos_until=args.confirm_chaos_until)
     _compile_notice()
     from rocksweep.cell import simulate  # the kernel (numba) only where a cell is simulated
 
@@ -121,10 +131,10 @@ def _run_cell(args: argparse.Namespace) -> int:
     label = classify_cell(settings, **kwargs)
     r = simulate(t_end=settings.t_end, t_eval=t_eval, strobe_from=settings.transient, lyapunov=lyapunov,
                  lyapunov_from=settings.transient, **kwargs)
-    if args.plot:
+    if figure is not None:
         from rocksweep.plot.cell import plot_cell
 
-        plot_cell(r, args.plot, transient=transient, classification=label, dpi=args.dpi)
+        figure = plot_cell(r, figure, transient=transient, classification=label, dpi=args.dpi)
     if args.json:
         out = r.to_dict()
         out.update(classification_dict(label))
@@ -132,8 +142,8 @@ def _run_cell(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(summary(r, transient, label))
-        if args.plot:
-            print(f"figure: {args.plot}")
+        if figure is not None:
+            print(f"figure: {figure}")
     return 0
 
 
@@ -170,10 +180,22 @@ def summary(r, transient: float, label=None) -> str:
     ]
     if label is not None:
         start, end = transient, r.t_end
-        if label.window > label.settings.window:   # decided over an extended window (classify, rule 6)
+        if math.isfinite(label.window_start):      # decided over a later window (classify, rule 7)
+            start, end = label.window_start, label.window_start + label.window
+        elif label.window > label.settings.window:   # decided over an extended window (classify, rule 6)
             start = label.settings.transient + label.window - label.settings.window
             end = start + label.window
-        lines.append(f"regime {regime_text(label)}  (window tau {start:g}-{end:g}: {label.reason})")
+        ended = _ended_at(r)
+        if label.regime in ("overturned", "invalid") and ended < start:
+            lines.append(f"regime {regime_text(label)}  (no window: the motion ended at tau {ended:.4g}, before "
+                         f"tau {start:g}: {label.reason})")
+        else:
+            lines.append(f"regime {regime_text(label)}  (window tau {start:g}-{end:g}: {label.reason})")
+        strobes = int(np.count_nonzero(np.isfinite(label.strobe_theta)))
+        if label.regime in ("periodic", "quasi_periodic", "chaotic", "undecided") and strobes < 100 \
+                and not label.status.startswith("stopped early"):
+            lines.append(f"warning: the window holds {strobes} strobe point(s); the label needs about 100 or more "
+                         "(the default window 600-800 holds 500): lengthen --t_end")
         if math.isfinite(label.lyapunov) or label.lyapunov == -math.inf:
             spread = "(Floquet)" if label.lyapunov_stderr == 0.0 else f"+- {label.lyapunov_stderr:.2g}"
             lines.append(f"exponent of the label {label.lyapunov:.4g} per tau {spread}"
@@ -188,7 +210,7 @@ def summary(r, transient: float, label=None) -> str:
     t_liftoff = getattr(r, "t_liftoff", math.nan)
     if not math.isnan(t_liftoff):
         lines.append(f"contact lost (normal force 0) at tau = {t_liftoff:.6g}")
-    lines.append(f"min N/(m g) = {r.min_normal_force:.4g},  friction needed mu = {r.mu_required:.4g}")
+    lines.append(f"min N/(M g) = {r.min_normal_force:.4g},  friction needed mu = {r.mu_required:.4g}")
     if r.n_rest:
         lines.append(f"came to rest {r.n_rest} times, {r.time_at_rest:g} tau at rest")
     if not math.isnan(r.lyapunov):
@@ -198,7 +220,10 @@ def summary(r, transient: float, label=None) -> str:
         lines.append(f"0-1 test K = {label.zero_one_K:.3g} on the strobe Theta^2")
     if label is not None and label.bands > 1 and not math.isnan(label.zero_one_K_bands):
         lines.append(f"strobes in {label.bands} bands: K = {label.zero_one_K_bands:.3g} on every {label.bands}th point")
-    if label is not None and label.window > label.settings.window:
+    if label is not None and math.isfinite(label.window_start):
+        lines.append(f"chaotic over the window {label.settings.transient:g}-{label.settings.t_end:g}, not later: the "
+                     "label, its exponent and K are from the later window above")
+    elif label is not None and label.window > label.settings.window:
         lines.append(f"undecided over the window {label.settings.transient:g}-{label.settings.t_end:g}: the label, its "
                      "exponent, K and bands are from the longer window above")
     finite = r.strobe_theta[np.isfinite(r.strobe_theta)] if r.strobe_theta.size else r.strobe_theta
@@ -208,10 +233,28 @@ def summary(r, transient: float, label=None) -> str:
     return "\n".join(lines)
 
 
+def _ended_at(r) -> float:
+    """When the motion ended: contact lost, overturned, or the run's last time."""
+    for t in (getattr(r, "t_liftoff", math.nan), r.t_overturn):
+        if math.isfinite(t):
+            return float(t)
+    return float(r.t_final)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse without abbreviations: a prefix (`--t_en`) is an error, not a flag it happens to
+    start (`--t_end`), so that a typo never sets another value. Every subcommand's parser is one of
+    these (``add_subparsers`` makes its parsers of the parent's class)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from rocksweep.cli import sweep as cli_sweep
 
-    parser = argparse.ArgumentParser(prog="rocksweep", description=DESCRIPTION,
+    parser = Parser(prog="rocksweep", description=DESCRIPTION,
                                      epilog="`rocksweep COMMAND --help` gives each command's flags, units "
                                             "and defaults. README.md has the table of defaults.")
     parser.add_argument("--version", action="version", version=version_text())
@@ -246,6 +289,25 @@ def normalise_flags(argv: Sequence[str], stream=None) -> list[str]:
     return out
 
 
+EXIT_SIGPIPE = 128 + 13
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout went away (`rocksweep status ATLAS | head -1`): stop quietly, as a
+    command killed by SIGPIPE does. stdout is pointed at /dev/null so that the interpreter's own
+    flush at exit does not fail on the closed pipe once more."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):   # stdout is not a file descriptor (a test's capture)
+        pass
+    finally:
+        os.close(devnull)
+    return EXIT_SIGPIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -258,6 +320,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.handler(args) or 0)
+    except BrokenPipeError:
+        return _closed_pipe()
     except ValueError as error:
         message = _user_terms(str(error)) if args.command == "cell" else str(error)
         print(f"rocksweep {args.command}: error: {message}", file=sys.stderr)

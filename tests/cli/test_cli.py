@@ -234,3 +234,95 @@ def test_the_cache_key_covers_every_module_the_kernel_compiles():
                 else:  # from rocksweep.kernel import a, b: modules of a package
                     todo += [f"{base}.{alias.name}".lstrip(".") for alias in node.names]
     assert {package / (name.replace(".", "/") + ".py") for name in seen} <= set(kernel_sources())
+
+
+@pytest.mark.parametrize("argv, prefix", [(["cell", "--A_h", "3", "--t_en", "10"], "--t_en"),
+                                          (["run", "--ye"], "--ye"),
+                                          (["plot", "x.nc", "--colo", "period"], "--colo")])
+def test_flag_prefixes_are_refused(argv, prefix, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    assert f"unrecognized arguments: {prefix}" in capsys.readouterr().err
+
+
+def test_every_parser_refuses_abbreviations():
+    parser = build_parser()
+    subparsers = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert not parser.allow_abbrev
+    assert subparsers.choices and all(not p.allow_abbrev for p in subparsers.choices.values())
+
+
+def test_status_into_a_closed_pipe_ends_quietly(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from rocksweep.jobspec import parse_job
+    from rocksweep.sweep import engine as sweep
+    from sweep_jobs import TINY
+
+    out = tmp_path / "tiny.nc"
+    sweep.run(parse_job(TINY), out=out, comm=None, progress=False)
+    # the reader has gone before anything is written: the first write meets a closed pipe
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run([sys.executable, "-m", "rocksweep", "status", str(out)], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 128 + 13
+    assert done.stderr == "", done.stderr
+
+
+def test_a_short_window_is_said_to_be_short(capsys):
+    assert main(["cell", "--A_h", "3", "--t_end", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: the window holds" in out and "lengthen --t_end" in out
+    assert "a short window:" in out
+
+
+def test_a_cell_that_lost_contact_at_once_has_no_window(capsys):
+    assert main(["cell", "--A_h", "3", "--A_v", "5"]) == 0
+    regime = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("regime"))
+    assert "no window: the motion ended at tau 0.2608, before tau 600" in regime
+    assert "window tau 600-800" not in regime
+
+
+def test_cell_help_states_one_default_method_and_what_rtol_sets(capsys):
+    with pytest.raises(SystemExit):
+        main(["cell", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.count("default") and "(the default)" not in text
+    assert "taylor's order and step size" in text
+
+
+def test_bifurcation_size_guard_and_missing_amplitude_speak_in_its_flags(tmp_path, capsys):
+    out = tmp_path / "b.nc"
+    assert main(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "3", "--step", "0.02",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "give `--A_h` or sweep it with `--param A_h`" in err and "grid." not in err
+    assert main(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "3", "--step", "1e-6", "--A_h", "3",
+                 "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "Check --step or --num; to run it, confirm with --yes" in err
+    assert "sweep.max_cells" not in err and "<rocksweep bifurcation>" not in err and not out.exists()
+    assert build_parser().parse_args(["bifurcation", "--param", "A_v", "--start", "0", "--stop", "1",
+                                      "--num", "2", "--out", "x.nc", "--yes"]).yes
+
+
+def test_a_complete_atlas_run_again_says_it_is_complete(tmp_path, capsys):
+    from sweep_jobs import TINY
+
+    job = tmp_path / "tiny.toml"
+    job.write_text(TINY)
+    out = tmp_path / "tiny.nc"
+    assert main(["run", str(job), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["run", str(job), "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == f"{out}: already complete, all 12 cells done; nothing to compute"
+    assert "already complete: all 12 cells were done before this run" in captured.err
+    assert "0.0 cells/s" not in captured.out + captured.err

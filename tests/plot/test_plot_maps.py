@@ -1,11 +1,17 @@
-"""Figures of an atlas: the right kind for its axes, with the regimes' colours where the cells are."""
+"""Figures of an atlas: the right kind for its axes, with the regimes' colours where the cells are; and
+figures that cannot be written."""
+import errno
+import os
+import subprocess
 import sys
 
 import numpy as np
 import pytest
 
 from rocksweep.atlas.writer import AtlasWriter, CellResults
+from rocksweep.cli.main import main
 from rocksweep.jobspec import parse_job
+from rocksweep.plot.files import FigureError, check_figure_path, figure_path, write_figure
 from rocksweep.plot.maps import REGIME_COLOURS, plot_atlas
 from rocksweep.regimes import REGIMES
 
@@ -89,24 +95,26 @@ def test_importing_rocksweep_does_not_import_matplotlib():
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
 
 
-def _distance(a, b):
-    ha, hb = a.lstrip("#"), b.lstrip("#")
-    return sum((int(ha[i:i + 2], 16) - int(hb[i:i + 2], 16)) ** 2 for i in (0, 2, 4)) ** 0.5 / 255
-
-
-def test_every_regime_code_has_its_own_colour():
-    from rocksweep.plot.maps import PERIOD_COLOURS
+def test_every_regime_has_its_own_colour_for_every_kind_of_vision():
+    from rocksweep.plot.colours import (MIN_OUTCOME_SEPARATION, MIN_SEPARATION, OUTCOME_COLOURS, PERIOD_COLOURS,
+                                        separation)
 
     assert set(REGIME_COLOURS) == set(REGIMES)
-    names = list(REGIME_COLOURS)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            assert _distance(REGIME_COLOURS[a], REGIME_COLOURS[b]) > 0.2, (a, b)
-        assert _distance(REGIME_COLOURS[a], "#ffffff") > 0.15, a   # white is the background, not a regime
-    for period, colour in PERIOD_COLOURS.items():   # a period never looks like another regime
-        for name in names:
-            if name != "periodic":
-                assert _distance(colour, REGIME_COLOURS[name]) > 0.15, (period, name)
+    # Delta E between the closest two, as seen normally and with protanopia, deuteranopia, tritanopia
+    assert separation(REGIME_COLOURS.values())[0] >= MIN_SEPARATION
+    assert separation(list(REGIME_COLOURS.values()) + ["#ffffff"])[0] >= MIN_SEPARATION   # white: no cell
+    # a period map shows the periods beside every other regime
+    beside = [c for name, c in REGIME_COLOURS.items() if name != "periodic"] + list(PERIOD_COLOURS.values())
+    assert separation(beside)[0] >= MIN_SEPARATION
+    assert separation(OUTCOME_COLOURS.values())[0] >= MIN_OUTCOME_SEPARATION
+
+
+def test_the_old_palette_fails_the_colour_vision_check():
+    # chaotic red beside quasi-periodic green, as a deuteranope sees them: the check can fail
+    from rocksweep.plot.colours import MIN_SEPARATION, separation
+
+    distance, vision, *_ = separation(["#d7301f", "#4dac26"])
+    assert distance < MIN_SEPARATION and vision == "deuteranopia"
 
 
 VALUED = {"regime": ("int8", "1", "regime"), "period": ("int16", "1", "period"),
@@ -194,3 +202,147 @@ def test_color_by_is_refused_where_it_has_no_meaning(tmp_path):
         plot_atlas(atlas, color_by="zero_one")
     with pytest.raises(ValueError, match="`color_by` colours a regimes map"):
         plot_atlas(atlas, color_by="period", kind="outcomes")
+
+
+# --- writing figures (rocksweep.plot.files and the figure flags of the command line): a figure that
+# cannot be written is one line naming the file and the reason, after the work is kept, and never
+# blamed on the atlas; a path without an extension prints the file actually written.
+
+class _Refusing:
+    """A figure whose save fails as a file system would."""
+
+    def __init__(self, code):
+        self.code = code
+
+    def savefig(self, path, dpi=None):
+        path.write_bytes(b"half a PNG")
+        raise OSError(self.code, os.strerror(self.code), str(path))
+
+
+@pytest.fixture()
+def read_only_tmpfs(tmp_path):
+    """A read-only tmpfs (as root, where mount works), else skip: the simulated EACCES tests run anyway."""
+    mount = tmp_path / "ro"
+    mount.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k,ro", "tmpfs", str(mount)], capture_output=True)
+    if done.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_a_path_without_extension_gets_png_and_says_so():
+    assert figure_path("out/fig").name == "fig.png"
+    assert figure_path("out/fig.PDF").name == "fig.PDF"
+    with pytest.raises(FigureError, match=r"fig.txt: cannot write a figure as `.txt`; use one of .png"):
+        figure_path("fig.txt")
+
+
+@pytest.mark.parametrize("code", [errno.EACCES, errno.EROFS, errno.ENOSPC])
+def test_a_refused_write_is_one_line_and_leaves_no_partial_file(code, tmp_path):
+    with pytest.raises(FigureError) as caught:
+        write_figure(_Refusing(code), tmp_path / "x.png")
+    message = str(caught.value)
+    assert message.startswith(f"{tmp_path / 'x.png'}: cannot write the figure: {os.strerror(code)}")
+    assert "\n" not in message
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_read_only_place_is_refused_before_the_work(read_only_tmpfs, capsys):
+    with pytest.raises(FigureError, match="Read-only file system"):
+        check_figure_path(read_only_tmpfs / "x.png")
+    # rocksweep cell refuses before it simulates: one line, no traceback
+    assert main(["cell", "--A_h", "3", "--t_end", "20", "--plot", str(read_only_tmpfs / "x.png")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and "cannot write the figure: Read-only file system" in captured.err
+
+
+def test_plot_to_a_read_only_place_blames_the_image_not_the_atlas(read_only_tmpfs, tmp_path, capsys):
+    atlas = tmp_path / "a.nc"
+    make_atlas(atlas, "A_h = [1.0, 2.0]\nA_v = [0.0, 1.0]\n", lambda lead, col: 2)
+    assert main(["plot", str(atlas), "--out", str(read_only_tmpfs / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Read-only file system" in err
+    assert "verify" not in err and "cannot read" not in err
+
+
+def test_plot_that_fails_as_it_writes_blames_the_image(tmp_path, monkeypatch, capsys):
+    from matplotlib.figure import Figure
+
+    atlas = tmp_path / "a.nc"
+    make_atlas(atlas, "A_h = [1.0, 2.0]\nA_v = [0.0, 1.0]\n", lambda lead, col: 2)
+
+    def refuse(self, path, **kwargs):
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+
+    monkeypatch.setattr(Figure, "savefig", refuse)
+    assert main(["plot", str(atlas), "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{tmp_path / 'x.png'}: cannot write the figure: Permission denied" in err
+    assert "verify" not in err
+
+
+def test_plot_without_extension_prints_the_file_written_and_a_new_folder(tmp_path, capsys):
+    atlas = tmp_path / "a.nc"
+    make_atlas(atlas, "A_h = [1.0, 2.0]\nA_v = [0.0, 1.0]\n", lambda lead, col: 2)
+    assert main(["plot", str(atlas), "--out", str(tmp_path / "new" / "map")]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == str(tmp_path / "new" / "map.png")
+    assert (tmp_path / "new" / "map.png").exists()
+    assert f"creating the folder {tmp_path / 'new'}" in captured.err
+
+
+def test_bifurcation_keeps_its_atlas_when_the_figure_cannot_be_written(tmp_path, monkeypatch, capsys):
+    from matplotlib.figure import Figure
+
+    def refuse(self, path, **kwargs):
+        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(path))
+
+    monkeypatch.setattr(Figure, "savefig", refuse)
+    out = tmp_path / "b.nc"
+    argv = ["bifurcation", "--param", "A_h", "--start", "2", "--stop", "3", "--num", "2", "--transient", "20",
+            "--window", "10", "--out", str(out), "--plot", str(tmp_path / "b.png"), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Permission denied" in err and f"the atlas {out} is complete" in err
+    assert out.exists()
+
+
+# --- the cell figure's parts ----------------------------------------------------------------------
+
+def test_cycle_envelope_is_the_range_of_each_block():
+    from rocksweep.plot.cell import cycle_envelope
+
+    t = np.linspace(0.0, 10.0, 10_001)
+    theta = np.exp(-0.1 * t) * np.sin(2.0 * np.pi * 3.0 * t)   # 3 oscillations per unit block, decaying
+    low, high, middle = cycle_envelope(t, theta, 1.0)
+    assert middle.tolist() == pytest.approx([k + 0.5 for k in range(10)] + [10.5])
+    assert high[:10] == pytest.approx(np.exp(-0.1 * (np.arange(10) + 1 / 12.0)), rel=2e-3)
+    assert np.all(low[:10] < 0.0) and np.all(high[:10] > -low[:10] * 0.9)
+
+
+def test_cell_title_names_the_block_the_start_and_the_window():
+    from rocksweep import ClassifySettings, classify_cell, simulate
+    from rocksweep.plot.cell import cell_title
+
+    label = classify_cell(ClassifySettings(transient=60.0, window=20.0), A_h=3.0, e=0.912)
+    response = simulate(A_h=3.0, e=0.912, t_end=80.0, strobe_from=60.0)
+    title = cell_title(response, label)
+    assert "($B/H$ = 1/4), from rest" in title and "labelled over $\\tau$ = 60-80" in title
+    assert "periodic, period 1, mode (1, 1)" in title
+    fell = simulate(A_h=3.0, A_v=5.0)
+    assert "left the model at once" in cell_title(fell) and "labelled over" not in cell_title(fell)
+
+
+
+def test_basins_refuses_a_read_only_figure_before_its_runs(read_only_tmpfs, tmp_path, capsys):
+    from sweep_jobs import TINY_BASINS
+
+    job = tmp_path / "b.toml"
+    job.write_text(TINY_BASINS)
+    out = tmp_path / "b.nc"
+    assert main(["basins", str(job), "--out", str(out), "--plot", str(read_only_tmpfs / "b.png"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write the figure: Read-only file system" in err
+    assert not out.exists()   # refused before any start was run
