@@ -35,5 +35,12 @@ export ROCKSWEEP_NUMBA_CACHE=${ROCKSWEEP_NUMBA_CACHE:-$ROOT/.numba-cache}
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 
 rocksweep cell --A_h 0 --t_end 1 > /dev/null   # compile the kernel here, not on every rank at once
+# At the time limit Slurm sends SIGTERM: the run keeps every cell done and exits 143, and this
+# shell, told to note the signal rather than die of it, still says how far the atlas got.
+trap 'echo "slurm.sh: SIGTERM (time limit?): the atlas keeps every cell done; submit again to resume" >&2' TERM
+set +e                           # a run stopped by the time limit must not skip the status below
 srun python -m mpi4py -m rocksweep run "$JOB" --out "$OUT" --ranks_per_group "$RANKS_PER_GROUP"
+status=$?
+set -e
 rocksweep status "$OUT"
+exit "$status"
