@@ -138,6 +138,21 @@ def _last(points: np.ndarray, k: int) -> np.ndarray:
     return points
 
 
+_KERNEL_LOADED = False
+
+
+def load_kernel() -> None:
+    """Compile the kernel, or load it from numba's cache, once per process and before any cell is
+    timed: the first cell a worker computed used to carry that second or so in its ``cpu_seconds``
+    (against milliseconds for its neighbours), and with it an atlas's CPU sums and the time left."""
+    global _KERNEL_LOADED
+    if not _KERNEL_LOADED:
+        from rocksweep.cell import simulate
+
+        simulate(A_h=0.0, t_end=0.01)
+        _KERNEL_LOADED = True
+
+
 def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
     """Classify the flat (C-order) cells ``cells``. Runs on a worker (or on the only rank).
 
@@ -146,6 +161,7 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
     its place, e.g. a fake worker in a benchmark of the master."""
     from rocksweep.analysis.classify import classify_cell
 
+    load_kernel()
     out = empty_results(recipe, cells)
     k = recipe.strobe_points
     messages: list[str] = []

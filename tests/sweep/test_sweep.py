@@ -209,3 +209,31 @@ def test_eta_caps_a_chunk_that_compiled_the_kernel():
     bar = _progress(8 * 11 + 80, chunks)
     throughput = (12.0 + 0.05 * 88) / (12.4 + 4.0)
     assert bar.eta_seconds() == pytest.approx(80 * 0.05 / throughput, rel=1e-9)
+
+
+def test_the_kernel_is_loaded_once_per_process_before_any_cell_is_timed(monkeypatch):
+    """The first cell of a process must not carry the kernel's compile or cache load in its
+    cpu_seconds: the kernel is loaded before the first cell's clock starts, and only once."""
+    import rocksweep.analysis.classify as classify
+    import rocksweep.cell
+    from rocksweep.sweep.engine import CellRecipe
+
+    order = []
+    real_classify, real_simulate = classify.classify_cell, rocksweep.cell.simulate
+
+    def simulate(*args, **kwargs):
+        if kwargs == {"A_h": 0.0, "t_end": 0.01}:
+            order.append("load")
+        return real_simulate(*args, **kwargs)
+
+    def classify_cell(*args, **kwargs):
+        order.append("cell")
+        return real_classify(*args, **kwargs)
+
+    monkeypatch.setattr(sweep, "_KERNEL_LOADED", False)
+    monkeypatch.setattr(rocksweep.cell, "simulate", simulate)
+    monkeypatch.setattr(classify, "classify_cell", classify_cell)
+    recipe = CellRecipe.from_job(tiny_job())
+    sweep.evaluate_chunk(recipe, np.array([0, 1]))
+    sweep.evaluate_chunk(recipe, np.array([2]))
+    assert order == ["load", "cell", "cell", "cell"]
