@@ -3,25 +3,19 @@ file per branch, written whole into a temporary name and renamed into place, so 
 either the old file or the complete new one, never a half-written branch."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
-from rocksweep.atlas.errors import AtlasError, AtlasWriteError, os_cause
+from rocksweep.atlas.errors import AtlasError
+from rocksweep.atlas.writer import write_then_replace
 
 
 def write_branch(dataset: Any, path: str | Path) -> Path:
     """Write a branch's Dataset to ``path`` (netCDF4 through h5netcdf); returns the path."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.partial")
-    try:
-        dataset.to_netcdf(tmp, engine="h5netcdf")
-        os.replace(tmp, path)
-    except OSError as err:
-        raise AtlasWriteError(f"{path}: cannot write the branch: {os_cause(err)}; nothing was changed") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    # written whole in a child, then renamed into place, as the atlas's own files are
+    write_then_replace(path, tmp, lambda: dataset.to_netcdf(tmp, engine="h5netcdf"), "write the branch")
     return path
 
 
