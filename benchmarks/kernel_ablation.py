@@ -41,6 +41,7 @@ from rocksweep.cell import cell_run, parameter_vector  # noqa: E402
 PSI = math.atan(0.25)
 OMEGA = 15.708
 SCAN = """    if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,"""
+SERIES_SCREEN = "        if contact.series_clears_step(force_poly, s.x_stop, force_extremes):\n"
 PEAK = """        if s.peak_inside:
             x_peak"""
 NO_REFCOUNT = "@njit(cache=False, _nrt=False)"
@@ -50,6 +51,8 @@ VARIANTS = {
     "kernel": [],
     "no contact scan (screen and scan cut)": [("loop.py", SCAN,
                                                SCAN.replace("if not contact", "if True or not contact"))],
+    # not a cut: the curvature screen alone, every step it does not clear sampled (no series screen)
+    "without the series screen": [("loop.py", SERIES_SCREEN, SERIES_SCREEN.replace("if contact", "if False and contact"))],
     "no peak search (max |Theta| inside a step)": [("loop.py", PEAK, PEAK.replace("if s.peak_inside", "if False"))],
     # not a cut: the loop's functions compiled with numba's reference counting, its default
     "with reference counting (numba's default)": [("loop.py", NO_REFCOUNT, "@njit(cache=False)", EVERY),
@@ -60,6 +63,8 @@ VARIANTS = {
 # otherwise uses only for the brief excursions' polynomials, left uncounted here)
 SCANNED = "        taylor.force_series(series_rows, side, par, run.order, h, force_poly)\n"
 COUNTING = [("loop.py", SCANNED, "        r.n_rhs += 1\n" + SCANNED), ("loop.py", "    r.n_rhs += 2\n", "")]
+# ... and those of them the series screen does not clear either, which are sampled
+SAMPLED = [("loop.py", SERIES_SCREEN, SERIES_SCREEN + "            r.n_rhs -= 1\n")] + COUNTING
 KERNEL = ROOT / "rocksweep" / "kernel"
 # the files of rocksweep/kernel/ a copy of the loop is made of, each importing the others' copies
 LOOP_FILES = ("records", "paper", "loop")
@@ -115,7 +120,7 @@ def kernel_copy(folder: Path, name: str, cuts: list[tuple], others: dict[str, st
 
 def build(folder: Path) -> dict:
     return {name: kernel_copy(folder, f"kernel_variant_{i}", cuts)
-            for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING)])}
+            for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING), ("sampled", SAMPLED)])}
 
 
 def run(module, cell) -> np.void:
@@ -136,8 +141,10 @@ def main() -> None:
         modules = build(Path(tmp))
         rows = []
         for cell_name, cell in CELLS.items():
-            counter = modules.pop("counting") if "counting" in modules else counter
+            if "counting" in modules:
+                counter, sampler = modules.pop("counting"), modules.pop("sampled")
             scans = int(run(counter, cell)["n_rhs"])
+            sampled = int(run(sampler, cell)["n_rhs"])
             for module in modules.values():
                 run(module, cell)  # compile
             best = {name: math.inf for name in modules}
@@ -147,10 +154,12 @@ def main() -> None:
                     run(module, cell)
                     best[name] = min(best[name], time.process_time() - start)
             steps = int(run(modules["kernel"], cell)["n_steps"])
-            print(f"{cell_name}: {steps} steps, {scans} of them with a contact scan (force series built)", flush=True)
+            print(f"{cell_name}: {steps} steps, {scans} of them with the force series built, {sampled} of those "
+                  f"sampled (not cleared by the series' bounds)", flush=True)
             for name, seconds in best.items():
                 share = 1.0 - seconds / best["kernel"]
                 rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps, scanned_steps=scans,
+                                 sampled_steps=sampled,
                                  ns_per_step=seconds / steps * 1e9, share_of_kernel=share))
                 note = ("" if name == "kernel" else f"  (the cut part: {share * 100:.0f} % of the kernel's time)"
                         if share >= 0.0 else f"  ({seconds / best['kernel']:.2f}x the kernel's time)")

@@ -93,6 +93,30 @@ def step_needs_scan(n_start, f_start, n_end, f_end, span, curv_normal, curv_fric
     return f_high / n_low > extremes[1]
 
 
+# The forces' series are bounded on a step slightly longer than the scanned one, so that the bound
+# also holds at the points Brent's minimisation may place a tolerance past a sub-interval's end
+SERIES_BOUND_WIDENING = 1.0 + 4.0 * MINIMUM_XTOL
+
+
+@njit(cache=True)
+def series_clears_step(force_poly, x_hi, extremes):
+    """Whether the forces' own polynomials (rows NORMAL and FRICTION, ``taylor.force_series``) prove
+    that a scan of [0, x_hi] would change nothing: N stays positive and >= extremes[0] and |F|/N
+    <= extremes[1] at every point of the step, by the coefficient bounds of
+    ``polynomial.value_bounds`` (widened for the rounding of Horner's evaluation, which the scan
+    reads them by). Every value the scan computes lies within these bounds, and min, max and the
+    rounded division are monotone, so a step this clears would leave ``extremes`` bit for bit as
+    it is: skipping its scan changes no answer. The curvature screen (``step_needs_scan``) bounds
+    N through |N''| over the whole step; these bounds follow the step's own series, and clear the
+    steps where N is far from its extremes but the step is long."""
+    x_bound = x_hi * SERIES_BOUND_WIDENING
+    n_low, _ = polynomial.value_bounds(force_poly, NORMAL, x_bound)
+    if not (n_low > 0.0 and n_low >= extremes[0]):
+        return False
+    f_low, f_high = polynomial.value_bounds(force_poly, FRICTION, x_bound)
+    return max(abs(f_low), abs(f_high)) / n_low <= extremes[1]
+
+
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or
 # from polynomials of N and F themselves (rows 0 and 1; the Taylor method's, ``taylor.force_series``)
 FROM_STATE, FROM_FORCE_SERIES = 0, 1
