@@ -101,3 +101,41 @@ def test_the_force_series_bound_holds_on_real_taylor_steps(A_h, A_v, theta, dthe
     assert contact.series_clears_step(force_poly, 1.0,
                                       np.array([n_low - 1e-6, 1.001 * max(abs(f_low), abs(f_high)) / (n_low - 1e-6)]))
     assert not contact.series_clears_step(force_poly, 1.0, np.array([n_min + 1e-6, ratio_max]))
+
+
+def _cauchy(a, b):
+    """The first len(a) coefficients of the product of two series."""
+    return np.array([np.dot(a[:k + 1], b[k::-1]) for k in range(len(a))])
+
+
+@pytest.mark.parametrize("A_h, A_v, Omega_v", [(3.0, 0.0, 15.708), (3.0, 2.3, 15.708), (0.0, 0.0, 15.708),
+                                                (0.0, 1.5, 20.0), (2.5, 1.2, 20.0)])
+def test_the_five_product_force_series_is_the_forces_of_section_5_as_written(A_h, A_v, Omega_v):
+    # the forces as docs/model.md §5 writes them, N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C
+    # and F = psi H (1 - 3/4 C^2) - 3/4 s G S C + 3/4 s psi^2 Theta'^2 S, multiplied out from the
+    # step's own series of S, C, H, G and Theta' (in numpy, not from the kernel's rows' products)
+    rng = np.random.default_rng(3)
+    for tol in (1e-8, 1e-12):
+        order = taylor.order_for(tol)
+        for _ in range(20):
+            par = parameter_vector(A_h, A_v, 0.912, 15.708, Omega_v, rng.uniform(0, 6), rng.uniform(0, 6), PSI)
+            rows = taylor.workspace(order)
+            side = rng.choice([1.0, -1.0])
+            y = np.array([rng.uniform(-0.4, 0.4), rng.uniform(-1.5, 1.5)])
+            h = min(taylor.series(rng.uniform(0.0, 50.0), y, side, par, 2, order, rows), 1.0)
+            m = order + 1
+            S, C = rows[taylor.ROW_SIN, :m], rows[taylor.ROW_COS, :m]
+            H = rows[taylor.ROW_H, :m] if A_h else np.zeros(m)
+            G = rows[taylor.ROW_G, :m] if A_v else np.eye(1, m)[0]
+            dtheta = np.arange(1, m + 1) * rows[taylor.ROW_THETA, 1:m + 1]
+            W = _cauchy(dtheta, dtheta)
+            SS, SC, CC = _cauchy(S, S), _cauchy(S, C), _cauchy(C, C)
+            normal = G - 0.75 * _cauchy(G, SS) - 0.75 * side * PSI * _cauchy(H, SC) - 0.75 * PSI ** 2 * _cauchy(W, C)
+            friction = (PSI * (H - 0.75 * _cauchy(H, CC)) - 0.75 * side * _cauchy(G, SC)
+                        + 0.75 * side * PSI ** 2 * _cauchy(W, S))
+            forces = np.zeros((2, m))
+            taylor.force_series(rows, side, par, order, h, forces)
+            powers = h ** np.arange(m)
+            scale = 1.0 + np.abs(normal * powers).sum() + np.abs(friction * powers).sum()
+            assert np.abs(forces[0] - normal * powers).max() <= 1e-14 * scale
+            assert np.abs(forces[1] - friction * powers).max() <= 1e-14 * scale
