@@ -52,7 +52,8 @@ VARIANTS = {
     "no contact scan (screen and scan cut)": [("loop.py", SCAN,
                                                SCAN.replace("if not contact", "if True or not contact"))],
     # not a cut: the curvature screen alone, every step it does not clear sampled (no series screen)
-    "without the series screen": [("loop.py", SERIES_SCREEN, SERIES_SCREEN.replace("if contact", "if False and contact"))],
+    "without the series screen": [("loop.py", SERIES_SCREEN,
+                                   SERIES_SCREEN.replace("if contact", "if False and contact"))],
     "no peak search (max |Theta| inside a step)": [("loop.py", PEAK, PEAK.replace("if s.peak_inside", "if False"))],
     # not a cut: the loop's functions compiled with numba's reference counting, its default
     "with reference counting (numba's default)": [("loop.py", NO_REFCOUNT, "@njit(cache=False)", EVERY),

@@ -35,7 +35,8 @@ from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_
 REASSOCIATE = {"reassoc", "contract"}
 MIN_ORDER = 6
 MAX_ORDER = 30
-# Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
+# Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
+# serve ``force_series``
 ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_DTHETA, ROW_DDTHETA, ROW_W = range(11)
 # constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
 ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
@@ -202,13 +203,13 @@ def force_series(R, side, par, order, h, force_poly):
     Theta'' = -H C - s G S / psi; with Theta'' substituted they read
     N = G + 3/4 s psi S Theta'' - 3/4 psi^2 Theta'^2 C and F = psi H + 3/4 psi C Theta'' + 3/4 s psi^2 Theta'^2 S,
     in which the forcing enters linearly: five Cauchy products (Theta'^2, then S Theta'', C Theta'',
-    Theta'^2 C, Theta'^2 S) whatever the forcing, where the forces as written take seven (nine
-    with vertical forcing). In exact arithmetic both are the same polynomial (the series satisfies
-    the equation order by order); in floating point they differ by a few units of 2^-52. Theta''
-    is known from Theta's series to order p - 1; its order p comes from the equation, as ``series``
-    would have computed it one order further. Where the forces are read this way: ``contact.scan_step``
-    with ``FROM_FORCE_SERIES``, instead of a force evaluation, with its sine and cosine, at every
-    point a scan of the step reads."""
+    Theta'^2 C, Theta'^2 S) whatever the forcing, where the forces as written take seven with one
+    forcing component and nine with both (BENCHMARKS.md, "The contact scan"). In exact arithmetic both
+    are the same polynomial (the series satisfies the equation order by order); in floating point they
+    differ by a few units of 2^-52. Theta'' is known from Theta's series to order p - 1; its order p
+    comes from the equation, as ``series`` would have computed it one order further. Where the forces
+    are read this way: ``contact.scan_step`` with ``FROM_FORCE_SERIES``, instead of a force evaluation,
+    with its sine and cosine, at every point a scan of the step reads."""
     psi = par[I_PSI]
     has_h = par[I_A_H] != 0.0
     has_g = par[I_A_V] != 0.0
