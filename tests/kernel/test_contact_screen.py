@@ -1,6 +1,7 @@
 """The series screen of the contact scan (``contact.series_clears_step``): a step it clears is one
 whose scan would change nothing, on force polynomials shaped like a Taylor step's (coefficients
-falling geometrically, random signs) and on the forces' series of real Taylor steps."""
+falling geometrically, random signs) and on the forces' series of real Taylor steps; and the
+forces' series themselves, against the §5 formula multiplied out in numpy."""
 import math
 
 import numpy as np
@@ -110,7 +111,7 @@ def _cauchy(a, b):
 
 @pytest.mark.parametrize("A_h, A_v, Omega_v", [(3.0, 0.0, 15.708), (3.0, 2.3, 15.708), (0.0, 0.0, 15.708),
                                                 (0.0, 1.5, 20.0), (2.5, 1.2, 20.0)])
-def test_the_five_product_force_series_is_the_forces_of_section_5_as_written(A_h, A_v, Omega_v):
+def test_the_force_series_is_the_forces_of_section_5_multiplied_out(A_h, A_v, Omega_v):
     # the forces as docs/model.md §5 writes them, N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C
     # and F = psi H (1 - 3/4 C^2) - 3/4 s G S C + 3/4 s psi^2 Theta'^2 S, multiplied out from the
     # step's own series of S, C, H, G and Theta' (in numpy, not from the kernel's rows' products)
