@@ -11,7 +11,9 @@ the steps that need it. Each step is screened first by a bound: with ``|N''| <= 
 rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
 (``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
 for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
-minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A
+minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A Taylor
+step this bound keeps is screened again by the coefficient bounds of the forces' own series
+(``series_clears_step``), which clear it only where the scan provably would change nothing. A
 scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
 could beat the running extreme; there it is refined by Brent's minimisation on the polynomial,
 and a zero of N is bracketed and bisected to machine precision in the step fraction.
@@ -91,6 +93,30 @@ def step_needs_scan(n_start, f_start, n_end, f_end, span, curv_normal, curv_fric
         return True
     f_high = max(abs(f_start), abs(f_end)) + curv_friction * span * span / 8.0
     return f_high / n_low > extremes[1]
+
+
+# The forces' series are bounded on a step slightly longer than the scanned one, so that the bound
+# also holds at the points Brent's minimisation may place a tolerance past a sub-interval's end
+SERIES_BOUND_WIDENING = 1.0 + 4.0 * MINIMUM_XTOL
+
+
+@njit(cache=True)
+def series_clears_step(force_poly, x_hi, extremes):
+    """Whether the forces' own polynomials (rows NORMAL and FRICTION, ``taylor.force_series``) prove
+    that a scan of [0, x_hi] would change nothing: N stays positive and >= extremes[0] and |F|/N
+    <= extremes[1] at every point of the step, by the coefficient bounds of
+    ``polynomial.value_bounds`` (widened for the rounding of Horner's evaluation, which the scan
+    reads them by). Every value the scan computes lies within these bounds, and min, max and the
+    rounded division are monotone, so a step this clears would leave ``extremes`` bit for bit as
+    it is: skipping its scan changes no answer. The curvature screen (``step_needs_scan``) bounds
+    N through |N''| over the whole step; these bounds follow the step's own series, and clear the
+    steps where N is far from its extremes but the step is long."""
+    x_bound = x_hi * SERIES_BOUND_WIDENING
+    n_low, _ = polynomial.value_bounds(force_poly, NORMAL, x_bound)
+    if not (n_low > 0.0 and n_low >= extremes[0]):
+        return False
+    f_low, f_high = polynomial.value_bounds(force_poly, FRICTION, x_bound)
+    return max(abs(f_low), abs(f_high)) / n_low <= extremes[1]
 
 
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or
