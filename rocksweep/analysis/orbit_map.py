@@ -34,9 +34,10 @@ import numpy as np
 from rocksweep import status as statuses
 from rocksweep.validation import check, check_cell
 from rocksweep.vocabulary import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, PAPER_OMEGA, PAPER_PSI
+from rocksweep.vocabulary import PARAMETERS as VOCABULARY_PARAMETERS
 
 # The parameters an orbit can be followed in (rocksweep.vocabulary's names).
-PARAMETERS = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi")
+PARAMETERS = tuple(name for name in VOCABULARY_PARAMETERS if name not in ("theta0", "dtheta0"))  # all but the start
 # dP/dp by central differences at this step times max(1, |p|): the truncation error h^2 |P'''| and
 # the integration noise (~1e-13 at rtol 1e-10) over h balance near 1e-6
 DIFFERENCE_STEP = 1e-6

@@ -18,10 +18,11 @@ import argparse
 import sys
 from typing import Any
 
+from rocksweep.analysis.orbit_map import PARAMETERS as ORBIT_PARAMETERS
 from rocksweep.vocabulary import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, METHODS, PARAMETERS, REQUIRED, parameter_help
 
 EXIT_INCOMPLETE = 1
-CONTINUABLE = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi")
+CONTINUABLE = ORBIT_PARAMETERS   # the parameters an orbit can be followed in
 
 
 def register(subparsers: Any) -> None:

@@ -24,9 +24,10 @@ class Progress:
     every cell left made the ETA of a 350 007-cell job leap from 1 h to 18 h and back within a
     minute, as chunks of chaotic cells came and went; the mean moves only by what those cells add
     to it (tests/sweep/test_progress.py: 3.9 times at most within a minute, against 38).
-    The first chunk of each worker may carry the kernel's compilation (seconds, once per process):
-    it is left out of the cost per cell once other chunks are in, and kept in the throughput, since
-    the workers did spend that CPU. No ETA is shown before MIN_CHUNKS chunks are in.
+    The kernel's compilation or cache load is kept out of every cell's cost at the source
+    (``engine.load_kernel``); the first chunk of each worker still carries the first calls' few
+    milliseconds of lazy imports, so it is left out of the cost per cell once other chunks are in,
+    and kept in the throughput, since the workers did spend that CPU. No ETA is shown before MIN_CHUNKS chunks are in.
     """
 
     MIN_CHUNKS = 3
@@ -46,7 +47,7 @@ class Progress:
         # the first log line after log_seconds, not at the first chunk (when nothing is known yet)
         self._last_draw = -math.inf if self.tty else self.start
         self.workers = max(1, workers)
-        self._first: list[tuple[float, int]] = []   # a worker's first chunk: it compiled the kernel
+        self._first: list[tuple[float, int]] = []   # each worker's first chunk (a new process's warm-up)
         self._recent: deque[tuple[float, int]] = deque(maxlen=max(self.RECENT_CHUNKS, 2 * workers))
         self._cost_done = 0.0
         self._chunks = 0
@@ -56,7 +57,7 @@ class Progress:
         if costs is None or cells == 0:
             return
         cost = float(np.nansum(np.asarray(costs, dtype=np.float64)))
-        self._cost_done += cost   # compiling is CPU the workers spent: it counts in the throughput
+        self._cost_done += cost   # warm-up is CPU the workers spent: it counts in the throughput
         if len(self._first) < self.workers:
             self._first.append((cost, cells))
         else:

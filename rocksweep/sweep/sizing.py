@@ -106,7 +106,7 @@ def hours(seconds: float) -> str:
 
 TARGET_CHUNK_SECONDS = 2.0   # a chunk's compute time: the master's cost per chunk (~0.1-1 ms) and a
                              # round trip (~10 ms) are then well under 1 % of a worker's time
-FIRST_CHUNK_CELLS = 4        # before a cost is known (a worker's first chunk also loads the kernel)
+FIRST_CHUNK_CELLS = 4        # before a cost is known
 MAX_CHUNK_CELLS = 4096       # bounds a reply's bytes (~300 B a cell: 1.2 MB) and the master's memory
 MAX_CELLS_IN_FLIGHT = 1 << 17  # cells handed out and not yet written, over all workers: the replies a
                              # master may hold at once (~200 B a cell), so its memory does not grow with the ranks
@@ -117,8 +117,8 @@ TAIL_CHUNKS_PER_WORKER = 4   # the cells left are cut in at least this many chun
 class ChunkSizer:
     """Cells per chunk from the measured cost of the cells so far.
 
-    The first chunk of each worker is small and does not count in the cost (it carries the
-    kernel's compilation or cache load); after that a chunk holds TARGET_CHUNK_SECONDS of CPU at
+    The first chunk of each worker is small and does not count in the cost (its first cell pays
+    the lazy imports of a new process; the kernel's own load is kept out by ``engine.load_kernel``); after that a chunk holds TARGET_CHUNK_SECONDS of CPU at
     the mean cost of the recent cells, at most MAX_CHUNK_CELLS, and at most the cells left over
     ``workers`` x TAIL_CHUNKS_PER_WORKER, so that chunks shrink as the work runs out and the tail
     stays short; and at most MAX_CELLS_IN_FLIGHT over the ``in_flight`` chunks of every worker.
