@@ -135,13 +135,17 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
         ax.set_xlabel(second)
         ax.set_ylabel(param)
         ax.set_title(title or "bifurcation curves", fontsize="small")
+    from matplotlib import patheffects
+
     for number, ds in enumerate(curves):
         colour = PERIOD_LINE_COLOURS[number % len(PERIOD_LINE_COLOURS)]
         kind, period = ds.attrs["kind"], int(ds.attrs["period"])
         x, y = ds[second].values, ds[param].values
         order = np.argsort(x)
+        # a white halo, so that a curve stays visible over any regime colour of the map beneath
         ax.plot(x[order], y[order], "-", marker=MARKERS.get(kind, "o"), markersize=3.5, color=colour, linewidth=1.6,
-                label=f"{kind.replace('_', ' ')} of the period-{period} orbit")
+                label=f"{kind.replace('_', ' ')} of the period-{period} orbit",
+                path_effects=[patheffects.withStroke(linewidth=3.4, foreground="white")])
     ax.legend(fontsize="x-small", loc="lower right")
     if out is None:
         return figure

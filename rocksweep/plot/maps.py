@@ -260,6 +260,10 @@ def _draw_uplift(ax: Any, ds: Any, x: str, y: str) -> None:
         value = float(uplift_threshold(A_v, psi))
         span = ds[other].values
         xs, ys = ([value, value], [span[0], span[-1]]) if x == "A_h" else ([span[0], span[-1]], [value, value])
+    A_h = ds["A_h"].values
+    threshold = np.asarray(xs if x == "A_h" else ys, dtype=float)
+    if not np.any((threshold >= A_h.min()) & (threshold <= A_h.max())):
+        return   # the threshold lies off the grid: no line, and no legend entry for one
     ax.plot(xs, ys, color="#000000", lw=0.8, ls="--", label=r"uplift threshold $(1 - \psi A_v)\,\tan\psi/\psi$")
 
 
