@@ -33,7 +33,7 @@ __all__ += ["continuation"]
 # and xarray; an MPI master that only hands out cells and writes the atlas never loads numba.
 _LAZY = {
     "simulate": "rocksweep.cell", "Response": "rocksweep.cell",
-    "open_atlas": "rocksweep.atlas.reader", "open_basins": "rocksweep.sweep.basins",
+    "open_atlas": "rocksweep.atlas.reader", "open_basins": "rocksweep.atlas.basins",
     "continuation": "rocksweep.analysis.continuation",
 }
 

@@ -43,14 +43,10 @@ def register(subparsers: Any) -> None:
     run.add_argument("--out", default=None, metavar="PATH",
                      help="atlas path; a relative path is taken from the directory of rank 0 "
                           "(default: the job's output.path)")
-    run.add_argument("--restart", action="store_true",
-                     help="start the atlas over instead of resuming it, discarding every computed cell "
-                          "(default: resume)")
+    _restart_flag(run, "start the atlas over instead of resuming it, discarding every computed cell")
     run.add_argument("--retry_failed", action="store_true",
                      help="compute the cells recorded as failed again (default: a resume skips them)")
-    run.add_argument("--yes", action="store_true",
-                     help="confirm a job above the size limit (10^6 cells or 4 GiB; or set sweep.max_cells; "
-                          "default: refuse it)")
+    _yes_flag(run, "a job", "cells", "; or set sweep.max_cells")
     run.add_argument("--ranks_per_group", type=int, default=None, metavar="N",
                      help="under mpiexec, split the ranks into groups of N (one master and N - 1 workers each), "
                           "each writing its own part files of the atlas, read as one atlas through the file at "
@@ -58,7 +54,7 @@ def register(subparsers: Any) -> None:
     run.add_argument("--compact", action="store_true",
                      help="when every cell is done, rewrite the atlas compressed in one file, as `rocksweep "
                           "compact` does (default: leave it as the run wrote it)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
+    _quiet_flag(run)
     run.set_defaults(handler=run_command)
 
     compact = subparsers.add_parser(
@@ -103,7 +99,7 @@ def register(subparsers: Any) -> None:
                            "Lyapunov exponent, the friction coefficient needed not to slide, or the distinct attractors "
                            "among a [robustness] job's runs (n_attractors); cells without "
                            "that value keep their regime's colour (default: regime)")
-    plot.add_argument("--dpi", type=float, default=150.0, help="resolution of a PNG (default: 150)")
+    _dpi_flag(plot, "a PNG")
     plot.add_argument("--branch", nargs="+", default=None, metavar="BRANCH.nc",
                       help="draw these branches (rocksweep continue --out) over a one-axis atlas's bifurcation diagram "
                            "(default: none)")
@@ -139,12 +135,10 @@ def register(subparsers: Any) -> None:
     bif.add_argument("--no_lyapunov", action="store_true",
                      help="skip the exponent (faster, weaker labels; default: computed)")
     bif.add_argument("--out", required=True, metavar="PATH", help="atlas path, .nc (required)")
-    bif.add_argument("--plot", default=None, metavar="FILE",
-                     help="draw the diagram into FILE, .png, .pdf or .svg (default: no figure)")
-    bif.add_argument("--restart", action="store_true", help="start over instead of resuming --out (default: resume)")
-    bif.add_argument("--yes", action="store_true",
-                     help="confirm a sweep above the size limit (10^6 values or 4 GiB; default: refuse it)")
-    bif.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
+    _plot_flag(bif, "the diagram")
+    _restart_flag(bif, "start over instead of resuming --out")
+    _yes_flag(bif, "a sweep", "values")
+    _quiet_flag(bif)
     bif.set_defaults(handler=bifurcation_command)
 
     status = subparsers.add_parser(
@@ -168,13 +162,41 @@ def register(subparsers: Any) -> None:
                         help="atlas of the runs, resumable (default: the job's output.path)")
     basins.add_argument("--basins", default=None, metavar="FILE",
                         help="basins file, .nc (default: the atlas's name with _basins.nc)")
-    basins.add_argument("--plot", default=None, metavar="FILE",
-                        help="draw the basin map and the attractors into FILE, .png, .pdf or .svg (default: no figure)")
-    basins.add_argument("--dpi", type=float, default=150.0, help="resolution of a --plot PNG (default: 150)")
-    basins.add_argument("--restart", action="store_true",
-                        help="start the atlas over instead of resuming it (default: resume)")
-    basins.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
+    _plot_flag(basins, "the basin map and the attractors")
+    _dpi_flag(basins, "a --plot PNG")
+    _restart_flag(basins, "start the atlas over instead of resuming it")
+    _quiet_flag(basins)
     basins.set_defaults(handler=basins_command)
+
+
+# --- the flags of every command that runs the sweep or draws its result: one definition each ------
+# (the commands word what they restart, confirm or draw; the flag, its action and default are here)
+
+def _restart_flag(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--restart", action="store_true", help=f"{what} (default: resume)")
+
+
+def _yes_flag(parser: argparse.ArgumentParser, what: str, cells: str, also: str = "") -> None:
+    from rocksweep.sweep.sizing import DEFAULT_MAX_CELLS, MAX_SKELETON_BYTES, byte_size
+
+    limit = f"10^{round(math.log10(DEFAULT_MAX_CELLS))}" if math.log10(DEFAULT_MAX_CELLS).is_integer() \
+        else f"{DEFAULT_MAX_CELLS}"
+    size = byte_size(MAX_SKELETON_BYTES).replace(".0 ", " ")
+    parser.add_argument("--yes", action="store_true",
+                        help=f"confirm {what} above the size limit ({limit} {cells} or {size}{also}; default: refuse it)")
+
+
+def _quiet_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or log lines (default: shown)")
+
+
+def _plot_flag(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--plot", default=None, metavar="FILE",
+                        help=f"draw {what} into FILE, .png, .pdf or .svg (default: no figure)")
+
+
+def _dpi_flag(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--dpi", type=float, default=150.0, help=f"resolution of {what} (default: 150)")
 
 
 def _fail(command: str, err: Exception) -> int:
@@ -252,15 +274,11 @@ def run_command(args: argparse.Namespace) -> int:
     from rocksweep.cli.paths import announce_new_folder
 
     announce_new_folder("--out", args.out)
-    _prepare_kernel(args.quiet)
-    summary = _sweep("run", job, out=args.out, restart=args.restart, progress=not args.quiet,
-                     retry_failed=args.retry_failed, yes=args.yes, ranks_per_group=args.ranks_per_group)
-    if isinstance(summary, int):
-        return summary
-    if summary is None:  # a worker rank under mpiexec
-        return 0
-    _report(summary)
-    if args.compact and not summary.interrupted and summary.cells_left == 0:
+    summary, status = _sweep_reported("run", job, args, out=args.out, retry_failed=args.retry_failed, yes=args.yes,
+                                      ranks_per_group=args.ranks_per_group)
+    if summary is None:
+        return status
+    if args.compact and summary.cells_left == 0:
         from rocksweep.atlas.compact import compact
         from rocksweep.atlas.reader import AtlasError
 
@@ -334,7 +352,7 @@ def compact_command(args: argparse.Namespace) -> int:
 
 def plot_command(args: argparse.Namespace) -> int:
     from rocksweep.atlas.writer import AtlasError
-    from rocksweep.sweep.basins import is_basins_file
+    from rocksweep.atlas.basins import is_basins_file
     from rocksweep.plot.maps import plot_atlas
 
     from rocksweep.cli.paths import figure_target

@@ -50,7 +50,7 @@ def attractor_label(regime: str, period: int, mode: str, lyapunov: float, fracti
 
 
 def basins_figure(ds: Any, title: str | None = None) -> Any:
-    """The figure of the basins dataset ``ds`` (``rocksweep.sweep.basins.open_basins``)."""
+    """The figure of the basins dataset ``ds`` (``rocksweep.atlas.basins.open_basins``)."""
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
@@ -109,7 +109,7 @@ def basins_figure(ds: Any, title: str | None = None) -> Any:
 
 def plot_basins(path: str | Path, out: str | Path | None = None, dpi: float = 150.0) -> Path:
     """Draw the basins file at ``path`` into ``out`` (default: ``path`` with .png)."""
-    from rocksweep.sweep.basins import open_basins
+    from rocksweep.atlas.basins import open_basins
 
     out = Path(out) if out is not None else Path(path).with_suffix(".png")
     ds = open_basins(path)
