@@ -619,7 +619,8 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
         sizing.check_size(est, job, confirmed=options["yes"])
     with AtlasWriter.open(path, job, fields, restart=options["restart"], retry_failed=options["retry_failed"],
                           command=options["command"], before_create=lambda p: sizing.check_disk(p, est)) as atlas:
-        bar = Progress(job.n_cells, 0, stream=stream, enabled=progress, workers=workers)
+        bar = Progress(job.n_cells, 0, stream=stream, enabled=progress, workers=workers, shape=job.shape,
+                       prior_seconds_per_cell=est.cpu_seconds / max(1, job.n_cells))   # the ETA's seed
         for note in atlas.notes:
             bar.message(f"{atlas.path}: {note}")
         if atlas.retried:

@@ -6,35 +6,57 @@ import math
 import sys
 import time
 from collections import deque
-from typing import Any, Callable, TextIO
+from typing import Any, Callable, Sequence, TextIO
 
 import numpy as np
 
 
 class Progress:
-    """Cells done, cells per second and ETA: a live bar on a terminal, a log line every
+    """Cells done, cells per second and the time left: a live bar on a terminal, a log line every
     ``log_seconds`` otherwise.
 
-    The ETA weights cells by what they cost, not by their count: cells differ by orders of
-    magnitude (an overturning cell ends in microseconds, a chaotic one runs the whole window). It
-    is (cells to do) x (the mean CPU seconds per cell of every cell done) / (CPU seconds of cells
-    done per wall second so far, the workers' measured throughput); for the last cells, no more
-    than the recent chunks held, the recent cost per cell replaces the mean (cells are handed out
-    in grid order: the last ones are neighbours of the recent ones). Taking the recent cost for
-    every cell left made the ETA of a 350 007-cell job leap from 1 h to 18 h and back within a
-    minute, as chunks of chaotic cells came and went; the mean moves only by what those cells add
-    to it (tests/sweep/test_progress.py: 3.9 times at most within a minute, against 38).
-    The kernel's compilation or cache load is kept out of every cell's cost at the source
-    (``engine.load_kernel``); the first chunk of each worker still carries the first calls' few
-    milliseconds of lazy imports, so it is left out of the cost per cell once other chunks are in,
-    and kept in the throughput, since the workers did spend that CPU. No ETA is shown before MIN_CHUNKS chunks are in.
+    The time left is (CPU seconds of the cells left) / (CPU seconds of cells done per wall second so
+    far, the workers' measured throughput). Cells differ in cost by orders of magnitude (an
+    overturning cell ends in microseconds, a chaotic one runs the whole window, an undecided one
+    runs it longer) and they are handed out in grid order, so the cost of the cells left is
+    estimated by region, from three costs per cell:
+
+    - ``recent``: the region just done, the last WINDOW_SHARE of the grid's cells (at least
+      WINDOW_ROWS rows of its last axis, so that a region spans every value of that axis);
+    - ``whole``: every cell done in this run;
+    - ``prior``: the cost the run was sized with before any cell was done (``sizing.estimate``: a
+      cell at the paper's settings, scaled by tau and Omega), when the engine gives it.
+
+    The cells left within one region of the done ones cost ``recent`` per cell (their neighbours);
+    the farther ones the geometric mean of ``whole`` and ``recent`` (costs spread over decades: a
+    factor wrong in either is halved in the log), itself drawn towards ``prior`` with the weight
+    PRIOR_WEIGHT (1 - f)^2 in the log, f the fraction of the grid done: the regions not seen yet
+    weigh most while most of the grid is unseen. The range shown, while it spans more than a factor
+    RANGE_SHOWN, takes the farther cells at the cheapest and at the dearest region of the run so
+    far (the dearest at least ``prior`` while less than a region is done), the near ones at
+    ``recent``.
+
+    Replayed on recorded costs in the order the engine hands cells out (``benchmarks/eta_replay.py``;
+    the figures in docs/running.md), the estimate this replaces (the cells left at the mean cost of
+    every cell done) rose many times over as costly regions came in and kept the cost of a costly
+    first region to the end; tests/sweep/test_progress.py holds bounds on the largest rise and on
+    the error over a run's last quarter that this estimate meets and that one fails. The kernel's compilation or cache load is kept out of every cell's
+    cost at the source (``engine.load_kernel``); the first chunk of each worker still carries the
+    first calls' lazy imports, so it is left out of the costs per cell once other chunks are in, and
+    kept in the throughput, since the workers did spend that CPU. No ETA is shown before MIN_CHUNKS
+    chunks are in.
     """
 
     MIN_CHUNKS = 3
-    RECENT_CHUNKS = 16     # at least; twice the workers when there are more
+    WINDOW_SHARE = 0.05     # the region just done: this share of the grid's cells ...
+    WINDOW_ROWS = 2         # ... and at least this many rows of its last axis
+    PRIOR_WEIGHT = 0.5      # the a priori cost's weight (in the log) before any cell is done
+    RECENT_WEIGHT = 0.25    # the last region's weight (in the log) against the whole run's
+    RANGE_SHOWN = 1.5       # the range is shown while its ends differ by more than this factor
 
     def __init__(self, total: int, done: int, stream: TextIO | None = None, enabled: bool = True,
-                 log_seconds: float = 10.0, workers: int = 1, clock: Callable[[], float] = time.monotonic) -> None:
+                 log_seconds: float = 10.0, workers: int = 1, clock: Callable[[], float] = time.monotonic,
+                 shape: Sequence[int] | None = None, prior_seconds_per_cell: float | None = None) -> None:
         self.total = total
         self.done_before = done
         self.done = done
@@ -47,48 +69,105 @@ class Progress:
         # the first log line after log_seconds, not at the first chunk (when nothing is known yet)
         self._last_draw = -math.inf if self.tty else self.start
         self.workers = max(1, workers)
-        self._first: list[tuple[float, int]] = []   # each worker's first chunk (a new process's warm-up)
-        self._recent: deque[tuple[float, int]] = deque(maxlen=max(self.RECENT_CHUNKS, 2 * workers))
+        row = int(shape[-1]) if shape is not None and len(shape) >= 2 else max(1, math.isqrt(max(1, total)))
+        self.near = max(1.0, self.WINDOW_ROWS * row)             # the next cells: the neighbours of the last
+        self.window = max(self.near, self.WINDOW_SHARE * total)  # cells of a region
+        prior = prior_seconds_per_cell
+        self.prior = float(prior) if prior is not None and math.isfinite(prior) and prior > 0 else None
+        self._first = [0, 0.0, 0]   # each worker's first chunk (a new process's warm-up): chunks, CPU s, cells
+        # cumulative (cells, CPU seconds) of the other chunks in arrival order, back to one region ago
+        self._trail: deque[tuple[float, float]] = deque([(0.0, 0.0)])
+        self._regions = [math.inf, 0.0]   # the cheapest and dearest region so far, CPU s per cell
         self._cost_done = 0.0
         self._chunks = 0
-        self._steady = [0.0, 0]   # CPU seconds and cells of every chunk that was no worker's first
 
     def _account(self, cells: int, costs: Any) -> None:
         if costs is None or cells == 0:
             return
         cost = float(np.nansum(np.asarray(costs, dtype=np.float64)))
         self._cost_done += cost   # warm-up is CPU the workers spent: it counts in the throughput
-        if len(self._first) < self.workers:
-            self._first.append((cost, cells))
-        else:
-            self._recent.append((cost, cells))
-            self._steady[0] += cost
-            self._steady[1] += cells
+        if self._first[0] < self.workers:
+            self._first = [self._first[0] + 1, self._first[1] + cost, self._first[2] + cells]
+            return
+        cells_so_far, cost_so_far = self._trail[-1]
+        self._trail.append((cells_so_far + cells, cost_so_far + cost))
+        while len(self._trail) > 2 and self._trail[1][0] <= self._trail[-1][0] - self.window:
+            self._trail.popleft()   # what lies more than a region back is in the sums already
+        if self._trail[-1][0] >= self.window:   # a whole region done: the cheapest and dearest so far
+            recent = self._recent_cost()
+            self._regions = [min(self._regions[0], recent), max(self._regions[1], recent)]
 
-    def _cost_left(self, remaining: int) -> float:
-        """CPU seconds of the cells left: at the mean cost of every cell done, or, for the last
-        cells (no more than the recent chunks held), at the recent cost (the first chunk of each
-        worker counts only while there are no others)."""
-        chunks = self._recent or self._first
-        recent_cost, recent_cells = sum(c for c, _ in chunks), sum(n for _, n in chunks)
-        steady_cost, steady_cells = self._steady if self._steady[1] else (recent_cost, recent_cells)
-        if remaining <= recent_cells:   # the last cells: neighbours of the recent ones
-            return remaining * recent_cost / recent_cells
-        return remaining * steady_cost / steady_cells
+    def _recent_cost(self) -> float:
+        """CPU seconds per cell of the last region (``window`` cells, or every cell there is)."""
+        end_cells, end_cost = self._trail[-1]
+        start = max(0.0, end_cells - self.window)
+        (c0, s0), (c1, s1) = self._trail[0], self._trail[1] if len(self._trail) > 1 else self._trail[0]
+        # the region's first cell falls within the oldest chunk kept: its cost prorated
+        cost_at_start = s0 + (s1 - s0) * (start - c0) / (c1 - c0) if c1 > c0 else s0
+        return (end_cost - cost_at_start) / (end_cells - start)
+
+    def _costs_per_cell(self) -> tuple[float, float, float, float, float] | None:
+        """(recent, far, cheapest, dearest region, cells known): the costs per cell of the class
+        docstring, or None before any chunk came in."""
+        cells, cost = self._trail[-1]
+        if cells <= 0:   # only first chunks so far: they are all there is
+            if not self._first[2]:
+                return None
+            cells, cost = float(self._first[2]), self._first[1]
+            recent = whole = cost / cells
+        else:
+            recent, whole = self._recent_cost(), cost / cells
+        floor = 1e-12   # CPU seconds: a cost per cell of 0 has no logarithm
+        log_far = (1.0 - self.RECENT_WEIGHT) * math.log(max(whole, floor)) + self.RECENT_WEIGHT * math.log(max(recent, floor))
+        cheapest, dearest = min(self._regions[0], recent), max(self._regions[1], recent)
+        if self.prior is not None:
+            weight = self.PRIOR_WEIGHT * (1.0 - min(1.0, self.done / self.total)) ** 2 if self.total else 0.0
+            log_far = (1.0 - weight) * log_far + weight * math.log(self.prior)
+            if cells < self.window:
+                dearest = max(dearest, self.prior)
+        return recent, math.exp(log_far), cheapest, dearest, cells
+
+    def _cost_left(self, remaining: int, which: str = "estimate") -> float:
+        """CPU seconds of the ``remaining`` cells: the estimate, or the range's ``low`` or ``high`` end."""
+        costs = self._costs_per_cell()
+        if costs is None:
+            return math.nan
+        recent, far, cheapest, dearest, _ = costs
+        near = min(float(remaining), self.near)
+        per_cell = {"estimate": far, "low": min(cheapest, far), "high": max(dearest, far)}[which]
+        return near * recent + (remaining - near) * per_cell
+
+    def _throughput(self) -> float:
+        elapsed = self.clock() - self.start
+        if self._chunks < self.MIN_CHUNKS or elapsed <= 0.0:
+            return math.nan
+        return self._cost_done / elapsed if self._cost_done > 0.0 else math.nan   # CPU s of cells per wall s
 
     def eta_seconds(self) -> float:
         """Seconds left (NaN while unknown)."""
-        elapsed = self.clock() - self.start
         remaining = self.total - self.done
         if remaining <= 0:
             return 0.0
-        if self._chunks < self.MIN_CHUNKS or elapsed <= 0.0:
-            return math.nan
-        if self._cost_done > 0.0 and (self._recent or self._first):
-            throughput = self._cost_done / elapsed                       # CPU s of cells per wall s
+        throughput = self._throughput()
+        if math.isfinite(throughput):
             return self._cost_left(remaining) / throughput
+        elapsed = self.clock() - self.start
         computed = self.done - self.done_before                          # no costs given: by count
-        return remaining * elapsed / computed if computed else math.nan
+        if self._chunks < self.MIN_CHUNKS or elapsed <= 0.0 or self._cost_done > 0.0 or not computed:
+            return math.nan
+        return remaining * elapsed / computed
+
+    def eta_range(self) -> tuple[float, float]:
+        """(low, high) seconds left: the cells far from the done ones at the cheapest and at the
+        dearest region of the run so far (NaN while unknown; both the ETA without costs)."""
+        remaining = self.total - self.done
+        if remaining <= 0:
+            return 0.0, 0.0
+        throughput = self._throughput()
+        if not math.isfinite(throughput):
+            eta = self.eta_seconds()
+            return eta, eta
+        return self._cost_left(remaining, "low") / throughput, self._cost_left(remaining, "high") / throughput
 
     def line(self) -> str:
         elapsed = self.clock() - self.start
@@ -97,10 +176,14 @@ class Progress:
         eta = self.eta_seconds()
         percent = 100.0 * self.done / self.total if self.total else 100.0
         eta_text = duration_text(eta) if math.isfinite(eta) else "?"
+        low, high = self.eta_range()
+        if math.isfinite(eta) and low > 0.0 and high > self.RANGE_SHOWN * low:
+            eta_text += f" ({duration_text(low)} to {duration_text(high)})"
         return f"{self.done}/{self.total} cells ({percent:.1f} %), {rate:.1f} cells/s, ETA {eta_text}"
 
     def update(self, cells: int, costs: Any = None) -> None:
-        """``cells`` more done; ``costs`` their CPU seconds (one per cell), for the ETA."""
+        """``cells`` more done; ``costs`` their CPU seconds (one per cell), for the ETA. Regions are
+        taken in the order chunks come back: the grid's order, to within the chunks in flight."""
         self.done += cells
         self._chunks += 1
         self._account(cells, costs)

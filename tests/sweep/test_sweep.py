@@ -194,12 +194,16 @@ def test_eta_is_unknown_before_a_few_chunks():
 
 
 def test_eta_weights_cells_by_their_recent_cost():
-    # 200 cheap cells then 200 ten times dearer, one worker busy all the time: the 100 left cost
-    # as the last cells did (10 s), not as the average did (5.5 s by count)
+    # 200 cheap cells then 200 ten times dearer, one worker busy all the time (the first chunk, a
+    # worker's warm-up, left out of the costs): the next cells (two "rows" of a 500-cell line,
+    # 2 x 22) cost as the last ones did, the 56 farther ones the geometric mean of the whole run's
+    # cost (weight 3/4) and the last region's (1/4); by count the 100 left would take 5.5 s
     chunks = [(10, 0.01, 0.1)] * 20 + [(10, 0.1, 1.0)] * 20
     bar = _progress(500, chunks)
-    assert bar.eta_seconds() == pytest.approx(10.0, rel=0.05)
-    assert "ETA 0m10s" in bar.line()
+    whole = (19 * 10 * 0.01 + 20 * 10 * 0.1) / 390
+    far = math.exp(0.75 * math.log(whole) + 0.25 * math.log(0.1))
+    assert bar.eta_seconds() == pytest.approx(44 * 0.1 + 56 * far, rel=1e-9)
+    assert "ETA 0m08s" in bar.line()
 
 
 def test_eta_caps_a_chunk_that_compiled_the_kernel():
