@@ -17,6 +17,8 @@ REGIMES: dict[str, int] = {
     "failed": 8,
 }
 REGIME_NAMES: dict[int, str] = {code: name for name, code in REGIMES.items()}
+# the names as printed for a reader (the names above stay the keys: atlases, job files, the accessor)
+REGIME_WORDS: dict[str, str] = {name: name.replace("quasi_", "quasi-").replace("_", " ") for name in REGIMES}
 REGIME_DESCRIPTIONS: dict[str, str] = {
     "not_computed": "cell not computed yet",
     "rest": "at rest through the sampling window",
@@ -28,6 +30,11 @@ REGIME_DESCRIPTIONS: dict[str, str] = {
     "undecided": "the indicators disagree or a budget was exhausted; the values are kept",
     "failed": "the cell raised an error; its message is kept",
 }
+
+
+def regime_words(name: str) -> str:
+    """A regime name as a reader writes it: "quasi-periodic", "not computed" (unknown names as given)."""
+    return REGIME_WORDS.get(name, name)
 
 
 def regime_code(name: str) -> int:

@@ -66,7 +66,7 @@ from rocksweep.model import strobe_coordinates
 from rocksweep.plain import plain
 from rocksweep.settings import ClassifySettings
 from rocksweep.starts import DEFAULT_BOX, DEFAULT_N, initial_conditions_for  # noqa: F401 - part of this module's API
-from rocksweep.regimes import REGIMES
+from rocksweep.regimes import REGIMES, regime_words
 
 # the identity rules' thresholds (module doc; the measurements behind them: docs/calibration.md)
 SAME_CYCLE_TOL = 1e-6      # Theta units: two cycles this close, as sets, are one
@@ -160,10 +160,10 @@ class Attractors:
                  f"{'id':>4}  {'regime':<15}{'period':>7}  {'mode':<9}{'exponent':>10}  {'basin':>7}{'count':>7}"]
         for a in self.attractors:
             exponent = f"{a.lyapunov:.4g}" if not math.isnan(a.lyapunov) else "-"
-            lines.append(f"{a.id:>4}  {a.regime:<15}{(a.period or '-'):>7}  {a.mode or '-':<9}{exponent:>10}  "
+            lines.append(f"{a.id:>4}  {regime_words(a.regime):<15}{(a.period or '-'):>7}  {a.mode or '-':<9}{exponent:>10}  "
                          f"{a.basin_fraction:>7.3f}{a.count:>7}")
         for o in self.outcomes:
-            lines.append(f"{o.id:>4}  {o.regime:<15}{'':>7}  {'':<9}{'':>10}  {o.fraction:>7.3f}{o.count:>7}")
+            lines.append(f"{o.id:>4}  {regime_words(o.regime):<15}{'':>7}  {'':<9}{'':>10}  {o.fraction:>7.3f}{o.count:>7}")
         return "\n".join(lines)
 
     __str__ = summary

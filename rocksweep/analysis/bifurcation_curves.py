@@ -18,6 +18,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from rocksweep.analysis.continuation import KINDS, SeedError, continuation
+from rocksweep.analysis.branch import in_words
 
 
 @dataclass
@@ -82,7 +83,7 @@ def bifurcation_curve(kind: str, param: str, start: float, stop: float, second: 
             values.append(found[0].value), precisions.append(found[0].precision), notes.append("located")
         else:
             values.append(math.nan), precisions.append(math.nan)
-            notes.append(f"no {kind} before the branch's end ({branch.end}): {branch.end_reason}")
+            notes.append(f"no {in_words(kind)} before the branch's end ({in_words(branch.end)}): {branch.end_reason}")
     return BifurcationCurve(kind=kind, param=param, second=second, period=period, second_values=second_values,
                             values=np.array(values), precisions=np.array(precisions), notes=notes,
                             cell={**cell, f"{param}_start": start, f"{param}_stop": stop})

@@ -13,6 +13,18 @@ STABILITY_NOISE = 1e-9
 KINDS = ("fold", "branch_point", "period_doubling", "neimark_sacker")
 ENDS = ("stop", "max_points", "grazing", "lift_off", "overturn", "rest", "period_drop", "bound", "newton_failure",
         "budget")
+# the kinds and ends as printed and drawn for a reader; the codes above stay the values of the
+# branch files' `end` and `bifurcation_kind` and of ``Branch.end``
+WORDS = {"fold": "fold", "branch_point": "branch point", "period_doubling": "period doubling",
+         "neimark_sacker": "Neimark-Sacker", "stop": "stop reached", "max_points": "point budget spent",
+         "grazing": "grazing", "lift_off": "lift-off", "overturn": "overturn", "rest": "rest",
+         "period_drop": "period drop", "bound": "parameter bound", "newton_failure": "Newton failed",
+         "budget": "kernel budget spent"}
+
+
+def in_words(code: str) -> str:
+    """A bifurcation kind or a branch end as words ("period_drop" -> "period drop")."""
+    return WORDS.get(code, code.replace("_", " "))
 
 
 class SeedError(ValueError):
@@ -38,7 +50,7 @@ class Bifurcation:
 
     def __str__(self) -> str:
         mods = ", ".join(f"{m:.6g}" for m in self.multipliers)
-        return (f"{self.kind} at {self.value:.12g} (+- {self.precision:.1e}): point ({self.theta:.8g}, "
+        return (f"{in_words(self.kind)} at {self.value:.12g} (+- {self.precision:.1e}): point ({self.theta:.8g}, "
                 f"{self.dtheta:.8g}), multipliers {mods}")
 
 
@@ -99,7 +111,7 @@ class Branch:
 
     def summary(self) -> str:
         lines = [f"period-{self.period} branch in {self.param}: {len(self)} points, {self.param} from "
-                 f"{self.value[0]:.8g} to {self.value[-1]:.8g}; ends ({self.end}) {self.end_reason}"]
+                 f"{self.value[0]:.8g} to {self.value[-1]:.8g}; ends ({in_words(self.end)}): {self.end_reason}"]
         lines += [f"  {b}" for b in self.bifurcations]
         lines.append(f"  cost: {self.kernel_runs} kernel runs, {self.seconds:.3g} s")
         return "\n".join(lines)
@@ -162,4 +174,4 @@ class Branch:
         return xr.Dataset(data, attrs=attrs)
 
 
-__all__ = ["Bifurcation", "Branch", "ENDS", "KINDS", "SeedError"]
+__all__ = ["Bifurcation", "Branch", "ENDS", "KINDS", "SeedError", "WORDS", "in_words"]

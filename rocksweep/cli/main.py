@@ -160,8 +160,10 @@ def classification_dict(label) -> dict:
 
 
 def regime_text(label) -> str:
-    """One line: the regime, with period, mode and impacts when periodic."""
-    text = label.regime
+    """One line: the regime (in words), with period, mode and impacts when periodic."""
+    from rocksweep.regimes import regime_words
+
+    text = regime_words(label.regime)
     if label.regime == "periodic":
         text += f", period {label.period}"
         if label.mode:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rocksweep.atlas.reader import AtlasError, atlas_attrs, dimensions, part_files, read_cells, scalar, text
-from rocksweep.regimes import REGIME_NAMES, REGIMES
+from rocksweep.regimes import REGIME_NAMES, REGIMES, regime_words
 from rocksweep.sweep.progress import duration_text
 
 
@@ -55,7 +55,7 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
     if done:
         shares = sorted(((int(counts[c]) / done, REGIME_NAMES[c]) for c in REGIME_NAMES
                          if REGIME_NAMES[c] != "not_computed" and counts[c]), reverse=True)
-        lines.append("regimes of the cells done: " + ", ".join(f"{n} {f:.3f}" for f, n in shares))
+        lines.append("regimes of the cells done: " + ", ".join(f"{regime_words(n)} {f:.3f}" for f, n in shares))
     if robust is not None and done:
         lines.append(_robustness_line(regime, robust["n_attractors"], robust["label_agreement"]))
     runs = int(scalar(attrs.get("rocksweep_runs", 0)))

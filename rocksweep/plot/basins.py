@@ -20,7 +20,7 @@ import numpy as np
 
 from rocksweep.plot.colours import REGIME_COLOURS, period_colour
 from rocksweep.plot.maps import _figure, _save, _scalar_note
-from rocksweep.regimes import REGIME_NAMES
+from rocksweep.regimes import REGIME_NAMES, regime_words
 from rocksweep.vocabulary import axis_label
 
 # the second, third, ... attractor of one colour: hatched on the map, another marker among the points
@@ -44,7 +44,7 @@ def _text(value: Any) -> str:
 
 def attractor_label(regime: str, period: int, mode: str, lyapunov: float, fraction: float, index: int) -> str:
     """"A0: P8 (2, 8), lambda -0.018, basin 0.41" (chaotic: "A2: chaotic, lambda +0.45, basin 0.30")."""
-    what = f"P{period} {mode}".strip() if regime == "periodic" else regime.replace("_", "-")
+    what = f"P{period} {mode}".strip() if regime == "periodic" else regime_words(regime)
     exponent = f", $\\lambda$ {lyapunov:+.3g}" if math.isfinite(lyapunov) else ""
     return f"A{index}: {what}{exponent}, basin {_fraction(fraction)}"
 
@@ -97,7 +97,7 @@ def basins_figure(ds: Any, title: str | None = None) -> Any:
     for j, outcome in enumerate(outcome_ids):
         fraction = float(ds["outcome_fraction"].values[j])
         handles.append(Patch(facecolor=colours[n + j], edgecolor="#777777",
-                             label=f"{REGIME_NAMES[-outcome]} (an outcome), {_fraction(fraction)}"))
+                             label=f"{regime_words(REGIME_NAMES[-outcome])} (an outcome), {_fraction(fraction)}"))
     right.set_xlabel(r"$\Theta$ at the strobe times $\tau_k = (2\pi k - \Phi_h)/\Omega$")
     right.set_ylabel(r"$\Theta' = d\Theta/d\tau$ at the strobe times")
     right.set_title("the attractors: cycles (markers with an edge), chaotic clouds (dots)", fontsize="small")

@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from rocksweep.analysis.branch import in_words
 from rocksweep.plot.maps import bifurcation_diagram
 
 MARKERS = {"fold": "o", "branch_point": "s", "period_doubling": "D", "neimark_sacker": "*"}
@@ -95,11 +96,11 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         end = ds.attrs.get("end", "")
         if end not in ("stop", "max_points", ""):
             ax.plot(np.full(cycle.shape[1], x[-1]), cycle[-1], "x", color=colour, markersize=7, zorder=5)
-            ax.annotate(end, (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
+            ax.annotate(in_words(end), (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
                         fontsize="x-small", color=colour)
     kinds = sorted({str(k) for ds in branches for k in (ds["bifurcation_kind"].values if "bifurcation_kind" in ds else [])})
     handles += [Line2D([], [], marker=MARKERS.get(k, "o"), linestyle="none", color="#444444", markerfacecolor="white",
-                       label=f"{SHORT.get(k, k)}: {k.replace('_', ' ')}") for k in kinds]
+                       label=f"{SHORT.get(k, k)}: {in_words(k)}") for k in kinds]
     ax.legend(handles=handles, fontsize="x-small", loc="best")
     if out is None:
         return figure
@@ -144,7 +145,7 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
         order = np.argsort(x)
         # a white halo, so that a curve stays visible over any regime colour of the map beneath
         ax.plot(x[order], y[order], "-", marker=MARKERS.get(kind, "o"), markersize=3.5, color=colour, linewidth=1.6,
-                label=f"{kind.replace('_', ' ')} of the period-{period} orbit",
+                label=f"{in_words(kind)} of the period-{period} orbit",
                 path_effects=[patheffects.withStroke(linewidth=3.4, foreground="white")])
     ax.legend(fontsize="x-small", loc="lower right")
     if out is None:

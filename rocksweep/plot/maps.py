@@ -34,7 +34,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from rocksweep.regimes import REGIME_NAMES
+from rocksweep.regimes import REGIME_NAMES, regime_words
 from rocksweep.vocabulary import PARAMETERS, axis_label
 
 from rocksweep.plot.colours import N_ATTRACTORS_COLOURS, OUTCOME_COLOURS, PERIOD_COLOURS, REGIME_COLOURS
@@ -72,7 +72,7 @@ def _legend(figure: Any, codes_present: Sequence[int], ax: Any = None, extra: Se
     from matplotlib.patches import Patch
 
     handles = list(extra) + [Patch(facecolor=REGIME_COLOURS[REGIME_NAMES[c]], edgecolor="#777777",
-                                   label=REGIME_NAMES[c].replace("_", " ").replace("quasi periodic", "quasi-periodic"))
+                                   label=regime_words(REGIME_NAMES[c]))
                              for c in sorted(set(int(c) for c in codes_present))]
     axes = [ax] if ax is not None else figure.axes[:1]
     lines = [h for a in axes for h in a.get_legend_handles_labels()[0]]
