@@ -14,12 +14,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from rocksweep.analysis.branch import in_words
+from rocksweep.plot.colours import BRANCH_COLOURS, period_colour
 from rocksweep.plot.maps import bifurcation_diagram
 
 MARKERS = {"fold": "o", "branch_point": "s", "period_doubling": "D", "neimark_sacker": "*"}
 SHORT = {"fold": "fold", "branch_point": "BP", "period_doubling": "PD", "neimark_sacker": "NS"}
-# one colour per period among the branches drawn, in order, away from the regime colours beneath
-PERIOD_LINE_COLOURS = ("#08306b", "#a50f15", "#00441b", "#3f007d", "#7f2704", "#252525")
 
 
 def _axis_label(name: str) -> str:
@@ -65,13 +64,11 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         ax.set_title(title or f"branches in {param}", fontsize="small")
     from matplotlib.lines import Line2D
 
-    handles, periods_drawn, annotated, colours = [], set(), [], {}
+    handles, periods_drawn, annotated = [], set(), []
     span = max(float(np.nanmax(ds[param].values)) for ds in branches) - min(float(np.nanmin(ds[param].values)) for ds in branches)
-    for number, ds in enumerate(branches):
+    for ds in branches:
         period = int(ds.attrs["period"])
-        if period not in colours:
-            colours[period] = PERIOD_LINE_COLOURS[len(colours) % len(PERIOD_LINE_COLOURS)]
-        colour = colours[period]
+        colour = period_colour(period, BRANCH_COLOURS)   # the same period, the same colour, in every figure
         x = ds[param].values
         cycle = ds["strobe_theta"].values
         stable = ds["stable"].values.astype(bool)
@@ -138,9 +135,9 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
         ax.set_title(title or "bifurcation curves", fontsize="small")
     from matplotlib import patheffects
 
-    for number, ds in enumerate(curves):
-        colour = PERIOD_LINE_COLOURS[number % len(PERIOD_LINE_COLOURS)]
+    for ds in curves:
         kind, period = ds.attrs["kind"], int(ds.attrs["period"])
+        colour = period_colour(period, BRANCH_COLOURS)
         x, y = ds[second].values, ds[param].values
         order = np.argsort(x)
         # a white halo, so that a curve stays visible over any regime colour of the map beneath

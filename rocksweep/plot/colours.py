@@ -39,6 +39,15 @@ PERIOD_COLOURS: dict[str, str] = {
     "P1": "#0077bb", "P2": "#a6d854", "P3": "#8c564b", "P4": "#00441b", "P5": "#e5c494", "P6": "#40004b",
     "P8": "#4b0082", "P16": "#17becf", "longer period": "#999933",
 }
+# continued branches and two-parameter curves (rocksweep.plot.branches): lines by period, drawn over
+# a bifurcation diagram's regime-coloured points, so each is kept apart from the others and from
+# every regime colour beneath (23.5 and 15.5, tests/plot/test_plot_maps.py). The periods of a
+# doubling cascade (1, 2, 4, 8, 16, then "longer period") take hues apart from one another: the
+# dark green and dark brown the cascade's 4 and 16 had were 8.9 apart for a protanope.
+BRANCH_COLOURS: dict[str, str] = {
+    "P1": "#0000dd", "P2": "#bb0000", "P3": "#770011", "P4": "#779955", "P6": "#550099", "P8": "#771177",
+    "P16": "#dd55dd", "longer period": "#555555",
+}
 # ``kind="outcomes"``: overturned and invalid cells split by how they ended, in the greys and purples
 # of their regimes, the other regimes in theirs
 OUTCOME_COLOURS: dict[str, str] = {
@@ -105,10 +114,10 @@ def separation(colours: Iterable[str]) -> tuple[float, str, str, str]:
     return worst
 
 
-def period_colour(period: int) -> str:
-    """The colour of a period-``period`` cycle (``longer period`` beyond the palette's)."""
-    return PERIOD_COLOURS.get(f"P{int(period)}", PERIOD_COLOURS["longer period"])
+def period_colour(period: int, palette: dict[str, str] = PERIOD_COLOURS) -> str:
+    """The colour of a period-``period`` cycle in ``palette`` (``longer period`` beyond its periods)."""
+    return palette.get(f"P{int(period)}", palette["longer period"])
 
 
-__all__ = ["MIN_OUTCOME_SEPARATION", "MIN_SEPARATION", "N_ATTRACTORS_COLOURS", "OUTCOME_COLOURS", "PERIOD_COLOURS", "REGIME_COLOURS",
+__all__ = ["BRANCH_COLOURS", "MIN_OUTCOME_SEPARATION", "MIN_SEPARATION", "N_ATTRACTORS_COLOURS", "OUTCOME_COLOURS", "PERIOD_COLOURS", "REGIME_COLOURS",
            "period_colour", "separation"]

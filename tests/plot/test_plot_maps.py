@@ -109,6 +109,20 @@ def test_every_regime_has_its_own_colour_for_every_kind_of_vision():
     assert separation(OUTCOME_COLOURS.values())[0] >= MIN_OUTCOME_SEPARATION
 
 
+def test_branch_periods_have_their_own_colours_over_every_regime_colour():
+    # the lines of rocksweep continue's figures: apart from one another, and from the regime colours
+    # of the bifurcation diagram they are drawn over, for every kind of vision
+    from rocksweep.plot.colours import BRANCH_COLOURS, MIN_SEPARATION, period_colour, separation
+
+    beneath = [c for name, c in REGIME_COLOURS.items() if name not in ("not_computed", "failed")]
+    assert separation(BRANCH_COLOURS.values())[0] >= MIN_SEPARATION
+    assert separation(list(BRANCH_COLOURS.values()) + beneath)[0] >= MIN_SEPARATION
+    cascade = [period_colour(p, BRANCH_COLOURS) for p in (1, 2, 4, 8, 16, 32)]
+    assert len(set(cascade)) == 6
+    # the colours they replace: the cascade's periods 4 and 16 (dark green, dark brown) fail the bar
+    assert separation(["#00441b", "#7f2704"])[0] < MIN_SEPARATION
+
+
 def test_the_old_palette_fails_the_colour_vision_check():
     # chaotic red beside quasi-periodic green, as a deuteranope sees them: the check can fail
     from rocksweep.plot.colours import MIN_SEPARATION, separation
