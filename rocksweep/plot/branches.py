@@ -27,6 +27,12 @@ def _axis_label(name: str) -> str:
     return PARAMETERS[name].label if name in PARAMETERS else name
 
 
+def _kind_label(kind: str) -> str:
+    """"PD: period doubling", or the word alone where it is its own abbreviation ("fold")."""
+    short, words = SHORT.get(kind, kind), in_words(kind)
+    return words if short == words else f"{short}: {words}"
+
+
 def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
     """Runs of equal stability as (first, last + 1, stable), overlapping by one point so the line is unbroken."""
     runs, start = [], 0
@@ -97,7 +103,7 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
                         fontsize="x-small", color=colour)
     kinds = sorted({str(k) for ds in branches for k in (ds["bifurcation_kind"].values if "bifurcation_kind" in ds else [])})
     handles += [Line2D([], [], marker=MARKERS.get(k, "o"), linestyle="none", color="#444444", markerfacecolor="white",
-                       label=f"{SHORT.get(k, k)}: {in_words(k)}") for k in kinds]
+                       label=_kind_label(k)) for k in kinds]
     ax.legend(handles=handles, fontsize="x-small", loc="best")
     if out is None:
         return figure
