@@ -16,10 +16,10 @@ class Progress:
     ``log_seconds`` otherwise.
 
     The time left is (CPU seconds of the cells left) / (CPU seconds of cells done per wall second so
-    far, the workers' measured throughput). Cells differ in cost by orders of magnitude (an
-    overturning cell ends in microseconds, a chaotic one runs the whole window, an undecided one
-    runs it longer) and they are handed out in grid order, so the cost of the cells left is
-    estimated by region, from three costs per cell:
+    far, the workers' measured throughput). Cells differ in cost by decades (an overturning cell
+    ends in microseconds, a chaotic one runs the whole window, an undecided one runs it longer) and
+    are handed out in grid order, so the cost of the cells left goes by region, from three costs
+    per cell:
 
     - ``recent``: the region just done, the last WINDOW_SHARE of the grid's cells (at least
       WINDOW_ROWS rows of its last axis, so that a region spans every value of that axis);
@@ -27,24 +27,24 @@ class Progress:
     - ``prior``: the cost the run was sized with before any cell was done (``sizing.estimate``: a
       cell at the paper's settings, scaled by tau and Omega), when the engine gives it.
 
-    The cells left within one region of the done ones cost ``recent`` per cell (their neighbours);
-    the farther ones the geometric mean of ``whole`` and ``recent`` (costs spread over decades: a
-    factor wrong in either is halved in the log), itself drawn towards ``prior`` with the weight
-    PRIOR_WEIGHT (1 - f)^2 in the log, f the fraction of the grid done: the regions not seen yet
-    weigh most while most of the grid is unseen. The range shown, while it spans more than a factor
-    RANGE_SHOWN, takes the farther cells at the cheapest and at the dearest region of the run so
-    far (the dearest at least ``prior`` while less than a region is done), the near ones at
-    ``recent``.
+    The next WINDOW_ROWS rows cost ``recent`` per cell (the neighbours of the last cells); the
+    farther cells a weighted geometric mean (costs spread over decades: the blend is made in the
+    log) of ``whole`` and ``recent`` (weight RECENT_WEIGHT), itself drawn towards ``prior`` with the
+    weight PRIOR_WEIGHT (1 - f)^2, f the share of the grid done: what is not seen yet weighs most
+    while most of the grid is unseen, so that a costly region met late raises the estimate less.
+    The range, shown while its ends differ by more than RANGE_SHOWN, takes the farther cells at the
+    cheapest and at the dearest region of the run so far (the dearest at least ``prior`` until a
+    region is done). Replayed on recorded costs in the order the engine hands cells out
+    (``benchmarks/eta_replay.py``, the figures in docs/running.md), the estimate this one replaced
+    (the cells left at the mean cost of every cell done) rose up to 4 times within a minute and 32
+    times over a run as costly regions came in, and kept a costly first region's cost to the end;
+    tests/sweep/test_progress.py holds bounds that this estimate meets and that one fails. What
+    no estimate here can do is foresee a region not seen yet (docs/running.md says where it errs).
 
-    Replayed on recorded costs in the order the engine hands cells out (``benchmarks/eta_replay.py``;
-    the figures in docs/running.md), the estimate this replaces (the cells left at the mean cost of
-    every cell done) rose many times over as costly regions came in and kept the cost of a costly
-    first region to the end; tests/sweep/test_progress.py holds bounds on the largest rise and on
-    the error over a run's last quarter that this estimate meets and that one fails. The kernel's compilation or cache load is kept out of every cell's
-    cost at the source (``engine.load_kernel``); the first chunk of each worker still carries the
-    first calls' lazy imports, so it is left out of the costs per cell once other chunks are in, and
-    kept in the throughput, since the workers did spend that CPU. No ETA is shown before MIN_CHUNKS
-    chunks are in.
+    The kernel's compilation or cache load is kept out of every cell's cost at the source
+    (``engine.load_kernel``); the first chunk of each worker still carries the first calls' lazy
+    imports, so it is left out of the costs per cell once other chunks are in, and kept in the
+    throughput, since the workers did spend that CPU. No ETA is shown before MIN_CHUNKS chunks are in.
     """
 
     MIN_CHUNKS = 3
@@ -106,8 +106,8 @@ class Progress:
         cost_at_start = s0 + (s1 - s0) * (start - c0) / (c1 - c0) if c1 > c0 else s0
         return (end_cost - cost_at_start) / (end_cells - start)
 
-    def _costs_per_cell(self) -> tuple[float, float, float, float, float] | None:
-        """(recent, far, cheapest, dearest region, cells known): the costs per cell of the class
+    def _costs_per_cell(self) -> tuple[float, float, float, float] | None:
+        """(recent, far, cheapest region, dearest region): the CPU seconds per cell of the class
         docstring, or None before any chunk came in."""
         cells, cost = self._trail[-1]
         if cells <= 0:   # only first chunks so far: they are all there is
@@ -118,21 +118,22 @@ class Progress:
         else:
             recent, whole = self._recent_cost(), cost / cells
         floor = 1e-12   # CPU seconds: a cost per cell of 0 has no logarithm
-        log_far = (1.0 - self.RECENT_WEIGHT) * math.log(max(whole, floor)) + self.RECENT_WEIGHT * math.log(max(recent, floor))
+        log_far = ((1.0 - self.RECENT_WEIGHT) * math.log(max(whole, floor))
+                   + self.RECENT_WEIGHT * math.log(max(recent, floor)))
         cheapest, dearest = min(self._regions[0], recent), max(self._regions[1], recent)
         if self.prior is not None:
             weight = self.PRIOR_WEIGHT * (1.0 - min(1.0, self.done / self.total)) ** 2 if self.total else 0.0
             log_far = (1.0 - weight) * log_far + weight * math.log(self.prior)
             if cells < self.window:
                 dearest = max(dearest, self.prior)
-        return recent, math.exp(log_far), cheapest, dearest, cells
+        return recent, math.exp(log_far), cheapest, dearest
 
     def _cost_left(self, remaining: int, which: str = "estimate") -> float:
         """CPU seconds of the ``remaining`` cells: the estimate, or the range's ``low`` or ``high`` end."""
         costs = self._costs_per_cell()
         if costs is None:
             return math.nan
-        recent, far, cheapest, dearest, _ = costs
+        recent, far, cheapest, dearest = costs
         near = min(float(remaining), self.near)
         per_cell = {"estimate": far, "low": min(cheapest, far), "high": max(dearest, far)}[which]
         return near * recent + (remaining - near) * per_cell
