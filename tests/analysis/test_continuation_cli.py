@@ -73,7 +73,7 @@ def test_rocksweep_continue_writes_branches_and_a_figure(tmp_path, capsys):
                  "--plot", str(figure), "--period_doublings", "1"])
     assert code == 0
     printed = capsys.readouterr().out
-    assert "period_doubling at 1.6536652" in printed and "period-2 branch" in printed
+    assert "period doubling at 1.6536652" in printed and "period-2 branch" in printed
     assert figure.stat().st_size > 10_000
     with xr.open_dataset(tmp_path / "fig13_period2.nc", engine="h5netcdf") as ds:
         assert ds.attrs["period"] == 2 and ds.sizes["cycle"] == 2
