@@ -13,18 +13,24 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from rocksweep.analysis.branch import in_words
+from rocksweep.plot.colours import BRANCH_COLOURS, period_colour
 from rocksweep.plot.maps import bifurcation_diagram
 
 MARKERS = {"fold": "o", "branch_point": "s", "period_doubling": "D", "neimark_sacker": "*"}
 SHORT = {"fold": "fold", "branch_point": "BP", "period_doubling": "PD", "neimark_sacker": "NS"}
-# one colour per period among the branches drawn, in order, away from the regime colours beneath
-PERIOD_LINE_COLOURS = ("#08306b", "#a50f15", "#00441b", "#3f007d", "#7f2704", "#252525")
 
 
 def _axis_label(name: str) -> str:
     from rocksweep.vocabulary import PARAMETERS
 
     return PARAMETERS[name].label if name in PARAMETERS else name
+
+
+def _kind_label(kind: str) -> str:
+    """"PD: period doubling", or the word alone where it is its own abbreviation ("fold")."""
+    short, words = SHORT.get(kind, kind), in_words(kind)
+    return words if short == words else f"{short}: {words}"
 
 
 def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
@@ -64,13 +70,11 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         ax.set_title(title or f"branches in {param}", fontsize="small")
     from matplotlib.lines import Line2D
 
-    handles, periods_drawn, annotated, colours = [], set(), [], {}
+    handles, periods_drawn, annotated = [], set(), []
     span = max(float(np.nanmax(ds[param].values)) for ds in branches) - min(float(np.nanmin(ds[param].values)) for ds in branches)
-    for number, ds in enumerate(branches):
+    for ds in branches:
         period = int(ds.attrs["period"])
-        if period not in colours:
-            colours[period] = PERIOD_LINE_COLOURS[len(colours) % len(PERIOD_LINE_COLOURS)]
-        colour = colours[period]
+        colour = period_colour(period, BRANCH_COLOURS)   # the same period, the same colour, in every figure
         x = ds[param].values
         cycle = ds["strobe_theta"].values
         stable = ds["stable"].values.astype(bool)
@@ -95,11 +99,11 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         end = ds.attrs.get("end", "")
         if end not in ("stop", "max_points", ""):
             ax.plot(np.full(cycle.shape[1], x[-1]), cycle[-1], "x", color=colour, markersize=7, zorder=5)
-            ax.annotate(end, (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
+            ax.annotate(in_words(end), (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
                         fontsize="x-small", color=colour)
     kinds = sorted({str(k) for ds in branches for k in (ds["bifurcation_kind"].values if "bifurcation_kind" in ds else [])})
     handles += [Line2D([], [], marker=MARKERS.get(k, "o"), linestyle="none", color="#444444", markerfacecolor="white",
-                       label=f"{SHORT.get(k, k)}: {k.replace('_', ' ')}") for k in kinds]
+                       label=_kind_label(k)) for k in kinds]
     ax.legend(handles=handles, fontsize="x-small", loc="best")
     if out is None:
         return figure
@@ -137,14 +141,14 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
         ax.set_title(title or "bifurcation curves", fontsize="small")
     from matplotlib import patheffects
 
-    for number, ds in enumerate(curves):
-        colour = PERIOD_LINE_COLOURS[number % len(PERIOD_LINE_COLOURS)]
+    for ds in curves:
         kind, period = ds.attrs["kind"], int(ds.attrs["period"])
+        colour = period_colour(period, BRANCH_COLOURS)
         x, y = ds[second].values, ds[param].values
         order = np.argsort(x)
         # a white halo, so that a curve stays visible over any regime colour of the map beneath
         ax.plot(x[order], y[order], "-", marker=MARKERS.get(kind, "o"), markersize=3.5, color=colour, linewidth=1.6,
-                label=f"{kind.replace('_', ' ')} of the period-{period} orbit",
+                label=f"{in_words(kind)} of the period-{period} orbit",
                 path_effects=[patheffects.withStroke(linewidth=3.4, foreground="white")])
     ax.legend(fontsize="x-small", loc="lower right")
     if out is None:
