@@ -76,6 +76,7 @@ def instant_chunk(recipe, cells):
     from dataclasses import replace
 
     from rocksweep.regimes import REGIMES
+    from rocksweep.status import STATUS_FINISHED
     from rocksweep.sweep.engine import empty_results
 
     n = len(cells)
@@ -84,15 +85,9 @@ def instant_chunk(recipe, cells):
         template = empty_results(recipe, cells)
         template.columns["regime"][:] = REGIMES["undecided"]
         template.columns["cpu_seconds"][:] = 0.0
-        _set_status(template, "reached t_end")
+        template.columns["status_code"][:] = STATUS_FINISHED
         _PRECOMPUTED[n] = template
     return replace(template, cols=np.asarray(cells, dtype=np.int64))
-
-
-def _set_status(results, message: str) -> None:
-    from rocksweep.atlas.writer import encode_status
-
-    results.status = np.repeat(encode_status([message]), len(results), axis=0)
 
 
 SLEEP_SECONDS = 2e-3
@@ -102,6 +97,7 @@ def sleeping_chunk(recipe, cells):
     """A fake worker whose cells take SLEEP_SECONDS each (a sleep, so that 33 ranks share 2 cores),
     with values that depend on the cell's grid values, so that a misplaced cell is seen."""
     from rocksweep.regimes import REGIMES
+    from rocksweep.status import STATUS_FINISHED
     from rocksweep.sweep.engine import empty_results
 
     out = empty_results(recipe, cells)
@@ -111,7 +107,7 @@ def sleeping_chunk(recipe, cells):
     if "period" in out.columns:
         out.columns["period"][:] = [1 + int(10 * k["A_h"]) for k in kwargs]
     out.columns["cpu_seconds"][:] = SLEEP_SECONDS
-    _set_status(out, "reached t_end")
+    out.columns["status_code"][:] = STATUS_FINISHED
     return out
 
 

@@ -79,14 +79,14 @@ flush_seconds = 2.0
 
 def instant_chunk(recipe, cells):
     """A chunk of cells that end at once, without simulating: for the master's cost and memory."""
-    from rocksweep.atlas.writer import encode_status
     from rocksweep.regimes import REGIMES
+    from rocksweep.status import STATUS_FINISHED
     from rocksweep.sweep.engine import empty_results
 
     out = empty_results(recipe, cells)
     out.columns["regime"][:] = REGIMES["undecided"]
+    out.columns["status_code"][:] = STATUS_FINISHED
     out.columns["cpu_seconds"][:] = 0.0
-    out.status = np.repeat(encode_status(["benchmark cell: not simulated"]), len(out), axis=0)
     return out
 
 

@@ -77,22 +77,37 @@ BLOCK_PARAMETERS: dict[str, tuple[str, str]] = {"B": ("m", "full width of the bl
 
 # name -> (numpy dtype, CF units, long_name) of every scalar the atlas stores per cell
 # (the classifier's ``Classification.as_record`` fills them).
+#
+# The dtype of a float field follows its own error: float32 (2^-24 = 6e-8 relative) where that
+# error is far above float32's, float64 where the value is computed to better than float32 keeps.
+# The errors: ``python benchmarks/field_precision.py`` (80 cells classified at rtol 1e-10 and at
+# 1e-13; benchmarks/results/field_precision.json): the integration's own error of every float
+# field is 1e-13 to 1e-11 (medians), far below float32's, so the fields that are float32 are those
+# whose error is not the integration's: the statistical estimates (the exponent and its stderr,
+# the 0-1 test's K), the repeat residual (it differs by 66 % between the two tolerances: the
+# rounding noise of a difference of two nearby states) and a measurement (cpu_seconds).
 RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "regime": ("int8", "1", "regime code (rocksweep.regimes.REGIMES)"),
     "period": ("int16", "1", "period of the strobe sequence in forcing cycles (0: not periodic)"),
     "impacts_per_period": ("int32", "1", "impacts per period (0: not periodic)"),
-    "lyapunov": ("float64", "1", "largest Lyapunov exponent per unit normalised time tau"),
-    "lyapunov_stderr": ("float64", "1", "standard error of the largest Lyapunov exponent"),
-    "zero_one_K": ("float64", "1", "K of the 0-1 test for chaos on strobe Theta^2 (NaN: not computed)"),
+    # a finite-time estimate: its error is its stderr (1e-3 .. 1e-2 per tau), not float32's; an
+    # early-stopped orbit's exact one is ln|floquet_1| / (period 2 pi / Omega), from float64 fields
+    "lyapunov": ("float32", "1", "largest Lyapunov exponent per unit normalised time tau"),
+    "lyapunov_stderr": ("float32", "1", "standard error of the largest Lyapunov exponent"),  # an error itself
+    # a statistic of the strobe sequence, decided against thresholds 0.1 / 0.9 (docs/calibration.md)
+    "zero_one_K": ("float32", "1", "K of the 0-1 test for chaos on strobe Theta^2 (NaN: not computed)"),
     "bands": ("int16", "1", "n of the strobe sequence's band lag: it comes back within half its extent "
                             "after n cycles (0: not tested or none); tested where the exponent is positive"),
-    "zero_one_K_bands": ("float64", "1", "K of the 0-1 test on every n-th strobe Theta^2, n = bands, median over "
+    "zero_one_K_bands": ("float32", "1", "K of the 0-1 test on every n-th strobe Theta^2, n = bands, median over "
                                          "the n phases (NaN: not computed)"),
+    # a multiple of the job's window, exact: float64 keeps the job's value
     "window": ("float64", "1", "length in normalised time tau of the window the label was decided over; a cell "
                                "extended while undecided: longer than the job's window w0 and starting at "
                                "transient + window - w0 (NaN: stopped early, see t_stopped)"),
-    "repeat_distance": ("float64", "1",
+    # a residual near the rounding of two nearby states: 66 % apart between rtol 1e-10 and 1e-13
+    "repeat_distance": ("float32", "1",
                         "strobe repeat residual at the period, or its minimum over periods if not periodic"),
+    # the integration's values, to 1e-12 (field_precision: medians 2e-12, 1e-13, 2e-13, 3e-13)
     "max_abs_theta": ("float64", "1", "largest |Theta| = |theta|/psi reached"),
     "t_overturn": ("float64", "1", "normalised time tau of overturning (NaN: never); a fall: when contact was lost"),
     "t_unstable": ("float64", "1", "first normalised time tau with |Theta| > 1 (NaN: never)"),
@@ -100,14 +115,21 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "n_impacts": ("int32", "1", "impacts over the whole run"),
     "mu_required": ("float64", "1", "largest |F|/N seen: friction coefficient needed not to slide"),
     "min_normal_force": ("float64", "1", "smallest normal force on the pivot seen, N/(M g), M the block's mass"),
-    "status_code": ("int8", "1", "how the integration ended (rocksweep.status.STATUS_MESSAGES; -1: none)"),
+    "status_code": ("int8", "1", "how the integration ended (the codes and texts: this variable's flag_values, "
+                                 "flag_meanings and comment; rocksweep.status; -1: failed or not computed)"),
     "t_stopped": ("float64", "1", "normalised time tau at which an early-stopped cell stopped (NaN: full protocol)"),
+    # Newton's orbit and its multipliers: to 1e-12 (field_precision: medians 1e-12, 8e-12, 4e-13)
     "floquet_1_re": ("float64", "1", "Floquet multiplier of largest modulus of the periodic orbit, real part (NaN: none)"),
     "floquet_1_im": ("float64", "1", "Floquet multiplier of largest modulus, imaginary part"),
     "floquet_2_re": ("float64", "1", "the other Floquet multiplier, real part"),
     "floquet_2_im": ("float64", "1", "the other Floquet multiplier, imaginary part"),
     "periodic_theta": ("float64", "1", "Theta of the periodic orbit at the strobe phase, first point of its cycle"),
     "periodic_dtheta": ("float64", "1", "dTheta/dtau of the periodic orbit at that point"),
+    # what an early stop's status text names besides the fields above (rocksweep.status.early_stop_message)
+    "newton_steps": ("int8", "1", "Newton steps of the solve that converged the periodic orbit an early-stopped "
+                                  "cell stopped on, on its own period (0: none)"),
+    "floquet_first": ("int8", "1", "which Floquet multiplier the eigenvalue solver gave first, as the status text "
+                                   "names their moduli: 1 or 2 (0: no orbit)"),
 }
 
 # What a job's ``[robustness]`` table adds per cell (``rocksweep.sweep.engine``; the rules of
@@ -115,7 +137,8 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
 ROBUSTNESS_FIELDS: dict[str, tuple[str, str, str]] = {
     "n_attractors": ("int16", "1",
                      "distinct attractors reached from the cell's start and its robustness.starts extra starts"),
-    "label_agreement": ("float64", "1",
+    # a fraction of a few starts: its own error is 1 / sqrt(starts), not float32's
+    "label_agreement": ("float32", "1",
                         "fraction of the extra starts whose label (regime and period) is the cell's"),
 }
 

@@ -38,15 +38,18 @@ def tiny_job(text=TINY, **replace):
 
 
 def same_cells(path_a, path_b):
-    """Every variable equal, NaN where NaN, except cpu_seconds (a measurement)."""
+    """Every variable equal, NaN where NaN, except cpu_seconds (a measurement); the failed cells'
+    messages compared as texts (their rows in the failure table follow the order the failures
+    were written in, and an atlas in parts has a table a part)."""
     a, b = open_atlas(path_a), open_atlas(path_b)
     try:
         assert set(a.variables) == set(b.variables)
         for name in a.variables:
-            if name == "cpu_seconds":
+            if name in ("cpu_seconds", "failure", "failure_message"):
                 continue
             x, y = a[name].values, b[name].values
             assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+        assert (a.regimes.status().values == b.regimes.status().values).all()
     finally:
         a.close()
         b.close()

@@ -91,7 +91,8 @@ from rocksweep.analysis.indicators import (band_period, converging_period, minim
 from rocksweep.model import strobe_coordinates
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 from rocksweep.settings import ClassifySettings
-from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED
+from rocksweep.status import (BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STATUS_PERIODIC_CONFIRMED,
+                             STATUS_PERIODIC_THROUGH_REST, STATUS_REST_FOR_GOOD, early_stop_message)
 from rocksweep.vocabulary import PAPER_OMEGA, RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
@@ -146,6 +147,19 @@ class Classification:
     periodic_dtheta: float = math.nan
     orbit: Any = None                 # rocksweep.analysis.periodic.PeriodicOrbit of an early-stopped cell
     settings: ClassifySettings = field(default_factory=ClassifySettings)
+
+    @property
+    def newton_steps(self) -> int:
+        """Newton steps of the solve that converged the orbit an early-stopped cell stopped on (0: none)."""
+        return int(self.orbit.solve_iterations) if self.orbit is not None else 0
+
+    @property
+    def floquet_first(self) -> int:
+        """Which Floquet multiplier the eigenvalue solver gave first, as the early stop's status
+        text names their moduli: 1 (``floquet_1``, the largest) or 2 (0: no orbit)."""
+        if self.orbit is None:
+            return 0
+        return 1 if int(np.argsort(-np.abs(self.orbit.multipliers), kind="stable")[0]) == 0 else 2
 
     def as_record(self) -> dict[str, Any]:
         """The scalars of ``RECORD_FIELDS``, as numpy scalars of the stored dtype."""
@@ -249,6 +263,12 @@ def _summary(response: Response) -> dict[str, Any]:
                 mu_required=response.mu_required, min_normal_force=response.min_normal_force,
                 status=response.status, status_code=response.status_code)
 
+
+
+def _stored(name: str, value: Any) -> Any:
+    """``value`` as the atlas stores the record field ``name`` (its dtype): what a status text is
+    made from, so that a reader of the atlas remakes the same words."""
+    return np.dtype(RECORD_FIELDS[name][0]).type(value)
 
 
 def mode_of(impacts_per_period: int, period: int) -> str:
@@ -521,12 +541,19 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
     mode = mode_of(orbit.impacts_per_period, d)
     order = np.argsort(-np.abs(orbit.multipliers), kind="stable")
     mu_1, mu_2 = orbit.multipliers[order[0]], orbit.multipliers[order[1]]
+    # the status as a code and the record's fields: its text (the words of f"stopped early at tau
+    # {tau0:.6g}: periodic orbit {orbit.reason}") is remade from them, here and by an atlas's readers
+    code = STATUS_PERIODIC_THROUGH_REST if orbit.through_rest else STATUS_PERIODIC_CONFIRMED
+    first = 1 if int(order[0]) == 0 else 2
     summary = _summary(response)
     summary.update(max_abs_theta=max(response.max_abs_theta, orbit.max_abs_theta),
                    mu_required=max(response.mu_required, orbit.mu_required),
                    min_normal_force=min(response.min_normal_force, orbit.min_normal_force),
-                   status=f"stopped early at tau {tau0:.6g}: periodic orbit {orbit.reason}",
-                   status_code=STATUS_PERIODIC_CONFIRMED)
+                   status=early_stop_message(code, tau0, d, float(_stored("repeat_distance", orbit.residual)),
+                                             orbit.solve_iterations,
+                                             complex(float(mu_1.real), float(mu_1.imag)),
+                                             complex(float(mu_2.real), float(mu_2.imag)), first),
+                   status_code=code)
     return Classification(
         regime="periodic", code=REGIMES["periodic"], reason=f"period {d}: {orbit.reason}", period=d,
         impacts_per_period=orbit.impacts_per_period, mode=mode, lyapunov=orbit.exponent, lyapunov_stderr=0.0,
@@ -547,8 +574,7 @@ def _rest_for_good(run: Any, tau0: float, response: Response,
     if math.isnan(period) or not stays_at_rest(run, tau0):
         return None
     summary = _summary(response)
-    summary.update(status=f"stopped early at tau {tau0:.6g}: at rest for good (no uplift over a forcing period)",
-                   status_code=STATUS_PERIODIC_CONFIRMED)
+    summary.update(status=early_stop_message(STATUS_REST_FOR_GOOD, tau0), status_code=STATUS_REST_FOR_GOOD)
     in_window = int(np.count_nonzero(response.strobe_times >= settings.transient))
     return Classification(regime="rest", code=REGIMES["rest"], reason=f"at rest for good from tau {tau0:.6g} "
                           "(early stop)", lyapunov=-math.inf if settings.lyapunov else math.nan,

@@ -89,6 +89,8 @@ class PeriodicOrbit:
     max_abs_theta: float = 0.0
     through_rest: bool = False
     rest_is_robust: bool = False      # through rest: at rest at a strobe point, perturbed starts come back
+    solve_iterations: int = 0         # Newton steps of the solve on this orbit's own period (the ones
+                                      # ``reason`` names; newton_iterations adds those of a multiple's)
 
 
 def orbit_run(response: "Response") -> "CellRun":
@@ -195,7 +197,7 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
         converged=converged, confirmed=False, reason="", min_impact_speed=float(record["min_impact_speed"]),
         min_turning_height=float(record["min_turning_height"]), min_normal_force=float(record["min_normal_force"]),
         mu_required=float(record["mu_required"]), max_abs_theta=float(record["max_abs_theta"]),
-        through_rest=through_rest)
+        through_rest=through_rest, solve_iterations=iterations)
     if through_rest and converged:
         # trusted only when the block is at rest at one of the cycle's strobe points: the cycle then
         # restarts from rest, at a time the forcing alone sets. A rest reached between strobes ends

@@ -24,6 +24,10 @@ import numpy as np
 
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 
+# Datasets that are neither per cell nor rewritten from the job: the failure table of atlas format 3
+# (``rocksweep.atlas.writer``), whose rows the failed cells' ``failure`` name.
+TABLES = ("failure_message",)
+
 
 @dataclass
 class Damage:
@@ -75,6 +79,10 @@ class Report:
         """One line per problem (at most ``limit``), cells named by their grid values."""
         lines = []
         for damage in self.problems[:limit]:
+            if not damage.region and damage.variable in TABLES:
+                lines.append(f"{damage.variable}: {damage.reason} (the failed cells whose message is there are "
+                             "computed again)")
+                continue
             if not damage.region:
                 lines.append(f"{damage.variable}: {damage.reason} (not per cell: rewritten from the job)")
                 continue
@@ -118,7 +126,8 @@ def cell_variables(h5: h5py.File) -> list[str]:
     """Datasets with one value (or one row of values) per cell: their leading shape is the grid's."""
     shape = h5["regime"].shape
     return [name for name, obj in h5.items()
-            if isinstance(obj, h5py.Dataset) and obj.ndim >= len(shape) and obj.shape[:len(shape)] == shape]
+            if isinstance(obj, h5py.Dataset) and obj.ndim >= len(shape) and obj.shape[:len(shape)] == shape
+            and name not in TABLES]
 
 
 def scan(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> Report:
@@ -140,7 +149,10 @@ def scan(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> Repo
             try:
                 block = dset[region]
             except OSError as err:
-                report.add(name, cells, _reason(err))
+                if name in TABLES:
+                    _table_damage(h5, report, name, region[0], _reason(err))
+                else:
+                    report.add(name, cells, _reason(err))
                 continue
             if name == "regime":
                 bad = ~np.isin(block, codes)
@@ -148,6 +160,21 @@ def scan(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> Repo
                     values = sorted({int(v) for v in block[bad]})[:5]
                     report.add(name, cells, f"regime code(s) {values} outside the flag table", where=bad)
     return report
+
+
+def _table_damage(h5: h5py.File, report: Report, name: str, rows: slice, reason: str) -> None:
+    """Rows ``rows`` of the failure table do not read back: the failed cells whose message is in
+    them are damaged (computed again by a repair); the table's chunk is rewritten empty."""
+    first = int(np.asarray(h5["failure"].attrs.get("rocksweep_first_row", 0)).reshape(-1)[0])
+    report.problems.append(Damage(name, (), f"{reason}, rows {rows.start}..{rows.stop - 1}", 0))
+    for region in regions(h5["failure"]):
+        try:
+            row = np.asarray(h5["failure"][region]) - first
+        except OSError:
+            continue  # the cells of that chunk are damaged already
+        where = (row >= rows.start) & (row < rows.stop)
+        if where.any():
+            report.add("failure", region, f"its message is in damaged rows of {name}", where=where)
 
 
 def _reason(err: OSError) -> str:
@@ -172,7 +199,7 @@ def copy_sound_chunks(old: h5py.File, new: h5py.File, mask: np.ndarray | None,
                       keep: tuple[str, ...] = ("rocksweep_atlas_format",)) -> None:
     """Copy every chunk of ``old`` that reads back into ``new`` (a fresh skeleton of the same job),
     then mark the cells of ``mask`` ``not_computed``, so that a run computes them again."""
-    for name in cell_variables(new):
+    for name in cell_variables(new) + [t for t in TABLES if t in new]:
         if name not in old or old[name].shape != new[name].shape or old[name].dtype != new[name].dtype:
             continue
         source, target = old[name], new[name]

@@ -109,18 +109,26 @@ def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any]) -> None:
     grid = atlas_check.axis_names(source)
     per_cell = atlas_check.cell_variables(source)
     dims: dict[str, int] = {}
-    for name in per_cell:
+    tables = [name for name in atlas_check.TABLES if name in source]
+    for name in per_cell + tables:
         for i, dim in enumerate(source[name].dims):
-            label = grid[i] if i < len(grid) else _dimension_name(dim)
+            label = grid[i] if i < len(grid) and name in per_cell else _dimension_name(dim)
             dims[label] = source[name].shape[i]
     nc.dimensions = dims
     for name, obj in source.items():  # coordinates and scalar coordinates, as they are
-        if not isinstance(obj, h5py.Dataset) or name in per_cell:
+        if not isinstance(obj, h5py.Dataset) or name in per_cell or name in tables:
             continue
         if name in dims and bytes(obj.attrs.get("NAME", b"")).startswith(b"This is a netCDF dimension"):
             continue  # a dimension without a coordinate variable: made by nc.dimensions
         var_dims = (name,) if name in dims else ()
         var = nc.create_variable(name, var_dims, obj.dtype, **({"chunks": obj.chunks, **CHECKSUM} if var_dims else {}))
+        var[...] = obj[...]
+        _copy_attrs(obj, var)
+    for name in tables:  # the failure table: the parts' one after the other (an index's is virtual)
+        obj = source[name]
+        var = nc.create_variable(name, tuple(_dimension_name(d) for d in obj.dims), obj.dtype,
+                                 chunks=obj.chunks or (min(obj.shape[0], 256),) + tuple(obj.shape[1:]),
+                                 compression="gzip", compression_opts=ZLIB_LEVEL, shuffle=True, **CHECKSUM)
         var[...] = obj[...]
         _copy_attrs(obj, var)
     for name in per_cell:
@@ -133,6 +141,8 @@ def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any]) -> None:
         for region in atlas_check.regions(regime):
             var[region] = dset[region]
         _copy_attrs(dset, var)
+        if name == "failure" and PARTS_ATTRIBUTE in source.attrs:  # the parts' tables are one now
+            var.attrs["rocksweep_first_row"] = np.int64(0)
     for key, value in attrs.items():
         if not key.startswith("_") and not key.startswith(("rocksweep_part", PARTS_ATTRIBUTE)):
             nc.attrs[key] = value

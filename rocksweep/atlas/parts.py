@@ -38,21 +38,24 @@ import numpy as np
 
 from rocksweep.atlas.files import AtlasError, open_h5, writable_path
 from rocksweep.atlas.reader import PARTS_ATTRIBUTE, text as _text
-from rocksweep.atlas.writer import (STATUS_LENGTH, STRING_DIM, write_then_replace, cell_variables, check_matches,
-                                    variable_attrs, write_frame)
+from rocksweep.atlas.writer import (FAILURE_DIM, FAILURE_LENGTH, FAILURE_TABLE, MESSAGE_DIM,
+                                    cell_variables, check_matches, failure_rows, failure_table_attrs, variable_attrs,
+                                    write_frame, write_then_replace)
 from rocksweep.jobspec import JobSpec
 
 
 
 @dataclass(frozen=True)
 class Part:
-    """One part: its file, its job (rows ``rows`` of the first axis), its first cell in the whole grid."""
+    """One part: its file, its job (rows ``rows`` of the first axis), its first cell in the whole
+    grid, and the row of the index's failure table its own table's first row is."""
 
     number: int
     path: Path
     job: JobSpec
     rows: tuple[int, int]
     offset: int
+    first_row: int = 0
 
 
 @dataclass(frozen=True)
@@ -100,9 +103,18 @@ def layout_of(path: Path, job: JobSpec) -> Layout:
         names = json.loads(_text(h5.attrs["rocksweep_part_files"]))
         rows = json.loads(_text(h5.attrs["rocksweep_part_rows"]))
     row_cells = math.prod(job.shape[1:])
+    first_rows = _first_rows(job, rows)
     parts = tuple(Part(number=i, path=path.parent / name, job=part_job(job, tuple(r)), rows=tuple(r),
-                       offset=r[0] * row_cells) for i, (name, r) in enumerate(zip(names, rows)))
+                       offset=r[0] * row_cells, first_row=first_rows[i]) for i, (name, r) in enumerate(zip(names, rows)))
     return Layout(path=path, parts=parts)
+
+
+def _first_rows(job: JobSpec, rows: list) -> list[int]:
+    """The row of the index's failure table at which each part's table begins (the parts' tables
+    one after the other)."""
+    row_cells = math.prod(job.shape[1:])
+    sizes = [failure_rows((b - a) * row_cells) for a, b in rows]
+    return [int(x) for x in np.concatenate([[0], np.cumsum(sizes)[:-1]])]
 
 
 def prepare(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]], groups: int,
@@ -146,7 +158,9 @@ def _build_index(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str,
     # virtual datasets need the HDF5 1.10 file format; no `with`, as in writer.build_skeleton
     h5 = h5py.File(tmp, "w", locking=False, track_order=True, libver=("v110", "latest"))
     nc = h5netcdf.File(h5, "w")
-    scalar_names = write_frame(nc, job)
+    row_cells = math.prod(job.shape[1:])
+    sizes = [failure_rows((b - a) * row_cells) for a, b in rows]
+    scalar_names = write_frame(nc, job, sum(sizes))
     nc.attrs[PARTS_ATTRIBUTE] = len(names)
     nc.attrs["rocksweep_part_files"] = json.dumps(names)
     nc.attrs["rocksweep_part_rows"] = json.dumps([list(r) for r in rows])
@@ -155,16 +169,23 @@ def _build_index(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str,
     axis_dims = [axis.name for axis in job.axes]
     row_cells_shape = job.shape[1:]
     for spec in cell_variables(record_fields, job.output.strobe_points):
-        trailing = tuple(STATUS_LENGTH if d == STRING_DIM else job.output.strobe_points for d in spec.trailing)
+        trailing = tuple(job.output.strobe_points for _ in spec.trailing)
         layout = h5py.VirtualLayout(shape=job.shape + trailing, dtype=spec.dtype)
         for name, (a, b) in zip(names, rows):
             layout[a:b] = h5py.VirtualSource(name, spec.name, shape=(b - a,) + row_cells_shape + trailing)
-        # HDF5's default fill (zero bytes) for the status text: h5py passes a bytes fill value wrongly
-        fill = spec.fill if spec.name != "status" else None
-        dset = h5.create_virtual_dataset(spec.name, layout, fillvalue=fill)
+        dset = h5.create_virtual_dataset(spec.name, layout, fillvalue=spec.fill)
         for i, dim in enumerate(axis_dims + list(spec.trailing)):
             dset.dims[i].attach_scale(h5[dim])
         for key, value in variable_attrs(spec, scalar_names).items():
             dset.attrs[key] = value
+    # the parts' failure tables one after the other; their cells name rows of this one
+    layout = h5py.VirtualLayout(shape=(sum(sizes), FAILURE_LENGTH), dtype="S1")
+    for name, start, size in zip(names, np.concatenate([[0], np.cumsum(sizes)[:-1]]), sizes):
+        layout[int(start):int(start) + size] = h5py.VirtualSource(name, FAILURE_TABLE, shape=(size, FAILURE_LENGTH))
+    table = h5.create_virtual_dataset(FAILURE_TABLE, layout)  # HDF5's fill: zero bytes, an empty row
+    for i, dim in enumerate((FAILURE_DIM, MESSAGE_DIM)):
+        table.dims[i].attach_scale(h5[dim])
+    for key, value in failure_table_attrs(sum(sizes)).items():
+        table.attrs[key] = value
     h5.flush()
     h5.close()

@@ -93,17 +93,38 @@ def read_cells(path: Path, names: Iterable[str]) -> dict[str, np.ndarray]:
 
 
 def read_status(path: Path) -> np.ndarray:
-    """Every cell's status message as text, in the grid's shape."""
+    """Every cell's status text, in the grid's shape: remade from the record (the status code and,
+    for an early stop, its fields; a failed cell's message from the failure table), or, in an atlas
+    of format 2, the text stored per cell."""
+    from rocksweep.atlas.writer import FAILURE_TABLE, FIRST_ROW_ATTRIBUTE, decode_status, status_texts
+    from rocksweep.status import STATUS_FIELDS
+
     with open_h5(Path(path)) as h5:
-        raw = np.asarray(h5["status"][...])
-    rows = np.ascontiguousarray(raw).view(f"S{raw.shape[-1]}").reshape(raw.shape[:-1])
-    return np.vectorize(lambda b: b.decode("utf-8", errors="replace"), otypes=[object])(rows)
+        if "status" in h5:   # atlas format 2: a UTF-8 char array
+            raw = np.asarray(h5["status"][...])
+            rows = np.ascontiguousarray(raw).view(f"S{raw.shape[-1]}").reshape(raw.shape[:-1])
+            return np.vectorize(lambda b: b.decode("utf-8", errors="replace"), otypes=[object])(rows)
+        shape = h5["regime"].shape
+        columns = {name: np.asarray(h5[name][...]).reshape(-1) for name in ("regime",) + STATUS_FIELDS if name in h5}
+        failure = np.asarray(h5["failure"][...]).reshape(-1)
+        table = decode_status(np.asarray(h5[FAILURE_TABLE][...]))
+        first_row = int(scalar(h5["failure"].attrs.get(FIRST_ROW_ATTRIBUTE, 0)))
+        if isinstance(h5["failure"], h5py.Dataset) and h5["failure"].is_virtual:
+            first_row = 0   # an index: its table holds every part's rows
+    return np.array(status_texts(columns, table, failure, first_row), dtype=object).reshape(shape)
 
 
 def same_values(a: Path, b: Path, ignore: Sequence[str] = ("cpu_seconds",)) -> list[str]:
     """The variables in which two atlases differ (NaN equal to NaN), each with how many values;
-    [] when they hold the same cells. ``ignore``: measurements such as ``cpu_seconds``."""
+    [] when they hold the same cells. ``ignore``: measurements such as ``cpu_seconds``. The failed
+    cells' messages are compared as texts (``status``): their rows in the failure table follow the
+    order in which the failures were written."""
     differences = []
+    texts_a, texts_b = read_status(Path(a)), read_status(Path(b))
+    if texts_a.shape != texts_b.shape or not (texts_a == texts_b).all():
+        differences.append("status: " + (f"shapes {texts_a.shape} and {texts_b.shape}" if texts_a.shape != texts_b.shape
+                                         else f"{int(np.count_nonzero(texts_a != texts_b))} value(s) differ"))
+    ignore = tuple(ignore) + ("failure", "failure_message", "failure_row", "message_length")
     with open_h5(Path(a)) as fa, open_h5(Path(b)) as fb:
         names_a = {n for n, o in fa.items() if isinstance(o, h5py.Dataset)}
         names_b = {n for n, o in fb.items() if isinstance(o, h5py.Dataset)}
@@ -181,6 +202,14 @@ def regime_mask(ds: Any, *names: str) -> Any:
 _ACCESSOR_REGISTERED = False
 
 
+def _unmasked(values: Any, integer: bool) -> np.ndarray:
+    """Values as stored, flat: xarray reads the fill (-1) of an ``integer`` variable as NaN, in floats."""
+    values = np.asarray(values).reshape(-1)
+    if integer and values.dtype.kind == "f":
+        return np.where(np.isnan(values), -1, values).astype(np.int64)
+    return values
+
+
 def _register_accessor() -> None:
     global _ACCESSOR_REGISTERED
     if _ACCESSOR_REGISTERED:
@@ -218,6 +247,25 @@ def _register_accessor() -> None:
             done = sum(n for name, n in counts.items() if name != "not_computed")
             return {name: (n / done if done else math.nan) for name, n in counts.items()
                     if name not in ("not_computed", "unknown")}
+
+        def status(self) -> xr.DataArray:
+            """Every cell's status text (how its integration ended, or why it failed), remade from
+            its record as ``read_status`` does; an atlas of format 2 has it as ``status``."""
+            from rocksweep.atlas.writer import FAILURE_TABLE, status_texts
+            from rocksweep.status import STATUS_FIELDS
+
+            ds = self._ds
+            if FAILURE_TABLE not in ds:   # atlas format 2: a text per cell
+                return ds["status"]
+            integer = ("regime", "status_code", "period", "newton_steps", "floquet_first")
+            columns = {name: _unmasked(ds[name].values, name in integer) for name in ("regime",) + STATUS_FIELDS
+                       if name in ds}
+            table = [t.decode("utf-8", errors="replace") if isinstance(t, bytes) else str(t)
+                     for t in np.asarray(ds[FAILURE_TABLE].values).reshape(-1)]
+            first_row = int(scalar(ds["failure"].attrs.get("rocksweep_first_row", 0)))
+            texts = np.array(status_texts(columns, table, _unmasked(ds["failure"].values, True), first_row),
+                             dtype=object).reshape(ds["regime"].shape)
+            return xr.DataArray(texts, dims=ds["regime"].dims, coords=ds["regime"].coords, name="status")
 
         def outcomes(self) -> xr.DataArray:
             """Regime names with overturned and invalid cells told apart by how they ended

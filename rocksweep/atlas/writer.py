@@ -6,10 +6,29 @@ through ``reader``.
 
 Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
 fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is
-int8 with CF ``flag_values`` / ``flag_meanings``; 0 = ``not_computed``), ``status`` (a UTF-8 char
-array), ``cpu_seconds`` and, when the job keeps them, ``strobe_theta`` / ``strobe_dtheta`` on an
-extra ``strobe`` dimension. The global attributes hold the provenance: the job file's text and
+int8 with CF ``flag_values`` / ``flag_meanings``; 0 = ``not_computed``), ``cpu_seconds``, the
+failures (below) and, when the job keeps them, ``strobe_theta`` / ``strobe_dtheta`` on an extra
+``strobe`` dimension. The global attributes hold the provenance: the job file's text and
 fingerprint, software versions, command, start and end times and ranks of every run.
+
+The status of a cell (atlas format 3) is its ``status_code`` (int8), whose attributes hold the
+code table: CF ``flag_values`` / ``flag_meanings`` and the full texts in ``comment``. Its text is
+a function of the record (``rocksweep.status.cell_status``; ``reader.read_status`` and
+``ds.regimes.status()`` give it): the code's message, and for an early stop the stop time and the
+orbit from the record's fields. Only a failed cell has free text, an exception's message: those
+are kept in ``failure_message``, a table of FAILURE_LENGTH-byte rows (``failure_rows``: 1 per 256
+cells, between 16 and 4096 rows), one row per distinct message, and a failed cell's ``failure``
+(int32) is its row (-1: not failed). Why a table of distinct messages and not a text per cell:
+128 of the 302 bytes a cell were the status text, in cells that almost all end with one of a
+dozen messages, and the failures of a sweep are few and mostly alike (one bug, one message). Why
+a fixed table and not a growing one: a dataset that grows changes HDF5 metadata at every write,
+and the file would no longer survive SIGKILL (below); the table is allocated with the skeleton
+and a new message is raw data written into its next empty row, before the cells that name it.
+When the table is full, a new message is not kept: the cell points at the last row, which says
+so (the cell's parameters rerun by ``rocksweep cell`` give the message again). An atlas in parts
+(``parts``) keeps a table in each part; the rows a part's cells name count from the part's
+``rocksweep_first_row``, so that the index's virtual table (the parts' tables one after the
+other) and its virtual ``failure`` agree, and a compacted atlas is one table.
 
 Why the file stays readable at every moment, and survives SIGKILL:
 - the skeleton is written in full (every cell at its fill value, so every chunk of every variable
@@ -32,6 +51,7 @@ writer at a time) and ``sizing`` (the size guard) do not touch HDF5.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime
 import json
 import math
@@ -54,12 +74,19 @@ from rocksweep.atlas.reader import (AtlasDamaged, _register_accessor, atlas_attr
                                     open_atlas, regime_mask, scalar as _scalar, text as _text)
 from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
+from rocksweep.status import (EARLY_STOP_STATUSES, NOT_COMPUTED_TEXT, STATUS_FIELDS, STATUS_MESSAGES, STATUS_NONE,
+                              STATUS_WORDS, cell_status)
 from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
 
 COMPACTED_ATTRIBUTE = "rocksweep_compacted"  # set by rocksweep.atlas.compact: chunks compressed
-ATLAS_FORMAT = 2             # 2: chunked, a Fletcher-32 checksum on every chunk; 1: contiguous
-STATUS_LENGTH = 128          # bytes of UTF-8 kept of each cell's status message
-STRING_DIM = "status_length"
+ATLAS_FORMAT = 3             # 3: the status as a code, failures in a table; 2: the status a 128-byte
+                             # text per cell; 1: contiguous, no checksums
+FAILURE_LENGTH = 256         # bytes of UTF-8 kept of a failed cell's message
+FAILURE_TABLE = "failure_message"
+FAILURE_DIM = "failure_row"  # the rows of the failure table
+MESSAGE_DIM = "message_length"
+FIRST_ROW_ATTRIBUTE = "rocksweep_first_row"  # on `failure`: the table row its first row is (parts)
+STATUS_LENGTH = 128          # atlas format 2: bytes of each cell's status text (read, never written)
 STROBE_DIM = "strobe"
 SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
 CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
@@ -78,8 +105,10 @@ class AtlasMismatch(AtlasError):
 
 @dataclass
 class CellResults:
-    """Results for a set of cells, packed: one array per record field, the status messages
-    (encoded, an (n, STATUS_LENGTH) byte array, or as text), and the kept strobe points.
+    """Results for a set of cells, packed: one array per record field (the status as
+    ``status_code``), ``cpu_seconds``, ``failure`` and the kept strobe points. A failed cell's
+    ``failure`` is the row of its message in ``failures``, the distinct messages of these cells
+    (-1: not failed); the writer turns it into the row of the atlas's table.
 
     The cells are ``cols`` (increasing) of the grid row ``lead`` (indices of all axes but the
     last), or, with ``lead=None``, the flat C-order indices ``cols`` of the whole grid (what the
@@ -88,7 +117,7 @@ class CellResults:
     lead: tuple[int, ...] | None
     cols: np.ndarray
     columns: dict[str, np.ndarray]
-    status: Sequence[str] | np.ndarray | "PackedStatus"
+    failures: tuple[str, ...] = ()
     strobe_theta: np.ndarray | None = None   # (n, strobe_points)
     strobe_dtheta: np.ndarray | None = None
 
@@ -96,10 +125,8 @@ class CellResults:
         return int(self.cols.size)
 
     def status_text(self) -> list[str]:
-        """The status messages as text."""
-        if isinstance(self.status, (np.ndarray, PackedStatus)):
-            return decode_status(encode_status(self.status))
-        return list(self.status)
+        """Every cell's status text (``rocksweep.status.cell_status``; a failed cell's message)."""
+        return status_texts(self.columns, self.failures, self.columns["failure"])
 
     def flat_cells(self, shape: tuple[int, ...]) -> np.ndarray:
         """The flat C-order indices of the cells in a grid of ``shape``."""
@@ -160,13 +187,15 @@ def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_poi
         storage = _storage_dtype(dtype)
         fill = missing_value(dtype)
         attrs = {"units": units, "long_name": long_name}
+        if name == "status_code":
+            attrs.update(status_code_attrs())
         if np.dtype(dtype).kind == "b":
             attrs.update(flag_values=np.array([0, 1], dtype="i1"), flag_meanings="false true")
         variables.append(VariableSpec(name, storage, fill, (), attrs))
-    variables.append(VariableSpec("status", np.dtype("S1"), b"", (STRING_DIM,), {
-        "units": "1", "long_name": "how the cell's integration ended, or why the cell failed",
-        "_Encoding": "utf-8", "comment": f"UTF-8, cut to {STATUS_LENGTH} bytes; 'not computed' until done"}))
-    variables.append(VariableSpec("cpu_seconds", np.dtype("f8"), np.nan, (), {
+    variables.append(VariableSpec("failure", np.dtype("i4"), -1, (), {
+        "units": "1", "long_name": f"row of {FAILURE_TABLE} that says why the cell failed (-1: it did not fail)"}))
+    # a measurement: its own noise (ms) is far above float32's 6e-8 relative
+    variables.append(VariableSpec("cpu_seconds", np.dtype("f4"), np.nan, (), {
         "units": "s", "long_name": "CPU time the cell took on its rank (a measurement, not a result)"}))
     if strobe_points:
         for name, what in (("strobe_theta", "Theta"), ("strobe_dtheta", "dTheta/dtau")):
@@ -176,29 +205,56 @@ def cell_variables(record_fields: Mapping[str, tuple[str, str, str]], strobe_poi
     return variables
 
 
-@dataclass(frozen=True)
-class PackedStatus:
-    """Status messages as the table of the distinct ones (an (k, length) char array) and each
-    cell's row in it: what a worker sends, a few rows for a chunk of cells that ended alike."""
-
-    table: np.ndarray
-    rows: np.ndarray
-
-    @classmethod
-    def pack(cls, encoded: np.ndarray) -> "PackedStatus":
-        length = encoded.shape[1]
-        table, rows = np.unique(np.ascontiguousarray(encoded).view(f"S{length}").reshape(-1), return_inverse=True)
-        return cls(table=np.ascontiguousarray(table).view("S1").reshape(-1, length), rows=rows.astype(np.int32))
-
-    def __len__(self) -> int:
-        return int(self.rows.size)
+def status_code_attrs() -> dict[str, Any]:
+    """The code table of ``status_code`` as CF attributes: a plain netCDF reader finds every code,
+    its word and its full text (an early stop's text adds the stop time and the orbit, from the
+    record's fields: rocksweep.status.early_stop_message)."""
+    codes = [STATUS_NONE] + list(range(len(STATUS_MESSAGES)))
+    words = ["failed_or_not_computed"] + list(STATUS_WORDS)
+    texts = [f"{STATUS_NONE}: the cell failed (its message: {FAILURE_TABLE}[failure]) or is not computed yet "
+             "(regime 0)"] + [f"{code}: {message}" for code, message in enumerate(STATUS_MESSAGES)]
+    return {"flag_values": np.array(codes, dtype="i1"), "flag_meanings": " ".join(words), "comment": "; ".join(texts)}
 
 
-def encode_status(messages: Sequence[str] | np.ndarray | PackedStatus, length: int = STATUS_LENGTH) -> np.ndarray:
+def failure_rows(n_cells: int) -> int:
+    """Rows of the failure table of an atlas (or part) of ``n_cells`` cells: one per 256 cells,
+    between 16 and 4096 (16 KiB to 1 MiB; under a byte a cell from 4096 cells on)."""
+    return int(min(4096, max(16, n_cells // 256)))
+
+
+def overflow_message(rows: int) -> str:
+    """What the last row of a full failure table says."""
+    return (f"failed: the atlas's table of failure messages is full ({rows - 1} distinct ones), this cell's was "
+            "not kept; `rocksweep cell` with the cell's parameters shows it")
+
+
+def status_texts(columns: Mapping[str, np.ndarray], table: Sequence[str], failure: np.ndarray,
+                 first_row: int = 0) -> list[str]:
+    """The status text of every cell of ``columns`` (the record fields of ``STATUS_FIELDS`` and
+    ``regime``, one array each, flat): "not computed", a failed cell's message (its ``failure``
+    row of ``table``, counted from ``first_row``), or ``cell_status`` of its record."""
+    regime = np.asarray(columns["regime"]).reshape(-1)
+    codes = np.asarray(columns["status_code"]).reshape(-1).astype(np.intp)
+    failure = np.asarray(failure).reshape(-1)
+    lookup = np.array([NOT_COMPUTED_TEXT] + list(STATUS_MESSAGES), dtype=object)
+    known = (codes >= 0) & (codes < len(STATUS_MESSAGES))
+    out = np.where(known, lookup[np.where(known, codes + 1, 0)], None)
+    for i in np.flatnonzero(np.isin(codes, EARLY_STOP_STATUSES) & (regime != REGIMES["not_computed"])):
+        out[i] = cell_status({name: np.asarray(columns[name]).reshape(-1)[i] for name in STATUS_FIELDS
+                              if name in columns})
+    for i in np.flatnonzero(~known):
+        out[i] = f"unknown status code {int(codes[i])}"
+    failed = np.flatnonzero(regime == REGIMES["failed"])
+    for i in failed:
+        row = int(failure[i]) - first_row
+        out[i] = table[row] if 0 <= row < len(table) and table[row] else "failed (no message kept)"
+    out[regime == REGIMES["not_computed"]] = NOT_COMPUTED_TEXT
+    return list(out)
+
+
+def encode_status(messages: Sequence[str] | np.ndarray, length: int = FAILURE_LENGTH) -> np.ndarray:
     """Messages as an (n, length) char array, cut on a UTF-8 character boundary (an array that is
     already encoded is returned as it is)."""
-    if isinstance(messages, PackedStatus):
-        messages = messages.table[messages.rows]
     if isinstance(messages, np.ndarray) and messages.dtype == np.dtype("S1") and messages.ndim == 2:
         if messages.shape[1] != length:
             raise AtlasError(f"encoded status of {messages.shape[1]} bytes a cell, expected {length}")
@@ -212,7 +268,9 @@ def encode_status(messages: Sequence[str] | np.ndarray | PackedStatus, length: i
 
 
 def decode_status(encoded: np.ndarray) -> list[str]:
-    """The text of an (n, length) char array of status messages."""
+    """The text of an (n, length) char array of messages."""
+    if not encoded.size:
+        return [""] * int(np.prod(encoded.shape[:-1], dtype=np.int64))
     rows = np.ascontiguousarray(encoded).view(f"S{encoded.shape[-1]}").reshape(-1)
     return [row.decode("utf-8", errors="replace") for row in rows]
 
@@ -271,10 +329,9 @@ def _chunks(shape: tuple[int, ...], cell_bytes: int, trailing: tuple[int, ...] =
 
 def skeleton_bytes(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> int:
     """Bytes of ``job``'s skeleton on disk: every cell's variables (a few KiB of metadata aside)."""
-    per_cell = sum(spec.dtype.itemsize * (STATUS_LENGTH if spec.name == "status" else
-                                          job.output.strobe_points if spec.trailing else 1)
+    per_cell = sum(spec.dtype.itemsize * (job.output.strobe_points if spec.trailing else 1)
                    for spec in cell_variables(record_fields, job.output.strobe_points))
-    data = job.n_cells * per_cell
+    data = job.n_cells * per_cell + failure_rows(job.n_cells) * FAILURE_LENGTH
     return data + data // 64 + (1 << 20)  # chunk index and checksums (~1.5 %), metadata
 
 
@@ -335,12 +392,19 @@ class AtlasWriter:
         self._broken = False
         # raw data goes straight to the h5py datasets: h5netcdf's checks cost milliseconds a write
         self._variables = {name: h5[name] for name in nc.variables}
+        # the failure table: its messages, their rows, the next empty row (rows fill in order)
+        table = self._variables[FAILURE_TABLE]
+        self._table_rows = int(table.shape[0])
+        self._first_row = int(_scalar(h5["failure"].attrs.get(FIRST_ROW_ATTRIBUTE, 0)))
+        self._rows = {text: row for row, text in enumerate(decode_status(np.asarray(table[...]))) if text}
+        self._next_row = next((row for row in range(self._table_rows - 1) if row not in self._rows.values()),
+                              self._table_rows - 1)
 
     # --- opening ---------------------------------------------------------------------------------
     @classmethod
     def open(cls, path: str | Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
              restart: bool = False, retry_failed: bool = False, command: str = "",
-             before_create: Any = None) -> "AtlasWriter":
+             before_create: Any = None, first_row: int = 0) -> "AtlasWriter":
         """Resume the atlas at ``path`` if it exists and was made by ``job`` (AtlasMismatch if it
         was not); create its skeleton if it does not exist, or when ``restart`` is set.
 
@@ -348,6 +412,8 @@ class AtlasWriter:
         Leftover skeletons of killed runs are removed; damaged cells are reset to not computed
         (by a rebuild, ``atlas_check``); with ``retry_failed`` the failed cells are too.
         ``before_create(path)`` runs just before a skeleton is written (the size and disk checks).
+        ``first_row``: the row of the index's failure table the first row of this part's is (a part
+        of an atlas in parts; 0 for an atlas in one file).
         """
         path = writable_path(Path(path))
         lock = WriterLock(path, command)
@@ -362,7 +428,7 @@ class AtlasWriter:
             if restart or not path.exists():
                 if before_create is not None:
                     before_create(path)
-                create_skeleton(path, job, record_fields)
+                create_skeleton(path, job, record_fields, first_row)
             else:
                 fmt = check_matches(path, job)
                 compacted = COMPACTED_ATTRIBUTE in _atlas_attrs(path)  # compressed chunks move as they change
@@ -514,6 +580,8 @@ class AtlasWriter:
             self._write(results)
 
     def _write(self, results: Sequence[CellResults]) -> None:
+        # failure messages first: a row is written before the cells that name it
+        results = [self._with_table_rows(r) for r in results]
         pieces, batch = _pack(self.shape, results)
         if not pieces:
             return
@@ -528,6 +596,38 @@ class AtlasWriter:
         for index, start, stop, block_shape in pieces:
             regime[index] = batch["regime"][start:stop].reshape(block_shape)
         self._h5.flush()
+
+
+    def _with_table_rows(self, result: CellResults) -> CellResults:
+        """``result`` with its failed cells' ``failure`` turned from rows of its own messages into
+        rows of the atlas's table (new messages written into the table's next empty rows)."""
+        if not result.failures:
+            return result
+        rows = np.array([self._table_row(message) for message in result.failures], dtype=np.int32)
+        local = np.asarray(result.columns["failure"])
+        columns = dict(result.columns)
+        columns["failure"] = np.where(local >= 0, rows[np.clip(local, 0, rows.size - 1)], -1).astype(np.int32)
+        return dataclasses.replace(result, columns=columns, failures=())
+
+    def _table_row(self, message: str) -> int:
+        """The row of the failure table holding ``message`` (counted from this file's first row),
+        written into the next empty row if it is new; the last row, which says the table is
+        full, when no empty row is left."""
+        text = decode_status(encode_status([message]))[0]  # as the table keeps it: cut to FAILURE_LENGTH
+        row = self._rows.get(text)
+        if row is None and self._next_row < self._table_rows - 1:
+            row = self._next_row
+            self._next_row += 1
+            self._write_row(row, text)
+        elif row is None:
+            row, full = self._table_rows - 1, overflow_message(self._table_rows)
+            if self._rows.get(full) != row:
+                self._write_row(row, full)
+        return self._first_row + row
+
+    def _write_row(self, row: int, text: str) -> None:
+        self._variables[FAILURE_TABLE][row] = encode_status([text])[0]
+        self._rows[text] = row
 
 
 def _bound_metadata_cache(h5: h5py.File) -> None:
@@ -555,7 +655,6 @@ def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[
     if flat.size > 1 and not (np.diff(flat) > 0).all():
         raise AtlasError("a batch of results holds a cell twice")
     batch = {name: np.concatenate([r.columns[name] for r in results])[order] for name in results[0].columns}
-    batch["status"] = np.concatenate([encode_status(r.status) for r in results])[order]
     if results[0].strobe_theta is not None:
         batch["strobe_theta"] = np.concatenate([r.strobe_theta for r in results])[order]
         batch["strobe_dtheta"] = np.concatenate([r.strobe_dtheta for r in results])[order]
@@ -596,12 +695,14 @@ def _rectangles(shape: tuple[int, ...], first: int, end: int, offset: int) -> li
 
 # --- skeleton --------------------------------------------------------------------------------------
 
-def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+def create_skeleton(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+                    first_row: int = 0) -> None:
     """Write the complete skeleton of ``job``'s atlas (every cell not computed) into a temporary
     file next to ``path`` and rename it into place, so that ``path`` never holds half a skeleton
-    (and keeps what it held if the write fails)."""
+    (and keeps what it held if the write fails). ``first_row``: see ``AtlasWriter.open``."""
     tmp = skeleton_name(path)
-    write_then_replace(path, tmp, lambda: build_skeleton(tmp, job, record_fields), "write the atlas's skeleton")
+    write_then_replace(path, tmp, lambda: build_skeleton(tmp, job, record_fields, first_row),
+                       "write the atlas's skeleton")
 
 
 def write_then_replace(path: Path, tmp: Path, write: Any, what: str) -> None:
@@ -617,32 +718,43 @@ def write_then_replace(path: Path, tmp: Path, write: Any, what: str) -> None:
             tmp.unlink()
 
 
-def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
+def build_skeleton(tmp: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+                   first_row: int = 0) -> None:
     # no `with`: after a failed write the files must stay unclosed (see _in_child)
     h5 = h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest")
     nc = h5netcdf.File(h5, "w")
-    _write_skeleton(nc, job, record_fields)
+    _write_skeleton(nc, job, record_fields, first_row)
     nc.close()
     h5.flush()
     h5.close()
 
 
-def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> None:
-    scalar_names = write_frame(nc, job)
+def _write_skeleton(nc: h5netcdf.File, job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]],
+                    first_row: int = 0) -> None:
+    scalar_names = write_frame(nc, job, failure_rows(job.n_cells))
     axis_dims = tuple(axis.name for axis in job.axes)
     for spec in cell_variables(record_fields, job.output.strobe_points):
         dims_of = axis_dims + spec.trailing
-        fill = None if spec.name in ("regime", "status") else spec.fill
+        fill = None if spec.name == "regime" else spec.fill
         trailing = tuple(nc.dimensions[d].size for d in spec.trailing)
         chunks = _chunks(job.shape, spec.dtype.itemsize * math.prod(trailing), trailing)
         # every chunk allocated and written with the fill value by HDF5 as the variable is made
-        # (faster than writing it slab by slab); the status's fill is a text, written by hand
-        by_hdf5 = spec.name != "status"
-        early = {"dcpl": _filled_at_creation()} if by_hdf5 else {}
-        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM, **early)
+        var = nc.create_variable(spec.name, dims_of, spec.dtype, fillvalue=fill, chunks=chunks, **CHECKSUM,
+                                 dcpl=_filled_at_creation())
         var.attrs.update(variable_attrs(spec, scalar_names))
-        if not by_hdf5:
-            _fill(var, spec, job.shape)
+        if spec.name == "failure":
+            var.attrs[FIRST_ROW_ATTRIBUTE] = np.int64(first_row)
+    rows = nc.dimensions[FAILURE_DIM].size
+    table = nc.create_variable(FAILURE_TABLE, (FAILURE_DIM, MESSAGE_DIM), "S1", chunks=(min(rows, 256), FAILURE_LENGTH),
+                               **CHECKSUM, dcpl=_filled_at_creation())
+    table.attrs.update(failure_table_attrs(rows))
+
+
+def failure_table_attrs(rows: int) -> dict[str, Any]:
+    return {"long_name": "why cells failed: the distinct messages, one a row (a failed cell's `failure` is its row)",
+            "_Encoding": "utf-8",
+            "comment": f"UTF-8, cut to {FAILURE_LENGTH} bytes; empty rows unused; when every row is taken the "
+                       f"last ({rows - 1}) says so and later new messages are not kept"}
 
 
 def _filled_at_creation() -> h5py.h5p.PropDCID:
@@ -662,11 +774,13 @@ def variable_attrs(spec: VariableSpec, scalar_names: Sequence[str]) -> dict[str,
     return attrs
 
 
-def write_frame(nc: h5netcdf.File, job: JobSpec) -> list[str]:
-    """Everything of an atlas but its cell variables: dimensions, coordinates, the fixed parameters
-    as scalar coordinates, the global attributes. The names of the scalar coordinates."""
+def write_frame(nc: h5netcdf.File, job: JobSpec, rows: int) -> list[str]:
+    """Everything of an atlas but its cell variables and failure table (of ``rows`` rows):
+    dimensions, coordinates, the fixed parameters as scalar coordinates, the global attributes.
+    The names of the scalar coordinates."""
     dims = {axis.name: axis.size for axis in job.axes}
-    dims[STRING_DIM] = STATUS_LENGTH
+    dims[FAILURE_DIM] = rows
+    dims[MESSAGE_DIM] = FAILURE_LENGTH
     if job.output.strobe_points:
         dims[STROBE_DIM] = job.output.strobe_points
     nc.dimensions = dims
@@ -715,25 +829,6 @@ def write_frame(nc: h5netcdf.File, job: JobSpec) -> list[str]:
     return scalar_names
 
 
-def _fill(var: Any, spec: VariableSpec, shape: tuple[int, ...]) -> None:
-    """Write every cell's fill value, slab by slab: allocates the variable's storage now, so that no
-    later write changes the file's structure."""
-    trailing = tuple(var.shape[len(shape):])
-    if spec.name == "status":
-        cell_bytes = STATUS_LENGTH
-        template = encode_status(["not computed"])[0]
-    else:
-        cell_bytes = spec.dtype.itemsize * math.prod(var.shape[len(shape):])
-        template = None
-    for index in _slabs(shape, cell_bytes):
-        block_shape = _slab_shape(shape, index)
-        if template is not None:
-            block = np.broadcast_to(template, block_shape + trailing)
-        else:
-            block = np.full(block_shape + trailing, spec.fill, dtype=spec.dtype)
-        var[index] = block
-
-
 def _slab_shape(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple[int, ...]:
     out = []
     for n, s in zip(shape, index):
@@ -761,9 +856,13 @@ def check_matches(path: Path, job: JobSpec) -> int:
     canonical form."""
     attrs = _atlas_attrs(path)
     fmt = int(_scalar(attrs["rocksweep_atlas_format"]))
-    if fmt not in (1, ATLAS_FORMAT):
+    if fmt > ATLAS_FORMAT:
         raise AtlasMismatch(f"{path}: atlas format {fmt}, newer than this rocksweep reads ({ATLAS_FORMAT}): "
                             "update rocksweep, or write elsewhere with --out")
+    if fmt < ATLAS_FORMAT:
+        raise AtlasMismatch(f"{path}: atlas format {fmt} (each cell's status a text), older than the format "
+                            f"{ATLAS_FORMAT} this rocksweep writes: it still reads, but a run cannot resume it; "
+                            "--restart computes it again from scratch, --out writes this job elsewhere")
     stored_fingerprint = _text(attrs.get("rocksweep_job_fingerprint", ""))
     if stored_fingerprint == job.fingerprint():
         return fmt
@@ -795,9 +894,11 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
     if not report.problems and not upgrade:
         return 0, []
     tmp = skeleton_name(path)
+    with open_h5(path) as h5:
+        first_row = int(_scalar(h5["failure"].attrs.get(FIRST_ROW_ATTRIBUTE, 0))) if "failure" in h5 else 0
 
     def rebuild() -> None:  # in the child; no `with`, as in build_skeleton
-        build_skeleton(tmp, job, record_fields)
+        build_skeleton(tmp, job, record_fields, first_row)
         old, new = open_h5(path), h5py.File(tmp, "r+", locking=False)
         atlas_check.copy_sound_chunks(old, new, report.mask, keep=("rocksweep_atlas_format", COMPACTED_ATTRIBUTE))
         new.close()
@@ -809,6 +910,6 @@ def _repair(path: Path, job: JobSpec, record_fields: Mapping[str, tuple[str, str
         notes.append(f"{report.damaged} damaged cell(s) reset to not computed, coordinates rewritten from the job: "
                      + "; ".join(report.describe(limit=3)))
     if upgrade:
-        notes.append(f"rewritten as atlas format {ATLAS_FORMAT}, uncompressed (checksums on every chunk, each "
-                     "chunk at a fixed place, so that a run can write it)")
+        notes.append("rewritten uncompressed (checksums on every chunk, each chunk at a fixed place, so that a "
+                     "run can write it)")
     return report.damaged, notes

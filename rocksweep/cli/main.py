@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from rocksweep.status import EARLY_STOP_STATUSES
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END,
                                   DEFAULT_TRANSIENT_FRACTION, METHODS, OVERTURN_CRITERIA, PARAMETERS,
                                   REQUIRED, flag, parameter_help)
@@ -193,13 +194,13 @@ def summary(r, transient: float, label=None) -> str:
             lines.append(f"regime {regime_text(label)}  (window tau {start:g}-{end:g}: {label.reason})")
         strobes = int(np.count_nonzero(np.isfinite(label.strobe_theta)))
         if label.regime in ("periodic", "quasi_periodic", "chaotic", "undecided") and strobes < 100 \
-                and not label.status.startswith("stopped early"):
+                and not label.status_code in EARLY_STOP_STATUSES:
             lines.append(f"warning: the window holds {strobes} strobe point(s); the label needs about 100 or more "
                          "(the default window 600-800 holds 500): lengthen --t_end")
         if math.isfinite(label.lyapunov) or label.lyapunov == -math.inf:
             spread = "(Floquet)" if label.lyapunov_stderr == 0.0 else f"+- {label.lyapunov_stderr:.2g}"
             lines.append(f"exponent of the label {label.lyapunov:.4g} per tau {spread}"
-                         + (f"  ({label.status})" if label.status.startswith("stopped early") else ""))
+                         + (f"  ({label.status})" if label.status_code in EARLY_STOP_STATUSES else ""))
     lines.append(f"state at the end {r.state}  ({r.status}, tau = {r.t_final:g})")
     lines.append(f"impacts {r.n_impacts} in all, {window.size} after tau = {transient:g};  "
                  f"max |Theta| = {r.max_abs_theta:.6g}")

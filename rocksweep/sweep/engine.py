@@ -12,8 +12,8 @@ them (consecutive cells in C order, across rows; dynamic load balancing, since a
 cell ends in microseconds and a chaotic one runs the whole window). The chunk size follows the
 measured cost of the cells so far (``rocksweep.sweep.sizing.ChunkSizer``: a target time per
 chunk, shorter chunks as the work runs out). Replies come back as packed arrays (no Python object
-per cell; the status messages encoded by the worker, as a table of a chunk's distinct messages)
-into a queue filled by the futures' callbacks, so the master's cost per reply does not grow with
+per cell; the status as its code, free text only for a failed cell: a chunk's distinct failure
+messages) into a queue filled by the futures' callbacks, so the master's cost per reply does not grow with
 the tasks in flight; two chunks per worker are handed out at a time, so a worker finds its next
 chunk waiting, and results are written in batches.
 
@@ -46,7 +46,7 @@ from typing import Any, Callable, Iterable, Iterator, TextIO
 import numpy as np
 
 from rocksweep.sweep import sizing
-from rocksweep.atlas.writer import AtlasWriter, CellResults, PackedStatus, encode_status, missing_value
+from rocksweep.atlas.writer import AtlasWriter, CellResults, missing_value
 from rocksweep.sweep.interrupt import STOP
 from rocksweep.sweep.progress import Progress
 from rocksweep.jobspec import JobSpec
@@ -112,18 +112,18 @@ def record_fields(job: JobSpec | None = None, robust: bool | None = None) -> dic
 
 
 def empty_results(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
-    """Results for the flat cells ``cells`` with every value missing and status "not computed"."""
+    """Results for the flat cells ``cells`` with every value missing, not computed."""
     n = int(np.asarray(cells).size)
     columns = {name: np.full(n, missing_value(dtype), dtype=np.dtype("i1") if np.dtype(dtype).kind == "b"
                              else np.dtype(dtype))
                for name, (dtype, _, _) in record_fields(robust=bool(recipe.extra_starts)).items()}
     columns["regime"][:] = REGIMES["not_computed"]  # as in the skeleton: a cell left out stays to do
-    columns["cpu_seconds"] = np.full(n, np.nan)
+    columns["cpu_seconds"] = np.full(n, np.nan, dtype=np.float32)
+    columns["failure"] = np.full(n, -1, dtype=np.int32)   # a failed cell: the row of its message in `failures`
     k = recipe.strobe_points
     strobes = (np.full((n, k), np.nan), np.full((n, k), np.nan)) if k else (None, None)
-    status = np.repeat(encode_status(["not computed"]), n, axis=0)
     return CellResults(lead=None, cols=np.asarray(cells, dtype=np.int64), columns=columns,
-                       status=status, strobe_theta=strobes[0], strobe_dtheta=strobes[1])
+                       strobe_theta=strobes[0], strobe_dtheta=strobes[1])
 
 
 def failure_message(exc: BaseException) -> str:
@@ -164,7 +164,7 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
     load_kernel()
     out = empty_results(recipe, cells)
     k = recipe.strobe_points
-    messages: list[str] = []
+    failures: dict[str, int] = {}   # the chunk's distinct failure messages, by their row
     for j, cell in enumerate(out.cols):
         if STOP.requested:  # the rest of the chunk stays not computed, as in the skeleton
             break
@@ -176,7 +176,6 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
             for name, column in out.columns.items():
                 if name in record:
                     column[j] = record[name]
-            message = str(result.status)
             if k:
                 out.strobe_theta[j] = _last(result.strobe_theta, k)
                 out.strobe_dtheta[j] = _last(result.strobe_dtheta, k)
@@ -191,11 +190,9 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
                 out.strobe_theta[j] = np.nan
                 out.strobe_dtheta[j] = np.nan
             out.columns["regime"][j] = REGIMES["failed"]
-            message = failure_message(exc)
-        messages.append(message)
+            out.columns["failure"][j] = failures.setdefault(failure_message(exc), len(failures))
         out.columns["cpu_seconds"][j] = time.process_time() - start
-    # encoded here, on the worker: the master receives bytes, not a string per cell
-    out.status[:len(messages)] = encode_status(messages)
+    out.failures = tuple(failures)   # the status of the others is their status_code
     return out
 
 
@@ -222,7 +219,8 @@ def failed_chunk(recipe: CellRecipe, cells: np.ndarray, exc: BaseException) -> C
     environment), recorded as failed with the message."""
     out = empty_results(recipe, cells)
     out.columns["regime"][:] = REGIMES["failed"]
-    out.status = np.repeat(encode_status([failure_message(exc)]), len(out), axis=0)
+    out.columns["failure"][:] = 0
+    out.failures = (failure_message(exc),)
     return out
 
 
@@ -245,10 +243,7 @@ def share_recipe(comm: Any, evaluate: "Evaluate", recipe: CellRecipe) -> str:
 def evaluate_shared(key: str, runs: np.ndarray) -> CellResults:
     """A task on a worker: the cells ``runs`` (see ``cell_runs``) of the run ``key`` (see ``share_recipe``)."""
     evaluate, recipe = _SHARED[key]
-    result = evaluate(recipe, cells_of_runs(runs))
-    if isinstance(result.status, np.ndarray):  # the reply's bytes: most cells of a chunk end alike
-        result.status = PackedStatus.pack(encode_status(result.status))
-    return result
+    return evaluate(recipe, cells_of_runs(runs))
 
 
 def cell_runs(cells: np.ndarray) -> np.ndarray:
@@ -597,7 +592,7 @@ def _run_group(job: JobSpec, path: Path, layout: Any, group: int, groups: int, r
     for part in layout.parts[group::groups]:
         part_options = dict(options, restart=False)  # a restart made the parts anew already
         summaries.append(_master(part.job, part.path, ranks, workers, recipe, progress, stream, part_options,
-                                 mapper, part.offset, check_new=False))
+                                 mapper, part.offset, check_new=False, first_row=part.first_row))
         if STOP.requested:
             break
     if not summaries:  # more groups than parts: nothing to do here
@@ -609,16 +604,17 @@ def _run_group(job: JobSpec, path: Path, layout: Any, group: int, groups: int, r
 
 def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellRecipe, progress: bool,
             stream: TextIO | None, options: dict[str, Any], mapper: Mapper, offset: int,
-            check_new: bool) -> RunSummary:
+            check_new: bool, first_row: int = 0) -> RunSummary:
     """One master writing one atlas file (a whole atlas, or a part whose first cell is the whole
-    grid's cell ``offset``)."""
+    grid's cell ``offset`` and whose failure table begins at the index's row ``first_row``)."""
     wall_start = time.perf_counter()
     fields = record_fields(job)
     est = sizing.estimate(job, fields)
     if check_new and (options["restart"] or not Path(os.path.realpath(path)).exists()):  # a new atlas: its size
         sizing.check_size(est, job, confirmed=options["yes"])
     with AtlasWriter.open(path, job, fields, restart=options["restart"], retry_failed=options["retry_failed"],
-                          command=options["command"], before_create=lambda p: sizing.check_disk(p, est)) as atlas:
+                          command=options["command"], before_create=lambda p: sizing.check_disk(p, est),
+                          first_row=first_row) as atlas:
         bar = Progress(job.n_cells, 0, stream=stream, enabled=progress, workers=workers)
         for note in atlas.notes:
             bar.message(f"{atlas.path}: {note}")
@@ -687,6 +683,6 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
         bar.message(f"{atlas.path}: interrupted by {interrupted}: {computed} cell(s) computed, "
                     f"{summary.cells_left} left; run the same command again to resume")
     if failed_total:
-        bar.message(f"{atlas.path}: {failed_total} cell(s) failed in all (messages in the `status` variable); "
+        bar.message(f"{atlas.path}: {failed_total} cell(s) failed in all (their messages: `ds.regimes.status()`); "
                     "`rocksweep run JOB --retry_failed` computes them again")
     return summary

@@ -229,3 +229,21 @@ def test_an_orbit_through_rest_between_strobes_does_not_stop_the_cell(A_h, A_v):
     full = classify_cell(FULL, A_h=A_h, A_v=A_v, e=0.912, Omega=OMEGA)
     assert math.isnan(stopped.t_stopped)
     assert (stopped.regime, stopped.period) == (full.regime, full.period)
+
+
+@pytest.mark.parametrize("A_h,A_v,code,first", [(0.5, 2.8, 10, 1), (9.0 / 7.0, 1.4, 10, 2), (0.5, 2.1, 11, 1),
+                                               (0.5, 0.0, 12, 0)])
+def test_an_early_stops_status_text_is_remade_from_its_stored_record(A_h, A_v, code, first):
+    """The atlas stores an early stop's status as its code and fields: the text remade from the
+    record (at the stored dtypes) is the classifier's, and the words it had as free text."""
+    from rocksweep.status import cell_status
+
+    label = classify_cell(ClassifySettings(transient=100.0, window=40.0), A_h=A_h, A_v=A_v, e=0.912, psi=0.245)
+    assert label.status_code == code and label.floquet_first == first
+    assert cell_status(label.as_record()) == label.status
+    if label.orbit is not None:   # a periodic orbit: the words of "periodic orbit {orbit.reason}"
+        assert label.status == f"stopped early at tau {label.t_stopped:.6g}: periodic orbit {label.orbit.reason}"
+        assert label.newton_steps == label.orbit.solve_iterations > 0
+    else:
+        assert label.status == (f"stopped early at tau {label.t_stopped:.6g}: at rest for good (no uplift over a "
+                                "forcing period)")

@@ -8,7 +8,8 @@ import pytest
 import xarray as xr
 
 from rocksweep.atlas import writer as atlas_module
-from rocksweep.atlas.writer import (STATUS_LENGTH, AtlasError, AtlasMismatch, AtlasWriter, CellResults, encode_status,
+from rocksweep.atlas.reader import read_status
+from rocksweep.atlas.writer import (FAILURE_LENGTH, AtlasError, AtlasMismatch, AtlasWriter, CellResults, encode_status,
                              open_atlas)
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIME_NAMES, REGIMES
@@ -18,6 +19,7 @@ FIELDS = {
     "regime": ("int8", "1", "regime of the cell"),
     "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
     "period": ("int32", "1", "period in forcing cycles"),
+    "status_code": ("int8", "1", "how the integration ended"),
     "converged": ("bool", "1", "whether the exponent converged"),
 }
 
@@ -46,8 +48,9 @@ def results(lead, cols, regime=REGIMES["periodic"], k=2):
     return CellResults(lead=lead, cols=cols,
                        columns={"regime": np.full(n, regime, dtype="i1"), "lyapunov": -0.5 - cols.astype(float),
                                 "period": np.full(n, 3, dtype="i4"), "converged": np.ones(n, dtype="i1"),
+                                "status_code": np.zeros(n, dtype="i1"), "failure": np.full(n, -1, dtype="i4"),
                                 "cpu_seconds": np.full(n, 0.01)},
-                       status=[f"cell {lead} {c}" for c in cols], strobe_theta=np.full((n, k), 0.25),
+                       strobe_theta=np.full((n, k), 0.25),
                        strobe_dtheta=np.full((n, k), -1.0))
 
 
@@ -60,11 +63,12 @@ def test_skeleton_opens_in_xarray_with_every_cell_not_computed(tmp_path, job):
     path = tmp_path / "a.nc"
     AtlasWriter.open(path, job, FIELDS).close()
     ds = xr.open_dataset(path, engine="h5netcdf")
-    assert dict(ds.sizes) == {"A_h": 3, "A_v": 4, "strobe": 2}
+    assert dict(ds.sizes) == {"A_h": 3, "A_v": 4, "strobe": 2, "failure_row": 16}
     assert ds["regime"].dtype == np.int8
     assert (ds["regime"].values == REGIMES["not_computed"]).all()
     assert np.isnan(ds["lyapunov"].values).all()
-    assert (ds["status"].values == "not computed").all()
+    assert (read_status(path) == "not computed").all()
+    assert (ds["failure_message"].values == "").all()
     assert np.isnan(ds["strobe_theta"].values).all()
     np.testing.assert_array_equal(ds["A_v"].values, [0.0, 0.5, 1.0, 1.5])
     ds.close()
@@ -77,7 +81,7 @@ def test_cf_attributes_and_provenance(tmp_path, job):
         writer.begin_run("rocksweep run atlas-test.toml", ranks=3)
     with h5py.File(path, "r") as h5:
         for name, var in h5.items():
-            if name in ("status_length",):  # a dimension without a coordinate variable
+            if name in ("failure_row", "message_length", "failure_message"):  # dimensions, a table of texts
                 continue
             assert "units" in var.attrs and "long_name" in var.attrs, name
         for axis in ("A_h", "A_v", "strobe"):
@@ -114,8 +118,8 @@ def test_partial_atlas_opens_and_selects_by_regime(tmp_path, job):
     assert ds["regime"].dtype == np.int8
     assert ds["regime"].values[0, 1] == REGIMES["periodic"]
     assert ds["lyapunov"].values[0, 1] == -1.5
-    assert ds["status"].values[2, 3] == "cell (2,) 3"
-    assert ds["status"].values[1, 1] == "not computed"
+    assert ds.regimes.status().values[2, 3] == "reached t_end"
+    assert ds.regimes.status().values[1, 1] == "not computed"
     np.testing.assert_array_equal(ds["strobe_theta"].values[0, 0], [0.25, 0.25])
     counts = ds.regimes.counts()
     assert counts["periodic"] == 2 and counts["chaotic"] == 1 and counts["not_computed"] == 9
@@ -206,9 +210,82 @@ def test_rows_are_read_in_slabs_without_losing_cells(tmp_path, monkeypatch):
     assert cells == expected
 
 
-def test_status_is_cut_on_a_character_boundary():
-    long = "é" * STATUS_LENGTH
+def test_a_message_is_cut_on_a_character_boundary():
+    long = "é" * FAILURE_LENGTH
     encoded = encode_status([long, "ok"])
     text = b"".join(encoded[0]).decode("utf-8")
-    assert text == "é" * (STATUS_LENGTH // 2)
+    assert text == "é" * (FAILURE_LENGTH // 2)
     assert b"".join(encoded[1]).rstrip(b"\0") == b"ok"
+
+
+def failing(lead, cols, messages):
+    """Results of failed cells, the i-th with ``messages[i]``."""
+    out = results(lead, cols, regime=REGIMES["failed"])
+    distinct = tuple(dict.fromkeys(messages))
+    out.columns["failure"] = np.array([distinct.index(m) for m in messages], dtype="i4")
+    out.columns["status_code"][:] = -1
+    out.failures = distinct
+    return out
+
+
+def test_failure_messages_are_kept_once_each_in_a_fixed_table_that_a_resume_goes_on_filling(tmp_path, job):
+    from rocksweep.atlas.writer import overflow_message
+
+    path = tmp_path / "a.nc"
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        writer.write([failing((0,), [0, 1, 2], ["failed: A", "failed: B", "failed: A"])])
+        writer.write([failing((1,), [0], ["failed: B"])])
+    with h5py.File(path, "r") as h5:
+        np.testing.assert_array_equal(h5["failure"][0, :3], [0, 1, 0])
+        assert h5["failure"][1, 0] == 1 and h5["failure"][2, 0] == -1
+        assert h5["failure_message"].shape == (16, 256)
+    with AtlasWriter.open(path, job, FIELDS) as writer:   # a resume finds the rows taken
+        writer.write([failing((1,), [1], ["failed: A"])] + [failing((2,), [c], [f"failed: {c}"]) for c in range(4)])
+        writer.write([failing((1,), [2, 3], ["failed: again A", "failed: A"])])
+    status = read_status(path)
+    assert list(status[0, :3]) == ["failed: A", "failed: B", "failed: A"] and status[1, 1] == "failed: A"
+    assert list(status[2]) == [f"failed: {c}" for c in range(4)] and status[1, 3] == "failed: A"
+    assert status[1, 2] == "failed: again A"
+    # the table full (16 rows: 15 messages and the one that says it is full), a new message is not kept
+    many = [failing((0,), [3], [f"failed: more {i}"]) for i in range(12)]
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        for one in many:
+            writer.write([one])
+    with h5py.File(path, "r") as h5:
+        assert h5["failure"][0, 3] == 15
+    assert read_status(path)[0, 3] == overflow_message(16) and "full (15 distinct ones)" in overflow_message(16)
+    assert read_status(path)[0, 0] == "failed: A"
+
+
+def test_the_status_codes_and_their_texts_are_in_the_atlas_for_a_plain_netcdf_reader(tmp_path, job):
+    from rocksweep.status import STATUS_MESSAGES, STATUS_WORDS
+
+    path = tmp_path / "a.nc"
+    AtlasWriter.open(path, job, FIELDS).close()
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        attrs = ds["status_code"].attrs
+        assert list(attrs["flag_values"]) == [-1] + list(range(len(STATUS_MESSAGES)))
+        assert attrs["flag_meanings"].split()[1:] == list(STATUS_WORDS)
+        for code, message in enumerate(STATUS_MESSAGES):
+            assert f"{code}: {message}" in attrs["comment"]
+
+
+def test_a_damaged_row_of_the_failure_table_resets_the_cells_that_name_it(tmp_path, job):
+    from rocksweep.atlas import check as atlas_check
+
+    path = tmp_path / "a.nc"
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        writer.write([failing((0,), [0, 1], ["failed: A", "failed: B"]), results((1,), [0])])
+    with h5py.File(path, "r") as h5:
+        chunk = h5["failure_message"].id.get_chunk_info(0)
+    with open(path, "r+b") as f:
+        f.seek(chunk.byte_offset + 3)
+        byte = f.read(1)
+        f.seek(chunk.byte_offset + 3)
+        f.write(bytes([byte[0] ^ 0xFF]))
+    with h5py.File(path, "r") as h5:
+        report = atlas_check.scan(h5, path)
+    assert report.damaged == 2 and report.mask[0, 0] and report.mask[0, 1] and not report.mask[1, 0]
+    assert any("failure_message" in line and "computed again" in line for line in report.describe())
+    with AtlasWriter.open(path, job, FIELDS) as writer:  # the repair: those two cells to compute again
+        assert writer.count_todo() == 12 - 1

@@ -21,6 +21,7 @@ FIELDS = {
     "regime": ("int8", "1", "regime of the cell"),
     "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
     "period": ("int32", "1", "period in forcing cycles"),
+    "status_code": ("int8", "1", "how the integration ended"),
 }
 
 JOB_3D = """
@@ -42,15 +43,25 @@ strobe_points = 2
 """
 
 
+FAILING = 200   # every FAILING-th cell, from cell 3 on, fails with a message that names it
+
+
 def flat_results(cells, shape):
-    """Results whose every value names its cell: lyapunov = the flat index, period = its last index."""
+    """Results whose every value names its cell: lyapunov = the flat index, period = its last index;
+    the cells 3, 3 + FAILING, ... failed with the message "cell N", the others reached t_end."""
     cells = np.asarray(cells, dtype=np.int64)
     n = cells.size
+    failed = cells % FAILING == 3
+    failures = tuple(f"cell {c}" for c in cells[failed])
+    local = np.full(n, -1, dtype=np.int32)
+    local[failed] = np.arange(int(failed.sum()))
+    regime = np.where(failed, REGIMES["failed"], REGIMES["periodic"]).astype("i1")
     return CellResults(lead=None, cols=cells,
-                       columns={"regime": np.full(n, REGIMES["periodic"], dtype="i1"),
-                                "lyapunov": cells.astype(float), "period": (cells % shape[-1]).astype("i4"),
+                       columns={"regime": regime, "lyapunov": cells.astype(float),
+                                "period": (cells % shape[-1]).astype("i4"),
+                                "status_code": np.where(failed, -1, 0).astype("i1"), "failure": local,
                                 "cpu_seconds": np.full(n, 0.01)},
-                       status=[f"cell {c}" for c in cells], strobe_theta=np.stack([cells, -cells], axis=1) * 1.0,
+                       failures=failures, strobe_theta=np.stack([cells, -cells], axis=1) * 1.0,
                        strobe_dtheta=np.zeros((n, 2)))
 
 
@@ -85,12 +96,15 @@ def test_scattered_cells_of_a_three_axis_grid_are_written_where_they_belong(tmp_
         period = h5["period"][...]
     np.testing.assert_array_equal(lyapunov[chosen], chosen)
     assert np.isnan(np.delete(lyapunov, chosen)).all()
-    assert (regime[chosen] == REGIMES["periodic"]).all() and (np.delete(regime, chosen) == 0).all()
+    ok = chosen % FAILING != 3
+    assert (regime[chosen[ok]] == REGIMES["periodic"]).all() and (regime[chosen[~ok]] == REGIMES["failed"]).all()
+    assert (np.delete(regime, chosen) == 0).all()
     np.testing.assert_array_equal(theta[chosen], np.stack([chosen, -chosen], axis=1))
     index = np.unravel_index(chosen, shape)
     np.testing.assert_array_equal(period[index], index[-1])
     status = read_status(tmp_path / "a.nc").reshape(-1)
-    assert status[chosen[0]] == f"cell {chosen[0]}" and np.delete(status, chosen)[0] == "not computed"
+    expected = np.where(chosen % FAILING == 3, [f"cell {c}" for c in chosen], "reached t_end")
+    assert list(status[chosen]) == list(expected) and np.delete(status, chosen)[0] == "not computed"
 
 
 def test_a_batch_with_a_cell_twice_is_refused(tmp_path):
@@ -100,12 +114,12 @@ def test_a_batch_with_a_cell_twice_is_refused(tmp_path):
             writer.write([flat_results([1, 2], job.shape), flat_results([2, 3], job.shape)])
 
 
-def test_encoded_status_round_trips_and_is_cut_on_a_character_boundary():
-    messages = ["reached t_end", "é" * 100, "", "x" * 300]
+def test_encoded_messages_round_trip_and_are_cut_on_a_character_boundary():
+    messages = ["reached t_end", "é" * 200, "", "x" * 300]
     encoded = encode_status(messages)
-    assert encoded.shape == (4, 128) and encode_status(encoded) is encoded
+    assert encoded.shape == (4, 256) and encode_status(encoded) is encoded
     back = decode_status(encoded)
-    assert back[0] == "reached t_end" and back[1] == "é" * 64 and back[2] == "" and back[3] == "x" * 128
+    assert back[0] == "reached t_end" and back[1] == "é" * 128 and back[2] == "" and back[3] == "x" * 256
 
 
 def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
@@ -121,13 +135,14 @@ def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
         assert ds["regime"].shape == (3, 4, 5) and (ds["regime"].values == 0).all()
         np.testing.assert_array_equal(ds["e"].values, [0.8, 0.85, 0.9, 0.95, 0.99])
     part = layout.parts[1]
-    with AtlasWriter.open(part.path, part.job, FIELDS) as writer:
+    with AtlasWriter.open(part.path, part.job, FIELDS, first_row=part.first_row) as writer:
         writer.write([flat_results(np.arange(3, 9), part.job.shape)])
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         lyapunov = ds["lyapunov"].values.reshape(-1)
         np.testing.assert_array_equal(lyapunov[40 + 3:40 + 9], np.arange(3, 9))
         assert np.isnan(lyapunov[:43]).all() and int((ds["regime"].values != 0).sum()) == 6
-        assert ds["status"].values.reshape(-1)[43] == "cell 3"
+    status = read_status(path).reshape(-1)
+    assert status[43] == "cell 3" and status[44] == "reached t_end"   # part 1's first failure, through the index
     # the same job finds the same parts; another job is refused; a restart on one group makes one file
     assert atlas_parts.prepare(path, job, FIELDS, groups=5).parts == layout.parts
     with pytest.raises(AtlasError, match="made by a different job"):
@@ -155,7 +170,10 @@ def test_compact_keeps_every_value_in_a_smaller_file_that_a_run_rewrites_uncompr
         assert h5["lyapunov"].compression == "gzip" and h5["lyapunov"].shuffle and h5["lyapunov"].fletcher32
         assert "compacted" in h5.attrs["history"]
     with xr.open_dataset(path) as ds:  # plain xarray, its default engine
-        assert ds["status"].values[0, 0, 0] == "cell 0"
+        failures = [t for t in ds["failure_message"].values if t]
+        assert failures == [f"cell {c}" for c in range(3, n, FAILING)]
+        assert ds["failure"].values.reshape(-1)[3 + FAILING] == 1
+    assert read_status(path).reshape(-1)[3 + FAILING] == f"cell {3 + FAILING}"
     # a run of the job (with cells to retry, say) rewrites it uncompressed first, keeping every value
     with AtlasWriter.open(path, job, FIELDS) as writer:
         assert any("uncompressed" in note for note in writer.notes)
@@ -201,15 +219,6 @@ def test_a_recipe_gives_every_cell_its_grid_values():
         index = recipe.index(cell)
         assert index == tuple(int(i) for i in np.unravel_index(cell, job.shape))
         assert recipe.kwargs(index) == job.cell_kwargs(index)
-
-
-def test_packed_status_keeps_every_message():
-    from rocksweep.atlas.writer import PackedStatus
-
-    messages = ["reached t_end", "failed: RuntimeError: x", "reached t_end", "stopped early at tau 12.5", ""]
-    packed = PackedStatus.pack(encode_status(messages))
-    assert len(packed) == 5 and packed.table.shape == (4, 128)
-    assert decode_status(encode_status(packed)) == messages
 
 
 def test_every_rocksweep_command_of_the_cluster_page_parses():

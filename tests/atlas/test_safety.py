@@ -16,7 +16,7 @@ import xarray as xr
 from rocksweep.atlas import writer as atlas_module
 from rocksweep.sweep import sizing
 from rocksweep.sweep import engine as sweep
-from rocksweep.atlas.writer import AtlasDamaged, AtlasError, AtlasWriter, open_atlas
+from rocksweep.atlas.writer import AtlasDamaged, AtlasError, AtlasMismatch, AtlasWriter, open_atlas
 from rocksweep.cli.main import main as cli
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
@@ -240,7 +240,7 @@ def test_a_simulated_full_disk_keeps_the_atlas_as_it_was(tmp_path, monkeypatch, 
     sweep.run(tiny_job(), out=out, comm=None, progress=False)
     before = out.read_bytes()
 
-    def full(tmp, job, fields):
+    def full(tmp, job, fields, *first_row):
         tmp.write_bytes(b"half a skeleton")
         raise OSError(errno.ENOSPC, "No space left on device")
 
@@ -473,24 +473,30 @@ def test_a_file_that_is_not_writable_as_a_lock_is_one_line(tmp_path, monkeypatch
         sweep.run(tiny_job(), out=tmp_path / "t.nc", comm=None, progress=False)
 
 
-def test_an_atlas_of_format_1_is_upgraded_on_resume(tmp_path, monkeypatch):
+def test_an_atlas_of_format_2_still_reads_and_a_resume_of_it_is_refused_in_one_line(tmp_path, capsys):
+    from rocksweep.atlas.reader import read_status
+    from rocksweep.atlas.writer import STATUS_LENGTH, decode_status, encode_status
+
     path = tmp_path / "old.nc"
-    with monkeypatch.context() as old:  # what the rocksweep before checksums wrote: contiguous, format 1
-        old.setattr(atlas_module, "ATLAS_FORMAT", 1)
-        old.setattr(atlas_module, "CHECKSUM", {})
-        old.setattr(atlas_module, "chunk_shape", lambda shape, cell_bytes: None)
+    sweep.run(tiny_job(), out=path, comm=None, progress=False)
+    texts = read_status(path)
+    with h5py.File(path, "r+") as h5:  # what format 2 wrote: the status a 128-byte UTF-8 text a cell
+        h5.attrs["rocksweep_atlas_format"] = 2
+        del h5["failure"], h5["failure_message"]
+        h5.create_dataset("status", data=encode_status(list(texts.ravel()), STATUS_LENGTH).reshape(
+            texts.shape + (STATUS_LENGTH,)))
+    # format 2 cut the texts to 128 bytes (an early stop's is longer): format 3 remakes them whole
+    cut = np.array(decode_status(encode_status(list(texts.ravel()), STATUS_LENGTH))).reshape(texts.shape)
+    assert (read_status(path) == cut).all() and (cut != texts).any()
+    with pytest.raises(AtlasMismatch, match="atlas format 2 .*a run cannot resume it; --restart"):
         sweep.run(tiny_job(), out=path, comm=None, progress=False)
-        with h5py.File(path, "r+") as h5:
-            assert h5["regime"].chunks is None
-            h5["regime"][0, 1] = REGIMES["not_computed"]
-    summary = sweep.run(tiny_job(), out=path, comm=None, progress=False)
-    assert summary.cells_computed == 1 and summary.cells_done_before == 11
-    with h5py.File(path, "r") as h5:
-        assert h5.attrs["rocksweep_atlas_format"] == 2 and h5["regime"].fletcher32
-        assert "rewritten as atlas format 2" in h5.attrs["history"]
-    reference = tmp_path / "reference.nc"
-    sweep.run(tiny_job(), out=reference, comm=None, progress=False)
-    same_cells(path, reference)
+    job_file = tmp_path / "tiny.toml"
+    job_file.write_text(TINY)
+    assert cli(["run", str(job_file), "--out", str(path), "--quiet"]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "atlas format 2" in error[0]
+    summary = sweep.run(tiny_job(), out=path, comm=None, progress=False, restart=True)
+    assert summary.cells_computed == 12 and (read_status(path) == texts).all()
 
 
 def test_without_flock_the_lock_text_decides(tmp_path, monkeypatch):

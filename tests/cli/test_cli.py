@@ -41,7 +41,7 @@ def test_cell_regime_is_the_classifiers(cell, capsys):
     assert record["regime"] == expected.code and record["status_code"] == expected.status_code
     assert (record["lyapunov"] is None) == math.isnan(expected.lyapunov)
     if record["lyapunov"] is not None:
-        assert record["lyapunov"] == pytest.approx(expected.lyapunov, rel=1e-12)
+        assert record["lyapunov"] == float(expected.as_record()["lyapunov"])   # as the atlas stores it
 
 
 def test_cell_summary_names_the_regime_and_plots(tmp_path, capsys):

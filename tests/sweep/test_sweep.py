@@ -39,11 +39,11 @@ def test_serial_run_computes_every_cell_as_classify_cell_does(tmp_path):
     record = direct.as_record()
     for name, value in record.items():
         stored = ds[name].values[2, 1]
-        if isinstance(value, float) and np.isnan(value):
+        if np.dtype(type(value)).kind == "f" and np.isnan(value):
             assert np.isnan(stored), name
         else:
             assert stored == value, name
-    assert ds["status"].values[2, 1] == direct.status
+    assert ds.regimes.status().values[2, 1] == direct.status
     np.testing.assert_array_equal(ds["strobe_theta"].values[2, 1], np.asarray(direct.strobe_theta)[-4:])
     assert (ds["cpu_seconds"].values > 0).all()
     ds.close()
@@ -69,7 +69,7 @@ def test_a_raising_cell_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path, mo
     assert summary.cells_failed == 1 and summary.cells_computed == 12
     ds = open_atlas(tmp_path / "f.nc")
     assert ds["regime"].values[1, 0] == REGIMES["failed"]
-    assert ds["status"].values[1, 0] == "failed: RuntimeError: boom at A_h = 2"
+    assert ds.regimes.status().values[1, 0] == "failed: RuntimeError: boom at A_h = 2"
     assert np.isnan(ds["strobe_theta"].values[1, 0]).all()
     others = np.delete(ds["regime"].values.ravel(), 3)
     assert (others != REGIMES["failed"]).all() and (others != REGIMES["not_computed"]).all()
