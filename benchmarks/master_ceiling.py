@@ -16,6 +16,9 @@ Sections (each in fresh processes):
 - ``chunks``: cells/s and master CPU per cell (all its threads, MPI polling included) by chunk size, 3 ranks;
 - ``serial``: the master's own work (writer, loop) without MPI, one rank;
 - ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed);
+- ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
+  pickle, polling backoff), interleaved;
+- ``reply``: a reply's pickle and unpickle per cell, as sent and as one structured array (one process);
 - ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one pickled task;
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
 - ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
@@ -142,7 +145,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
 
 
 def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
-           timeout: float = 3600) -> dict:
+           timeout: float = 3600, environment: dict | None = None) -> dict:
     """Run the job on ``ranks`` ranks; the record of the (first) master, with every master's in ``masters``."""
     for old in result.parent.glob(result.name + ".*"):
         old.unlink()
@@ -153,6 +156,7 @@ def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant"
         mpiexec = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
         command = [mpiexec, "-n", str(ranks), sys.executable, "-m", "mpi4py"] + command[1:]
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    env.update(environment or {})
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout, cwd=ROOT)
     wall = time.perf_counter() - start
@@ -225,6 +229,68 @@ def section_ranks(work: Path, quick: bool) -> list[dict]:
         show(f"{ranks} ranks", r)
         rows.append(r)
     return rows
+
+
+# mpi4py.futures' own settings of its transport (read from the environment by every rank):
+# the out-of-band pickle (protocol 5 buffers sent as they are: a reply's arrays without a copy
+# into one pickle), and the longest sleep of its polling loops between probes
+TRANSPORTS = {"as run": {}, "pkl5": {"MPI4PY_FUTURES_USE_PKL5": "1"},
+              "backoff 10 ms": {"MPI4PY_FUTURES_BACKOFF": "0.01"},
+              "pkl5, backoff 10 ms": {"MPI4PY_FUTURES_USE_PKL5": "1", "MPI4PY_FUTURES_BACKOFF": "0.01"}}
+
+
+def section_transport(work: Path, quick: bool) -> list[dict]:
+    """The master's CPU a cell by mpi4py.futures' transport settings (TRANSPORTS), on 3 and 17
+    ranks, the variants interleaved over rounds so that the machine's load falls on all alike."""
+    rows = []
+    cells = 20_000 if quick else 400_000
+    job = write_job(work, "transport", grid_2d(cells // 100, 100))
+    for round_ in range(1 if quick else 2):
+        for ranks in (3, 17):
+            for label, environment in TRANSPORTS.items():
+                r = launch(ranks, job, work / "transport.nc", work / "transport.json", environment=environment)
+                r.update(transport=label, round=round_)
+                show(f"round {round_}, {ranks} ranks, {label}", r)
+                rows.append(r)
+    return rows
+
+
+def section_reply(work: Path, quick: bool) -> dict:
+    """What a reply costs to pickle and unpickle (mpi4py.futures pickles it on the worker and
+    unpickles it on the master), per cell, in one process: a chunk's ``CellResults`` as sent (one
+    array a field) against the same values as one structured array (one contiguous buffer), best
+    of 5 rounds of 50, at the chunk sizes the master chooses."""
+    import pickle
+
+    from rocksweep.jobspec import load_job
+    from rocksweep.sweep.engine import CellRecipe
+
+    recipe = CellRecipe.from_job(load_job(write_job(work, "reply", grid_2d(100, 100))))
+    out = {}
+    for n in (256, 4096):
+        result = instant_chunk(recipe, np.arange(n))
+        packed = np.empty(n, dtype=[(name, column.dtype) for name, column in result.columns.items()])
+        for name, column in result.columns.items():
+            packed[name] = column
+
+        def cost(value) -> tuple[float, int]:
+            best = math.inf
+            for _ in range(5):
+                started = time.process_time()
+                for _ in range(50):
+                    blob = pickle.dumps(value, protocol=5)
+                    pickle.loads(blob)
+                best = min(best, (time.process_time() - started) / 50)
+            return best / n, len(blob) / n
+
+        as_sent, as_sent_bytes = cost(result)
+        structured, structured_bytes = cost((result.cols, packed))
+        out[str(n)] = {"as_sent_us_per_cell": as_sent * 1e6, "as_sent_bytes_per_cell": as_sent_bytes,
+                       "structured_us_per_cell": structured * 1e6, "structured_bytes_per_cell": structured_bytes}
+        print(f"reply of {n} cells: pickled and unpickled in {as_sent * 1e6:.3f} us a cell as sent "
+              f"({as_sent_bytes:.0f} B a cell), {structured * 1e6:.3f} us a cell as one structured array "
+              f"({structured_bytes:.0f} B a cell)", flush=True)
+    return out
 
 
 def section_axes(work: Path, quick: bool) -> list[dict]:
@@ -327,18 +393,75 @@ def section_disk(work: Path, quick: bool) -> dict:
                     if isinstance(obj, h5py.Dataset) and obj.shape[:2] == (n_ah, n_av)}
 
     running = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out)}
+    variants = compaction_variants(out, work, cells)
     started = time.perf_counter()
     result = compact(out)
     seconds = time.perf_counter() - started
     compacted = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out),
                  "seconds": seconds}
     r = {"cells": cells, "running": running, "compacted": compacted, "bytes_before": result.bytes_before,
-         "bytes_after": result.bytes_after}
-    print(f"disk: {cells} real cells: {running['file_bytes_per_cell']:.0f} B a cell during a run "
-          f"(status {running['by_variable'].get('status', 0):.0f} B), {compacted['file_bytes_per_cell']:.0f} B "
-          f"compacted (status {compacted['by_variable'].get('status', 0):.1f} B), compacted in {seconds:.2f} s",
+         "bytes_after": result.bytes_after, "variants": variants}
+    for label, part in (("during a run", running), ("compacted", compacted)):
+        part["cell_variables_per_cell"] = sum(part["by_variable"].values())
+    status = ("status_code", "failure")
+    print(f"disk: {cells} real cells: {running['cell_variables_per_cell']:.1f} B a cell of cell variables during a "
+          f"run ({running['file_bytes_per_cell']:.1f} B with the file's metadata and failure table; the status "
+          f"{sum(running['by_variable'].get(n, 0) for n in status):.1f} B), {compacted['cell_variables_per_cell']:.1f} "
+          f"B compacted ({compacted['file_bytes_per_cell']:.1f} B with the metadata; the status "
+          f"{sum(compacted['by_variable'].get(n, 0) for n in status):.2f} B), compacted in {seconds:.2f} s",
           flush=True)
+    for name, value in sorted(compacted["by_variable"].items(), key=lambda kv: -kv[1]):
+        print(f"  {name:18s} {running['by_variable'][name]:5.1f} B during a run, {value:5.2f} B compacted")
     return r
+
+
+def compaction_variants(path: Path, work: Path, cells: int) -> list[dict]:
+    """The cell variables of the atlas at ``path`` rewritten (h5py, checksums on) with other filters
+    and chunks than ``rocksweep compact``'s (zlib 4 + shuffle, the writer's chunks): bytes a cell
+    of cell variables, and the seconds to write them. The codecs of ``hdf5plugin`` (if installed)
+    need it at read time too: not readable by plain xarray or ncdump, measured for the comparison
+    only. "all float32": every float64 field cast to float32 first (what float32 everywhere would
+    give, whatever the fields' errors)."""
+    import h5py
+
+    from rocksweep.atlas import check as atlas_check
+
+    zlib = {"compression": "gzip", "shuffle": True}
+    variants = [(f"zlib {level} + shuffle", dict(zlib, compression_opts=level), 1, False) for level in (1, 4, 6, 9)]
+    variants += [(f"zlib 4 + shuffle, chunks 1/{n} as long", dict(zlib, compression_opts=4), n, False) for n in (4, 16)]
+    variants += [("zlib 4 + shuffle, all float32", dict(zlib, compression_opts=4), 1, True),
+                 ("zlib 9 + shuffle, all float32", dict(zlib, compression_opts=9), 1, True)]
+    try:
+        import hdf5plugin
+
+        variants += [("zstd 9 + shuffle (hdf5plugin)", dict(shuffle=True, **hdf5plugin.Zstd(clevel=9)), 1, False),
+                     ("blosc zstd 9 + bitshuffle (hdf5plugin)",
+                      dict(**hdf5plugin.Blosc(cname="zstd", clevel=9, shuffle=hdf5plugin.Blosc.BITSHUFFLE)), 1, False)]
+    except ImportError:
+        pass
+    rows = []
+    with h5py.File(path, "r", locking=False) as source:
+        names = atlas_check.cell_variables(source)
+        for label, filters, shrink, as_float32 in variants:
+            target = work / "variant.h5"
+            started = time.perf_counter()
+            with h5py.File(target, "w") as h5:
+                stored = 0
+                for name in names:
+                    data = source[name][...]
+                    if as_float32 and data.dtype == np.float64:
+                        data = data.astype(np.float32)
+                    chunks = tuple(source[name].chunks)
+                    chunks = (max(1, chunks[0] // shrink),) + chunks[1:] if chunks[0] > 1 else \
+                        chunks[:1] + (max(1, chunks[1] // shrink),) + chunks[2:]
+                    dset = h5.create_dataset(name, data=data, chunks=chunks, fletcher32=True, **filters)
+                    stored += dset.id.get_storage_size()
+            seconds = time.perf_counter() - started
+            rows.append({"variant": label, "bytes_per_cell": stored / cells, "seconds": seconds})
+            print(f"  compaction variant {label}: {stored / cells:.1f} B a cell of cell variables, written in "
+                  f"{seconds:.2f} s", flush=True)
+            target.unlink()
+    return rows
 
 
 def section_candidates(work: Path, quick: bool) -> dict:
@@ -506,7 +629,8 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "serial", "ranks", "axes", "memory", "groups", "correct", "disk", "candidates", "model")
+SECTIONS = ("chunks", "serial", "ranks", "transport", "reply", "axes", "memory", "groups", "correct", "disk", "candidates",
+            "model")
 
 
 def main() -> None:

@@ -126,7 +126,7 @@ def test_plot_command_draws_outcomes_and_the_spectrum_of_a_real_atlas(tmp_path):
         for lead, cols in writer.todo_chunks(chunk_size=1000):
             columns = {name: ds[name].values[lead][cols] for name in FIELDS}
             columns["cpu_seconds"] = np.zeros(cols.size)
-            blocks.append(CellResults(lead=lead, cols=cols, columns=columns, status=["ok"] * cols.size))
+            blocks.append(CellResults(lead=lead, cols=cols, columns=columns))
         writer.write(blocks)
     for kind in ("outcomes", "spectrum"):
         assert main(["plot", str(path), "--kind", kind, "--out", str(tmp_path / f"{kind}.png")]) == 0

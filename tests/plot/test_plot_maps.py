@@ -42,7 +42,7 @@ def make_atlas(path, grid, regimes_of, strobe_points=0):
                 strobes[codes == REGIMES["overturned"]] = np.nan
             blocks.append(CellResults(lead=lead, cols=cols, columns={"regime": codes, "lyapunov": np.zeros(cols.size),
                                                                      "cpu_seconds": np.zeros(cols.size)},
-                                      status=["ok"] * cols.size, strobe_theta=strobes,
+                                      strobe_theta=strobes,
                                       strobe_dtheta=None if strobes is None else strobes.copy()))
         writer.write(blocks)
     return path
@@ -137,7 +137,7 @@ def make_valued_atlas(path):
                 "lyapunov": np.array([-np.inf if regime[k] == "rest" else (0.4 if regime[k] == "chaotic" else -0.3)
                                       for k in keys]),
                 "mu_required": np.array([0.2 + 0.1 * k[0] for k in keys]),
-                "cpu_seconds": np.zeros(cols.size)}, status=["ok"] * cols.size))
+                "cpu_seconds": np.zeros(cols.size)}))
         writer.write(blocks)
     return path
 
