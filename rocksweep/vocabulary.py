@@ -107,7 +107,9 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     # a residual near the rounding of two nearby states: 66 % apart between rtol 1e-10 and 1e-13
     "repeat_distance": ("float32", "1",
                         "strobe repeat residual at the period, or its minimum over periods if not periodic"),
-    # the integration's values, to 1e-12 (field_precision: medians 2e-12, 1e-13, 2e-13, 3e-13)
+    # the integration's values, to 1e-12: field_precision's medians 2e-12 (max_abs_theta), 1e-13
+    # (t_liftoff), 2e-13 (mu_required), 3e-13 (min_normal_force); t_overturn and t_unstable are events
+    # located as t_liftoff is (no cell of the measured grid fell)
     "max_abs_theta": ("float64", "1", "largest |Theta| = |theta|/psi reached"),
     "t_overturn": ("float64", "1", "normalised time tau of overturning (NaN: never); a fall: when contact was lost"),
     "t_unstable": ("float64", "1", "first normalised time tau with |Theta| > 1 (NaN: never)"),
@@ -118,7 +120,9 @@ RECORD_FIELDS: dict[str, tuple[str, str, str]] = {
     "status_code": ("int8", "1", "how the integration ended (the codes and texts: this variable's flag_values, "
                                  "flag_meanings and comment; rocksweep.status; -1: failed or not computed)"),
     "t_stopped": ("float64", "1", "normalised time tau at which an early-stopped cell stopped (NaN: full protocol)"),
-    # Newton's orbit and its multipliers: to 1e-12 (field_precision: medians 1e-12, 8e-12, 4e-13)
+    # Newton's orbit and its multipliers: to 1e-11 (field_precision's medians: 1e-12 and 2e-12 the
+    # multipliers' parts, 8e-12 and 4e-13 the orbit's point); t_stopped, a strobe time, the same in
+    # both runs (median 0)
     "floquet_1_re": ("float64", "1", "Floquet multiplier of largest modulus of the periodic orbit, real part (NaN: none)"),
     "floquet_1_im": ("float64", "1", "Floquet multiplier of largest modulus, imaginary part"),
     "floquet_2_re": ("float64", "1", "the other Floquet multiplier, real part"),
