@@ -394,14 +394,18 @@ def section_disk(work: Path, quick: bool) -> dict:
 
     running = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out)}
     variants = compaction_variants(out, work, cells)
+    single = work / "disk_single.nc"   # the same atlas, `rocksweep compact --single_precision`
+    shutil.copyfile(out, single)
+    compact(single, single_precision=True)
+    single_precision = {"file_bytes_per_cell": single.stat().st_size / cells, "by_variable": by_variable(single)}
     started = time.perf_counter()
     result = compact(out)
     seconds = time.perf_counter() - started
     compacted = {"file_bytes_per_cell": out.stat().st_size / cells, "by_variable": by_variable(out),
                  "seconds": seconds}
     r = {"cells": cells, "running": running, "compacted": compacted, "bytes_before": result.bytes_before,
-         "bytes_after": result.bytes_after, "variants": variants}
-    for label, part in (("during a run", running), ("compacted", compacted)):
+         "bytes_after": result.bytes_after, "variants": variants, "single_precision": single_precision}
+    for label, part in (("during a run", running), ("compacted", compacted), ("single precision", single_precision)):
         part["cell_variables_per_cell"] = sum(part["by_variable"].values())
     status = ("status_code", "failure")
     print(f"disk: {cells} real cells: {running['cell_variables_per_cell']:.1f} B a cell of cell variables during a "
@@ -410,6 +414,8 @@ def section_disk(work: Path, quick: bool) -> dict:
           f"B compacted ({compacted['file_bytes_per_cell']:.1f} B with the metadata; the status "
           f"{sum(compacted['by_variable'].get(n, 0) for n in status):.2f} B), compacted in {seconds:.2f} s",
           flush=True)
+    print(f"disk: compact --single_precision: {single_precision['cell_variables_per_cell']:.1f} B a cell of cell "
+          f"variables ({single_precision['file_bytes_per_cell']:.1f} B with the metadata)", flush=True)
     for name, value in sorted(compacted["by_variable"].items(), key=lambda kv: -kv[1]):
         print(f"  {name:18s} {running['by_variable'][name]:5.1f} B during a run, {value:5.2f} B compacted")
     return r

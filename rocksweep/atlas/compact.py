@@ -11,6 +11,12 @@ index is replaced, the parts' directory removed. The compacted file reads with p
 netCDF-4 reader with zlib); a later run of its job rewrites it uncompressed first (as it upgrades
 an old format) and goes on.
 
+``single_precision`` (``rocksweep compact --single_precision``) also rounds every float64 cell
+field to float32: a copy to hand out or archive, about half the size, whose orbit points, event
+times, Floquet multipliers and extremes keep 7 digits instead of the integration's 11-13
+(``benchmarks/field_precision.py``). Its values are no longer the run's, so no run resumes it (the
+writer refuses it in one line); keep the full-precision atlas where cells may still be added.
+
 The new file is written beside the old one and renamed over it, with every writer's lock held,
 so that the atlas is at every moment either the old file or the new one.
 """
@@ -31,7 +37,7 @@ from rocksweep.atlas.errors import AtlasError
 from rocksweep.atlas.files import open_h5
 from rocksweep.atlas.lock import WriterLock
 from rocksweep.atlas.reader import PARTS_ATTRIBUTE, atlas_attrs, atlas_files, part_files
-from rocksweep.atlas.writer import CHECKSUM, COMPACTED_ATTRIBUTE, _now, write_then_replace
+from rocksweep.atlas.writer import CHECKSUM, COMPACTED_ATTRIBUTE, SINGLE_PRECISION_ATTRIBUTE, _now, write_then_replace
 from rocksweep.regimes import REGIMES
 
 ZLIB_LEVEL = 4               # deflate level: past 4 the file shrinks by a few % for twice the time
@@ -53,9 +59,10 @@ class Compacted:
                 f"bytes a cell, {self.cells} cells)")
 
 
-def compact(path: str | Path, allow_unfinished: bool = False) -> Compacted:
-    """Rewrite the atlas at ``path`` compressed, in one file. AtlasError if cells are still to
-    compute (unless ``allow_unfinished``), or if a run holds it (AtlasBusy)."""
+def compact(path: str | Path, allow_unfinished: bool = False, single_precision: bool = False) -> Compacted:
+    """Rewrite the atlas at ``path`` compressed, in one file, its float64 cell fields rounded to
+    float32 if ``single_precision``. AtlasError if cells are still to compute (unless
+    ``allow_unfinished``), or if a run holds it (AtlasBusy)."""
     path = Path(path)
     if not path.exists():
         raise AtlasError(f"{path}: no such atlas")
@@ -76,7 +83,7 @@ def compact(path: str | Path, allow_unfinished: bool = False) -> Compacted:
         if missing:
             raise AtlasError(f"{path}: part file {missing[0]} is missing: the atlas cannot be compacted whole")
         tmp = path.with_name(f".{path.name}.compact")
-        write_then_replace(path, tmp, lambda: _rewrite(path, tmp, attrs), "write the compacted atlas")
+        write_then_replace(path, tmp, lambda: _rewrite(path, tmp, attrs, single_precision), "write the compacted atlas")
     if parts:
         shutil.rmtree(parts[0].parent, ignore_errors=True)
         for part in parts:  # the parts' locks, left beside the directory
@@ -100,7 +107,7 @@ def _locked(paths: list[Path]) -> Iterator[None]:
             lock.release()
 
 
-def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any]) -> None:
+def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any], single_precision: bool = False) -> None:
     # in a child (writer.write_then_replace); no `with` on the new file, as in writer.build_skeleton
     source = open_h5(source_path)
     h5 = h5py.File(tmp, "w", locking=False, track_order=True, libver="earliest")
@@ -136,20 +143,30 @@ def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any]) -> None:
         var_dims = tuple(grid) + tuple(_dimension_name(d) for d in list(dset.dims)[len(grid):])
         chunks = dset.chunks or _chunks_of(dset, len(grid))
         fill = None if name in ("regime", "status") else dset.fillvalue
-        var = nc.create_variable(name, var_dims, dset.dtype, chunks=chunks, fillvalue=fill, compression="gzip",
+        dtype = dset.dtype
+        rounded = single_precision and dtype == np.float64
+        if rounded:
+            dtype, fill = np.dtype(np.float32), np.float32(fill)
+        var = nc.create_variable(name, var_dims, dtype, chunks=chunks, fillvalue=fill, compression="gzip",
                                  compression_opts=ZLIB_LEVEL, shuffle=True, **CHECKSUM)
         for region in atlas_check.regions(regime):
-            var[region] = dset[region]
+            var[region] = dset[region].astype(dtype, copy=False)
         _copy_attrs(dset, var)
+        if rounded:
+            var.attrs[SINGLE_PRECISION_ATTRIBUTE] = "computed in float64, rounded to float32 by rocksweep compact"
         if name == "failure" and PARTS_ATTRIBUTE in source.attrs:  # the parts' tables are one now
             var.attrs["rocksweep_first_row"] = np.int64(0)
     for key, value in attrs.items():
         if not key.startswith("_") and not key.startswith(("rocksweep_part", PARTS_ATTRIBUTE)):
             nc.attrs[key] = value
-    nc.attrs[COMPACTED_ATTRIBUTE] = f"shuffle + zlib level {ZLIB_LEVEL}"
+    how = f"shuffle + zlib level {ZLIB_LEVEL}" + (", float64 cell fields rounded to float32" if single_precision else "")
+    nc.attrs[COMPACTED_ATTRIBUTE] = how
+    if single_precision:
+        nc.attrs[SINGLE_PRECISION_ATTRIBUTE] = ("the float64 cell fields were rounded to float32 by rocksweep compact "
+                                                "--single_precision: no run resumes this atlas")
     history = attrs.get("history", "")
     history = history.decode() if isinstance(history, bytes) else str(history)
-    nc.attrs["history"] = f"{history}{_now()} compacted: shuffle + zlib level {ZLIB_LEVEL}\n"
+    nc.attrs["history"] = f"{history}{_now()} compacted: {how}\n"
     nc.close()
     h5.flush()
     h5.close()

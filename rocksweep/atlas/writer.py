@@ -79,6 +79,8 @@ from rocksweep.status import (EARLY_STOP_STATUSES, NOT_COMPUTED_TEXT, STATUS_FIE
 from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
 
 COMPACTED_ATTRIBUTE = "rocksweep_compacted"  # set by rocksweep.atlas.compact: chunks compressed
+# set by `compact --single_precision`: the float64 cell fields rounded to float32, so no run resumes it
+SINGLE_PRECISION_ATTRIBUTE = "rocksweep_single_precision"
 ATLAS_FORMAT = 3             # 3: the status as a code, failures in a table; 2: the status a 128-byte
                              # text per cell; 1: contiguous, no checksums
 FAILURE_LENGTH = 256         # bytes of UTF-8 kept of a failed cell's message
@@ -431,7 +433,12 @@ class AtlasWriter:
                 create_skeleton(path, job, record_fields, first_row)
             else:
                 fmt = check_matches(path, job)
-                compacted = COMPACTED_ATTRIBUTE in _atlas_attrs(path)  # compressed chunks move as they change
+                existing = _atlas_attrs(path)
+                if SINGLE_PRECISION_ATTRIBUTE in existing:
+                    raise AtlasError(f"{path}: compacted with --single_precision (its float64 fields rounded to "
+                                     "float32), so a run cannot add cells to it: resume the full-precision atlas, "
+                                     "or start again with --restart")
+                compacted = COMPACTED_ATTRIBUTE in existing  # compressed chunks move as they change
                 repaired, note = _repair(path, job, record_fields, upgrade=fmt != ATLAS_FORMAT or compacted)
                 notes += note
             h5 = open_h5(path, "r+", rdcc_nbytes=WRITER_CHUNK_CACHE)

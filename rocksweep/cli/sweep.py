@@ -66,6 +66,10 @@ def register(subparsers: Any) -> None:
     compact.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc), or the index of an atlas in parts")
     compact.add_argument("--allow_unfinished", action="store_true",
                          help="compact an atlas with cells still to compute (default: refuse it)")
+    compact.add_argument("--single_precision", action="store_true",
+                         help="also round every float64 cell field to float32, for a copy to hand out or archive "
+                              "(about half the bytes; 7 significant digits instead of the integration's 11-13; no "
+                              "run resumes it) (default: keep every value as computed)")
     compact.set_defaults(handler=compact_command)
 
     verify = subparsers.add_parser(
@@ -344,7 +348,8 @@ def compact_command(args: argparse.Namespace) -> int:
     from rocksweep.atlas.reader import AtlasError
 
     try:
-        print(compact(args.atlas, allow_unfinished=args.allow_unfinished).describe())
+        print(compact(args.atlas, allow_unfinished=args.allow_unfinished,
+                      single_precision=args.single_precision).describe())
     except AtlasError as err:
         return _fail("compact", err)
     return 0

@@ -182,6 +182,33 @@ def test_compact_keeps_every_value_in_a_smaller_file_that_a_run_rewrites_uncompr
         assert h5["lyapunov"].compression is None
 
 
+def test_compact_single_precision_rounds_the_float64_fields_and_no_run_resumes_it(tmp_path):
+    job = parse_job(JOB_3D)
+    path = tmp_path / "a.nc"
+    n = math.prod(job.shape)
+    results = flat_results(np.arange(n), job.shape)
+    results.columns["lyapunov"] = np.arange(n) / 3.0       # not a float32: the rounding shows
+    with AtlasWriter.open(path, job, FIELDS) as writer:
+        writer.write([results])
+    kept = tmp_path / "kept.nc"
+    kept.write_bytes(path.read_bytes())
+    plain = tmp_path / "plain.nc"
+    plain.write_bytes(path.read_bytes())
+    rounded, full = compact(path, single_precision=True), compact(plain)
+    assert rounded.bytes_after < full.bytes_after
+    with xr.open_dataset(path) as small, xr.open_dataset(kept) as whole:
+        for name in ("lyapunov", "strobe_theta"):
+            assert whole[name].dtype == np.float64 and small[name].dtype == np.float32
+            np.testing.assert_array_equal(small[name].values, whole[name].values.astype(np.float32))
+        assert float(small["lyapunov"].values.reshape(-1)[1]) != 1.0 / 3.0   # rounded, as it says
+        for name in ("regime", "period", "status_code", "failure", "failure_message"):
+            np.testing.assert_array_equal(small[name].values, whole[name].values)
+        assert "float32" in small.attrs["rocksweep_single_precision"]
+    assert read_status(path).reshape(-1)[3] == "cell 3"
+    with pytest.raises(AtlasError, match="--single_precision.*--restart"):
+        AtlasWriter.open(path, job, FIELDS).__enter__()
+
+
 def test_the_chunk_size_follows_the_measured_cost_and_shrinks_at_the_end():
     sizer = ChunkSizer(workers=4)
     assert sizer.next_size(10 ** 6) == FIRST_CHUNK_CELLS
