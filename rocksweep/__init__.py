@@ -42,5 +42,7 @@ def __getattr__(name: str):
     if name in _LAZY:
         import importlib
 
-        return getattr(importlib.import_module(_LAZY[name]), name)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # found at once the next time (an import per call cost ~8 us of each simulate)
+        return value
     raise AttributeError(f"module 'rocksweep' has no attribute {name!r}")

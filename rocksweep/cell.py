@@ -6,7 +6,9 @@ in docs/model.md §1: Theta = theta/psi, tau = p t, Omega = omega/p, acceleratio
 """
 from __future__ import annotations
 
+import inspect
 import math
+from operator import itemgetter
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -14,10 +16,11 @@ import numpy as np
 
 from rocksweep import status as statuses
 from rocksweep.kernel import loop as kernel
+from rocksweep.model import housner_restitution
 from rocksweep.plain import plain
 from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
-from rocksweep.validation import check_cell
+from rocksweep.validation import check, check_cell
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
                                   PAPER_PSI)
 
@@ -88,6 +91,10 @@ class Response:
 
 
 def _finite(name: str, value: Any) -> float:
+    if type(value) is float:  # the common case: no conversion to try
+        if math.isfinite(value):
+            return value
+        raise ValueError(f"`{name}` must be finite (got {value!r})")
     try:
         number = float(value)
     except (TypeError, ValueError):
@@ -106,15 +113,37 @@ def _strobe_times(Omega: float, Phi: float, start: float, t_end: float) -> np.nd
     return times[(times >= start - 1e-12) & (times <= t_end)]
 
 
+# Strobe times by (Omega, Phi, first time, t_end): every cell of a job with the same forcing and
+# window has the same ones, and computing them costs as much as the kernel's set-up. Kept up to
+# STROBE_CACHE_ENTRIES windows (the oldest dropped first) of at most STROBE_CACHE_POINTS points each.
+# The kernel only reads them; a Response that leaves ``simulate`` gets its own copy.
+STROBE_CACHE_ENTRIES = 64
+STROBE_CACHE_POINTS = 1 << 16
+_STROBE_CACHE: dict[tuple[float, float, float, float], np.ndarray] = {}
+
+
+def strobe_times(Omega: float, Phi: float, start: float, t_end: float) -> np.ndarray:
+    """``_strobe_times``, computed once per window and shared: do not write into the array."""
+    key = (Omega, Phi, start, t_end)
+    times = _STROBE_CACHE.get(key)
+    if times is None:
+        times = _strobe_times(Omega, Phi, start, t_end)
+        if times.size <= STROBE_CACHE_POINTS:
+            if len(_STROBE_CACHE) >= STROBE_CACHE_ENTRIES:
+                del _STROBE_CACHE[next(iter(_STROBE_CACHE))]
+            _STROBE_CACHE[key] = times
+    return times
+
+
 def parameter_vector(A_h: float, A_v: float, e: float, Omega: float, Omega_v: float, Phi_h: float,
                      Phi_v: float, psi: float) -> np.ndarray:
     """The kernel's parameter vector (layout: the ``I_*`` indices of ``rocksweep.kernel.dynamics``)."""
-    par = np.zeros(N_PAR)
+    par = [0.0] * N_PAR
     par[I_A_H], par[I_A_V], par[I_E], par[I_PSI] = A_h, A_v, e, psi
     par[I_OMEGA_H], par[I_OMEGA_V], par[I_PHI_H], par[I_PHI_V] = Omega, Omega_v, Phi_h, Phi_v
     both = A_h != 0.0 and A_v != 0.0
     par[I_IN_PHASE] = 1.0 if both and Omega_v == Omega and Phi_v == Phi_h else 0.0
-    return par
+    return np.array(par, dtype=np.float64)
 
 
 def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float = PAPER_OMEGA,
@@ -162,76 +191,231 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """
+    cell = checked_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v, psi=psi,
+                        theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
+                        overturn_angle=overturn_angle, overturn_criterion=overturn_criterion, strobe_on=strobe_on,
+                        paper_step=paper_step, max_steps=max_steps, max_events=max_events)
+    response = cell.simulate(t_end, t_eval=t_eval, strobe_from=strobe_from, lyapunov=lyapunov,
+                             lyapunov_from=lyapunov_from, periodic_candidates=periodic_candidates,
+                             candidate_tol=candidate_tol, candidate_after=candidate_after)
+    # the strobe times are shared between the runs of the same window (``strobe_times``): the
+    # caller gets its own
+    response.strobe_times = response.strobe_times.copy()
+    return response
+
+
+# the run settings of a cell (keywords of ``simulate`` and of ``checked_cell``), in ``Response.parameters``' order
+RUN_KEYS = ("rtol", "atol", "method", "overturn_angle", "overturn_criterion", "paper_step", "max_steps",
+            "max_events")
+CELL_PARAMETERS = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0")
+PARAMETER_KEYS = CELL_PARAMETERS + ("t_end",) + RUN_KEYS        # ``Response.parameters``
+_CELL_VALUES, _RUN_VALUES = itemgetter(*CELL_PARAMETERS), itemgetter(*RUN_KEYS)
+
+
+def checked_cell(*, A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float = PAPER_OMEGA,
+                 Omega_v: float | None = None, Phi_h: float = 0.0, Phi_v: float = 0.0, psi: float = PAPER_PSI,
+                 theta0: float = 0.0, dtheta0: float = 0.0, rtol: float = DEFAULT_RTOL,
+                 atol: float = DEFAULT_ATOL, method: str = DEFAULT_METHOD, overturn_angle: float = math.pi / 2,
+                 overturn_criterion: str = "fall", strobe_on: str = "horizontal",
+                 paper_step: float = kernel.PAPER_STEP, max_steps: int = 20_000_000,
+                 max_events: int = 2_000_000) -> "CheckedCell":
+    """The ``CheckedCell`` of ``simulate``'s cell keywords (its defaults), every input checked by
+    ``rocksweep.validation``'s rules: an InvalidInput names the key and the value."""
     checked = check_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v, psi=psi,
-                         theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol, method=method,
+                         theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
                          overturn_angle=overturn_angle, overturn_criterion=overturn_criterion, strobe_on=strobe_on,
-                         paper_step=paper_step, max_steps=max_steps, max_events=max_events)  # the parser's rules too
-    (A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi, theta0, dtheta0, t_end, rtol, atol, overturn_angle,
-     paper_step, max_steps, max_events) = (checked[k] for k in (
-        "A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0", "t_end", "rtol",
-        "atol", "overturn_angle", "paper_step", "max_steps", "max_events"))
+                         paper_step=paper_step, max_steps=max_steps, max_events=max_events,
+                         defaults=_CHECKED_CELL_DEFAULTS)  # the parser's rules too
+    return prepared_cell(checked)
 
-    if t_eval is None:
-        times = np.empty(0)
-    else:
-        times = np.ascontiguousarray(np.asarray(t_eval, dtype=np.float64).ravel())
-        if times.size and not np.all(np.isfinite(times)):
-            raise ValueError("`t_eval` must hold finite times")
-        if times.size and (times[0] < 0.0 or times[-1] > t_end or np.any(np.diff(times) < 0.0)):
-            raise ValueError(f"`t_eval` must be sorted within [0, t_end={t_end}]")
-    strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
-    if not 0.0 <= strobe_from <= t_end:
-        raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
-    periodic_candidates = int(periodic_candidates)
-    if not 0 <= periodic_candidates <= 32767:
-        raise ValueError(f"`periodic_candidates` must be an integer in [0, 32767] (got {periodic_candidates!r})")
-    candidate_tol = _finite("candidate_tol", candidate_tol)
-    if not candidate_tol > 0.0:
-        raise ValueError(f"`candidate_tol` must be > 0 (got {candidate_tol!r})")
-    candidate_after = _finite("candidate_after", candidate_after)
-    first_strobe = 0.0 if periodic_candidates else strobe_from
-    if strobe_on == "horizontal":
-        strobes = _strobe_times(Omega, Phi_h, first_strobe, t_end)
-    else:
-        strobes = _strobe_times(Omega_v, Phi_v, first_strobe, t_end)
-    lyapunov_from = 0.75 * t_end if lyapunov_from is None else _finite("lyapunov_from", lyapunov_from)
-    if lyapunov and not 0.0 <= lyapunov_from < t_end:
-        raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
 
-    par = parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi)
-    parameters = dict(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
-                      psi=psi, theta0=theta0, dtheta0=dtheta0, t_end=t_end, rtol=rtol, atol=atol,
-                      method=method, overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
-                      paper_step=paper_step, max_steps=int(max_steps), max_events=int(max_events))
+# checked_cell's defaults (they obey their rules at every psi: tests/test_validation.py): passed on
+# as they are, they are not checked again
+_CHECKED_CELL_DEFAULTS = {name: p.default for name, p in inspect.signature(checked_cell).parameters.items()
+                          if p.default is not inspect.Parameter.empty}
 
-    if abs(A_v) * psi >= 1.0:
-        # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
-        return _lift_off_response(par, parameters, times, strobes, t_end, lyapunov_from)
 
-    run = cell_run(par, method=method, rtol=rtol, atol=atol, overturn_angle=overturn_angle,
-                   overturn_criterion=overturn_criterion, max_steps=max_steps, max_events=max_events,
-                   paper_step=paper_step, strobe_period=_spacing(strobes, Omega))
-    arrays, r = run.from_state(0.0, (theta0, dtheta0), t_end, t_eval=times, strobes=strobes,
-                               lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
-                               periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
-                               candidate_after=candidate_after)
-    theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
-    # the record's fields as Python numbers in one call (a field read off a numpy record costs a
-    # microsecond, and there are twenty-five)
-    r = dict(zip(r.dtype.names, r.item()))
-    return Response(
-        state=statuses.STATE_NAMES[r["state"]], status=statuses.STATUS_MESSAGES[r["status"]],
-        status_code=int(r["status"]), t_end=t_end, t_final=float(r["tau_final"]), t_eval=times, theta=theta,
-        dtheta=dtheta, impact_times=impact_times, impact_velocities=impact_velocities, strobe_times=strobes,
-        strobe_theta=strobe_theta, strobe_dtheta=strobe_dtheta, t_overturn=float(r["t_overturn"]),
-        t_unstable=float(r["t_unstable"]), t_liftoff=float(r["t_liftoff"]), max_abs_theta=float(r["max_abs_theta"]),
-        min_normal_force=float(r["min_normal_force"]), mu_required=float(r["mu_required"]),
-        lyapunov=float(r["lyapunov"]), lyapunov_stderr=float(r["lyapunov_stderr"]), lyapunov_from=lyapunov_from,
-        n_steps=int(r["n_steps"]), n_rhs=int(r["n_rhs"]), n_rest=int(r["n_rest"]),
-        time_at_rest=float(r["time_at_rest"]), parameters=parameters, theta_final=float(r["theta_final"]),
-        dtheta_final=float(r["dtheta_final"]), min_impact_speed=float(r["min_impact_speed"]),
-        min_turning_height=float(r["min_turning_height"]), candidate_period=int(r["candidate_period"]),
-        candidate_strobe=int(r["candidate_strobe"]), run=run)
+def prepared_cell(values: dict[str, Any]) -> "CheckedCell":
+    """The ``CheckedCell`` of values that obey their rules already, not checked again: every
+    parameter of ``CELL_PARAMETERS`` (``e`` and ``Omega_v`` given, not None), every run setting of
+    ``RUN_KEYS`` and ``strobe_on``, as Python floats, ints and strings. ``checked_cell`` calls it
+    after its checks; a sweep calls it with its job's values, checked once for the whole job
+    (``JobCells``)."""
+    cell = _CELL_VALUES(values)
+    A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi = cell[:8]
+    # t_end is set per run (``CheckedCell.simulate``): NaN here, for the keys' order
+    parameters = dict(zip(PARAMETER_KEYS, cell + (math.nan,) + _RUN_VALUES(values)))
+    horizontal = values["strobe_on"] == "horizontal"
+    return CheckedCell(parameters, parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi),
+                       Omega if horizontal else Omega_v, Phi_h if horizontal else Phi_v, abs(A_v) * psi >= 1.0)
+
+
+class CheckedCell:
+    """One cell, its inputs checked: what every run of the cell shares (the parameter vector, the
+    run settings, the strobe phase), made once per cell by ``checked_cell`` (or, in a sweep, from
+    the job's values checked once, ``JobCells``). ``simulate`` runs it over a window. The
+    classifier runs a cell several times (the early stop's candidates, longer windows) through
+    one CheckedCell, so that its inputs are checked once.
+
+    parameters      the cell's inputs as ``Response.parameters`` holds them (``t_end`` NaN here)
+    par             the kernel's parameter vector
+    strobe_frequency, strobe_phase  Omega and Phi of the excitation the strobes follow
+    lifts_off       |A_v| psi >= 1: the base falls faster than gravity, no kernel run
+    """
+
+    # a plain class with slots: made once per cell of a sweep, where a dataclass's (frozen) __init__
+    # cost microseconds
+    __slots__ = ("parameters", "par", "strobe_frequency", "strobe_phase", "lifts_off", "_runs")
+
+    def __init__(self, parameters: dict[str, Any], par: np.ndarray, strobe_frequency: float, strobe_phase: float,
+                 lifts_off: bool, runs: dict[float, "CellRun"] | None = None) -> None:
+        self.parameters, self.par = parameters, par
+        self.strobe_frequency, self.strobe_phase, self.lifts_off = strobe_frequency, strobe_phase, lifts_off
+        self._runs = {} if runs is None else runs    # the CellRun by strobe period (``cell_run``)
+
+    def __repr__(self) -> str:
+        return f"CheckedCell({self.parameters!r})"
+
+    def with_start(self, theta0: float, dtheta0: float) -> "CheckedCell":
+        """The same cell from another start (``theta0``, ``dtheta0``), checked by their rules."""
+        values = dict(self.parameters, theta0=check("theta0", theta0, self.parameters["psi"]),
+                      dtheta0=check("dtheta0", dtheta0))
+        return CheckedCell(values, self.par, self.strobe_frequency, self.strobe_phase, self.lifts_off, self._runs)
+
+    def cell_run(self, strobe_period: float) -> "CellRun":
+        """The cell's ``CellRun`` with the strobe period ``strobe_period`` (made once per period)."""
+        run = self._runs.get(strobe_period)
+        if run is None:
+            p = self.parameters
+            run = cell_run(self.par, method=p["method"], rtol=p["rtol"], atol=p["atol"],
+                           overturn_angle=p["overturn_angle"], overturn_criterion=p["overturn_criterion"],
+                           max_steps=p["max_steps"], max_events=p["max_events"], paper_step=p["paper_step"],
+                           strobe_period=strobe_period)
+            self._runs[strobe_period] = run
+        return run
+
+    def simulate(self, t_end: float, *, t_eval: Any = None, strobe_from: float | None = None,
+                 lyapunov: bool = False, lyapunov_from: float | None = None, periodic_candidates: int = 0,
+                 candidate_tol: float = 1e-5, candidate_after: float = 0.0) -> Response:
+        """Run the cell from its start to ``t_end``: ``rocksweep.simulate``'s run keywords (the
+        window's, checked here: they change from run to run). The Response's ``strobe_times`` are
+        shared with the other runs of the same window (``strobe_times``): read them, do not write."""
+        t_end = check("t_end", t_end)
+        if t_eval is None:
+            times = NO_TIMES
+        else:
+            times = np.ascontiguousarray(np.asarray(t_eval, dtype=np.float64).ravel())
+            if times.size and not np.all(np.isfinite(times)):
+                raise ValueError("`t_eval` must hold finite times")
+            if times.size and (times[0] < 0.0 or times[-1] > t_end or np.any(np.diff(times) < 0.0)):
+                raise ValueError(f"`t_eval` must be sorted within [0, t_end={t_end}]")
+        strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
+        if not 0.0 <= strobe_from <= t_end:
+            raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
+        if type(periodic_candidates) is not int:
+            periodic_candidates = int(periodic_candidates)
+        if not 0 <= periodic_candidates <= 32767:
+            raise ValueError(f"`periodic_candidates` must be an integer in [0, 32767] (got {periodic_candidates!r})")
+        candidate_tol = _finite("candidate_tol", candidate_tol)
+        if not candidate_tol > 0.0:
+            raise ValueError(f"`candidate_tol` must be > 0 (got {candidate_tol!r})")
+        candidate_after = _finite("candidate_after", candidate_after)
+        first_strobe = 0.0 if periodic_candidates else strobe_from
+        strobes = strobe_times(self.strobe_frequency, self.strobe_phase, first_strobe, t_end)
+        lyapunov_from = 0.75 * t_end if lyapunov_from is None else _finite("lyapunov_from", lyapunov_from)
+        if lyapunov and not 0.0 <= lyapunov_from < t_end:
+            raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
+        parameters = dict(self.parameters)
+        parameters["t_end"] = t_end
+        if self.lifts_off:
+            # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
+            return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
+
+        run = self.cell_run(_spacing(strobes, parameters["Omega"]))
+        arrays, r = run.from_state(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
+                                   strobes=strobes, lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
+                                   periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
+                                   candidate_after=candidate_after)
+        theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
+        # the record's fields as Python numbers in one call (a field read off a numpy record costs a
+        # microsecond, and there are twenty-five); floats and ints already, by their dtypes
+        r = r.item()
+        status = r[_STATUS]
+        # every field of the Response in one dict, set as its __dict__: the dataclass's __init__ of
+        # 35 keywords costs more than the kernel's dispatch (tests/test_cell.py checks that no field is left out)
+        response = _new_object(Response)
+        response.__dict__ = {
+            "state": statuses.STATE_NAMES[r[_STATE]], "status": statuses.STATUS_MESSAGES[status],
+            "status_code": status, "t_end": t_end, "t_final": r[_TAU_FINAL], "t_eval": times, "theta": theta,
+            "dtheta": dtheta, "impact_times": impact_times, "impact_velocities": impact_velocities,
+            "strobe_times": strobes, "strobe_theta": strobe_theta, "strobe_dtheta": strobe_dtheta,
+            "t_overturn": r[_T_OVERTURN], "t_unstable": r[_T_UNSTABLE], "t_liftoff": r[_T_LIFTOFF],
+            "max_abs_theta": r[_MAX_ABS_THETA], "min_normal_force": r[_MIN_NORMAL_FORCE],
+            "mu_required": r[_MU_REQUIRED], "lyapunov": r[_LYAPUNOV], "lyapunov_stderr": r[_LYAPUNOV_STDERR],
+            "lyapunov_from": lyapunov_from, "n_steps": r[_N_STEPS], "n_rhs": r[_N_RHS], "n_rest": r[_N_REST],
+            "time_at_rest": r[_TIME_AT_REST], "parameters": parameters, "theta_final": r[_THETA_FINAL],
+            "dtheta_final": r[_DTHETA_FINAL], "min_impact_speed": r[_MIN_IMPACT_SPEED],
+            "min_turning_height": r[_MIN_TURNING_HEIGHT], "candidate_period": r[_CANDIDATE_PERIOD],
+            "candidate_strobe": r[_CANDIDATE_STROBE], "run": run}
+        return response
+
+
+class JobCells:
+    """The cells of one job, their values checked once for the whole job: a sweep makes one per
+    job (``rocksweep.sweep.engine``) and takes each cell's ``CheckedCell`` from it (``cell``)
+    without checking the cell's values again.
+
+    ``fixed``, ``axes`` and ``run`` as a job holds them (``CellRecipe``: the simulate parameters it
+    holds fixed, ``e`` None for Housner's value per psi; the axes' values; the run settings), and
+    the classifier's ``settings``. Checked here by ``rocksweep.validation``'s rules, as the job
+    parser checks them: every fixed and every axis value; the rules that depend on psi at the
+    job's largest psi, where they are strictest (a |theta0| allowed there is allowed at every
+    smaller psi, and so is an overturn angle above it); and what the classifier's runs ask of
+    simulate beyond its settings' own checks (``classifier_run_problem``). Each run's window is
+    still checked by ``CheckedCell.simulate``, as it changes from run to run."""
+
+    def __init__(self, fixed: Any, axes: Any, run: Any, settings: Any = None) -> None:
+        from rocksweep.validation import InvalidInput, classifier_run_problem
+
+        values = dict(_CHECKED_CELL_DEFAULTS)
+        values.update(dict(fixed))
+        values.update(dict(run))
+        self.axes = tuple((name, tuple(axis_values)) for name, axis_values in axes)
+        on_grid = {name: axis_values for name, axis_values in self.axes}
+        psi_values = on_grid.get("psi", (values["psi"],))
+        psi_max = max(check("psi", psi) for psi in psi_values)
+        for name, value in list(values.items()):
+            if value is not None and name not in on_grid:
+                values[name] = check(name, value, psi_max)
+        self.axes = tuple((name, tuple(check(name, v, psi_max) for v in axis_values))
+                          for name, axis_values in self.axes)
+        if settings is not None:
+            runs = classifier_run_problem(settings)
+            if runs is not None:
+                raise InvalidInput(*runs)
+        self.values = values      # every input but the axes', checked; e and Omega_v None: from psi and Omega
+
+    def cell(self, index: tuple[int, ...]) -> CheckedCell:
+        """The ``CheckedCell`` of the cell at grid ``index`` (one integer per axis)."""
+        values = dict(self.values)
+        for (name, axis_values), i in zip(self.axes, index):
+            values[name] = axis_values[i]
+        if values["e"] is None:
+            values["e"] = housner_restitution(values["psi"])
+        if values["Omega_v"] is None:
+            values["Omega_v"] = values["Omega"]
+        return prepared_cell(values)
+
+
+_new_object = object.__new__
+# where each field the Response names sits in ``record.item()`` (the kernel's RESULT layout)
+_FIELD = {name: i for i, name in enumerate(kernel.RESULT.names)}
+(_STATUS, _STATE, _TAU_FINAL, _THETA_FINAL, _DTHETA_FINAL, _T_OVERTURN, _T_UNSTABLE, _T_LIFTOFF, _MAX_ABS_THETA,
+ _MIN_NORMAL_FORCE, _MU_REQUIRED, _LYAPUNOV, _LYAPUNOV_STDERR, _N_STEPS, _N_RHS, _N_REST, _TIME_AT_REST,
+ _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (_FIELD[name] for name in (
+    "status", "state", "tau_final", "theta_final", "dtheta_final", "t_overturn", "t_unstable", "t_liftoff",
+    "max_abs_theta", "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs", "n_rest",
+    "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe"))
 
 
 def _spacing(strobes: np.ndarray, Omega: float) -> float:
@@ -243,6 +427,7 @@ def _spacing(strobes: np.ndarray, Omega: float) -> float:
 UNIT_TANGENT = np.array([math.sqrt(0.5), math.sqrt(0.5)])
 NO_TIMES = np.empty(0)
 NO_FORCE_SEED = (math.inf, 0.0)   # (smallest N, largest |F|/N) seen before a run: nothing yet
+_NO_FORCE_SEED_ARRAY = np.array(NO_FORCE_SEED)
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,6 +464,15 @@ class CellRun:
     strobe_period: float
     force_seed: tuple[float, float] = NO_FORCE_SEED
 
+    def __post_init__(self) -> None:
+        # the kernel's arguments that do not change from run to run, converted once (a CellRun
+        # serves every run of a cell, and Newton makes a dozen)
+        settings = (float(self.rtol), float(self.atol), float(self.theta_overturn), bool(self.over_pivot),
+                    int(self.max_steps), int(self.max_events), int(self.method), float(self.paper_step))
+        object.__setattr__(self, "_kernel_settings", settings)
+        seed = _NO_FORCE_SEED_ARRAY if self.force_seed == NO_FORCE_SEED else np.array(self.force_seed, dtype=np.float64)
+        object.__setattr__(self, "_force_seed", seed)   # the kernel reads it, never writes
+
     def seeded(self, min_normal_force: float, mu_required: float) -> "CellRun":
         """The same runs, told the force extremes already seen (a continuation of a cell's run)."""
         return replace(self, force_seed=(float(min_normal_force), float(mu_required)))
@@ -298,11 +492,9 @@ class CellRun:
         function = kernel.simulate_cell if kernel_function is None else kernel_function
         arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
                           np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), t_eval, strobes,
-                          float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov), float(self.rtol),
-                          float(self.atol), float(self.theta_overturn), bool(self.over_pivot), int(self.max_steps),
-                          int(self.max_events), int(self.method), float(self.paper_step), int(periodic_candidates),
-                          float(candidate_tol), float(candidate_after), np.array(self.force_seed, dtype=np.float64),
-                          result, *extra_arguments)
+                          float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov),
+                          *self._kernel_settings, int(periodic_candidates), float(candidate_tol),
+                          float(candidate_after), self._force_seed, result, *extra_arguments)
         return arrays, result[0]
 
 

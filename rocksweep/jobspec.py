@@ -58,7 +58,7 @@ from typing import Any, Callable
 import numpy as np
 
 from rocksweep.model import Block, housner_restitution
-from rocksweep.validation import RULES, RUN_RULES, problem
+from rocksweep.validation import RULES, RUN_RULES, classifier_run_problem, problem
 from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # noqa: F401 - re-exported
 from rocksweep.plain import plain
 from rocksweep.settings import ClassifySettings
@@ -462,6 +462,9 @@ def _check_with_psi(reader: _Reader, axes: tuple[Axis, ...], fixed: dict[str, An
     t_end = ClassifySettings(**dict(settings)).t_end
     if problem("t_end", t_end) is not None:
         raise reader.fail("settings.transient + settings.window", t_end, RULES["t_end"].expected)
+    runs = classifier_run_problem(ClassifySettings(**dict(settings)))  # the classifier's later runs
+    if runs is not None:
+        raise reader.fail(f"settings.{runs[0]}", runs[1], runs[2])
 
 
 def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> JobSpec:

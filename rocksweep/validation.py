@@ -60,11 +60,14 @@ class Rule:
 
 
 def _within(low: float, high: float, low_open: bool = False, high_open: bool = False) -> Callable[[Any, float], bool]:
-    def ok(value: Any, psi: float) -> bool:
-        above = value > low if low_open else value >= low
-        below = value < high if high_open else value <= high
-        return above and below
-    return ok
+    # one comparison chain per kind of interval, decided here rather than at every check
+    if low_open and high_open:
+        return lambda value, psi: low < value < high
+    if low_open:
+        return lambda value, psi: low < value <= high
+    if high_open:
+        return lambda value, psi: low <= value < high
+    return lambda value, psi: low <= value <= high
 
 
 PARAMETER_RULES: dict[str, Rule] = {
@@ -127,7 +130,15 @@ def problem(name: str, value: Any, psi: float | None = None) -> str | None:
 
 def check(name: str, value: Any, psi: float | None = None) -> Any:
     """``value`` as its kind (float, int, str); InvalidInput if it breaks the rule of ``name``."""
-    kind = RULES[name].kind
+    rule = RULES[name]
+    kind = rule.kind
+    if type(value) is kind and kind is not str:
+        # a Python float for a float rule, an int for an int rule: ``problem``'s type and integer
+        # checks pass by themselves (simulate checks some twenty inputs per cell)
+        if kind is int or math.isfinite(value):
+            if (rule.needs_psi and psi is None) or rule.ok(value, psi):
+                return value
+        raise InvalidInput(name, value, rule.expected)
     if kind is float and type(value) is not float and not isinstance(value, bool):
         try:
             value = float(value)
@@ -139,12 +150,41 @@ def check(name: str, value: Any, psi: float | None = None) -> Any:
     return int(value) if kind is int else value
 
 
-def check_cell(*, psi: float, e: float | None, Omega_v: float | None, **inputs: Any) -> dict[str, Any]:
+def check_cell(*, psi: float, e: float | None, Omega_v: float | None, defaults: dict[str, Any] | None = None,
+               **inputs: Any) -> dict[str, Any]:
     """Every input of one cell checked, as ``simulate`` takes them (``e`` None: Housner's value
-    for psi; ``Omega_v`` None: equal to Omega). Returns them converted (floats, ints, strings)."""
+    for psi; ``Omega_v`` None: equal to Omega). Returns them converted (floats, ints, strings).
+
+    ``defaults``: name -> the caller's default of that input, which obeys its rule at every psi
+    (tests/test_validation.py checks simulate's): an input that *is* that object (the caller's
+    default, passed on) is not checked again, which saves most of a call's checks."""
     out = {"psi": check("psi", psi)}
     out["e"] = housner_restitution(out["psi"]) if e is None else check("e", e)
+    if defaults is None:
+        defaults = {}
     for name, value in inputs.items():
-        out[name] = check(name, value, out["psi"])
+        out[name] = value if value is defaults.get(name, _NOTHING) else check(name, value, out["psi"])
     out["Omega_v"] = out["Omega"] if Omega_v is None else check("Omega_v", Omega_v)
     return out
+
+
+_NOTHING = object()   # no default: every value is checked
+
+
+def classifier_run_problem(settings: Any) -> tuple[str, Any, str] | None:
+    """(key, value, expected) of a classifier setting (a ``ClassifySettings``) that would make one
+    of the runs the classifier asks of ``simulate`` break a rule, or None. The settings' own checks
+    allow what the runs do not: a ``candidate_tol`` of 0 for the early stop's online test, and
+    runs longer than ``MAX_T_END`` (the longest window an undecided cell is extended to, under
+    ``max_window``; the run to ``confirm_chaos_until``)."""
+    if settings.early_stop and not settings.candidate_tol > 0.0:
+        return "candidate_tol", settings.candidate_tol, "a number > 0 with early_stop (the online test's threshold)"
+    transient, window = settings.transient, settings.window
+    while 2.0 * window <= settings.max_window:   # as rocksweep.analysis.classify extends a window
+        transient, window = transient + window, 2.0 * window
+    if transient + window > MAX_T_END:
+        return ("max_window", settings.max_window, f"small enough for the longest extended run to end by "
+                f"tau {MAX_T_END:g} (it ends at {transient + window:g})")
+    if settings.confirm_chaos_until > MAX_T_END:
+        return "confirm_chaos_until", settings.confirm_chaos_until, f"0 (off) or a tau <= {MAX_T_END:g}"
+    return None

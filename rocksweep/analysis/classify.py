@@ -95,7 +95,7 @@ from rocksweep.status import BUDGET_STATUSES, STATUS_CANDIDATE, STATUS_NONE, STA
 from rocksweep.vocabulary import PAPER_OMEGA, RECORD_FIELDS  # the atlas's per-cell scalars, in the one vocabulary
 
 if TYPE_CHECKING:  # the kernel (numba) is imported only where a cell is simulated, not by the MPI master
-    from rocksweep.cell import Response
+    from rocksweep.cell import CheckedCell, Response
 
 # The slow-convergence rule looks at lags up to this (the default max_period, on which it was
 # calibrated); longer periods of an extended window must repeat within period_tol.
@@ -359,28 +359,39 @@ _CELL_KEYS = ("t_end", "strobe_from", "lyapunov", "lyapunov_from", "periodic_can
               "candidate_after")
 
 
-def classify_cell(settings: ClassifySettings | None = None, **simulate_kwargs: Any) -> Classification:
+def classify_cell(settings: ClassifySettings | None = None, cell: CheckedCell | None = None,
+                  **simulate_kwargs: Any) -> Classification:
     """Simulate one cell to ``settings.t_end`` with strobes and the exponent over the window, and
     label it. ``simulate_kwargs`` go to ``rocksweep.simulate`` (A_h, A_v, e, Omega, ...); the
-    window's own keys (t_end, strobe_from, lyapunov, lyapunov_from) come from the settings.
+    window's own keys (t_end, strobe_from, lyapunov, lyapunov_from) come from the settings. The
+    cell's inputs are checked once, for all the runs the label takes.
+
+    ``cell``: the same cell, checked already (a ``rocksweep.cell.CheckedCell``; the sweep's, made
+    from its job's values checked once per job): its keywords are then not checked again, and
+    ``simulate_kwargs`` (the sweep passes them too, for whatever wraps this function) are not read.
     """
     settings = ClassifySettings() if settings is None else settings
-    clash = [key for key in _CELL_KEYS if key in simulate_kwargs]
-    if clash:
-        raise ValueError(f"`{clash[0]}` is set by the ClassifySettings (transient, window, lyapunov); "
-                         f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
-    from rocksweep.cell import simulate
+    if cell is None:
+        clash = [key for key in _CELL_KEYS if key in simulate_kwargs]
+        if clash:
+            raise ValueError(f"`{clash[0]}` is set by the ClassifySettings (transient, window, lyapunov); "
+                             f"do not pass it to classify_cell (got {clash[0]}={simulate_kwargs[clash[0]]!r})")
+        from rocksweep.cell import checked_cell, simulate
 
-    _check_cell_keys(simulate, simulate_kwargs)
+        _check_cell_keys(simulate, simulate_kwargs)
+        if "t_eval" in simulate_kwargs:
+            raise ValueError("`t_eval` asks for a time history, which classify_cell does not keep: run "
+                             f"rocksweep.simulate for it (got t_eval={simulate_kwargs['t_eval']!r})")
+        cell = checked_cell(**simulate_kwargs)
     if settings.early_stop:
-        label = _classify_early(settings, simulate_kwargs)
+        label = _classify_early(settings, cell)
     else:
-        response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
-                            lyapunov_from=settings.transient, **simulate_kwargs)
+        response = cell.simulate(settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                                 lyapunov_from=settings.transient)
         label = classify(response, settings)
-    label = _extend_window(label, settings, simulate_kwargs)
+    label = _extend_window(label, settings, cell)
     if label.regime == "chaotic" and settings.confirm_chaos_until:
-        label = _confirm_chaos(label, settings, simulate_kwargs)
+        label = _confirm_chaos(label, settings, cell)
     return label
 
 
@@ -394,16 +405,13 @@ def late_settings(settings: ClassifySettings, until: float, Omega: float = PAPER
                    max_window=settings.window, confirm_chaos_until=0.0)
 
 
-def _confirm_chaos(label: Classification, settings: ClassifySettings,
-                   simulate_kwargs: dict[str, Any]) -> Classification:
+def _confirm_chaos(label: Classification, settings: ClassifySettings, cell: CheckedCell) -> Classification:
     """A chaotic cell run again to ``settings.confirm_chaos_until`` and labelled over the window that
     ends there (module doc, 7.): still chaotic, the label stays and says so; else the later label,
     which says that the chaos was a transient."""
-    from rocksweep.cell import simulate
-
-    late = late_settings(settings, settings.confirm_chaos_until, simulate_kwargs.get("Omega", PAPER_OMEGA))
-    response = simulate(t_end=late.t_end, strobe_from=late.transient, lyapunov=late.lyapunov,
-                        lyapunov_from=late.transient, **simulate_kwargs)
+    late = late_settings(settings, settings.confirm_chaos_until, cell.parameters["Omega"])
+    response = cell.simulate(late.t_end, strobe_from=late.transient, lyapunov=late.lyapunov,
+                             lyapunov_from=late.transient)
     span = f"tau {late.transient:g}-{late.t_end:g}"
     if response.state in ("overturned", "invalid") or response.status_code in BUDGET_STATUSES:
         return replace(label, reason=f"{label.reason}; the run to tau {late.t_end:g} ended: {response.status}")
@@ -418,16 +426,23 @@ def _confirm_chaos(label: Classification, settings: ClassifySettings,
                           "was a transient)")
 
 
+_SIMULATE_KEYWORDS: tuple[Any, frozenset[str]] | None = None   # (simulate, its keywords), read once
+
+
 def _check_cell_keys(simulate: Any, simulate_kwargs: Mapping[str, Any]) -> None:
     """A keyword that ``simulate`` does not take, named in one line: a classifier setting points to
     ``ClassifySettings``, anything else lists the cell's keywords."""
-    import inspect
-    from dataclasses import fields
+    global _SIMULATE_KEYWORDS
+    if _SIMULATE_KEYWORDS is None or _SIMULATE_KEYWORDS[0] is not simulate:
+        import inspect   # once per process: reading the signature costs ~60 us, more than the kernel's set-up
 
-    known = set(inspect.signature(simulate).parameters)
+        _SIMULATE_KEYWORDS = (simulate, frozenset(inspect.signature(simulate).parameters))
+    known = _SIMULATE_KEYWORDS[1]
     unknown = [key for key in simulate_kwargs if key not in known]
     if not unknown:
         return
+    from dataclasses import fields
+
     key, value = unknown[0], simulate_kwargs[unknown[0]]
     if key in {f.name for f in fields(ClassifySettings)}:
         raise TypeError(f"`{key}` is a classifier setting, not a cell parameter: pass "
@@ -437,23 +452,20 @@ def _check_cell_keys(simulate: Any, simulate_kwargs: Mapping[str, Any]) -> None:
                     f"it takes {keywords}")
 
 
-def _extend_window(label: Classification, settings: ClassifySettings,
-                   simulate_kwargs: dict[str, Any]) -> Classification:
+def _extend_window(label: Classification, settings: ClassifySettings, cell: CheckedCell) -> Classification:
     """An undecided cell run again over doubled, later windows up to ``max_window`` (module doc, 6.).
     At the defaults at most four more runs, to tau 1200, 2000, 3600 and 6800 (13 600 tau in all, 17
     times the cell's own 800)."""
-    from rocksweep.cell import simulate
-
     transient, window = settings.transient, settings.window
-    strobes_per_tau = simulate_kwargs.get("Omega", PAPER_OMEGA) / (2.0 * math.pi)
+    strobes_per_tau = cell.parameters["Omega"] / (2.0 * math.pi)
     while (label.regime == "undecided" and label.status_code not in BUDGET_STATUSES
            and 2.0 * window <= settings.max_window):
         # the next window starts where the last one ended: a transient that outlasted it is left behind
         transient, window = transient + window, 2.0 * window
         longest = max(settings.max_period, min(settings.max_period_extended, int(window * strobes_per_tau) // 3))
         longer = replace(settings, transient=transient, window=window, max_period=longest, early_stop=False)
-        response = simulate(t_end=longer.t_end, strobe_from=longer.transient, lyapunov=longer.lyapunov,
-                            lyapunov_from=longer.transient, **simulate_kwargs)
+        response = cell.simulate(longer.t_end, strobe_from=longer.transient, lyapunov=longer.lyapunov,
+                                 lyapunov_from=longer.transient)
         if response.state in ("overturned", "invalid") or response.status_code in BUDGET_STATUSES:
             # a fall or a lift-off after the job's t_end is not this cell's (its atlas asks what it
             # does by t_end): it stays undecided, and says so
@@ -467,7 +479,7 @@ def _extend_window(label: Classification, settings: ClassifySettings,
 MAX_CANDIDATES = 3
 
 
-def _classify_early(settings: ClassifySettings, simulate_kwargs: dict[str, Any]) -> Classification:
+def _classify_early(settings: ClassifySettings, cell: CheckedCell) -> Classification:
     """``classify_cell`` with the early stop (``ClassifySettings.early_stop``).
 
     The cell runs exactly as under the full protocol (the online test only reads the strobe
@@ -476,21 +488,19 @@ def _classify_early(settings: ClassifySettings, simulate_kwargs: dict[str, Any])
     after it, so that the trajectory stays the full protocol's; a cell with no candidate has run
     the full protocol already and is classified as it would have been.
     """
-    from rocksweep.cell import simulate
-
     after = 0.0
     for _ in range(MAX_CANDIDATES):
-        response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
-                            lyapunov_from=settings.transient, periodic_candidates=settings.max_period,
-                            candidate_tol=settings.candidate_tol, candidate_after=after, **simulate_kwargs)
+        response = cell.simulate(settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                                 lyapunov_from=settings.transient, periodic_candidates=settings.max_period,
+                                 candidate_tol=settings.candidate_tol, candidate_after=after)
         if response.status_code != STATUS_CANDIDATE:
             return classify(response, settings)
         stopped = _stop_on_candidate(response, settings)
         if stopped is not None:
             return stopped
         after = response.t_final + 1e-9
-    response = simulate(t_end=settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
-                        lyapunov_from=settings.transient, **simulate_kwargs)
+    response = cell.simulate(settings.t_end, strobe_from=settings.transient, lyapunov=settings.lyapunov,
+                             lyapunov_from=settings.transient)
     return classify(response, settings)
 
 

@@ -83,6 +83,8 @@ class OrbitMap:
     # the section: the phase of the horizontal forcing (rad) at which x is taken; 0 is the paper's strobe
     phase: float = 0.0
     runs: int = field(default=0, compare=False)   # kernel runs so far (the cost of a branch)
+    # the kernel's run description by strobe period (``_cell_run``): made once per map, not per run
+    _cell_runs: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_cell(cls, A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float = PAPER_OMEGA,
@@ -201,22 +203,17 @@ class OrbitMap:
         """The one kernel call: from x at tau0 over n forcing periods, strobing at each; the tangent
         from ``tangent`` when given (its end, times its growth, is the column of M it starts).
         ``half``: over n half periods, the end state and tangent reflected (-x)."""
-        from rocksweep.cell import cell_run, parameter_vector
-
         v = self.values
         self.runs += 1
         if abs(v["A_v"]) * v["psi"] >= 1.0:   # the base falls faster than gravity: lift-off at once
             return _left_model(statuses.STATUS_LIFTOFF_PRECHECK, x, n)
-        par = parameter_vector(v["A_h"], v["A_v"], v["e"], v["Omega"], v["Omega_v"], v["Phi_h"], v["Phi_v"], v["psi"])
         tau0, period = self.tau0, self.period * (0.5 if half else 1.0)
         fraction = getattr(self, "_fraction", None)
         if fraction is not None:
             n, period = 1, self.period * fraction
         strobes = tau0 + period * np.arange(1, n + 1, dtype=np.float64)
         t_end = float(strobes[-1])
-        run = cell_run(par, method=v["method"], rtol=v["rtol"], atol=v["atol"], overturn_angle=v["overturn_angle"],
-                       overturn_criterion=v["overturn_criterion"], max_steps=int(v["max_steps"]),
-                       max_events=int(v["max_events"]), strobe_period=period)
+        run = self._cell_run(period)
         arrays, r = run.from_state(tau0, (float(x[0]), float(x[1])), t_end, strobes=strobes,
                                    lyapunov=tangent is not None, lyapunov_from=tau0,
                                    tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
@@ -238,6 +235,24 @@ class OrbitMap:
                         min_impact_speed=float(r["min_impact_speed"]), min_turning_height=float(r["min_turning_height"]),
                         min_normal_force=float(r["min_normal_force"]), max_abs_theta=float(r["max_abs_theta"]),
                         mu_required=float(r["mu_required"]), points=points, monodromy=column)
+
+
+    def _cell_run(self, strobe_period: float) -> Any:
+        """The ``rocksweep.cell.CellRun`` of this map's values with ``strobe_period``: made at the
+        first run with that period and kept (a map's values do not change; ``with_value`` and the
+        difference steps make new maps)."""
+        run = self._cell_runs.get(strobe_period)
+        if run is None:
+            from rocksweep.cell import cell_run, parameter_vector
+
+            v = self.values
+            par = parameter_vector(v["A_h"], v["A_v"], v["e"], v["Omega"], v["Omega_v"], v["Phi_h"], v["Phi_v"],
+                                   v["psi"])
+            run = cell_run(par, method=v["method"], rtol=v["rtol"], atol=v["atol"],
+                           overturn_angle=v["overturn_angle"], overturn_criterion=v["overturn_criterion"],
+                           max_steps=int(v["max_steps"]), max_events=int(v["max_events"]), strobe_period=strobe_period)
+            self._cell_runs[strobe_period] = run
+        return run
 
 
 def _left_model(status: int, x: np.ndarray, n: int, record: Any = None) -> MapPoint:

@@ -162,6 +162,7 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
     from rocksweep.analysis.classify import classify_cell
 
     load_kernel()
+    job_cells = _job_cells(recipe)
     out = empty_results(recipe, cells)
     k = recipe.strobe_points
     messages: list[str] = []
@@ -171,7 +172,8 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
         start = time.process_time()
         try:
             index = recipe.index(cell)
-            result = classify_cell(recipe.settings, **recipe.kwargs(index))
+            # the cell's values were checked once for the job (the keywords too: what wraps classify_cell sees)
+            result = classify_cell(recipe.settings, cell=job_cells.cell(index), **recipe.kwargs(index))
             record = result.as_record()
             for name, column in out.columns.items():
                 if name in record:
@@ -197,6 +199,18 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
     # encoded here, on the worker: the master receives bytes, not a string per cell
     out.status[:len(messages)] = encode_status(messages)
     return out
+
+
+_JOB_CELLS: list = []   # [(recipe, its rocksweep.cell.JobCells)]: the last job this process computed
+
+
+def _job_cells(recipe: CellRecipe) -> Any:
+    """The ``rocksweep.cell.JobCells`` of ``recipe``: made (its values checked) once per job, not per chunk."""
+    from rocksweep.cell import JobCells
+
+    if not _JOB_CELLS or _JOB_CELLS[0][0] is not recipe:
+        _JOB_CELLS[:] = [(recipe, JobCells(recipe.fixed, recipe.axes, recipe.run, recipe.settings))]
+    return _JOB_CELLS[0][1]
 
 
 def robustness(recipe: CellRecipe, index: tuple[int, ...], main: Any) -> tuple[int, float]:

@@ -489,15 +489,20 @@ def test_window_extension_is_off_at_max_window_and_never_for_a_budget():
     assert "a run to tau" not in budget.reason
 
 
-def test_a_fall_after_the_window_leaves_an_extended_cell_undecided(monkeypatch):
-    import rocksweep.cell
+def test_a_fall_after_the_window_leaves_an_extended_cell_undecided():
     from rocksweep.analysis.classify import _extend_window
 
     undecided = classify(synthetic(rotation(0.3819660), lyapunov=0.5, stderr=0.05, e=1.0))
     assert undecided.regime == "undecided"
     fell = synthetic(rotation(0.3819660), state="overturned", status="fell")
-    monkeypatch.setattr(rocksweep.cell, "simulate", lambda **kwargs: fell)
-    extended = _extend_window(undecided, SETTINGS, dict(A_h=3.0, Omega=OMEGA))
+
+    class FallingCell:      # a checked cell whose every run falls
+        parameters = dict(A_h=3.0, Omega=OMEGA)
+
+        def simulate(self, t_end, **window):
+            return fell
+
+    extended = _extend_window(undecided, SETTINGS, FallingCell())
     assert extended.regime == "undecided" and extended.window == undecided.window
     assert "a run to tau 1200 ended: fell" in extended.reason
 

@@ -1,0 +1,157 @@
+"""The cell's paths to the kernel: ``simulate`` (every input checked), a checked cell run again, and
+the sweep's cells made from a job's values checked once. They must give the same answers to the
+bit, refuse what ``simulate`` refuses, and share no buffer a caller could change."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import rocksweep
+from rocksweep.analysis.classify import classify_cell
+from rocksweep.cell import JobCells, Response, checked_cell, simulate
+from rocksweep.jobspec import JobError, parse_job
+from rocksweep.sweep.engine import CellRecipe
+from rocksweep.validation import InvalidInput, classifier_run_problem
+from rocksweep.settings import ClassifySettings
+
+JOB = """
+schema_version = 1
+name = "cells"
+[parameters]
+Omega = 15.708
+{parameters}
+[grid]
+A_h = [0.5, 3.0, 4.0]
+{grid}
+[settings]
+transient = 30.0
+window = 10.0
+{settings}
+"""
+
+
+def job_cells(parameters="", grid="A_v = [0.0, 2.3, 4.5]", settings=""):
+    job = parse_job(JOB.format(parameters=parameters, grid=grid, settings=settings), source="cells.toml")
+    recipe = CellRecipe.from_job(job)
+    return recipe, JobCells(recipe.fixed, recipe.axes, recipe.run, recipe.settings)
+
+
+def same(a: Response, b: Response) -> bool:
+    for f in dataclasses.fields(Response):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "run":
+            continue
+        if isinstance(x, np.ndarray):
+            if not np.array_equal(x, y, equal_nan=True) or x.dtype != y.dtype:
+                return False
+        elif isinstance(x, float) and math.isnan(x):
+            if not (isinstance(y, float) and math.isnan(y)):
+                return False
+        elif x != y or type(x) is not type(y):
+            return False
+    return list(a.parameters) == list(b.parameters)
+
+
+@pytest.mark.parametrize("grid, parameters, settings", [
+    ("A_v = [0.0, 2.3, 4.5]", "", ""),                                        # lift-off at A_v = 4.5
+    ("psi = [0.1, 0.2, 0.3]", "", 'overturn_criterion = "over_pivot"\nrtol = 1e-9'),   # Housner's e per psi
+    ("Omega_v = [10.0, 20.0]", "A_v = 1.0\nPhi_v = 0.5\ne = 0.9", 'strobe_on = "vertical"\nmethod = "dop853"'),
+    ("theta0 = [-0.2, 0.3]", "dtheta0 = 0.1\ne = 0.95", 'method = "paper"\nmax_steps = 3000'),
+])
+def test_the_sweeps_cells_run_as_simulate_runs_them(grid, parameters, settings):
+    recipe, cells = job_cells(parameters, grid, settings)
+    for flat in range(int(np.prod(recipe.shape))):
+        index = recipe.index(flat)
+        kwargs = recipe.kwargs(index)
+        cell = cells.cell(index)
+        for window in (dict(strobe_from=30.0, lyapunov=True, lyapunov_from=30.0),
+                       dict(strobe_from=30.0, periodic_candidates=8, candidate_after=5.0)):
+            assert same(cell.simulate(40.0, **window), simulate(t_end=40.0, **kwargs, **window)), (index, window)
+
+
+def test_a_response_has_every_field_of_its_class():
+    # the run sets the Response's fields in one dict: none may be left out when a field is added
+    cell = checked_cell(A_h=3.0, A_v=2.3, e=0.912)
+    for response in (cell.simulate(5.0), checked_cell(A_h=3.0, A_v=5.0).simulate(5.0)):
+        assert set(vars(response)) == {f.name for f in dataclasses.fields(Response)}
+
+
+def test_the_strobe_times_a_caller_gets_are_its_own():
+    first = simulate(A_h=3.0, t_end=20.0)
+    first.strobe_times[:] = -1.0          # a caller's change reaches no later run
+    second = simulate(A_h=3.0, t_end=20.0)
+    assert second.strobe_times[0] == 0.0 and np.array_equal(second.strobe_theta, first.strobe_theta)
+
+
+def test_a_checked_cell_checks_each_runs_window():
+    cell = checked_cell(A_h=3.0)
+    with pytest.raises(InvalidInput, match="`t_end` must be"):
+        cell.simulate(-1.0)
+    with pytest.raises(ValueError, match="`strobe_from` must lie in"):
+        cell.simulate(10.0, strobe_from=11.0)
+    with pytest.raises(ValueError, match="`candidate_tol` must be > 0"):
+        cell.simulate(10.0, periodic_candidates=4, candidate_tol=0.0)
+    with pytest.raises(ValueError, match="`lyapunov_from` must lie in"):
+        cell.simulate(10.0, lyapunov=True, lyapunov_from=10.0)
+    with pytest.raises(InvalidInput, match=r"`theta0` must be .* \(got 7.0\)"):
+        cell.with_start(7.0, 0.0)
+
+
+def test_simulate_still_names_the_key_and_the_value():
+    with pytest.raises(InvalidInput, match=r"`rtol` must be a number in \[1e-15, 1\) \(got 2.0\)"):
+        rocksweep.simulate(A_h=3.0, rtol=2.0)
+    with pytest.raises(InvalidInput, match=r"`psi` must be an angle in \(0, pi/2\) rad \(got 2.0\)"):
+        rocksweep.simulate(A_h=3.0, psi=2.0)
+    with pytest.raises(InvalidInput, match=r"`max_steps` must be an integer .* \(got 1.5\)"):
+        rocksweep.simulate(A_h=3.0, max_steps=1.5)
+    with pytest.raises(InvalidInput, match="`A_h` must be"):
+        rocksweep.simulate(A_h=True)
+
+
+def test_a_jobs_cells_are_checked_once_and_refuse_what_simulate_refuses():
+    recipe, _ = job_cells()
+    bad_axis = tuple((name, values + (2e3,)) if name == "A_h" else (name, values) for name, values in recipe.axes)
+    with pytest.raises(InvalidInput, match=r"`A_h` must be .* \(got 2000.0\)"):
+        JobCells(recipe.fixed, bad_axis, recipe.run, recipe.settings)
+    # a rule that depends on psi, at the job's largest psi
+    with pytest.raises(InvalidInput, match="`theta0` must be"):
+        JobCells(recipe.fixed + (("theta0", 6.0),), recipe.axes + (("psi", (0.1, 0.3)),), recipe.run)
+    with pytest.raises(InvalidInput, match="`overturn_angle` must be"):
+        JobCells(recipe.fixed, recipe.axes, recipe.run + (("overturn_angle", 0.2),))
+    with pytest.raises(InvalidInput, match="`candidate_tol` must be a number > 0"):
+        JobCells(recipe.fixed, recipe.axes, recipe.run, ClassifySettings(candidate_tol=0.0))
+
+
+@pytest.mark.parametrize("settings, key", [
+    ("max_window = 1e8", "settings.max_window"),
+    ("confirm_chaos_until = 2e7", "settings.confirm_chaos_until"),
+])
+def test_the_parser_refuses_classifier_runs_that_simulate_would_refuse(settings, key):
+    with pytest.raises(JobError, match=f"`{key}` must be"):
+        job_cells(settings=settings)
+
+
+def test_classifier_runs_within_their_rules_pass():
+    assert classifier_run_problem(ClassifySettings()) is None
+    assert classifier_run_problem(ClassifySettings(candidate_tol=0.0, early_stop=False)) is None
+    # the longest extension at the defaults: windows to tau 1200, 2000, 3600, 6800
+    assert classifier_run_problem(ClassifySettings(transient=1e7 - 6800.0 + 600.0)) is None
+    assert classifier_run_problem(ClassifySettings(transient=1e7 - 6800.0 + 601.0))[0] == "max_window"
+
+
+def test_classify_cell_labels_a_checked_cell_as_its_keywords():
+    recipe, cells = job_cells()
+    settings = recipe.settings
+    for flat in (1, 4, 6):   # rocking (3, 2.3), (4, 2.3); a lift-off
+        index = recipe.index(flat)
+        by_keywords = classify_cell(settings, **recipe.kwargs(index))
+        checked = classify_cell(settings, cell=cells.cell(index))
+        assert dataclasses.asdict(dataclasses.replace(by_keywords, orbit=None)).keys() == \
+            dataclasses.asdict(dataclasses.replace(checked, orbit=None)).keys()
+        assert repr(dataclasses.replace(by_keywords, orbit=None)) == repr(dataclasses.replace(checked, orbit=None))
+
+
+def test_classify_cell_refuses_a_time_history():
+    with pytest.raises(ValueError, match="`t_eval` asks for a time history"):
+        classify_cell(A_h=3.0, t_eval=[0.0, 1.0])
