@@ -1,6 +1,6 @@
 """The cost of continuation per point, and the parameter derivative by central or forward differences.
 
-    python benchmarks/continuation_cost.py [--quick] [--out DIR] [--repeat 3]
+    python benchmarks/continuation_cost.py [--quick] [--out DIR] [--repeat 3] [--base REV]
 
 1. Accuracy of dP/dp at a periodic point (the (1, 1) orbit at Omega = 3, A_h = 3, paper's block):
    for A_h, A_v, e and Omega, central and forward differences at steps h = 1e-2 ... 1e-9 (times
@@ -13,6 +13,11 @@
    runs, Newton iterations per point. One process, one core.
 
 Printed and written to DIR/continuation_cost.json (default benchmarks/results/).
+
+``--base REV``: the branch costs alone (2.), in the tree of git revision REV and in the working tree
+(laid out as ``compare_revisions.py`` does), a child process per tree and round, the trees
+alternating for ``--repeat`` rounds; the fastest CPU of each branch per tree and the ratio head /
+base, written to DIR/continuation_cost_base.json.
 """
 from __future__ import annotations
 
@@ -81,16 +86,66 @@ def branch_cost(quick: bool, repeat: int) -> list[dict[str, Any]]:
     return rows
 
 
+def warm_up() -> None:
+    import rocksweep  # noqa: F401  (the numba cache folder first)
+    from rocksweep.analysis.continuation import continuation
+
+    continuation("A_h", 1.6, point=(0.03949747, 0.83253943), period=1, A_h=1.5, Omega=3.0)   # compile and warm up
+
+
+def against_base(base: str, quick: bool, rounds: int, out: Path) -> int:
+    """The branch costs in the tree of ``base`` and in the working tree, alternating (module doc)."""
+    import os
+    import subprocess
+    import tempfile
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from compare_revisions import _tree
+
+    best: dict[str, dict[str, dict[str, Any]]] = {"base": {}, "head": {}}
+    with tempfile.TemporaryDirectory() as scratch:
+        trees = {"base": _tree(base, Path(scratch)), "head": ROOT}
+        for _ in range(rounds):
+            for which, tree in trees.items():
+                env = dict(os.environ, PYTHONPATH=str(tree))
+                env.pop("NUMBA_CACHE_DIR", None)
+                done = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child"] +
+                                      (["--quick"] if quick else []), capture_output=True, text=True, env=env,
+                                      cwd=tempfile.gettempdir(), check=True)
+                for row in json.loads(done.stdout.strip().splitlines()[-1]):
+                    key = f"{row['case']} | {row['difference']}"
+                    if key not in best[which] or row["cpu_seconds"] < best[which][key]["cpu_seconds"]:
+                        best[which][key] = row
+    print(f"branch cost, CPU seconds (fastest of {rounds} interleaved rounds): base {base} -> working tree")
+    ratios = {}
+    for key, b in best["base"].items():
+        h = best["head"][key]
+        ratios[key] = h["cpu_seconds"] / b["cpu_seconds"]
+        same = (b["points"], b["kernel_runs"], b["span"], b["bifurcations"]) == \
+            (h["points"], h["kernel_runs"], h["span"], h["bifurcations"])
+        print(f"{key}: {b['cpu_seconds']:.3f} s -> {h['cpu_seconds']:.3f} s ({ratios[key]:.3f}), "
+              f"{h['points']} points, {h['kernel_runs']} kernel runs; same branch: {'yes' if same else 'NO'}")
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / ("continuation_cost_base_quick.json" if quick else "continuation_cost_base.json")
+    path.write_text(json.dumps(dict(base=base, rounds=rounds, best=best, ratio_head_over_base=ratios), indent=1) + "\n")
+    print(f"\nwritten: {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: 100 points, one parameter")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--base", default=None, help="a git revision whose branch costs to time beside the working tree's")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    import rocksweep  # noqa: F401  (the numba cache folder first)
-    from rocksweep.analysis.continuation import continuation
-
-    continuation("A_h", 1.6, point=(0.03949747, 0.83253943), period=1, A_h=1.5, Omega=3.0)   # compile and warm up
+    if args.base:
+        return against_base(args.base, args.quick, 1 if args.quick else args.repeat, args.out)
+    warm_up()
+    if args.child:    # one round of the branch costs, for against_base
+        print(json.dumps(branch_cost(args.quick, 1), default=str))
+        return 0
     accuracy = derivative_accuracy(args.quick)
     print("dP/dp error relative to its largest component (reference: Richardson on central differences)")
     print(f"{'parameter':>9} {'step':>8} {'central':>10} {'forward':>10}")

@@ -475,7 +475,9 @@ class CellRun:
 
     def seeded(self, min_normal_force: float, mu_required: float) -> "CellRun":
         """The same runs, told the force extremes already seen (a continuation of a cell's run)."""
-        return replace(self, force_seed=(float(min_normal_force), float(mu_required)))
+        return CellRun(self.par, self.method, self.rtol, self.atol, self.theta_overturn, self.over_pivot,
+                       self.max_steps, self.max_events, self.paper_step, self.Omega, self.strobe_period,
+                       (float(min_normal_force), float(mu_required)))   # positional: replace() costs ~8 us
 
     def from_state(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
                    strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
