@@ -507,11 +507,11 @@ def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEF
     """The ``CellRun`` of checked settings (the overturn criterion turned into the kernel's threshold
     here only); ``strobe_period`` None: one horizontal forcing period."""
     over_pivot = overturn_criterion == "over_pivot"
-    return CellRun(par=par, method=METHOD_CODES[method], rtol=rtol, atol=atol,
-                   theta_overturn=1.0 if over_pivot else overturn_angle / par[I_PSI], over_pivot=over_pivot,
-                   max_steps=int(max_steps), max_events=int(max_events), paper_step=paper_step,
-                   Omega=float(par[I_OMEGA_H]),
-                   strobe_period=2.0 * math.pi / par[I_OMEGA_H] if strobe_period is None else float(strobe_period))
+    psi, Omega = par.item(I_PSI), par.item(I_OMEGA_H)    # Python floats: numpy scalars' arithmetic is slower
+    # positional: made once per cell of a sweep, where keywords cost a microsecond
+    return CellRun(par, METHOD_CODES[method], rtol, atol, 1.0 if over_pivot else overturn_angle / psi, over_pivot,
+                   int(max_steps), int(max_events), paper_step, Omega,
+                   2.0 * math.pi / Omega if strobe_period is None else float(strobe_period))
 
 
 def _gravity_vanishes(par: np.ndarray) -> float:
