@@ -142,16 +142,30 @@ def test_classifier_runs_within_their_rules_pass():
 
 def test_classify_cell_labels_a_checked_cell_as_its_keywords():
     recipe, cells = job_cells()
-    settings = recipe.settings
-    for flat in (1, 4, 6):   # rocking (3, 2.3), (4, 2.3); a lift-off
+    for flat in (1, 4, 8):   # (A_h, A_v) = (0.5, 2.3), (3, 2.3) and (4, 4.5), a lift-off
         index = recipe.index(flat)
-        by_keywords = classify_cell(settings, **recipe.kwargs(index))
-        checked = classify_cell(settings, cell=cells.cell(index))
-        assert dataclasses.asdict(dataclasses.replace(by_keywords, orbit=None)).keys() == \
-            dataclasses.asdict(dataclasses.replace(checked, orbit=None)).keys()
-        assert repr(dataclasses.replace(by_keywords, orbit=None)) == repr(dataclasses.replace(checked, orbit=None))
+        by_keywords = classify_cell(recipe.settings, **recipe.kwargs(index))
+        checked = classify_cell(recipe.settings, cell=cells.cell(index))
+        for f in dataclasses.fields(by_keywords):
+            if f.name == "orbit":
+                continue
+            x, y = getattr(by_keywords, f.name), getattr(checked, f.name)
+            if isinstance(x, np.ndarray):
+                assert np.array_equal(x, y, equal_nan=True), (index, f.name)
+            else:
+                assert x == y or (x != x and y != y), (index, f.name)
 
 
 def test_classify_cell_refuses_a_time_history():
     with pytest.raises(ValueError, match="`t_eval` asks for a time history"):
         classify_cell(A_h=3.0, t_eval=[0.0, 1.0])
+
+
+def test_an_orbit_map_makes_its_run_description_once_per_period():
+    from rocksweep.analysis.orbit_map import OrbitMap
+
+    orbit_map = OrbitMap.from_cell(A_h=3.0, Omega=3.0)
+    point = orbit_map.evaluate(np.array([0.0395, 0.8325]), 1, monodromy=True)
+    again = OrbitMap.from_cell(A_h=3.0, Omega=3.0).evaluate(np.array([0.0395, 0.8325]), 1, monodromy=True)
+    assert point.ok and len(orbit_map._cell_runs) == 1 and orbit_map.runs == 2
+    assert np.array_equal(point.monodromy, again.monodromy) and np.array_equal(point.end, again.end)

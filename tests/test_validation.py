@@ -91,3 +91,14 @@ def test_check_names_the_input_and_converts_it():
         check("paper_step", "fast")
     assert (err.value.name, err.value.value) == ("paper_step", "fast")
     assert set(RULES) >= {"A_h", "A_v", "e", "Omega", "psi", "overturn_angle", "paper_step", "t_end"}
+
+
+def test_the_defaults_simulate_does_not_check_again_obey_their_rules_at_every_psi():
+    # check_cell skips an input that *is* the caller's default: each must obey its rule at any psi
+    from rocksweep.cell import _CHECKED_CELL_DEFAULTS
+
+    for name, default in _CHECKED_CELL_DEFAULTS.items():
+        if default is None:      # e, Omega_v: derived, not checked
+            continue
+        for psi in (1e-3, 0.25, math.pi / 2 - 1e-3):
+            assert check(name, default, psi) == default, (name, psi)
