@@ -10,10 +10,13 @@ alternating round by round so that load from other work falls on both alike. Eac
 the grid once to warm up (numba's cache, the strobe times), then once timed; a cell's cost is the
 sweep's own ``cpu_seconds`` of it, the fastest over the rounds.
 
-Printed and written (``atlas_cell_cost.json``): per kind of cell (stopped early on a periodic orbit
+Printed and written (``atlas_cell_cost_JOB.json``, JOB the job file's stem): per kind of cell (stopped early on a periodic orbit
 or at rest, the others) the median CPU per cell in each tree and the median over cells of the
 ratio head / base; the whole grid's CPU; and whether the two trees wrote the same atlas (every
-record field and status, cell by cell, to the bit).
+record field and status, cell by cell, to the bit). And where an early-stopped cell's CPU goes:
+a last pass times each cell alone with the kernel's calls timed (``loop.simulate_cell`` wrapped:
+numba's dispatch counts as the kernel's), so that a cell's CPU splits into its kernel calls and
+the rest (validation, the run's set-up, Newton's and the classifier's Python, the record).
 """
 from __future__ import annotations
 
@@ -45,7 +48,28 @@ out = evaluate_chunk(recipe, cells)
 columns = {name: [None if isinstance(v, float) and v != v else v for v in column.tolist()]
            for name, column in out.columns.items()}
 status = [bytes(row).decode("utf-8", "replace") for row in np.asarray(out.status)]
-print(json.dumps(dict(columns=columns, status=status)))
+# once more, with the kernel's calls timed: the CPU of each cell's kernel calls (numba's dispatch
+# included) and their count, cell by cell
+import time
+from rocksweep.kernel import loop
+kernel_cpu = np.zeros(job.n_cells); calls = np.zeros(job.n_cells, dtype=int); current = [0]
+original = loop.simulate_cell
+def timed(*args):
+    start = time.process_time()
+    try:
+        return original(*args)
+    finally:
+        kernel_cpu[current[0]] += time.process_time() - start
+        calls[current[0]] += 1
+loop.simulate_cell = timed
+whole = np.zeros(job.n_cells)
+for cell in cells:
+    current[0] = int(cell)
+    whole[cell] = evaluate_chunk(recipe, np.array([cell])).columns["cpu_seconds"][0]
+loop.simulate_cell = original
+clock = min(__import__("timeit").repeat(time.process_time, number=1000, repeat=5)) / 1000
+print(json.dumps(dict(columns=columns, status=status, kernel_cpu=kernel_cpu.tolist(), kernel_calls=calls.tolist(),
+                      timed_cpu=whole.tolist(), clock_seconds=clock)))
 """
 
 
@@ -97,8 +121,25 @@ def main(argv: list[str] | None = None) -> int:
               f"{row['head_median_ms']:.3f} ms (median ratio {ratio:.3f}); total {row['base_total_s']:.3f} s -> "
               f"{row['head_total_s']:.3f} s ({row['total_ratio']:.3f})")
     print(f"  the same atlas (every field but cpu_seconds, and every status): {'yes' if same else 'NO'}")
+    # where an early-stopped cell's CPU goes, in each tree: its kernel calls and the rest (from the
+    # pass with the kernel's calls timed; each timed call also pays one reading of the CPU clock,
+    # taken off the rest)
+    report["split"] = {}
+    for which, rounds in runs.items():
+        kernel = np.min([r["kernel_cpu"] for r in rounds], axis=0)[stopped]
+        calls = np.array(rounds[0]["kernel_calls"])[stopped]
+        timed = np.min([r["timed_cpu"] for r in rounds], axis=0)[stopped]
+        clock = min(r["clock_seconds"] for r in rounds)
+        rest = timed - kernel - calls * clock
+        row = dict(kernel_calls_per_cell=float(np.mean(calls)), kernel_median_ms=float(np.median(kernel) * 1e3),
+                   rest_median_ms=float(np.median(rest) * 1e3), rest_per_call_us=float(np.median(rest / calls) * 1e6),
+                   clock_us=clock * 1e6)
+        report["split"][which] = row
+        print(f"  early-stopped cells, {which}: {row['kernel_calls_per_cell']:.1f} kernel calls a cell, kernel "
+              f"{row['kernel_median_ms']:.3f} ms, the rest {row['rest_median_ms']:.3f} ms a cell (median; "
+              f"{row['rest_per_call_us']:.0f} us per kernel call)")
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "atlas_cell_cost.json"
+    path = args.out / f"atlas_cell_cost_{args.job.stem}.json"
     path.write_text(json.dumps(report, indent=1) + "\n")
     print(f"written: {path}")
     return 0 if same else 1

@@ -210,6 +210,7 @@ RUN_KEYS = ("rtol", "atol", "method", "overturn_angle", "overturn_criterion", "p
 CELL_PARAMETERS = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0")
 PARAMETER_KEYS = CELL_PARAMETERS + ("t_end",) + RUN_KEYS        # ``Response.parameters``
 _CELL_VALUES, _RUN_VALUES = itemgetter(*CELL_PARAMETERS), itemgetter(*RUN_KEYS)
+_VECTOR_VALUES = itemgetter(*CELL_PARAMETERS[:8])      # parameter_vector's arguments, in its order
 
 
 def checked_cell(*, A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float = PAPER_OMEGA,
@@ -241,11 +242,15 @@ def prepared_cell(values: dict[str, Any]) -> "CheckedCell":
     ``RUN_KEYS`` and ``strobe_on``, as Python floats, ints and strings. ``checked_cell`` calls it
     after its checks; a sweep calls it with its job's values, checked once for the whole job
     (``JobCells``)."""
-    cell = _CELL_VALUES(values)
-    A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi = cell[:8]
     # t_end is set per run (``CheckedCell.simulate``): NaN here, for the keys' order
-    parameters = dict(zip(PARAMETER_KEYS, cell + (math.nan,) + _RUN_VALUES(values)))
-    horizontal = values["strobe_on"] == "horizontal"
+    parameters = dict(zip(PARAMETER_KEYS, _CELL_VALUES(values) + (math.nan,) + _RUN_VALUES(values)))
+    return _cell_of(parameters, values["strobe_on"])
+
+
+def _cell_of(parameters: dict[str, Any], strobe_on: str) -> "CheckedCell":
+    """The ``CheckedCell`` of a complete, checked ``Response.parameters`` dict (``PARAMETER_KEYS``)."""
+    A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi = _VECTOR_VALUES(parameters)
+    horizontal = strobe_on == "horizontal"
     return CheckedCell(parameters, parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi),
                        Omega if horizontal else Omega_v, Phi_h if horizontal else Phi_v, abs(A_v) * psi >= 1.0)
 
@@ -394,17 +399,23 @@ class JobCells:
             if runs is not None:
                 raise InvalidInput(*runs)
         self.values = values      # every input but the axes', checked; e and Omega_v None: from psi and Omega
+        # every cell's Response.parameters, but for the axes' values (and e, Omega_v where derived)
+        self._parameters = {key: values.get(key) for key in PARAMETER_KEYS}
+        self._parameters["t_end"] = math.nan
+        self._housner = "e" not in on_grid and values["e"] is None
+        self._tied = "Omega_v" not in on_grid and values["Omega_v"] is None
+        self._strobe_on = values["strobe_on"]
 
     def cell(self, index: tuple[int, ...]) -> CheckedCell:
         """The ``CheckedCell`` of the cell at grid ``index`` (one integer per axis)."""
-        values = dict(self.values)
+        parameters = dict(self._parameters)
         for (name, axis_values), i in zip(self.axes, index):
-            values[name] = axis_values[i]
-        if values["e"] is None:
-            values["e"] = housner_restitution(values["psi"])
-        if values["Omega_v"] is None:
-            values["Omega_v"] = values["Omega"]
-        return prepared_cell(values)
+            parameters[name] = axis_values[i]
+        if self._housner:
+            parameters["e"] = housner_restitution(parameters["psi"])
+        if self._tied:
+            parameters["Omega_v"] = parameters["Omega"]
+        return _cell_of(parameters, self._strobe_on)
 
 
 _new_object = object.__new__

@@ -91,7 +91,14 @@ class CellRecipe:
 
     def index(self, cell: int) -> tuple[int, ...]:
         """The grid index of the flat (C-order) cell number ``cell``."""
-        return tuple(int(i) for i in np.unravel_index(int(cell), self.shape))
+        if not 0 <= cell < math.prod(self.shape):
+            raise ValueError(f"`cell` must be a flat index in [0, {math.prod(self.shape)}) (got {cell!r})")
+        index = []
+        cell = int(cell)
+        for size in reversed(self.shape):    # in Python: np.unravel_index costs microseconds a cell
+            cell, i = divmod(cell, size)
+            index.append(i)
+        return tuple(reversed(index))
 
     def kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
         kwargs = dict(self.fixed)
