@@ -168,3 +168,28 @@ def test_same_outputs_reports_every_field_that_moved_and_nothing_else():
     assert module.differences({"c": nested}, {"c": dict(nested, mode=(2, 16))}) == ["c: mode differs"]
     refused = module.differences({"a": "InvalidInput('method')"}, {"a": run})
     assert refused == ["a: InvalidInput('method') against a result"]
+
+
+def test_simulate_overhead_times_every_path(tmp_path):
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "simulate_overhead.py"), "--rounds", "1", "--repeats", "5",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    payload = json.loads((tmp_path / "simulate_overhead.json").read_text())
+    micro = payload["microseconds_per_call"]["head"]
+    assert set(micro) == {"simulate", "sweep cell", "cell run", "from_state", "simulate_cell"}
+    assert all(value > 0.0 for value in micro.values())
+
+
+@pytest.mark.slow
+def test_atlas_cell_cost_times_a_jobs_cells_in_two_trees(tmp_path):
+    # HEAD against the working tree on a few cells: the atlases must agree cell by cell
+    job = tmp_path / "few.toml"
+    job.write_text('schema_version = 1\nname = "few"\n[parameters]\ne = 0.912\n[grid]\nA_h = [0.5, 3.0]\n'
+                   'A_v = [0.0, 2.3]\n[settings]\ntransient = 30.0\nwindow = 10.0\n')
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "atlas_cell_cost.py"), "HEAD", "--job", str(job),
+                           "--rounds", "1", "--out", str(tmp_path)], capture_output=True, text=True, timeout=600,
+                          cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    payload = json.loads((tmp_path / "atlas_cell_cost_few.json").read_text())
+    assert payload["same_atlas"] and payload["cells"] == 4
+    assert payload["kinds"]["all cells"]["base_total_s"] > 0.0
