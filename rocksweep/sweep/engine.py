@@ -91,7 +91,14 @@ class CellRecipe:
 
     def index(self, cell: int) -> tuple[int, ...]:
         """The grid index of the flat (C-order) cell number ``cell``."""
-        return tuple(int(i) for i in np.unravel_index(int(cell), self.shape))
+        if not 0 <= cell < math.prod(self.shape):
+            raise ValueError(f"`cell` must be a flat index in [0, {math.prod(self.shape)}) (got {cell!r})")
+        index = []
+        cell = int(cell)
+        for size in reversed(self.shape):    # in Python: np.unravel_index costs microseconds a cell
+            cell, i = divmod(cell, size)
+            index.append(i)
+        return tuple(reversed(index))
 
     def kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
         kwargs = dict(self.fixed)
@@ -162,6 +169,7 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
     from rocksweep.analysis.classify import classify_cell
 
     load_kernel()
+    job_cells = _job_cells(recipe)
     out = empty_results(recipe, cells)
     k = recipe.strobe_points
     failures: dict[str, int] = {}   # the chunk's distinct failure messages, by their row
@@ -171,7 +179,8 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
         start = time.process_time()
         try:
             index = recipe.index(cell)
-            result = classify_cell(recipe.settings, **recipe.kwargs(index))
+            # the cell's values were checked once for the job (the keywords too: what wraps classify_cell sees)
+            result = classify_cell(recipe.settings, cell=job_cells.cell(index), **recipe.kwargs(index))
             record = result.as_record()
             for name, column in out.columns.items():
                 if name in record:
@@ -194,6 +203,18 @@ def evaluate_chunk(recipe: CellRecipe, cells: np.ndarray) -> CellResults:
         out.columns["cpu_seconds"][j] = time.process_time() - start
     out.failures = tuple(failures)   # the status of the others is their status_code
     return out
+
+
+_JOB_CELLS: list = []   # [(recipe, its rocksweep.cell.JobCells)]: the last job this process computed
+
+
+def _job_cells(recipe: CellRecipe) -> Any:
+    """The ``rocksweep.cell.JobCells`` of ``recipe``: made (its values checked) once per job, not per chunk."""
+    from rocksweep.cell import JobCells
+
+    if not _JOB_CELLS or _JOB_CELLS[0][0] is not recipe:
+        _JOB_CELLS[:] = [(recipe, JobCells(recipe.fixed, recipe.axes, recipe.run, recipe.settings))]
+    return _JOB_CELLS[0][1]
 
 
 def robustness(recipe: CellRecipe, index: tuple[int, ...], main: Any) -> tuple[int, float]:
