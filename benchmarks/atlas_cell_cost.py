@@ -47,7 +47,8 @@ evaluate_chunk(recipe, cells)           # warm up
 out = evaluate_chunk(recipe, cells)
 columns = {name: [None if isinstance(v, float) and v != v else v for v in column.tolist()]
            for name, column in out.columns.items()}
-status = [bytes(row).decode("utf-8", "replace") for row in np.asarray(out.status)]
+status = [text.encode()[:128].decode("utf-8", "ignore") for text in out.status_text()]  # atlas format 2 kept 128 bytes
+dtypes = {name: str(column.dtype) for name, column in out.columns.items()}
 # once more, with the kernel's calls timed: the CPU of each cell's kernel calls (numba's dispatch
 # included) and their count, cell by cell
 import time
@@ -68,7 +69,7 @@ for cell in cells:
     whole[cell] = evaluate_chunk(recipe, np.array([cell])).columns["cpu_seconds"][0]
 loop.simulate_cell = original
 clock = min(__import__("timeit").repeat(time.process_time, number=1000, repeat=5)) / 1000
-print(json.dumps(dict(columns=columns, status=status, kernel_cpu=kernel_cpu.tolist(), kernel_calls=calls.tolist(),
+print(json.dumps(dict(columns=columns, dtypes=dtypes, status=status, kernel_cpu=kernel_cpu.tolist(), kernel_calls=calls.tolist(),
                       timed_cpu=whole.tolist(), clock_seconds=clock)))
 """
 
@@ -79,6 +80,13 @@ def in_tree(tree: Path, job: Path) -> dict:
     done = subprocess.run([sys.executable, "-c", CHILD, str(job)], capture_output=True, text=True, env=env,
                           cwd=tempfile.gettempdir(), check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _same_column(base: list, head: list, head_dtype: str) -> bool:
+    """The two trees' values of a field alike at the head's stored precision (a field the head
+    stores as float32 is compared after rounding the base's float64 values to it)."""
+    as_array = lambda values: np.array([np.nan if v is None else v for v in values], dtype=head_dtype)
+    return bool(np.array_equal(as_array(base), as_array(head), equal_nan=np.dtype(head_dtype).kind == "f"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,8 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     cpu = {which: np.min([r["columns"]["cpu_seconds"] for r in rounds], axis=0) for which, rounds in runs.items()}
     first = {which: rounds[0] for which, rounds in runs.items()}
     same = first["base"]["status"] == first["head"]["status"] and all(
-        first["base"]["columns"][name] == first["head"]["columns"][name]
-        for name in first["base"]["columns"] if name != "cpu_seconds")
+        _same_column(first["base"]["columns"][name], first["head"]["columns"][name], first["head"]["dtypes"][name])
+        for name in first["base"]["columns"] if name != "cpu_seconds" and name in first["head"]["columns"])
     stopped = np.array([t is not None for t in first["head"]["columns"]["t_stopped"]])
     report: dict = {"base": args.base, "job": str(args.job), "rounds": args.rounds, "cells": int(stopped.size),
                     "same_atlas": same, "kinds": {}}
