@@ -28,11 +28,14 @@ from numba import njit
 
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
 
-# The series' sums may be reassociated (and fused) by the compiler, which it needs to vectorise
-# the Cauchy products (otherwise bound by the latency of one chain of additions); on these short,
-# reversed-index sums it did not make the step noticeably faster when tried. It changes their
-# rounding (at 1e-16 relative), not their meaning; NaN and inf keep their IEEE behaviour.
-REASSOCIATE = {"reassoc", "contract"}
+# The series are compiled without fastmath flags, so that every sum is rounded as written whatever
+# the compiler inlines or unrolls. Reassociation (``fastmath={"reassoc", "contract"}``, as these
+# functions had) let LLVM vectorise the Cauchy products, and on these short sums the vector loops
+# with their permutes, reductions and remainders took 1.37-1.41x the time of the scalar sums; and
+# with reassociation or FMA contraction alone the kernel's last bits depended on whether it was
+# compiled in the process or loaded from numba's cache (BENCHMARKS.md, "The Taylor step's
+# arithmetic"; ``scripts/compile_paths.py``). Each sum runs from its oldest terms to its newest,
+# so that the products of coefficients already known are summed while the newest is computed.
 MIN_ORDER = 6
 MAX_ORDER = 30
 # Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
@@ -85,7 +88,7 @@ def _forcing_series(amplitude, omega, phase, tau0, m, rows, row):
         factor *= omega * rows[ROW_INVERSE, k + 1]
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def series(tau0, y, side, par, n, order, R):
     """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in the
     workspace ``R`` (``workspace``) and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's
@@ -121,7 +124,7 @@ def series(tau0, y, side, par, n, order, R):
             R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
             ss = 0.0
             cc = 0.0
-            for j in range(1, k + 1):
+            for j in range(k, 0, -1):
                 ss += R[ROW_JPHI, j] * R[ROW_COS, k - j]
                 cc += R[ROW_JPHI, j] * R[ROW_SIN, k - j]
             R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
@@ -131,18 +134,18 @@ def series(tau0, y, side, par, n, order, R):
         hc = 0.0
         hs = 0.0
         if has_h:
-            for j in range(k + 1):
+            for j in range(k, -1, -1):
                 hc += R[ROW_H, j] * R[ROW_COS, k - j]
             if tangent:
-                for j in range(k + 1):
+                for j in range(k, -1, -1):
                     hs += R[ROW_H, j] * R[ROW_SIN, k - j]
         if has_g:
             gs = 0.0
             gc = 0.0
-            for j in range(k + 1):
+            for j in range(k, -1, -1):
                 gs += R[ROW_G, j] * R[ROW_SIN, k - j]
             if tangent:
-                for j in range(k + 1):
+                for j in range(k, -1, -1):
                     gc += R[ROW_G, j] * R[ROW_COS, k - j]
         else:
             gs = R[ROW_SIN, k]
@@ -183,7 +186,7 @@ def to_polynomial(R, n, order, h, poly, y_new):
         y_new[i] = v
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def _cauchy(R, a, b, k):
     """k-th coefficient of the product of the series in rows a and b of R."""
     acc = 0.0
@@ -192,7 +195,7 @@ def _cauchy(R, a, b, k):
     return acc
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def force_series(R, side, par, order, h, force_poly):
     """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
     polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
