@@ -38,8 +38,9 @@ from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_
 # so that the products of coefficients already known are summed while the newest is computed.
 MIN_ORDER = 6
 MAX_ORDER = 30
-# Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
-ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_SS, ROW_SC, ROW_W = range(11)
+# Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
+# serve ``force_series``
+ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_DTHETA, ROW_DDTHETA, ROW_W = range(11)
 # constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
 ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
 N_ROWS = 13
@@ -199,34 +200,48 @@ def _cauchy(R, a, b, k):
 def force_series(R, side, par, order, h, force_poly):
     """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
     polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
-    series ``series`` built: N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C and
-    F = psi H / 4 + 3/4 psi H S^2 - 3/4 s G S C + 3/4 s psi^2 Theta'^2 S (cos^2 = 1 - sin^2).
+    series ``series`` built.
 
-    Seven Cauchy products (nine with vertical forcing) instead of a force evaluation, with its sine
-    and cosine, at every point a scan of the step reads: the contact scan then works on
-    polynomials (``contact.scan_step`` with ``FROM_FORCE_SERIES``)."""
+    The forces of §5 hold the products H C and G S that make up the equation of motion,
+    Theta'' = -H C - s G S / psi; with Theta'' substituted they read
+    N = G + 3/4 s psi S Theta'' - 3/4 psi^2 Theta'^2 C and F = psi H + 3/4 psi C Theta'' + 3/4 s psi^2 Theta'^2 S,
+    in which the forcing enters linearly: five Cauchy products (Theta'^2, then S Theta'', C Theta'',
+    Theta'^2 C, Theta'^2 S) whatever the forcing, where the forces as written take seven with one
+    forcing component and nine with both (BENCHMARKS.md, "The contact scan"). In exact arithmetic both
+    are the same polynomial (the series satisfies the equation order by order); in floating point they
+    differ by a few units of 2^-52. Theta'' is known from Theta's series to order p - 1; its order p
+    comes from the equation, as ``series`` would have computed it one order further. Where the forces
+    are read this way: ``contact.scan_step`` with ``FROM_FORCE_SERIES``, instead of a force evaluation,
+    with its sine and cosine, at every point a scan of the step reads."""
     psi = par[I_PSI]
     has_h = par[I_A_H] != 0.0
     has_g = par[I_A_V] != 0.0
+    p = order
     m = order + 1  # S, C and Theta' are known to the order of the step
+    for k in range(p):
+        R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
+    hc = 0.0
+    if has_h:
+        for j in range(p, -1, -1):
+            hc += R[ROW_H, j] * R[ROW_COS, p - j]
+    if has_g:
+        gs = 0.0
+        for j in range(p, -1, -1):
+            gs += R[ROW_G, j] * R[ROW_SIN, p - j]
+    else:
+        gs = R[ROW_SIN, p]
+    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
     for k in range(m):
-        R[ROW_SS, k] = _cauchy(R, ROW_SIN, ROW_SIN, k)
-        R[ROW_SC, k] = _cauchy(R, ROW_SIN, ROW_COS, k)
-        w = 0.0
-        for j in range(k + 1):
-            w += (j + 1.0) * R[ROW_THETA, j + 1] * (k - j + 1.0) * R[ROW_THETA, k - j + 1]
-        R[ROW_W, k] = w
+        R[ROW_DTHETA, k] = (k + 1.0) * R[ROW_THETA, k + 1]
+    for k in range(m):
+        R[ROW_W, k] = _cauchy(R, ROW_DTHETA, ROW_DTHETA, k)
     q = 0.75 * psi * psi
     power = 1.0
     for k in range(m):
-        g_ss = _cauchy(R, ROW_G, ROW_SS, k) if has_g else R[ROW_SS, k]
-        g_sc = _cauchy(R, ROW_G, ROW_SC, k) if has_g else R[ROW_SC, k]
         g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
-        normal = g_k - 0.75 * g_ss - q * _cauchy(R, ROW_W, ROW_COS, k)
-        friction = -0.75 * side * g_sc + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
-        if has_h:
-            normal -= 0.75 * side * psi * _cauchy(R, ROW_H, ROW_SC, k)
-            friction += psi * (0.25 * R[ROW_H, k] + 0.75 * _cauchy(R, ROW_H, ROW_SS, k))
+        h_k = R[ROW_H, k] if has_h else 0.0
+        normal = g_k + 0.75 * side * psi * _cauchy(R, ROW_SIN, ROW_DDTHETA, k) - q * _cauchy(R, ROW_W, ROW_COS, k)
+        friction = psi * (h_k + 0.75 * _cauchy(R, ROW_COS, ROW_DDTHETA, k)) + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
         force_poly[0, k] = normal * power
         force_poly[1, k] = friction * power
         power *= h
