@@ -62,8 +62,8 @@ CELLS = {
     "headline (3, 2.3)": (3.0, 2.3, 0.912, 0.0, 0.1, 800.0),
 }
 SERIES = "@njit(cache=True)\ndef series("
-FORCING = """    s = math.sin(omega * tau0 + phase)
-    c = math.cos(omega * tau0 + phase)
+FORCING = """        s_h = math.sin(angle_h)
+        c_h = math.cos(angle_h)
 """
 # variant -> replacements (old, new) in taylor.py, each exactly once
 VARIANTS: dict[str, list[tuple[str, str]]] = {
@@ -71,8 +71,9 @@ VARIANTS: dict[str, list[tuple[str, str]]] = {
     "FMA contraction": [(SERIES, SERIES.replace("cache=True", 'cache=True, fastmath={"contract"}'))],
     "reassociation and FMA contraction": [(SERIES, SERIES.replace("cache=True",
                                                                  'cache=True, fastmath={"reassoc", "contract"}'))],
-    # not a variant to keep: the forcing's sine and cosine not computed, so the time they take shows
-    "no sin/cos of the forcing": [(FORCING, "    s = 0.6 + 1e-3 * tau0\n    c = 0.8\n")],
+    # not a variant to keep: the horizontal forcing's sine and cosine not computed (nor, on the paper's
+    # cells, the vertical's, which reuses them), so the time they take shows
+    "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
 }
 
 

@@ -71,10 +71,9 @@ def workspace(order):
 
 
 @njit(cache=True)
-def _forcing_series(amplitude, omega, phase, tau0, m, rows, row):
-    """rows[row, k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m."""
-    s = math.sin(omega * tau0 + phase)
-    c = math.cos(omega * tau0 + phase)
+def _forcing_series(amplitude, omega, s, c, m, rows, row):
+    """rows[row, k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m,
+    from s and c, the sine and cosine of omega tau0 + phase."""
     factor = amplitude
     for k in range(m):
         r = k % 4
@@ -103,10 +102,21 @@ def series(tau0, y, side, par, n, order, R):
     a_v = par[I_A_V]
     has_h = a_h != 0.0
     has_g = a_v != 0.0
+    angle_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
+    angle_v = par[I_OMEGA_V] * tau0 + par[I_PHI_V]
     if has_h:
-        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p + 1, R, ROW_H)
+        s_h = math.sin(angle_h)
+        c_h = math.cos(angle_h)
+        _forcing_series(a_h, par[I_OMEGA_H], s_h, c_h, p + 1, R, ROW_H)
     if has_g:
-        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p + 1, R, ROW_G)
+        if has_h and angle_v == angle_h:
+            # one frequency and one phase (the paper's cells): the same sine and cosine, to the bit
+            s_v = s_h
+            c_v = c_h
+        else:
+            s_v = math.sin(angle_v)
+            c_v = math.cos(angle_v)
+        _forcing_series(a_v * psi, par[I_OMEGA_V], s_v, c_v, p + 1, R, ROW_G)
         R[ROW_G, 0] += 1.0
     R[ROW_THETA, 0] = y[0]
     R[ROW_THETA, 1] = y[1]
