@@ -66,6 +66,23 @@ def test_order_follows_the_tolerance_as_jorba_and_zou():
     assert taylor.order_for(1e-300) == taylor.MAX_ORDER and taylor.order_for(0.1) == taylor.MIN_ORDER
 
 
+@pytest.mark.parametrize("Phi_v, same_angle", [(0.3, True), (1.1, False)])
+def test_vertical_forcing_series_is_its_own_closed_form_whether_or_not_it_shares_the_sine(Phi_v, same_angle):
+    # with one frequency and one phase the vertical forcing reuses the horizontal's sine and cosine;
+    # its row must be, to the bit, what the vertical forcing alone (no horizontal: its own sine) gives
+    order = taylor.order_for(1e-10)
+    rows = {}
+    for A_h in (3.0, 0.0):
+        par = parameter_vector(A_h, 2.3, 0.9, OMEGA, OMEGA, 0.3, Phi_v, PSI)
+        R = taylor.workspace(order)
+        taylor.series(1.234, np.array([0.05, 0.3]), 1.0, par, 2, order, R)
+        rows[A_h] = R[taylor.ROW_G, :order + 1].copy()
+    angle = OMEGA * 1.234 + Phi_v
+    assert (OMEGA * 1.234 + 0.3 == angle) == same_angle
+    assert np.array_equal(rows[3.0], rows[0.0])
+    assert rows[0.0][0] == 1.0 + 2.3 * PSI * math.sin(angle)
+
+
 @pytest.mark.parametrize("A_h, A_v, Omega_v", FORCINGS)
 def test_force_series_are_the_forces_of_the_series_state(A_h, A_v, Omega_v):
     for side in (1.0, -1.0):
