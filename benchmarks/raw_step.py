@@ -75,6 +75,13 @@ VARIANTS: dict[str, list[tuple[str, str]]] = {
     # cells, the vertical's, which reuses them), so the time they take shows
     "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
 }
+# the base revision's taylor.py: as written, and with its series compiled without fastmath flags (if it had
+# them), which leaves only the order of its sums between it and this tree's
+BASE_VARIANTS: dict[str, list[tuple[str, str]]] = {
+    "as written": [],
+    "series without fastmath flags": [("@njit(cache=True, fastmath=REASSOCIATE)\ndef series(",
+                                       "@njit(cache=True)\ndef series(")],
+}
 
 
 def taylor_source(revision: str | None) -> str:
@@ -254,7 +261,7 @@ def main() -> None:
         trees = [(None, "")] + ([(args.base, f"{args.base}: ")] if args.base else [])
         variants = [(label + name, taylor_source(revision), replacements)
                     for revision, label in trees
-                    for name, replacements in (VARIANTS.items() if revision is None else [("as written", [])])]
+                    for name, replacements in (VARIANTS.items() if revision is None else BASE_VARIANTS.items())]
         loops = {name: segment_loop(taylor_copy(Path(tmp), f"taylor_variant_{i}", source, replacements))
                  for i, (name, source, replacements) in enumerate(variants)}
         for cell_name, cell in CELLS.items():
