@@ -71,12 +71,18 @@ VARIANTS: dict[str, list[tuple[str, str]]] = {
     "FMA contraction": [(SERIES, SERIES.replace("cache=True", 'cache=True, fastmath={"contract"}'))],
     "reassociation and FMA contraction": [(SERIES, SERIES.replace("cache=True",
                                                                  'cache=True, fastmath={"reassoc", "contract"}'))],
+    # measured and not kept: each sum of the series from its oldest terms to its newest (8 % faster on the
+    # raw step in one run, but it moved the Fig. 18 cell from rest to another of its attractors)
+    "sums from the oldest terms to the newest": [
+        ("for j in range(1, k + 1):\n                ss +=", "for j in range(k, 0, -1):\n                ss +="),
+        ("for j in range(k + 1):\n                hc +=", "for j in range(k, -1, -1):\n                hc +="),
+        ("for j in range(k + 1):\n                gs +=", "for j in range(k, -1, -1):\n                gs +=")],
     # not a variant to keep: the horizontal forcing's sine and cosine not computed (nor, on the paper's
     # cells, the vertical's, which reuses them), so the time they take shows
     "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
 }
 # the base revision's taylor.py: as written, and with its series compiled without fastmath flags (if it had
-# them), which leaves only the order of its sums between it and this tree's
+# them), which leaves only the vertical forcing's own sine and cosine between it and this tree's
 BASE_VARIANTS: dict[str, list[tuple[str, str]]] = {
     "as written": [],
     "series without fastmath flags": [("@njit(cache=True, fastmath=REASSOCIATE)\ndef series(",

@@ -34,8 +34,7 @@ from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_
 # with their permutes, reductions and remainders took 1.37-1.41x the time of the scalar sums; and
 # with reassociation or FMA contraction alone the kernel's last bits depended on whether it was
 # compiled in the process or loaded from numba's cache (BENCHMARKS.md, "The Taylor step's
-# arithmetic"; ``scripts/compile_paths.py``). Each sum runs from its oldest terms to its newest,
-# so that the products of coefficients already known are summed while the newest is computed.
+# arithmetic"; ``scripts/compile_paths.py``).
 MIN_ORDER = 6
 MAX_ORDER = 30
 # Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
@@ -135,7 +134,7 @@ def series(tau0, y, side, par, n, order, R):
             R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
             ss = 0.0
             cc = 0.0
-            for j in range(k, 0, -1):
+            for j in range(1, k + 1):
                 ss += R[ROW_JPHI, j] * R[ROW_COS, k - j]
                 cc += R[ROW_JPHI, j] * R[ROW_SIN, k - j]
             R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
@@ -145,18 +144,18 @@ def series(tau0, y, side, par, n, order, R):
         hc = 0.0
         hs = 0.0
         if has_h:
-            for j in range(k, -1, -1):
+            for j in range(k + 1):
                 hc += R[ROW_H, j] * R[ROW_COS, k - j]
             if tangent:
-                for j in range(k, -1, -1):
+                for j in range(k + 1):
                     hs += R[ROW_H, j] * R[ROW_SIN, k - j]
         if has_g:
             gs = 0.0
             gc = 0.0
-            for j in range(k, -1, -1):
+            for j in range(k + 1):
                 gs += R[ROW_G, j] * R[ROW_SIN, k - j]
             if tangent:
-                for j in range(k, -1, -1):
+                for j in range(k + 1):
                     gc += R[ROW_G, j] * R[ROW_COS, k - j]
         else:
             gs = R[ROW_SIN, k]
@@ -232,11 +231,11 @@ def force_series(R, side, par, order, h, force_poly):
         R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
     hc = 0.0
     if has_h:
-        for j in range(p, -1, -1):
+        for j in range(p + 1):
             hc += R[ROW_H, j] * R[ROW_COS, p - j]
     if has_g:
         gs = 0.0
-        for j in range(p, -1, -1):
+        for j in range(p + 1):
             gs += R[ROW_G, j] * R[ROW_SIN, p - j]
     else:
         gs = R[ROW_SIN, p]
