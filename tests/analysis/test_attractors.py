@@ -100,19 +100,16 @@ def test_a_cycle_entered_at_different_phases_is_one_attractor(fig_18):
     for s in rotated:
         assert same_cycle(s, sequences[0], OMEGA)
     # a cycle confirmed by Newton and the same cycle read off the full protocol's window are one
-    # (a start whose orbit converges late is confirmed by Newton but not yet periodic in the window,
-    # and one whose strobes already repeat in the early stop's window needs no Newton: the first
-    # member whose window reads period 16 and whose early stop is Newton's is compared)
+    # (a start whose orbit converges late is confirmed by Newton but not yet periodic in the window:
+    # the first member whose window also reads period 16 is compared)
     p16 = fig_18.find("periodic", 16)[0]
     for member in p16.members:
         theta0, dtheta0 = fig_18.initial_conditions[member]
         window = rocksweep.classify_cell(rocksweep.ClassifySettings(early_stop=False), theta0=theta0,
                                          dtheta0=dtheta0, **FIG_18)
-        if window.period != 16:
-            continue
-        newton = rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **FIG_18)
-        if newton.orbit is not None:
+        if window.period == 16:
             break
+    newton = rocksweep.classify_cell(theta0=theta0, dtheta0=dtheta0, **FIG_18)
     assert newton.orbit is not None and window.orbit is None and newton.period == window.period == 16
     assert same_cycle(newton.orbit.points, np.column_stack([window.strobe_theta[:16], window.strobe_dtheta[:16]]),
                       OMEGA)
