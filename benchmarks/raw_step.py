@@ -61,19 +61,20 @@ CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
     "headline (3, 2.3)": (3.0, 2.3, 0.912, 0.0, 0.1, 800.0),
 }
-SERIES = "@njit(cache=True)\ndef series("
+SERIES = "@njit(cache=True, fastmath=REASSOCIATE)\ndef series("
 FORCING = """        s_h = math.sin(angle_h)
         c_h = math.cos(angle_h)
 """
+NO_FLAGS = (SERIES, "@njit(cache=True)\ndef series(")
 # variant -> replacements (old, new) in taylor.py, each exactly once
 VARIANTS: dict[str, list[tuple[str, str]]] = {
-    "as written": [],
-    "FMA contraction": [(SERIES, SERIES.replace("cache=True", 'cache=True, fastmath={"contract"}'))],
-    "reassociation and FMA contraction": [(SERIES, SERIES.replace("cache=True",
-                                                                 'cache=True, fastmath={"reassoc", "contract"}'))],
-    # measured and not kept: each sum of the series from its oldest terms to its newest (8 % faster on the
-    # raw step in one run, but it moved the Fig. 18 cell from rest to another of its attractors)
-    "sums from the oldest terms to the newest": [
+    "as written (reassociation and FMA contraction)": [],
+    "no fastmath flags": [NO_FLAGS],
+    "FMA contraction only": [(SERIES, "@njit(cache=True, fastmath={'contract'})\ndef series(")],
+    # each sum of the series from its oldest terms to its newest, so that the newest coefficient
+    # enters last and the chain of older terms runs ahead
+    "no fastmath flags, sums from the oldest terms to the newest": [
+        NO_FLAGS,
         ("for j in range(1, k + 1):\n                ss +=", "for j in range(k, 0, -1):\n                ss +="),
         ("for j in range(k + 1):\n                hc +=", "for j in range(k, -1, -1):\n                hc +="),
         ("for j in range(k + 1):\n                gs +=", "for j in range(k, -1, -1):\n                gs +=")],
@@ -81,8 +82,7 @@ VARIANTS: dict[str, list[tuple[str, str]]] = {
     # cells, the vertical's, which reuses them), so the time they take shows
     "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
 }
-# the base revision's taylor.py: as written, and with its series compiled without fastmath flags (if it had
-# them), which leaves only the vertical forcing's own sine and cosine between it and this tree's
+# the base revision's taylor.py: as written, and with its series compiled without fastmath flags
 BASE_VARIANTS: dict[str, list[tuple[str, str]]] = {
     "as written": [],
     "series without fastmath flags": [("@njit(cache=True, fastmath=REASSOCIATE)\ndef series(",

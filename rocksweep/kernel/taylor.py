@@ -28,13 +28,16 @@ from numba import njit
 
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
 
-# The series are compiled without fastmath flags, so that every sum is rounded as written whatever
-# the compiler inlines or unrolls. Reassociation (``fastmath={"reassoc", "contract"}``, as these
-# functions had) let LLVM vectorise the Cauchy products, and on these short sums the vector loops
-# with their permutes, reductions and remainders took 1.37-1.41x the time of the scalar sums; and
-# with reassociation or FMA contraction alone the kernel's last bits depended on whether it was
-# compiled in the process or loaded from numba's cache (BENCHMARKS.md, "The Taylor step's
-# arithmetic"; ``scripts/compile_paths.py``).
+# The state's series may be reassociated (and fused) by the compiler: its rounding is the
+# trajectory's, and the same flags give the same bits whether the kernel was compiled in the
+# process or loaded from numba's cache (``scripts/compile_paths.py``). Compiled without them it
+# was 1.3-1.4x faster (LLVM vectorises these short sums under reassociation, and the vector loops
+# cost more than they save), but its new rounding moved the labels of 4 of the 260 cells of
+# jobs/early_stop_check.toml, transient-sensitive ones (BENCHMARKS.md, "The Taylor step's
+# arithmetic"). The forces' series (``force_series``, ``_cauchy``) are compiled without fastmath
+# flags: with them, reassociation or FMA contraction alone, their last bits followed the compile
+# path; they move no trajectory.
+REASSOCIATE = {"reassoc", "contract"}
 MIN_ORDER = 6
 MAX_ORDER = 30
 # Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
@@ -87,7 +90,7 @@ def _forcing_series(amplitude, omega, s, c, m, rows, row):
         factor *= omega * rows[ROW_INVERSE, k + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=REASSOCIATE)
 def series(tau0, y, side, par, n, order, R):
     """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in the
     workspace ``R`` (``workspace``) and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's

@@ -202,26 +202,13 @@ def test_damped_horizontal_multistability_at_A_h_5():
 
 
 def test_full_protocol_reports_the_minimal_period_of_a_spiral_onto_a_one_one_orbit():
-    # from rest the strobes spiral onto the (1, 1) orbit: both protocols read period 1 (with the
-    # kernel's rounding before the Taylor series lost their fastmath flags, the window passed at
-    # lag 3 first there, and the minimal-period rule below made it 1)
+    # from rest the strobes spiral onto the (1, 1) orbit with multipliers near the cube roots of
+    # unity: over the whole window lag 3 shrinks first; the tail repeats at lag 1
     full = classify_cell(ClassifySettings(early_stop=False), A_h=4.75, A_v=0.9, e=0.912, Omega=OMEGA)
     early = classify_cell(A_h=4.75, A_v=0.9, e=0.912, Omega=OMEGA)
     assert (full.regime, full.period, full.mode) == ("periodic", 1, "(1, 1)")
-    assert full.repeat_distance <= SETTINGS.period_tol
+    assert "minimal period" in full.reason and full.repeat_distance <= SETTINGS.period_tol
     assert (early.period, early.mode) == (full.period, full.mode)
-
-
-def test_minimal_period_rule_reads_a_spiral_with_multipliers_at_the_cube_roots_of_unity_as_period_one():
-    # a strobe sequence spiralling onto a fixed point, turning by 2 pi / 3 per strobe: over the whole
-    # window it comes back closer after 3 strobes (1e-7 (1 - rho^3) <= period_tol) than after 1 or 2
-    # (1.7e-7), so lag 3 passes first; its last half has converged at lag 1
-    rho, turn = 0.97, 2.0 * math.pi / 3.0
-    n = np.arange(2000)
-    points = np.column_stack([0.1 + 1e-7 * rho ** n * np.cos(turn * n), 1e-7 * rho ** n * np.sin(turn * n)])
-    result = classify(synthetic(points, e=1.0, impacts_per_cycle=2.0))
-    assert (result.regime, result.period, result.mode) == ("periodic", 1, "(1, 1)")
-    assert "at lag 3" in result.reason and "minimal period" in result.reason
 
 
 def test_minimal_period_rule_keeps_a_genuine_period_three_orbit():

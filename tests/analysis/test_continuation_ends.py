@@ -106,9 +106,7 @@ def test_the_budget_of_points_ends_a_branch_marked_incomplete():
 @pytest.mark.parametrize("cell, words", [
     (dict(A_h=0.5, Omega=3.0), "rest"),
     (dict(A_h=30.0, Omega=3.0), "invalid"),
-    # the damped chaotic cell, inside the chaos tongue (the transient-chaotic (3, 2.4) that stood here ends
-    # on a P8 orbit from rest with the Taylor series' rounding of this kernel)
-    (dict(A_h=4.0, A_v=2.8, e=0.912), "chaotic"),
+    (dict(A_h=3.0, A_v=2.4, e=0.912), "chaotic"),
 ])
 def test_a_seed_that_reaches_no_orbit_says_what_it_reached(cell, words):
     with pytest.raises(SeedError, match=words) as caught:
