@@ -307,8 +307,8 @@ def main() -> None:
             print(f"{cell_name}: segment tau {tau0:.6f} -> {tau1:.6f} ({tau1 - tau0:.4f}), order {order}, "
                   f"{segment_steps} steps; Theta at its end {row['end_of_segment_theta']:.1e} (the next impact)")
             ns = {}
-            for name in loops:
-                ns[name] = best[name] / (args.repeats * segment_steps) * 1e9
+            for name in loops:  # each variant's own steps: one whose series differ may take others
+                ns[name] = best[name] / outputs[name][0] * 1e9
                 print(f"  ours, {name:45} {ns[name]:7.1f} ns/step  {ns[name] / ops['multiply_adds']:.3f} ns per "
                       f"multiply-add ({ops['multiply_adds']} and {ops['transcendental_calls']} sin/cos/pow)")
             ns["plain"] = best["plain multiply-adds"] / args.repeats * 1e9
