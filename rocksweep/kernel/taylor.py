@@ -28,15 +28,21 @@ from numba import njit
 
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
 
-# The series' sums may be reassociated (and fused) by the compiler, which it needs to vectorise
-# the Cauchy products (otherwise bound by the latency of one chain of additions); on these short,
-# reversed-index sums it did not make the step noticeably faster when tried. It changes their
-# rounding (at 1e-16 relative), not their meaning; NaN and inf keep their IEEE behaviour.
+# The state's series may be reassociated (and fused) by the compiler: its rounding is the
+# trajectory's, and the same flags give the same bits whether the kernel was compiled in the
+# process or loaded from numba's cache (``scripts/compile_paths.py``). Compiled without them it
+# was 1.3-1.4x faster (LLVM vectorises these short sums under reassociation, and the vector loops
+# cost more than they save), but its new rounding moved the labels of 4 of the 260 cells of
+# jobs/early_stop_check.toml, transient-sensitive ones (BENCHMARKS.md, "The Taylor step's
+# arithmetic"). The forces' series (``force_series``, ``_cauchy``) are compiled without fastmath
+# flags: with them, reassociation or FMA contraction alone, their last bits followed the compile
+# path; they move no trajectory.
 REASSOCIATE = {"reassoc", "contract"}
 MIN_ORDER = 6
 MAX_ORDER = 30
-# Rows of the workspace ``series_rows`` (see ``workspace``); the last three serve ``force_series``
-ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_SS, ROW_SC, ROW_W = range(11)
+# Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
+# serve ``force_series``
+ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_DTHETA, ROW_DDTHETA, ROW_W = range(11)
 # constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
 ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
 N_ROWS = 13
@@ -67,10 +73,9 @@ def workspace(order):
 
 
 @njit(cache=True)
-def _forcing_series(amplitude, omega, phase, tau0, m, rows, row):
-    """rows[row, k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m."""
-    s = math.sin(omega * tau0 + phase)
-    c = math.cos(omega * tau0 + phase)
+def _forcing_series(amplitude, omega, s, c, m, rows, row):
+    """rows[row, k] = k-th Taylor coefficient of amplitude * sin(omega tau + phase) about tau0, k < m,
+    from s and c, the sine and cosine of omega tau0 + phase."""
     factor = amplitude
     for k in range(m):
         r = k % 4
@@ -99,10 +104,21 @@ def series(tau0, y, side, par, n, order, R):
     a_v = par[I_A_V]
     has_h = a_h != 0.0
     has_g = a_v != 0.0
+    angle_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
+    angle_v = par[I_OMEGA_V] * tau0 + par[I_PHI_V]
     if has_h:
-        _forcing_series(a_h, par[I_OMEGA_H], par[I_PHI_H], tau0, p + 1, R, ROW_H)
+        s_h = math.sin(angle_h)
+        c_h = math.cos(angle_h)
+        _forcing_series(a_h, par[I_OMEGA_H], s_h, c_h, p + 1, R, ROW_H)
     if has_g:
-        _forcing_series(a_v * psi, par[I_OMEGA_V], par[I_PHI_V], tau0, p + 1, R, ROW_G)
+        if has_h and angle_v == angle_h:
+            # one frequency and one phase (the paper's cells): the same sine and cosine, to the bit
+            s_v = s_h
+            c_v = c_h
+        else:
+            s_v = math.sin(angle_v)
+            c_v = math.cos(angle_v)
+        _forcing_series(a_v * psi, par[I_OMEGA_V], s_v, c_v, p + 1, R, ROW_G)
         R[ROW_G, 0] += 1.0
     R[ROW_THETA, 0] = y[0]
     R[ROW_THETA, 1] = y[1]
@@ -183,7 +199,7 @@ def to_polynomial(R, n, order, h, poly, y_new):
         y_new[i] = v
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def _cauchy(R, a, b, k):
     """k-th coefficient of the product of the series in rows a and b of R."""
     acc = 0.0
@@ -192,38 +208,52 @@ def _cauchy(R, a, b, k):
     return acc
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def force_series(R, side, par, order, h, force_poly):
     """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
     polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
-    series ``series`` built: N = G (1 - 3/4 S^2) - 3/4 s psi H S C - 3/4 psi^2 Theta'^2 C and
-    F = psi H / 4 + 3/4 psi H S^2 - 3/4 s G S C + 3/4 s psi^2 Theta'^2 S (cos^2 = 1 - sin^2).
+    series ``series`` built.
 
-    Seven Cauchy products (nine with vertical forcing) instead of a force evaluation, with its sine
-    and cosine, at every point a scan of the step reads: the contact scan then works on
-    polynomials (``contact.scan_step`` with ``FROM_FORCE_SERIES``)."""
+    The forces of §5 hold the products H C and G S that make up the equation of motion,
+    Theta'' = -H C - s G S / psi; with Theta'' substituted they read
+    N = G + 3/4 s psi S Theta'' - 3/4 psi^2 Theta'^2 C and F = psi H + 3/4 psi C Theta'' + 3/4 s psi^2 Theta'^2 S,
+    in which the forcing enters linearly: five Cauchy products (Theta'^2, then S Theta'', C Theta'',
+    Theta'^2 C, Theta'^2 S) whatever the forcing, where the forces as written take seven with one
+    forcing component and nine with both (BENCHMARKS.md, "The contact scan"). In exact arithmetic both
+    are the same polynomial (the series satisfies the equation order by order); in floating point they
+    differ by a few units of 2^-52. Theta'' is known from Theta's series to order p - 1; its order p
+    comes from the equation, as ``series`` would have computed it one order further. Where the forces
+    are read this way: ``contact.scan_step`` with ``FROM_FORCE_SERIES``, instead of a force evaluation,
+    with its sine and cosine, at every point a scan of the step reads."""
     psi = par[I_PSI]
     has_h = par[I_A_H] != 0.0
     has_g = par[I_A_V] != 0.0
+    p = order
     m = order + 1  # S, C and Theta' are known to the order of the step
+    for k in range(p):
+        R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
+    hc = 0.0
+    if has_h:
+        for j in range(p + 1):
+            hc += R[ROW_H, j] * R[ROW_COS, p - j]
+    if has_g:
+        gs = 0.0
+        for j in range(p + 1):
+            gs += R[ROW_G, j] * R[ROW_SIN, p - j]
+    else:
+        gs = R[ROW_SIN, p]
+    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
     for k in range(m):
-        R[ROW_SS, k] = _cauchy(R, ROW_SIN, ROW_SIN, k)
-        R[ROW_SC, k] = _cauchy(R, ROW_SIN, ROW_COS, k)
-        w = 0.0
-        for j in range(k + 1):
-            w += (j + 1.0) * R[ROW_THETA, j + 1] * (k - j + 1.0) * R[ROW_THETA, k - j + 1]
-        R[ROW_W, k] = w
+        R[ROW_DTHETA, k] = (k + 1.0) * R[ROW_THETA, k + 1]
+    for k in range(m):
+        R[ROW_W, k] = _cauchy(R, ROW_DTHETA, ROW_DTHETA, k)
     q = 0.75 * psi * psi
     power = 1.0
     for k in range(m):
-        g_ss = _cauchy(R, ROW_G, ROW_SS, k) if has_g else R[ROW_SS, k]
-        g_sc = _cauchy(R, ROW_G, ROW_SC, k) if has_g else R[ROW_SC, k]
         g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
-        normal = g_k - 0.75 * g_ss - q * _cauchy(R, ROW_W, ROW_COS, k)
-        friction = -0.75 * side * g_sc + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
-        if has_h:
-            normal -= 0.75 * side * psi * _cauchy(R, ROW_H, ROW_SC, k)
-            friction += psi * (0.25 * R[ROW_H, k] + 0.75 * _cauchy(R, ROW_H, ROW_SS, k))
+        h_k = R[ROW_H, k] if has_h else 0.0
+        normal = g_k + 0.75 * side * psi * _cauchy(R, ROW_SIN, ROW_DDTHETA, k) - q * _cauchy(R, ROW_W, ROW_COS, k)
+        friction = psi * (h_k + 0.75 * _cauchy(R, ROW_COS, ROW_DDTHETA, k)) + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
         force_poly[0, k] = normal * power
         force_poly[1, k] = friction * power
         power *= h
