@@ -49,7 +49,7 @@ class Response:
     t_unstable: float            # first |Theta| > 1 (centre of mass over the pivot), NaN if never
     t_liftoff: float             # when the normal force reached zero (a fall or lift-off), NaN if never
     max_abs_theta: float
-    min_normal_force: float      # min N/(m g) over the continuous trajectory (rocking and rest)
+    min_normal_force: float      # min N/(M g) over the continuous trajectory (rocking and rest)
     mu_required: float           # max |F|/N over it: friction coefficient needed not to slide
     lyapunov: float              # largest exponent per unit tau over the window (NaN if not asked)
     lyapunov_stderr: float
@@ -458,7 +458,7 @@ class CellRun:
     paper_step      the fixed step of the paper's scheme, in tau
     Omega           the horizontal forcing frequency (the scale of Theta' in strobe distances)
     strobe_period   the spacing of the cell's strobe times, in tau
-    force_seed      (smallest N/(m g), largest |F|/N) seen before a run starts: the contact scan
+    force_seed      (smallest N/(M g), largest |F|/N) seen before a run starts: the contact scan
                     refines only where a step could beat them (``seeded``)
     """
 

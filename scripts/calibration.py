@@ -305,7 +305,7 @@ CONFIRMED_CELLS = (dict(A_h=3.0, A_v=0.0, e=0.912), dict(A_h=3.0, A_v=1.7, e=0.9
 def confirmed_orbits(quick: bool) -> dict[str, Any]:
     print("## NEWTON_TOL, MULTIPLIER_MARGIN, the grazing margins: the orbits the early stop confirms\n")
     print("| cell | period | Newton steps | residual | largest multiplier modulus | exponent (per tau) | "
-          "slowest impact (dTheta/dtau) | lowest turn without impact (Theta) | least N/(m g) |")
+          "slowest impact (dTheta/dtau) | lowest turn without impact (Theta) | least N/(M g) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     rows = []
     for cell in CONFIRMED_CELLS:

@@ -63,7 +63,7 @@ def reference_solution(A_h, A_v, e, Omega, t_end, *, Omega_v=None, Phi_h=0.0, Ph
 # ---------------------------------------------------------------- contact forces, independently
 
 def normal_and_friction(tau, theta, dtheta, side, A_h, A_v, Omega, Omega_v, Phi_h, Phi_v, psi):
-    """N/(m g) and F/(m g) on pivot ``side`` from docs/model.md §5 with Theta'' substituted (the form
+    """N/(M g) and F/(M g) on pivot ``side`` from docs/model.md §5 with Theta'' substituted (the form
     the kernel does not use: it evaluates the unsubstituted one)."""
     phi = psi * (1.0 - np.abs(theta))
     s_h = np.sin(Omega * tau + Phi_h)

@@ -141,7 +141,7 @@ class Branch:
             "impacts_per_period": (self.impacts.astype(np.int32), "impacts per period (2m of the mode (m, n))", "1"),
             "min_impact_speed": (self.min_impact_speed, "smallest |dTheta/dtau| at an impact", "1"),
             "min_turning_height": (self.min_turning_height, "smallest |Theta| at a turn that misses the base", "1"),
-            "min_normal_force": (self.min_normal_force, "smallest normal force N/(m g) on the orbit", "1"),
+            "min_normal_force": (self.min_normal_force, "smallest normal force N/(M g) on the orbit", "1"),
             "max_abs_theta": (self.max_abs_theta, "largest |Theta| on the orbit", "1"),
             "mu_required": (self.mu_required, "largest |F|/N on the orbit (friction needed not to slide)", "1"),
             "newton_iterations": (self.newton_iterations.astype(np.int32), "Newton iterations of the corrector", "1"),

@@ -671,8 +671,8 @@ def _failure_kind(last: _Point, why: str) -> tuple[str, str]:
     nearly gone says which end it is."""
     mp = last.map_point
     margins = {"impact speed": mp.min_impact_speed, "near miss |Theta|": mp.min_turning_height,
-               "normal force N/(m g)": mp.min_normal_force, "distance 1 - max |Theta| to the pivot": 1.0 - mp.max_abs_theta}
-    kinds = {"impact speed": "grazing", "near miss |Theta|": "grazing", "normal force N/(m g)": "lift_off",
+               "normal force N/(M g)": mp.min_normal_force, "distance 1 - max |Theta| to the pivot": 1.0 - mp.max_abs_theta}
+    kinds = {"impact speed": "grazing", "near miss |Theta|": "grazing", "normal force N/(M g)": "lift_off",
              "distance 1 - max |Theta| to the pivot": "overturn"}
     name = min(margins, key=margins.get)
     if margins[name] < FAILURE_MARGIN:

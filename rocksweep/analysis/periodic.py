@@ -263,7 +263,7 @@ def _confirm(orbit: PeriodicOrbit) -> tuple[bool, str]:
     if np.max(mods) > 1.0 - MULTIPLIER_MARGIN:
         return False, f"not attracting with a margin: max |mu| > {1.0 - MULTIPLIER_MARGIN:g} ({values})"
     if orbit.min_normal_force <= NORMAL_MARGIN:
-        return False, f"near lift-off: min N/(m g) = {orbit.min_normal_force:.3g} ({values})"
+        return False, f"near lift-off: min N/(M g) = {orbit.min_normal_force:.3g} ({values})"
     if orbit.through_rest and not orbit.rest_is_robust:
         return False, f"its rest is not robust: perturbed starts do not all come back to it ({values})"
     if not orbit.through_rest:

@@ -79,7 +79,7 @@ def force_curvature_bounds(par, v_max):
 
 @njit(cache=True)
 def forces_at(poly, tau0, h, x, side, par):
-    """N/(m g) and F/(m g) at step fraction x of the dense polynomial ``poly``."""
+    """N/(M g) and F/(M g) at step fraction x of the dense polynomial ``poly``."""
     return contact_forces(tau0 + x * h, polynomial.poly_value(poly, 0, x), polynomial.poly_value(poly, 1, x), side, par)
 
 

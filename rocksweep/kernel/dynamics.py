@@ -80,7 +80,7 @@ def rhs(tau, y, side, par, n, out, row):
 
 @njit(cache=True)
 def contact_forces(tau, theta, dtheta, side, par):
-    """Normal and friction force on the pivot per unit weight, N/(m g) and F/(m g) (docs/model.md §5)."""
+    """Normal and friction force on the pivot per unit weight, N/(M g) and F/(M g) (docs/model.md §5)."""
     horizontal, gravity = excitation(tau, par)
     psi = par[I_PSI]
     phi = psi * (1.0 - side * theta)
@@ -102,7 +102,7 @@ def forces_from_terms(sin_phi, cos_phi, horizontal, gravity, dtheta, side, psi):
 
 @njit(cache=True)
 def rest_forces(tau, par):
-    """N/(m g) and F/(m g) of the block at rest: 1 + a_v/g and a_h/g."""
+    """N/(M g) and F/(M g) of the block at rest: 1 + a_v/g and a_h/g."""
     horizontal, gravity = excitation(tau, par)
     return gravity, par[I_PSI] * horizontal
 

@@ -89,7 +89,7 @@ def _uplift_in_interval(ta, tb, side, par):
 def find_uplift(t_start, t_end, par, force_extremes):
     """First uplift time in [t_start, t_end] and its side, or (inf, 0.0) if the block stays at rest.
 
-    ``force_extremes`` = [min N/(m g), max |F|/N] is updated with the rest forces on the grid.
+    ``force_extremes`` = [min N/(M g), max |F|/N] is updated with the rest forces on the grid.
     """
     shortest, longest = forcing_periods(par)
     if shortest == math.inf:

@@ -233,7 +233,7 @@ def test_overturning_from_just_below_and_just_above_the_pivot():
 
 
 def test_free_topple_from_the_top_keeps_the_normal_force_just_positive():
-    # From rest at the top, N/(m g) = (1 - 3 cos phi)^2 / 4: zero at cos phi = 1/3, never negative.
+    # From rest at the top, N/(M g) = (1 - 3 cos phi)^2 / 4: zero at cos phi = 1/3, never negative.
     r = rocksweep.simulate(A_h=0.0, A_v=0.0, e=1.0, Omega=1.0, t_end=30.0, theta0=1.0 + 1e-6, rtol=1e-12)
     assert r.state == "overturned"
     assert 0.0 <= r.min_normal_force < 1e-2
