@@ -57,7 +57,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from rocksweep.model import Block, housner_restitution
+from rocksweep.model import HOUSNER_PSI_LIMIT, Block, housner_restitution
 from rocksweep.validation import RULES, RUN_RULES, classifier_run_problem, problem
 from rocksweep.vocabulary import PAPER_PSI, PARAMETERS, REQUIRED, Parameter  # noqa: F401 - re-exported
 from rocksweep.plain import plain
@@ -517,7 +517,12 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
     if psi is not None:
         fixed["psi"] = psi
     if "e" not in grid and fixed.get("e", None) is None:
-        # docs/model.md §3: Housner's value when the job gives no e
+        # docs/model.md §3: Housner's value when the job gives no e (it is negative for squat blocks)
+        largest_psi = max(next(axis.values for axis in axes if axis.name == "psi")) if "psi" in grid else psi
+        if largest_psi is not None and largest_psi > HOUSNER_PSI_LIMIT:
+            raise reader.fail("grid.psi" if "psi" in grid else "block.psi", largest_psi,
+                              f"at most {HOUSNER_PSI_LIMIT:.4f} rad where e is Housner's 1 - 1.5 sin^2 psi (it is "
+                              f"negative above: B/H > sqrt 2), or give `parameters.e`")
         fixed["e"] = None if psi is None else housner_restitution(psi)
 
     run, settings = _settings(reader, doc)

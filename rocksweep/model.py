@@ -62,9 +62,19 @@ class Block:
 PAPER_BLOCK = Block(B=1.0, H=4.0)
 
 
+# Housner's e = 1 - 1.5 sin^2 psi is negative past sin^2 psi = 2/3 (B/H > sqrt 2): there a block
+# would leave every impact faster than it came, which no restitution coefficient means
+HOUSNER_PSI_LIMIT = math.asin(math.sqrt(2.0 / 3.0))   # 0.9553 rad
+
+
 def housner_restitution(psi: float) -> float:
-    """Housner's coefficient e = 1 - 1.5 sin^2(psi) (0.912 for B/H = 1/4)."""
-    return 1.0 - 1.5 * math.sin(psi) ** 2
+    """Housner's coefficient e = 1 - 1.5 sin^2(psi) (0.912 for B/H = 1/4). A ValueError past
+    ``HOUSNER_PSI_LIMIT``, where the formula gives e < 0: such a block needs its e given."""
+    e = 1.0 - 1.5 * math.sin(psi) ** 2
+    if e < 0.0:
+        raise ValueError(f"e: Housner's 1 - 1.5 sin^2 psi is {e:.4g} < 0 at psi = {psi!r} (above "
+                         f"{HOUSNER_PSI_LIMIT:.4f} rad, B/H > sqrt 2): give e explicitly, a number in [0, 1]")
+    return e
 
 
 def uplift_threshold(psi: float, A_v: float = 0.0) -> float:

@@ -267,3 +267,16 @@ def test_robustness_refuses_an_initial_condition_axis():
         job(ROBUST, base=BASE.replace("A_h = { start = 1.0, stop = 2.0, step = 0.5 }",
                                       "A_h = [1.0, 2.0]\ntheta0 = [0.0, 0.1]"))
     assert "`grid.theta0` cannot be swept with `[robustness]`" in str(raised.value)
+
+
+def test_housner_e_is_refused_where_it_is_negative_for_a_fixed_psi_and_for_a_psi_axis():
+    from rocksweep.model import HOUSNER_PSI_LIMIT
+
+    assert housner_restitution(HOUSNER_PSI_LIMIT) == pytest.approx(0.0, abs=1e-15)
+    with pytest.raises(JobError, match=r"`block.psi` must be at most 0.9553 rad .* give `parameters.e` \(got 1.2\)"):
+        job(base=BASE.replace("psi = 0.25", "psi = 1.2"))
+    with pytest.raises(JobError, match=r"`grid.psi` must be at most 0.9553 rad .*\(got 1.0\)"):
+        job("psi = [0.2, 0.6, 1.0]\n", base=BASE.replace("[block]\npsi = 0.25\n", "[block]\n"))
+    # with e given, a squat block is a block like any other
+    assert job(base=BASE.replace("psi = 0.25", "psi = 1.2").replace("Omega = 15.708", "Omega = 15.708\ne = 0.5"))
+    assert job("psi = [0.2, 0.6, 0.95]\n", base=BASE.replace("[block]\npsi = 0.25\n", "[block]\n"))

@@ -311,3 +311,9 @@ def test_brief_excursions_after_impacts_agree_with_the_reference():
     assert impacts.size >= 5 and r.n_impacts == impacts.size
     assert np.max(np.abs(r.impact_times - impacts)) < 1e-12
     assert np.max(np.abs(r.impact_velocities - velocities)) < 1e-11
+
+
+def test_housner_e_is_refused_by_simulate_where_the_formula_is_negative():
+    with pytest.raises(ValueError, match=r"e: Housner's 1 - 1.5 sin\^2 psi is -0.0\d+ < 0 at psi = 1.0 .* give e"):
+        rocksweep.simulate(A_h=3.0, e=None, psi=1.0, t_end=1.0)
+    assert rocksweep.simulate(A_h=3.0, e=0.5, psi=1.0, t_end=1.0).parameters["e"] == 0.5
