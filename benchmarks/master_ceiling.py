@@ -15,7 +15,10 @@ between rows of one run are what to read.
 Sections (each in fresh processes):
 - ``chunks``: cells/s and master CPU per cell (all its threads, MPI polling included) by chunk size, 3 ranks;
 - ``serial``: the master's own work (writer, loop) without MPI, one rank;
-- ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed);
+- ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed), two
+  rounds interleaved, the master's CPU split into its main thread's (``RunSummary.master_thread_cpu_seconds``:
+  the loop, the batching, the writer) and the rest of its process (mpi4py.futures' executor
+  thread: MPI sends, receives, pickles and polling);
 - ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
   pickle, polling backoff), interleaved;
 - ``reply``: a reply's pickle and unpickle per cell, as sent and as one structured array (one process);
@@ -134,11 +137,13 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
         "ranks": summary.ranks, "workers": summary.workers, "wall_seconds": summary.wall_seconds,
         "loop_seconds": summary.loop_seconds, "master_cpu_seconds": summary.master_cpu_seconds,
         "master_cpu_per_cell": summary.master_cpu_seconds / max(1, summary.cells_computed),
+        "master_thread_cpu_seconds": summary.master_thread_cpu_seconds,
         "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
         "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
         "groups": len(summary.groups) or 1,
         "group_masters": [{"cells": g.cells_computed, "loop_seconds": g.loop_seconds,
-                           "master_cpu_seconds": g.master_cpu_seconds} for g in summary.groups],
+                           "master_cpu_seconds": g.master_cpu_seconds,
+                           "master_thread_cpu_seconds": g.master_thread_cpu_seconds} for g in summary.groups],
     }
     rank = int(os.environ.get("PMI_RANK", "0"))
     Path(f"{result}.{rank}").write_text(json.dumps(record))
@@ -171,6 +176,10 @@ def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant"
     record["cells_all_groups"] = cells
     record["cells_per_second_all_groups"] = cells / max(m["loop_seconds"] for m in masters)
     record["master_cpu_per_cell_all_groups"] = sum(m["master_cpu_seconds"] for m in masters) / max(1, cells)
+    # the masters' main threads (their own work), and the rest of their processes (the MPI transport)
+    record["main_thread_cpu_per_cell_all_groups"] = sum(m["master_thread_cpu_seconds"] for m in masters) / max(1, cells)
+    record["other_threads_cpu_per_cell_all_groups"] = (record["master_cpu_per_cell_all_groups"]
+                                                       - record["main_thread_cpu_per_cell_all_groups"])
     return record
 
 
@@ -217,18 +226,62 @@ def section_serial(work: Path, quick: bool) -> dict:
     job = write_job(work, "serial", grid_2d(cells // 100, 100))
     r = launch(1, job, work / "serial.nc", work / "serial.json")
     show("1 rank (no MPI)", r)
+    show_threads(r)
     return r
 
 
+RANK_COUNTS = (3, 9, 17, 33)
+
+
 def section_ranks(work: Path, quick: bool) -> list[dict]:
+    """The automatic chunk size on RANK_COUNTS ranks, the rank counts interleaved over two rounds
+    (one if quick) so that the machine's load falls on all alike; each row's master CPU split
+    into its main thread's and the rest of its process's (``show_threads``)."""
     rows = []
     cells = 20_000 if quick else 400_000
-    for ranks in (3, 9, 17, 33):
-        job = write_job(work, f"ranks{ranks}", grid_2d(cells // 100, 100))
-        r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
-        show(f"{ranks} ranks", r)
-        rows.append(r)
+    job = write_job(work, "ranks", grid_2d(cells // 100, 100))
+    for round_ in range(1 if quick else 2):
+        for ranks in RANK_COUNTS:
+            r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
+            r["round"] = round_
+            show(f"round {round_}, {ranks} ranks", r)
+            show_threads(r)
+            rows.append(r)
     return rows
+
+
+def show_threads(r: dict) -> None:
+    print(f"  master CPU a cell {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} us = main thread "
+          f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer) + other threads "
+          f"{r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us (MPI transport, polling)", flush=True)
+
+
+def ranks_split(rows: list[dict]) -> dict:
+    """The spread of each part of the master's CPU a cell in the ``ranks`` rows: the largest over
+    the smallest (and its excess in %) across rank counts within a round, across rounds at one
+    rank count, and across all the rows."""
+    parts = {"process": "master_cpu_per_cell_all_groups", "main_thread": "main_thread_cpu_per_cell_all_groups",
+             "other_threads": "other_threads_cpu_per_cell_all_groups"}
+
+    def spread(values: list[float]) -> dict:
+        return {"min_us": min(values) * 1e6, "max_us": max(values) * 1e6,
+                "max_over_min_percent": (max(values) / min(values) - 1.0) * 100.0}
+
+    out: dict = {}
+    for part, key in parts.items():
+        rounds = sorted({r["round"] for r in rows})
+        out[part] = {"all_rows": spread([r[key] for r in rows]),
+                     "across_ranks_by_round": {str(k): spread([r[key] for r in rows if r["round"] == k]) for k in rounds},
+                     "across_rounds_by_ranks": {str(n): spread([r[key] for r in rows if r["ranks"] == n])
+                                                for n in sorted({r["ranks"] for r in rows})}}
+        a = out[part]["all_rows"]
+        print(f"ranks, {part}: {a['min_us']:.2f}-{a['max_us']:.2f} us a cell over all rows "
+              f"(max/min - 1 = {a['max_over_min_percent']:.0f} %); across rank counts by round: "
+              + ", ".join(f"{k}: {v['max_over_min_percent']:.0f} %" for k, v in out[part]["across_ranks_by_round"].items())
+              + "; across rounds by ranks: "
+              + ", ".join(f"{k}: {v['max_over_min_percent']:.0f} %" for k, v in out[part]["across_rounds_by_ranks"].items()),
+              flush=True)
+    return out
 
 
 # mpi4py.futures' own settings of its transport (read from the environment by every rank):
@@ -670,6 +723,8 @@ def main() -> None:
         for name in args.only:
             if name != "model":
                 report[name] = globals()[f"section_{name}"](work, args.quick)
+                if name == "ranks":
+                    report["ranks_split"] = ranks_split(report["ranks"])
             else:
                 report["model"] = section_model(report)
             path.write_text(json.dumps(report, indent=2, default=str) + "\n")

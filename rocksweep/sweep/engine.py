@@ -312,6 +312,10 @@ class RunSummary:
     groups: list["RunSummary"] = field(default_factory=list)   # a run in groups: each master's own
     worker_ranks: int = 0          # ranks that computed cells (0: ranks - 1, or 1 for a serial run)
     task_bytes: int = 0            # bytes of the first task sent to a worker, pickled (0: serial run)
+    # CPU of the thread that ran the loop over the loop (the master's own work: the loop, the
+    # batching, the writer), without the executor's thread (MPI sends, receives and polling);
+    # two clock reads a run, so that a benchmark can tell the two apart (benchmarks/master_ceiling.py)
+    master_thread_cpu_seconds: float = 0.0
 
     @property
     def cells_left(self) -> int:
@@ -491,6 +495,7 @@ def _merge_summaries(path: Path, summaries: list["RunSummary"], ranks: int, work
         wall_seconds=max(s.wall_seconds for s in summaries), loop_seconds=max(s.loop_seconds for s in summaries),
         master_cpu_seconds=sum(s.master_cpu_seconds for s in summaries),
         master_busy_seconds=sum(s.master_busy_seconds for s in summaries),
+        master_thread_cpu_seconds=sum(s.master_thread_cpu_seconds for s in summaries),
         interrupted=next((s.interrupted for s in summaries if s.interrupted), ""),
         cells_failed_total=sum(s.cells_failed_total for s in summaries),
         cells_retried=sum(s.cells_retried for s in summaries), cells_repaired=sum(s.cells_repaired for s in summaries),
@@ -656,7 +661,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
         busy = 0.0
         interrupted = ""
         last_write = time.monotonic()
-        loop_start, cpu_start = time.perf_counter(), time.process_time()
+        loop_start, cpu_start, thread_start = time.perf_counter(), time.process_time(), time.thread_time()
         cells = _Cells(atlas.todo_cells(), todo, offset)
         try:
             for result in mapper(cells, sizer):
@@ -690,6 +695,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
                 atlas.write(pending)
                 busy += time.perf_counter() - started
                 loop_seconds, cpu_seconds = time.perf_counter() - loop_start, time.process_time() - cpu_start
+                thread_seconds = time.thread_time() - thread_start
                 interrupted = interrupted or STOP.name
                 atlas.end_run(computed, interrupted=interrupted or None)
         bar.close()
@@ -699,6 +705,7 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
                          chunk_size=job.sweep.chunk_size or sizer.largest,
                          ranks=ranks, wall_seconds=time.perf_counter() - wall_start, loop_seconds=loop_seconds,
                          master_cpu_seconds=cpu_seconds, master_busy_seconds=busy, interrupted=interrupted,
+                         master_thread_cpu_seconds=thread_seconds,
                          cells_failed_total=failed_total, cells_retried=atlas.retried,
                          cells_repaired=atlas.repaired, worker_ranks=workers)
     if interrupted:
