@@ -180,6 +180,9 @@ def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant"
     record["main_thread_cpu_per_cell_all_groups"] = sum(m["master_thread_cpu_seconds"] for m in masters) / max(1, cells)
     record["other_threads_cpu_per_cell_all_groups"] = (record["master_cpu_per_cell_all_groups"]
                                                        - record["main_thread_cpu_per_cell_all_groups"])
+    # the other threads' CPU over the loop's wall time: the share of a core the executor's polling takes
+    record["other_threads_cpu_per_loop_second"] = sum(
+        m["master_cpu_seconds"] - m["master_thread_cpu_seconds"] for m in masters) / max(m["loop_seconds"] for m in masters)
     return record
 
 
@@ -233,13 +236,13 @@ def section_serial(work: Path, quick: bool) -> dict:
 RANK_COUNTS = (3, 9, 17, 33)
 
 
-def section_ranks(work: Path, quick: bool) -> list[dict]:
-    """The automatic chunk size on RANK_COUNTS ranks, the rank counts interleaved over two rounds
-    (one if quick) so that the machine's load falls on all alike; each row's master CPU split
-    into its main thread's and the rest of its process's (``show_threads``)."""
+def section_ranks(work: Path, quick: bool, chunk_size: int | None = None) -> list[dict]:
+    """The automatic chunk size (or ``chunk_size``) on RANK_COUNTS ranks, the rank counts
+    interleaved over two rounds (one if quick) so that the machine's load falls on all alike; each
+    row's master CPU split into its main thread's and the rest of its process's (``show_threads``)."""
     rows = []
     cells = 20_000 if quick else 400_000
-    job = write_job(work, "ranks", grid_2d(cells // 100, 100))
+    job = write_job(work, "ranks", grid_2d(cells // 100, 100), chunk_size)
     for round_ in range(1 if quick else 2):
         for ranks in RANK_COUNTS:
             r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
@@ -253,7 +256,8 @@ def section_ranks(work: Path, quick: bool) -> list[dict]:
 def show_threads(r: dict) -> None:
     print(f"  master CPU a cell {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} us = main thread "
           f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer) + other threads "
-          f"{r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us (MPI transport, polling)", flush=True)
+          f"{r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us (MPI transport, polling; "
+          f"{r['other_threads_cpu_per_loop_second']:.2f} s of CPU a second of the loop)", flush=True)
 
 
 def ranks_split(rows: list[dict]) -> dict:
@@ -697,6 +701,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
+    parser.add_argument("--ranks-chunk", type=int, default=None, metavar="CELLS",
+                        help="the ranks section at this fixed chunk size instead of the automatic one")
     parser.add_argument("--model-from", default=None, metavar="JSON",
                         help="only the model, from the measurements in a results file (written back into it)")
     parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
@@ -722,9 +728,11 @@ def main() -> None:
     try:
         for name in args.only:
             if name != "model":
-                report[name] = globals()[f"section_{name}"](work, args.quick)
                 if name == "ranks":
+                    report[name] = section_ranks(work, args.quick, args.ranks_chunk)
                     report["ranks_split"] = ranks_split(report["ranks"])
+                else:
+                    report[name] = globals()[f"section_{name}"](work, args.quick)
             else:
                 report["model"] = section_model(report)
             path.write_text(json.dumps(report, indent=2, default=str) + "\n")
