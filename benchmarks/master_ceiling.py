@@ -127,6 +127,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
 
     job = load_job(job_path)
     options = json.loads(extra[0]) if extra else {}
+    writes = count_blocks()
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MPI is initialised already
     summary = sweep.run(job, out=out, restart=True, progress=False, evaluate=FAKES[fake], yes=True, **options)
     if summary is None:
@@ -140,13 +141,33 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
         "master_thread_cpu_seconds": summary.master_thread_cpu_seconds,
         "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
         "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
-        "groups": len(summary.groups) or 1,
+        "groups": len(summary.groups) or 1, "batches": writes["batches"], "blocks": writes["blocks"],
         "group_masters": [{"cells": g.cells_computed, "loop_seconds": g.loop_seconds,
                            "master_cpu_seconds": g.master_cpu_seconds,
                            "master_thread_cpu_seconds": g.master_thread_cpu_seconds} for g in summary.groups],
     }
     rank = int(os.environ.get("PMI_RANK", "0"))
     Path(f"{result}.{rank}").write_text(json.dumps(record))
+
+
+def count_blocks() -> dict:
+    """Count the batches the writer writes in this process and the rectangular blocks it cuts
+    them into (each block one HDF5 write a variable), by wrapping ``rocksweep.atlas.writer._pack``:
+    a counter in the benchmark, nothing in the engine."""
+    from rocksweep.atlas import writer
+
+    counts = {"batches": 0, "blocks": 0}
+    pack = writer._pack
+
+    def counted(shape, results):
+        pieces, batch = pack(shape, results)
+        if pieces:
+            counts["batches"] += 1
+            counts["blocks"] += len(pieces)
+        return pieces, batch
+
+    writer._pack = counted
+    return counts
 
 
 def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
@@ -254,6 +275,8 @@ def section_ranks(work: Path, quick: bool, chunk_size: int | None = None) -> lis
 
 
 def show_threads(r: dict) -> None:
+    print(f"  {r['chunks']} chunks written in {r['batches']} batches of {r['blocks'] / max(1, r['batches']):.1f} "
+          f"blocks on average", flush=True)
     print(f"  master CPU a cell {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} us = main thread "
           f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer) + other threads "
           f"{r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us (MPI transport, polling; "
