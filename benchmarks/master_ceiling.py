@@ -308,6 +308,26 @@ def ranks_split(rows: list[dict]) -> dict:
               + "; across rounds by ranks: "
               + ", ".join(f"{k}: {v['max_over_min_percent']:.0f} %" for k, v in out[part]["across_rounds_by_ranks"].items()),
               flush=True)
+    out["main_thread_fit"] = main_thread_fit(rows)
+    return out
+
+
+def main_thread_fit(rows: list[dict]) -> dict:
+    """The main thread's CPU of each row fitted, least squares, as a cost a cell plus a cost a
+    chunk (the automatic size cuts more, smaller chunks on more workers: the tail's and the
+    in-flight cap's), with the largest residual."""
+    design = np.array([[r["cells"], r["chunks"]] for r in rows], dtype=float)
+    seconds = np.array([r["master_thread_cpu_seconds"] for r in rows])
+    (per_cell, per_chunk), *_ = np.linalg.lstsq(design, seconds, rcond=None)
+    residual = seconds - design @ np.array([per_cell, per_chunk])
+    worst = int(np.argmax(np.abs(residual)))
+    out = {"rows": len(rows), "per_cell_us": per_cell * 1e6, "per_chunk_ms": per_chunk * 1e3,
+           "largest_residual_seconds": float(residual[worst]), "largest_residual_row": (rows[worst]["round"], rows[worst]["ranks"]),
+           "chunks_by_row": [(r["round"], r["ranks"], r["chunks"]) for r in rows]}
+    print(f"main thread fitted over {len(rows)} rows: {per_cell * 1e6:.2f} us a cell + {per_chunk * 1e3:.3f} ms a chunk "
+          f"(largest residual {residual[worst]:+.3f} s of {seconds[worst]:.3f} s, round {rows[worst]['round']}, "
+          f"{rows[worst]['ranks']} ranks); chunks by row: "
+          + ", ".join(f"{r['ranks']}: {r['chunks']}" for r in rows), flush=True)
     return out
 
 
@@ -726,10 +746,15 @@ def main() -> None:
     parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
     parser.add_argument("--ranks-chunk", type=int, default=None, metavar="CELLS",
                         help="the ranks section at this fixed chunk size instead of the automatic one")
+    parser.add_argument("--split-from", nargs="+", default=None, metavar="JSON",
+                        help="only the split of the ranks rows of these results files, together (printed)")
     parser.add_argument("--model-from", default=None, metavar="JSON",
                         help="only the model, from the measurements in a results file (written back into it)")
     parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.split_from:
+        ranks_split([r for f in args.split_from for r in json.loads(Path(f).read_text())["ranks"]])
+        return
     if args.model_from:
         path = Path(args.model_from)
         report = json.loads(path.read_text())
