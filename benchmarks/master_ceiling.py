@@ -4,6 +4,8 @@
     python benchmarks/master_ceiling.py --quick         # small grids, for a smoke run
     python benchmarks/master_ceiling.py --only chunks ranks   # some sections
     python benchmarks/master_ceiling.py --model-from benchmarks/results/master_ceiling.json   # the model again
+    python benchmarks/master_ceiling.py --only ranks --ranks-chunk 16384   # the ranks section at a fixed chunk size
+    python benchmarks/master_ceiling.py --split-from A.json B.json   # the ranks rows of results files split together
 
 The real ``rocksweep.sweep.engine.run`` (master loop, mpi4py.futures, ``AtlasWriter``) runs under
 ``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
