@@ -4,6 +4,8 @@
     python benchmarks/master_ceiling.py --quick         # small grids, for a smoke run
     python benchmarks/master_ceiling.py --only chunks ranks   # some sections
     python benchmarks/master_ceiling.py --model-from benchmarks/results/master_ceiling.json   # the model again
+    python benchmarks/master_ceiling.py --only ranks --ranks-chunk 16384   # the ranks section at a fixed chunk size
+    python benchmarks/master_ceiling.py --split-from A.json B.json   # the ranks rows of results files split together
 
 The real ``rocksweep.sweep.engine.run`` (master loop, mpi4py.futures, ``AtlasWriter``) runs under
 ``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
@@ -15,7 +17,10 @@ between rows of one run are what to read.
 Sections (each in fresh processes):
 - ``chunks``: cells/s and master CPU per cell (all its threads, MPI polling included) by chunk size, 3 ranks;
 - ``serial``: the master's own work (writer, loop) without MPI, one rank;
-- ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed);
+- ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed), two
+  rounds interleaved, the master's CPU split into its main thread's (``RunSummary.master_thread_cpu_seconds``:
+  the loop, the batching, the writer) and the rest of its process (mpi4py.futures' executor
+  thread: MPI sends, receives, pickles and polling);
 - ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
   pickle, polling backoff), interleaved;
 - ``reply``: a reply's pickle and unpickle per cell, as sent and as one structured array (one process);
@@ -124,6 +129,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
 
     job = load_job(job_path)
     options = json.loads(extra[0]) if extra else {}
+    writes = count_blocks()
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MPI is initialised already
     summary = sweep.run(job, out=out, restart=True, progress=False, evaluate=FAKES[fake], yes=True, **options)
     if summary is None:
@@ -134,14 +140,36 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
         "ranks": summary.ranks, "workers": summary.workers, "wall_seconds": summary.wall_seconds,
         "loop_seconds": summary.loop_seconds, "master_cpu_seconds": summary.master_cpu_seconds,
         "master_cpu_per_cell": summary.master_cpu_seconds / max(1, summary.cells_computed),
+        "master_thread_cpu_seconds": summary.master_thread_cpu_seconds,
         "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
         "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
-        "groups": len(summary.groups) or 1,
+        "groups": len(summary.groups) or 1, "batches": writes["batches"], "blocks": writes["blocks"],
         "group_masters": [{"cells": g.cells_computed, "loop_seconds": g.loop_seconds,
-                           "master_cpu_seconds": g.master_cpu_seconds} for g in summary.groups],
+                           "master_cpu_seconds": g.master_cpu_seconds,
+                           "master_thread_cpu_seconds": g.master_thread_cpu_seconds} for g in summary.groups],
     }
     rank = int(os.environ.get("PMI_RANK", "0"))
     Path(f"{result}.{rank}").write_text(json.dumps(record))
+
+
+def count_blocks() -> dict:
+    """Count the batches the writer writes in this process and the rectangular blocks it cuts
+    them into (each block one HDF5 write a variable), by wrapping ``rocksweep.atlas.writer._pack``:
+    a counter in the benchmark, nothing in the engine."""
+    from rocksweep.atlas import writer
+
+    counts = {"batches": 0, "blocks": 0}
+    pack = writer._pack
+
+    def counted(shape, results):
+        pieces, batch = pack(shape, results)
+        if pieces:
+            counts["batches"] += 1
+            counts["blocks"] += len(pieces)
+        return pieces, batch
+
+    writer._pack = counted
+    return counts
 
 
 def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
@@ -171,6 +199,13 @@ def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant"
     record["cells_all_groups"] = cells
     record["cells_per_second_all_groups"] = cells / max(m["loop_seconds"] for m in masters)
     record["master_cpu_per_cell_all_groups"] = sum(m["master_cpu_seconds"] for m in masters) / max(1, cells)
+    # the masters' main threads (their own work), and the rest of their processes (the MPI transport)
+    record["main_thread_cpu_per_cell_all_groups"] = sum(m["master_thread_cpu_seconds"] for m in masters) / max(1, cells)
+    record["other_threads_cpu_per_cell_all_groups"] = (record["master_cpu_per_cell_all_groups"]
+                                                       - record["main_thread_cpu_per_cell_all_groups"])
+    # the other threads' CPU over the loop's wall time: the share of a core the executor's polling takes
+    record["other_threads_cpu_per_loop_second"] = sum(
+        m["master_cpu_seconds"] - m["master_thread_cpu_seconds"] for m in masters) / max(m["loop_seconds"] for m in masters)
     return record
 
 
@@ -217,18 +252,85 @@ def section_serial(work: Path, quick: bool) -> dict:
     job = write_job(work, "serial", grid_2d(cells // 100, 100))
     r = launch(1, job, work / "serial.nc", work / "serial.json")
     show("1 rank (no MPI)", r)
+    show_threads(r)
     return r
 
 
-def section_ranks(work: Path, quick: bool) -> list[dict]:
+RANK_COUNTS = (3, 9, 17, 33)
+
+
+def section_ranks(work: Path, quick: bool, chunk_size: int | None = None) -> list[dict]:
+    """The automatic chunk size (or ``chunk_size``) on RANK_COUNTS ranks, the rank counts
+    interleaved over two rounds (one if quick) so that the machine's load falls on all alike; each
+    row's master CPU split into its main thread's and the rest of its process's (``show_threads``)."""
     rows = []
     cells = 20_000 if quick else 400_000
-    for ranks in (3, 9, 17, 33):
-        job = write_job(work, f"ranks{ranks}", grid_2d(cells // 100, 100))
-        r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
-        show(f"{ranks} ranks", r)
-        rows.append(r)
+    job = write_job(work, "ranks", grid_2d(cells // 100, 100), chunk_size)
+    for round_ in range(1 if quick else 2):
+        for ranks in RANK_COUNTS:
+            r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
+            r["round"] = round_
+            show(f"round {round_}, {ranks} ranks", r)
+            show_threads(r)
+            rows.append(r)
     return rows
+
+
+def show_threads(r: dict) -> None:
+    print(f"  {r['chunks']} chunks written in {r['batches']} batches of {r['blocks'] / max(1, r['batches']):.1f} "
+          f"blocks on average", flush=True)
+    print(f"  master CPU a cell {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} us = main thread "
+          f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer) + other threads "
+          f"{r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us (MPI transport, polling; "
+          f"{r['other_threads_cpu_per_loop_second']:.2f} s of CPU a second of the loop)", flush=True)
+
+
+def ranks_split(rows: list[dict]) -> dict:
+    """The spread of each part of the master's CPU a cell in the ``ranks`` rows: the largest over
+    the smallest (and its excess in %) across rank counts within a round, across rounds at one
+    rank count, and across all the rows."""
+    parts = {"process": "master_cpu_per_cell_all_groups", "main_thread": "main_thread_cpu_per_cell_all_groups",
+             "other_threads": "other_threads_cpu_per_cell_all_groups"}
+
+    def spread(values: list[float]) -> dict:
+        return {"min_us": min(values) * 1e6, "max_us": max(values) * 1e6,
+                "max_over_min_percent": (max(values) / min(values) - 1.0) * 100.0}
+
+    out: dict = {}
+    for part, key in parts.items():
+        rounds = sorted({r["round"] for r in rows})
+        out[part] = {"all_rows": spread([r[key] for r in rows]),
+                     "across_ranks_by_round": {str(k): spread([r[key] for r in rows if r["round"] == k]) for k in rounds},
+                     "across_rounds_by_ranks": {str(n): spread([r[key] for r in rows if r["ranks"] == n])
+                                                for n in sorted({r["ranks"] for r in rows})}}
+        a = out[part]["all_rows"]
+        print(f"ranks, {part}: {a['min_us']:.2f}-{a['max_us']:.2f} us a cell over all rows "
+              f"(max/min - 1 = {a['max_over_min_percent']:.0f} %); across rank counts by round: "
+              + ", ".join(f"{k}: {v['max_over_min_percent']:.0f} %" for k, v in out[part]["across_ranks_by_round"].items())
+              + "; across rounds by ranks: "
+              + ", ".join(f"{k}: {v['max_over_min_percent']:.0f} %" for k, v in out[part]["across_rounds_by_ranks"].items()),
+              flush=True)
+    out["main_thread_fit"] = main_thread_fit(rows)
+    return out
+
+
+def main_thread_fit(rows: list[dict]) -> dict:
+    """The main thread's CPU of each row fitted, least squares, as a cost a cell plus a cost a
+    chunk (the automatic size cuts more, smaller chunks on more workers: the tail's and the
+    in-flight cap's), with the largest residual."""
+    design = np.array([[r["cells"], r["chunks"]] for r in rows], dtype=float)
+    seconds = np.array([r["master_thread_cpu_seconds"] for r in rows])
+    (per_cell, per_chunk), *_ = np.linalg.lstsq(design, seconds, rcond=None)
+    residual = seconds - design @ np.array([per_cell, per_chunk])
+    worst = int(np.argmax(np.abs(residual)))
+    out = {"rows": len(rows), "per_cell_us": per_cell * 1e6, "per_chunk_ms": per_chunk * 1e3,
+           "largest_residual_seconds": float(residual[worst]), "largest_residual_row": (rows[worst]["round"], rows[worst]["ranks"]),
+           "chunks_by_row": [(r["round"], r["ranks"], r["chunks"]) for r in rows]}
+    print(f"main thread fitted over {len(rows)} rows: {per_cell * 1e6:.2f} us a cell + {per_chunk * 1e3:.3f} ms a chunk "
+          f"(largest residual {residual[worst]:+.3f} s of {seconds[worst]:.3f} s, round {rows[worst]['round']}, "
+          f"{rows[worst]['ranks']} ranks); chunks by row: "
+          + ", ".join(f"{r['ranks']}: {r['chunks']}" for r in rows), flush=True)
+    return out
 
 
 # mpi4py.futures' own settings of its transport (read from the environment by every rank):
@@ -644,10 +746,17 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
+    parser.add_argument("--ranks-chunk", type=int, default=None, metavar="CELLS",
+                        help="the ranks section at this fixed chunk size instead of the automatic one")
+    parser.add_argument("--split-from", nargs="+", default=None, metavar="JSON",
+                        help="only the split of the ranks rows of these results files, together (printed)")
     parser.add_argument("--model-from", default=None, metavar="JSON",
                         help="only the model, from the measurements in a results file (written back into it)")
     parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.split_from:
+        ranks_split([r for f in args.split_from for r in json.loads(Path(f).read_text())["ranks"]])
+        return
     if args.model_from:
         path = Path(args.model_from)
         report = json.loads(path.read_text())
@@ -669,7 +778,11 @@ def main() -> None:
     try:
         for name in args.only:
             if name != "model":
-                report[name] = globals()[f"section_{name}"](work, args.quick)
+                if name == "ranks":
+                    report[name] = section_ranks(work, args.quick, args.ranks_chunk)
+                    report["ranks_split"] = ranks_split(report["ranks"])
+                else:
+                    report[name] = globals()[f"section_{name}"](work, args.quick)
             else:
                 report["model"] = section_model(report)
             path.write_text(json.dumps(report, indent=2, default=str) + "\n")
