@@ -40,7 +40,7 @@ class Estimate:
 
     def describe(self, workers: int = 1) -> str:
         wall = self.cpu_seconds / max(1, workers)
-        return (f"{self.cells} cells, a {byte_size(self.skeleton_bytes)} skeleton, about {hours(self.cpu_seconds)} of "
+        return (f"{self.cells} cells, a {byte_size(self.skeleton_bytes)} skeleton, an estimated {hours(self.cpu_seconds)} of "
                 f"CPU ({hours(wall)} on {workers} worker(s))")
 
 
@@ -95,6 +95,9 @@ def byte_size(n: float) -> str:
 
 
 def hours(seconds: float) -> str:
+    """A rough duration for an estimate: "under 1 s", "40 s", "12 min", "3.5 h"."""
+    if seconds < 0.5:
+        return "under 1 s"
     if seconds < 120:
         return f"{seconds:.0f} s"
     if seconds < 7200:

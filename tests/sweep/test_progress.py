@@ -91,3 +91,9 @@ def eta_replay_duration(seconds):
     from rocksweep.sweep.progress import duration_text
 
     return duration_text(seconds)
+
+
+def test_a_rough_duration_says_under_a_second_rather_than_0_s():
+    from rocksweep.sweep.sizing import hours
+
+    assert [hours(s) for s in (0.2, 0.6, 30.0, 600.0, 9000.0)] == ["under 1 s", "1 s", "30 s", "10 min", "2.5 h"]
