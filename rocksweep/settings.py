@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Iterator
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,14 @@ class ClassifySettings:
     @property
     def t_end(self) -> float:
         return self.transient + self.window
+
+    def extended_windows(self) -> Iterator[tuple[float, float]]:
+        """(transient, window) of each run an undecided cell is extended to, in order: the window
+        doubled and started where the last one ended, while it stays within ``max_window``."""
+        transient, window = self.transient, self.window
+        while 2.0 * window <= self.max_window:
+            transient, window = transient + window, 2.0 * window
+            yield transient, window
 
     def as_attributes(self) -> dict[str, Any]:
         """The settings as flat attributes (prefixed ``classify_``), for an atlas's metadata."""

@@ -180,8 +180,8 @@ def classifier_run_problem(settings: Any) -> tuple[str, Any, str] | None:
     if settings.early_stop and not settings.candidate_tol > 0.0:
         return "candidate_tol", settings.candidate_tol, "a number > 0 with early_stop (the online test's threshold)"
     transient, window = settings.transient, settings.window
-    while 2.0 * window <= settings.max_window:   # as rocksweep.analysis.classify extends a window
-        transient, window = transient + window, 2.0 * window
+    for transient, window in settings.extended_windows():   # the longest is the last
+        pass
     if transient + window > MAX_T_END:
         return ("max_window", settings.max_window, f"small enough for the longest extended run to end by "
                 f"tau {MAX_T_END:g} (it ends at {transient + window:g})")

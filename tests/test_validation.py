@@ -102,3 +102,11 @@ def test_the_defaults_simulate_does_not_check_again_obey_their_rules_at_every_ps
             continue
         for psi in (1e-3, 0.25, math.pi / 2 - 1e-3):
             assert check(name, default, psi) == default, (name, psi)
+
+
+def test_the_extended_windows_double_and_start_where_the_last_ended():
+    from rocksweep.settings import ClassifySettings
+
+    ends = [t + w for t, w in ClassifySettings().extended_windows()]
+    assert ends == [1200.0, 2000.0, 3600.0, 6800.0]   # the classifier's docstring: at most four more runs
+    assert list(ClassifySettings(max_window=200.0).extended_windows()) == []

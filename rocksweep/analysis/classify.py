@@ -476,12 +476,11 @@ def _extend_window(label: Classification, settings: ClassifySettings, cell: Chec
     """An undecided cell run again over doubled, later windows up to ``max_window`` (module doc, 6.).
     At the defaults at most four more runs, to tau 1200, 2000, 3600 and 6800 (13 600 tau in all, 17
     times the cell's own 800)."""
-    transient, window = settings.transient, settings.window
     strobes_per_tau = cell.parameters["Omega"] / (2.0 * math.pi)
-    while (label.regime == "undecided" and label.status_code not in BUDGET_STATUSES
-           and 2.0 * window <= settings.max_window):
-        # the next window starts where the last one ended: a transient that outlasted it is left behind
-        transient, window = transient + window, 2.0 * window
+    # the next window starts where the last one ended: a transient that outlasted it is left behind
+    for transient, window in settings.extended_windows():
+        if label.regime != "undecided" or label.status_code in BUDGET_STATUSES:
+            break
         longest = max(settings.max_period, min(settings.max_period_extended, int(window * strobes_per_tau) // 3))
         longer = replace(settings, transient=transient, window=window, max_period=longest, early_stop=False)
         response = cell.simulate(longer.t_end, strobe_from=longer.transient, lyapunov=longer.lyapunov,
