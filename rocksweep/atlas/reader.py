@@ -23,6 +23,7 @@ import numpy as np
 
 from rocksweep.atlas import check as atlas_check
 from rocksweep.atlas.files import AtlasError, open_h5, os_cause
+from rocksweep.atlas.status_text import FAILURE_TABLE, FIRST_ROW_ATTRIBUTE, decode_status, status_texts
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 
 STROBE_DIM = "strobe"
@@ -96,7 +97,6 @@ def read_status(path: Path) -> np.ndarray:
     """Every cell's status text, in the grid's shape: remade from the record (the status code and,
     for an early stop, its fields; a failed cell's message from the failure table), or, in an atlas
     of format 2, the text stored per cell."""
-    from rocksweep.atlas.writer import FAILURE_TABLE, FIRST_ROW_ATTRIBUTE, decode_status, status_texts
     from rocksweep.status import STATUS_FIELDS
 
     with open_h5(Path(path)) as h5:
@@ -251,7 +251,6 @@ def _register_accessor() -> None:
         def status(self) -> xr.DataArray:
             """Every cell's status text (how its integration ended, or why it failed), remade from
             its record as ``read_status`` does; an atlas of format 2 has it as ``status``."""
-            from rocksweep.atlas.writer import FAILURE_TABLE, status_texts
             from rocksweep.status import STATUS_FIELDS
 
             ds = self._ds

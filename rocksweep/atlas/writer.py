@@ -2,7 +2,8 @@
 
 This module, ``check`` and ``files`` write an atlas, ``parts`` the index of an atlas in parts and
 ``compact`` its compressed copy (``basins`` writes the basins file derived from one); readers go
-through ``reader``.
+through ``reader``; both take a cell's status text and the failure table's layout from
+``status_text``.
 
 Layout: one dimension per job axis (its coordinate variable carries units and long_name), the
 fixed parameters as scalar coordinates, one variable per classifier record field (``regime`` is
@@ -70,12 +71,13 @@ from rocksweep.atlas import check as atlas_check
 from rocksweep.atlas.files import (AtlasError, AtlasWriteError, in_child, open_h5, os_cause, remove_leftover_skeletons,
                                    skeleton_name, writable_path)
 from rocksweep.atlas.lock import WriterLock
+from rocksweep.atlas.status_text import (FAILURE_DIM, FAILURE_LENGTH, FAILURE_TABLE, FIRST_ROW_ATTRIBUTE,  # noqa: F401
+                                         MESSAGE_DIM, STATUS_LENGTH, decode_status, encode_status, status_texts)
 from rocksweep.atlas.reader import (AtlasDamaged, _register_accessor, atlas_attrs as _atlas_attrs, check_regime,  # noqa: F401
                                     open_atlas, regime_mask, scalar as _scalar, text as _text)
 from rocksweep.jobspec import JobSpec
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
-from rocksweep.status import (EARLY_STOP_STATUSES, NOT_COMPUTED_TEXT, STATUS_FIELDS, STATUS_MESSAGES, STATUS_NONE,
-                              STATUS_WORDS, cell_status)
+from rocksweep.status import STATUS_MESSAGES, STATUS_NONE, STATUS_WORDS
 from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
 
 COMPACTED_ATTRIBUTE = "rocksweep_compacted"  # set by rocksweep.atlas.compact: chunks compressed
@@ -83,12 +85,6 @@ COMPACTED_ATTRIBUTE = "rocksweep_compacted"  # set by rocksweep.atlas.compact: c
 SINGLE_PRECISION_ATTRIBUTE = "rocksweep_single_precision"
 ATLAS_FORMAT = 3             # 3: the status as a code, failures in a table; 2: the status a 128-byte
                              # text per cell; 1: contiguous, no checksums
-FAILURE_LENGTH = 256         # bytes of UTF-8 kept of a failed cell's message
-FAILURE_TABLE = "failure_message"
-FAILURE_DIM = "failure_row"  # the rows of the failure table
-MESSAGE_DIM = "message_length"
-FIRST_ROW_ATTRIBUTE = "rocksweep_first_row"  # on `failure`: the table row its first row is (parts)
-STATUS_LENGTH = 128          # atlas format 2: bytes of each cell's status text (read, never written)
 STROBE_DIM = "strobe"
 SLAB_BYTES = 1 << 20         # largest block written or read at once: keeps the master's memory flat
 CHECKSUM = {"fletcher32": True}  # HDF5's filter on every chunk of every variable but the scalars
@@ -228,53 +224,6 @@ def overflow_message(rows: int) -> str:
     """What the last row of a full failure table says."""
     return (f"failed: the atlas's table of failure messages is full ({rows - 1} distinct ones), this cell's was "
             "not kept; `rocksweep cell` with the cell's parameters shows it")
-
-
-def status_texts(columns: Mapping[str, np.ndarray], table: Sequence[str], failure: np.ndarray,
-                 first_row: int = 0) -> list[str]:
-    """The status text of every cell of ``columns`` (the record fields of ``STATUS_FIELDS`` and
-    ``regime``, one array each, flat): "not computed", a failed cell's message (its ``failure``
-    row of ``table``, counted from ``first_row``), or ``cell_status`` of its record."""
-    regime = np.asarray(columns["regime"]).reshape(-1)
-    codes = np.asarray(columns["status_code"]).reshape(-1).astype(np.intp)
-    failure = np.asarray(failure).reshape(-1)
-    lookup = np.array([NOT_COMPUTED_TEXT] + list(STATUS_MESSAGES), dtype=object)
-    known = (codes >= 0) & (codes < len(STATUS_MESSAGES))
-    out = np.where(known, lookup[np.where(known, codes + 1, 0)], None)
-    for i in np.flatnonzero(np.isin(codes, EARLY_STOP_STATUSES) & (regime != REGIMES["not_computed"])):
-        out[i] = cell_status({name: np.asarray(columns[name]).reshape(-1)[i] for name in STATUS_FIELDS
-                              if name in columns})
-    for i in np.flatnonzero(~known):
-        out[i] = f"unknown status code {int(codes[i])}"
-    failed = np.flatnonzero(regime == REGIMES["failed"])
-    for i in failed:
-        row = int(failure[i]) - first_row
-        out[i] = table[row] if 0 <= row < len(table) and table[row] else "failed (no message kept)"
-    out[regime == REGIMES["not_computed"]] = NOT_COMPUTED_TEXT
-    return list(out)
-
-
-def encode_status(messages: Sequence[str] | np.ndarray, length: int = FAILURE_LENGTH) -> np.ndarray:
-    """Messages as an (n, length) char array, cut on a UTF-8 character boundary (an array that is
-    already encoded is returned as it is)."""
-    if isinstance(messages, np.ndarray) and messages.dtype == np.dtype("S1") and messages.ndim == 2:
-        if messages.shape[1] != length:
-            raise AtlasError(f"encoded status of {messages.shape[1]} bytes a cell, expected {length}")
-        return messages
-    raw = [message.encode("utf-8") for message in messages]
-    fixed = np.array(raw, dtype=f"S{length}") if raw else np.zeros(0, dtype=f"S{length}")  # numpy cuts at length
-    for i, text in enumerate(raw):
-        if len(text) > length:  # cut on a character boundary, not inside one
-            fixed[i] = text[:length].decode("utf-8", errors="ignore").encode("utf-8")
-    return fixed.view("S1").reshape(len(raw), length)
-
-
-def decode_status(encoded: np.ndarray) -> list[str]:
-    """The text of an (n, length) char array of messages."""
-    if not encoded.size:
-        return [""] * int(np.prod(encoded.shape[:-1], dtype=np.int64))
-    rows = np.ascontiguousarray(encoded).view(f"S{encoded.shape[-1]}").reshape(-1)
-    return [row.decode("utf-8", errors="replace") for row in rows]
 
 
 def _now() -> str:
