@@ -2,9 +2,9 @@
 
 Reads the atlas through ``rocksweep.atlas.reader`` (h5py only: no xarray, no kernel), without
 file locking, as any reader may while the writer runs; an atlas in parts is read whole through
-its index, and the parts are listed with their own progress. The estimate of the time
-left is the mean CPU cost of the cells done so far times the cells to do, spread over the run's
-workers: it weights the cells by what they were seen to cost, not by their count.
+its index, and the parts are listed with their own progress. The time left is the cost of the
+cells to do reckoned by region from the costs of the cells done, in the grid's order (the rule of
+the run's own progress bar, ``sweep.progress.Progress``), spread over the run's workers.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import numpy as np
 
 from rocksweep.atlas.reader import AtlasError, atlas_attrs, dimensions, part_files, read_cells, scalar, text
 from rocksweep.regimes import REGIME_NAMES, REGIMES, regime_words
-from rocksweep.sweep.progress import duration_text
+from rocksweep.sweep.progress import Progress, duration_text
 
 
 def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
@@ -77,14 +77,29 @@ def atlas_status(path: str | Path, now: datetime.datetime | None = None) -> str:
         workers = max(1, ranks - 1)
         now = now or datetime.datetime.now(datetime.timezone.utc)
         since = _since(start, now)
-        eta = todo * costs.mean() / workers if costs.size else math.nan
         lines.append(f"running since {start}{since} (or killed: a run that stops without ending leaves "
-                     "\"running\"); time left "
-                     + (f"about {duration_text(eta)}" if math.isfinite(eta) else "unknown until cells are done")
-                     + f" at the mean cost of the cells done, on {workers} worker(s)")
+                     f"\"running\"); time left {_time_left(regime, cpu, total, [s for _, s in dims], workers)}")
     elif todo:
         lines.append(f"not running: `rocksweep run` with the same job resumes the {todo} cells to do")
     return "\n".join(lines)
+
+
+def _time_left(regime: np.ndarray, cpu: np.ndarray, total: int, shape: list[int], workers: int) -> str:
+    """The cells to do at the costs of the done cells by region, as the live bar reckons them
+    (``Progress``: the next rows at the last region's cost, the farther cells at a blend of the
+    whole run's and the last region's, the range at the cheapest and dearest region), over
+    ``workers`` cores."""
+    done = (regime != REGIMES["not_computed"]) & np.isfinite(cpu)
+    if not done.any():
+        return "unknown until cells are done"
+    bar = Progress.replayed(cpu[done], total, shape=shape, workers=workers)
+    bar.done = total - int(np.count_nonzero(regime == REGIMES["not_computed"]))
+    estimate, low, high = (seconds / workers for seconds in bar.cpu_seconds_left())
+    if not math.isfinite(estimate):
+        return "unknown until cells are done"
+    span = f" ({duration_text(low)} to {duration_text(high)})" if low > 0 and high > Progress.RANGE_SHOWN * low else ""
+    return (f"about {duration_text(estimate)}{span} at the costs of the cells done by region, "
+            f"on {workers} worker(s)")
 
 
 def _robustness_line(regime: np.ndarray, n_attractors: np.ndarray, agreement: np.ndarray) -> str:

@@ -170,6 +170,30 @@ class Progress:
             return eta, eta
         return self._cost_left(remaining, "low") / throughput, self._cost_left(remaining, "high") / throughput
 
+    @classmethod
+    def replayed(cls, costs: np.ndarray, total: int, shape: Sequence[int] | None = None,
+                 workers: int = 1, prior_seconds_per_cell: float | None = None) -> "Progress":
+        """A silent Progress that has seen ``costs`` (CPU seconds of the cells done, in the order
+        the engine hands cells out: the grid's order) come back a row of the grid's last axis at a
+        time: what ``rocksweep status`` estimates the cells left with, by the rule of the live bar."""
+        bar = cls(total, 0, enabled=False, workers=workers, shape=shape,
+                  prior_seconds_per_cell=prior_seconds_per_cell)
+        costs = np.asarray(costs, dtype=np.float64).ravel()
+        row = int(shape[-1]) if shape is not None and len(shape) >= 2 else max(1, math.isqrt(max(1, total)))
+        for start in range(0, costs.size, row):
+            chunk = costs[start:start + row]
+            bar.update(chunk.size, chunk)
+        return bar
+
+    def cpu_seconds_left(self) -> tuple[float, float, float]:
+        """(estimate, low, high) CPU seconds of the cells left, by the regions of the class
+        docstring (NaN before any cost came in)."""
+        remaining = self.total - self.done
+        if remaining <= 0:
+            return 0.0, 0.0, 0.0
+        return (self._cost_left(remaining), self._cost_left(remaining, "low"),
+                self._cost_left(remaining, "high"))
+
     def line(self) -> str:
         elapsed = self.clock() - self.start
         computed = self.done - self.done_before

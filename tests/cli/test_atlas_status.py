@@ -1,5 +1,6 @@
 """`rocksweep status ATLAS`: job, progress, fractions so far, and the time left of a running run."""
 import datetime
+import re
 
 import h5py
 import numpy as np
@@ -41,7 +42,26 @@ def test_status_of_a_running_atlas_estimates_the_time_left(tmp_path):
     assert "done 8 of 12 cells (66.7 %), 4 to do" in text
     assert "(1m30s ago)" in text
     # 4 cells at 1.5 s each over 2 workers
-    assert "time left about 0m03s at the mean cost of the cells done, on 2 worker(s)" in text
+    assert "time left about 0m03s at the costs of the cells done by region, on 2 worker(s)" in text
+
+
+def test_the_time_left_goes_by_region_not_by_the_mean():
+    """A run that has just entered a costly region (cells 40-59 of a 10 x 10 grid at 1 s, the 40
+    before at 1 ms): the next two rows cost what the last region did, so the cells left take at
+    least 20 s of CPU, where the mean cost of the cells done (0.33 s) says 13 s; and the range,
+    from the cheapest region to the dearest, is shown."""
+    from rocksweep.cli.status import _time_left
+    from rocksweep.regimes import REGIMES
+
+    regime = np.full(100, REGIMES["periodic"], dtype=np.int8)
+    regime[60:] = REGIMES["not_computed"]
+    cpu = np.full(100, np.nan)
+    cpu[:40], cpu[40:60] = 1e-3, 1.0
+    text = _time_left(regime, cpu, 100, [10, 10], workers=1)
+    minutes, seconds = map(int, re.match(r"about (\d+)m(\d+)s", text).groups())
+    assert 20 <= 60 * minutes + seconds <= 40
+    assert re.search(r"about \d+m\d+s \(\d+m\d+s to \d+m\d+s\) at the costs of the cells done by region", text)
+    assert _time_left(regime, np.full(100, np.nan), 100, [10, 10], workers=1) == "unknown until cells are done"
 
 
 def test_status_of_a_file_that_is_not_an_atlas(tmp_path, capsys):
