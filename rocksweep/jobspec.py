@@ -103,7 +103,7 @@ PARAMETER_DEFAULTS = {name: p.default for name, p in PARAMETERS.items()
 REQUIRED_PARAMETERS = tuple(name for name, p in PARAMETERS.items() if p.default == REQUIRED)
 # Keywords of simulate the classifier sets for each cell: a job may not give them.
 CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov_from", "periodic_candidates",
-                         "candidate_tol", "candidate_after")
+                         "candidate_after")   # candidate_tol is the classifier's own setting: a job may set it
 
 
 @dataclass(frozen=True)

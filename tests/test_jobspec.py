@@ -1,4 +1,5 @@
 """Job files: the grid forms, the defaults, the shipped jobs, and errors that name key and value."""
+import dataclasses
 import inspect
 import math
 from pathlib import Path
@@ -9,6 +10,7 @@ import pytest
 from rocksweep.jobspec import (CLASSIFIER_CONTROLLED, PARAMETERS, RUN_SETTINGS, JobError,
                                dumps_toml, job_from_mapping, load_job, parse_job)
 from rocksweep.model import housner_restitution
+from rocksweep.settings import ClassifySettings
 
 JOBS = Path(__file__).resolve().parent.parent / "jobs"
 
@@ -66,8 +68,16 @@ def test_block_from_B_and_H():
 def test_every_simulate_keyword_has_a_place():
     from rocksweep.cell import simulate
 
+    classifier = {field.name for field in dataclasses.fields(ClassifySettings)}
     for name in inspect.signature(simulate).parameters:
-        assert name in PARAMETERS or name in RUN_SETTINGS or name in CLASSIFIER_CONTROLLED, name
+        assert name in PARAMETERS or name in RUN_SETTINGS or name in CLASSIFIER_CONTROLLED or name in classifier, name
+
+
+def test_a_job_sets_the_early_stops_candidate_tolerance():
+    spec = job(base=BASE + "[settings]\ncandidate_tol = 1e-6\n")
+    assert spec.classify_settings().candidate_tol == 1e-6
+    with pytest.raises(JobError, match=r"`settings.candidate_tol`.*0.0"):
+        job(base=BASE + "[settings]\ncandidate_tol = 0.0\n")
 
 
 def test_fingerprint_ignores_name_path_and_chunking_but_not_settings():
