@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         rest = classify_cell(A_v=A_v, **FIG14)
         print(f"  A_v = {A_v}: from rest the cell settles on period {rest.period}, mode {rest.mode}")
     parts = [one4, three] + ([doubled] if doubled is not None else [])
-    print(f"  figure: {plot_branches([b.to_dataset() for b in parts], args.figures / 'continuation_fig16_17.png', title='Figs. 16-17, A_h = 4: the (1, 1) orbit and the (1, 3) orbit doubling to (2, 6)')}")
+    print(f"  figure: {plot_branches([b.to_dataset() for b in parts], args.figures / 'continuation_fig16_17.png', title=r'Figs. 16–17, $A_h = 4$: the (1, 1) orbit and the (1, 3) orbit doubling to (2, 6)')}")
 
     # the first period doubling of the (1, 1) orbit over the A_h x A_v plane
     start = continuation("A_v", 0.1, **FIG13, max_points=50)
