@@ -153,6 +153,7 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
     residual = math.inf
     iterations = 0
     end = monodromy = record = arrays = None
+    x_before = x   # the point before the last Newton step (set with it; named here for the reader)
     for iterations in range(1, NEWTON_ITERATIONS + 1):
         # once within NEWTON_TOL, the last Newton step needs only the state: M there moved by < 1e-9
         end, new_monodromy, record, arrays = _return_map(run, tau0, x, n, monodromy=not converged)
