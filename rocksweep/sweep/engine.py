@@ -4,21 +4,23 @@ This module owns MPI and nothing else does. ``mpi4py`` is imported only when the
 under an MPI launcher (``mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml``), so that the
 serial path works where mpi4py is absent.
 
-With N > 1 ranks, rank 0 is the master and the others are workers of one
-``mpi4py.futures.MPICommExecutor``. The job's ``CellRecipe`` is broadcast to the workers once,
-before the first task; a task is then a key and the runs of its cells' flat indices (a few
-numbers), whatever the size of the grid. The master reads the atlas for the cells not computed yet and hands out chunks of
+With N > 1 ranks, rank 0 is the master and the others are its workers, talking point to point
+(``rocksweep.sweep.transport``: no executor thread, no pickle on the way of a chunk). The job's
+``CellRecipe`` is broadcast to the workers once, before the first task; a task is then a few
+int64 numbers (its number and the runs of its cells' flat indices), whatever the size of the grid.
+The master reads the atlas for the cells not computed yet and hands out chunks of
 them (consecutive cells in C order, across rows; dynamic load balancing, since an overturning
 cell ends in microseconds and a chaotic one runs the whole window). The chunk size follows the
 measured cost of the cells so far (``rocksweep.sweep.sizing.ChunkSizer``: a target time per
-chunk, shorter chunks as the work runs out). Replies come back as packed arrays (no Python object
-per cell; the status as its code, free text only for a failed cell: a chunk's distinct failure
-messages) into a queue filled by the futures' callbacks, so the master's cost per reply does not grow with
-the tasks in flight; two chunks per worker are handed out at a time, so a worker finds its next
-chunk waiting, and results are written in batches.
+chunk, shorter chunks as the work runs out). Replies come back as one packed buffer a chunk (no
+Python object per cell; the status as its code, free text only for a failed cell: a chunk's
+distinct failure messages), received into buffers made once and taken as they complete
+(``MPI.Request.Testsome``), so the master's cost per reply does not grow with the tasks in
+flight; two chunks per worker are on the worker at a time, so that it finds its next chunk
+waiting, and results are written in batches.
 
 With more ranks than ``ranks_per_group`` (``resolve_ranks_per_group``) the ranks split into groups
-(``COMM_WORLD.Split``), each with its own master and executor, and the atlas is written in parts,
+(``COMM_WORLD.Split``), each with its own master and workers, and the atlas is written in parts,
 one group's master writing each (``rocksweep.atlas.parts``); rank 0 decides the parts and tells
 everyone, and gathers the groups' summaries at the end. Cells are independent and every
 result is written at its grid index, so the atlas is the same, cell for cell, whatever the
@@ -35,8 +37,6 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import pickle
-import queue
 import sys
 import time
 from dataclasses import dataclass, field
@@ -45,7 +45,7 @@ from typing import Any, Callable, Iterable, Iterator, TextIO
 
 import numpy as np
 
-from rocksweep.sweep import sizing
+from rocksweep.sweep import sizing, transport
 from rocksweep.atlas.writer import AtlasWriter, CellResults, missing_value
 from rocksweep.sweep.interrupt import STOP
 from rocksweep.sweep.progress import Progress
@@ -59,7 +59,7 @@ MPI_ENVIRONMENT = ("PMI_SIZE", "PMI_RANK", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK")
 # measured costs, 64 keeps a master below its limit on 2.3 ms cells and each part's skeleton short
 # (BENCHMARKS.md, "The master's ceiling": the model's efficiency at 10^3-10^5 ranks by group size)
 DEFAULT_RANKS_PER_GROUP = 64
-IN_FLIGHT_PER_WORKER = 2  # chunks handed out per worker at a time: one computing, the next one queued
+IN_FLIGHT_PER_WORKER = 2  # chunks on each worker at a time: one computing, the next one waiting
 MAX_PENDING_CELLS = 1 << 14  # results held before a write even if `flush_seconds` has not passed
 POLL_SECONDS = 0.2        # how often the MPI master looks at the interrupt flag while it waits
 INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress after a signal; workers
@@ -261,10 +261,9 @@ def share_recipe(comm: Any, evaluate: "Evaluate", recipe: CellRecipe) -> str:
     return key
 
 
-def evaluate_shared(key: str, runs: np.ndarray) -> CellResults:
-    """A task on a worker: the cells ``runs`` (see ``cell_runs``) of the run ``key`` (see ``share_recipe``)."""
-    evaluate, recipe = _SHARED[key]
-    return evaluate(recipe, cells_of_runs(runs))
+def reply_layout(recipe: CellRecipe) -> transport.ReplyLayout:
+    """How a worker packs a chunk's results of ``recipe`` for the master (``rocksweep.sweep.transport``)."""
+    return transport.ReplyLayout(empty_results(recipe, np.zeros(1, dtype=np.int64)), recipe.strobe_points)
 
 
 def cell_runs(cells: np.ndarray) -> np.ndarray:
@@ -273,6 +272,8 @@ def cell_runs(cells: np.ndarray) -> np.ndarray:
     cells = np.asarray(cells, dtype=np.int64)
     if not cells.size:
         return np.zeros((0, 2), dtype=np.int64)
+    if cells[-1] - cells[0] == cells.size - 1:   # one run (the common case): no pass over the cells
+        return np.array([[cells[0], cells[-1] + 1]], dtype=np.int64)
     breaks = np.flatnonzero(np.diff(cells) != 1) + 1
     starts = np.concatenate([[0], breaks])
     ends = np.concatenate([breaks, [cells.size]])
@@ -311,10 +312,11 @@ class RunSummary:
     abandoned_chunks: int = 0      # chunks still on workers when an interrupted master stopped waiting
     groups: list["RunSummary"] = field(default_factory=list)   # a run in groups: each master's own
     worker_ranks: int = 0          # ranks that computed cells (0: ranks - 1, or 1 for a serial run)
-    task_bytes: int = 0            # bytes of the first task sent to a worker, pickled (0: serial run)
-    # CPU of the thread that ran the loop over the loop (the master's own work: the loop, the
-    # batching, the writer), without the executor's thread (MPI sends, receives and polling);
-    # two clock reads a run, so that a benchmark can tell the two apart (benchmarks/master_ceiling.py)
+    task_bytes: int = 0            # bytes of the first task sent to a worker (0: serial run)
+    # CPU of the thread that ran the loop, over the loop: the loop, the batching, the writer and
+    # the MPI sends and receives (rocksweep.sweep.transport), all in that thread; the rest of
+    # master_cpu_seconds is other threads' (HDF5's, MPI's own if any). Two clock reads a run, so
+    # that a benchmark can tell the two apart (benchmarks/master_ceiling.py)
     master_thread_cpu_seconds: float = 0.0
 
     @property
@@ -431,21 +433,25 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
         group = rank * groups // size  # contiguous groups whose sizes differ by one at most
         group_comm = world if groups == 1 else world.Split(color=group, key=rank)
         key = share_recipe(group_comm, evaluate, recipe)
-        from mpi4py.futures import MPICommExecutor
-
         summary = None
-        with MPICommExecutor(group_comm, root=0) as executor:
-            if executor is not None:
-                pool = _Pool(executor, key, recipe, group_comm.Get_size() - 1)
-                summary = _run_group(job, path, layout, group, groups, size, pool.workers, recipe,
-                                     progress and rank == 0, stream, options, pool.map)
-                summary.abandoned_chunks = pool.abandoned
-                summary.task_bytes = pool.task_bytes
-                if summary.abandoned_chunks:
-                    # the atlas is closed and sound; workers still computing would hold the job open
-                    sys.stdout.flush()
-                    sys.stderr.flush()
-                    world.Abort(summary.exit_status)
+        if group_comm.Get_rank() != 0:
+            transport.serve(group_comm, key)
+        else:
+            master = transport.Master(group_comm, reply_layout(recipe), group_comm.Get_size() - 1,
+                                      IN_FLIGHT_PER_WORKER, INTERRUPT_GRACE)
+            try:
+                summary = _run_group(job, path, layout, group, groups, size, master.workers, recipe,
+                                     progress and rank == 0, stream, options, master.map)
+            finally:
+                if not master.abandoned:
+                    master.stop()
+            summary.abandoned_chunks = master.abandoned
+            summary.task_bytes = master.task_bytes
+            if summary.abandoned_chunks:
+                # the atlas is closed and sound; workers still computing would hold the job open
+                sys.stdout.flush()
+                sys.stderr.flush()
+                world.Abort(summary.exit_status)
         if groups == 1:
             return summary
         everyone = world.gather(summary, root=0)
@@ -543,62 +549,6 @@ def _serial_map(evaluate: Evaluate, recipe: CellRecipe, cells: _Cells,
             yield evaluate(recipe, chunk)
         except Exception as exc:
             yield failed_chunk(recipe, chunk, exc)
-
-
-class _Pool:
-    """The MPI master's side of the executor: results as chunks finish, with IN_FLIGHT_PER_WORKER
-    chunks per worker handed out (one computing, the next already there when it ends, so that no
-    worker waits for a round trip; few enough that the master's memory does not grow with the job).
-    A finished future puts itself in a queue (its callback, in the executor's thread): the master
-    takes replies one by one, at a cost that does not grow with the tasks in flight. ``abandoned``
-    counts the chunks still on workers when an interrupted run stopped waiting for them."""
-
-    def __init__(self, executor: Any, key: str, recipe: CellRecipe, workers: int) -> None:
-        self.executor, self.key, self.recipe, self.workers = executor, key, recipe, workers
-        self.abandoned = 0
-        self.task_bytes = 0
-
-    def map(self, cells: _Cells, sizer: sizing.ChunkSizer) -> Iterator[CellResults]:
-        finished: queue.SimpleQueue = queue.SimpleQueue()
-        in_flight: dict[Any, np.ndarray] = {}
-
-        def submit() -> None:
-            if STOP.requested:
-                return
-            chunk = cells.take(sizer.next_size(cells.left))
-            if chunk is None:
-                return
-            runs = cell_runs(chunk)
-            if not self.task_bytes:  # what mpi4py pickles for a task: the callable and its arguments
-                self.task_bytes = len(pickle.dumps((evaluate_shared, (self.key, runs), {}), protocol=-1))
-            future = self.executor.submit(evaluate_shared, self.key, runs)
-            in_flight[future] = chunk
-            future.add_done_callback(finished.put)
-
-        for _ in range(IN_FLIGHT_PER_WORKER * self.workers):
-            submit()
-        grace_end = math.inf
-        while in_flight:
-            try:  # with a timeout, so that a signal is seen while every worker is busy
-                future = finished.get(timeout=POLL_SECONDS)
-            except queue.Empty:
-                future = None
-            if STOP.requested and grace_end == math.inf:
-                grace_end = time.monotonic() + INTERRUPT_GRACE
-                for pending in list(in_flight):
-                    if pending.cancel():  # not handed to a worker yet
-                        in_flight.pop(pending)
-            if future is not None and future in in_flight:
-                chunk = in_flight.pop(future)
-                try:
-                    result = future.result()
-                except Exception as exc:
-                    result = failed_chunk(self.recipe, chunk, exc)
-                yield result
-                submit()
-            if time.monotonic() > grace_end:
-                self.abandoned = len(in_flight)
-                return
 
 
 Mapper = Callable[[_Cells, sizing.ChunkSizer], Iterator[CellResults]]
