@@ -114,7 +114,11 @@ MAX_CHUNK_CELLS = 4096       # bounds a reply's bytes (~300 B a cell: 1.2 MB) an
 MAX_CELLS_IN_FLIGHT = 1 << 17  # cells handed out and not yet written, over all workers: the replies a
                              # master may hold at once (~200 B a cell), so its memory does not grow with the ranks
 TAIL_CHUNKS_PER_WORKER = 4   # the cells left are cut in at least this many chunks per worker, so that
-                             # the last chunks end close together
+                             # the last chunks end close together,
+TAIL_MIN_CHUNK_SECONDS = 0.02  # but no tail chunk shorter than this at the measured cost (1 % of the
+                             # target): cheaper ones end no closer together by a time that matters, and
+                             # each costs the master ~0.1-0.5 ms (on 4e5 instant cells at 33 ranks the
+                             # tail had cut 1337 chunks of 300 cells on average; BENCHMARKS.md)
 
 
 class ChunkSizer:
@@ -124,7 +128,8 @@ class ChunkSizer:
     the lazy imports of a new process; the kernel's own load is kept out by ``engine.load_kernel``); after that a chunk holds TARGET_CHUNK_SECONDS of CPU at
     the mean cost of the recent cells, at most MAX_CHUNK_CELLS, and at most the cells left over
     ``workers`` x TAIL_CHUNKS_PER_WORKER, so that chunks shrink as the work runs out and the tail
-    stays short; and at most MAX_CELLS_IN_FLIGHT over the ``in_flight`` chunks of every worker.
+    stays short, down to TAIL_MIN_CHUNK_SECONDS of CPU (cells that cost nothing measurable: no
+    shrinking); and at most MAX_CELLS_IN_FLIGHT over the ``in_flight`` chunks of every worker.
     ``fixed`` (the job's ``sweep.chunk_size``) overrides all of it."""
 
     RECENT_CELLS = 1 << 16   # the cost is a running mean over about this many cells
@@ -161,7 +166,9 @@ class ChunkSizer:
         else:
             per_cell = self.seconds_per_cell
             size = MAX_CHUNK_CELLS if per_cell <= 0 else int(min(MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS / per_cell))
-            size = min(size, cells_left // (self.workers * TAIL_CHUNKS_PER_WORKER),
+            tail = cells_left // (self.workers * TAIL_CHUNKS_PER_WORKER)
+            shortest = math.inf if per_cell <= 0 else TAIL_MIN_CHUNK_SECONDS / per_cell
+            size = min(size, max(tail, int(min(shortest, MAX_CHUNK_CELLS))),
                        MAX_CELLS_IN_FLIGHT // (self.workers * self.in_flight))
         size = max(1, size)
         self.largest = max(self.largest, size)

@@ -14,8 +14,8 @@ from rocksweep.atlas.writer import (AtlasWriter, CellResults, _rectangles, decod
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 from rocksweep.sweep import engine as sweep
-from rocksweep.sweep.sizing import (FIRST_CHUNK_CELLS, MAX_CELLS_IN_FLIGHT, MAX_CHUNK_CELLS, TARGET_CHUNK_SECONDS,
-                                    ChunkSizer)
+from rocksweep.sweep.sizing import (FIRST_CHUNK_CELLS, MAX_CELLS_IN_FLIGHT, MAX_CHUNK_CELLS, TAIL_MIN_CHUNK_SECONDS,
+                                    TARGET_CHUNK_SECONDS, ChunkSizer)
 
 FIELDS = {
     "regime": ("int8", "1", "regime of the cell"),
@@ -218,7 +218,7 @@ def test_the_chunk_size_follows_the_measured_cost_and_shrinks_at_the_end():
     sizer.observe(100, 100 * 2.5e-3)   # 2.5 ms a cell
     assert sizer.next_size(10 ** 6) == int(TARGET_CHUNK_SECONDS / 2.5e-3)
     assert sizer.next_size(800) == 800 // (4 * 4)   # the last cells in short chunks
-    assert sizer.next_size(3) == 1
+    assert sizer.next_size(3) == int(TAIL_MIN_CHUNK_SECONDS / 2.5e-3)   # not below 20 ms of CPU
     sizer.observe(1000, 0.0)  # cells that cost nothing measurable: the cap
     assert ChunkSizer(workers=1, fixed=7).next_size(10 ** 6) == 7
     cheap = ChunkSizer(workers=1)
