@@ -6,8 +6,9 @@
     python benchmarks/master_ceiling.py --model-from benchmarks/results/master_ceiling.json   # the model again
     python benchmarks/master_ceiling.py --only ranks --ranks-chunk 16384   # the ranks section at a fixed chunk size
     python benchmarks/master_ceiling.py --split-from A.json B.json   # the ranks rows of results files split together
+    python benchmarks/master_ceiling.py --only ranks --base TREE ... # the ranks section against other trees, interleaved
 
-The real ``rocksweep.sweep.engine.run`` (master loop, mpi4py.futures, ``AtlasWriter``) runs under
+The real ``rocksweep.sweep.engine.run`` (master loop, its MPI transport, ``AtlasWriter``) runs under
 ``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
 result precomputed once per worker (no simulation), so that all the time measured is the
 master's; ``sleeping_chunk`` sleeps a cell's cost per cell, for the correctness run at many ranks.
@@ -19,10 +20,15 @@ Sections (each in fresh processes):
 - ``serial``: the master's own work (writer, loop) without MPI, one rank;
 - ``ranks``: the same at the automatic chunk size on 3, 9, 17 and 33 ranks (oversubscribed), two
   rounds interleaved, the master's CPU split into its main thread's (``RunSummary.master_thread_cpu_seconds``:
-  the loop, the batching, the writer) and the rest of its process (mpi4py.futures' executor
-  thread: MPI sends, receives, pickles and polling);
+  the loop, the batching, the writer and, since ``rocksweep.sweep.transport``, the MPI sends and
+  receives) and the rest of its process (before it, mpi4py.futures' executor thread: MPI sends,
+  receives, pickles and polling); with ``--base TREE`` each run again in another source tree
+  (e.g. main's), right after this tree's, and the two compared run by run;
+- ``profile``: where the master's CPU goes by thread, ``perf record`` of the master rank on 3 and 9
+  ranks (and in the ``--base`` trees): each thread's share, its share in ``sched_yield``, its top symbols;
 - ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
-  pickle, polling backoff), interleaved;
+  pickle, polling backoff), interleaved: a section of the engine before ``rocksweep.sweep.transport``
+  (with it, these settings change nothing: run it with ``--base`` of such a tree to see them);
 - ``reply``: a reply's pickle and unpickle per cell, as sent and as one structured array (one process);
 - ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one pickled task;
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
@@ -172,12 +178,11 @@ def count_blocks() -> dict:
     return counts
 
 
-def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
-           timeout: float = 3600, environment: dict | None = None) -> dict:
-    """Run the job on ``ranks`` ranks; the record of the (first) master, with every master's in ``masters``."""
-    for old in result.parent.glob(result.name + ".*"):
-        old.unlink()
-    command = [sys.executable, str(Path(__file__).resolve()), "--child-run", str(job), str(out), str(result), fake]
+def child_command(ranks: int, job: Path, out: Path, result: Path, fake: str, options: dict | None,
+                  environment: dict | None, tree: Path | None) -> tuple[list[str], dict]:
+    """The command and environment of one run (see ``launch``)."""
+    script = Path(__file__).resolve() if tree is None else Path(tree).resolve() / "benchmarks" / Path(__file__).name
+    command = [sys.executable, str(script), "--child-run", str(job), str(out), str(result), fake]
     if options:
         command.append(json.dumps(options))
     if ranks > 1:
@@ -185,6 +190,19 @@ def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant"
         command = [mpiexec, "-n", str(ranks), sys.executable, "-m", "mpi4py"] + command[1:]
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
     env.update(environment or {})
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(Path(tree).resolve())] + [p for p in [env.get("PYTHONPATH")] if p])
+    return command, env
+
+
+def launch(ranks: int, job: Path, out: Path, result: Path, fake: str = "instant", options: dict | None = None,
+           timeout: float = 3600, environment: dict | None = None, tree: Path | None = None) -> dict:
+    """Run the job on ``ranks`` ranks; the record of the (first) master, with every master's in
+    ``masters``. ``tree``: another source tree of rocksweep (e.g. main's), whose own copy of this
+    script and package run instead (through PYTHONPATH), for a comparison interleaved with this one."""
+    for old in result.parent.glob(result.name + ".*"):
+        old.unlink()
+    command, env = child_command(ranks, job, out, result, fake, options, environment, tree)
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout, cwd=ROOT)
     wall = time.perf_counter() - start
@@ -259,29 +277,62 @@ def section_serial(work: Path, quick: bool) -> dict:
 RANK_COUNTS = (3, 9, 17, 33)
 
 
-def section_ranks(work: Path, quick: bool, chunk_size: int | None = None) -> list[dict]:
+def section_ranks(work: Path, quick: bool, chunk_size: int | None = None, bases: list[Path] = ()) -> list[dict]:
     """The automatic chunk size (or ``chunk_size``) on RANK_COUNTS ranks, the rank counts
     interleaved over two rounds (one if quick) so that the machine's load falls on all alike; each
-    row's master CPU split into its main thread's and the rest of its process's (``show_threads``)."""
+    row's master CPU split into its main thread's and the rest of its process's (``show_threads``).
+    With ``bases`` (other source trees), each row is run in each of them too, right after this
+    one's: its rows carry ``"tree"``, the tree's directory name ("this" for this tree)."""
     rows = []
     cells = 20_000 if quick else 400_000
     job = write_job(work, "ranks", grid_2d(cells // 100, 100), chunk_size)
+    trees = [("this", None)] + [(Path(b).resolve().name, b) for b in bases]
     for round_ in range(1 if quick else 2):
         for ranks in RANK_COUNTS:
-            r = launch(ranks, job, work / "ranks.nc", work / "ranks.json")
-            r["round"] = round_
-            show(f"round {round_}, {ranks} ranks", r)
-            show_threads(r)
-            rows.append(r)
+            for label, tree in trees:
+                r = launch(ranks, job, work / "ranks.nc", work / "ranks.json", tree=tree)
+                r.update(round=round_, tree=label)
+                show(f"round {round_}, {ranks} ranks" + (f", tree {label}" if bases else ""), r)
+                show_threads(r)
+                rows.append(r)
     return rows
+
+
+def ranks_against_base(rows: list[dict], label: str) -> dict:
+    """This tree's ranks rows against those of the tree ``label``, run by run: the ratio of the
+    master's process CPU a cell and of its main thread's, and of the cells a second, by rank count
+    and round."""
+    this = {(r["round"], r["ranks"]): r for r in rows if r.get("tree") == "this"}
+    base = {(r["round"], r["ranks"]): r for r in rows if r.get("tree") == label}
+    out = []
+    for key in sorted(this.keys() & base.keys()):
+        a, b = this[key], base[key]
+        row = {"round": key[0], "ranks": key[1], "chunks": (a["chunks"], b["chunks"]),
+               "process_us": (a["master_cpu_per_cell_all_groups"] * 1e6, b["master_cpu_per_cell_all_groups"] * 1e6),
+               "main_thread_us": (a["main_thread_cpu_per_cell_all_groups"] * 1e6,
+                                  b["main_thread_cpu_per_cell_all_groups"] * 1e6),
+               "cells_per_second": (a["cells_per_second_all_groups"], b["cells_per_second_all_groups"]),
+               "peak_rss_mib": (a["peak_rss_mib"], b["peak_rss_mib"])}
+        row["process_ratio"] = row["process_us"][0] / row["process_us"][1]
+        row["main_thread_ratio"] = row["main_thread_us"][0] / row["main_thread_us"][1]
+        row["rate_ratio"] = row["cells_per_second"][0] / row["cells_per_second"][1]
+        out.append(row)
+        print(f"round {key[0]}, {key[1]} ranks, this / {label}: process CPU a cell {row['process_us'][0]:.2f} / "
+              f"{row['process_us'][1]:.2f} us ({row['process_ratio']:.2f}), main thread {row['main_thread_us'][0]:.2f} / "
+              f"{row['main_thread_us'][1]:.2f} us ({row['main_thread_ratio']:.2f}), cells/s "
+              f"{row['cells_per_second'][0]:.0f} / {row['cells_per_second'][1]:.0f} ({row['rate_ratio']:.2f}), chunks "
+              f"{row['chunks'][0]} / {row['chunks'][1]}, peak RSS {row['peak_rss_mib'][0]:.0f} / "
+              f"{row['peak_rss_mib'][1]:.0f} MiB", flush=True)
+    return {"rows": out}
 
 
 def show_threads(r: dict) -> None:
     print(f"  {r['chunks']} chunks written in {r['batches']} batches of {r['blocks'] / max(1, r['batches']):.1f} "
           f"blocks on average", flush=True)
     print(f"  master CPU a cell {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} us = main thread "
-          f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer) + other threads "
-          f"{r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us (MPI transport, polling; "
+          f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer; the transport since "
+          f"rocksweep.sweep.transport) + other threads {r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us "
+          f"(mpi4py.futures' executor before it; "
           f"{r['other_threads_cpu_per_loop_second']:.2f} s of CPU a second of the loop)", flush=True)
 
 
@@ -294,7 +345,7 @@ def ranks_split(rows: list[dict]) -> dict:
 
     def spread(values: list[float]) -> dict:
         return {"min_us": min(values) * 1e6, "max_us": max(values) * 1e6,
-                "max_over_min_percent": (max(values) / min(values) - 1.0) * 100.0}
+                "max_over_min_percent": (max(values) / min(values) - 1.0) * 100.0 if min(values) > 0 else math.nan}
 
     out: dict = {}
     for part, key in parts.items():
@@ -354,6 +405,82 @@ def section_transport(work: Path, quick: bool) -> list[dict]:
                 r.update(transport=label, round=round_)
                 show(f"round {round_}, {ranks} ranks, {label}", r)
                 rows.append(r)
+    return rows
+
+
+PROFILE_SECONDS = 8.0
+
+
+def rank_pid(out: Path, rank: int = 0, timeout: float = 120.0) -> int | None:
+    """The pid of MPI rank ``rank`` of the run writing ``out`` (its environment says PMI_RANK)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                command = (entry / "cmdline").read_bytes()
+                environ = (entry / "environ").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if str(out).encode() in command and f"PMI_RANK={rank}".encode() in environ:
+                return int(entry.name)
+        time.sleep(0.05)
+    return None
+
+
+def perf_threads(data: Path, pid: int) -> list[dict]:
+    """The samples of a ``perf record`` by thread of the master (its main thread is the one whose
+    id is the process's): each thread's share, its share in ``sched_yield`` (MPICH's blocking
+    waits yield the core in a loop) and its top symbols."""
+    done = subprocess.run(["perf", "report", "-i", str(data), "--no-children", "--sort", "pid,sym", "--stdio",
+                           "-g", "none"], capture_output=True, text=True)
+    threads: dict[int, dict] = {}
+    for line in done.stdout.splitlines():
+        parts = line.split()
+        if len(parts) < 4 or not parts[0].endswith("%") or ":" not in parts[1]:
+            continue
+        share, tid, symbol = float(parts[0][:-1]), int(parts[1].split(":")[0]), " ".join(parts[3:])
+        thread = threads.setdefault(tid, {"tid": tid, "main": tid == pid, "percent": 0.0,
+                                          "sched_yield_percent": 0.0, "top": []})
+        thread["percent"] += share
+        if "sched_yield" in symbol or symbol == "__schedule":
+            thread["sched_yield_percent"] += share
+        if len(thread["top"]) < 8:
+            thread["top"].append((symbol, share))
+    return sorted(threads.values(), key=lambda t: -t["percent"])
+
+
+def section_profile(work: Path, quick: bool, bases: list[Path] = ()) -> list[dict]:
+    """Where the master's CPU goes, by thread: ``perf record`` (on-CPU samples, 499 a second,
+    PROFILE_SECONDS) of the master rank of a 2·10^6-cell run (10^5 if quick) on 3 and 9 ranks, in
+    this tree and in each of ``bases``. Needs ``perf`` and leave to trace (perf_event_paranoid)."""
+    if shutil.which("perf") is None:
+        print("profile: perf is not installed: not measured", flush=True)
+        return []
+    cells = 100_000 if quick else 2_000_000
+    job = write_job(work, "profile", grid_2d(cells // 100, 100))
+    rows = []
+    for ranks in (3, 9):
+        for label, tree in [("this", None)] + [(Path(b).resolve().name, b) for b in bases]:
+            out, result = work / f"profile_{label}_{ranks}.nc", work / "profile.json"
+            command, env = child_command(ranks, job, out, result, "instant", None, None, tree)
+            process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                       env=env, cwd=ROOT)
+            pid = rank_pid(out)
+            time.sleep(4.0)   # past the imports and the skeleton
+            data = work / "perf.data"
+            subprocess.run(["perf", "record", "-F", "499", "-g", "-p", str(pid), "-o", str(data), "--", "sleep",
+                            str(PROFILE_SECONDS if not quick else 1.0)], capture_output=True)
+            _, stderr = process.communicate(timeout=3600)
+            if process.returncode != 0:
+                raise RuntimeError(f"{' '.join(command)} failed:\n{stderr[-4000:]}")
+            threads = perf_threads(data, pid)
+            rows.append({"tree": label, "ranks": ranks, "threads": threads})
+            for t in threads[:3]:
+                print(f"profile, tree {label}, {ranks} ranks: thread {t['tid']}{' (main)' if t['main'] else ''}: "
+                      f"{t['percent']:.1f} % of the master's samples, {t['sched_yield_percent']:.1f} % in sched_yield; "
+                      "top: " + ", ".join(f"{s} {p:.1f} %" for s, p in t["top"][:5]), flush=True)
     return rows
 
 
@@ -737,7 +864,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "serial", "ranks", "transport", "reply", "axes", "memory", "groups", "correct", "disk", "candidates",
+SECTIONS = ("chunks", "serial", "ranks", "profile", "transport", "reply", "axes", "memory", "groups", "correct", "disk", "candidates",
             "model")
 
 
@@ -748,6 +875,9 @@ def main() -> None:
     parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")
     parser.add_argument("--ranks-chunk", type=int, default=None, metavar="CELLS",
                         help="the ranks section at this fixed chunk size instead of the automatic one")
+    parser.add_argument("--base", type=Path, nargs="+", default=[], metavar="TREE",
+                        help="the ranks section also run in these source trees of rocksweep (e.g. `git archive "
+                             "COMMIT | tar -x -C TREE`), each run right after this tree's, and compared")
     parser.add_argument("--split-from", nargs="+", default=None, metavar="JSON",
                         help="only the split of the ranks rows of these results files, together (printed)")
     parser.add_argument("--model-from", default=None, metavar="JSON",
@@ -779,8 +909,18 @@ def main() -> None:
         for name in args.only:
             if name != "model":
                 if name == "ranks":
-                    report[name] = section_ranks(work, args.quick, args.ranks_chunk)
+                    rows = section_ranks(work, args.quick, args.ranks_chunk, args.base)
+                    report[name] = [r for r in rows if r["tree"] == "this"]   # what the model reads
                     report["ranks_split"] = ranks_split(report["ranks"])
+                    report["ranks_other_trees"] = {}
+                    for base in args.base:
+                        label = base.resolve().name
+                        print(f"the tree {label}:", flush=True)
+                        other = [r for r in rows if r["tree"] == label]
+                        report["ranks_other_trees"][label] = {"rows": other, "split": ranks_split(other),
+                                                              "this_against_it": ranks_against_base(rows, label)}
+                elif name == "profile":
+                    report[name] = section_profile(work, args.quick, args.base)
                 else:
                     report[name] = globals()[f"section_{name}"](work, args.quick)
             else:
