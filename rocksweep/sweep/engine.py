@@ -1,8 +1,8 @@
 """The sweep engine: a job's cells -> classifier -> atlas, serially or over MPI ranks.
 
-This module owns MPI and nothing else does. ``mpi4py`` is imported only when the process runs
-under an MPI launcher (``mpiexec -n N python -m mpi4py -m rocksweep run JOB.toml``), so that the
-serial path works where mpi4py is absent.
+This module and ``rocksweep.sweep.transport`` (the messages) own MPI and nothing else does.
+``mpi4py`` is imported only when the process runs under an MPI launcher (``mpiexec -n N python -m
+mpi4py -m rocksweep run JOB.toml``), so that the serial path works where mpi4py is absent.
 
 With N > 1 ranks, rank 0 is the master and the others are its workers, talking point to point
 (``rocksweep.sweep.transport``: no executor thread, no pickle on the way of a chunk). The job's
