@@ -162,3 +162,62 @@ def test_every_path_of_a_reply_under_mpiexec_gives_the_serial_atlas(tmp_path, fa
         status = ds.regimes.status().values.ravel()
     assert "failed: ValueError: the chunk from cell 10 raised" in set(status)
     assert "failed: RuntimeError: a cell of 3 mod 8" in set(status)
+
+
+# Workers whose chunks take a minute and do not look at the interrupt flag: after a signal the
+# master waits INTERRUPT_GRACE seconds for them, closes the atlas and ends the job (MPI_Abort).
+STUCK = '''
+import sys
+import time
+
+from rocksweep.jobspec import parse_job
+from rocksweep.sweep import engine
+
+
+def stuck(recipe, cells):
+    time.sleep(60.0)
+    return engine.empty_results(recipe, cells)
+
+
+if __name__ == "__main__":
+    job_path, out = sys.argv[1:3]
+    engine.run(parse_job(open(job_path).read()), out=out, evaluate=stuck, progress=True)
+'''
+
+
+@needs_mpi
+@pytest.mark.mpi
+def test_a_signal_with_workers_that_do_not_stop_ends_the_job_after_the_grace_period(tmp_path):
+    import signal
+    import time
+
+    import h5py
+
+    from rocksweep.regimes import REGIMES
+
+    script = tmp_path / "stuck.py"
+    script.write_text(STUCK)
+    job_file = tmp_path / "job.toml"
+    job_file.write_text(JOB)
+    out = tmp_path / "stuck.nc"
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    process = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, "-m", "mpi4py", str(script), str(job_file),
+                                str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while process.poll() is None and time.monotonic() < deadline and not out.exists():
+            time.sleep(0.05)
+        time.sleep(2.0)   # the tasks handed out, every worker asleep in its first chunk
+        assert process.poll() is None
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=45)   # well before the workers' minute is up
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 128 + signal.SIGINT, stderr
+    assert "interrupted by SIGINT: 0 cell(s) computed" in stdout + stderr
+    with h5py.File(out, "r") as h5:   # closed and sound: every cell still to do
+        assert (h5["regime"][...] == REGIMES["not_computed"]).all()
+        assert "interrupted by SIGINT" in h5.attrs["history"]
