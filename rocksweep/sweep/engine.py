@@ -266,25 +266,23 @@ def reply_layout(recipe: CellRecipe) -> transport.ReplyLayout:
     return transport.ReplyLayout(empty_results(recipe, np.zeros(1, dtype=np.int64)), recipe.strobe_points)
 
 
-def cell_runs(cells: np.ndarray) -> np.ndarray:
-    """Increasing cell numbers as (first, end) pairs of their runs of consecutive numbers: what a
-    task carries, a few numbers for a chunk of any size."""
-    cells = np.asarray(cells, dtype=np.int64)
-    if not cells.size:
-        return np.zeros((0, 2), dtype=np.int64)
-    if cells[-1] - cells[0] == cells.size - 1:   # one run (the common case): no pass over the cells
-        return np.array([[cells[0], cells[-1] + 1]], dtype=np.int64)
-    breaks = np.flatnonzero(np.diff(cells) != 1) + 1
-    starts = np.concatenate([[0], breaks])
-    ends = np.concatenate([breaks, [cells.size]])
-    return np.stack([cells[starts], cells[ends - 1] + 1], axis=1)
+def shared_chunk(key: str) -> Callable[[np.ndarray], CellResults]:
+    """A worker's computation of a chunk of the run ``key`` (``share_recipe``): its results; a
+    chunk that raised as a whole as failed cells; after a signal (``STOP``), a chunk not started
+    answered at once with its cells not computed."""
+    evaluate, recipe = _SHARED[key]
+
+    def compute(chunk: np.ndarray) -> CellResults:
+        if STOP.requested:
+            return empty_results(recipe, chunk)
+        try:
+            return evaluate(recipe, chunk)
+        except Exception as exc:
+            return failed_chunk(recipe, chunk, exc)
+
+    return compute
 
 
-def cells_of_runs(runs: np.ndarray) -> np.ndarray:
-    """The cell numbers of ``cell_runs``' pairs."""
-    if not len(runs):
-        return np.zeros(0, dtype=np.int64)
-    return np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in runs])
 
 
 # --- the run ---------------------------------------------------------------------------------------
@@ -435,7 +433,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
         key = share_recipe(group_comm, evaluate, recipe)
         summary = None
         if group_comm.Get_rank() != 0:
-            transport.serve(group_comm, key)
+            transport.serve(group_comm, shared_chunk(key), reply_layout(recipe))
         else:
             master = transport.Master(group_comm, reply_layout(recipe), group_comm.Get_size() - 1,
                                       IN_FLIGHT_PER_WORKER, INTERRUPT_GRACE)

@@ -11,7 +11,7 @@ ceiling", has the profiles and the comparison.
 Here the master's one thread does it all, with no blocking MPI call on its path:
 
 - a **task** is a small int64 array: the task's number, then the (first, end) pairs of its runs of
-  consecutive cells (``engine.cell_runs``), sent with ``Isend``; two tasks are on each worker at
+  consecutive cells (``cell_runs``), sent with ``Isend``; two tasks are on each worker at
   a time, so that a worker finds its next chunk waiting when it ends one;
 - a **reply** is one packed byte buffer (``ReplyLayout``): a header (the task's number, its cells,
   what follows), the cell numbers, every column, the strobe points. The master posts its receive
@@ -35,7 +35,7 @@ import collections
 import math
 import pickle
 import time
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -125,6 +125,27 @@ def header(buffer: np.ndarray) -> tuple[int, int, int]:
     return int(words[0]), int(words[1]), int(words[2])
 
 
+def cell_runs(cells: np.ndarray) -> np.ndarray:
+    """Increasing cell numbers as (first, end) pairs of their runs of consecutive numbers: what a
+    task carries, a few numbers for a chunk of any size."""
+    cells = np.asarray(cells, dtype=np.int64)
+    if not cells.size:
+        return np.zeros((0, 2), dtype=np.int64)
+    if cells[-1] - cells[0] == cells.size - 1:   # one run (the common case): no pass over the cells
+        return np.array([[cells[0], cells[-1] + 1]], dtype=np.int64)
+    breaks = np.flatnonzero(np.diff(cells) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [cells.size]])
+    return np.stack([cells[starts], cells[ends - 1] + 1], axis=1)
+
+
+def cells_of_runs(runs: np.ndarray) -> np.ndarray:
+    """The cell numbers of ``cell_runs``' pairs."""
+    if not len(runs):
+        return np.zeros(0, dtype=np.int64)
+    return np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in runs])
+
+
 class Master:
     """The master's side: ``map`` hands out chunks and yields the results as they come back.
     ``abandoned`` counts the chunks still on workers when an interrupted run stopped waiting for
@@ -146,8 +167,6 @@ class Master:
         queues: list[collections.deque] = [collections.deque() for _ in range(self.workers)]
         receives = [MPI.REQUEST_NULL] * self.workers
         sends: list[tuple[Any, np.ndarray]] = []   # tasks sent: kept until MPI is done with them
-        from rocksweep.sweep.engine import cell_runs
-
         def post(w: int) -> None:
             """The receive of worker ``w``'s next reply, sized for the chunk at the head of its queue."""
             need = self.layout.nbytes(len(queues[w][0][1]))
@@ -223,16 +242,12 @@ class Master:
         self.MPI.Request.Waitall(requests)
 
 
-def serve(comm: Any, key: str) -> None:
-    """A worker's loop: the tasks of the run ``key`` (``engine.share_recipe``) from rank 0 of
-    ``comm``, each computed and answered, until the stop message. After a signal (``STOP``) a task
-    not started is answered at once with its cells not computed."""
+def serve(comm: Any, compute: Callable[[np.ndarray], CellResults], layout: ReplyLayout) -> None:
+    """A worker's loop: the tasks from rank 0 of ``comm``, each chunk's cells given to ``compute``
+    (``engine.shared_chunk``: the chunk's results, whatever happened) and the results sent back
+    packed by ``layout``, until the stop message."""
     from mpi4py import MPI
 
-    from rocksweep.sweep.engine import _SHARED, cells_of_runs, empty_results, failed_chunk, reply_layout
-
-    evaluate, recipe = _SHARED[key]
-    layout = reply_layout(recipe)
     status = MPI.Status()
     buffers: list[np.ndarray] = [np.zeros(0, dtype=np.uint8), np.zeros(0, dtype=np.uint8)]
     sending: list[list[Any]] = [[], []]   # the requests (and objects) of the reply sent from each buffer
@@ -249,13 +264,7 @@ def serve(comm: Any, key: str) -> None:
         if status.Get_tag() == TAG_STOP:
             break
         number, chunk = int(task[0]), cells_of_runs(task[1:].reshape(-1, 2))
-        if STOP.requested:
-            result = empty_results(recipe, chunk)
-        else:
-            try:
-                result = evaluate(recipe, chunk)
-            except Exception as exc:
-                result = failed_chunk(recipe, chunk, exc)
+        result = compute(chunk)
         MPI.Request.Waitall([r for r in sending[turn] if isinstance(r, MPI.Request)])
         sending[turn] = _send_reply(comm, layout, result, number, buffers, turn)
         turn = 1 - turn

@@ -14,6 +14,7 @@ from rocksweep.atlas.writer import (AtlasWriter, CellResults, _rectangles, decod
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 from rocksweep.sweep import engine as sweep
+from rocksweep.sweep import transport
 from rocksweep.sweep.sizing import (FIRST_CHUNK_CELLS, MAX_CELLS_IN_FLIGHT, MAX_CHUNK_CELLS, TAIL_MIN_CHUNK_SECONDS,
                                     TARGET_CHUNK_SECONDS, ChunkSizer)
 
@@ -233,10 +234,10 @@ def test_the_chunk_size_follows_the_measured_cost_and_shrinks_at_the_end():
 
 def test_a_task_carries_the_runs_of_its_cells():
     cells = np.array([3, 4, 5, 9, 11, 12])
-    runs = sweep.cell_runs(cells)
+    runs = transport.cell_runs(cells)
     np.testing.assert_array_equal(runs, [[3, 6], [9, 10], [11, 13]])
-    np.testing.assert_array_equal(sweep.cells_of_runs(runs), cells)
-    assert sweep.cell_runs(np.arange(10 ** 6)).shape == (1, 2)
+    np.testing.assert_array_equal(transport.cells_of_runs(runs), cells)
+    assert transport.cell_runs(np.arange(10 ** 6)).shape == (1, 2)
 
 
 def test_a_recipe_gives_every_cell_its_grid_values():
