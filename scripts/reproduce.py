@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from rocksweep.vocabulary import DEFAULT_METHOD
+
 ROOT = Path(__file__).resolve().parent.parent
 FIGURE_DIR = ROOT / "docs" / "figures"
 OUT_DIR = Path("out") / "repro"            # relative to ROOT: the commands quote it so
@@ -45,10 +47,13 @@ QUICK_COARSEN = 5                         # --quick: grid steps times this
 QUICK_TRANSIENT, QUICK_WINDOW = 300.0, 100.0
 OMEGA = 15.708
 # The convergence checks of `cells`: each changes one thing against the default run
-# (dop853, rtol 1e-10, atol 1e-12, transient 600, window 200).
+# (the default method, rtol 1e-10, atol 1e-12, transient 600, window 200; the Taylor method reads rtol only).
 CHECK_TIGHT = dict(rtol=1e-12, atol=1e-14)
 CHECK_LONG = (1800.0, 200.0)               # transient, window
 PAPER_STEP = 0.004
+# The other adaptive method, run beside the default as a cross-check (the numbers of REPRODUCTION.md
+# were DOP853's before the Taylor kernel became the default).
+CROSS_CHECK_METHOD = "dop853" if DEFAULT_METHOD != "dop853" else "taylor"
 # The paper's fixed-step scheme places impacts only to within its step-cutting tolerance: its strobe
 # points of a converged periodic orbit jitter by about 2e-6 (Figs. 15-17), above the default
 # period_tol of 1e-8, so its column is classified with this looser tolerance.
@@ -335,9 +340,10 @@ SPOT_CHECKS: tuple[tuple[str, dict[str, float]], ...] = (
 
 def cells_table(names: list[str], quick: bool, spots: bool = True) -> None:
     """Markdown table: each response figure at the default settings and under the three checks."""
-    print("| fig | parameters | ours (rtol 1e-10, 600-800) | max abs Theta | min N/mg | rtol 1e-12 "
-          f"| window {CHECK_LONG[0]:g}-{sum(CHECK_LONG):g} | paper scheme, h = {PAPER_STEP:g}, period_tol {PAPER_PERIOD_TOL:g} |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print(f"| fig | parameters | ours ({DEFAULT_METHOD}, rtol 1e-10, 600-800) | max abs Theta | min N/mg | rtol 1e-12 "
+          f"| window {CHECK_LONG[0]:g}-{sum(CHECK_LONG):g} | paper scheme, h = {PAPER_STEP:g}, period_tol {PAPER_PERIOD_TOL:g} "
+          f"| cross-check: {CROSS_CHECK_METHOD}, rtol 1e-10, 600-800 |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in names:
         figure = FIGURES[name]
         variants = ([("", figure.cell)] if figure.cell else []) + list(figure.alternatives)
@@ -354,14 +360,22 @@ def _rows(number: str, variants: Any, quick: bool) -> None:
         tight = classify_figure(params, quick, **CHECK_TIGHT)
         long_window = classify_figure(params, quick, window=CHECK_LONG if not quick else (600.0, 100.0))
         paper = classify_figure(params, quick, method="paper", paper_step=PAPER_STEP)
+        other = classify_figure(params, quick, method=CROSS_CHECK_METHOD)
         described = ", ".join(f"{k}={_number(v)}" for k, v in params.items())
         row = f"{number} ({alt})" if number and alt else (number or alt)
         paper_text = _label(paper)
         if paper.regime == "periodic":   # how far the scheme's strobe points are from repeating
             paper_text += f", residual {paper.repeat_distance:.0e}"
         print(f"| {row} | {described} | {_label(base)} | {base.max_abs_theta:.3g} | {base.min_normal_force:.3f} "
-              f"| {_label(tight)} | {_label(long_window)} | {paper_text} |", flush=True)
+              f"| {_label(tight)} | {_label(long_window)} | {paper_text} | {_label(other)} |", flush=True)
         print(f"<!-- {row}: {time.monotonic() - started:.1f} s -->", flush=True)
+
+
+def _method_label(rtol: float, atol: float) -> str:
+    """How a row of the default method is named: the Taylor method reads rtol alone, DOP853 both."""
+    if DEFAULT_METHOD == "taylor":
+        return f"taylor rtol {rtol:g}"
+    return f"{DEFAULT_METHOD} rtol {rtol:g}, atol {atol:g}"
 
 
 def fig18_transient(quick: bool) -> None:
@@ -377,7 +391,9 @@ def fig18_transient(quick: bool) -> None:
           f"{windows[1][0]:g}-{t_long:g} | final period P: residual < 1e-3 from tau | P residual at the end |")
     print("| --- | --- | --- | --- | --- |")
     tolerances = ((1e-9, 1e-11), (1e-10, 1e-12), (1e-11, 1e-13), (1e-12, 1e-14), (1e-13, 1e-15))
-    runs = [(f"dop853 rtol {rtol:g}, atol {atol:g}", dict(rtol=rtol, atol=atol)) for rtol, atol in tolerances]
+    runs = [(_method_label(rtol, atol), dict(rtol=rtol, atol=atol)) for rtol, atol in tolerances]
+    runs += [(f"cross-check: {CROSS_CHECK_METHOD} rtol {rtol:g}, atol {atol:g}",
+              dict(rtol=rtol, atol=atol, method=CROSS_CHECK_METHOD)) for rtol, atol in tolerances]
     runs += [(f"paper scheme h = {h:g}", dict(method="paper", paper_step=h)) for h in (0.004, 0.002, 0.001)]
     for label, extra in runs:
         cells = [classify_figure(params, quick, window=w, **extra) for w in windows]
@@ -386,7 +402,8 @@ def fig18_transient(quick: bool) -> None:
         gap = np.abs(r.strobe_theta[period:] - r.strobe_theta[:-period])
         late = np.flatnonzero(~(gap < 1e-3))
         settled = r.strobe_times[late[-1] + period] if late.size else 0.0
-        print(f"| {label} | {_label(cells[0])} | {_label(cells[1])} | {settled:.0f} | {np.max(gap[-100:]):.1e} |",
+        since = f"not by {t_long:g}" if late.size and late[-1] == gap.size - 1 else f"{settled:.0f}"
+        print(f"| {label} | {_label(cells[0])} | {_label(cells[1])} | {since} | {np.max(gap[-100:]):.1e} |",
               flush=True)
 
 
@@ -406,12 +423,12 @@ def two_trajectory_table(quick: bool) -> None:
     period-8 cell (Fig. 18) and a chaotic cell (Fig. 19); beside the tangent-dynamics exponent."""
     start, window = (300.0, 50.0) if quick else (600.0, 200.0)
     d0s = (1e-4, 1e-6, 1e-8)
-    print("| fig | tangent exponent (dop853) | integration | " + " | ".join(f"d0 = {d:.0e}" for d in d0s) + " |")
+    print(f"| fig | tangent exponent ({DEFAULT_METHOD}) | integration | " + " | ".join(f"d0 = {d:.0e}" for d in d0s) + " |")
     print("| --- | --- | --- | " + " | ".join("---" for _ in d0s) + " |")
     for name in ("fig16", "fig18", "fig19"):
         params = dict(FIGURES[name].cell)
         tangent = classify_figure(params, quick)
-        for label, extra in (("dop853 rtol 1e-10", {}), ("paper scheme h = 0.004", dict(method="paper", paper_step=PAPER_STEP))):
+        for label, extra in ((_method_label(1e-10, 1e-12), {}), ("paper scheme h = 0.004", dict(method="paper", paper_step=PAPER_STEP))):
             values = [two_trajectory(params, d0, start, window, **extra) for d0 in d0s]
             print(f"| {name[3:]} | {tangent.lyapunov:+.3f} ± {tangent.lyapunov_stderr:.3f} | {label} | "
                   + " | ".join(f"{v:+.3f}" for v in values) + " |", flush=True)
