@@ -378,14 +378,29 @@ def _method_label(rtol: float, atol: float) -> str:
     return f"{DEFAULT_METHOD} rtol {rtol:g}, atol {atol:g}"
 
 
+def _settling(params: dict[str, float], t_end: float, period: int, **extra: Any) -> tuple[float | None, float]:
+    """From rest to ``t_end``: the tau after which the strobe Theta repeats every ``period`` cycles to
+    within 1e-3 (None if it still does not at the end), and the largest such residual over the
+    last 100 strobe points."""
+    from rocksweep import simulate
+
+    r = simulate(Omega=OMEGA, t_end=t_end, strobe_from=0.0, **params, **extra)
+    gap = np.abs(r.strobe_theta[period:] - r.strobe_theta[:-period])
+    late = np.flatnonzero(~(gap < 1e-3))
+    if late.size and late[-1] == gap.size - 1:
+        return None, float(np.max(gap[-100:]))
+    return (float(r.strobe_times[late[-1] + period]) if late.size else 0.0), float(np.max(gap[-100:]))
+
+
 def fig18_transient(quick: bool) -> None:
     """Fig. 18's cell (A_h = 3, A_v = 2.3, e = 0.912) under several tolerances and the paper's scheme at
     three steps: the label over 600-800 and over 1800-2000, and the tau after which the strobe
-    points repeat every 8 cycles to within 1e-3 (the end of the chaotic transient)."""
-    from rocksweep import simulate
-
+    points repeat every 8 cycles to within 1e-3 (the end of the chaotic transient). A run still
+    chaotic at tau 2000 is followed on to tau 10000 (``--quick``: 1000 and 3000), labelled over the
+    last 200 tau, and its settling time read from that longer run."""
     params = dict(FIGURES["fig18"].cell)
     t_long = 1000.0 if quick else 2000.0
+    t_follow = 3000.0 if quick else 10000.0
     windows = [(600.0, 200.0), (t_long - 200.0, 200.0)]
     print("| integration | label, window 600-800 | label, window "
           f"{windows[1][0]:g}-{t_long:g} | final period P: residual < 1e-3 from tau | P residual at the end |")
@@ -397,14 +412,14 @@ def fig18_transient(quick: bool) -> None:
     runs += [(f"paper scheme h = {h:g}", dict(method="paper", paper_step=h)) for h in (0.004, 0.002, 0.001)]
     for label, extra in runs:
         cells = [classify_figure(params, quick, window=w, **extra) for w in windows]
-        r = simulate(Omega=OMEGA, t_end=t_long, strobe_from=0.0, **params, **extra)
-        period = cells[1].period or 8
-        gap = np.abs(r.strobe_theta[period:] - r.strobe_theta[:-period])
-        late = np.flatnonzero(~(gap < 1e-3))
-        settled = r.strobe_times[late[-1] + period] if late.size else 0.0
-        since = f"not by {t_long:g}" if late.size and late[-1] == gap.size - 1 else f"{settled:.0f}"
-        print(f"| {label} | {_label(cells[0])} | {_label(cells[1])} | {since} | {np.max(gap[-100:]):.1e} |",
-              flush=True)
+        settled, residual = _settling(params, t_long, cells[1].period or 8, **extra)
+        since = f"{settled:.0f}" if settled is not None else f"not by {t_long:g}"
+        if settled is None:   # follow the transient on
+            last = classify_figure(params, quick, window=(t_follow - 200.0, 200.0), **extra)
+            settled, residual = _settling(params, t_follow, last.period or 8, **extra)
+            since += (f"; {_label(last)} over {t_follow - 200:g}-{t_follow:g}, from tau {settled:.0f}"
+                      if settled is not None else f", nor by {t_follow:g} ({_label(last)})")
+        print(f"| {label} | {_label(cells[0])} | {_label(cells[1])} | {since} | {residual:.1e} |", flush=True)
 
 
 def two_trajectory(params: dict[str, float], d0: float, start: float, window: float, **extra: Any) -> float:
