@@ -658,6 +658,10 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
     if gaps:
         print(f"uplift threshold minus largest A_h at rest, over all {len(gaps)} rows: "
               f"{min(gaps):.3f} to {max(gaps):.3f}")
+    apart = [row for row in rows if math.isfinite(row[3]) != math.isfinite(row[5])
+             or (math.isfinite(row[3]) and not math.isclose(row[3], row[5]))]
+    print(f"rows whose first A_h over the pivot is not their first A_h that falls: {len(apart)} of {len(rows)}"
+          + "".join(f"; {other} {row[0]:g}: {row[5]:g} over, {row[3]:g} falls" for row in apart[:12]))
     falling = [i for i, row in enumerate(rows) if math.isfinite(row[3])]
     if falling and len(falling) < len(rows):
         print(f"rows with a fall: {len(falling)} of {len(rows)}, {other} {rows[falling[0]][0]:g} to "

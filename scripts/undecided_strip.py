@@ -3,6 +3,7 @@
 
     python scripts/undecided_strip.py evidence            # the strip at A_h 4.3: bands, exponent, K, spectrum
     python scripts/undecided_strip.py recount ATLAS.nc    # the atlas's undecided cells rerun with today's rules
+    python scripts/undecided_strip.py strip ATLAS.nc      # the strip's cells as the atlas labelled them
 
 ``evidence`` looks at the cell A_h = 4.4, A_v = 0.9 (e = 0.912, Omega = 15.708, from rest) over
 growing windows: the exponent (kernel and long-range error of ``rocksweep.analysis.lyapunov_error``), the 0-1
@@ -14,6 +15,10 @@ against a periodic neighbour's), and the labels down the A_v column through the 
 each again with ``classify_cell`` under the job's settings and the classifier's current defaults
 (banded chaos, window extension up to ``max_window``) and prints before -> after. Both print markdown
 and write JSON under benchmarks/results/. The measurements are ``rocksweep.analysis.diagnosis``.
+
+``strip`` only reads the atlas: the cells of the box around the strip (``STRIP_A_H`` x ``STRIP_A_V``)
+by regime, the chaotic ones by their number of bands, and the ranges of their exponent, of K on the
+whole strobe sequence and of K on every n-th point.
 """
 from __future__ import annotations
 
@@ -42,6 +47,7 @@ TRANSIENT = 600.0
 WINDOWS = (200.0, 800.0, 3200.0, 12800.0)
 COLUMN_A_V = tuple(np.round(np.arange(0.5, 1.31, 0.04), 2))
 JOB = ROOT / "jobs" / "atlas_ah_av_e0912.toml"
+STRIP_A_H, STRIP_A_V = (4.2, 4.5), (0.6, 1.3)   # a box around the strip, below the chaotic tongue
 RESULTS = ROOT / "benchmarks" / "results"
 
 
@@ -163,16 +169,52 @@ def recount(atlas: Path) -> dict[str, Any]:
     return out
 
 
+def strip(atlas: Path) -> dict[str, Any]:
+    import xarray as xr
+
+    from rocksweep.regimes import REGIME_NAMES
+
+    with xr.open_dataset(atlas) as ds:
+        cells = ds.sel(A_h=slice(*STRIP_A_H), A_v=slice(*STRIP_A_V)).load()
+    names = np.array([REGIME_NAMES[int(code)] for code in cells.regime.values.ravel()])
+    by_regime = collections.Counter(names.tolist())
+    print(f"{atlas.name}: the box A_h {STRIP_A_H[0]:g}-{STRIP_A_H[1]:g}, A_v {STRIP_A_V[0]:g}-{STRIP_A_V[1]:g} "
+          f"({names.size} cells): " + ", ".join(f"{k} {v}" for k, v in by_regime.most_common()))
+    chaotic = names == "chaotic"
+    out: dict[str, Any] = dict(atlas=str(atlas), box=dict(A_h=STRIP_A_H, A_v=STRIP_A_V), by_regime=dict(by_regime))
+    if chaotic.any():
+        h, v = np.meshgrid(cells.A_h.values, cells.A_v.values, indexing="ij")
+        pick = {name: cells[name].transpose("A_h", "A_v").values.ravel()[chaotic]
+                for name in ("bands", "lyapunov", "zero_one_K", "zero_one_K_bands")}
+        bands = collections.Counter(int(b) for b in pick["bands"])
+        out.update(chaotic=int(chaotic.sum()), bands=dict(bands),
+                   A_h=(float(h.ravel()[chaotic].min()), float(h.ravel()[chaotic].max())),
+                   A_v=(float(v.ravel()[chaotic].min()), float(v.ravel()[chaotic].max())),
+                   **{name: (float(np.nanmin(pick[name])), float(np.nanmax(pick[name])))
+                      for name in ("lyapunov", "zero_one_K", "zero_one_K_bands")})
+        print(f"chaotic: {out['chaotic']} cells within A_h {out['A_h'][0]:g}-{out['A_h'][1]:g}, A_v "
+              f"{out['A_v'][0]:g}-{out['A_v'][1]:g}; by bands: "
+              + ", ".join(f"{n} bands {k}" if n else f"whole sequence {k}" for n, k in sorted(bands.items()))
+              + f"; exponent {out['lyapunov'][0]:+.3f} to {out['lyapunov'][1]:+.3f}, K on the whole "
+              f"{out['zero_one_K'][0]:.2f} to {out['zero_one_K'][1]:.2f}, on every n-th point "
+              f"{out['zero_one_K_bands'][0]:.2f} to {out['zero_one_K_bands'][1]:.2f}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("evidence", help="the strip's cell over growing windows")
     p = sub.add_parser("recount", help="rerun the undecided cells of an atlas")
     p.add_argument("atlas", type=Path)
+    p = sub.add_parser("strip", help="the strip's cells as the atlas labelled them (reads the atlas only)")
+    p.add_argument("atlas", type=Path)
     args = parser.parse_args(argv)
     RESULTS.mkdir(parents=True, exist_ok=True)
     if args.command == "evidence":
         result, name = evidence(), "undecided_strip_evidence.json"
+    elif args.command == "strip":
+        result, name = strip(args.atlas), "undecided_strip_atlas.json"
     else:
         result, name = recount(args.atlas), "undecided_recount.json"
     (RESULTS / name).write_text(json.dumps(result, indent=1, default=float) + "\n")
