@@ -4,6 +4,7 @@
     python scripts/undecided_strip.py evidence            # the strip at A_h 4.3: bands, exponent, K, spectrum
     python scripts/undecided_strip.py recount ATLAS.nc    # the atlas's undecided cells rerun with today's rules
     python scripts/undecided_strip.py strip ATLAS.nc      # the strip's cells as the atlas labelled them
+    python scripts/undecided_strip.py strip ATLAS.nc --A_h 0 10 --A_v 1.5 3   # any other box of it
 
 ``evidence`` looks at the cell A_h = 4.4, A_v = 0.9 (e = 0.912, Omega = 15.708, from rest) over
 growing windows: the exponent (kernel and long-range error of ``rocksweep.analysis.lyapunov_error``), the 0-1
@@ -16,7 +17,8 @@ each again with ``classify_cell`` under the job's settings and the classifier's 
 (banded chaos, window extension up to ``max_window``) and prints before -> after. Both print markdown
 and write JSON under benchmarks/results/. The measurements are ``rocksweep.analysis.diagnosis``.
 
-``strip`` only reads the atlas: the cells of the box around the strip (``STRIP_A_H`` x ``STRIP_A_V``)
+``strip`` only reads the atlas: the cells of the box around the strip (``STRIP_A_H`` x ``STRIP_A_V``, or
+the box given by ``--A_h`` and ``--A_v``)
 by regime, the chaotic ones by their number of bands, and the ranges of their exponent, of K on the
 whole strobe sequence and of K on every n-th point.
 """
@@ -169,19 +171,20 @@ def recount(atlas: Path) -> dict[str, Any]:
     return out
 
 
-def strip(atlas: Path) -> dict[str, Any]:
+def strip(atlas: Path, box_A_h: tuple[float, float] = STRIP_A_H,
+          box_A_v: tuple[float, float] = STRIP_A_V) -> dict[str, Any]:
     import xarray as xr
 
     from rocksweep.regimes import REGIME_NAMES
 
     with xr.open_dataset(atlas) as ds:
-        cells = ds.sel(A_h=slice(*STRIP_A_H), A_v=slice(*STRIP_A_V)).load()
+        cells = ds.sel(A_h=slice(*box_A_h), A_v=slice(*box_A_v)).load()
     names = np.array([REGIME_NAMES[int(code)] for code in cells.regime.values.ravel()])
     by_regime = collections.Counter(names.tolist())
-    print(f"{atlas.name}: the box A_h {STRIP_A_H[0]:g}-{STRIP_A_H[1]:g}, A_v {STRIP_A_V[0]:g}-{STRIP_A_V[1]:g} "
+    print(f"{atlas.name}: the box A_h {box_A_h[0]:g}-{box_A_h[1]:g}, A_v {box_A_v[0]:g}-{box_A_v[1]:g} "
           f"({names.size} cells): " + ", ".join(f"{k} {v}" for k, v in by_regime.most_common()))
     chaotic = names == "chaotic"
-    out: dict[str, Any] = dict(atlas=str(atlas), box=dict(A_h=STRIP_A_H, A_v=STRIP_A_V), by_regime=dict(by_regime))
+    out: dict[str, Any] = dict(atlas=str(atlas), box=dict(A_h=box_A_h, A_v=box_A_v), by_regime=dict(by_regime))
     if chaotic.any():
         h, v = np.meshgrid(cells.A_h.values, cells.A_v.values, indexing="ij")
         pick = {name: cells[name].transpose("A_h", "A_v").values.ravel()[chaotic]
@@ -202,19 +205,25 @@ def strip(atlas: Path) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("evidence", help="the strip's cell over growing windows")
     p = sub.add_parser("recount", help="rerun the undecided cells of an atlas")
     p.add_argument("atlas", type=Path)
     p = sub.add_parser("strip", help="the strip's cells as the atlas labelled them (reads the atlas only)")
     p.add_argument("atlas", type=Path)
+    p.add_argument("--A_h", type=float, nargs=2, default=STRIP_A_H, metavar=("LOW", "HIGH"),
+                   help=f"the box's A_h range (default: the strip's, {STRIP_A_H[0]:g} {STRIP_A_H[1]:g})")
+    p.add_argument("--A_v", type=float, nargs=2, default=STRIP_A_V, metavar=("LOW", "HIGH"),
+                   help=f"the box's A_v range (default: the strip's, {STRIP_A_V[0]:g} {STRIP_A_V[1]:g})")
     args = parser.parse_args(argv)
     RESULTS.mkdir(parents=True, exist_ok=True)
     if args.command == "evidence":
         result, name = evidence(), "undecided_strip_evidence.json"
     elif args.command == "strip":
-        result, name = strip(args.atlas), "undecided_strip_atlas.json"
+        result = strip(args.atlas, tuple(args.A_h), tuple(args.A_v))
+        default_box = tuple(args.A_h) == STRIP_A_H and tuple(args.A_v) == STRIP_A_V
+        name = "undecided_strip_atlas.json" if default_box else "undecided_strip_atlas_box.json"
     else:
         result, name = recount(args.atlas), "undecided_recount.json"
     (RESULTS / name).write_text(json.dumps(result, indent=1, default=float) + "\n")
