@@ -1,14 +1,17 @@
 """The early stop against the paper's full protocol: labels and CPU, on the same cells.
 
     python benchmarks/early_stop.py [--job JOB.toml] [--quick] [--out DIR]
-    python benchmarks/early_stop.py --atlases EARLY.nc FULL.nc [--out DIR]
+    python benchmarks/early_stop.py --atlases EARLY.nc FULL.nc [--recheck_from TAU] [--out DIR]
 
 First form: every cell of the job (default ``jobs/early_stop_check.toml``, a paper-standard
 A_h x A_v grid: transient 600, window 600-800) is classified twice in this process, with
 ``early_stop`` on and off, one right after the other (so that load from other work on a shared
 machine falls on both alike); CPU seconds of the process per call. Second form: two atlases of
 one job computed both ways (``rocksweep run``, the second with ``early_stop = false``), compared
-cell by cell from their stored ``regime``, ``period`` and ``cpu_seconds``.
+cell by cell from their stored ``regime``, ``period`` and ``cpu_seconds``; with ``--recheck_from
+TAU`` every cell whose labels differ is classified again under the full protocol over the window
+of the job's length that starts at TAU (the atlas's own parameters, method and settings
+otherwise), to tell a transient inside the window from a disagreement.
 
 Printed and written (``early_stop.json``, or ``early_stop_atlases.json``): cells, labels identical
 (regime, and period where periodic), every difference, CPU summed over the cells both ways and
@@ -91,6 +94,28 @@ def compare_atlases(early_path: Path, full_path: Path) -> dict[str, Any]:
     return _summary(rows, f"{early_path.name} vs {full_path.name}")
 
 
+def recheck(early_path: Path, summary: dict[str, Any], start: float) -> None:
+    """Each difference of ``summary`` classified again under the full protocol over the window that
+    starts at ``start``; adds ``full_later`` (regime, period) to it."""
+    from rocksweep.analysis.classify import ClassifySettings, classify_cell
+    from rocksweep.atlas.writer import open_atlas
+
+    ds = open_atlas(early_path)
+    try:
+        canonical = json.loads(ds.attrs["rocksweep_job_canonical"])
+        fixed = {name: float(ds[name]) for name in ("e", "Omega", "Omega_v", "A_h", "A_v", "Phi_h", "Phi_v", "psi",
+                                                    "theta0", "dtheta0")
+                 if name in ds.variables and ds[name].ndim == 0}
+    finally:
+        ds.close()
+    settings = ClassifySettings(**{**canonical["settings"], "transient": start, "early_stop": False})
+    run = dict(canonical.get("run", {}))
+    for difference in summary["differences"]:
+        label = classify_cell(settings, **{**fixed, **run, **difference["cell"]})
+        difference["full_later"] = (label.regime, int(label.period) if label.regime == "periodic" else 0)
+    summary["recheck_from"] = start
+
+
 def _same(row: dict[str, Any]) -> bool:
     (ra, pa), (rb, pb) = row["early"], row["full"]
     return ra == rb and (ra != "periodic" or pa == pb)
@@ -113,7 +138,8 @@ def _summary(rows: list[dict[str, Any]], source: str) -> dict[str, Any]:
         entry["median_full"] = statistics.median(r["cpu_full"] for r in rows if r["full"][0] == name)
     stopped = [r["t_stopped"] for r in rows if math.isfinite(r["t_stopped"])]
     return dict(source=source, cells=len(rows), identical=len(same), identical_fraction=len(same) / max(len(rows), 1),
-                differences=[dict(cell=r["cell"], early=r["early"], full=r["full"]) for r in differ],
+                differences=[dict(cell=r["cell"], early=r["early"], full=r["full"], t_stopped=r["t_stopped"])
+                             for r in differ],
                 cpu_early=cpu_early, cpu_full=cpu_full, cpu_ratio=cpu_full / cpu_early if cpu_early else math.nan,
                 cells_per_cpu_second_early=len(rows) / cpu_early if cpu_early else math.nan,
                 cells_per_cpu_second_full=len(rows) / cpu_full if cpu_full else math.nan,
@@ -126,7 +152,10 @@ def report(summary: dict[str, Any]) -> None:
     print(f"  labels identical (regime, and period where periodic): {summary['identical']} "
           f"({summary['identical_fraction']:.4f})")
     for d in summary["differences"][:40]:
-        print(f"    differs at {d['cell']}: early {d['early']}, full {d['full']}")
+        later = (f"; full from tau {summary['recheck_from']:g}: {tuple(d['full_later'])}" if "full_later" in d
+                 else "")
+        stopped = f" (stopped at tau {d['t_stopped']:.0f})" if math.isfinite(d.get("t_stopped", math.nan)) else ""
+        print(f"    differs at {d['cell']}: early {d['early']}{stopped}, full {d['full']}{later}")
     if len(summary["differences"]) > 40:
         print(f"    ... and {len(summary['differences']) - 40} more")
     print(f"  CPU summed over the cells: full protocol {summary['cpu_full']:.2f} s, early stop "
@@ -144,14 +173,18 @@ def report(summary: dict[str, Any]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--job", type=Path, default=ROOT / "jobs" / "early_stop_check.toml")
     parser.add_argument("--atlases", nargs=2, type=Path, metavar=("EARLY.nc", "FULL.nc"))
+    parser.add_argument("--recheck_from", type=float, default=None, metavar="TAU",
+                        help="with --atlases: classify each differing cell again, full protocol, from this transient")
     parser.add_argument("--quick", action="store_true", help="about a dozen cells of the job")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = parser.parse_args(argv)
     if args.atlases:
         summary = compare_atlases(*args.atlases)
+        if args.recheck_from is not None:
+            recheck(args.atlases[0], summary, args.recheck_from)
         name = "early_stop_atlases.json"
         previous = json.loads((args.out / name).read_text()) if (args.out / name).exists() else {}
         previous[summary["source"]] = summary
