@@ -603,7 +603,8 @@ def _master(job: JobSpec, path: Path, ranks: int, workers: int, recipe: CellReci
         how = (f"{job.sweep.chunk_size} cells per chunk" if job.sweep.chunk_size else
                f"chunks of about {sizing.TARGET_CHUNK_SECONDS:g} s of CPU at the measured cost of the cells")
         bar.message(f"{atlas.path}: {todo} of {job.n_cells} cells to compute on {workers} worker(s), "
-                    f"{how}; an estimated {sizing.hours(cpu_left)} of CPU")
+                    f"{how}; an estimated {sizing.hours(cpu_left)} of CPU if every cell ran its whole window "
+                    "(cells that rest, fall or stop early on a confirmed orbit cost less)")
         pending: list[CellResults] = []
         pending_cells = computed = failed = chunks = 0
         busy = 0.0
