@@ -203,6 +203,19 @@ def summary(r, transient: float, label=None) -> str:
             spread = "(Floquet)" if label.lyapunov_stderr == 0.0 else f"+- {label.lyapunov_stderr:.2g}"
             lines.append(f"exponent of the label {label.lyapunov:.4g} per tau {spread}"
                          + (f"  ({label.status})" if label.status_code in EARLY_STOP_STATUSES else ""))
+        if not math.isnan(label.zero_one_K):
+            lines.append(f"0-1 test K of the label = {label.zero_one_K:.3g} on the strobe Theta^2")
+        if label.bands > 1 and not math.isnan(label.zero_one_K_bands):
+            lines.append(f"strobes in {label.bands} bands: K = {label.zero_one_K_bands:.3g} on every {label.bands}th point")
+        later = math.isfinite(label.window_start) or label.window > label.settings.window
+        if math.isfinite(label.window_start):
+            lines.append(f"chaotic over the window {label.settings.transient:g}-{label.settings.t_end:g}, not later: the "
+                         f"label, its exponent and K are from the window tau {start:g}-{end:g}")
+        elif label.window > label.settings.window:
+            lines.append(f"undecided over the window {label.settings.transient:g}-{label.settings.t_end:g}: the label, its "
+                         f"exponent, K and bands are from the window tau {start:g}-{end:g}")
+        if later:
+            lines.append(f"the run below (and its figure) is the first, from the start to tau {r.t_end:g}:")
     lines.append(f"state at the end {r.state}  ({r.status}, tau = {r.t_final:g})")
     lines.append(f"impacts {r.n_impacts} in all, {window.size} after tau = {transient:g};  "
                  f"max |Theta| = {r.max_abs_theta:.6g}")
@@ -219,16 +232,6 @@ def summary(r, transient: float, label=None) -> str:
     if not math.isnan(r.lyapunov):
         lines.append(f"largest Lyapunov exponent of the whole run {r.lyapunov:.4g} +- {r.lyapunov_stderr:.2g} per tau"
                      f" ({r.lyapunov_per_period:.4g} per forcing period), window {r.lyapunov_from:g}-{r.t_end:g}")
-    if label is not None and not math.isnan(label.zero_one_K):
-        lines.append(f"0-1 test K = {label.zero_one_K:.3g} on the strobe Theta^2")
-    if label is not None and label.bands > 1 and not math.isnan(label.zero_one_K_bands):
-        lines.append(f"strobes in {label.bands} bands: K = {label.zero_one_K_bands:.3g} on every {label.bands}th point")
-    if label is not None and math.isfinite(label.window_start):
-        lines.append(f"chaotic over the window {label.settings.transient:g}-{label.settings.t_end:g}, not later: the "
-                     "label, its exponent and K are from the later window above")
-    elif label is not None and label.window > label.settings.window:
-        lines.append(f"undecided over the window {label.settings.transient:g}-{label.settings.t_end:g}: the label, its "
-                     "exponent, K and bands are from the longer window above")
     finite = r.strobe_theta[np.isfinite(r.strobe_theta)] if r.strobe_theta.size else r.strobe_theta
     if finite.size:
         lines.append(f"strobe Theta after tau = {transient:g}: {finite.size} points in [{finite.min():.6g}, {finite.max():.6g}]")

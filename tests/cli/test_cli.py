@@ -53,6 +53,26 @@ def test_cell_summary_names_the_regime_and_plots(tmp_path, capsys):
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_a_label_from_a_later_window_says_so_before_the_run_printed():
+    """The strip cell (4.4, 0.9, 0.912) is undecided over 600-800 and labelled over the extended
+    window 1200-2000: its K and bands are the label's and are printed with it, and the lines
+    after them are the first run's, to tau 800, said in a line of its own."""
+    import io
+    from contextlib import redirect_stdout
+
+    out = io.StringIO()
+    with redirect_stdout(out):
+        assert main(["cell", "--A_h", "4.4", "--A_v", "0.9", "--e", "0.912"]) == 0
+    lines = out.getvalue().splitlines()
+    text = "\n".join(lines)
+    assert "(window tau 1200-2000:" in text
+    order = [next(i for i, line in enumerate(lines) if line.startswith(start)) for start in (
+        "0-1 test K of the label", "undecided over the window 600-800", "the run below (and its figure) is the first",
+        "state at the end")]
+    assert order == sorted(order), text
+    assert "from the window tau 1200-2000" in text
+
+
 @pytest.mark.parametrize("suffix, magic", [(".pdf", b"%PDF"), (".svg", b"<?xml")])
 def test_cell_figure_in_vector_formats(suffix, magic, tmp_path, capsys):
     out = tmp_path / f"cell{suffix}"
