@@ -83,7 +83,7 @@ def _measure(tree: Path, cells: dict, repeats: int, lyapunov: bool, t_end: float
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("base", help="git revision to compare against")
     parser.add_argument("--head", default=None, help="git revision (default: the working tree)")
     parser.add_argument("--rounds", type=int, default=5)

@@ -214,7 +214,7 @@ def cases(atlases: list[Path]) -> dict[str, tuple[np.ndarray, int]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--atlas", type=Path, nargs="*", default=[RECORDED],
                         help="atlases (or .npz of their cpu_seconds) to replay (default: the recorded e = 0.912 atlas)")
     parser.add_argument("--out", type=Path, default=RESULTS / "eta_replay.json")

@@ -28,7 +28,7 @@ FLOAT32_RELATIVE = 2.0 ** -24
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     from rocksweep.analysis.classify import classify_cell

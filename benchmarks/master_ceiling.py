@@ -869,7 +869,7 @@ SECTIONS = ("chunks", "serial", "ranks", "profile", "transport", "reply", "axes"
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument("--name", default="", help="suffix of the results file (e.g. _baseline)")

@@ -152,7 +152,7 @@ def same_cells(a: Path, b: Path) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="small grids: a smoke run, not the figures")
     parser.add_argument("--child-run", nargs=3, metavar=("JOB", "OUT", "RESULT"), help=argparse.SUPPRESS)
     parser.add_argument("--instant", action="store_true", help=argparse.SUPPRESS)

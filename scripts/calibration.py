@@ -335,7 +335,7 @@ SECTIONS: dict[str, Callable[[bool], dict[str, Any]]] = dict(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="fewer seeds, cells and starts (a check, not for the doc)")
     parser.add_argument("--only", default=None, help=f"comma-separated sections ({', '.join(SECTIONS)})")
     parser.add_argument("--out", type=Path, default=None,

@@ -58,7 +58,7 @@ def with_taylor_fastmath(tree: Path, copy: Path, flags: list[str]) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("revision", nargs="?", default=None, help="git revision (default: the working tree)")
     parser.add_argument("--tree", type=Path, default=None, help="a folder with a rocksweep package, instead of REV")
     parser.add_argument("--taylor-fastmath", nargs="*", default=None, choices=("reassoc", "contract"),

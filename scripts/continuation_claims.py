@@ -50,7 +50,7 @@ def report_cascade(name: str, chain) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     for name in ("fig12", "fig13", "fig14", "curves"):
         parser.add_argument(f"--{name}", default=None, metavar="ATLAS")

@@ -130,7 +130,7 @@ def damped() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help=f"window {QUICK_WINDOW[0]:g}-{QUICK_WINDOW[1]:g}")
     parser.add_argument("--damped", action="store_true", help="only the damped cells (one run each, printed)")
     parser.add_argument("--out", type=Path, default=None, help="JSON output (default: "

@@ -50,7 +50,7 @@ def labels(tree: Path, job: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("base", help="git revision to compare against")
     parser.add_argument("--head", default=None, help="git revision (default: the working tree)")
     parser.add_argument("--job", type=Path, default=ROOT / "jobs" / "early_stop_check.toml")

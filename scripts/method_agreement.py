@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("job", nargs="?", default=str(ROOT / "jobs" / "early_stop_check.toml"))
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "method_agreement.json")
     args = parser.parse_args()

@@ -750,7 +750,7 @@ def _selected(only: str | None, kinds: tuple[str, ...]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="reproduce.py", description=__doc__.splitlines()[0],
+    parser = argparse.ArgumentParser(prog="reproduce.py", description=__doc__.splitlines()[0], allow_abbrev=False,
                                      formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog="\n".join(__doc__.splitlines()[1:]))
     parser.add_argument("what", choices=("figures", "cells", "fig18", "twotrajectory", "sensitivity", "atlases", "all",

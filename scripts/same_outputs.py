@@ -134,7 +134,7 @@ def differences(base: dict, head: dict) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("base", help="git revision to compare against")
     parser.add_argument("--head", default=None, help="git revision (default: the working tree)")
     parser.add_argument("--cells", nargs="*", default=None, help="names of CELLS to run (default: all)")

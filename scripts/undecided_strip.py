@@ -206,7 +206,7 @@ def strip(atlas: Path, box_A_h: tuple[float, float] = STRIP_A_H,
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=lambda **kw: argparse.ArgumentParser(allow_abbrev=False, **kw))
     sub.add_parser("evidence", help="the strip's cell over growing windows")
     p = sub.add_parser("recount", help="rerun the undecided cells of an atlas")
     p.add_argument("atlas", type=Path)
