@@ -252,8 +252,19 @@ def force_series(R, side, par, order, h, force_poly):
     for k in range(m):
         g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
         h_k = R[ROW_H, k] if has_h else 0.0
-        normal = g_k + 0.75 * side * psi * _cauchy(R, ROW_SIN, ROW_DDTHETA, k) - q * _cauchy(R, ROW_W, ROW_COS, k)
-        friction = psi * (h_k + 0.75 * _cauchy(R, ROW_COS, ROW_DDTHETA, k)) + side * q * _cauchy(R, ROW_W, ROW_SIN, k)
+        # the four products of order k in one loop: four independent sums the processor overlaps,
+        # each summed in the order of ``_cauchy`` (j = 0..k), so the bits are those of four calls
+        sd = 0.0
+        wc = 0.0
+        cd = 0.0
+        ws = 0.0
+        for j in range(k + 1):
+            sd += R[ROW_SIN, j] * R[ROW_DDTHETA, k - j]
+            wc += R[ROW_W, j] * R[ROW_COS, k - j]
+            cd += R[ROW_COS, j] * R[ROW_DDTHETA, k - j]
+            ws += R[ROW_W, j] * R[ROW_SIN, k - j]
+        normal = g_k + 0.75 * side * psi * sd - q * wc
+        friction = psi * (h_k + 0.75 * cd) + side * q * ws
         force_poly[0, k] = normal * power
         force_poly[1, k] = friction * power
         power *= h
