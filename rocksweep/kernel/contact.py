@@ -279,6 +279,72 @@ def normal_root(poly, tau0, h, xa, xb, side, par, source):
 
 
 @njit(cache=True)
+def _value_and_size(poly, i, x):
+    """(P_i(x), sum_k |c_k| x^k) by Horner: the size bounds the rounding of the value."""
+    degree = poly.shape[1] - 1
+    v = poly[i, degree]
+    size = abs(v)
+    for k in range(degree - 1, -1, -1):
+        v = v * x + poly[i, k]
+        size = size * x + abs(poly[i, k])
+    return v, size
+
+
+@njit(cache=True)
+def _slope_and_size(poly, i, x):
+    """(P_i'(x), sum_k k |c_k| x^(k-1)) by Horner."""
+    degree = poly.shape[1] - 1
+    v = degree * poly[i, degree]
+    size = abs(v)
+    for k in range(degree - 1, 0, -1):
+        v = v * x + k * poly[i, k]
+        size = size * x + k * abs(poly[i, k])
+    return v, size
+
+
+# The half-width of a sub-interval, widened for the rounding of its ends and midpoint
+HALF_WIDTH_WIDENING = 1.0 + 1e-12
+
+
+@njit(cache=True)
+def normal_is_monotone(poly, xa, xb, curvature):
+    """Whether N (row NORMAL of a force polynomial) is proven strictly monotone on [xa, xb]: its
+    slope at the midpoint exceeds, by a margin for Horner's rounding, how far the slope can move
+    over half the width with |N''| <= ``curvature`` (in x, on the step). Then N's smallest value
+    there is at an end, where the scan has sampled it already, and Brent's minimisation, whose
+    points all lie in [xa, xb], returns that end's value (``scan_step``)."""
+    half = 0.5 * (xb - xa) * HALF_WIDTH_WIDENING
+    slope, size = _slope_and_size(poly, NORMAL, 0.5 * (xa + xb))
+    return abs(slope) > curvature * half + 4.0 * polynomial.ROUNDING_SLACK * size
+
+
+@njit(cache=True)
+def ratio_is_monotone(poly, xa, xb, curv_normal, curv_friction, samples, j, slack_n, slack_f):
+    """Whether |F|/N is proven strictly monotone on the sub-interval [xa, xb] between samples j - 1
+    and j of a force polynomial (curvatures and slacks in x, on the step): F keeps one sign there
+    (its end samples have one sign and are farther from 0 than F can dip between them, ``slack_f``)
+    and (F/N)' = (F' N - F N') / N^2 keeps one sign, because F' N - F N' at the midpoint exceeds
+    its possible change over half the width, |(F' N - F N')'| = |F'' N - F N''| <= curv_friction
+    max|N| + max|F| curv_normal. Then the largest |F|/N there is at an end: a sample already."""
+    f_a = samples[FRICTION, j - 1]
+    f_b = samples[FRICTION, j]
+    rounding = 4.0 * polynomial.ROUNDING_SLACK * (abs(f_a) + abs(f_b))
+    if not (f_a * f_b > 0.0 and min(abs(f_a), abs(f_b)) > slack_f + rounding):
+        return False
+    half = 0.5 * (xb - xa) * HALF_WIDTH_WIDENING
+    c = 0.5 * (xa + xb)
+    n, n_size = _value_and_size(poly, NORMAL, c)
+    f, f_size = _value_and_size(poly, FRICTION, c)
+    dn, dn_size = _slope_and_size(poly, NORMAL, c)
+    df, df_size = _slope_and_size(poly, FRICTION, c)
+    n_high = max(abs(samples[NORMAL, j - 1]), abs(samples[NORMAL, j])) + slack_n
+    f_high = max(abs(f_a), abs(f_b)) + slack_f
+    change = (curv_friction * n_high + f_high * curv_normal) * half * HALF_WIDTH_WIDENING
+    margin = 8.0 * polynomial.ROUNDING_SLACK * (df_size * n_size + f_size * dn_size)
+    return abs(df * n - f * dn) > change + margin
+
+
+@njit(cache=True)
 def scan_workspace(degree=SCAN_POINTS):
     """The rows scan_step writes its samples of N and F into, and the row BOUND_ROW the series
     screen converts a polynomial of ``degree`` in (allocated once per run)."""
@@ -293,7 +359,11 @@ def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extrem
     receives N and F at the SCAN_POINTS + 1 sample points.
 
     The samples' own extremes enter ``extremes`` first, so that only the sub-intervals whose bound
-    could beat them (next to the smallest sample, as a rule) are refined (``smallest_on``).
+    could beat them (next to the smallest sample, as a rule) are refined (``smallest_on``). On a
+    force polynomial (``FROM_FORCE_SERIES``), a sub-interval where N (or |F|/N) is proven monotone
+    (``normal_is_monotone``, ``ratio_is_monotone``) is not refined: its extreme is an end sample, the
+    value the refinement would return (as in free rocking, where N is least at the impact that
+    ends the step).
     """
     for j in range(SCAN_POINTS + 1):
         samples[NORMAL, j], samples[FRICTION, j] = _forces(poly, tau0, h, x_hi * j / SCAN_POINTS, side, par, source)
@@ -307,23 +377,36 @@ def scan_step(poly, tau0, h, x_hi, side, par, curv_normal, curv_friction, extrem
     width = x_hi / SCAN_POINTS
     slack_n = curv_normal * (width * h) ** 2 / 8.0
     slack_f = curv_friction * (width * h) ** 2 / 8.0
+    series = source == FROM_FORCE_SERIES
+    curv_x_normal = curv_normal * h * h    # the curvature bounds in x, the polynomial's variable
+    curv_x_friction = curv_friction * h * h
     for j in range(1, SCAN_POINTS + 1):
         x_prev = x_hi * (j - 1) / SCAN_POINTS
         x = x_hi * j / SCAN_POINTS
         n_low = min(samples[NORMAL, j - 1], samples[NORMAL, j]) - slack_n
         if n_low <= 0.0 or n_low < extremes[0]:
-            # a dip below the end values is possible here: find the interval's minimum
-            x_min, n_min = smallest_on(poly, tau0, h, x_prev, x, side, par, 0, source)
-            if n_min <= 0.0 or samples[NORMAL, j] <= 0.0:
-                if samples[NORMAL, j] <= 0.0 and not n_min < 0.0:
-                    return normal_root(poly, tau0, h, x_prev, x, side, par, source)
-                return normal_root(poly, tau0, h, x_prev, x_min, side, par, source)
+            # a dip below the end values is possible here: find the interval's minimum, unless N is
+            # proven monotone there (read from its own series): then it is the smaller end sample,
+            # the value Brent's minimisation would return
+            if (series and samples[NORMAL, j - 1] > 0.0 and samples[NORMAL, j] > 0.0
+                    and normal_is_monotone(poly, x_prev, x, curv_x_normal)):
+                n_min = min(samples[NORMAL, j - 1], samples[NORMAL, j])
+            else:
+                x_min, n_min = smallest_on(poly, tau0, h, x_prev, x, side, par, 0, source)
+                if n_min <= 0.0 or samples[NORMAL, j] <= 0.0:
+                    if samples[NORMAL, j] <= 0.0 and not n_min < 0.0:
+                        return normal_root(poly, tau0, h, x_prev, x, side, par, source)
+                    return normal_root(poly, tau0, h, x_prev, x_min, side, par, source)
             extremes[0] = min(extremes[0], n_min)
             n_low = n_min
         f_high = max(abs(samples[FRICTION, j - 1]), abs(samples[FRICTION, j])) + slack_f
         if n_low <= TINY_NORMAL or f_high / n_low > extremes[1]:
-            _, neg_ratio = smallest_on(poly, tau0, h, x_prev, x, side, par, 1, source)
-            extremes[1] = max(extremes[1], -neg_ratio)
+            # (where |F|/N is proven monotone, its largest value is an end sample, in extremes already)
+            if not (series and n_low > TINY_NORMAL
+                    and ratio_is_monotone(poly, x_prev, x, curv_x_normal, curv_x_friction, samples, j, slack_n,
+                                          slack_f)):
+                _, neg_ratio = smallest_on(poly, tau0, h, x_prev, x, side, par, 1, source)
+                extremes[1] = max(extremes[1], -neg_ratio)
     return -1.0
 
 
