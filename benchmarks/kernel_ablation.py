@@ -41,7 +41,7 @@ from rocksweep.cell import cell_run, parameter_vector  # noqa: E402
 PSI = math.atan(0.25)
 OMEGA = 15.708
 SCAN = """    if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,"""
-SERIES_SCREEN = "        if contact.series_clears_step(force_poly, s.x_stop, force_extremes, scan_samples):\n"
+SERIES_SCREEN = "        if contact.series_clears_step(force_poly, s.x_stop, force_extremes):\n"
 PEAK = """        if s.peak_inside:
             x_peak"""
 NO_REFCOUNT = "@njit(cache=False, _nrt=False)"

@@ -28,7 +28,6 @@ from rocksweep.kernel.polynomial import SCAN_POINTS  # the sub-intervals of a st
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
 NORMAL, FRICTION = 0, 1   # the rows of the scan's samples
-BOUND_ROW = 2             # the row of the scan's workspace the series screen works in
 # The minimum of a sub-interval is located to this fraction of its width, so that the extreme's
 # value is exact to ~ M (MINIMUM_XTOL h / 8)^2, far below 1e-12; a bounded number of iterations.
 MINIMUM_XTOL = 3e-7
@@ -102,74 +101,22 @@ SERIES_BOUND_WIDENING = 1.0 + 4.0 * MINIMUM_XTOL
 
 
 @njit(cache=True)
-def combination_lower_bound(force_poly, weight_normal, weight_friction, x_hi, work):
-    """A lower bound of weight_normal N + weight_friction F (rows NORMAL and FRICTION of
-    ``force_poly``) on [0, x_hi]: the smallest coefficient of the combination in the Bernstein basis
-    of [0, x_hi], less a margin for rounding. Row BOUND_ROW of ``work`` (``scan_workspace``) holds
-    the conversion.
-
-    A polynomial of degree n on [0, x_hi] is a weighted mean of its n + 1 Bernstein coefficients
-    b_i = sum_k<=i C(i, k) / C(n, k) s_k, s_k = c_k x_hi^k, so it is never below the smallest.
-    Where the step's polynomial has its minimum inside the step (N falling, then rising), the
-    bound of ``polynomial.value_bounds`` adds the falling terms and drops the rising ones, and lies
-    below that minimum by about the first coefficient; the Bernstein bound follows the curve, to a
-    few hundredths of its curvature term at degree 13. The margin, 2 ROUNDING_SLACK sum_k
-    (|w_n n_k| + |w_f f_k|) x_hi^k, covers the rounding of the conversion (at most ~2n units of
-    2^-53 of that sum: every b_i is a sum of at most n + 1 terms with weights <= 1, formed by n
-    passes of additions) and that of Horner's evaluation of each row, which the scan reads."""
-    degree = force_poly.shape[1] - 1
-    power = 1.0
-    binomial = 1.0  # C(degree, k)
-    size = 0.0
-    for k in range(degree + 1):
-        term_n = weight_normal * force_poly[NORMAL, k] * power
-        term_f = weight_friction * force_poly[FRICTION, k] * power
-        size += abs(term_n) + abs(term_f)
-        work[BOUND_ROW, k] = (term_n + term_f) / binomial
-        binomial = binomial * (degree - k) / (k + 1.0)
-        power *= x_hi
-    # b_i = sum_k C(i, k) d_k, by n passes of neighbour sums (Pascal's triangle)
-    for j in range(1, degree + 1):
-        for k in range(degree, j - 1, -1):
-            work[BOUND_ROW, k] += work[BOUND_ROW, k - 1]
-    lowest = work[BOUND_ROW, 0]
-    for k in range(1, degree + 1):
-        lowest = min(lowest, work[BOUND_ROW, k])
-    return lowest - 2.0 * polynomial.ROUNDING_SLACK * size
-
-
-@njit(cache=True)
-def series_clears_step(force_poly, x_hi, extremes, work):
+def series_clears_step(force_poly, x_hi, extremes):
     """Whether the forces' own polynomials (rows NORMAL and FRICTION, ``taylor.force_series``) prove
     that a scan of [0, x_hi] would change nothing: N stays positive and >= extremes[0] and |F|/N
-    <= extremes[1] at every point of the step. ``work``: ``scan_workspace``.
-
-    N is bounded first by the coefficient bounds of ``polynomial.value_bounds`` (widened for the
-    rounding of Horner's evaluation, which the scan reads them by), and where they do not suffice
-    by the Bernstein coefficients (``combination_lower_bound``). |F|/N <= E = extremes[1] is
-    proven from the bounds of F over the lower bound of N, or else from E N - F >= 0 and E N + F
-    >= 0 (``combination_lower_bound``, whose margin covers the rounding of the computed N and F:
-    then |F~| <= E N~ for the values the scan computes, and their rounded quotient is <= E). Every
-    value the scan computes lies within these bounds, and min, max and the rounded division are
-    monotone, so a step this clears would leave ``extremes`` bit for bit as it is: skipping its
-    scan changes no answer. The curvature screen (``step_needs_scan``) bounds N through |N''|
-    over the whole step; these bounds follow the step's own series, and clear the steps where N is
-    far from its extremes but the step is long, or where N has a shallow minimum inside the step
-    (most steps of the (1,1) orbit, BENCHMARKS.md)."""
+    <= extremes[1] at every point of the step, by the coefficient bounds of
+    ``polynomial.value_bounds`` (widened for the rounding of Horner's evaluation, which the scan
+    reads them by). Every value the scan computes lies within these bounds, and min, max and the
+    rounded division are monotone, so a step this clears would leave ``extremes`` bit for bit as
+    it is: skipping its scan changes no answer. The curvature screen (``step_needs_scan``) bounds
+    N through |N''| over the whole step; these bounds follow the step's own series, and clear the
+    steps where N is far from its extremes but the step is long."""
     x_bound = x_hi * SERIES_BOUND_WIDENING
     n_low, _ = polynomial.value_bounds(force_poly, NORMAL, x_bound)
     if not (n_low > 0.0 and n_low >= extremes[0]):
-        n_low = combination_lower_bound(force_poly, 1.0, 0.0, x_bound, work)
-        if not (n_low > 0.0 and n_low >= extremes[0]):
-            return False
-    f_low, f_high = polynomial.value_bounds(force_poly, FRICTION, x_bound)
-    if max(abs(f_low), abs(f_high)) / n_low <= extremes[1]:
-        return True
-    ratio = extremes[1]
-    if not (ratio < math.inf):
         return False
-    return (combination_lower_bound(force_poly, ratio, -1.0, x_bound, work) >= 0.0
-            and combination_lower_bound(force_poly, ratio, 1.0, x_bound, work) >= 0.0)
+    f_low, f_high = polynomial.value_bounds(force_poly, FRICTION, x_bound)
+    return max(abs(f_low), abs(f_high)) / n_low <= extremes[1]
 
 
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or
@@ -345,10 +292,9 @@ def ratio_is_monotone(poly, xa, xb, curv_normal, curv_friction, samples, j, slac
 
 
 @njit(cache=True)
-def scan_workspace(degree=SCAN_POINTS):
-    """The rows scan_step writes its samples of N and F into, and the row BOUND_ROW the series
-    screen converts a polynomial of ``degree`` in (allocated once per run)."""
-    return np.empty((3, max(SCAN_POINTS, degree) + 1))
+def scan_workspace():
+    """The rows scan_step writes its samples of N and F into (allocated once per run)."""
+    return np.empty((2, SCAN_POINTS + 1))
 
 
 @njit(cache=True)

@@ -139,7 +139,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     poly = np.zeros((n + 1, run.order + 1))
     force_poly = np.zeros((2, run.order + 1))
     f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
-    scan_samples = contact.scan_workspace(run.order)
+    scan_samples = contact.scan_workspace()
 
     alive = _start(m, r, run, par, t_start, theta0, dtheta0, tangent0, y, force_extremes)
     while alive:
@@ -692,7 +692,7 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
     if run.method == METHOD_TAYLOR and not s.micro:
         # the forces' own series: the scan reads polynomials, with their own curvature bounds
         taylor.force_series(series_rows, side, par, run.order, h, force_poly)
-        if contact.series_clears_step(force_poly, s.x_stop, force_extremes, scan_samples):
+        if contact.series_clears_step(force_poly, s.x_stop, force_extremes):
             return  # the series' bounds prove the scan would change nothing
         x_lost = contact.scan_step(force_poly, m.tau, h, s.x_stop, side, par,
                                    polynomial.curvature_bound(force_poly, 0, s.x_stop) / h ** 2,

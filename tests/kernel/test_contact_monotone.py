@@ -27,7 +27,7 @@ def _scan_args(poly, x_hi, extremes):
     """The scan's arguments as the kernel passes them on a Taylor step's force series (h = 1: x is tau)."""
     return (poly, 0.0, 1.0, x_hi, 1.0, np.zeros(16), polynomial.curvature_bound(poly, 0, x_hi),
             polynomial.curvature_bound(poly, 1, x_hi), extremes, contact.FROM_FORCE_SERIES,
-            contact.scan_workspace(DEGREE))
+            contact.scan_workspace())
 
 
 def test_the_monotone_shortcut_records_what_refinement_records(monkeypatch):
@@ -83,7 +83,7 @@ def test_a_friction_through_zero_is_not_called_monotone():
     poly = np.zeros((2, DEGREE + 1))
     poly[0, 0] = 1.0
     poly[1, :2] = [-0.5, 1.0]
-    samples = contact.scan_workspace(DEGREE)
+    samples = contact.scan_workspace()
     xs = np.arange(9) / 8.0
     samples[0, :9] = 1.0
     samples[1, :9] = xs - 0.5

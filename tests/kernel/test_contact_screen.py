@@ -47,74 +47,6 @@ def test_the_series_bounds_never_exceed_the_dense_extremes():
         assert f_low <= friction.min() and friction.max() <= f_high
 
 
-def _shallow_minimum(rng):
-    """Rows N and F shaped like the (1,1) orbit's steps: N falls, has a shallow minimum inside the
-    step and rises again (c1 < 0 < c2), where the coefficient bounds lie below the minimum."""
-    poly = _random_forces(rng)
-    poly[0, 1] = -rng.uniform(0.01, 0.1)
-    poly[0, 2] = rng.uniform(0.02, 0.1)
-    return poly
-
-
-def test_the_bernstein_bound_never_exceeds_the_dense_minimum_and_is_sharp():
-    rng = np.random.default_rng(5)
-    work = contact.scan_workspace(DEGREE)
-    gaps = []
-    for trial in range(300):
-        poly = _shallow_minimum(rng) if trial % 2 else _random_forces(rng)
-        x_hi = rng.uniform(0.05, 1.0)
-        x = np.linspace(0.0, x_hi, DENSE)
-        normal = np.array([polynomial.poly_value(poly, 0, xi) for xi in x])
-        friction = np.array([polynomial.poly_value(poly, 1, xi) for xi in x])
-        low = contact.combination_lower_bound(poly, 1.0, 0.0, x_hi, work)
-        assert low <= normal.min()
-        assert low >= polynomial.value_bounds(poly, 0, x_hi)[0] - 1e-12  # never looser than the coefficients' bound
-        weight = rng.uniform(0.1, 3.0)
-        for sign in (1.0, -1.0):
-            assert contact.combination_lower_bound(poly, weight, sign, x_hi, work) <= (weight * normal + sign * friction).min()
-        if trial % 2:
-            gaps.append((normal.min() - low) / (poly[0, 1] ** 2 + poly[0, 2] ** 2) ** 0.5)
-    # on a shallow minimum it lies within a small part of the curve's own size below it
-    assert np.median(gaps) < 0.05
-
-
-def test_the_bernstein_bound_is_exact_on_a_polynomial_of_one_sign_pattern():
-    # a polynomial whose coefficients are all >= 0 has its minimum at x = 0: the bound is c0 less the margin
-    poly = np.zeros((2, DEGREE + 1))
-    poly[0] = 0.5 ** np.arange(DEGREE + 1)
-    low = contact.combination_lower_bound(poly, 1.0, 0.0, 1.0, contact.scan_workspace(DEGREE))
-    assert 1.0 - 1e-13 < low <= 1.0
-
-
-def test_shallow_minima_the_series_clear_are_steps_whose_scan_changes_nothing():
-    # the steps the Bernstein bounds were added for: cleared by them, where the coefficient bounds
-    # alone would not, and the scan of each then leaves the extremes as they were, to the bit
-    rng = np.random.default_rng(17)
-    work = contact.scan_workspace(DEGREE)
-    by_bernstein = kept = 0
-    for _ in range(600):
-        poly = _shallow_minimum(rng)
-        x_hi = rng.uniform(0.3, 1.0)
-        x = np.linspace(0.0, x_hi, DENSE)
-        normal = np.array([polynomial.poly_value(poly, 0, xi) for xi in x])
-        friction = np.array([polynomial.poly_value(poly, 1, xi) for xi in x])
-        if normal.min() <= 0.0:
-            continue
-        ratio = (np.abs(friction) / normal).max()
-        margin = 10.0 ** rng.uniform(-12.0, -1.0) * rng.choice([1.0, -1.0], p=[0.8, 0.2])
-        extremes = np.array([normal.min() - margin, ratio + margin * rng.uniform(0.0, 1.0)])
-        before = extremes.copy()
-        if contact.series_clears_step(poly, x_hi, extremes, work):
-            if polynomial.value_bounds(poly, 0, x_hi)[0] < extremes[0]:
-                by_bernstein += 1
-            assert normal.min() >= extremes[0] and np.all(np.abs(friction) / normal <= extremes[1])
-            assert _scan(poly, x_hi, extremes) == -1.0
-            assert extremes.tobytes() == before.tobytes()
-        else:
-            kept += 1
-    assert by_bernstein > 60 and kept > 60
-
-
 def test_a_step_the_series_clear_is_one_whose_scan_changes_nothing():
     rng = np.random.default_rng(7)
     cleared = kept = 0
@@ -129,7 +61,7 @@ def test_a_step_the_series_clear_is_one_whose_scan_changes_nothing():
         margin = 10.0 ** rng.uniform(-14.0, 0.0) * rng.choice([1.0, -1.0], p=[0.8, 0.2])
         extremes = np.array([normal.min() - margin, ratio * (1.0 + margin)])
         before = extremes.copy()
-        if contact.series_clears_step(poly, x_hi, extremes, contact.scan_workspace(DEGREE)):
+        if contact.series_clears_step(poly, x_hi, extremes):
             cleared += 1
             assert normal.min() > 0.0 and normal.min() >= extremes[0]
             assert np.all(np.abs(friction) / normal <= extremes[1])
@@ -167,12 +99,9 @@ def test_the_force_series_bound_holds_on_real_taylor_steps(A_h, A_v, theta, dthe
     # cleared against extremes just outside the step's bounds, and not against the step's own minimum
     n_min = exact[:, 0].min()
     ratio_max = (np.abs(exact[:, 1]) / exact[:, 0]).max()
-    work = contact.scan_workspace(order)
     assert contact.series_clears_step(force_poly, 1.0,
-                                      np.array([n_low - 1e-6, 1.001 * max(abs(f_low), abs(f_high)) / (n_low - 1e-6)]),
-                                      work)
-    assert not contact.series_clears_step(force_poly, 1.0, np.array([n_min + 1e-6, ratio_max]), work)
-    assert not contact.series_clears_step(force_poly, 1.0, np.array([n_low - 1e-6, 0.999 * ratio_max]), work)
+                                      np.array([n_low - 1e-6, 1.001 * max(abs(f_low), abs(f_high)) / (n_low - 1e-6)]))
+    assert not contact.series_clears_step(force_poly, 1.0, np.array([n_min + 1e-6, ratio_max]))
 
 
 def _cauchy(a, b):
