@@ -15,8 +15,9 @@ minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMA
 step this bound keeps is screened again by the coefficient bounds of the forces' own series
 (``series_clears_step``), which clear it only where the scan provably would change nothing. A
 scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
-could beat the running extreme; there it is refined by Brent's minimisation on the polynomial,
-and a zero of N is bracketed and bisected to machine precision in the step fraction.
+could beat the running extreme; there it is refined by Brent's minimisation on the polynomial
+(not on a force series' sub-interval where N, or |F|/N, is proven monotone: its extreme is an end
+sample), and a zero of N is bracketed and bisected to machine precision in the step fraction.
 """
 import math
 
