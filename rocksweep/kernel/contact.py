@@ -260,7 +260,9 @@ def normal_is_monotone(poly, xa, xb, curvature):
     slope at the midpoint exceeds, by a margin for Horner's rounding, how far the slope can move
     over half the width with |N''| <= ``curvature`` (in x, on the step). Then N's smallest value
     there is at an end, where the scan has sampled it already, and Brent's minimisation, whose
-    points all lie in [xa, xb], returns that end's value (``scan_step``)."""
+    points all lie in [xa, xb], returns that end's value (``scan_step``), unless one of its points
+    falls so near the end (~1e-14 of the width) that an interior value rounds below the end's: not
+    excluded by a proof, and not seen (BENCHMARKS.md, "The contact target of issue #19")."""
     half = 0.5 * (xb - xa) * HALF_WIDTH_WIDENING
     slope, size = _slope_and_size(poly, NORMAL, 0.5 * (xa + xb))
     return abs(slope) > curvature * half + 4.0 * polynomial.ROUNDING_SLACK * size
@@ -269,7 +271,8 @@ def normal_is_monotone(poly, xa, xb, curvature):
 @njit(cache=True)
 def ratio_is_monotone(poly, xa, xb, curv_normal, curv_friction, samples, j, slack_n, slack_f):
     """Whether |F|/N is proven strictly monotone on the sub-interval [xa, xb] between samples j - 1
-    and j of a force polynomial (curvatures and slacks in x, on the step): F keeps one sign there
+    and j of a force polynomial (curvatures in x, on the step; slacks, the scan's bounds of the dip
+    between two samples, in the forces' units): F keeps one sign there
     (its end samples have one sign and are farther from 0 than F can dip between them, ``slack_f``)
     and (F/N)' = (F' N - F N') / N^2 keeps one sign, because F' N - F N' at the midpoint exceeds
     its possible change over half the width, |(F' N - F N')'| = |F'' N - F N''| <= curv_friction
