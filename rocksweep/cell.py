@@ -337,14 +337,13 @@ class CheckedCell:
             return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
 
         run = self.cell_run(_spacing(strobes, parameters["Omega"]))
-        arrays, r = run.from_state(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
+        # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
+        # and there are twenty-four); floats and ints already, by their dtypes
+        arrays, r = run.run_values(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
                                    strobes=strobes, lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
                                    periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
                                    candidate_after=candidate_after)
         theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
-        # the record's fields as Python numbers in one call (a field read off a numpy record costs a
-        # microsecond, and there are twenty-five); floats and ints already, by their dtypes
-        r = r.item()
         status = r[_STATUS]
         # every field of the Response in one dict, set as its __dict__: the dataclass's __init__ of
         # 35 keywords costs more than the kernel's dispatch (tests/test_cell.py checks that no field is left out)
@@ -419,11 +418,11 @@ class JobCells:
 
 
 _new_object = object.__new__
-# where each field the Response names sits in ``record.item()`` (the kernel's RESULT layout)
-_FIELD = {name: i for i, name in enumerate(kernel.RESULT.names)}
+# where each field sits in ``record_values`` (and ``record.item()``): the kernel's RESULT layout
+RESULT_INDEX = {name: i for i, name in enumerate(kernel.RESULT.names)}
 (_STATUS, _STATE, _TAU_FINAL, _THETA_FINAL, _DTHETA_FINAL, _T_OVERTURN, _T_UNSTABLE, _T_LIFTOFF, _MAX_ABS_THETA,
  _MIN_NORMAL_FORCE, _MU_REQUIRED, _LYAPUNOV, _LYAPUNOV_STDERR, _N_STEPS, _N_RHS, _N_REST, _TIME_AT_REST,
- _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (_FIELD[name] for name in (
+ _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (RESULT_INDEX[name] for name in (
     "status", "state", "tau_final", "theta_final", "dtheta_final", "t_overturn", "t_unstable", "t_liftoff",
     "max_abs_theta", "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs", "n_rest",
     "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe"))
@@ -501,14 +500,68 @@ class CellRun:
         at ``tangent0`` and the exponent is estimated from ``lyapunov_from`` (None: tau0).
         ``kernel_function`` replaces ``loop.simulate_cell`` by a compiled variant with the same
         arguments (and ``extra_arguments`` after them), for benchmarks that modify the loop."""
-        result = np.zeros(1, dtype=kernel.RESULT)
+        arrays, result = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
+                                   periodic_candidates, candidate_tol, candidate_after, kernel_function,
+                                   extra_arguments)
+        return arrays, result[0]
+
+    def run_values(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
+                   strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
+                   tangent0: np.ndarray = UNIT_TANGENT, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
+                   candidate_after: float = 0.0) -> tuple[tuple, list]:
+        """``from_state``, with the record's fields as Python numbers in ``kernel.RESULT``'s order
+        (``record_values``; ``RESULT_INDEX`` names the positions) instead of a numpy record, whose
+        every field read costs a microsecond or two: for the callers that read many (``simulate``,
+        Newton's runs)."""
+        arrays, result = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
+                                   periodic_candidates, candidate_tol, candidate_after, None, ())
+        return arrays, record_values(result)
+
+    def run_fields(self, tau0: float, x: Any, t_end: float, *, strobes: np.ndarray = NO_TIMES,
+                   lyapunov: bool = False, lyapunov_from: float | None = None,
+                   tangent0: np.ndarray = UNIT_TANGENT) -> tuple[tuple, dict[str, Any]]:
+        """``from_state`` without samples or the online test, the record as a dict of Python numbers
+        by field name (``record_values``): Newton's runs on the return map read a handful of fields."""
+        arrays, result = self._run(tau0, x, t_end, NO_TIMES, strobes, lyapunov, lyapunov_from, tangent0, 0, 1e-5,
+                                   0.0, None, ())
+        return arrays, dict(zip(_RESULT_NAMES, record_values(result)))
+
+    def _run(self, tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0, periodic_candidates,
+             candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray]:
+        """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array)."""
+        result = new_result()
         function = kernel.simulate_cell if kernel_function is None else kernel_function
         arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
                           np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), t_eval, strobes,
                           float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov),
                           *self._kernel_settings, int(periodic_candidates), float(candidate_tol),
                           float(candidate_after), self._force_seed, result, *extra_arguments)
-        return arrays, result[0]
+        return arrays, result
+
+
+# A zeroed record for the kernel to write, as an array over a zeroed bytearray (``np.zeros`` of the
+# structured dtype costs ~9 us, this under 1 us); its fields read as Python numbers from its int64
+# and float64 views, as the record holds 8-byte fields only (a numpy record's field read costs 1-2
+# us). ``tests/test_cell.py`` checks the layout these rely on.
+_RESULT_NAMES = kernel.RESULT.names
+_RESULT_INTEGERS = tuple(i for i, name in enumerate(_RESULT_NAMES) if kernel.RESULT[name] == np.int64)
+
+
+def new_result() -> np.ndarray:
+    """A zeroed 1-element array of the kernel's ``RESULT`` dtype, for the kernel to write."""
+    result = np.ndarray(1, kernel.RESULT, bytearray(kernel.RESULT.itemsize))
+    # (an unaligned buffer would be another type to numba, and another compilation)
+    return result if result.flags.aligned else np.zeros(1, dtype=kernel.RESULT)
+
+
+def record_values(result: np.ndarray) -> list:
+    """The fields of a 1-element ``RESULT`` array as Python numbers, in the dtype's order: what
+    ``result[0].item()`` gives, as a list."""
+    values = result.view(np.float64).tolist()
+    integers = result.view(np.int64).tolist()
+    for i in _RESULT_INTEGERS:
+        values[i] = integers[i]
+    return values
 
 
 def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,

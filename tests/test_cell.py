@@ -169,3 +169,31 @@ def test_an_orbit_map_makes_its_run_description_once_per_period():
     again = OrbitMap.from_cell(A_h=3.0, Omega=3.0).evaluate(np.array([0.0395, 0.8325]), 1, monodromy=True)
     assert point.ok and len(orbit_map._cell_runs) == 1 and orbit_map.runs == 2
     assert np.array_equal(point.monodromy, again.monodromy) and np.array_equal(point.end, again.end)
+
+
+def test_the_kernels_record_is_made_and_read_as_a_numpy_record_would_be():
+    """``new_result`` and ``record_values`` rely on the record's layout (8-byte int64 and float64
+    fields): the record is zeroed, numba sees the type of ``np.zeros`` of the dtype (no second
+    compilation), and the values read are ``record.item()``'s, field by field and type by type."""
+    from numba import typeof
+
+    from rocksweep.cell import new_result, record_values
+    from rocksweep.kernel import loop
+
+    assert all(loop.RESULT[name].itemsize == 8 and loop.RESULT[name] in (np.int64, np.float64)
+               for name in loop.RESULT.names)
+    result = new_result()
+    reference = np.zeros(1, dtype=loop.RESULT)
+    assert result.dtype == loop.RESULT and result.tobytes() == reference.tobytes()
+    assert typeof(result) == typeof(reference)
+    response = simulate(3.0, 2.3, 0.912, t_end=5.0, lyapunov=True)
+    run = response.run
+    _, record = run.from_state(0.0, (0.0, 0.0), 5.0, lyapunov=True, lyapunov_from=3.75)
+    _, values = run.run_values(0.0, (0.0, 0.0), 5.0, lyapunov=True, lyapunov_from=3.75)
+    _, fields = run.run_fields(0.0, (0.0, 0.0), 5.0, lyapunov=True, lyapunov_from=3.75)
+    expected = record.item()
+    assert record["n_steps"] > 0 and math.isfinite(record["lyapunov"])
+    same = lambda items: [(type(v), repr(v)) for v in items]    # repr: exact, and NaN equals NaN
+    assert same(values) == same(expected)
+    assert list(fields) == list(loop.RESULT.names) and same(fields.values()) == same(expected)
+    assert response.n_steps == record["n_steps"] and response.lyapunov == record["lyapunov"]

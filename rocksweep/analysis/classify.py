@@ -157,9 +157,7 @@ class Classification:
     def floquet_first(self) -> int:
         """Which Floquet multiplier the eigenvalue solver gave first, as the early stop's status
         text names their moduli: 1 (``floquet_1``, the largest) or 2 (0: no orbit)."""
-        if self.orbit is None:
-            return 0
-        return 1 if int(np.argsort(-np.abs(self.orbit.multipliers), kind="stable")[0]) == 0 else 2
+        return 0 if self.orbit is None else _largest_first(self.orbit.multipliers)
 
     def as_record(self) -> dict[str, Any]:
         """The scalars of ``RECORD_FIELDS``, as numpy scalars of the stored dtype."""
@@ -545,15 +543,21 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
         return None
     d = orbit.period
     strobe_times = response.strobe_times
-    in_window = strobe_times >= settings.transient
-    offsets = (np.nonzero(in_window)[0] - k) % d
+    # the strobes in the window (times >= the transient: the sorted times' last ones), each as the
+    # orbit's point at its offset from the candidate's strobe k
+    first_in_window = int(np.searchsorted(strobe_times, settings.transient, side="left"))
+    if d == 1:
+        theta_in_window = np.full(strobe_times.size - first_in_window, orbit.points[0, 0])
+        dtheta_in_window = np.full(strobe_times.size - first_in_window, orbit.points[0, 1])
+    else:
+        offsets = np.arange(first_in_window - k, strobe_times.size - k) % d
+        theta_in_window, dtheta_in_window = orbit.points[offsets, 0].copy(), orbit.points[offsets, 1].copy()
     mode = mode_of(orbit.impacts_per_period, d)
-    order = np.argsort(-np.abs(orbit.multipliers), kind="stable")
-    mu_1, mu_2 = orbit.multipliers[order[0]], orbit.multipliers[order[1]]
+    first = _largest_first(orbit.multipliers)
+    mu_1, mu_2 = orbit.multipliers[first - 1], orbit.multipliers[2 - first]
     # the status as a code and the record's fields: its text (the words of f"stopped early at tau
     # {tau0:.6g}: periodic orbit {orbit.reason}") is remade from them, here and by an atlas's readers
     code = STATUS_PERIODIC_THROUGH_REST if orbit.through_rest else STATUS_PERIODIC_CONFIRMED
-    first = 1 if int(order[0]) == 0 else 2
     summary = _summary(response)
     summary.update(max_abs_theta=max(response.max_abs_theta, orbit.max_abs_theta),
                    mu_required=max(response.mu_required, orbit.mu_required),
@@ -566,11 +570,17 @@ def _stop_on_candidate(response: Response, settings: ClassifySettings) -> Classi
     return Classification(
         regime="periodic", code=REGIMES["periodic"], reason=f"period {d}: {orbit.reason}", period=d,
         impacts_per_period=orbit.impacts_per_period, mode=mode, lyapunov=orbit.exponent, lyapunov_stderr=0.0,
-        repeat_distance=orbit.residual, strobe_theta=orbit.points[offsets, 0].copy(),
-        strobe_dtheta=orbit.points[offsets, 1].copy(), t_stopped=tau0, floquet_1_re=float(mu_1.real),
+        repeat_distance=orbit.residual, strobe_theta=theta_in_window, strobe_dtheta=dtheta_in_window, t_stopped=tau0, floquet_1_re=float(mu_1.real),
         floquet_1_im=float(mu_1.imag), floquet_2_re=float(mu_2.real), floquet_2_im=float(mu_2.imag),
         periodic_theta=float(orbit.points[0, 0]), periodic_dtheta=float(orbit.points[0, 1]), orbit=orbit,
         settings=settings, **summary)
+
+
+def _largest_first(multipliers: np.ndarray) -> int:
+    """1 if the first of the two multipliers is the largest in modulus (or as large), else 2: the
+    order a stable sort of -|mu| gives, NaN last."""
+    first, second = np.abs(multipliers).tolist()
+    return 2 if second > first or (first != first and second == second) else 1
 
 
 def _rest_for_good(run: Any, tau0: float, response: Response,

@@ -101,43 +101,65 @@ def orbit_run(response: "Response") -> "CellRun":
 
 def stays_at_rest(run: "CellRun", tau0: float) -> bool:
     """Whether a block at rest at tau0 stays at rest through the next strobe period."""
-    arrays, record = _orbit_run(run, tau0, np.zeros(2), 1, None)
+    arrays, record = _orbit_run(run, tau0, (0.0, 0.0), 1, None)
     return record["status"] == 0 and record["state"] == 0 and record["n_steps"] == 0
 
 
-def _orbit_run(run: "CellRun", tau0: float, x: np.ndarray, n: int, tangent: np.ndarray | None):
-    """The kernel from (tau0, x) over n forcing periods, strobes at each period; the tangent from
-    ``tangent`` when given. Returns (arrays, record)."""
+# the unit tangent vectors whose images over n periods are the monodromy's columns (the kernel
+# reads its tangent, never writes it: one array each serves every run)
+_TANGENT_THETA = np.array([1.0, 0.0])
+_TANGENT_DTHETA = np.array([0.0, 1.0])
+_IDENTITY = np.eye(2)
+
+
+def _orbit_strobes(run: "CellRun", tau0: float, n: int) -> np.ndarray:
+    """The strobe times of a run from tau0 over n forcing periods: one at the end of each period,
+    the last exactly at the run's end. The kernel only reads them: Newton's runs from one tau0
+    over one n share them."""
     period = run.strobe_period
-    t_end = tau0 + n * period
     strobes = tau0 + period * np.arange(1, n + 1, dtype=np.float64)
-    strobes[-1] = t_end
-    return run.from_state(tau0, x, t_end, strobes=strobes, lyapunov=tangent is not None, lyapunov_from=tau0,
-                          tangent0=np.array([1.0, 0.0]) if tangent is None else tangent)
+    strobes[-1] = tau0 + n * period
+    return strobes
 
 
-def _return_map(run: "CellRun", tau0: float, x: np.ndarray, n: int, monodromy: bool = True):
+def _orbit_run(run: "CellRun", tau0: float, x, n: int, tangent: np.ndarray | None,
+               strobes: np.ndarray | None = None):
+    """The kernel from (tau0, x) over n forcing periods, strobes at each period (``strobes``: those
+    of ``_orbit_strobes(run, tau0, n)``, made here when not given); the tangent from ``tangent``
+    when given. Returns (arrays, the record's fields by name, as Python numbers)."""
+    if strobes is None:
+        strobes = _orbit_strobes(run, tau0, n)
+    return run.run_fields(tau0, x, tau0 + n * run.strobe_period, strobes=strobes, lyapunov=tangent is not None,
+                          lyapunov_from=tau0, tangent0=_TANGENT_THETA if tangent is None else tangent)
+
+
+def _return_map(run: "CellRun", tau0: float, x: np.ndarray, n: int, monodromy: bool = True,
+                strobes: np.ndarray | None = None):
     """(P^n(x), M, record of the state run, arrays of the state run); M = 0 through rest, None if
     the run did not end rocking or at rest at tau0 + nT (overturned, lift-off, budget), and None
-    without ``monodromy`` (the state alone: one run instead of two)."""
+    without ``monodromy`` (the state alone: one run instead of two). ``strobes``: as ``_orbit_run``'s."""
+    if strobes is None:
+        strobes = _orbit_strobes(run, tau0, n)
     if not monodromy:
-        arrays, r = _orbit_run(run, tau0, x, n, None)
+        arrays, r = _orbit_run(run, tau0, x, n, None, strobes)
         if r["status"] != 0:
             return None, None, r, arrays
         return np.array([r["theta_final"], r["dtheta_final"]]), None, r, arrays
-    columns = []
-    first = None
-    for tangent in (np.array([1.0, 0.0]), np.array([0.0, 1.0])):
-        arrays, r = _orbit_run(run, tau0, x, n, tangent)
-        if first is None:
-            first = (arrays, r)
-        if r["status"] != 0:
-            return None, None, r, arrays
-        scale = math.exp(r["log_growth"]) if r["log_growth"] < 700.0 else math.inf
-        columns.append([scale * r["tangent_theta"], scale * r["tangent_dtheta"]])
-    arrays, r = first
+    arrays, r = _orbit_run(run, tau0, x, n, _TANGENT_THETA, strobes)
+    if r["status"] != 0:
+        return None, None, r, arrays
+    second_arrays, second = _orbit_run(run, tau0, x, n, _TANGENT_DTHETA, strobes)
+    if second["status"] != 0:
+        return None, None, second, second_arrays
     end = np.array([r["theta_final"], r["dtheta_final"]])
-    monodromy = np.zeros((2, 2)) if r["n_rest"] > 0 else np.array(columns).T
+    if r["n_rest"] > 0:
+        return end, np.zeros((2, 2)), r, arrays
+    monodromy = np.empty((2, 2))
+    for column, record in enumerate((r, second)):
+        log_growth = record["log_growth"]
+        scale = math.exp(log_growth) if log_growth < 700.0 else math.inf
+        monodromy[0, column] = scale * record["tangent_theta"]
+        monodromy[1, column] = scale * record["tangent_dtheta"]
     return end, monodromy, r, arrays
 
 
@@ -154,9 +176,10 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
     iterations = 0
     end = monodromy = record = arrays = None
     x_before = x   # the point before the last Newton step (set with it; named here for the reader)
+    strobes = _orbit_strobes(run, tau0, n)   # every run below starts at tau0 and runs n periods
     for iterations in range(1, NEWTON_ITERATIONS + 1):
         # once within NEWTON_TOL, the last Newton step needs only the state: M there moved by < 1e-9
-        end, new_monodromy, record, arrays = _return_map(run, tau0, x, n, monodromy=not converged)
+        end, new_monodromy, record, arrays = _return_map(run, tau0, x, n, not converged, strobes)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model or a budget ran out near the candidate")
         monodromy = monodromy if new_monodromy is None else new_monodromy
@@ -165,7 +188,7 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
         if converged:
             if residual > previous:          # the step made it worse: keep the point before it
                 x = x_before
-                end, _, record, arrays = _return_map(run, tau0, x, n, monodromy=False)
+                end, _, record, arrays = _return_map(run, tau0, x, n, False, strobes)
                 residual = previous
             break
         if residual <= NEWTON_FLOOR:
@@ -173,24 +196,26 @@ def newton_orbit(run: "CellRun", tau0: float, x0: np.ndarray, n: int) -> Periodi
             break
         converged = residual <= NEWTON_TOL   # one more step from here takes it to the noise floor
         try:
-            step = np.linalg.solve(monodromy - np.eye(2), end - x)
+            step = np.linalg.solve(monodromy - _IDENTITY, end - x)
         except np.linalg.LinAlgError:
             return _failed(n, tau0, x, iterations, "M - I is singular: a multiplier at 1")
-        if not np.all(np.isfinite(step)):
+        if not (math.isfinite(step[0]) and math.isfinite(step[1])):
             return _failed(n, tau0, x, iterations, "Newton diverged")
         x_before, x = x, x - step
     else:
-        end, monodromy, record, arrays = _return_map(run, tau0, x, n)
+        end, monodromy, record, arrays = _return_map(run, tau0, x, n, True, strobes)
         if end is None:
             return _failed(n, tau0, x, iterations, "the orbit leaves the model at the Newton point")
         residual = strobe_distance(end, x, omega)
         converged = residual <= NEWTON_TOL
     strobe_theta, strobe_dtheta = arrays[4], arrays[5]
-    points = np.column_stack([np.concatenate([[x[0]], strobe_theta[:-1]]),
-                              np.concatenate([[x[1]], strobe_dtheta[:-1]])])
+    points = np.empty((n, 2))
+    points[0] = x
+    points[1:, 0] = strobe_theta[:-1]
+    points[1:, 1] = strobe_dtheta[:-1]
     through_rest = record["n_rest"] > 0
     multipliers = np.linalg.eigvals(monodromy).astype(complex)
-    largest = float(np.max(np.abs(multipliers)))
+    largest = float(np.abs(multipliers).max())
     exponent = -math.inf if largest == 0.0 else math.log(largest) / (n * run.strobe_period)
     orbit = PeriodicOrbit(
         period=n, tau0=tau0, points=points, multipliers=multipliers, exponent=exponent,
@@ -256,12 +281,13 @@ def minimal_period(points: np.ndarray, omega: float) -> int:
 
 
 def _confirm(orbit: PeriodicOrbit) -> tuple[bool, str]:
-    mods = np.abs(orbit.multipliers)
+    first, second = np.abs(orbit.multipliers).tolist()
     values = (f"period {orbit.period}, residual {orbit.residual:.1e} after {orbit.newton_iterations} Newton "
-              f"step(s), |mu| = {', '.join(f'{m:.4g}' for m in mods)}")
+              f"step(s), |mu| = {first:.4g}, {second:.4g}")
     if not orbit.converged:
         return False, f"Newton did not converge ({values})"
-    if np.max(mods) > 1.0 - MULTIPLIER_MARGIN:
+    # (a NaN modulus passes this test, as numpy's max of the two did: NaN > x is false)
+    if first == first and second == second and max(first, second) > 1.0 - MULTIPLIER_MARGIN:
         return False, f"not attracting with a margin: max |mu| > {1.0 - MULTIPLIER_MARGIN:g} ({values})"
     if orbit.min_normal_force <= NORMAL_MARGIN:
         return False, f"near lift-off: min N/(M g) = {orbit.min_normal_force:.3g} ({values})"
