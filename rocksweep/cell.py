@@ -191,10 +191,12 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """
-    cell = checked_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v, psi=psi,
-                        theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
-                        overturn_angle=overturn_angle, overturn_criterion=overturn_criterion, strobe_on=strobe_on,
-                        paper_step=paper_step, max_steps=max_steps, max_events=max_events)
+    # checked_cell's checks, called directly (one keyword call fewer: a user's call passes twenty)
+    cell = prepared_cell(check_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
+                                    psi=psi, theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
+                                    overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
+                                    strobe_on=strobe_on, paper_step=paper_step, max_steps=max_steps,
+                                    max_events=max_events, defaults=_SIMULATE_DEFAULTS))
     response = cell.simulate(t_end, t_eval=t_eval, strobe_from=strobe_from, lyapunov=lyapunov,
                              lyapunov_from=lyapunov_from, periodic_candidates=periodic_candidates,
                              candidate_tol=candidate_tol, candidate_after=candidate_after)
@@ -230,10 +232,13 @@ def checked_cell(*, A_h: float, A_v: float = 0.0, e: float | None = None, Omega:
     return prepared_cell(checked)
 
 
-# checked_cell's defaults (they obey their rules at every psi: tests/test_validation.py): passed on
-# as they are, they are not checked again
+# checked_cell's and simulate's defaults (they obey their rules at every psi, and simulate's cell
+# defaults are checked_cell's: tests/test_validation.py, tests/test_cell.py): passed on as they
+# are, they are not checked again
 _CHECKED_CELL_DEFAULTS = {name: p.default for name, p in inspect.signature(checked_cell).parameters.items()
                           if p.default is not inspect.Parameter.empty}
+_SIMULATE_DEFAULTS = {name: p.default for name, p in inspect.signature(simulate).parameters.items()
+                      if p.default is not inspect.Parameter.empty and name in _CHECKED_CELL_DEFAULTS}
 
 
 def prepared_cell(values: dict[str, Any]) -> "CheckedCell":

@@ -197,3 +197,12 @@ def test_the_kernels_record_is_made_and_read_as_a_numpy_record_would_be():
     assert same(values) == same(expected)
     assert list(fields) == list(loop.RESULT.names) and same(fields.values()) == same(expected)
     assert response.n_steps == record["n_steps"] and response.lyapunov == record["lyapunov"]
+
+
+def test_simulates_cell_defaults_are_checked_cells():
+    """``simulate`` passes its own default objects to the checks as known-good (not checked again):
+    they must be checked_cell's values, whose rules tests/test_validation.py checks at every psi."""
+    from rocksweep.cell import _CHECKED_CELL_DEFAULTS, _SIMULATE_DEFAULTS
+
+    assert set(_SIMULATE_DEFAULTS) == set(_CHECKED_CELL_DEFAULTS)
+    assert all(_SIMULATE_DEFAULTS[name] == _CHECKED_CELL_DEFAULTS[name] for name in _CHECKED_CELL_DEFAULTS)
