@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import struct
 from operator import itemgetter
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
@@ -505,68 +506,73 @@ class CellRun:
         at ``tangent0`` and the exponent is estimated from ``lyapunov_from`` (None: tau0).
         ``kernel_function`` replaces ``loop.simulate_cell`` by a compiled variant with the same
         arguments (and ``extra_arguments`` after them), for benchmarks that modify the loop."""
-        arrays, result = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
-                                   periodic_candidates, candidate_tol, candidate_after, kernel_function,
-                                   extra_arguments)
+        arrays, result, _ = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
+                                      periodic_candidates, candidate_tol, candidate_after, kernel_function,
+                                      extra_arguments)
         return arrays, result[0]
 
     def run_values(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
                    strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
                    tangent0: np.ndarray = UNIT_TANGENT, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
-                   candidate_after: float = 0.0) -> tuple[tuple, list]:
+                   candidate_after: float = 0.0) -> tuple[tuple, tuple]:
         """``from_state``, with the record's fields as Python numbers in ``kernel.RESULT``'s order
         (``record_values``; ``RESULT_INDEX`` names the positions) instead of a numpy record, whose
         every field read costs a microsecond or two: for the callers that read many (``simulate``,
         Newton's runs)."""
-        arrays, result = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
-                                   periodic_candidates, candidate_tol, candidate_after, None, ())
-        return arrays, record_values(result)
+        arrays, _, buffer = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
+                                      periodic_candidates, candidate_tol, candidate_after, None, ())
+        return arrays, record_values(buffer)
 
     def run_fields(self, tau0: float, x: Any, t_end: float, *, strobes: np.ndarray = NO_TIMES,
                    lyapunov: bool = False, lyapunov_from: float | None = None,
                    tangent0: np.ndarray = UNIT_TANGENT) -> tuple[tuple, dict[str, Any]]:
         """``from_state`` without samples or the online test, the record as a dict of Python numbers
         by field name (``record_values``): Newton's runs on the return map read a handful of fields."""
-        arrays, result = self._run(tau0, x, t_end, NO_TIMES, strobes, lyapunov, lyapunov_from, tangent0, 0, 1e-5,
-                                   0.0, None, ())
-        return arrays, dict(zip(_RESULT_NAMES, record_values(result)))
+        arrays, _, buffer = self._run(tau0, x, t_end, NO_TIMES, strobes, lyapunov, lyapunov_from, tangent0, 0,
+                                      1e-5, 0.0, None, ())
+        return arrays, dict(zip(_RESULT_NAMES, record_values(buffer)))
 
     def _run(self, tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0, periodic_candidates,
-             candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray]:
-        """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array)."""
-        result = new_result()
+             candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray, Any]:
+        """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array, the
+        buffer it was written into, for ``record_values``)."""
+        result, buffer = new_result()
         function = kernel.simulate_cell if kernel_function is None else kernel_function
         arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
                           np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), t_eval, strobes,
                           float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov),
                           *self._kernel_settings, int(periodic_candidates), float(candidate_tol),
                           float(candidate_after), self._force_seed, result, *extra_arguments)
-        return arrays, result
+        return arrays, result, buffer
 
 
 # A zeroed record for the kernel to write, as an array over a zeroed bytearray (``np.zeros`` of the
-# structured dtype costs ~9 us, this under 1 us); its fields read as Python numbers from its int64
-# and float64 views, as the record holds 8-byte fields only (a numpy record's field read costs 1-2
-# us). ``tests/test_cell.py`` checks the layout these rely on.
+# structured dtype costs several us), and its fields read back as Python numbers in one
+# ``struct.unpack_from`` of that buffer (a numpy record's field read costs 1-2 us, its ``item()``
+# a few). ``tests/test_cell.py`` checks that they read what ``record.item()`` reads.
 _RESULT_NAMES = kernel.RESULT.names
-_RESULT_INTEGERS = tuple(i for i, name in enumerate(_RESULT_NAMES) if kernel.RESULT[name] == np.int64)
+_RESULT_STRUCT = struct.Struct("<" + "".join(
+    {np.dtype("<i8"): "q", np.dtype("<f8"): "d"}[kernel.RESULT.fields[name][0]] for name in _RESULT_NAMES))
+if _RESULT_STRUCT.size != kernel.RESULT.itemsize:
+    raise ImportError(f"the kernel's RESULT record has padding ({kernel.RESULT.itemsize} bytes against "
+                      f"{_RESULT_STRUCT.size} in its fields): record_values cannot read it")
 
 
-def new_result() -> np.ndarray:
-    """A zeroed 1-element array of the kernel's ``RESULT`` dtype, for the kernel to write."""
-    result = np.ndarray(1, kernel.RESULT, bytearray(kernel.RESULT.itemsize))
-    # (an unaligned buffer would be another type to numba, and another compilation)
-    return result if result.flags.aligned else np.zeros(1, dtype=kernel.RESULT)
+def new_result() -> tuple[np.ndarray, Any]:
+    """A zeroed 1-element array of the kernel's ``RESULT`` dtype for the kernel to write, and the
+    buffer under it (``record_values`` reads the fields from it)."""
+    buffer = bytearray(kernel.RESULT.itemsize)
+    result = np.ndarray(1, kernel.RESULT, buffer)
+    if not result.flags.aligned:   # an unaligned array is another type to numba: another compilation
+        result = np.zeros(1, dtype=kernel.RESULT)
+        buffer = result
+    return result, buffer
 
 
-def record_values(result: np.ndarray) -> list:
-    """The fields of a 1-element ``RESULT`` array as Python numbers, in the dtype's order: what
-    ``result[0].item()`` gives, as a list."""
-    values = result.view(np.float64).tolist()
-    integers = result.view(np.int64).tolist()
-    for i in _RESULT_INTEGERS:
-        values[i] = integers[i]
-    return values
+def record_values(buffer: Any) -> tuple:
+    """The fields of a ``RESULT`` record as Python numbers, in the dtype's order, from the buffer
+    ``new_result`` gave with it: what ``record.item()`` gives."""
+    return _RESULT_STRUCT.unpack_from(buffer)
 
 
 def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,

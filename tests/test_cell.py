@@ -173,8 +173,8 @@ def test_an_orbit_map_makes_its_run_description_once_per_period():
 
 def test_the_kernels_record_is_made_and_read_as_a_numpy_record_would_be():
     """``new_result`` and ``record_values`` rely on the record's layout (8-byte int64 and float64
-    fields): the record is zeroed, numba sees the type of ``np.zeros`` of the dtype (no second
-    compilation), and the values read are ``record.item()``'s, field by field and type by type."""
+    fields, no padding): the record is zeroed, numba sees the type of ``np.zeros`` of the dtype (no
+    second compilation), and the values read are ``record.item()``'s, field by field and type by type."""
     from numba import typeof
 
     from rocksweep.cell import new_result, record_values
@@ -182,9 +182,11 @@ def test_the_kernels_record_is_made_and_read_as_a_numpy_record_would_be():
 
     assert all(loop.RESULT[name].itemsize == 8 and loop.RESULT[name] in (np.int64, np.float64)
                for name in loop.RESULT.names)
-    result = new_result()
+    result, buffer = new_result()
     reference = np.zeros(1, dtype=loop.RESULT)
-    assert result.dtype == loop.RESULT and result.tobytes() == reference.tobytes()
+    assert result.dtype == loop.RESULT and result.tobytes() == reference.tobytes() == bytes(buffer)
+    result["n_steps"], result["lyapunov"] = 7, -0.5
+    assert record_values(buffer) == result[0].item()
     assert typeof(result) == typeof(reference)
     response = simulate(3.0, 2.3, 0.912, t_end=5.0, lyapunov=True)
     run = response.run

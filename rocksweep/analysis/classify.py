@@ -161,15 +161,20 @@ class Classification:
 
     def as_record(self) -> dict[str, Any]:
         """The scalars of ``RECORD_FIELDS``, as numpy scalars of the stored dtype."""
-        values = {name: getattr(self, name) for name in RECORD_FIELDS if name != "regime"}
-        values["regime"] = self.code
-        return {name: np.dtype(dtype).type(values[name]) for name, (dtype, _, _) in RECORD_FIELDS.items()}
+        code = self.code
+        return {name: scalar(code if name == "regime" else getattr(self, name))
+                for name, scalar in _RECORD_SCALARS.items()}
 
     @classmethod
     def failed(cls, message: str, settings: ClassifySettings | None = None) -> "Classification":
         """The record of a cell that raised: regime ``failed``, the message as its status."""
         return cls(regime="failed", code=REGIMES["failed"], reason=message, status=message,
                    settings=settings or ClassifySettings())
+
+
+# each field of RECORD_FIELDS and the numpy scalar type it is stored as (made once: a dtype made
+# per field and cell cost ~20 us a record)
+_RECORD_SCALARS = {name: np.dtype(dtype).type for name, (dtype, _, _) in RECORD_FIELDS.items()}
 
 
 def _incommensurate(parameters: Mapping[str, Any], max_period: int) -> bool:
