@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import struct
 from operator import itemgetter
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
@@ -191,10 +192,12 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """
-    cell = checked_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v, psi=psi,
-                        theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
-                        overturn_angle=overturn_angle, overturn_criterion=overturn_criterion, strobe_on=strobe_on,
-                        paper_step=paper_step, max_steps=max_steps, max_events=max_events)
+    # checked_cell's checks, called directly (one keyword call fewer: a user's call passes twenty)
+    cell = prepared_cell(check_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
+                                    psi=psi, theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
+                                    overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
+                                    strobe_on=strobe_on, paper_step=paper_step, max_steps=max_steps,
+                                    max_events=max_events, defaults=_SIMULATE_DEFAULTS))
     response = cell.simulate(t_end, t_eval=t_eval, strobe_from=strobe_from, lyapunov=lyapunov,
                              lyapunov_from=lyapunov_from, periodic_candidates=periodic_candidates,
                              candidate_tol=candidate_tol, candidate_after=candidate_after)
@@ -230,10 +233,13 @@ def checked_cell(*, A_h: float, A_v: float = 0.0, e: float | None = None, Omega:
     return prepared_cell(checked)
 
 
-# checked_cell's defaults (they obey their rules at every psi: tests/test_validation.py): passed on
-# as they are, they are not checked again
+# checked_cell's and simulate's defaults (they obey their rules at every psi, and simulate's cell
+# defaults are checked_cell's: tests/test_validation.py, tests/test_cell.py): passed on as they
+# are, they are not checked again
 _CHECKED_CELL_DEFAULTS = {name: p.default for name, p in inspect.signature(checked_cell).parameters.items()
                           if p.default is not inspect.Parameter.empty}
+_SIMULATE_DEFAULTS = {name: p.default for name, p in inspect.signature(simulate).parameters.items()
+                      if p.default is not inspect.Parameter.empty and name in _CHECKED_CELL_DEFAULTS}
 
 
 def prepared_cell(values: dict[str, Any]) -> "CheckedCell":
@@ -337,14 +343,13 @@ class CheckedCell:
             return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
 
         run = self.cell_run(_spacing(strobes, parameters["Omega"]))
-        arrays, r = run.from_state(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
+        # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
+        # and there are twenty-four); floats and ints already, by their dtypes
+        arrays, r = run.run_values(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
                                    strobes=strobes, lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
                                    periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
                                    candidate_after=candidate_after)
         theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
-        # the record's fields as Python numbers in one call (a field read off a numpy record costs a
-        # microsecond, and there are twenty-five); floats and ints already, by their dtypes
-        r = r.item()
         status = r[_STATUS]
         # every field of the Response in one dict, set as its __dict__: the dataclass's __init__ of
         # 35 keywords costs more than the kernel's dispatch (tests/test_cell.py checks that no field is left out)
@@ -419,11 +424,11 @@ class JobCells:
 
 
 _new_object = object.__new__
-# where each field the Response names sits in ``record.item()`` (the kernel's RESULT layout)
-_FIELD = {name: i for i, name in enumerate(kernel.RESULT.names)}
+# where each field sits in ``record_values`` (and ``record.item()``): the kernel's RESULT layout
+RESULT_INDEX = {name: i for i, name in enumerate(kernel.RESULT.names)}
 (_STATUS, _STATE, _TAU_FINAL, _THETA_FINAL, _DTHETA_FINAL, _T_OVERTURN, _T_UNSTABLE, _T_LIFTOFF, _MAX_ABS_THETA,
  _MIN_NORMAL_FORCE, _MU_REQUIRED, _LYAPUNOV, _LYAPUNOV_STDERR, _N_STEPS, _N_RHS, _N_REST, _TIME_AT_REST,
- _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (_FIELD[name] for name in (
+ _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (RESULT_INDEX[name] for name in (
     "status", "state", "tau_final", "theta_final", "dtheta_final", "t_overturn", "t_unstable", "t_liftoff",
     "max_abs_theta", "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs", "n_rest",
     "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe"))
@@ -501,14 +506,73 @@ class CellRun:
         at ``tangent0`` and the exponent is estimated from ``lyapunov_from`` (None: tau0).
         ``kernel_function`` replaces ``loop.simulate_cell`` by a compiled variant with the same
         arguments (and ``extra_arguments`` after them), for benchmarks that modify the loop."""
-        result = np.zeros(1, dtype=kernel.RESULT)
+        arrays, result, _ = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
+                                      periodic_candidates, candidate_tol, candidate_after, kernel_function,
+                                      extra_arguments)
+        return arrays, result[0]
+
+    def run_values(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
+                   strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
+                   tangent0: np.ndarray = UNIT_TANGENT, periodic_candidates: int = 0, candidate_tol: float = 1e-5,
+                   candidate_after: float = 0.0) -> tuple[tuple, tuple]:
+        """``from_state``, with the record's fields as Python numbers in ``kernel.RESULT``'s order
+        (``record_values``; ``RESULT_INDEX`` names the positions) instead of a numpy record, whose
+        every field read costs a microsecond or two: for the callers that read many (``simulate``,
+        Newton's runs)."""
+        arrays, _, buffer = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
+                                      periodic_candidates, candidate_tol, candidate_after, None, ())
+        return arrays, record_values(buffer)
+
+    def run_fields(self, tau0: float, x: Any, t_end: float, *, strobes: np.ndarray = NO_TIMES,
+                   lyapunov: bool = False, lyapunov_from: float | None = None,
+                   tangent0: np.ndarray = UNIT_TANGENT) -> tuple[tuple, dict[str, Any]]:
+        """``from_state`` without samples or the online test, the record as a dict of Python numbers
+        by field name (``record_values``): Newton's runs on the return map read a handful of fields."""
+        arrays, _, buffer = self._run(tau0, x, t_end, NO_TIMES, strobes, lyapunov, lyapunov_from, tangent0, 0,
+                                      1e-5, 0.0, None, ())
+        return arrays, dict(zip(_RESULT_NAMES, record_values(buffer)))
+
+    def _run(self, tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0, periodic_candidates,
+             candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray, Any]:
+        """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array, the
+        buffer it was written into, for ``record_values``)."""
+        result, buffer = new_result()
         function = kernel.simulate_cell if kernel_function is None else kernel_function
         arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
                           np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), t_eval, strobes,
                           float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov),
                           *self._kernel_settings, int(periodic_candidates), float(candidate_tol),
                           float(candidate_after), self._force_seed, result, *extra_arguments)
-        return arrays, result[0]
+        return arrays, result, buffer
+
+
+# A zeroed record for the kernel to write, as an array over a zeroed bytearray (``np.zeros`` of the
+# structured dtype costs several us), and its fields read back as Python numbers in one
+# ``struct.unpack_from`` of that buffer (a numpy record's field read costs 1-2 us, its ``item()``
+# a few). ``tests/test_cell.py`` checks that they read what ``record.item()`` reads.
+_RESULT_NAMES = kernel.RESULT.names
+_RESULT_STRUCT = struct.Struct("<" + "".join(
+    {np.dtype("<i8"): "q", np.dtype("<f8"): "d"}[kernel.RESULT.fields[name][0]] for name in _RESULT_NAMES))
+if _RESULT_STRUCT.size != kernel.RESULT.itemsize:
+    raise ImportError(f"the kernel's RESULT record has padding ({kernel.RESULT.itemsize} bytes against "
+                      f"{_RESULT_STRUCT.size} in its fields): record_values cannot read it")
+
+
+def new_result() -> tuple[np.ndarray, Any]:
+    """A zeroed 1-element array of the kernel's ``RESULT`` dtype for the kernel to write, and the
+    buffer under it (``record_values`` reads the fields from it)."""
+    buffer = bytearray(kernel.RESULT.itemsize)
+    result = np.ndarray(1, kernel.RESULT, buffer)
+    if not result.flags.aligned:   # an unaligned array is another type to numba: another compilation
+        result = np.zeros(1, dtype=kernel.RESULT)
+        buffer = result
+    return result, buffer
+
+
+def record_values(buffer: Any) -> tuple:
+    """The fields of a ``RESULT`` record as Python numbers, in the dtype's order, from the buffer
+    ``new_result`` gave with it: what ``record.item()`` gives."""
+    return _RESULT_STRUCT.unpack_from(buffer)
 
 
 def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,
