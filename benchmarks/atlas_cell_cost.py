@@ -90,7 +90,7 @@ def _same_column(base: list, head: list, head_dtype: str) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("base", help="git revision to compare against")
     parser.add_argument("--job", type=Path, default=ROOT / "jobs" / "early_stop_check.toml")
     parser.add_argument("--rounds", type=int, default=5)

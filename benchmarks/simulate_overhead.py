@@ -145,7 +145,7 @@ def summary(micro: dict) -> dict:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--base", default=None, help="a git revision to time beside the working tree")
