@@ -1,14 +1,29 @@
 """Small jobs and helpers that the sweep, atlas, MPI, CLI and example tests share."""
+import importlib.util
 import os
+import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 
 from rocksweep.atlas.writer import open_atlas
 from rocksweep.jobspec import parse_job
+
+# mpiexec: the system's, or the one the `mpich` wheel of the [mpi] extra puts beside this Python
+MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.executable).parent))
+MPI_MISSING = MPIEXEC is None or importlib.util.find_spec("mpi4py") is None
+NEEDS_MPI = "needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')"
+needs_mpi = pytest.mark.skipif(MPI_MISSING, reason=NEEDS_MPI)
+
+
+def mpi_env() -> dict[str, str]:
+    """This process's environment without an MPI launcher's variables, for an mpiexec of its own."""
+    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
 
 TINY = """
 schema_version = 1

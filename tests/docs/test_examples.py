@@ -2,11 +2,9 @@
 them accepted by the parser with a job file that exists; and the two things a multi-node run
 relies on: an absolute --out works from ranks that start in another directory, and the master
 never loads the kernel (numba) or scipy."""
-import importlib.util
 import os
 import re
 import shlex
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,15 +13,10 @@ import pytest
 
 from rocksweep.cli.main import build_parser
 
-from sweep_jobs import TINY, same_cells
+from sweep_jobs import MPIEXEC, TINY, mpi_env, needs_mpi, same_cells
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = sorted((ROOT / "examples").glob("*.sh"))
-MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.executable).parent))
-needs_mpi = pytest.mark.skipif(MPIEXEC is None or importlib.util.find_spec("mpi4py") is None,
-                               reason="needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')")
-
-
 def _defaults(text: str) -> dict[str, str]:
     """VAR=${VAR:-default} assignments of a script, each default expanded with the earlier ones."""
     values = {"PWD": str(ROOT), "SLURM_SUBMIT_DIR": str(ROOT), "PBS_O_WORKDIR": str(ROOT)}
@@ -66,10 +59,6 @@ def test_recipe_is_valid_shell_and_its_commands_parse(script):
     assert "mpi4py -m rocksweep run" in text  # an exception on one rank aborts the job instead of hanging it
 
 
-def _env() -> dict[str, str]:
-    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
-
-
 @needs_mpi
 @pytest.mark.mpi
 def test_absolute_out_from_ranks_that_start_elsewhere(tmp_path):
@@ -87,7 +76,7 @@ def test_absolute_out_from_ranks_that_start_elsewhere(tmp_path):
     out = shared / "out" / "tiny.nc"
     done = subprocess.run([MPIEXEC, "-n", "2", "-wdir", str(elsewhere), sys.executable, "-m", "mpi4py", "-m",
                            "rocksweep", "run", str(job), "--out", str(out), "--quiet"],
-                          capture_output=True, text=True, timeout=300, env=_env(), cwd=tmp_path)
+                          capture_output=True, text=True, timeout=300, env=mpi_env(), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert not any(elsewhere.iterdir())
     serial = tmp_path / "serial.nc"
@@ -114,7 +103,7 @@ def test_the_mpi_master_never_imports_numba_or_scipy(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text(MASTER_PROBE)
     done = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "mpi4py", str(probe), str(job),
-                           str(tmp_path / "tiny.nc")], capture_output=True, text=True, timeout=300, env=_env())
+                           str(tmp_path / "tiny.nc")], capture_output=True, text=True, timeout=300, env=mpi_env())
     assert done.returncode == 0, done.stderr
     assert "master loaded: False False 12" in done.stdout, done.stdout
 
@@ -156,7 +145,7 @@ def test_recipe_runs_end_to_end_with_a_stand_in_launcher(script, tmp_path, share
     nodefile = tmp_path / "nodes"   # MPICH's mpiexec reads it too: this host, two slots
     nodefile.write_text(f"{socket.gethostname()}\n" * 2)
     venv = Path(sys.executable).parent.parent
-    env = {**{k: v for k, v in _env().items() if k != "NUMBA_CACHE_DIR"}, "JOB": str(job), "OUT": str(out), "VENV": str(venv),
+    env = {**{k: v for k, v in mpi_env().items() if k != "NUMBA_CACHE_DIR"}, "JOB": str(job), "OUT": str(out), "VENV": str(venv),
            **({"PBS_NODEFILE": str(nodefile)} if script.name == "pbs.sh" else {}),
            "ROCKSWEEP_NUMBA_CACHE": str(shared_numba_cache), "SLURM_SUBMIT_DIR": str(tmp_path),
            "PBS_O_WORKDIR": str(tmp_path),

@@ -1,8 +1,6 @@
 """Runs in groups of ranks under mpiexec (oversubscribed): the atlas in parts is the serial atlas,
 cell for cell; a group's master killed mid-run is resumed exactly; status, verify, compact."""
-import importlib.util
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -19,20 +17,15 @@ from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 from rocksweep.sweep import engine as sweep
 
-from sweep_jobs import SLOW, SLOWER, TINY, cells_done, same_cells
+from sweep_jobs import MPI_MISSING, NEEDS_MPI, MPIEXEC, SLOW, SLOWER, TINY, cells_done, mpi_env, same_cells
 
 pytestmark = pytest.mark.mpi
 
-MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.executable).parent))
-if MPIEXEC is None or importlib.util.find_spec("mpi4py") is None:
-    pytest.skip("needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')", allow_module_level=True)
+if MPI_MISSING:
+    pytest.skip(NEEDS_MPI, allow_module_level=True)
 
 # six rows of A_h: three parts of two rows for three groups
 GROUP_JOB = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = [0.5, 1.0, 2.0, 3.0, 4.0, 5.0]")
-
-
-def mpi_env():
-    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
 
 
 @pytest.fixture(scope="module")

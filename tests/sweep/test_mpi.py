@@ -1,12 +1,9 @@
 """The same job under mpiexec with 2 and 3 ranks gives the serial atlas, cell for cell."""
 import importlib
 import importlib.util
-import os
-import shutil
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -14,13 +11,12 @@ from rocksweep.sweep import engine as sweep
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
-from sweep_jobs import TINY, same_cells
+from sweep_jobs import MPI_MISSING, NEEDS_MPI, MPIEXEC, TINY, mpi_env, same_cells
 
 pytestmark = pytest.mark.mpi
 
-MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.executable).parent))
-if MPIEXEC is None or importlib.util.find_spec("mpi4py") is None:
-    pytest.skip("needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')", allow_module_level=True)
+if MPI_MISSING:
+    pytest.skip(NEEDS_MPI, allow_module_level=True)
 
 MPI_JOB = TINY.replace("A_v = [0.0, 2.3, 4.5]", "A_v = [0.0, 2.3, 4.5]\npsi = [0.24497866312686414, 0.3]").replace(
     "[block]\npsi = 0.24497866312686414\n", "") + "chunk_size = 2\n"
@@ -59,10 +55,6 @@ def inject_failures(monkeypatch):
         return original(settings, **kwargs)
 
     monkeypatch.setattr(classify, "classify_cell", flaky)
-
-
-def mpi_env():
-    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
 
 
 @pytest.fixture(scope="module")

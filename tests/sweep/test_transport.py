@@ -5,10 +5,8 @@ with failure messages, pickled whole, a chunk that raises), the atlas equals the
 on one group and on two."""
 import importlib.util
 import os
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +16,7 @@ from rocksweep.jobspec import parse_job
 from rocksweep.sweep import engine as sweep
 from rocksweep.sweep import transport
 
-from sweep_jobs import TINY, same_cells
+from sweep_jobs import MPIEXEC, TINY, mpi_env, needs_mpi, same_cells
 
 JOB = TINY.replace("A_h = [0.5, 2.0, 3.0, 5.0]", "A_h = { start = 0.5, stop = 5.0, num = 10 }").replace(
     "A_v = [0.0, 2.3, 4.5]", "A_v = { start = 0.0, stop = 4.5, num = 7 }") + "chunk_size = 5\n"
@@ -119,11 +117,6 @@ def test_a_result_not_in_the_layout_is_seen_so():
     assert not layout.fits(out)
 
 
-MPIEXEC = shutil.which("mpiexec") or shutil.which("mpiexec", path=str(Path(sys.executable).parent))
-needs_mpi = pytest.mark.skipif(MPIEXEC is None or importlib.util.find_spec("mpi4py") is None,
-                               reason="needs mpiexec and mpi4py (pip install 'rocksweep[mpi]')")
-
-
 @pytest.fixture(scope="module")
 def fake_module(tmp_path_factory):
     path = tmp_path_factory.mktemp("fake") / "fake_worker.py"
@@ -145,7 +138,7 @@ def test_every_path_of_a_reply_under_mpiexec_gives_the_serial_atlas(tmp_path, fa
     summary = sweep.run(parse_job(JOB), out=serial, comm=None, progress=False, evaluate=module.fake)
     assert 0 < summary.cells_failed < summary.cells_computed == 70
     out = tmp_path / "mpi.nc"
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    env = mpi_env()
     done = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, "-m", "mpi4py", str(script), str(job_file),
                            str(out), str(per_group)], capture_output=True, text=True, timeout=300, env=env)
     assert done.returncode == 0, done.stderr
@@ -200,7 +193,7 @@ def test_a_signal_with_workers_that_do_not_stop_ends_the_job_after_the_grace_per
     job_file = tmp_path / "job.toml"
     job_file.write_text(JOB)
     out = tmp_path / "stuck.nc"
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    env = mpi_env()
     process = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, "-m", "mpi4py", str(script), str(job_file),
                                 str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
