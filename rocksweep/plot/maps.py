@@ -395,8 +395,7 @@ def outcome_map(ds: Any, x: str, y: str, out: str | Path, title: str | None = No
     ax.set_xlim(*_extent(ds[x].values))   # the regime map's limits: the grid, not the uplift line's length
     ax.set_ylim(*_extent(ds[y].values))
     present = [k for k in keys if (names == k).any()]
-    handles = [Patch(facecolor=OUTCOME_COLOURS[k], edgecolor="#777777", label=regime_words(k).replace("|A_v| psi", r"$|A_v|\,\psi$"))
-               for k in present]
+    handles = [Patch(facecolor=OUTCOME_COLOURS[k], edgecolor="#777777", label=regime_words(k)) for k in present]
     handles += ax.get_legend_handles_labels()[0]
     figure.legend(handles=handles, loc="outside right upper", fontsize="small", frameon=False)
     ax.set_title(title or f"how the cells ended: {_scalar_note(ds, (x, y))}", fontsize="small")
