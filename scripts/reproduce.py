@@ -709,7 +709,12 @@ def _boundary(ds: Any, names: np.ndarray) -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     for i in pick:
         value, rest, uplift, first, every, over = rows[i]
-        print(f"| {value:g} | {rest:g} | {uplift:.3f} | {over:g} | {first:g} | {every:g} |")
+        print(f"| {value:g} | {_or_none(rest)} | {uplift:.3f} | {_or_none(over)} | {_or_none(first)} | {_or_none(every)} |")
+    print("(none: no such cell in the row's grid)")
+
+
+def _or_none(x: float) -> str:
+    return f"{x:g}" if math.isfinite(x) else "none"
 
 
 def reading_map(path: Path, out: Path) -> None:

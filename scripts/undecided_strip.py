@@ -53,6 +53,19 @@ STRIP_A_H, STRIP_A_V = (4.2, 4.5), (0.6, 1.3)   # a box around the strip, below 
 RESULTS = ROOT / "benchmarks" / "results"
 
 
+TOO_SHORT = ("(-) the window is too short for the figure: the long-range error needs enough pieces of the "
+             "stretch for its blocking curve, and K on every n-th point 100 points in each of the n phases.")
+
+
+def _value(x: float, spec: str = ".3f") -> str:
+    """``x`` formatted, or "-" (explained by TOO_SHORT under the table) where it is NaN."""
+    return format(x, spec) if np.isfinite(x) else "-"
+
+
+def _estimate(value: float, stderr: float) -> str:
+    return f"{_value(value, '+.3f')} ± {_value(stderr)}" if np.isfinite(stderr) else f"{_value(value, '+.3f')} (-)"
+
+
 def evidence() -> dict[str, Any]:
     out: dict[str, Any] = dict(cell=CELL, windows=[])
     print(f"## The cell A_h = {CELL['A_h']}, A_v = {CELL['A_v']}, e = {CELL['e']} (from rest)\n")
@@ -62,9 +75,11 @@ def evidence() -> dict[str, Any]:
     for window in WINDOWS:
         row = window_evidence(CELL, TRANSIENT, window)
         out["windows"].append(row)
-        print(f"| {TRANSIENT:g}-{TRANSIENT + window:g} | {row['strobes']} | {row['lyapunov']:+.3f} ± {row['stderr']:.3f} | "
-              f"{row['long_range_lyapunov']:+.3f} ± {row['long_range_stderr']:.3f} | {row['bands']} | "
-              f"{row['band_ratio']:.3f} | {row['K']:.3f} | {row['K_bands']:.3f} |")
+        print(f"| {TRANSIENT:g}-{TRANSIENT + window:g} | {row['strobes']} | {_estimate(row['lyapunov'], row['stderr'])} | "
+              f"{_estimate(row['long_range_lyapunov'], row['long_range_stderr'])} | {row['bands']} | "
+              f"{row['band_ratio']:.3f} | {row['K']:.3f} | {_value(row['K_bands'])} |")
+    if any(not np.isfinite(row[key]) for row in out["windows"] for key in ("long_range_stderr", "K_bands")):
+        print(f"\n{TOO_SHORT}")
 
     # exponent in consecutive windows: not a transient
     print("\nThe exponent over consecutive stretches of one run (a long transient would end in a periodic orbit):\n")
@@ -74,8 +89,8 @@ def evidence() -> dict[str, Any]:
         piece = stretch_evidence(CELL, a, b)
         pieces.append(piece)
         n = piece["bands"]
-        print(f"- tau {a:g}-{b:g}: exponent {piece['lyapunov']:+.3f} ± {piece['stderr']:.3f}, band lag {n}, "
-              f"K on every {n}th point {piece['K_bands']:.3f}")
+        print(f"- tau {a:g}-{b:g}: exponent {_estimate(piece['lyapunov'], piece['stderr'])}, band lag {n}, "
+              f"K on every {n}th point {_value(piece['K_bands'])}")
     out["stretches"] = pieces
 
     # the strobe cloud: n bands, each a small fraction of the attractor
@@ -110,8 +125,9 @@ def evidence() -> dict[str, Any]:
         column.append(dict(A_v=float(A_v), regime=c.regime, period=c.period, bands=c.bands, lyapunov=c.lyapunov,
                            K=c.zero_one_K, K_bands=c.zero_one_K_bands, window=c.window))
         what = f"P{c.period}" if c.period else (f"{c.bands} bands" if c.bands else "")
-        print(f"| {A_v:g} | {c.regime} | {what} | {c.lyapunov:+.3f} | {c.zero_one_K:.2f} | {c.zero_one_K_bands:.2f} | "
-              f"{c.window:g} |")
+        print(f"| {A_v:g} | {c.regime} | {what} | {c.lyapunov:+.3f} | {_value(c.zero_one_K, '.2f')} | "
+              f"{_value(c.zero_one_K_bands, '.2f')} | {_value(c.window, 'g')} |")
+    print("\n(-) not computed on the way to that label (NaN in the classification).")
     out["column"] = column
     return out
 
