@@ -328,8 +328,30 @@ def _scalar_note(ds: Any, skip: Sequence[str]) -> str:
     text = ", ".join(parts)
     if "transient" in settings and "window" in settings:
         transient, window = float(settings["transient"]), float(settings["window"])
-        text += f"\nlabels over $\\tau$ = {transient:g}-{transient + window:g}"
+        text += f"\nlabels over $\\tau$ = {transient:g}-{transient + window:g}" + _extended_note(ds, settings)
     return text
+
+
+def _extended_note(ds: Any, settings: dict[str, Any]) -> str:
+    """", N cells over later windows (to tau = T)" when some cells of ``ds`` were labelled over an
+    extended window (their ``window`` field longer than the job's), else ""."""
+    from rocksweep.settings import ClassifySettings
+
+    if "window" not in ds.data_vars:
+        return ""
+    windows = np.asarray(ds["window"].values, dtype=float)
+    longer = np.isfinite(windows) & (windows > float(settings["window"]) * (1 + 1e-12))
+    if not longer.any():
+        return ""
+    try:
+        ends = {w: t + w for t, w in ClassifySettings(**{k: v for k, v in settings.items()
+                                                          if k in ("transient", "window", "max_window")}).extended_windows()}
+    except (TypeError, ValueError):
+        ends = {}
+    latest = ends.get(float(windows[longer].max()))
+    reach = f" (to $\\tau$ = {latest:g})" if latest is not None else ""
+    count = int(longer.sum())
+    return f", {count} cell{'s' if count != 1 else ''} over later windows{reach}"
 
 
 def _coloured_by(color_by: str) -> str:

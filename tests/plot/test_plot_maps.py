@@ -360,3 +360,23 @@ def test_basins_refuses_a_read_only_figure_before_its_runs(read_only_tmpfs, tmp_
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot write the figure: Read-only file system" in err
     assert not out.exists()   # refused before any start was run
+
+
+def test_title_counts_cells_labelled_over_later_windows():
+    """A map's title says which window its labels come from and how many cells were labelled over
+    an extended one (and to which tau), since those cells' labels are not from tau 600-800."""
+    import json
+
+    import xarray as xr
+
+    from rocksweep.plot.maps import _scalar_note
+
+    settings = {"transient": 600.0, "window": 200.0, "max_window": 3200.0}
+    ds = xr.Dataset({"window": ("A_h", np.array([200.0, 400.0, 800.0, np.nan]))},
+                    coords={"A_h": [1.0, 2.0, 3.0, 4.0], "e": 0.912},
+                    attrs={"rocksweep_job_canonical": json.dumps({"settings": settings})})
+    note = _scalar_note(ds, ("A_h",))
+    # windows of 400 and 800 run over 800-1200 and 1200-2000
+    assert note.endswith("labels over $\\tau$ = 600-800, 2 cells over later windows (to $\\tau$ = 2000)")
+    ds["window"][:] = [200.0, 200.0, np.nan, np.nan]
+    assert _scalar_note(ds, ("A_h",)).endswith("labels over $\\tau$ = 600-800")
