@@ -26,6 +26,9 @@ LAST_IMPACTS = 6          # ... and enough to hold this many impacts (three rock
 MAX_CYCLES = 64           # ... up to this many forcing cycles
 CONVERGED_FRACTION = 1e-3   # strobe points within this fraction of the motion's range: drawn in its frame
 VECTOR_FORMATS = (".pdf", ".svg", ".eps")
+MAX_STROBE_LINES = 16      # the close-up marks the strobe phases when it spans at most this many cycles
+CLOSE_UP_MARK = 0.02       # the whole run points at the close-up's span when it is narrower than this fraction
+POINCARE_MARGIN = 0.12     # a Poincare map fitted to its points keeps this fraction of their range free around them
 PSD_RANGE = 1e-10         # the spectrum is drawn down to this fraction of its peak: below, numerical floor
 
 
@@ -178,16 +181,20 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
             whole.plot(r.strobe_times[strobes], r.strobe_theta[strobes], ".", ms=1.2, color="k", rasterized=True,
                        label="$\\Theta$ at the strobe times")
         whole.axvspan(t_close, t_stop, color="tab:blue", alpha=0.15, lw=0, label="panel (b)")
+        if (t_stop - t_close) < CLOSE_UP_MARK * r.t_end:   # a few cycles of a long run: too thin to see
+            whole.annotate("(b)", (0.5 * (t_close + t_stop), 1.0), xycoords=("data", "axes fraction"),
+                           xytext=(0, 9), textcoords="offset points", ha="center", va="bottom",
+                           fontsize="small", color="tab:blue",
+                           arrowprops=dict(arrowstyle="-|>", color="tab:blue", lw=0.8, shrinkA=0, shrinkB=0))
         whole.axvline(transient, color="tab:red", lw=0.8, ls="--", label=f"window from $\\tau$ = {transient:g}")
-        whole.legend(loc="upper left", fontsize="small", frameon=True, framealpha=0.9, ncols=2)
     else:
         _no_data(whole, "no time history sampled (use --samples, or --plot samples 20 per cycle)")
-    if ending:
-        whole.axvline(r.t_final, color="#7b3294", lw=1.0)
-        whole.annotate(ending, (r.t_final, 0.95), xycoords=("data", "axes fraction"), ha="right", va="top",
-                       fontsize="small", color="#7b3294")
+    if ending:   # in the legend, not over the trace
+        whole.axvline(r.t_final, color="#7b3294", lw=1.0, label=ending.replace("tau =", "$\\tau$ ="))
     if math.isfinite(r.t_unstable) and r.state != "overturned":
         whole.axvline(r.t_unstable, color="#999999", lw=0.6, ls=":")
+    if whole.get_legend_handles_labels()[0]:
+        whole.legend(loc="upper left", fontsize="small", frameon=True, framealpha=0.9, ncols=2)
     whole.set_xlim(0.0, r.t_end)
     whole.set_xlabel(r"$\tau = p t$")
     whole.set_ylabel(r"$\Theta = \theta / \psi$")
@@ -197,8 +204,9 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
     near = finite & (t >= t_close) & (t <= t_stop)
     if near.sum() >= 2:
         close.plot(t[near], theta[near], lw=0.9, color="k")
-        for k in range(int(math.ceil(t_close / T)), int(t_stop / T) + 1):  # strobe phases
-            close.axvline((2.0 * math.pi * k - p["Phi_h"]) / p["Omega"], color="#cccccc", lw=0.5, zorder=0)
+        if cycles <= MAX_STROBE_LINES:   # more would merge into a grey block
+            for k in range(int(math.ceil(t_close / T)), int(t_stop / T) + 1):  # strobe phases
+                close.axvline((2.0 * math.pi * k - p["Phi_h"]) / p["Omega"], color="#cccccc", lw=0.5, zorder=0)
     else:
         _no_data(close, "no samples in the last cycles")
     close.set_xlabel(r"$\tau$")
@@ -260,6 +268,8 @@ def plot_cell(response: Response, path: str | Path, transient: float, classifica
         if frame is not None:   # a converged orbit: its points in the frame of the motion, not a zoom on 1e-12
             poincare.set_xlim(*frame[0])
             poincare.set_ylim(*frame[1])
+        else:   # fitted to the points, with room so that none sits on a corner or under the note
+            poincare.margins(POINCARE_MARGIN)
 
     figure.suptitle(cell_title(r, classification), fontsize="medium")
     return write_figure(figure, path, dpi)

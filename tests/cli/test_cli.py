@@ -346,3 +346,27 @@ def test_a_complete_atlas_run_again_says_it_is_complete(tmp_path, capsys):
     assert captured.out.strip() == f"{out}: already complete, all 12 cells done; nothing to compute"
     assert "already complete: all 12 cells were done before this run" in captured.err
     assert "0.0 cells/s" not in captured.out + captured.err
+
+
+def test_cell_figure_keeps_few_strobe_points_off_the_frame(tmp_path, monkeypatch):
+    """A period-2 orbit's two strobe points spread over the motion, so the map is fitted to them:
+    with a margin, neither sits on a corner of the panel (nor under its note); and the whole run
+    points at the close-up's span, a few cycles of 800 tau that its shading alone would not show."""
+    import numpy as np
+
+    import rocksweep.plot.cell as cell_figure
+    from rocksweep.cell import simulate
+
+    drawn = {}
+    monkeypatch.setattr(cell_figure, "write_figure", lambda figure, path, dpi: drawn.setdefault("figure", figure) and path)
+    T = 2.0 * np.pi / 15.708
+    r = simulate(A_h=3.0, A_v=1.7, e=0.912, t_end=200.0, t_eval=np.arange(0.0, 200.0, T / 20), strobe_from=150.0)
+    cell_figure.plot_cell(r, tmp_path / "cell.png", transient=150.0)
+    whole, close, spectrum, poincare = drawn["figure"].axes[:4]
+    points = np.isfinite(r.strobe_theta)
+    x, y = r.strobe_theta[points], r.strobe_dtheta[points]
+    assert np.ptp(x) > 0 and np.ptp(y) > 0          # two distinct points, fitted, not framed by the motion
+    (x0, x1), (y0, y1) = poincare.get_xlim(), poincare.get_ylim()
+    assert x0 < x.min() - 0.1 * np.ptp(x) and x1 > x.max() + 0.1 * np.ptp(x)
+    assert y0 < y.min() - 0.1 * np.ptp(y) and y1 > y.max() + 0.1 * np.ptp(y)
+    assert "(b)" in [text.get_text() for text in whole.texts]
