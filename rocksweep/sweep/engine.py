@@ -39,6 +39,7 @@ import math
 import os
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, TextIO
@@ -64,6 +65,9 @@ MAX_PENDING_CELLS = 1 << 14  # results held before a write even if `flush_second
 POLL_SECONDS = 0.2        # how often the MPI master looks at the interrupt flag while it waits
 INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress after a signal; workers
                           # that got it too return within a cell, others are stopped by MPI_Abort
+# seconds a master whose atlas failed waits for the chunks on its workers (they do not know, and
+# end them): twice their compute time at the target size and the grace, then MPI_Abort
+FAILURE_GRACE = INTERRUPT_GRACE + 2.0 * IN_FLIGHT_PER_WORKER * sizing.TARGET_CHUNK_SECONDS
 
 
 @dataclass(frozen=True)
@@ -431,7 +435,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
         group = rank * groups // size  # contiguous groups whose sizes differ by one at most
         group_comm = world if groups == 1 else world.Split(color=group, key=rank)
         key = share_recipe(group_comm, evaluate, recipe)
-        summary = None
+        summary = error = None
         if group_comm.Get_rank() != 0:
             transport.serve(group_comm, shared_chunk(key), reply_layout(recipe))
         else:
@@ -440,23 +444,61 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
             try:
                 summary = _run_group(job, path, layout, group, groups, size, master.workers, recipe,
                                      progress and rank == 0, stream, options, master.map)
+            except Exception as exc:  # the atlas failed (a full disk ...): its writer is closed
+                error = exc
+                if not master.drain(FAILURE_GRACE):   # the workers' replies, so that they can stop
+                    _abort_after(world, exc, 1)
             finally:
                 if not master.abandoned:
                     master.stop()
-            summary.abandoned_chunks = master.abandoned
-            summary.task_bytes = master.task_bytes
-            if summary.abandoned_chunks:
-                # the atlas is closed and sound; workers still computing would hold the job open
-                sys.stdout.flush()
-                sys.stderr.flush()
-                world.Abort(summary.exit_status)
+            if summary is not None:
+                summary.abandoned_chunks = master.abandoned
+                summary.task_bytes = master.task_bytes
+                if summary.abandoned_chunks:
+                    # the atlas is closed and sound; workers still computing would hold the job open
+                    sys.stdout.flush()
+                    sys.stderr.flush()
+                    world.Abort(summary.exit_status)
         if groups == 1:
+            if error is not None:
+                raise error
             return summary
-        everyone = world.gather(summary, root=0)
+        # every group's master answers, also one that failed, or rank 0 would wait for it for ever
+        everyone = world.gather(summary if error is None else GroupFailure(group, _one_line(error)), root=0)
+        if error is not None and rank != 0:
+            traceback.print_exception(error, file=sys.stderr)
         if rank != 0:
             return None
+        if error is not None:
+            raise error
+        failures = [s for s in everyone if isinstance(s, GroupFailure)]
+        if failures:
+            raise RuntimeError(f"the master of group {failures[0].group} stopped: {failures[0].error}"
+                               + (f" ({len(failures) - 1} other group(s) too)" if len(failures) > 1 else "")
+                               + f"; the other groups' parts of {path} are complete and the failed one's "
+                               "cells so far are kept: run the same command again to resume")
         summaries = [s for s in everyone if s is not None]
         return _merge_summaries(path, summaries, size, sum(s.workers for s in summaries))
+
+
+@dataclass(frozen=True)
+class GroupFailure:
+    """What a group's master sends rank 0 in place of its summary when its part of the atlas failed."""
+    group: int
+    error: str
+
+
+def _one_line(error: BaseException) -> str:
+    return f"{type(error).__name__}: {error}".splitlines()[0]
+
+
+def _abort_after(world: Any, error: BaseException, status: int) -> None:
+    """Print ``error`` and end every rank of the job: the master failed and its workers did not
+    send their last replies within the grace period (they would hold the job open)."""
+    traceback.print_exception(error, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    world.Abort(status)
 
 
 def _layout(world: Any, job: JobSpec, path: Path, groups: int, options: dict[str, Any]) -> tuple[Any, bool]:

@@ -160,20 +160,18 @@ class Master:
         self.task_bytes = 0
         self._tasks = 0
         self._buffers: list[np.ndarray | None] = [None] * workers
+        # the state of ``map``, kept so that ``drain`` can take the replies still due
+        self._queues: list[collections.deque] = [collections.deque() for _ in range(workers)]
+        self._receives: list[Any] = []
+        self._completed: list[int] = []   # workers whose reply is in but not yet taken
 
     def map(self, cells: Any, sizer: Any) -> Iterator[CellResults]:
         """The results of the chunks of ``cells`` (an ``engine._Cells``) in the sizes ``sizer`` asks."""
         MPI, comm = self.MPI, self.comm
-        queues: list[collections.deque] = [collections.deque() for _ in range(self.workers)]
-        receives = [MPI.REQUEST_NULL] * self.workers
+        queues = self._queues
+        receives = self._receives = [MPI.REQUEST_NULL] * self.workers
         sends: list[tuple[Any, np.ndarray]] = []   # tasks sent: kept until MPI is done with them
-        def post(w: int) -> None:
-            """The receive of worker ``w``'s next reply, sized for the chunk at the head of its queue."""
-            need = self.layout.nbytes(len(queues[w][0][1]))
-            buffer = self._buffers[w]
-            if buffer is None or buffer.nbytes < need:
-                buffer = self._buffers[w] = np.empty(need, dtype=np.uint8)
-            receives[w] = comm.Irecv([buffer, MPI.BYTE], source=w + 1, tag=TAG_REPLY)
+        post = self._post
 
         def submit(w: int) -> None:
             if STOP.requested:
@@ -210,7 +208,9 @@ class Master:
                     pause = min(POLL_MAX_SECONDS, 2 * pause)
                     continue
                 pause = POLL_MIN_SECONDS
-                for w in done:
+                self._completed[:] = done
+                while self._completed:
+                    w = self._completed.pop(0)
                     number, chunk = queues[w].popleft()
                     result = self._result(w, number, chunk)
                     if queues[w]:
@@ -221,6 +221,38 @@ class Master:
             for request, _ in sends:
                 if request != MPI.REQUEST_NULL and not self.abandoned:
                     request.Wait()
+
+    def _post(self, w: int) -> None:
+        """The receive of worker ``w``'s next reply, sized for the chunk at the head of its queue."""
+        need = self.layout.nbytes(len(self._queues[w][0][1]))
+        buffer = self._buffers[w]
+        if buffer is None or buffer.nbytes < need:
+            buffer = self._buffers[w] = np.empty(need, dtype=np.uint8)
+        self._receives[w] = self.comm.Irecv([buffer, self.MPI.BYTE], source=w + 1, tag=TAG_REPLY)
+
+    def drain(self, seconds: float) -> bool:
+        """Take and drop every reply still due, for a master that cannot go on (its atlas failed):
+        a worker's send of a large reply ends only when the master receives it, so a master that
+        stopped receiving would leave its workers waiting for ever. True when every reply came
+        within ``seconds``; else ``abandoned`` counts the chunks still out."""
+        MPI, queues = self.MPI, self._queues
+        deadline = time.monotonic() + seconds
+        while any(queues):
+            done = self._completed + list(MPI.Request.Testsome(self._receives) or [])
+            self._completed = []
+            if not done:
+                if time.monotonic() > deadline:
+                    self.abandoned = sum(len(q) for q in queues)
+                    return False
+                time.sleep(POLL_MAX_SECONDS)
+                continue
+            for w in done:
+                queues[w].popleft()
+                if header(self._buffers[w])[2] != EXTRA_NONE:
+                    self.comm.recv(source=w + 1, tag=TAG_EXTRA)
+                if queues[w]:
+                    self._post(w)
+        return True
 
     def _result(self, w: int, number: int, chunk: np.ndarray) -> CellResults:
         buffer = self._buffers[w]
