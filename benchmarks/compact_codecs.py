@@ -283,9 +283,12 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--compact_only", action="store_true", help="only `rocksweep compact` as the checkout has it")
     args = parser.parse_args()
-    import hdf5plugin
-
-    out: dict[str, Any] = {"hdf5plugin": hdf5plugin.version, "h5py": h5py.__version__,
+    try:
+        import hdf5plugin
+        plugin = hdf5plugin.version
+    except ImportError:   # zlib alone then (pip install -e '.[bench]' brings it)
+        plugin = None
+    out: dict[str, Any] = {"hdf5plugin": plugin, "h5py": h5py.__version__,
                            "hdf5": h5py.version.hdf5_version, "atlases": []}
     with tempfile.TemporaryDirectory(prefix="compact_codecs_") as tmp:
         work = Path(tmp)

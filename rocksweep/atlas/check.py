@@ -22,11 +22,16 @@ from typing import Iterator, Mapping
 import h5py
 import numpy as np
 
+from rocksweep.atlas.errors import AtlasError
 from rocksweep.regimes import REGIMES, REGIME_NAMES
 
 # Datasets that are neither per cell nor rewritten from the job: the failure table of atlas format 3
 # (``rocksweep.atlas.writer``), whose rows the failed cells' ``failure`` name.
 TABLES = ("failure_message",)
+# HDF5 filters that an atlas may meet (written by another tool, e.g. ``nccopy -F`` or h5py with
+# ``hdf5plugin``) and that HDF5 itself does not have: by their registered id
+PLUGIN_FILTERS = {307: "bzip2", 32001: "blosc", 32004: "lz4", 32008: "bitshuffle", 32013: "zfp", 32015: "zstd",
+                  32017: "sz", 32018: "fcidecomp", 32024: "sz3", 32026: "blosc2", 32028: "sperr", 32033: "htj2k"}
 
 
 @dataclass
@@ -131,7 +136,9 @@ def cell_variables(h5: h5py.File) -> list[str]:
 
 
 def scan(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> Report:
-    """Read every chunk of every cell variable (or of those in ``only``) of the open atlas ``h5``."""
+    """Read every chunk of every cell variable (or of those in ``only``) of the open atlas ``h5``.
+    AtlasError if a variable's codec is not in this HDF5 (its chunks are not damaged: unreadable here)."""
+    require_filters(h5, path, only)
     regime = h5["regime"]
     shape = tuple(regime.shape)
     report = Report(path=path, axes=axis_names(h5), shape=shape, checksummed=regime.fletcher32)
@@ -160,6 +167,24 @@ def scan(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> Repo
                     values = sorted({int(v) for v in block[bad]})[:5]
                     report.add(name, cells, f"regime code(s) {values} outside the flag table", where=bad)
     return report
+
+
+def require_filters(h5: h5py.File, path: Path, only: tuple[str, ...] | None = None) -> None:
+    """AtlasError naming the first variable (of ``only``, or any) compressed with an HDF5 filter
+    that this process cannot decode, and how to read it: HDF5 would refuse every chunk of it, and
+    ``scan`` would take them for damage (and a run recompute them)."""
+    for name, obj in h5.items():
+        if not isinstance(obj, h5py.Dataset) or obj.chunks is None or (only is not None and name not in only):
+            continue
+        plist = obj.id.get_create_plist()
+        for i in range(plist.get_nfilters()):
+            code = plist.get_filter(i)[0]
+            if not h5py.h5z.filter_avail(code):
+                codec = PLUGIN_FILTERS.get(code, "unknown")
+                raise AtlasError(f"{path}: `{name}` is compressed with the HDF5 filter {codec} (id {code}), which this "
+                                 "HDF5 cannot decode: `pip install hdf5plugin` and `import hdf5plugin` before opening "
+                                 "it (or set HDF5_PLUGIN_PATH to its plugins folder), or read it with netCDF4-python "
+                                 "(whose wheels, 1.7.6 checked, decode zstd, bzip2 and blosc)")
 
 
 def _table_damage(h5: h5py.File, report: Report, name: str, rows: slice, reason: str) -> None:

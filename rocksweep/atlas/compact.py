@@ -4,10 +4,19 @@ Why not compressed from the start: during a run every chunk keeps its size and p
 that a write changes no HDF5 metadata and the file survives SIGKILL (``rocksweep.atlas.writer``);
 a compressed chunk changes size with its content. So the atlas is written uncompressed and
 compacted once it is done: every cell variable is rewritten with HDF5's shuffle and zlib
-(deflate) filters and its Fletcher-32 checksum, with the same chunks, values, attributes and
-provenance. The status messages, mostly a few repeated strings, and the fields that are NaN for
-most regimes shrink the most. An atlas in parts (``rocksweep.atlas.parts``) becomes one file: the
-index is replaced, the parts' directory removed. The compacted file reads with plain xarray (any
+(deflate) filters and its Fletcher-32 checksum, the same values, attributes and provenance, in
+larger chunks than the run's: whole rows of the grid, up to COMPACT_CHUNK_BYTES (1 MiB) a chunk
+before compression (a run's chunks are 64 KiB: a checksum, and a repair, cover that much; in a
+compacted atlas a damaged chunk costs up to 1 MiB of cells to recompute). The fields that are NaN
+for most regimes shrink the most; the float64 fields computed to 1e-12 (an orbit's point, its
+Floquet multipliers, the force extremes) least, their low mantissa bits being as random as the
+physics makes them. Why zlib and not a codec of ``hdf5plugin`` (zstd, blosc, blosc2, bzip2,
+bitshuffle): at about zlib's time to compact none is more than 0.5 % smaller, the smallest (zstd
+19, blosc zstd 9, whole rows) are 2-4 % smaller for 4-35 times the time, and a file they compress
+does not open in plain xarray with rocksweep's dependencies (h5netcdf needs ``import hdf5plugin``):
+``benchmarks/compact_codecs.py``, ``benchmarks/compact_readers.py``, BENCHMARKS.md. An atlas in
+parts (``rocksweep.atlas.parts``) becomes one file: the index is replaced, the parts' directory
+removed. The compacted file reads with plain xarray (any
 netCDF-4 reader with zlib); a later run of its job rewrites it uncompressed first (as it upgrades
 an old format) and goes on.
 
@@ -40,7 +49,8 @@ from rocksweep.atlas.reader import PARTS_ATTRIBUTE, atlas_attrs, atlas_files, pa
 from rocksweep.atlas.writer import CHECKSUM, COMPACTED_ATTRIBUTE, SINGLE_PRECISION_ATTRIBUTE, _now, write_then_replace
 from rocksweep.regimes import REGIMES
 
-ZLIB_LEVEL = 4               # deflate level: past 4 the file shrinks by a few % for twice the time
+ZLIB_LEVEL = 6                  # deflate: 1 % smaller than 4 in about its time; 9: 0.2-1 % more, 3-5x the time
+COMPACT_CHUNK_BYTES = 1 << 20   # a compacted chunk before compression, whole rows: 0.7-1.6 % smaller than 64 KiB
 # attributes HDF5, netCDF-4 and h5netcdf manage themselves: not copied by hand
 _MANAGED = ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid", "_Netcdf4Coordinates",
             "_FillValue", "_NCProperties")
@@ -141,7 +151,7 @@ def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any], single_precisi
     for name in per_cell:
         dset = source[name]
         var_dims = tuple(grid) + tuple(_dimension_name(d) for d in list(dset.dims)[len(grid):])
-        chunks = dset.chunks or _chunks_of(dset, len(grid))
+        chunks = compact_chunks(dset.shape, dset.dtype.itemsize, len(grid))
         fill = None if name in ("regime", "status") else dset.fillvalue
         dtype = dset.dtype
         rounded = single_precision and dtype == np.float64
@@ -159,7 +169,8 @@ def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any], single_precisi
     for key, value in attrs.items():
         if not key.startswith("_") and not key.startswith(("rocksweep_part", PARTS_ATTRIBUTE)):
             nc.attrs[key] = value
-    how = f"shuffle + zlib level {ZLIB_LEVEL}" + (", float64 cell fields rounded to float32" if single_precision else "")
+    how = (f"shuffle + zlib level {ZLIB_LEVEL}, chunks of whole rows up to {COMPACT_CHUNK_BYTES >> 20} MiB"
+           f" uncompressed") + (", float64 cell fields rounded to float32" if single_precision else "")
     nc.attrs[COMPACTED_ATTRIBUTE] = how
     if single_precision:
         nc.attrs[SINGLE_PRECISION_ATTRIBUTE] = ("the float64 cell fields were rounded to float32 by rocksweep compact "
@@ -173,14 +184,19 @@ def _rewrite(source_path: Path, tmp: Path, attrs: dict[str, Any], single_precisi
     source.close()
 
 
-def _chunks_of(dset: h5py.Dataset, n_grid: int) -> tuple[int, ...]:
-    """Chunks for a variable read through a virtual dataset (which has none of its own): whole
-    trailing dimensions, about the writer's chunk size."""
-    from rocksweep.atlas.writer import chunk_shape
-
-    grid, trailing = dset.shape[:n_grid], dset.shape[n_grid:]
-    cell_bytes = dset.dtype.itemsize * int(np.prod(trailing, dtype=np.int64))
-    return chunk_shape(grid, cell_bytes) + tuple(trailing)
+def compact_chunks(shape: tuple[int, ...], itemsize: int, n_grid: int) -> tuple[int, ...]:
+    """Chunks of a compacted cell variable of ``shape`` (the grid's ``n_grid`` axes, then a
+    cell's own, kept whole): as much of the grid as fits in COMPACT_CHUNK_BYTES, whole along the
+    last axes first (whole rows), as the run's chunks are, only larger."""
+    trailing = tuple(int(n) for n in shape[n_grid:])
+    budget = max(1, COMPACT_CHUNK_BYTES // max(1, itemsize * int(np.prod(trailing, dtype=np.int64))))
+    grid = [1] * n_grid
+    for axis in reversed(range(n_grid)):
+        grid[axis] = max(1, min(int(shape[axis]), budget))
+        budget //= grid[axis]
+        if budget <= 1:
+            break
+    return tuple(grid) + trailing
 
 
 def _dimension_name(dim: Any) -> str:

@@ -173,6 +173,7 @@ def check_regime(path: Path) -> None:
             if not one.exists():
                 continue                        # a part not begun yet: its cells read as not computed
             with open_h5(one) as h5:
+                atlas_check.require_filters(h5, one)   # every variable: a codec not here is not damage
                 if isinstance(h5["regime"], h5py.Dataset) and h5["regime"].is_virtual:
                     continue
                 small = ("regime", STROBE_DIM) + atlas_check.axis_names(h5)

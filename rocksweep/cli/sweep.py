@@ -60,7 +60,8 @@ def register(subparsers: Any) -> None:
     compact = subparsers.add_parser(
         "compact", help="rewrite a finished atlas compressed (shuffle + zlib), in one file",
         description="Rewrite every cell variable of a finished atlas with HDF5's shuffle and zlib filters and "
-                    "its checksums, as one netCDF-4 file readable with plain xarray (an atlas in parts becomes one "
+                    "its checksums, in chunks of whole grid rows up to 1 MiB, every value as it was, as one "
+                    "netCDF-4 file readable with plain xarray (an atlas in parts becomes one "
                     "file). During a run the atlas stays uncompressed, so that it survives kill -9; a later run "
                     "of the job rewrites a compacted atlas uncompressed first.")
     compact.add_argument("atlas", metavar="ATLAS", help="atlas file (.nc), or the index of an atlas in parts")
