@@ -29,7 +29,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import h5py
 import numpy as np
+
+from rocksweep.atlas import check as atlas_check
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
@@ -65,9 +68,9 @@ for how in ("plain xarray", "rocksweep.open_atlas"):
             ds = rocksweep.open_atlas(path)
         ds.load()
     except Exception as error:
-        print(f"{how} ({engine})\\tfailed\\t{type(error).__name__}: {str(error).splitlines()[0][:200]}")
+        print(f"{how} ({engine if how == 'plain xarray' else 'h5netcdf'})\\tfailed\\t{type(error).__name__}: {str(error).splitlines()[0][:200]}")
     else:
-        print(f"{how} ({engine})\\tread\\t{len(ds.data_vars)} variables loaded")
+        print(f"{how} ({engine if how == 'plain xarray' else 'h5netcdf'})\\tread\\t{len(ds.data_vars)} variables loaded")
 """
 
 
@@ -141,10 +144,10 @@ def run(python: str, code: str, *args: str, **env: str) -> list[list[str]]:
     return [(line.split("\t") + ["", ""])[:3] for line in done.stdout.strip().splitlines()]
 
 
-def ncdump(path: Path, **env: str) -> str:
-    done = subprocess.run(["ncdump", "-v", "values", str(path)], capture_output=True, text=True, env=clean_env(**env),
+def ncdump(path: Path, variable: str = "values", **env: str) -> str:
+    done = subprocess.run(["ncdump", "-v", variable, str(path)], capture_output=True, text=True, env=clean_env(**env),
                           timeout=60)
-    if done.returncode == 0 and "values =" in done.stdout:
+    if done.returncode == 0 and f"{variable} =" in done.stdout:
         return "read"
     return "failed: " + (done.stderr.strip().splitlines()[-1][:200] if done.stderr.strip() else f"exit {done.returncode}")
 
@@ -197,6 +200,14 @@ def main() -> None:
                     row["HDF5_PLUGIN_PATH set"] = ncdump(path, HDF5_PLUGIN_PATH=plugin_path)
                 out["ncdump"][label] = row
                 print(f"   {label:18s} " + "; ".join(f"{k}: {v}" for k, v in row.items()), flush=True)
+            for atlas in args.atlas:   # every cell variable's values, as text
+                with h5py.File(atlas, "r") as h5:
+                    names = atlas_check.cell_variables(h5)
+                said = {name: ncdump(atlas, name) for name in names}
+                bad = {k: v for k, v in said.items() if v != "read"}
+                out["ncdump"][str(atlas)] = said
+                print(f"   {atlas.name}: {len(names) - len(bad)} of {len(names)} cell variables read"
+                      + (f"; {bad}" if bad else ""), flush=True)
     RESULTS.mkdir(exist_ok=True)
     target = RESULTS / "compact_readers.json"
     target.write_text(json.dumps(out, indent=2) + "\n")
