@@ -116,15 +116,16 @@ def write_and_read(source: h5py.File, names: list[str], cells: int, filters: dic
             "read_seconds": read_seconds, "changed": wrong}
 
 
-def todays_compact(path: Path, work: Path) -> dict[str, Any]:
-    """``rocksweep compact`` (its default) on a copy of ``path``: bytes a cell by cell variable and of the file."""
+def todays_compact(path: Path, work: Path, single_precision: bool = False) -> dict[str, Any]:
+    """``rocksweep compact`` (its default, or ``--single_precision``) on a copy of ``path``: bytes a
+    cell by cell variable and of the file."""
     from rocksweep.atlas import check as atlas_check
     from rocksweep.atlas.compact import compact
 
     copy = work / f"compact_{path.name}"
     shutil.copyfile(path, copy)
     started = time.perf_counter()
-    done = compact(copy)
+    done = compact(copy, single_precision=single_precision)
     seconds = time.perf_counter() - started
     with h5py.File(copy, "r", locking=False) as h5:
         names = atlas_check.cell_variables(h5)
@@ -271,9 +272,15 @@ def compact_only(path: Path, work: Path) -> dict[str, Any]:
     print(f"\n== {path} ({today['cells']} cells): rocksweep compact ({today['how']}): {today['bytes_per_cell']:.2f} B "
           f"a cell of cell variables, {today['file_bytes_per_cell']:.2f} B a cell with the file's metadata "
           f"({today['before_bytes_per_cell']:.1f} before), in {today['seconds']:.2f} s", flush=True)
+    single = todays_compact(path, work, single_precision=True)
+    print(f"   compact --single_precision: {single['bytes_per_cell']:.2f} B a cell of cell variables, "
+          f"{single['file_bytes_per_cell']:.2f} B with the metadata", flush=True)
+    print("   by variable, B a cell: during the run -> compacted, --single_precision", flush=True)
     for name in sorted(running, key=lambda n: -today["by_variable"][n]):
-        print(f"    {name:18s} {running[name]:6.2f} -> {today['by_variable'][name]:6.2f}")
-    return {"path": str(path), "cells": today["cells"], "running_by_variable": running, "today": today}
+        print(f"    {name:18s} {running[name]:6.2f} -> {today['by_variable'][name]:6.2f}, "
+              f"{single['by_variable'][name]:6.2f}")
+    return {"path": str(path), "cells": today["cells"], "running_by_variable": running, "today": today,
+            "single_precision": single}
 
 
 def main() -> None:
