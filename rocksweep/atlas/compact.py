@@ -12,13 +12,12 @@ for most regimes shrink the most; the float64 fields computed to 1e-12 (an orbit
 Floquet multipliers, the force extremes) least, their low mantissa bits being as random as the
 physics makes them. Why zlib and not a codec of ``hdf5plugin`` (zstd, blosc, blosc2, bzip2,
 bitshuffle): at about zlib's time to compact none is more than 0.5 % smaller, the smallest (zstd
-19, blosc zstd 9, whole rows) are 2-4 % smaller for 4-35 times the time, and a file they compress
-does not open in plain xarray with rocksweep's dependencies (h5netcdf needs ``import hdf5plugin``):
-``benchmarks/compact_codecs.py``, ``benchmarks/compact_readers.py``, BENCHMARKS.md. An atlas in
-parts (``rocksweep.atlas.parts``) becomes one file: the index is replaced, the parts' directory
-removed. The compacted file reads with plain xarray (any
-netCDF-4 reader with zlib); a later run of its job rewrites it uncompressed first (as it upgrades
-an old format) and goes on.
+19, blosc zstd 9, whole rows) are 2-4.3 % smaller for 4-36 times the time, and a file they
+compress does not open in plain xarray with rocksweep's dependencies (h5netcdf needs ``import
+hdf5plugin``): ``benchmarks/compact_codecs.py``, ``benchmarks/compact_readers.py``, BENCHMARKS.md.
+An atlas in parts (``rocksweep.atlas.parts``) becomes one file: the index is replaced, the parts'
+directory removed. The compacted file reads with plain xarray (any netCDF-4 reader with zlib); a
+later run of its job rewrites it uncompressed first (as it upgrades an old format) and goes on.
 
 ``single_precision`` (``rocksweep compact --single_precision``) also rounds every float64 cell
 field to float32: a copy to hand out or archive, about half the size, whose orbit points, event
