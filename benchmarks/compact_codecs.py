@@ -12,7 +12,9 @@ here first (a few minutes). The real atlases of REPRODUCTION.md (``out/repro/atl
 ``..._e1.nc``, ``atlas_ah_omega.nc``, made by ``rocksweep run jobs/...``) are measured too where
 they exist. For each atlas:
 
-1. today's ``rocksweep compact`` on a copy: bytes a cell of each cell variable, and of the file;
+1. ``rocksweep compact`` as this checkout has it ("today" in the output), on a copy: bytes a cell of
+   each cell variable, and of the file (the log of record, ``compact_codecs.log``, was made before
+   ``compact`` moved to zlib 6 in whole rows: its "today" is zlib 4 in the run's chunks);
 2. every candidate (the codecs of HDF5 and of ``hdf5plugin``, with the run's chunks and with
    chunks of whole rows up to 1 MiB): each cell variable written with h5py, Fletcher-32 on, and read
    back whole in a fresh file handle; the seconds of both divided by those of zlib 4 with the run's
