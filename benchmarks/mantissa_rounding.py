@@ -4,8 +4,8 @@ leaves meaningful: a measurement for the format decision of issue #21's 50-bytes
 feature (``rocksweep compact`` keeps every bit; ``--single_precision`` keeps 24).
 
 Each float64 cell field of an atlas is rounded to ``k`` mantissa bits (round to nearest: a relative
-change of at most 2^-(k+1)), then written with the compaction's filters (shuffle, zlib, the run's
-chunks), and the bytes a cell are summed over the fields, for k from 52 (the stored values) down.
+change of at most 2^-(k+1)), then written as ``rocksweep compact`` writes a variable (shuffle, zlib at
+its level, its chunks), and the bytes a cell are summed over the fields, for k from 52 (the stored values) down.
 Beside each k, the fields' own error as ``benchmarks/field_precision.py`` measured it (the median
 relative difference of each field between rtol 1e-10 and 1e-13 over its 80 cells): a rounding
 below a field's own error removes bits that are integration noise, one above it removes
@@ -30,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from rocksweep.atlas.compact import ZLIB_LEVEL  # noqa: E402
+from rocksweep.atlas.compact import ZLIB_LEVEL, compact_chunks  # noqa: E402
 
 DEFAULT = ROOT / "out" / "repro" / "atlas_ah_av_e0912.nc"
 RESULTS = ROOT / "benchmarks" / "results"
@@ -67,7 +67,7 @@ def measure(path: Path, own_errors: dict[str, float]) -> dict:
         floats = [n for n in names if h5[n].dtype == np.float64]
         others = [n for n in names if n not in floats]
         data = {n: np.ascontiguousarray(h5[n][...]) for n in names}
-        chunks = {n: h5[n].chunks for n in names}
+        chunks = {n: compact_chunks(shape, h5[n].dtype.itemsize, len(shape)) for n in names}
     with tempfile.TemporaryDirectory() as tmp:
         scratch = Path(tmp) / "x.h5"
         rest = sum(compacted_bytes(data[n], chunks[n], scratch) for n in others) / cells
