@@ -168,11 +168,11 @@ def count_blocks() -> dict:
     pack = writer._pack
 
     def counted(shape, results):
-        pieces, batch = pack(shape, results)
-        if pieces:
+        packed = pack(shape, results)   # (pieces, batch[, flat cells]): the pieces first in every version
+        if packed[0]:
             counts["batches"] += 1
-            counts["blocks"] += len(pieces)
-        return pieces, batch
+            counts["blocks"] += len(packed[0])
+        return packed
 
     writer._pack = counted
     return counts

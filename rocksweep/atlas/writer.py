@@ -538,21 +538,17 @@ class AtlasWriter:
     def _write(self, results: Sequence[CellResults]) -> None:
         # failure messages first: a row is written before the cells that name it
         results = [self._with_table_rows(r) for r in results]
-        pieces, batch = _pack(self.shape, results)
+        pieces, batch, flat = _pack(self.shape, results)
         if not pieces:
             return
+        selections = _BatchSelection(self.shape, pieces, flat)
         for name, values in batch.items():
             if name == "regime" or name not in self._variables:
                 continue
-            dset = self._variables[name]
-            for index, start, stop, block_shape in pieces:
-                dset[index] = values[start:stop].reshape(block_shape + values.shape[1:])
+            selections.write(self._variables[name], values)
         self._h5.flush()
-        regime = self._variables["regime"]
-        for index, start, stop, block_shape in pieces:
-            regime[index] = batch["regime"][start:stop].reshape(block_shape)
+        selections.write(self._variables["regime"], batch["regime"])
         self._h5.flush()
-
 
     def _with_table_rows(self, result: CellResults) -> CellResults:
         """``result`` with its failed cells' ``failure`` turned from rows of its own messages into
@@ -597,14 +593,16 @@ def _bound_metadata_cache(h5: h5py.File) -> None:
     h5.id.set_mdc_config(config)
 
 
-def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[tuple], dict[str, np.ndarray]]:
-    """A batch of results as one set of arrays sorted by cell, and the few rectangular blocks of
-    the grid that hold them: (index, start, stop, block shape) into the arrays. A run of
-    consecutive cells is at most a partial row, a block of whole rows and a partial row, so a
-    batch costs a few HDF5 writes per variable, however many chunks it gathers."""
+def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[tuple], dict[str, np.ndarray],
+                                                                           np.ndarray]:
+    """A batch of results as one set of arrays sorted by cell, the few rectangular blocks of the
+    grid that hold them, (index, start, stop, block shape) into the arrays, and the cells' flat
+    indices in that order. A run of
+    consecutive cells is at most a partial row, a block of whole rows and a partial row (on a grid
+    of more axes, a block of whole rows per plane); ``_BatchSelection`` writes them all at once."""
     results = [r for r in results if len(r)]
     if not results:
-        return [], {}
+        return [], {}, np.zeros(0, dtype=np.int64)
     flat = np.concatenate([r.flat_cells(shape) for r in results])
     order = np.argsort(flat, kind="stable")
     flat = flat[order]
@@ -618,7 +616,93 @@ def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[
     pieces: list[tuple] = []
     for start, stop in zip(np.concatenate([[0], breaks]), np.concatenate([breaks, [flat.size]])):
         pieces.extend(_rectangles(shape, int(flat[start]), int(flat[stop - 1]) + 1, int(start)))
-    return pieces, batch
+    return pieces, batch, flat
+
+
+class _BatchSelection:
+    """The cells of one batch as one HDF5 selection a variable shape, so that each variable is one
+    HDF5 write per batch however many blocks (``_pack``) the batch has: in the file the union of
+    the blocks as hyperslabs; in memory the same union within the batch's bounding box, where the
+    batch's values are laid out as in the grid.
+
+    Why one write: through h5py's ``dset[index] = ...`` each block of each variable was one write
+    with its own selection parsed in Python, a fixed cost that grew with the blocks of a batch, and
+    so with replies that came back out of order (more ranks, more gaps). Why the box: HDF5 moves a
+    selection fast when the memory selection has the file selection's shape; against a memory
+    space of another shape (the batch as one flat array) it maps the elements one by one, about
+    four times the cost of the data on a grid of two axes (BENCHMARKS.md, "The master's ceiling",
+    has both measurements). The box is at most BOX_FACTOR times the batch's cells; a batch spread
+    wider (a resume of scattered cells, a batch across planes of a 3-axis grid) is written against
+    the flat memory space instead: one write still, HDF5's slower mapping. Either way the elements
+    go in C order of the file (HDF5 transfers a hyperslab selection in that order, whatever the
+    order of the blocks that make it), the order of a batch sorted by flat cell. A variable with a
+    trailing dimension (the strobe points) has the same blocks with that dimension whole."""
+
+    BOX_FACTOR = 8
+
+    def __init__(self, shape: tuple[int, ...], pieces: Sequence[tuple], flat: np.ndarray) -> None:
+        self.shape = shape
+        self.cells = int(flat.size)
+        self.blocks = [_hyperslab(shape, index) for index, _, _, _ in pieces]
+        index = np.unravel_index(flat, shape)
+        self.low = tuple(int(i.min()) for i in index)
+        box = tuple(int(i.max()) - lo + 1 for i, lo in zip(index, self.low))
+        boxed = math.prod(box) <= self.BOX_FACTOR * max(1, self.cells)
+        self.box = box if boxed else None
+        # where each cell of the batch lies in the box, in C order
+        self.places = (np.ravel_multi_index(tuple(i - lo for i, lo in zip(index, self.low)), box)
+                       if boxed else None)
+        self._spaces: dict[tuple[int, ...], tuple[h5py.h5s.SpaceID, h5py.h5s.SpaceID]] = {}
+
+    def _union(self, space: h5py.h5s.SpaceID, shift: tuple[int, ...], trailing: tuple[int, ...]) -> None:
+        whole = (0,) * len(trailing)
+        for k, (start, count) in enumerate(self.blocks):
+            space.select_hyperslab(tuple(a - b for a, b in zip(start, shift)) + whole, count + trailing,
+                                   op=h5py.h5s.SELECT_SET if k == 0 else h5py.h5s.SELECT_OR)
+
+    def spaces(self, trailing: tuple[int, ...]) -> tuple[h5py.h5s.SpaceID, h5py.h5s.SpaceID]:
+        """(memory space, file space) for a variable of shape ``self.shape + trailing``."""
+        spaces = self._spaces.get(trailing)
+        if spaces is None:
+            file_space = h5py.h5s.create_simple(self.shape + trailing)
+            self._union(file_space, (0,) * len(self.shape), trailing)
+            expected = self.cells * math.prod(trailing)
+            if file_space.get_select_npoints() != expected:  # blocks that overlap, or miss a cell
+                raise AtlasError(f"a batch of {self.cells} cells selects {file_space.get_select_npoints()} "
+                                 f"values of a variable of shape {self.shape + trailing}, not {expected}")
+            if self.box is None:
+                memory_space = h5py.h5s.create_simple((self.cells,) + trailing)
+            else:
+                memory_space = h5py.h5s.create_simple(self.box + trailing)
+                self._union(memory_space, self.low, trailing)
+            spaces = self._spaces[trailing] = (memory_space, file_space)
+        return spaces
+
+    def write(self, dset: h5py.Dataset, values: np.ndarray) -> None:
+        """``values`` (the batch's, sorted by cell) written into ``dset`` at the batch's cells."""
+        trailing = values.shape[1:]
+        memory, file = self.spaces(trailing)
+        if self.box is None:
+            laid_out = np.ascontiguousarray(values, dtype=dset.dtype)  # as h5py's own write casts
+        else:  # the box's other places are not selected: never read
+            laid_out = np.empty((math.prod(self.box),) + trailing, dtype=dset.dtype)
+            laid_out[self.places] = values
+        dset.id.write(memory, file, laid_out)
+
+
+def _hyperslab(shape: tuple[int, ...], index: tuple[slice | int, ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(start, count) of the block ``index`` (ints and slices of step 1, as ``_rectangles`` cuts
+    them) of a grid of ``shape``."""
+    start, count = [], []
+    for n, i in zip(shape, index + (slice(None),) * (len(shape) - len(index))):
+        if isinstance(i, slice):
+            first, end, _ = i.indices(n)
+            start.append(first)
+            count.append(end - first)
+        else:
+            start.append(int(i))
+            count.append(1)
+    return tuple(start), tuple(count)
 
 
 def _rectangles(shape: tuple[int, ...], first: int, end: int, offset: int) -> list[tuple]:
