@@ -7,6 +7,7 @@
     python benchmarks/master_ceiling.py --only ranks --ranks-chunk 16384   # the ranks section at a fixed chunk size
     python benchmarks/master_ceiling.py --split-from A.json B.json   # the ranks rows of results files split together
     python benchmarks/master_ceiling.py --only ranks --base TREE ... # the ranks section against other trees, interleaved
+    python benchmarks/master_ceiling.py --only axes --base TREE ...  # the same for the two grid shapes
 
 The real ``rocksweep.sweep.engine.run`` (master loop, its MPI transport, ``AtlasWriter``) runs under
 ``mpiexec`` with fake workers passed through its ``evaluate=`` hook: ``instant_chunk`` returns a
@@ -30,7 +31,8 @@ Sections (each in fresh processes):
   pickle, polling backoff), interleaved: a section of the engine before ``rocksweep.sweep.transport``
   (with it, these settings change nothing: run it with ``--base`` of such a tree to see them);
 - ``reply``: a reply's pickle and unpickle per cell, as sent and as one structured array (one process);
-- ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one pickled task;
+- ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one task (with ``--base``,
+  each run again in the other trees and compared, two rounds);
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
 - ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
 - ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
@@ -136,6 +138,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
     job = load_job(job_path)
     options = json.loads(extra[0]) if extra else {}
     writes = count_blocks()
+    split = time_split()
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MPI is initialised already
     summary = sweep.run(job, out=out, restart=True, progress=False, evaluate=FAKES[fake], yes=True, **options)
     if summary is None:
@@ -150,6 +153,7 @@ def child_run(job_path: str, out: str, result: str, fake: str, extra: list[str])
         "cells_per_second_loop": summary.cells_computed / summary.loop_seconds if summary.loop_seconds else math.nan,
         "task_bytes": getattr(summary, "task_bytes", None), "peak_rss_mib": peak, "rss_before_run_mib": before,
         "groups": len(summary.groups) or 1, "batches": writes["batches"], "blocks": writes["blocks"],
+        "write_cpu_seconds": split["write"], "transport_cpu_seconds": split["transport"],
         "group_masters": [{"cells": g.cells_computed, "loop_seconds": g.loop_seconds,
                            "master_cpu_seconds": g.master_cpu_seconds,
                            "master_thread_cpu_seconds": g.master_thread_cpu_seconds} for g in summary.groups],
@@ -176,6 +180,46 @@ def count_blocks() -> dict:
 
     writer._pack = counted
     return counts
+
+
+def time_split() -> dict:
+    """The thread CPU (``time.thread_time``) of this process's master in the writer
+    (``AtlasWriter.write``: batching, HDF5, flushes) and in its transport (each step of
+    ``transport.Master.map``: receives, unpacking, sends), by wrapping them: a counter in the
+    benchmark, nothing in the engine. The rest of the main thread's CPU is the engine's loop."""
+    from rocksweep.atlas.writer import AtlasWriter
+
+    split = {"write": 0.0, "transport": 0.0}
+    write = AtlasWriter.write
+
+    def timed_write(self, results):
+        started = time.thread_time()
+        try:
+            return write(self, results)
+        finally:
+            split["write"] += time.thread_time() - started
+
+    AtlasWriter.write = timed_write
+    try:
+        from rocksweep.sweep import transport
+    except ImportError:   # a tree before the point-to-point master
+        return split
+    master_map = transport.Master.map
+
+    def timed_map(self, cells, sizer):
+        steps = master_map(self, cells, sizer)
+        while True:
+            started = time.thread_time()
+            try:
+                result = next(steps)
+            except StopIteration:
+                return
+            finally:
+                split["transport"] += time.thread_time() - started
+            yield result
+
+    transport.Master.map = timed_map
+    return split
 
 
 def child_command(ranks: int, job: Path, out: Path, result: Path, fake: str, options: dict | None,
@@ -329,6 +373,10 @@ def ranks_against_base(rows: list[dict], label: str) -> dict:
 def show_threads(r: dict) -> None:
     print(f"  {r['chunks']} chunks written in {r['batches']} batches of {r['blocks'] / max(1, r['batches']):.1f} "
           f"blocks on average", flush=True)
+    if "write_cpu_seconds" in r:   # this script's own child (a --base tree runs its own copy)
+        rest = r["master_thread_cpu_seconds"] - r["write_cpu_seconds"] - r["transport_cpu_seconds"]
+        print(f"  main thread {r['master_thread_cpu_seconds']:.3f} s = writer {r['write_cpu_seconds']:.3f} s + transport "
+              f"{r['transport_cpu_seconds']:.3f} s + the loop's rest {rest:.3f} s", flush=True)
     print(f"  master CPU a cell {r['master_cpu_per_cell_all_groups'] * 1e6:.2f} us = main thread "
           f"{r['main_thread_cpu_per_cell_all_groups'] * 1e6:.2f} us (loop, batching, writer; the transport since "
           f"rocksweep.sweep.transport) + other threads {r['other_threads_cpu_per_cell_all_groups'] * 1e6:.2f} us "
@@ -522,18 +570,57 @@ def section_reply(work: Path, quick: bool) -> dict:
     return out
 
 
-def section_axes(work: Path, quick: bool) -> list[dict]:
+def section_axes(work: Path, quick: bool, bases: list[Path] = ()) -> list[dict]:
+    """10^6 cells on 3 ranks as 10^4 x 10^2 and as one 10^6-long axis. With ``bases`` (other source
+    trees), each row is run in each of them too, right after this one's, over two rounds (one if
+    quick): its rows carry ``"tree"`` and ``"round"``, as in ``section_ranks``."""
     rows = []
     cells = 20_000 if quick else 1_000_000
-    for label, grid in (("10^2-long axes", grid_2d(cells // 100, 100)), ("one 10^6-long axis", grid_1d(cells))):
-        if quick and "10^6" in label:
-            grid = grid_1d(10 ** 6 // 50)  # the bytes of a long axis, without its run time
-        job = write_job(work, "axes", grid)
-        r = launch(3, job, work / "axes.nc", work / "axes.json")
-        r["label"] = label
-        show(label, r)
-        rows.append(r)
+    trees = [("this", None)] + [(Path(b).resolve().name, b) for b in bases]
+    for round_ in range(1 if quick or not bases else 2):
+        for label, grid in (("10^2-long axes", grid_2d(cells // 100, 100)), ("one 10^6-long axis", grid_1d(cells))):
+            if quick and "10^6" in label:
+                grid = grid_1d(10 ** 6 // 50)  # the bytes of a long axis, without its run time
+            job = write_job(work, "axes", grid)
+            for tree_label, tree in trees:
+                r = launch(3, job, work / "axes.nc", work / "axes.json", tree=tree)
+                r.update(label=label, round=round_, tree=tree_label)
+                show(label + (f", round {round_}, tree {tree_label}" if bases else ""), r)
+                show_threads(r)
+                rows.append(r)
     return rows
+
+
+def axes_against_base(rows: list[dict], label: str) -> dict:
+    """The axes rows of this tree against the tree ``label``'s, run by run (the master's process
+    CPU a cell, this / it), and within each tree and round the plane's CPU a cell over the long
+    axis's (1 where the shape does not matter)."""
+    def cpu(r: dict) -> float:
+        return r["master_cpu_per_cell_all_groups"] * 1e6
+
+    by = {(r["tree"], r["round"], r["label"]): r for r in rows}
+    out = []
+    for (tree, round_, shape), r in sorted(by.items()):
+        if tree != "this" or (label, round_, shape) not in by:
+            continue
+        b = by[(label, round_, shape)]
+        row = {"round": round_, "label": shape, "process_us": (cpu(r), cpu(b)), "process_ratio": cpu(r) / cpu(b),
+               "cells_per_second": (r["cells_per_second_all_groups"], b["cells_per_second_all_groups"]),
+               "blocks_per_batch": (r["blocks"] / max(1, r["batches"]), b["blocks"] / max(1, b["batches"]))}
+        out.append(row)
+        print(f"axes, round {round_}, {shape}, this / {label}: process CPU a cell {row['process_us'][0]:.2f} / "
+              f"{row['process_us'][1]:.2f} us ({row['process_ratio']:.2f}), cells/s {row['cells_per_second'][0]:.0f} / "
+              f"{row['cells_per_second'][1]:.0f}, blocks a batch {row['blocks_per_batch'][0]:.1f} / "
+              f"{row['blocks_per_batch'][1]:.1f}", flush=True)
+    shapes = {}
+    for tree in ("this", label):
+        for round_ in sorted({r["round"] for r in rows}):
+            plane, axis = by.get((tree, round_, "10^2-long axes")), by.get((tree, round_, "one 10^6-long axis"))
+            if plane and axis:
+                shapes[f"{tree}, round {round_}"] = cpu(plane) / cpu(axis)
+                print(f"axes, tree {tree}, round {round_}: the plane's CPU a cell over the long axis's "
+                      f"{cpu(plane) / cpu(axis):.2f}", flush=True)
+    return {"rows": out, "plane_over_axis": shapes}
 
 
 def section_memory(work: Path, quick: bool) -> list[dict]:
@@ -876,8 +963,8 @@ def main() -> None:
     parser.add_argument("--ranks-chunk", type=int, default=None, metavar="CELLS",
                         help="the ranks section at this fixed chunk size instead of the automatic one")
     parser.add_argument("--base", type=Path, nargs="+", default=[], metavar="TREE",
-                        help="the ranks section also run in these source trees of rocksweep (e.g. `git archive "
-                             "COMMIT | tar -x -C TREE`), each run right after this tree's, and compared")
+                        help="the ranks, axes and profile sections also run in these source trees of rocksweep "
+                             "(e.g. `git archive COMMIT | tar -x -C TREE`), each run right after this tree's, and compared")
     parser.add_argument("--split-from", nargs="+", default=None, metavar="JSON",
                         help="only the split of the ranks rows of these results files, together (printed)")
     parser.add_argument("--model-from", default=None, metavar="JSON",
@@ -919,6 +1006,13 @@ def main() -> None:
                         other = [r for r in rows if r["tree"] == label]
                         report["ranks_other_trees"][label] = {"rows": other, "split": ranks_split(other),
                                                               "this_against_it": ranks_against_base(rows, label)}
+                elif name == "axes":
+                    rows = section_axes(work, args.quick, args.base)
+                    report[name] = [r for r in rows if r["tree"] == "this"]
+                    report["axes_other_trees"] = {
+                        base.resolve().name: {"rows": [r for r in rows if r["tree"] == base.resolve().name],
+                                              "this_against_it": axes_against_base(rows, base.resolve().name)}
+                        for base in args.base}
                 elif name == "profile":
                     report[name] = section_profile(work, args.quick, args.base)
                 else:

@@ -631,14 +631,16 @@ class _BatchSelection:
     selection fast when the memory selection has the file selection's shape; against a memory
     space of another shape (the batch as one flat array) it maps the elements one by one, about
     four times the cost of the data on a grid of two axes (BENCHMARKS.md, "The master's ceiling",
-    has both measurements). The box is at most BOX_FACTOR times the batch's cells; a batch spread
-    wider (a resume of scattered cells, a batch across planes of a 3-axis grid) is written against
-    the flat memory space instead: one write still, HDF5's slower mapping. Either way the elements
+    has both measurements). The box is at most BOX_FACTOR times the batch's cells and BOX_BYTES a
+    variable; a batch spread wider (a resume of scattered cells, a batch across planes of a 3-axis
+    grid, many strobe points) is written against the flat memory space instead: one write still,
+    HDF5's slower mapping. Either way the elements
     go in C order of the file (HDF5 transfers a hyperslab selection in that order, whatever the
     order of the blocks that make it), the order of a batch sorted by flat cell. A variable with a
     trailing dimension (the strobe points) has the same blocks with that dimension whole."""
 
-    BOX_FACTOR = 8
+    BOX_FACTOR = 8             # the box's cells at most this many times the batch's
+    BOX_BYTES = 4 * SLAB_BYTES  # and its buffer at most this large (one variable at a time)
 
     def __init__(self, shape: tuple[int, ...], pieces: Sequence[tuple], flat: np.ndarray) -> None:
         self.shape = shape
@@ -646,13 +648,12 @@ class _BatchSelection:
         self.blocks = [_hyperslab(shape, index) for index, _, _, _ in pieces]
         index = np.unravel_index(flat, shape)
         self.low = tuple(int(i.min()) for i in index)
-        box = tuple(int(i.max()) - lo + 1 for i, lo in zip(index, self.low))
-        boxed = math.prod(box) <= self.BOX_FACTOR * max(1, self.cells)
-        self.box = box if boxed else None
+        self.box = tuple(int(i.max()) - lo + 1 for i, lo in zip(index, self.low))
+        self.boxed = math.prod(self.box) <= self.BOX_FACTOR * max(1, self.cells)
         # where each cell of the batch lies in the box, in C order
-        self.places = (np.ravel_multi_index(tuple(i - lo for i, lo in zip(index, self.low)), box)
-                       if boxed else None)
-        self._spaces: dict[tuple[int, ...], tuple[h5py.h5s.SpaceID, h5py.h5s.SpaceID]] = {}
+        self.places = (np.ravel_multi_index(tuple(i - lo for i, lo in zip(index, self.low)), self.box)
+                       if self.boxed else None)
+        self._spaces: dict[tuple, tuple[h5py.h5s.SpaceID, h5py.h5s.SpaceID]] = {}
 
     def _union(self, space: h5py.h5s.SpaceID, shift: tuple[int, ...], trailing: tuple[int, ...]) -> None:
         whole = (0,) * len(trailing)
@@ -660,9 +661,14 @@ class _BatchSelection:
             space.select_hyperslab(tuple(a - b for a, b in zip(start, shift)) + whole, count + trailing,
                                    op=h5py.h5s.SELECT_SET if k == 0 else h5py.h5s.SELECT_OR)
 
-    def spaces(self, trailing: tuple[int, ...]) -> tuple[h5py.h5s.SpaceID, h5py.h5s.SpaceID]:
-        """(memory space, file space) for a variable of shape ``self.shape + trailing``."""
-        spaces = self._spaces.get(trailing)
+    def in_box(self, trailing: tuple[int, ...], itemsize: int) -> bool:
+        """Whether a variable of that trailing shape and item size is written from the box."""
+        return self.boxed and math.prod(self.box) * math.prod(trailing) * itemsize <= self.BOX_BYTES
+
+    def spaces(self, trailing: tuple[int, ...], boxed: bool) -> tuple[h5py.h5s.SpaceID, h5py.h5s.SpaceID]:
+        """(memory space, file space) for a variable of shape ``self.shape + trailing``, its values
+        in the box or (not ``boxed``) as the batch's sorted array."""
+        spaces = self._spaces.get((trailing, boxed))
         if spaces is None:
             file_space = h5py.h5s.create_simple(self.shape + trailing)
             self._union(file_space, (0,) * len(self.shape), trailing)
@@ -670,23 +676,24 @@ class _BatchSelection:
             if file_space.get_select_npoints() != expected:  # blocks that overlap, or miss a cell
                 raise AtlasError(f"a batch of {self.cells} cells selects {file_space.get_select_npoints()} "
                                  f"values of a variable of shape {self.shape + trailing}, not {expected}")
-            if self.box is None:
-                memory_space = h5py.h5s.create_simple((self.cells,) + trailing)
-            else:
+            if boxed:
                 memory_space = h5py.h5s.create_simple(self.box + trailing)
                 self._union(memory_space, self.low, trailing)
-            spaces = self._spaces[trailing] = (memory_space, file_space)
+            else:
+                memory_space = h5py.h5s.create_simple((self.cells,) + trailing)
+            spaces = self._spaces[(trailing, boxed)] = (memory_space, file_space)
         return spaces
 
     def write(self, dset: h5py.Dataset, values: np.ndarray) -> None:
         """``values`` (the batch's, sorted by cell) written into ``dset`` at the batch's cells."""
-        trailing = values.shape[1:]
-        memory, file = self.spaces(trailing)
-        if self.box is None:
-            laid_out = np.ascontiguousarray(values, dtype=dset.dtype)  # as h5py's own write casts
-        else:  # the box's other places are not selected: never read
-            laid_out = np.empty((math.prod(self.box),) + trailing, dtype=dset.dtype)
+        trailing, dtype = values.shape[1:], dset.dtype
+        boxed = self.in_box(trailing, dtype.itemsize)
+        memory, file = self.spaces(trailing, boxed)
+        if boxed:   # the box's other places are not selected: never read
+            laid_out = np.empty((math.prod(self.box),) + trailing, dtype=dtype)
             laid_out[self.places] = values
+        else:
+            laid_out = np.ascontiguousarray(values, dtype=dtype)  # as h5py's own write casts
         dset.id.write(memory, file, laid_out)
 
 

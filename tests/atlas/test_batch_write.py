@@ -94,7 +94,13 @@ def batches(n_cells, rng):
 
 
 @pytest.mark.parametrize("grid", sorted(GRIDS))
-def test_a_batch_written_as_one_selection_equals_the_block_by_block_write(tmp_path, grid):
+@pytest.mark.parametrize("strobes_in_box", [True, False])
+def test_a_batch_written_as_one_selection_equals_the_block_by_block_write(tmp_path, monkeypatch, grid,
+                                                                          strobes_in_box):
+    if not strobes_in_box:   # as when the strobe points' box would pass BOX_BYTES: flat, the others boxed
+        in_box = _BatchSelection.in_box
+        monkeypatch.setattr(_BatchSelection, "in_box", lambda self, trailing, itemsize:
+                            not trailing and in_box(self, trailing, itemsize))
     fixed, axes = GRIDS[grid]
     job = parse_job(HEAD.format(fixed=fixed, grid=axes), source="batch-write.toml")
     shape, n_cells = job.shape, math.prod(job.shape)
@@ -106,7 +112,7 @@ def test_a_batch_written_as_one_selection_equals_the_block_by_block_write(tmp_pa
         for k, batch in enumerate(plan):
             results = [chunk_results(c, shape) for c in batch]
             pieces, _, flat = _pack(shape, results)
-            boxed.append(_BatchSelection(shape, pieces, flat).box is not None)
+            boxed.append(_BatchSelection(shape, pieces, flat).boxed)
             one.write(results)
             reference_write(blocks, [chunk_results(c, shape) for c in batch])
             if k == 1:  # mid-run: the cells written so far, and only those, are done in both
@@ -136,7 +142,7 @@ def test_a_gapped_batch_leaves_the_cells_between_its_blocks_as_they_were(tmp_pat
     with AtlasWriter.open(tmp_path / "a.nc", job, FIELDS) as writer:
         writer.write([chunk_results(c, shape) for c in reversed(first)])
         pieces, _, flat = _pack(shape, [chunk_results(c, shape) for c in first])
-        assert _BatchSelection(shape, pieces, flat).box is not None   # laid out in its box
+        assert _BatchSelection(shape, pieces, flat).boxed   # laid out in its box
     with h5py.File(tmp_path / "a.nc", "r") as h5:
         lyapunov = h5["lyapunov"][...].reshape(-1)
         regime = h5["regime"][...].reshape(-1)
