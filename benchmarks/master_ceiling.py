@@ -33,6 +33,9 @@ Sections (each in fresh processes):
 - ``reply``: a reply's pickle and unpickle per cell, as sent and as one structured array (one process);
 - ``axes``: the same for a 10^2-long and a 10^6-long axis, and the bytes of one task (with ``--base``,
   each run again in the other trees and compared, two rounds);
+- ``writes``: the writer alone (one process): a batch written block by block (as before one
+  selection a batch), as one selection against a flat memory space, and from the batch's box, by
+  grid shape, chunk size and gaps;
 - ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
 - ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
 - ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
@@ -623,6 +626,87 @@ def axes_against_base(rows: list[dict], label: str) -> dict:
     return {"rows": out, "plane_over_axis": shapes}
 
 
+def block_by_block_write(writer, results) -> None:
+    """The writer's batch write before one selection a batch (``_BatchSelection``): each block of
+    each variable through h5py's ``dset[index] = values``, for ``section_writes``' comparison."""
+    from rocksweep.atlas.writer import _pack
+
+    results = [writer._with_table_rows(r) for r in results]
+    pieces, batch = _pack(writer.shape, results)[:2]
+    for name, values in batch.items():
+        if name == "regime" or name not in writer._variables:
+            continue
+        for index, start, stop, block_shape in pieces:
+            writer._variables[name][index] = values[start:stop].reshape(block_shape + values.shape[1:])
+    writer._h5.flush()
+    for index, start, stop, block_shape in pieces:
+        writer._variables["regime"][index] = batch["regime"][start:stop].reshape(block_shape)
+    writer._h5.flush()
+
+
+WRITE_BATCHES = 20
+
+
+def section_writes(work: Path, quick: bool) -> list[dict]:
+    """The writer alone, in this process: CPU a batch of MAX_PENDING_CELLS cells (the engine's
+    batch) written block by block (``block_by_block_write``), as one selection against the batch
+    as one flat array (``_BatchSelection`` with its box refused), and as one selection from the
+    batch's box (the writer's), interleaved, on 4000 x 100 and on one 400 000-long axis; the batch's
+    chunks in order, or shuffled with every third chunk left out (a gap, as replies out of order
+    leave), at 4096, 1024 and 256 cells a chunk."""
+    from rocksweep.atlas import writer as atlas_writer
+    from rocksweep.jobspec import load_job
+    from rocksweep.sweep.engine import MAX_PENDING_CELLS, CellRecipe, record_fields
+
+    batches = 4 if quick else WRITE_BATCHES
+    cells = MAX_PENDING_CELLS
+    selection = atlas_writer._BatchSelection
+
+    def flat_memory(self, trailing, itemsize):
+        return False
+
+    ways = {"block by block": block_by_block_write, "one selection, flat memory": "flat",
+            "one selection, the box": atlas_writer.AtlasWriter.write}
+    rows = []
+    rng = np.random.default_rng(5)
+    for label, grid in (("4000 x 100", grid_2d(4000, 100)), ("one 400000-long axis", grid_1d(400_000))):
+        job = load_job(write_job(work, "writes", grid))
+        recipe = CellRecipe.from_job(job)
+        for chunk, gapped in ((4096, False), (4096, True), (1024, True), (256, True)):
+            for round_ in range(2):
+                for way, write in ways.items():
+                    path = work / "writes.nc"
+                    with atlas_writer.AtlasWriter.open(path, job, record_fields(job), restart=True) as writer:
+                        in_box = selection.in_box
+                        if write == "flat":
+                            selection.in_box, write = flat_memory, atlas_writer.AtlasWriter.write
+                        try:
+                            seconds, blocks, written = 0.0, 0, 0
+                            for b in range(batches):
+                                first = b * cells + 37 * (b % 3)   # batches that do not start on a row
+                                chunks = [np.arange(first + k * chunk, first + (k + 1) * chunk)
+                                          for k in range(cells // chunk)]
+                                if gapped:
+                                    chunks = [c for k, c in enumerate(chunks) if k % 3 != 1]
+                                    rng.shuffle(chunks)
+                                results = [instant_chunk(recipe, c) for c in chunks]
+                                blocks += len(atlas_writer._pack(job.shape, results)[0])
+                                written += sum(c.size for c in chunks)
+                                started = time.process_time()
+                                write(writer, results)
+                                seconds += time.process_time() - started
+                        finally:
+                            selection.in_box = in_box
+                    row = {"grid": label, "chunk": chunk, "gapped": gapped, "round": round_, "way": way,
+                           "us_per_cell": seconds / written * 1e6, "ms_per_batch": seconds / batches * 1e3,
+                           "blocks_per_batch": blocks / batches}
+                    rows.append(row)
+                    print(f"writes, {label}, chunks of {chunk}{', gapped and shuffled' if gapped else ', in order'}, "
+                          f"round {round_}, {way}: {row['us_per_cell']:.3f} us a cell, {row['ms_per_batch']:.1f} ms a "
+                          f"batch of {row['blocks_per_batch']:.1f} blocks", flush=True)
+    return rows
+
+
 def section_memory(work: Path, quick: bool) -> list[dict]:
     rows = []
     for cells in ((10 ** 5,) if quick else (10 ** 6, 10 ** 7)):
@@ -951,7 +1035,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "serial", "ranks", "profile", "transport", "reply", "axes", "memory", "groups", "correct", "disk", "candidates",
+SECTIONS = ("chunks", "serial", "ranks", "profile", "transport", "reply", "axes", "writes", "memory", "groups", "correct", "disk", "candidates",
             "model")
 
 
