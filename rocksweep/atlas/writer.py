@@ -597,9 +597,9 @@ def _pack(shape: tuple[int, ...], results: Sequence[CellResults]) -> tuple[list[
                                                                            np.ndarray]:
     """A batch of results as one set of arrays sorted by cell, the few rectangular blocks of the
     grid that hold them, (index, start, stop, block shape) into the arrays, and the cells' flat
-    indices in that order. A run of
-    consecutive cells is at most a partial row, a block of whole rows and a partial row (on a grid
-    of more axes, a block of whole rows per plane); ``_BatchSelection`` writes them all at once."""
+    indices in that order. A run of consecutive cells is at most a partial row, a block of whole
+    rows and a partial row (on a grid of more axes, a block of whole rows per plane);
+    ``_BatchSelection`` writes them all at once."""
     results = [r for r in results if len(r)]
     if not results:
         return [], {}, np.zeros(0, dtype=np.int64)
@@ -634,10 +634,10 @@ class _BatchSelection:
     has both measurements). The box is at most BOX_FACTOR times the batch's cells and BOX_BYTES a
     variable; a batch spread wider (a resume of scattered cells, a batch across planes of a 3-axis
     grid, many strobe points) is written against the flat memory space instead: one write still,
-    HDF5's slower mapping. Either way the elements
-    go in C order of the file (HDF5 transfers a hyperslab selection in that order, whatever the
-    order of the blocks that make it), the order of a batch sorted by flat cell. A variable with a
-    trailing dimension (the strobe points) has the same blocks with that dimension whole."""
+    HDF5's slower mapping. Either way the elements go in C order of the file (HDF5 transfers a
+    hyperslab selection in that order, whatever the order of the blocks that make it), the order
+    of a batch sorted by flat cell. A variable with a trailing dimension (the strobe points) has
+    the same blocks with that dimension whole."""
 
     BOX_FACTOR = 8             # the box's cells at most this many times the batch's
     BOX_BYTES = 4 * SLAB_BYTES  # and its buffer at most this large (one variable at a time)
