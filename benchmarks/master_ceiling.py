@@ -653,7 +653,9 @@ def section_writes(work: Path, quick: bool) -> list[dict]:
     as one flat array (``_BatchSelection`` with its box refused), and as one selection from the
     batch's box (the writer's), interleaved, on 4000 x 100 and on one 400 000-long axis; the batch's
     chunks in order, or shuffled with every third chunk left out (a gap, as replies out of order
-    leave), at 4096, 1024 and 256 cells a chunk."""
+    leave), at 4096, 1024 and 256 cells a chunk; or shuffled with every third chunk written with the
+    next batch (as a straggler is: the gaps filled one batch later, in chunks of the file written
+    before)."""
     from rocksweep.atlas import writer as atlas_writer
     from rocksweep.jobspec import load_job
     from rocksweep.sweep.engine import MAX_PENDING_CELLS, CellRecipe, record_fields
@@ -672,7 +674,7 @@ def section_writes(work: Path, quick: bool) -> list[dict]:
     for label, grid in (("4000 x 100", grid_2d(4000, 100)), ("one 400000-long axis", grid_1d(400_000))):
         job = load_job(write_job(work, "writes", grid))
         recipe = CellRecipe.from_job(job)
-        for chunk, gapped in ((4096, False), (4096, True), (1024, True), (256, True)):
+        for chunk, gapped in ((4096, False), (4096, True), (1024, True), (256, True), (4096, "late"), (1024, "late")):
             for round_ in range(2):
                 for way, write in ways.items():
                     path = work / "writes.nc"
@@ -682,11 +684,19 @@ def section_writes(work: Path, quick: bool) -> list[dict]:
                             selection.in_box, write = flat_memory, atlas_writer.AtlasWriter.write
                         try:
                             seconds, blocks, written = 0.0, 0, 0
+                            held: list = []
                             for b in range(batches):
                                 first = b * cells + 37 * (b % 3)   # batches that do not start on a row
+                                if gapped == "late":   # batches apart, so that a late chunk meets no cell twice
+                                    first = b * (cells + 100) + 37 * (b % 3)
                                 chunks = [np.arange(first + k * chunk, first + (k + 1) * chunk)
                                           for k in range(cells // chunk)]
-                                if gapped:
+                                if gapped == "late":   # every third chunk comes back with the next batch
+                                    late = [c for k, c in enumerate(chunks) if k % 3 == 1]
+                                    chunks = [c for k, c in enumerate(chunks) if k % 3 != 1] + held
+                                    held = late
+                                    rng.shuffle(chunks)
+                                elif gapped:
                                     chunks = [c for k, c in enumerate(chunks) if k % 3 != 1]
                                     rng.shuffle(chunks)
                                 results = [instant_chunk(recipe, c) for c in chunks]
@@ -698,10 +708,13 @@ def section_writes(work: Path, quick: bool) -> list[dict]:
                         finally:
                             selection.in_box = in_box
                     row = {"grid": label, "chunk": chunk, "gapped": gapped, "round": round_, "way": way,
+                           "late": gapped == "late",
                            "us_per_cell": seconds / written * 1e6, "ms_per_batch": seconds / batches * 1e3,
                            "blocks_per_batch": blocks / batches}
                     rows.append(row)
-                    print(f"writes, {label}, chunks of {chunk}{', gapped and shuffled' if gapped else ', in order'}, "
+                    order = {False: ", in order", True: ", gapped and shuffled",
+                             "late": ", shuffled, every third a batch late"}[gapped]
+                    print(f"writes, {label}, chunks of {chunk}{order}, "
                           f"round {round_}, {way}: {row['us_per_cell']:.3f} us a cell, {row['ms_per_batch']:.1f} ms a "
                           f"batch of {row['blocks_per_batch']:.1f} blocks", flush=True)
     return rows
