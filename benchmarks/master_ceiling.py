@@ -25,6 +25,9 @@ Sections (each in fresh processes):
   receives) and the rest of its process (before it, mpi4py.futures' executor thread: MPI sends,
   receives, pickles and polling); with ``--base TREE`` each run again in another source tree
   (e.g. main's), right after this tree's, and the two compared run by run;
+- ``crowding``: a control for ``ranks`` on an oversubscribed machine: the master without MPI beside
+  0, 8, 16 and 32 processes that sleep as idle workers do, so that the growth of its CPU a cell with
+  the crowding of the cores alone is measured;
 - ``profile``: where the master's CPU goes by thread, ``perf record`` of the master rank on 3 and 9
   ranks (and in the ``--base`` trees): each thread's share, its share in ``sched_yield``, its top symbols;
 - ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
@@ -322,6 +325,55 @@ def section_serial(work: Path, quick: bool) -> dict:
 
 
 RANK_COUNTS = (3, 9, 17, 33)
+
+# An idle worker of ``rocksweep.sweep.transport.serve`` as a process without MPI (or numpy): it sleeps
+# with the same backoff (POLL_MIN_SECONDS doubling to POLL_MAX_SECONDS, given as arguments) and starts again from the shortest
+# sleep every ``period`` seconds, as a fake instant worker does each time a task reaches it.
+IDLE_WORKER = """
+import sys, time
+period, shortest, longest = (float(a) for a in sys.argv[1:4])
+while True:
+    start, pause = time.monotonic(), shortest
+    while time.monotonic() - start < period:
+        time.sleep(pause)
+        pause = min(longest, 2 * pause)
+"""
+IDLE_PERIOD = 0.1    # seconds between a fake worker's tasks at 33 ranks (~300 chunks over 1-3 s on 32 workers)
+
+
+def section_crowding(work: Path, quick: bool) -> list[dict]:
+    """A control for the ranks section on this machine: the master without MPI (``serial``'s run,
+    400 000 cells as in ``ranks``) beside 0, 8, 16 and 32 processes that do what an idle worker of
+    an oversubscribed run does (``IDLE_WORKER``), interleaved over two rounds. Its CPU a cell rises
+    with them only by the crowding of the two cores (caches, switches), since its work is the
+    same: the part of the ranks section's growth that is the machine's, not the master's."""
+    from rocksweep.sweep.transport import POLL_MAX_SECONDS, POLL_MIN_SECONDS
+
+    rows = []
+    cells = 20_000 if quick else 400_000
+    job = write_job(work, "crowding", grid_2d(cells // 100, 100))
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
+    for round_ in range(1 if quick else 2):
+        for idle in (0, 8, 16, 32):
+            others = [subprocess.Popen([sys.executable, "-c", IDLE_WORKER, str(IDLE_PERIOD), str(POLL_MIN_SECONDS),
+                                        str(POLL_MAX_SECONDS)], env=env) for _ in range(idle)]
+            try:
+                time.sleep(0.5 if idle else 0.0)   # the idle workers started
+                r = launch(1, job, work / "crowding.nc", work / "crowding.json")
+            finally:
+                for other in others:
+                    other.kill()
+                for other in others:
+                    other.wait()
+            r.update(round=round_, idle_processes=idle)
+            show(f"round {round_}, no MPI beside {idle} idle worker processes", r)
+            rows.append(r)
+    for round_ in sorted({r["round"] for r in rows}):
+        mine = [r for r in rows if r["round"] == round_]
+        low = min(r["master_cpu_per_cell_all_groups"] for r in mine)
+        print(f"round {round_}: master CPU a cell, largest over smallest across 0-32 idle processes: "
+              f"{max(r['master_cpu_per_cell_all_groups'] for r in mine) / low:.2f}", flush=True)
+    return rows
 
 
 def section_ranks(work: Path, quick: bool, chunk_size: int | None = None, bases: list[Path] = ()) -> list[dict]:
@@ -1048,7 +1100,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "serial", "ranks", "profile", "transport", "reply", "axes", "writes", "memory", "groups", "correct", "disk", "candidates",
+SECTIONS = ("chunks", "serial", "ranks", "crowding", "profile", "transport", "reply", "axes", "writes", "memory", "groups", "correct", "disk", "candidates",
             "model")
 
 
