@@ -470,7 +470,13 @@ class AtlasWriter:
 
     def count_failed(self) -> int:
         """Cells whose regime is ``failed``."""
-        return sum(int(np.count_nonzero(row == REGIMES["failed"])) for _, row, _ in self._regime_rows())
+        return self._count_regime(REGIMES["failed"])
+
+    def _count_regime(self, code: int) -> int:
+        """Cells whose regime is ``code``, counted slab by slab (not row by row in Python: a grid of
+        10^6 short rows took seconds at the start and the end of every run)."""
+        regime = self._variables["regime"]
+        return sum(int(np.count_nonzero(np.asarray(regime[index]) == code)) for index in _slabs(self.shape, 1))
 
     def _reset_failed(self) -> int:
         """Mark every failed cell not computed, so that this run computes it again."""
@@ -507,7 +513,7 @@ class AtlasWriter:
 
     def count_todo(self) -> int:
         """Cells whose regime is still ``not_computed``."""
-        return sum(int(np.count_nonzero(row == REGIMES["not_computed"])) for _, row, _ in self._regime_rows())
+        return self._count_regime(REGIMES["not_computed"])
 
     def todo_chunks(self, chunk_size: int) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
         """(lead, cols) of the cells not computed yet, at most ``chunk_size`` per chunk, never across
