@@ -500,25 +500,37 @@ def bifurcation_diagram(ds: Any, param: str, out: str | Path, variable: str = ST
     ax.set_ylabel(r"$\Theta = \theta/\psi$ at the strobe times $\tau_k = (2\pi k - \Phi_h)/\Omega$"
                   if variable == STROBE_VARIABLE else variable)
     ax.set_title(title or _scalar_note(ds, (param,)), fontsize="small")
-    cmap, norm = _regime_cmap()
-    strip.pcolormesh(x, [0.0, 1.0], np.vstack([regime, regime]), cmap=cmap, norm=norm, shading="nearest")
+    _outcome_strip(figure, strip, ds, param)
+    return _save(figure, out)
+
+
+def _outcome_strip(figure: Any, strip: Any, ds: Any, param: str) -> None:
+    """The cells along ``param`` as a strip in their outcome colours (``outcome_map``'s: overturned
+    and invalid cells split by how they ended, which the points above, all near-black or purple,
+    do not tell), with its legend."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from rocksweep.analysis.falls import outcome_names
+
+    names = outcome_names(ds.transpose(param, ...))
+    keys = list(OUTCOME_COLOURS)
+    index = np.array([keys.index(n) if n in keys else keys.index("unknown") for n in names])
+    strip.pcolormesh(ds[param].values, [0.0, 1.0], np.vstack([index, index]),
+                     cmap=ListedColormap(list(OUTCOME_COLOURS.values())), vmin=-0.5, vmax=len(keys) - 0.5,
+                     shading="nearest")
     strip.set_yticks([])
     strip.set_xlabel(_label(ds, param))
-    _legend(figure, np.unique(regime))
-    return _save(figure, out)
+    handles = [Patch(facecolor=OUTCOME_COLOURS[k], edgecolor="#777777", label=regime_words(k))
+               for k in keys if (names == k).any()]
+    figure.legend(handles=handles, loc="outside right upper", fontsize="small", frameon=False)
 
 
 def regime_strip(ds: Any, param: str, out: str | Path) -> Path:
     """The regimes along the only axis of a 1-D atlas that kept no strobe points; writes a PNG."""
-    regime = ds["regime"].values
-    x = ds[param].values
     figure = _figure(8.0, 1.8)
     ax = figure.subplots()
-    cmap, norm = _regime_cmap()
-    ax.pcolormesh(x, [0.0, 1.0], np.vstack([regime, regime]), cmap=cmap, norm=norm, shading="nearest")
-    ax.set_yticks([])
-    ax.set_xlabel(_label(ds, param))
-    _legend(figure, np.unique(regime))
+    _outcome_strip(figure, ax, ds, param)
     return _save(figure, out)
 
 

@@ -380,3 +380,26 @@ def test_title_counts_cells_labelled_over_later_windows():
     assert note.endswith("labels over $\\tau$ = 600-800, 2 cells over later windows (to $\\tau$ = 2000)")
     ds["window"][:] = [200.0, 200.0, np.nan, np.nan]
     assert _scalar_note(ds, ("A_h",)).endswith("labels over $\\tau$ = 600-800")
+
+
+def test_bifurcation_strip_tells_how_the_falls_ended(tmp_path, monkeypatch):
+    """The points of fallen cells are all near-black; the strip under a bifurcation diagram tells a
+    block that came to lie on its side from one that lost contact while falling."""
+    import xarray as xr
+
+    import rocksweep.plot.maps as maps
+    from rocksweep.analysis.falls import STATUS_FELL, STATUS_OVERTURNED
+    from rocksweep.regimes import REGIMES
+
+    drawn = {}
+    monkeypatch.setattr(maps, "_save", lambda figure, out: drawn.setdefault("figure", figure) and out)
+    regime = np.array([REGIMES["periodic"], REGIMES["overturned"], REGIMES["overturned"], REGIMES["chaotic"]])
+    ds = xr.Dataset({"regime": ("A_v", regime.astype(np.int8)),
+                     "status_code": ("A_v", np.array([0, STATUS_OVERTURNED, STATUS_FELL, 0], dtype=np.int16)),
+                     "strobe_theta": (("A_v", "strobe"), np.array([[0.1, 0.1], [np.nan, np.nan], [np.nan, np.nan],
+                                                                   [0.2, -0.1]]))},
+                    coords={"A_v": [0.0, 1.0, 2.0, 3.0]})
+    maps.bifurcation_diagram(ds, "A_v", tmp_path / "b.png")
+    labels = [t.get_text() for legend in drawn["figure"].legends for t in legend.get_texts()]
+    assert "overturned (lay flat)" in labels and "overturned (lost contact while falling)" in labels
+    assert "periodic" in labels and "chaotic" in labels
