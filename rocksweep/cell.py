@@ -298,10 +298,7 @@ class CheckedCell:
         run = self._runs.get(strobe_period)
         if run is None:
             p = self.parameters
-            run = cell_run(self.par, method=p["method"], rtol=p["rtol"], atol=p["atol"],
-                           overturn_angle=p["overturn_angle"], overturn_criterion=p["overturn_criterion"],
-                           max_steps=p["max_steps"], max_events=p["max_events"], paper_step=p["paper_step"],
-                           strobe_period=strobe_period)
+            run = _settings_run(self.par, _RUN_VALUES(p) + (p["psi"],), strobe_period)
             self._runs[strobe_period] = run
         return run
 
@@ -483,17 +480,26 @@ class CellRun:
     def __post_init__(self) -> None:
         # the kernel's arguments that do not change from run to run, converted once (a CellRun
         # serves every run of a cell, and Newton makes a dozen)
-        settings = (float(self.rtol), float(self.atol), float(self.theta_overturn), bool(self.over_pivot),
-                    int(self.max_steps), int(self.max_events), int(self.method), float(self.paper_step))
+        settings = _kernel_settings(self.rtol, self.atol, self.theta_overturn, self.over_pivot, self.max_steps,
+                                    self.max_events, self.method, self.paper_step)
         object.__setattr__(self, "_kernel_settings", settings)
-        seed = _NO_FORCE_SEED_ARRAY if self.force_seed == NO_FORCE_SEED else np.array(self.force_seed, dtype=np.float64)
-        object.__setattr__(self, "_force_seed", seed)   # the kernel reads it, never writes
+        object.__setattr__(self, "_force_seed", _force_seed_array(self.force_seed))
+
+    @classmethod
+    def _of_fields(cls, fields: dict[str, Any]) -> "CellRun":
+        """The CellRun whose ``__dict__`` is ``fields``: every field, and ``_kernel_settings`` and
+        ``_force_seed`` as ``__post_init__`` makes them. Made without the dataclass's ``__init__``,
+        whose frozen assignments of fourteen attributes cost microseconds, once per cell."""
+        run = _new_object(cls)
+        object.__setattr__(run, "__dict__", fields)
+        return run
 
     def seeded(self, min_normal_force: float, mu_required: float) -> "CellRun":
         """The same runs, told the force extremes already seen (a continuation of a cell's run)."""
-        return CellRun(self.par, self.method, self.rtol, self.atol, self.theta_overturn, self.over_pivot,
-                       self.max_steps, self.max_events, self.paper_step, self.Omega, self.strobe_period,
-                       (float(min_normal_force), float(mu_required)))   # positional: replace() costs ~8 us
+        fields = dict(self.__dict__)
+        fields["force_seed"] = seed = (float(min_normal_force), float(mu_required))
+        fields["_force_seed"] = _force_seed_array(seed)
+        return CellRun._of_fields(fields)
 
     def from_state(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
                    strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
@@ -575,18 +581,65 @@ def record_values(buffer: Any) -> tuple:
     return _RESULT_STRUCT.unpack_from(buffer)
 
 
+def _kernel_settings(rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step) -> tuple:
+    """The kernel's arguments of a CellRun that do not change from run to run, in the kernel's
+    order and types."""
+    return (float(rtol), float(atol), float(theta_overturn), bool(over_pivot), int(max_steps), int(max_events),
+            int(method), float(paper_step))
+
+
+def _force_seed_array(force_seed: tuple[float, float]) -> np.ndarray:
+    # the kernel reads it, never writes: the seed of no extremes is one array for every run
+    return _NO_FORCE_SEED_ARRAY if force_seed == NO_FORCE_SEED else np.array(force_seed, dtype=np.float64)
+
+
+# A CellRun's fields that follow from its run settings and psi alone (all but the parameter vector,
+# Omega and the strobe period), by (the settings in ``RUN_KEYS``' order, psi): every cell of a job,
+# and a user's calls with the same settings, share them. Up to RUN_SETTINGS_CACHE_ENTRIES sets of
+# settings, the oldest dropped first. Equal keys are equal numbers, so a shared entry gives the
+# kernel the same arguments as a new one would.
+RUN_SETTINGS_CACHE_ENTRIES = 64
+_RUN_SETTINGS_CACHE: dict[tuple, dict[str, Any]] = {}
+
+
+def _settings_fields(settings: tuple) -> dict[str, Any]:
+    """The CellRun fields of ``settings`` = (rtol, atol, method, overturn_angle, overturn_criterion,
+    paper_step, max_steps, max_events, psi), with ``par``, ``Omega`` and ``strobe_period`` None, in
+    the dataclass's order: computed once per set of settings; copy it before filling it in."""
+    fields = _RUN_SETTINGS_CACHE.get(settings)
+    if fields is None:
+        rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps, max_events, psi = settings
+        over_pivot = overturn_criterion == "over_pivot"
+        code, theta_overturn = METHOD_CODES[method], 1.0 if over_pivot else overturn_angle / psi
+        fields = {"par": None, "method": code, "rtol": rtol, "atol": atol, "theta_overturn": theta_overturn,
+                  "over_pivot": over_pivot, "max_steps": int(max_steps), "max_events": int(max_events),
+                  "paper_step": paper_step, "Omega": None, "strobe_period": None, "force_seed": NO_FORCE_SEED,
+                  "_kernel_settings": _kernel_settings(rtol, atol, theta_overturn, over_pivot, max_steps, max_events,
+                                                       code, paper_step),
+                  "_force_seed": _NO_FORCE_SEED_ARRAY}
+        if len(_RUN_SETTINGS_CACHE) >= RUN_SETTINGS_CACHE_ENTRIES:
+            del _RUN_SETTINGS_CACHE[next(iter(_RUN_SETTINGS_CACHE))]
+        _RUN_SETTINGS_CACHE[settings] = fields
+    return fields
+
+
+def _settings_run(par: np.ndarray, settings: tuple, strobe_period: float | None) -> CellRun:
+    """The ``CellRun`` of ``par`` and ``settings`` (as ``_settings_fields`` takes them)."""
+    fields = dict(_settings_fields(settings))
+    Omega = par.item(I_OMEGA_H)    # a Python float: numpy scalars' arithmetic is slower
+    fields["par"], fields["Omega"] = par, Omega
+    fields["strobe_period"] = 2.0 * math.pi / Omega if strobe_period is None else float(strobe_period)
+    return CellRun._of_fields(fields)
+
+
 def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,
              atol: float = DEFAULT_ATOL, overturn_angle: float = math.pi / 2, overturn_criterion: str = "fall",
              max_steps: int = 20_000_000, max_events: int = 2_000_000, paper_step: float = kernel.PAPER_STEP,
              strobe_period: float | None = None) -> CellRun:
     """The ``CellRun`` of checked settings (the overturn criterion turned into the kernel's threshold
     here only); ``strobe_period`` None: one horizontal forcing period."""
-    over_pivot = overturn_criterion == "over_pivot"
-    psi, Omega = par.item(I_PSI), par.item(I_OMEGA_H)    # Python floats: numpy scalars' arithmetic is slower
-    # positional: made once per cell of a sweep, where keywords cost a microsecond
-    return CellRun(par, METHOD_CODES[method], rtol, atol, 1.0 if over_pivot else overturn_angle / psi, over_pivot,
-                   int(max_steps), int(max_events), paper_step, Omega,
-                   2.0 * math.pi / Omega if strobe_period is None else float(strobe_period))
+    return _settings_run(par, (rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps,
+                               max_events, par.item(I_PSI)), strobe_period)
 
 
 def _gravity_vanishes(par: np.ndarray) -> float:

@@ -208,3 +208,25 @@ def test_simulates_cell_defaults_are_checked_cells():
 
     assert set(_SIMULATE_DEFAULTS) == set(_CHECKED_CELL_DEFAULTS)
     assert all(_SIMULATE_DEFAULTS[name] == _CHECKED_CELL_DEFAULTS[name] for name in _CHECKED_CELL_DEFAULTS)
+
+
+def test_a_cell_run_made_from_its_settings_is_the_dataclass_one():
+    """``cell_run`` and a cell's runs make their CellRun from fields shared per set of settings,
+    without the dataclass's ``__init__``: every field, and the kernel's converted arguments, must
+    be what the constructor makes, for each psi and overturn criterion (the threshold depends on both)."""
+    from rocksweep.cell import CellRun, cell_run, parameter_vector
+
+    for psi, criterion, method in ((0.245, "fall", "taylor"), (0.1, "fall", "dop853"), (0.1, "over_pivot", "paper")):
+        par = parameter_vector(3.0, 2.3, 0.912, 15.708, 15.708, 0.0, 0.0, psi)
+        made = cell_run(par, method=method, overturn_criterion=criterion, max_steps=3000, strobe_period=0.4)
+        threshold = 1.0 if criterion == "over_pivot" else math.pi / 2 / psi
+        by_hand = CellRun(par, made.method, made.rtol, made.atol, threshold, criterion == "over_pivot", 3000,
+                          2_000_000, made.paper_step, 15.708, 0.4)
+        assert vars(made) == vars(by_hand) and list(vars(made)) == list(vars(by_hand)), (psi, criterion)
+        assert made == made and made != by_hand     # eq=False: identity, as the dataclass's
+        seeded = made.seeded(0.5, 0.25)
+        again = CellRun(*[getattr(made, f.name) for f in dataclasses.fields(CellRun)][:-1], (0.5, 0.25))
+        assert np.array_equal(seeded._force_seed, again._force_seed) and seeded.force_seed == again.force_seed
+        assert {k: v for k, v in vars(seeded).items() if k != "_force_seed"} == \
+            {k: v for k, v in vars(again).items() if k != "_force_seed"}
+        assert made.force_seed == (math.inf, 0.0)      # seeding made a new run, not a changed one
