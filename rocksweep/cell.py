@@ -21,7 +21,7 @@ from rocksweep.model import housner_restitution
 from rocksweep.plain import plain
 from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
-from rocksweep.validation import check, check_cell
+from rocksweep.validation import check, check_cell, check_inputs
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
                                   PAPER_PSI)
 
@@ -192,12 +192,19 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """
-    # checked_cell's checks, called directly (one keyword call fewer: a user's call passes twenty)
-    cell = prepared_cell(check_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
-                                    psi=psi, theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
-                                    overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
-                                    strobe_on=strobe_on, paper_step=paper_step, max_steps=max_steps,
-                                    max_events=max_events, defaults=_SIMULATE_DEFAULTS))
+    # check_cell's checks in its order (psi, e, the inputs of _SIMULATE_CHECKED, Omega_v), positional:
+    # a keyword call of twenty inputs, and the dicts made from it, cost microseconds
+    psi = check("psi", psi)
+    e = housner_restitution(psi) if e is None else check("e", e)
+    (A_h, A_v, Omega, Phi_h, Phi_v, theta0, dtheta0, rtol, atol, method, overturn_angle, overturn_criterion, strobe_on,
+     paper_step, max_steps, max_events) = check_inputs(
+        _SIMULATE_CHECKED, (A_h, A_v, Omega, Phi_h, Phi_v, theta0, dtheta0, rtol, atol, method, overturn_angle,
+                            overturn_criterion, strobe_on, paper_step, max_steps, max_events),
+        _SIMULATE_CHECKED_DEFAULTS, psi)
+    Omega_v = Omega if Omega_v is None else check("Omega_v", Omega_v)
+    cell = _cell_of(dict(zip(PARAMETER_KEYS, (A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi, theta0, dtheta0,
+                                              math.nan, rtol, atol, method, overturn_angle, overturn_criterion,
+                                              paper_step, max_steps, max_events))), strobe_on)
     response = cell.simulate(t_end, t_eval=t_eval, strobe_from=strobe_from, lyapunov=lyapunov,
                              lyapunov_from=lyapunov_from, periodic_candidates=periodic_candidates,
                              candidate_tol=candidate_tol, candidate_after=candidate_after)
@@ -213,6 +220,7 @@ RUN_KEYS = ("rtol", "atol", "method", "overturn_angle", "overturn_criterion", "p
 CELL_PARAMETERS = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0")
 PARAMETER_KEYS = CELL_PARAMETERS + ("t_end",) + RUN_KEYS        # ``Response.parameters``
 _CELL_VALUES, _RUN_VALUES = itemgetter(*CELL_PARAMETERS), itemgetter(*RUN_KEYS)
+_NOT_GIVEN = object()   # no default (A_h): never the object passed, so always checked
 _VECTOR_VALUES = itemgetter(*CELL_PARAMETERS[:8])      # parameter_vector's arguments, in its order
 
 
@@ -240,6 +248,11 @@ _CHECKED_CELL_DEFAULTS = {name: p.default for name, p in inspect.signature(check
                           if p.default is not inspect.Parameter.empty}
 _SIMULATE_DEFAULTS = {name: p.default for name, p in inspect.signature(simulate).parameters.items()
                       if p.default is not inspect.Parameter.empty and name in _CHECKED_CELL_DEFAULTS}
+# the inputs simulate checks after psi and e, in check_cell's order (its keywords'), and its default of
+# each (A_h has none: always checked)
+_SIMULATE_CHECKED = ("A_h", "A_v", "Omega", "Phi_h", "Phi_v", "theta0", "dtheta0", "rtol", "atol", "method",
+                     "overturn_angle", "overturn_criterion", "strobe_on", "paper_step", "max_steps", "max_events")
+_SIMULATE_CHECKED_DEFAULTS = tuple(_SIMULATE_DEFAULTS.get(name, _NOT_GIVEN) for name in _SIMULATE_CHECKED)
 
 
 def prepared_cell(values: dict[str, Any]) -> "CheckedCell":

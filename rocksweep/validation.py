@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from operator import is_
 from typing import Any, Callable
 
 from rocksweep.model import housner_restitution
@@ -162,13 +163,26 @@ def check_cell(*, psi: float, e: float | None, Omega_v: float | None, defaults: 
     out["e"] = housner_restitution(out["psi"]) if e is None else check("e", e)
     if defaults is None:
         defaults = {}
-    for name, value in inputs.items():
-        out[name] = value if value is defaults.get(name, _NOTHING) else check(name, value, out["psi"])
+    names = tuple(inputs)
+    values = check_inputs(names, tuple(inputs.values()), tuple(defaults.get(name, _NOTHING) for name in names),
+                          out["psi"])
+    out.update(zip(names, values))
     out["Omega_v"] = out["Omega"] if Omega_v is None else check("Omega_v", Omega_v)
     return out
 
 
 _NOTHING = object()   # no default: every value is checked
+
+
+def check_inputs(names: tuple[str, ...], values: tuple, defaults: tuple, psi: float) -> tuple:
+    """``values`` of the inputs ``names`` as ``check`` returns them, checked in that order (at
+    ``psi``), but for a value that *is* its caller's default in ``defaults``, which obeys its rule
+    at every psi and is passed on as it is (``check_cell``'s rule; ``rocksweep.simulate`` calls
+    this with its own defaults, positionally, as a keyword call of twenty inputs costs microseconds)."""
+    if all(map(is_, values, defaults)):   # the common case for a run's settings: every one its default
+        return values
+    return tuple([value if value is default else check(name, value, psi)
+                  for name, value, default in zip(names, values, defaults)])
 
 
 def classifier_run_problem(settings: Any) -> tuple[str, Any, str] | None:

@@ -230,3 +230,28 @@ def test_a_cell_run_made_from_its_settings_is_the_dataclass_one():
         assert {k: v for k, v in vars(seeded).items() if k != "_force_seed"} == \
             {k: v for k, v in vars(again).items() if k != "_force_seed"}
         assert made.force_seed == (math.inf, 0.0)      # seeding made a new run, not a changed one
+
+
+BAD_INPUTS = dict(A_h=2e3, A_v=-2e3, e=1.5, Omega=0.0, Omega_v=2e4, Phi_h=2e3, Phi_v=-2e3, psi=2.0, theta0=7.0,
+                  dtheta0=2e3, rtol=2.0, atol=0.0, method="rk4", overturn_angle=0.1, overturn_criterion="tilt",
+                  strobe_on="both", paper_step=5.0, max_steps=0, max_events=-1)
+
+
+@pytest.mark.parametrize("key", list(BAD_INPUTS))
+def test_simulate_refuses_each_bad_input_as_checked_cell_does(key):
+    """simulate checks its inputs positionally, checked_cell by keywords: the same key, value and
+    words for each bad input, and, with two bad inputs, the same one named first."""
+    given = dict(A_h=3.0) if key != "A_h" else {}
+    messages = {}
+    for name, make in (("simulate", lambda **kw: simulate(t_end=1.0, **kw)), ("checked_cell", checked_cell)):
+        with pytest.raises(InvalidInput) as err:
+            make(**given, **{key: BAD_INPUTS[key]})
+        assert err.value.name == key and err.value.value == BAD_INPUTS[key]
+        found = [str(err.value)]
+        for other in BAD_INPUTS:
+            if other not in (key, "A_h", "psi"):   # psi = 2 makes the psi-dependent rules moot
+                with pytest.raises(InvalidInput) as both:
+                    make(**given, **{key: BAD_INPUTS[key], other: BAD_INPUTS[other]})
+                found.append(str(both.value))
+        messages[name] = found
+    assert messages["simulate"] == messages["checked_cell"]
