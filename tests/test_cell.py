@@ -210,6 +210,13 @@ def test_simulates_cell_defaults_are_checked_cells():
     assert all(_SIMULATE_DEFAULTS[name] == _CHECKED_CELL_DEFAULTS[name] for name in _CHECKED_CELL_DEFAULTS)
 
 
+def test_simulates_parameters_are_in_the_order_of_the_others():
+    from rocksweep.cell import PARAMETER_KEYS
+
+    assert list(simulate(A_h=3.0, t_end=1.0).parameters) == list(PARAMETER_KEYS)
+    assert list(checked_cell(A_h=3.0).simulate(1.0).parameters) == list(PARAMETER_KEYS)
+
+
 def test_a_cell_run_made_from_its_settings_is_the_dataclass_one():
     """``cell_run`` and a cell's runs make their CellRun from fields shared per set of settings,
     without the dataclass's ``__init__``: every field, and the kernel's converted arguments, must
