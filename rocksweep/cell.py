@@ -353,12 +353,18 @@ class CheckedCell:
             return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
 
         run = self.cell_run(_spacing(strobes, parameters["Omega"]))
+        # CellRun.run_values' kernel call, made here: the window's arguments are Python floats, ints
+        # and bools by now (checked above), so they are not converted again, and two calls of a dozen
+        # arguments each are saved (the start's, from the cell, are converted: another type would
+        # be another compilation of the kernel)
+        result, buffer = new_result()
+        arrays = kernel.simulate_cell(run.par, 0.0, float(parameters["theta0"]), float(parameters["dtheta0"]),
+                                      UNIT_TANGENT, t_end, times, strobes, lyapunov_from, bool(lyapunov),
+                                      *run._kernel_settings, periodic_candidates, candidate_tol, candidate_after,
+                                      run._force_seed, result)
         # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
         # and there are twenty-four); floats and ints already, by their dtypes
-        arrays, r = run.run_values(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
-                                   strobes=strobes, lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
-                                   periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
-                                   candidate_after=candidate_after)
+        r = record_values(buffer)
         theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
         status = r[_STATUS]
         # every field of the Response in one dict, set as its __dict__: the dataclass's __init__ of
@@ -554,7 +560,8 @@ class CellRun:
     def _run(self, tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0, periodic_candidates,
              candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray, Any]:
         """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array, the
-        buffer it was written into, for ``record_values``)."""
+        buffer it was written into, for ``record_values``). (``CheckedCell.simulate`` makes the same
+        call with its arguments converted already: a new kernel argument goes there too.)"""
         result, buffer = new_result()
         function = kernel.simulate_cell if kernel_function is None else kernel_function
         arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
