@@ -364,25 +364,50 @@ class CheckedCell:
                                       run._force_seed, result)
         # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
         # and there are twenty-four); floats and ints already, by their dtypes
-        r = record_values(buffer)
+        (status, state, tau_final, theta_final, dtheta_final, t_overturn, t_unstable, t_liftoff, max_abs_theta,
+         min_normal_force, mu_required, lyapunov_estimate, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest,
+         min_impact_speed, min_turning_height, candidate_period, candidate_strobe) = _RESPONSE_FIELDS(
+            record_values(buffer))
+        # every field of the Response set as an attribute, in the class's order, on an instance made
+        # without its __init__: the dataclass's __init__ of 35 keywords costs more than the kernel's
+        # dispatch, and a dict of 35 built and set as __dict__ more than these stores into the
+        # instance's own values (tests/test_cell.py checks that no field is left out)
         theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
-        status = r[_STATUS]
-        # every field of the Response in one dict, set as its __dict__: the dataclass's __init__ of
-        # 35 keywords costs more than the kernel's dispatch (tests/test_cell.py checks that no field is left out)
         response = _new_object(Response)
-        response.__dict__ = {
-            "state": statuses.STATE_NAMES[r[_STATE]], "status": statuses.STATUS_MESSAGES[status],
-            "status_code": status, "t_end": t_end, "t_final": r[_TAU_FINAL], "t_eval": times, "theta": theta,
-            "dtheta": dtheta, "impact_times": impact_times, "impact_velocities": impact_velocities,
-            "strobe_times": strobes, "strobe_theta": strobe_theta, "strobe_dtheta": strobe_dtheta,
-            "t_overturn": r[_T_OVERTURN], "t_unstable": r[_T_UNSTABLE], "t_liftoff": r[_T_LIFTOFF],
-            "max_abs_theta": r[_MAX_ABS_THETA], "min_normal_force": r[_MIN_NORMAL_FORCE],
-            "mu_required": r[_MU_REQUIRED], "lyapunov": r[_LYAPUNOV], "lyapunov_stderr": r[_LYAPUNOV_STDERR],
-            "lyapunov_from": lyapunov_from, "n_steps": r[_N_STEPS], "n_rhs": r[_N_RHS], "n_rest": r[_N_REST],
-            "time_at_rest": r[_TIME_AT_REST], "parameters": parameters, "theta_final": r[_THETA_FINAL],
-            "dtheta_final": r[_DTHETA_FINAL], "min_impact_speed": r[_MIN_IMPACT_SPEED],
-            "min_turning_height": r[_MIN_TURNING_HEIGHT], "candidate_period": r[_CANDIDATE_PERIOD],
-            "candidate_strobe": r[_CANDIDATE_STROBE], "run": run}
+        response.state = statuses.STATE_NAMES[state]
+        response.status = statuses.STATUS_MESSAGES[status]
+        response.status_code = status
+        response.t_end = t_end
+        response.t_final = tau_final
+        response.t_eval = times
+        response.theta = theta
+        response.dtheta = dtheta
+        response.impact_times = impact_times
+        response.impact_velocities = impact_velocities
+        response.strobe_times = strobes
+        response.strobe_theta = strobe_theta
+        response.strobe_dtheta = strobe_dtheta
+        response.t_overturn = t_overturn
+        response.t_unstable = t_unstable
+        response.t_liftoff = t_liftoff
+        response.max_abs_theta = max_abs_theta
+        response.min_normal_force = min_normal_force
+        response.mu_required = mu_required
+        response.lyapunov = lyapunov_estimate
+        response.lyapunov_stderr = lyapunov_stderr
+        response.lyapunov_from = lyapunov_from
+        response.n_steps = n_steps
+        response.n_rhs = n_rhs
+        response.n_rest = n_rest
+        response.time_at_rest = time_at_rest
+        response.parameters = parameters
+        response.theta_final = theta_final
+        response.dtheta_final = dtheta_final
+        response.min_impact_speed = min_impact_speed
+        response.min_turning_height = min_turning_height
+        response.candidate_period = candidate_period
+        response.candidate_strobe = candidate_strobe
+        response.run = run
         return response
 
 
@@ -442,12 +467,12 @@ class JobCells:
 _new_object = object.__new__
 # where each field sits in ``record_values`` (and ``record.item()``): the kernel's RESULT layout
 RESULT_INDEX = {name: i for i, name in enumerate(kernel.RESULT.names)}
-(_STATUS, _STATE, _TAU_FINAL, _THETA_FINAL, _DTHETA_FINAL, _T_OVERTURN, _T_UNSTABLE, _T_LIFTOFF, _MAX_ABS_THETA,
- _MIN_NORMAL_FORCE, _MU_REQUIRED, _LYAPUNOV, _LYAPUNOV_STDERR, _N_STEPS, _N_RHS, _N_REST, _TIME_AT_REST,
- _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (RESULT_INDEX[name] for name in (
+# the record's fields a Response holds, in the order CheckedCell.simulate unpacks them: one C call
+# and one unpacking instead of a subscript per field
+_RESPONSE_FIELDS = itemgetter(*(RESULT_INDEX[name] for name in (
     "status", "state", "tau_final", "theta_final", "dtheta_final", "t_overturn", "t_unstable", "t_liftoff",
     "max_abs_theta", "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs", "n_rest",
-    "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe"))
+    "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe")))
 
 
 def _spacing(strobes: np.ndarray, Omega: float) -> float:
