@@ -567,8 +567,8 @@ class CellRun:
                    candidate_after: float = 0.0) -> tuple[tuple, tuple]:
         """``from_state``, with the record's fields as Python numbers in ``kernel.RESULT``'s order
         (``record_values``; ``RESULT_INDEX`` names the positions) instead of a numpy record, whose
-        every field read costs a microsecond or two: for the callers that read many (``simulate``,
-        Newton's runs)."""
+        every field read costs a microsecond or two: for the callers that read many (benchmarks;
+        ``CheckedCell.simulate`` and Newton's ``run_fields`` read the record the same way)."""
         arrays, _, buffer = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
                                       periodic_candidates, candidate_tol, candidate_after, None, ())
         return arrays, record_values(buffer)
