@@ -180,6 +180,16 @@ def test_simulate_overhead_times_every_path(tmp_path):
     assert all(value > 0.0 for value in micro.values())
 
 
+def test_returned_arrays_counts_one_unpickle_per_array_the_kernel_returns(tmp_path):
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "returned_arrays.py"), "--rounds", "1", "--repeats", "5",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    payload = json.loads((tmp_path / "returned_arrays.json").read_text())
+    assert set(payload["nanoseconds_per_call"]) == {"returns nothing", "returns one array", "returns six arrays",
+                                                    "fills six given arrays"}
+    assert payload["unpickle_calls_per_simulate"] == 6    # simulate_cell returns six arrays
+
+
 @pytest.mark.slow
 def test_atlas_cell_cost_times_a_jobs_cells_in_two_trees(tmp_path):
     # HEAD against the working tree on a few cells: the atlases must agree cell by cell
