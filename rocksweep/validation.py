@@ -179,7 +179,7 @@ def check_inputs(names: tuple[str, ...], values: tuple, defaults: tuple, psi: fl
     ``psi``), but for a value that *is* its caller's default in ``defaults``, which obeys its rule
     at every psi and is passed on as it is (``check_cell``'s rule; ``rocksweep.simulate`` calls
     this with its own defaults, positionally, as a keyword call of twenty inputs costs microseconds)."""
-    if all(map(is_, values, defaults)):   # the common case for a run's settings: every one its default
+    if all(map(is_, values, defaults)):   # every value its caller's default: one pass of identity tests
         return values
     return tuple([value if value is default else check(name, value, psi)
                   for name, value, default in zip(names, values, defaults)])
