@@ -21,7 +21,7 @@ from rocksweep.model import housner_restitution
 from rocksweep.plain import plain
 from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_IN_PHASE, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI,
                                 N_PAR)
-from rocksweep.validation import check, check_cell
+from rocksweep.validation import check, check_cell, check_inputs
 from rocksweep.vocabulary import (DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, DEFAULT_T_END, PAPER_OMEGA,
                                   PAPER_PSI)
 
@@ -192,12 +192,19 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                 "over_pivot": overturned at the first |Theta| > 1 (the centre of mass passes over
                 the pivot), as in much of the engineering literature
     """
-    # checked_cell's checks, called directly (one keyword call fewer: a user's call passes twenty)
-    cell = prepared_cell(check_cell(A_h=A_h, A_v=A_v, e=e, Omega=Omega, Omega_v=Omega_v, Phi_h=Phi_h, Phi_v=Phi_v,
-                                    psi=psi, theta0=theta0, dtheta0=dtheta0, rtol=rtol, atol=atol, method=method,
-                                    overturn_angle=overturn_angle, overturn_criterion=overturn_criterion,
-                                    strobe_on=strobe_on, paper_step=paper_step, max_steps=max_steps,
-                                    max_events=max_events, defaults=_SIMULATE_DEFAULTS))
+    # check_cell's checks in its order (psi, e, the inputs of _SIMULATE_CHECKED, Omega_v), positional:
+    # a keyword call of twenty inputs, and the dicts made from it, cost microseconds
+    psi = check("psi", psi)
+    e = housner_restitution(psi) if e is None else check("e", e)
+    (A_h, A_v, Omega, Phi_h, Phi_v, theta0, dtheta0, rtol, atol, method, overturn_angle, overturn_criterion, strobe_on,
+     paper_step, max_steps, max_events) = check_inputs(
+        _SIMULATE_CHECKED, (A_h, A_v, Omega, Phi_h, Phi_v, theta0, dtheta0, rtol, atol, method, overturn_angle,
+                            overturn_criterion, strobe_on, paper_step, max_steps, max_events),
+        _SIMULATE_CHECKED_DEFAULTS, psi)
+    Omega_v = Omega if Omega_v is None else check("Omega_v", Omega_v)
+    cell = _cell_of(dict(zip(PARAMETER_KEYS, (A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi, theta0, dtheta0,
+                                              math.nan, rtol, atol, method, overturn_angle, overturn_criterion,
+                                              paper_step, max_steps, max_events))), strobe_on)
     response = cell.simulate(t_end, t_eval=t_eval, strobe_from=strobe_from, lyapunov=lyapunov,
                              lyapunov_from=lyapunov_from, periodic_candidates=periodic_candidates,
                              candidate_tol=candidate_tol, candidate_after=candidate_after)
@@ -213,6 +220,7 @@ RUN_KEYS = ("rtol", "atol", "method", "overturn_angle", "overturn_criterion", "p
 CELL_PARAMETERS = ("A_h", "A_v", "e", "Omega", "Omega_v", "Phi_h", "Phi_v", "psi", "theta0", "dtheta0")
 PARAMETER_KEYS = CELL_PARAMETERS + ("t_end",) + RUN_KEYS        # ``Response.parameters``
 _CELL_VALUES, _RUN_VALUES = itemgetter(*CELL_PARAMETERS), itemgetter(*RUN_KEYS)
+_NOT_GIVEN = object()   # no default (A_h): never the object passed, so always checked
 _VECTOR_VALUES = itemgetter(*CELL_PARAMETERS[:8])      # parameter_vector's arguments, in its order
 
 
@@ -240,6 +248,11 @@ _CHECKED_CELL_DEFAULTS = {name: p.default for name, p in inspect.signature(check
                           if p.default is not inspect.Parameter.empty}
 _SIMULATE_DEFAULTS = {name: p.default for name, p in inspect.signature(simulate).parameters.items()
                       if p.default is not inspect.Parameter.empty and name in _CHECKED_CELL_DEFAULTS}
+# the inputs simulate checks after psi and e, in check_cell's order (its keywords'), and its default of
+# each (A_h has none: always checked)
+_SIMULATE_CHECKED = ("A_h", "A_v", "Omega", "Phi_h", "Phi_v", "theta0", "dtheta0", "rtol", "atol", "method",
+                     "overturn_angle", "overturn_criterion", "strobe_on", "paper_step", "max_steps", "max_events")
+_SIMULATE_CHECKED_DEFAULTS = tuple(_SIMULATE_DEFAULTS.get(name, _NOT_GIVEN) for name in _SIMULATE_CHECKED)
 
 
 def prepared_cell(values: dict[str, Any]) -> "CheckedCell":
@@ -298,10 +311,7 @@ class CheckedCell:
         run = self._runs.get(strobe_period)
         if run is None:
             p = self.parameters
-            run = cell_run(self.par, method=p["method"], rtol=p["rtol"], atol=p["atol"],
-                           overturn_angle=p["overturn_angle"], overturn_criterion=p["overturn_criterion"],
-                           max_steps=p["max_steps"], max_events=p["max_events"], paper_step=p["paper_step"],
-                           strobe_period=strobe_period)
+            run = _settings_run(self.par, _RUN_VALUES(p) + (p["psi"],), strobe_period)
             self._runs[strobe_period] = run
         return run
 
@@ -343,30 +353,61 @@ class CheckedCell:
             return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
 
         run = self.cell_run(_spacing(strobes, parameters["Omega"]))
+        # CellRun.run_values' kernel call, made here: the window's arguments are Python floats, ints
+        # and bools by now (checked above), so they are not converted again, and two calls of a dozen
+        # arguments each are saved (the start's, from the cell, are converted: another type would
+        # be another compilation of the kernel)
+        result, buffer = new_result()
+        arrays = kernel.simulate_cell(run.par, 0.0, float(parameters["theta0"]), float(parameters["dtheta0"]),
+                                      UNIT_TANGENT, t_end, times, strobes, lyapunov_from, bool(lyapunov),
+                                      *run._kernel_settings, periodic_candidates, candidate_tol, candidate_after,
+                                      run._force_seed, result)
         # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
         # and there are twenty-four); floats and ints already, by their dtypes
-        arrays, r = run.run_values(0.0, (parameters["theta0"], parameters["dtheta0"]), t_end, t_eval=times,
-                                   strobes=strobes, lyapunov=bool(lyapunov), lyapunov_from=lyapunov_from,
-                                   periodic_candidates=periodic_candidates, candidate_tol=candidate_tol,
-                                   candidate_after=candidate_after)
+        (status, state, tau_final, theta_final, dtheta_final, t_overturn, t_unstable, t_liftoff, max_abs_theta,
+         min_normal_force, mu_required, lyapunov_estimate, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest,
+         min_impact_speed, min_turning_height, candidate_period, candidate_strobe) = _RESPONSE_FIELDS(
+            record_values(buffer))
+        # every field of the Response set as an attribute, in the class's order, on an instance made
+        # without its __init__: the dataclass's __init__ of 35 keywords costs more than the kernel's
+        # dispatch, and a dict of 35 built and set as __dict__ more than these stores into the
+        # instance's own values (tests/test_cell.py checks that no field is left out)
         theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
-        status = r[_STATUS]
-        # every field of the Response in one dict, set as its __dict__: the dataclass's __init__ of
-        # 35 keywords costs more than the kernel's dispatch (tests/test_cell.py checks that no field is left out)
         response = _new_object(Response)
-        response.__dict__ = {
-            "state": statuses.STATE_NAMES[r[_STATE]], "status": statuses.STATUS_MESSAGES[status],
-            "status_code": status, "t_end": t_end, "t_final": r[_TAU_FINAL], "t_eval": times, "theta": theta,
-            "dtheta": dtheta, "impact_times": impact_times, "impact_velocities": impact_velocities,
-            "strobe_times": strobes, "strobe_theta": strobe_theta, "strobe_dtheta": strobe_dtheta,
-            "t_overturn": r[_T_OVERTURN], "t_unstable": r[_T_UNSTABLE], "t_liftoff": r[_T_LIFTOFF],
-            "max_abs_theta": r[_MAX_ABS_THETA], "min_normal_force": r[_MIN_NORMAL_FORCE],
-            "mu_required": r[_MU_REQUIRED], "lyapunov": r[_LYAPUNOV], "lyapunov_stderr": r[_LYAPUNOV_STDERR],
-            "lyapunov_from": lyapunov_from, "n_steps": r[_N_STEPS], "n_rhs": r[_N_RHS], "n_rest": r[_N_REST],
-            "time_at_rest": r[_TIME_AT_REST], "parameters": parameters, "theta_final": r[_THETA_FINAL],
-            "dtheta_final": r[_DTHETA_FINAL], "min_impact_speed": r[_MIN_IMPACT_SPEED],
-            "min_turning_height": r[_MIN_TURNING_HEIGHT], "candidate_period": r[_CANDIDATE_PERIOD],
-            "candidate_strobe": r[_CANDIDATE_STROBE], "run": run}
+        response.state = statuses.STATE_NAMES[state]
+        response.status = statuses.STATUS_MESSAGES[status]
+        response.status_code = status
+        response.t_end = t_end
+        response.t_final = tau_final
+        response.t_eval = times
+        response.theta = theta
+        response.dtheta = dtheta
+        response.impact_times = impact_times
+        response.impact_velocities = impact_velocities
+        response.strobe_times = strobes
+        response.strobe_theta = strobe_theta
+        response.strobe_dtheta = strobe_dtheta
+        response.t_overturn = t_overturn
+        response.t_unstable = t_unstable
+        response.t_liftoff = t_liftoff
+        response.max_abs_theta = max_abs_theta
+        response.min_normal_force = min_normal_force
+        response.mu_required = mu_required
+        response.lyapunov = lyapunov_estimate
+        response.lyapunov_stderr = lyapunov_stderr
+        response.lyapunov_from = lyapunov_from
+        response.n_steps = n_steps
+        response.n_rhs = n_rhs
+        response.n_rest = n_rest
+        response.time_at_rest = time_at_rest
+        response.parameters = parameters
+        response.theta_final = theta_final
+        response.dtheta_final = dtheta_final
+        response.min_impact_speed = min_impact_speed
+        response.min_turning_height = min_turning_height
+        response.candidate_period = candidate_period
+        response.candidate_strobe = candidate_strobe
+        response.run = run
         return response
 
 
@@ -426,12 +467,12 @@ class JobCells:
 _new_object = object.__new__
 # where each field sits in ``record_values`` (and ``record.item()``): the kernel's RESULT layout
 RESULT_INDEX = {name: i for i, name in enumerate(kernel.RESULT.names)}
-(_STATUS, _STATE, _TAU_FINAL, _THETA_FINAL, _DTHETA_FINAL, _T_OVERTURN, _T_UNSTABLE, _T_LIFTOFF, _MAX_ABS_THETA,
- _MIN_NORMAL_FORCE, _MU_REQUIRED, _LYAPUNOV, _LYAPUNOV_STDERR, _N_STEPS, _N_RHS, _N_REST, _TIME_AT_REST,
- _MIN_IMPACT_SPEED, _MIN_TURNING_HEIGHT, _CANDIDATE_PERIOD, _CANDIDATE_STROBE) = (RESULT_INDEX[name] for name in (
+# the record's fields a Response holds, in the order CheckedCell.simulate unpacks them: one C call
+# and one unpacking instead of a subscript per field
+_RESPONSE_FIELDS = itemgetter(*(RESULT_INDEX[name] for name in (
     "status", "state", "tau_final", "theta_final", "dtheta_final", "t_overturn", "t_unstable", "t_liftoff",
     "max_abs_theta", "min_normal_force", "mu_required", "lyapunov", "lyapunov_stderr", "n_steps", "n_rhs", "n_rest",
-    "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe"))
+    "time_at_rest", "min_impact_speed", "min_turning_height", "candidate_period", "candidate_strobe")))
 
 
 def _spacing(strobes: np.ndarray, Omega: float) -> float:
@@ -483,17 +524,26 @@ class CellRun:
     def __post_init__(self) -> None:
         # the kernel's arguments that do not change from run to run, converted once (a CellRun
         # serves every run of a cell, and Newton makes a dozen)
-        settings = (float(self.rtol), float(self.atol), float(self.theta_overturn), bool(self.over_pivot),
-                    int(self.max_steps), int(self.max_events), int(self.method), float(self.paper_step))
+        settings = _kernel_settings(self.rtol, self.atol, self.theta_overturn, self.over_pivot, self.max_steps,
+                                    self.max_events, self.method, self.paper_step)
         object.__setattr__(self, "_kernel_settings", settings)
-        seed = _NO_FORCE_SEED_ARRAY if self.force_seed == NO_FORCE_SEED else np.array(self.force_seed, dtype=np.float64)
-        object.__setattr__(self, "_force_seed", seed)   # the kernel reads it, never writes
+        object.__setattr__(self, "_force_seed", _force_seed_array(self.force_seed))
+
+    @classmethod
+    def _of_fields(cls, fields: dict[str, Any]) -> "CellRun":
+        """The CellRun whose ``__dict__`` is ``fields``: every field, and ``_kernel_settings`` and
+        ``_force_seed`` as ``__post_init__`` makes them. Made without the dataclass's ``__init__``,
+        whose frozen assignments of fourteen attributes cost microseconds, once per cell."""
+        run = _new_object(cls)
+        object.__setattr__(run, "__dict__", fields)
+        return run
 
     def seeded(self, min_normal_force: float, mu_required: float) -> "CellRun":
         """The same runs, told the force extremes already seen (a continuation of a cell's run)."""
-        return CellRun(self.par, self.method, self.rtol, self.atol, self.theta_overturn, self.over_pivot,
-                       self.max_steps, self.max_events, self.paper_step, self.Omega, self.strobe_period,
-                       (float(min_normal_force), float(mu_required)))   # positional: replace() costs ~8 us
+        fields = dict(self.__dict__)
+        fields["force_seed"] = seed = (float(min_normal_force), float(mu_required))
+        fields["_force_seed"] = _force_seed_array(seed)
+        return CellRun._of_fields(fields)
 
     def from_state(self, tau0: float, x: Any, t_end: float, *, t_eval: np.ndarray = NO_TIMES,
                    strobes: np.ndarray = NO_TIMES, lyapunov: bool = False, lyapunov_from: float | None = None,
@@ -517,8 +567,8 @@ class CellRun:
                    candidate_after: float = 0.0) -> tuple[tuple, tuple]:
         """``from_state``, with the record's fields as Python numbers in ``kernel.RESULT``'s order
         (``record_values``; ``RESULT_INDEX`` names the positions) instead of a numpy record, whose
-        every field read costs a microsecond or two: for the callers that read many (``simulate``,
-        Newton's runs)."""
+        every field read costs a microsecond or two: for the callers that read many (benchmarks;
+        ``CheckedCell.simulate`` and Newton's ``run_fields`` read the record the same way)."""
         arrays, _, buffer = self._run(tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0,
                                       periodic_candidates, candidate_tol, candidate_after, None, ())
         return arrays, record_values(buffer)
@@ -535,7 +585,8 @@ class CellRun:
     def _run(self, tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0, periodic_candidates,
              candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray, Any]:
         """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array, the
-        buffer it was written into, for ``record_values``)."""
+        buffer it was written into, for ``record_values``). (``CheckedCell.simulate`` makes the same
+        call with its arguments converted already: a new kernel argument goes there too.)"""
         result, buffer = new_result()
         function = kernel.simulate_cell if kernel_function is None else kernel_function
         arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
@@ -575,18 +626,65 @@ def record_values(buffer: Any) -> tuple:
     return _RESULT_STRUCT.unpack_from(buffer)
 
 
+def _kernel_settings(rtol, atol, theta_overturn, over_pivot, max_steps, max_events, method, paper_step) -> tuple:
+    """The kernel's arguments of a CellRun that do not change from run to run, in the kernel's
+    order and types."""
+    return (float(rtol), float(atol), float(theta_overturn), bool(over_pivot), int(max_steps), int(max_events),
+            int(method), float(paper_step))
+
+
+def _force_seed_array(force_seed: tuple[float, float]) -> np.ndarray:
+    # the kernel reads it, never writes: the seed of no extremes is one array for every run
+    return _NO_FORCE_SEED_ARRAY if force_seed == NO_FORCE_SEED else np.array(force_seed, dtype=np.float64)
+
+
+# A CellRun's fields that follow from its run settings and psi alone (all but the parameter vector,
+# Omega and the strobe period), by (the settings in ``RUN_KEYS``' order, psi): every cell of a job,
+# and a user's calls with the same settings, share them. Up to RUN_SETTINGS_CACHE_ENTRIES sets of
+# settings, the oldest dropped first. Equal keys are equal numbers, so a shared entry gives the
+# kernel the same arguments as a new one would.
+RUN_SETTINGS_CACHE_ENTRIES = 64
+_RUN_SETTINGS_CACHE: dict[tuple, dict[str, Any]] = {}
+
+
+def _settings_fields(settings: tuple) -> dict[str, Any]:
+    """The CellRun fields of ``settings`` = (rtol, atol, method, overturn_angle, overturn_criterion,
+    paper_step, max_steps, max_events, psi), with ``par``, ``Omega`` and ``strobe_period`` None, in
+    the dataclass's order: computed once per set of settings; copy it before filling it in."""
+    fields = _RUN_SETTINGS_CACHE.get(settings)
+    if fields is None:
+        rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps, max_events, psi = settings
+        over_pivot = overturn_criterion == "over_pivot"
+        code, theta_overturn = METHOD_CODES[method], 1.0 if over_pivot else overturn_angle / psi
+        fields = {"par": None, "method": code, "rtol": rtol, "atol": atol, "theta_overturn": theta_overturn,
+                  "over_pivot": over_pivot, "max_steps": int(max_steps), "max_events": int(max_events),
+                  "paper_step": paper_step, "Omega": None, "strobe_period": None, "force_seed": NO_FORCE_SEED,
+                  "_kernel_settings": _kernel_settings(rtol, atol, theta_overturn, over_pivot, max_steps, max_events,
+                                                       code, paper_step),
+                  "_force_seed": _NO_FORCE_SEED_ARRAY}
+        if len(_RUN_SETTINGS_CACHE) >= RUN_SETTINGS_CACHE_ENTRIES:
+            del _RUN_SETTINGS_CACHE[next(iter(_RUN_SETTINGS_CACHE))]
+        _RUN_SETTINGS_CACHE[settings] = fields
+    return fields
+
+
+def _settings_run(par: np.ndarray, settings: tuple, strobe_period: float | None) -> CellRun:
+    """The ``CellRun`` of ``par`` and ``settings`` (as ``_settings_fields`` takes them)."""
+    fields = dict(_settings_fields(settings))
+    Omega = par.item(I_OMEGA_H)    # a Python float: numpy scalars' arithmetic is slower
+    fields["par"], fields["Omega"] = par, Omega
+    fields["strobe_period"] = 2.0 * math.pi / Omega if strobe_period is None else float(strobe_period)
+    return CellRun._of_fields(fields)
+
+
 def cell_run(par: np.ndarray, *, method: str = DEFAULT_METHOD, rtol: float = DEFAULT_RTOL,
              atol: float = DEFAULT_ATOL, overturn_angle: float = math.pi / 2, overturn_criterion: str = "fall",
              max_steps: int = 20_000_000, max_events: int = 2_000_000, paper_step: float = kernel.PAPER_STEP,
              strobe_period: float | None = None) -> CellRun:
     """The ``CellRun`` of checked settings (the overturn criterion turned into the kernel's threshold
     here only); ``strobe_period`` None: one horizontal forcing period."""
-    over_pivot = overturn_criterion == "over_pivot"
-    psi, Omega = par.item(I_PSI), par.item(I_OMEGA_H)    # Python floats: numpy scalars' arithmetic is slower
-    # positional: made once per cell of a sweep, where keywords cost a microsecond
-    return CellRun(par, METHOD_CODES[method], rtol, atol, 1.0 if over_pivot else overturn_angle / psi, over_pivot,
-                   int(max_steps), int(max_events), paper_step, Omega,
-                   2.0 * math.pi / Omega if strobe_period is None else float(strobe_period))
+    return _settings_run(par, (rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps,
+                               max_events, par.item(I_PSI)), strobe_period)
 
 
 def _gravity_vanishes(par: np.ndarray) -> float:

@@ -208,3 +208,57 @@ def test_simulates_cell_defaults_are_checked_cells():
 
     assert set(_SIMULATE_DEFAULTS) == set(_CHECKED_CELL_DEFAULTS)
     assert all(_SIMULATE_DEFAULTS[name] == _CHECKED_CELL_DEFAULTS[name] for name in _CHECKED_CELL_DEFAULTS)
+
+
+def test_simulates_parameters_are_in_the_order_of_the_others():
+    from rocksweep.cell import PARAMETER_KEYS
+
+    assert list(simulate(A_h=3.0, t_end=1.0).parameters) == list(PARAMETER_KEYS)
+    assert list(checked_cell(A_h=3.0).simulate(1.0).parameters) == list(PARAMETER_KEYS)
+
+
+def test_a_cell_run_made_from_its_settings_is_the_dataclass_one():
+    """``cell_run`` and a cell's runs make their CellRun from fields shared per set of settings,
+    without the dataclass's ``__init__``: every field, and the kernel's converted arguments, must
+    be what the constructor makes, for each psi and overturn criterion (the threshold depends on both)."""
+    from rocksweep.cell import CellRun, cell_run, parameter_vector
+
+    for psi, criterion, method in ((0.245, "fall", "taylor"), (0.1, "fall", "dop853"), (0.1, "over_pivot", "paper")):
+        par = parameter_vector(3.0, 2.3, 0.912, 15.708, 15.708, 0.0, 0.0, psi)
+        made = cell_run(par, method=method, overturn_criterion=criterion, max_steps=3000, strobe_period=0.4)
+        threshold = 1.0 if criterion == "over_pivot" else math.pi / 2 / psi
+        by_hand = CellRun(par, made.method, made.rtol, made.atol, threshold, criterion == "over_pivot", 3000,
+                          2_000_000, made.paper_step, 15.708, 0.4)
+        assert vars(made) == vars(by_hand) and list(vars(made)) == list(vars(by_hand)), (psi, criterion)
+        assert made == made and made != by_hand     # eq=False: identity, as the dataclass's
+        seeded = made.seeded(0.5, 0.25)
+        again = CellRun(*[getattr(made, f.name) for f in dataclasses.fields(CellRun)][:-1], (0.5, 0.25))
+        assert np.array_equal(seeded._force_seed, again._force_seed) and seeded.force_seed == again.force_seed
+        assert {k: v for k, v in vars(seeded).items() if k != "_force_seed"} == \
+            {k: v for k, v in vars(again).items() if k != "_force_seed"}
+        assert made.force_seed == (math.inf, 0.0)      # seeding made a new run, not a changed one
+
+
+BAD_INPUTS = dict(A_h=2e3, A_v=-2e3, e=1.5, Omega=0.0, Omega_v=2e4, Phi_h=2e3, Phi_v=-2e3, psi=2.0, theta0=7.0,
+                  dtheta0=2e3, rtol=2.0, atol=0.0, method="rk4", overturn_angle=0.1, overturn_criterion="tilt",
+                  strobe_on="both", paper_step=5.0, max_steps=0, max_events=-1)
+
+
+@pytest.mark.parametrize("key", list(BAD_INPUTS))
+def test_simulate_refuses_each_bad_input_as_checked_cell_does(key):
+    """simulate checks its inputs positionally, checked_cell by keywords: the same key, value and
+    words for each bad input, and, with two bad inputs, the same one named first."""
+    given = dict(A_h=3.0) if key != "A_h" else {}
+    messages = {}
+    for name, make in (("simulate", lambda **kw: simulate(t_end=1.0, **kw)), ("checked_cell", checked_cell)):
+        with pytest.raises(InvalidInput) as err:
+            make(**given, **{key: BAD_INPUTS[key]})
+        assert err.value.name == key and err.value.value == BAD_INPUTS[key]
+        found = [str(err.value)]
+        for other in BAD_INPUTS:
+            if other not in (key, "A_h", "psi"):   # psi = 2 makes the psi-dependent rules moot
+                with pytest.raises(InvalidInput) as both:
+                    make(**given, **{key: BAD_INPUTS[key], other: BAD_INPUTS[other]})
+                found.append(str(both.value))
+        messages[name] = found
+    assert messages["simulate"] == messages["checked_cell"]
