@@ -11,7 +11,7 @@ relative difference of each field between rtol 1e-10 and 1e-13 over its 80 cells
 below a field's own error removes bits that are integration noise, one above it removes
 information. The other variables are counted as compacted today.
 
-    python benchmarks/mantissa_rounding.py [ATLAS ...]
+    python benchmarks/mantissa_rounding.py [ATLAS ...] [--out DIR]
 
 ATLAS defaults to the e = 0.912 atlas of REPRODUCTION.md (``python scripts/reproduce.py figures
 --only atlas_ah_av_e0912`` writes it). Prints a table and writes benchmarks/results/mantissa_rounding.json.
@@ -86,6 +86,7 @@ def measure(path: Path, own_errors: dict[str, float]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], allow_abbrev=False)
     parser.add_argument("atlases", nargs="*", type=Path, default=[DEFAULT])
+    parser.add_argument("--out", type=Path, default=RESULTS, help="the folder of the results file")
     args = parser.parse_args(argv)
     precision = json.loads((RESULTS / "field_precision.json").read_text())["fields"]
     own = {n: float(v["median"]) for n, v in precision.items() if v["cells"]}   # 0: the same at both rtols
@@ -108,9 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     print("\nown error of each float64 field (median relative difference, rtol 1e-10 against 1e-13, "
           "benchmarks/results/field_precision.json): "
           + ", ".join(f"{n} {v:.1e}" for n, v in sorted(own.items(), key=lambda item: item[1])))
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "mantissa_rounding.json").write_text(json.dumps(out, indent=1))
-    print(f"wrote {RESULTS / 'mantissa_rounding.json'}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "mantissa_rounding.json").write_text(json.dumps(out, indent=1))
+    print(f"wrote {args.out / 'mantissa_rounding.json'}")
     return 0
 
 

@@ -203,3 +203,33 @@ def test_atlas_cell_cost_times_a_jobs_cells_in_two_trees(tmp_path):
     payload = json.loads((tmp_path / "atlas_cell_cost_few.json").read_text())
     assert payload["same_atlas"] and payload["cells"] == 4
     assert payload["kinds"]["all cells"]["base_total_s"] > 0.0
+
+
+def test_mantissa_rounding_measures_a_real_atlas_and_rounds_to_nearest(tmp_path):
+    """The 50-byte measurement of issue #21 on a small real atlas: every float64 field counted, the
+    sizes at 52 bits those of the fields as stored, fewer bytes for fewer bits; and its rounding is
+    to nearest at the bits kept, NaN left alone."""
+    import numpy as np
+
+    sys.path.insert(0, str(BENCHMARKS.parent / "tests"))
+    from sweep_jobs import tiny_job
+
+    from rocksweep.sweep import engine
+
+    atlas = tmp_path / "tiny.nc"
+    engine.run(tiny_job(), out=atlas, comm=None, progress=False)
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "mantissa_rounding.py"), str(atlas), "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads((tmp_path / "mantissa_rounding.json").read_text())["atlases"][0]
+    assert result["cells"] == 12 and "floquet_1_re" in result["float64_fields"]
+    rows = {row["bits"]: row for row in result["rows"]}
+    assert rows[52]["largest_change"] == 0.0 and rows[23]["float64_fields"] <= rows[52]["float64_fields"]
+
+    sys.path.insert(0, str(BENCHMARKS))
+    from mantissa_rounding import rounded
+
+    values = np.array([1.0 + 2.0 ** -40 + 2.0 ** -42, 1.0 + 2.0 ** -41 - 2.0 ** -50, -3.3, np.nan])
+    out = rounded(values, 40)
+    assert out[0] == 1.0 + 2.0 ** -40 and out[1] == 1.0   # to nearest at 40 bits: 2^-40 units
+    assert abs(out[2] + 3.3) <= 3.3 * 2.0 ** -41 and np.isnan(out[3])
