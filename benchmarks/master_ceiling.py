@@ -28,6 +28,7 @@ Sections (each in fresh processes):
 - ``crowding``: a control for ``ranks`` on an oversubscribed machine: the master without MPI beside
   0, 8, 16 and 32 processes that sleep as idle workers do, so that the growth of its CPU a cell with
   the crowding of the cores alone is measured;
+- ``job``: the peak RSS a process takes to parse the job, a plane's and a long axis's;
 - ``profile``: where the master's CPU goes by thread, ``perf record`` of the master rank on 3 and 9
   ranks (and in the ``--base`` trees): each thread's share, its share in ``sched_yield``, its top symbols;
 - ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
@@ -646,6 +647,36 @@ def section_axes(work: Path, quick: bool, bases: list[Path] = ()) -> list[dict]:
     return rows
 
 
+# a fresh process's peak RSS before and after it parses a job (every rank of a run parses it)
+JOB_PARSE = """
+import json, resource, sys
+def rss():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+import numpy, rocksweep.jobspec
+before = rss()
+job = rocksweep.jobspec.load_job(sys.argv[1])
+print(json.dumps({"before_mib": before, "after_mib": rss(), "canonical_json_bytes": len(json.dumps(job.canonical()))}))
+"""
+
+
+def section_job(work: Path, quick: bool) -> list[dict]:
+    """What parsing the job costs a process, by grid shape: the peak RSS of a fresh process before
+    and after ``load_job`` of the axes section's two jobs (10^6 cells as 10^4 x 10^2 and as one
+    axis), and the size of the canonical description the atlas keeps."""
+    cells = 20_000 if quick else 1_000_000
+    rows = []
+    for label, grid in (("10^2-long axes", grid_2d(cells // 100, 100)), ("one 10^6-long axis", grid_1d(cells))):
+        job = write_job(work, "job", grid)
+        done = subprocess.run([sys.executable, "-c", JOB_PARSE, str(job)], capture_output=True, text=True, check=True)
+        r = json.loads(done.stdout)
+        r.update(label=label, cells=cells)
+        print(f"job parse, {label}: peak RSS {r['before_mib']:.1f} -> {r['after_mib']:.1f} MiB "
+              f"(+{r['after_mib'] - r['before_mib']:.1f}), canonical description {r['canonical_json_bytes']} bytes",
+              flush=True)
+        rows.append(r)
+    return rows
+
+
 def axes_against_base(rows: list[dict], label: str) -> dict:
     """The axes rows of this tree against the tree ``label``'s, run by run (the master's process
     CPU a cell, this / it), and within each tree and round the plane's CPU a cell over the long
@@ -1100,7 +1131,7 @@ def section_model(report: dict) -> list[dict]:
     return rows
 
 
-SECTIONS = ("chunks", "serial", "ranks", "crowding", "profile", "transport", "reply", "axes", "writes", "memory", "groups", "correct", "disk", "candidates",
+SECTIONS = ("chunks", "serial", "ranks", "crowding", "job", "profile", "transport", "reply", "axes", "writes", "memory", "groups", "correct", "disk", "candidates",
             "model")
 
 

@@ -353,15 +353,13 @@ class CheckedCell:
             return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
 
         run = self.cell_run(_spacing(strobes, parameters["Omega"]))
-        # CellRun.run_values' kernel call, made here: the window's arguments are Python floats, ints
-        # and bools by now (checked above), so they are not converted again, and two calls of a dozen
-        # arguments each are saved (the start's, from the cell, are converted: another type would
-        # be another compilation of the kernel)
-        result, buffer = new_result()
-        arrays = kernel.simulate_cell(run.par, 0.0, float(parameters["theta0"]), float(parameters["dtheta0"]),
-                                      UNIT_TANGENT, t_end, times, strobes, lyapunov_from, bool(lyapunov),
-                                      *run._kernel_settings, periodic_candidates, candidate_tol, candidate_after,
-                                      run._force_seed, result)
+        # the kernel through CellRun._call, not run_values: the window's arguments are Python floats,
+        # ints and bools by now (checked above), so they are not converted again (the start's, from
+        # the cell, are: another type would be another compilation of the kernel)
+        arrays, _, buffer = run._call(kernel.simulate_cell, 0.0, float(parameters["theta0"]),
+                                      float(parameters["dtheta0"]), UNIT_TANGENT, t_end, times, strobes,
+                                      lyapunov_from, bool(lyapunov), periodic_candidates, candidate_tol,
+                                      candidate_after)
         # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
         # and there are twenty-four); floats and ints already, by their dtypes
         (status, state, tau_final, theta_final, dtheta_final, t_overturn, t_unstable, t_liftoff, max_abs_theta,
@@ -585,15 +583,23 @@ class CellRun:
     def _run(self, tau0, x, t_end, t_eval, strobes, lyapunov, lyapunov_from, tangent0, periodic_candidates,
              candidate_tol, candidate_after, kernel_function, extra_arguments) -> tuple[tuple, np.ndarray, Any]:
         """The kernel call of ``from_state``: (its arrays, the 1-element ``kernel.RESULT`` array, the
-        buffer it was written into, for ``record_values``). (``CheckedCell.simulate`` makes the same
-        call with its arguments converted already: a new kernel argument goes there too.)"""
+        buffer it was written into, for ``record_values``), its arguments converted to the kernel's
+        types first (``_call``)."""
+        return self._call(kernel.simulate_cell if kernel_function is None else kernel_function, float(tau0),
+                          float(x[0]), float(x[1]), np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end),
+                          t_eval, strobes, float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov),
+                          int(periodic_candidates), float(candidate_tol), float(candidate_after), extra_arguments)
+
+    def _call(self, function, tau0: float, theta0: float, dtheta0: float, tangent0: np.ndarray, t_end: float,
+              t_eval: np.ndarray, strobes: np.ndarray, lyapunov_from: float, lyapunov: bool, periodic_candidates: int,
+              candidate_tol: float, candidate_after: float, extra_arguments: tuple = ()) -> tuple[tuple, np.ndarray, Any]:
+        """The one place the kernel is called with a CellRun's settings, its arguments already of the
+        kernel's types (another type would be another compilation): ``_run`` converts them, and
+        ``CheckedCell.simulate``, whose window's arguments are checked Python numbers, does not."""
         result, buffer = new_result()
-        function = kernel.simulate_cell if kernel_function is None else kernel_function
-        arrays = function(self.par, float(tau0), float(x[0]), float(x[1]),
-                          np.ascontiguousarray(tangent0, dtype=np.float64), float(t_end), t_eval, strobes,
-                          float(tau0 if lyapunov_from is None else lyapunov_from), bool(lyapunov),
-                          *self._kernel_settings, int(periodic_candidates), float(candidate_tol),
-                          float(candidate_after), self._force_seed, result, *extra_arguments)
+        arrays = function(self.par, tau0, theta0, dtheta0, tangent0, t_end, t_eval, strobes, lyapunov_from, lyapunov,
+                          *self._kernel_settings, periodic_candidates, candidate_tol, candidate_after,
+                          self._force_seed, result, *extra_arguments)
         return arrays, result, buffer
 
 

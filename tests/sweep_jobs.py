@@ -25,6 +25,16 @@ def mpi_env() -> dict[str, str]:
     """This process's environment without an MPI launcher's variables, for an mpiexec of its own."""
     return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "PMIX_"))}
 
+# A record of each kind the classifier may give (int8 regime, float, signed int, bool), for the
+# atlas tests that write results of their own without a classifier
+RECORD_FIELDS = {
+    "regime": ("int8", "1", "regime of the cell"),
+    "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
+    "period": ("int32", "1", "period in forcing cycles"),
+    "status_code": ("int8", "1", "how the integration ended"),
+    "converged": ("bool", "1", "whether the exponent converged"),
+}
+
 TINY = """
 schema_version = 1
 name = "tiny"

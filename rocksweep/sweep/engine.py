@@ -447,7 +447,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
             except Exception as exc:  # the atlas failed (a full disk ...): its writer is closed
                 error = exc
                 if not master.drain(FAILURE_GRACE):   # the workers' replies, so that they can stop
-                    _abort_after(world, exc, 1)
+                    _abort(world, 1, exc)
             finally:
                 if not master.abandoned:
                     master.stop()
@@ -456,9 +456,7 @@ def run(job: JobSpec, out: str | Path | None = None, restart: bool = False, comm
                 summary.task_bytes = master.task_bytes
                 if summary.abandoned_chunks:
                     # the atlas is closed and sound; workers still computing would hold the job open
-                    sys.stdout.flush()
-                    sys.stderr.flush()
-                    world.Abort(summary.exit_status)
+                    _abort(world, summary.exit_status)
         if groups == 1:
             if error is not None:
                 raise error
@@ -492,10 +490,11 @@ def _one_line(error: BaseException) -> str:
     return f"{type(error).__name__}: {error}".splitlines()[0]
 
 
-def _abort_after(world: Any, error: BaseException, status: int) -> None:
-    """Print ``error`` and end every rank of the job: the master failed and its workers did not
-    send their last replies within the grace period (they would hold the job open)."""
-    traceback.print_exception(error, file=sys.stderr)
+def _abort(world: Any, status: int, error: BaseException | None = None) -> None:
+    """End every rank of the job with ``status`` (after printing ``error``, if any): workers still
+    computing chunks the master no longer waits for would hold the job open."""
+    if error is not None:
+        traceback.print_exception(error, file=sys.stderr)
     sys.stdout.flush()
     sys.stderr.flush()
     world.Abort(status)

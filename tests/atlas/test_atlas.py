@@ -14,14 +14,9 @@ from rocksweep.atlas.writer import (FAILURE_LENGTH, AtlasError, AtlasMismatch, A
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIME_NAMES, REGIMES
 
-# A record of each kind the classifier may give: int8 regime, float, signed int, bool.
-FIELDS = {
-    "regime": ("int8", "1", "regime of the cell"),
-    "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
-    "period": ("int32", "1", "period in forcing cycles"),
-    "status_code": ("int8", "1", "how the integration ended"),
-    "converged": ("bool", "1", "whether the exponent converged"),
-}
+from sweep_jobs import RECORD_FIELDS
+
+FIELDS = RECORD_FIELDS
 
 JOB = """
 schema_version = 1

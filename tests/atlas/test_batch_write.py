@@ -1,7 +1,9 @@
 """A batch written as one HDF5 selection a variable (``writer._BatchSelection``) against the
-per-block write it replaced (kept here, not in the package, as the reference): out-of-order and
+per-block write it replaced (kept in benchmarks/master_ceiling.py, not in the package, as the reference): out-of-order and
 gapped batches on grids of one, two and three axes, with strobe points, compared cell for cell."""
 import math
+import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -11,13 +13,13 @@ from rocksweep.atlas.writer import AtlasWriter, CellResults, _BatchSelection, _p
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
-FIELDS = {
-    "regime": ("int8", "1", "regime of the cell"),
-    "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
-    "period": ("int32", "1", "period in forcing cycles"),
-    "status_code": ("int8", "1", "how the integration ended"),
-    "converged": ("bool", "1", "whether the exponent converged"),
-}
+from sweep_jobs import RECORD_FIELDS
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+# the per-block write the selection replaced, as master_ceiling's writes section times it
+from master_ceiling import block_by_block_write as reference_write  # noqa: E402
+
+FIELDS = RECORD_FIELDS
 
 HEAD = """
 schema_version = 1
@@ -61,24 +63,6 @@ def chunk_results(cells, shape):
         failures=(f"failed: chunk of {cells[0]}",) if failed.any() else (),
         strobe_theta=np.stack([cells, -cells, 2 * cells], axis=1) * 1.0,
         strobe_dtheta=np.stack([-cells, cells, cells], axis=1) * 0.25)
-
-
-def reference_write(writer, results):
-    """The write before one selection a batch: every block of every variable through h5py's
-    ``dset[index] = values``, the two phases as the writer's."""
-    results = [writer._with_table_rows(r) for r in results]
-    pieces, batch, _ = _pack(writer.shape, results)
-    if not pieces:
-        return
-    for name, values in batch.items():
-        if name == "regime" or name not in writer._variables:
-            continue
-        for index, start, stop, block_shape in pieces:
-            writer._variables[name][index] = values[start:stop].reshape(block_shape + values.shape[1:])
-    writer._h5.flush()
-    for index, start, stop, block_shape in pieces:
-        writer._variables["regime"][index] = batch["regime"][start:stop].reshape(block_shape)
-    writer._h5.flush()
 
 
 def batches(n_cells, rng):

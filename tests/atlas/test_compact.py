@@ -15,12 +15,9 @@ from rocksweep.cli.main import main
 from rocksweep.jobspec import parse_job
 from rocksweep.regimes import REGIMES
 
-FIELDS = {
-    "regime": ("int8", "1", "regime of the cell"),
-    "lyapunov": ("float64", "1/tau", "largest Lyapunov exponent"),
-    "period": ("int32", "1", "period in forcing cycles"),
-    "status_code": ("int8", "1", "how the integration ended"),
-}
+from sweep_jobs import RECORD_FIELDS
+
+FIELDS = {name: field for name, field in RECORD_FIELDS.items() if name != "converged"}
 
 JOB = """
 schema_version = 1
