@@ -43,9 +43,117 @@ def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
     return runs
 
 
+def _bifurcations(ds: Any) -> list[tuple[str, int, float]]:
+    """(kind, point index, parameter value) of each bifurcation located on a branch Dataset."""
+    return [(str(ds["bifurcation_kind"].values[k]), int(ds["bifurcation_point"].values[k]),
+             float(ds["bifurcation_value"].values[k])) for k in range(ds.sizes.get("bifurcation", 0))]
+
+
+def _draw_branches(ax: Any, branches: Sequence[Any], param: str, crowding: float) -> list[Any]:
+    """Draw every branch, its bifurcations and its end into ``ax``; a bifurcation is named unless one
+    already named lies within ``crowding`` of it in the parameter. The legend's handles, by period."""
+    from matplotlib.lines import Line2D
+
+    handles, periods_drawn, annotated = [], set(), []
+    for ds in branches:
+        period = int(ds.attrs["period"])
+        colour = period_colour(period, BRANCH_COLOURS)   # the same period, the same colour, in every figure
+        x = ds[param].values
+        cycle = ds["strobe_theta"].values
+        stable = ds["stable"].values.astype(bool)
+        for first, last, is_stable in _segments(stable):
+            for c in range(cycle.shape[1]):
+                ax.plot(x[first:last], cycle[first:last, c], linestyle="-" if is_stable else "--", color=colour,
+                        linewidth=1.4 if is_stable else 1.0)
+        if period not in periods_drawn:
+            periods_drawn.add(period)
+            handles.append(Line2D([], [], color=colour, label=f"period {period} (solid: stable, dashed: unstable)"))
+        for kind, i, value in _bifurcations(ds):
+            ys = cycle[i]
+            ax.plot(np.full(ys.size, value), ys, MARKERS.get(kind, "o"), color=colour, markerfacecolor="white",
+                    markersize=6, zorder=5)
+            if all(abs(value - a) > crowding for a in annotated):    # a cascade's doublings crowd: name the first
+                annotated.append(value)
+                ax.annotate(f"{SHORT.get(kind, kind)} {value:.5g}", (value, float(np.nanmax(ys))),
+                            textcoords="offset points", xytext=(3, 6), fontsize="x-small", color=colour, rotation=60)
+        end = ds.attrs.get("end", "")
+        if end not in ("stop", "max_points", ""):
+            ax.plot(np.full(cycle.shape[1], x[-1]), cycle[-1], "x", color=colour, markersize=7, zorder=5)
+            ax.annotate(in_words(end), (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
+                        fontsize="x-small", color=colour)
+    return handles
+
+
+def crowded_bifurcations(branches: Sequence[Any], crowding: float) -> tuple[float, float] | None:
+    """The parameter range of the largest run of three or more bifurcations, each within
+    ``crowding`` of the next (a cascade's doublings, whose ratios shrink by Feigenbaum's 4.669), where
+    the whole figure cannot name them; None where there is none."""
+    values = np.sort([value for ds in branches for _, _, value in _bifurcations(ds)])
+    best, first = None, 0
+    for i in range(1, values.size + 1):
+        if i == values.size or values[i] - values[i - 1] > crowding:
+            if i - first >= 3 and (best is None or i - first > best[1] - best[0]):
+                best = (first, i)
+            first = i
+    return None if best is None else (float(values[best[0]]), float(values[best[1] - 1]))
+
+
+_CORNERS = {"lower left": (0.0, 0.0), "lower right": (0.5, 0.0), "upper left": (0.0, 0.5), "upper right": (0.5, 0.5)}
+
+
+def _emptiest_corners(ax: Any, branches: Sequence[Any], param: str) -> list[str]:
+    """The axes' four quarters, the one holding the fewest drawn points (branches and atlas points) first."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    xs = [ds[param].values.repeat(ds["strobe_theta"].shape[1]) for ds in branches]
+    ys = [ds["strobe_theta"].values.ravel() for ds in branches]
+    for collection in ax.collections:
+        offsets = np.asarray(collection.get_offsets())
+        if offsets.ndim == 2 and offsets.size:
+            xs.append(offsets[:, 0])
+            ys.append(offsets[:, 1])
+    fx = (np.concatenate(xs) - x0) / (x1 - x0)
+    fy = (np.concatenate(ys) - y0) / (y1 - y0)
+    counts = {name: int(np.count_nonzero((fx >= cx) & (fx < cx + 0.5) & (fy >= cy) & (fy < cy + 0.5)))
+              for name, (cx, cy) in _CORNERS.items()}
+    return sorted(counts, key=counts.get)
+
+
+def _zoom_inset(ax: Any, branches: Sequence[Any], param: str, lo: float, hi: float, corner: str) -> Any:
+    """An inset over ``corner`` of ``ax`` drawing the branches over [lo, hi] widened by a quarter on
+    each side, every bifurcation there named, the atlas points beneath copied; its frame marked on ``ax``."""
+    width = hi - lo
+    x0, x1 = lo - 0.25 * width, hi + 0.25 * width
+    inset = ax.inset_axes([_CORNERS[corner][0] + 0.06, _CORNERS[corner][1] + 0.06, 0.4, 0.38])
+    for collection in ax.collections:
+        offsets = np.asarray(collection.get_offsets())
+        if offsets.ndim == 2 and offsets.size:
+            inside = (offsets[:, 0] >= x0) & (offsets[:, 0] <= x1)
+            colours = collection.get_facecolors()
+            inset.scatter(offsets[inside, 0], offsets[inside, 1], s=collection.get_sizes()[0] if collection.get_sizes().size else 1.0,
+                          c=colours[inside] if len(colours) == len(offsets) else colours, marker=".", linewidths=0,
+                          rasterized=True)
+    _draw_branches(inset, branches, param, crowding=0.03 * (x1 - x0))
+    # the height of the branches whose bifurcations crowd (not of every line crossing the range)
+    ys = [ds["strobe_theta"].values[(ds[param].values >= x0) & (ds[param].values <= x1)].ravel()
+          for ds in branches if any(lo <= value <= hi for _, _, value in _bifurcations(ds))]
+    ys = np.concatenate(ys) if ys else np.array([0.0])
+    y0, y1 = float(np.nanmin(ys)), float(np.nanmax(ys))
+    pad = 0.15 * (y1 - y0) or 0.01
+    inset.set_xlim(x0, x1)
+    inset.set_ylim(y0 - pad, y1 + 2.5 * pad)                 # room above for the names
+    inset.tick_params(labelsize="x-small")
+    symbol = _axis_label(param).split(" = ")[0].strip("$")     # "A_v" of "$A_v = a_v / (\\psi g)$"
+    inset.set_title(f"${x0:.4g} \\leq {symbol} \\leq {x1:.4g}$", fontsize="x-small")
+    ax.indicate_inset_zoom(inset, edgecolor="0.35")
+    return inset
+
+
 def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = None, title: str | None = None,
-                  dpi: float = 150.0) -> Any:
-    """Draw ``branches`` (Datasets) into ``out`` (PNG, PDF or SVG; None: return the figure)."""
+                  dpi: float = 150.0, zoom: bool = True) -> Any:
+    """Draw ``branches`` (Datasets) into ``out`` (PNG, PDF or SVG; None: return the figure). Where
+    three or more bifurcations crowd (a period-doubling cascade) and ``zoom``, an inset draws them
+    apart, each named."""
     if not branches:
         raise ValueError("`branches` must hold at least one branch")
     param = branches[0].attrs["param"]
@@ -70,41 +178,19 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         ax.set_title(title or f"branches in {param}", fontsize="small")
     from matplotlib.lines import Line2D
 
-    handles, periods_drawn, annotated = [], set(), []
     span = max(float(np.nanmax(ds[param].values)) for ds in branches) - min(float(np.nanmin(ds[param].values)) for ds in branches)
-    for ds in branches:
-        period = int(ds.attrs["period"])
-        colour = period_colour(period, BRANCH_COLOURS)   # the same period, the same colour, in every figure
-        x = ds[param].values
-        cycle = ds["strobe_theta"].values
-        stable = ds["stable"].values.astype(bool)
-        for first, last, is_stable in _segments(stable):
-            for c in range(cycle.shape[1]):
-                ax.plot(x[first:last], cycle[first:last, c], linestyle="-" if is_stable else "--", color=colour,
-                        linewidth=1.4 if is_stable else 1.0)
-        if period not in periods_drawn:
-            periods_drawn.add(period)
-            handles.append(Line2D([], [], color=colour, label=f"period {period} (solid: stable, dashed: unstable)"))
-        for k in range(ds.sizes.get("bifurcation", 0)):
-            kind = str(ds["bifurcation_kind"].values[k])
-            i = int(ds["bifurcation_point"].values[k])
-            value = float(ds["bifurcation_value"].values[k])
-            ys = cycle[i]
-            ax.plot(np.full(ys.size, value), ys, MARKERS.get(kind, "o"), color=colour, markerfacecolor="white",
-                    markersize=6, zorder=5)
-            if all(abs(value - a) > 0.03 * span for a in annotated):    # a cascade's doublings crowd: name the first
-                annotated.append(value)
-                ax.annotate(f"{SHORT.get(kind, kind)} {value:.5g}", (value, float(np.nanmax(ys))),
-                            textcoords="offset points", xytext=(3, 6), fontsize="x-small", color=colour, rotation=60)
-        end = ds.attrs.get("end", "")
-        if end not in ("stop", "max_points", ""):
-            ax.plot(np.full(cycle.shape[1], x[-1]), cycle[-1], "x", color=colour, markersize=7, zorder=5)
-            ax.annotate(in_words(end), (x[-1], float(np.nanmin(cycle[-1]))), textcoords="offset points", xytext=(3, -10),
-                        fontsize="x-small", color=colour)
-    kinds = sorted({str(k) for ds in branches for k in (ds["bifurcation_kind"].values if "bifurcation_kind" in ds else [])})
+    handles = _draw_branches(ax, branches, param, crowding=0.03 * span)
+    kinds = sorted({kind for ds in branches for kind, _, _ in _bifurcations(ds)})
     handles += [Line2D([], [], marker=MARKERS.get(k, "o"), linestyle="none", color="#444444", markerfacecolor="white",
                        label=_kind_label(k)) for k in kinds]
-    ax.legend(handles=handles, fontsize="x-small", loc="best")
+    crowded = crowded_bifurcations(branches, 0.03 * span) if zoom else None
+    if crowded is None:
+        ax.legend(handles=handles, fontsize="x-small", loc="best")
+    else:
+        ax.autoscale_view()
+        corners = _emptiest_corners(ax, branches, param)
+        _zoom_inset(ax, branches, param, *crowded, corner=corners[0])
+        ax.legend(handles=handles, fontsize="x-small", loc=corners[1])
     if out is None:
         return figure
     out = Path(out)
@@ -159,4 +245,4 @@ def plot_bifurcation_curves(curves: Sequence[Any], out: str | Path | None, atlas
     return out
 
 
-__all__ = ["MARKERS", "plot_bifurcation_curves", "plot_branches"]
+__all__ = ["MARKERS", "crowded_bifurcations", "plot_bifurcation_curves", "plot_branches"]
