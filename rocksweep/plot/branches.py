@@ -98,41 +98,60 @@ def crowded_bifurcations(branches: Sequence[Any], crowding: float) -> tuple[floa
     return None if best is None else (float(values[best[0]]), float(values[best[1] - 1]))
 
 
-_CORNERS = {"lower left": (0.0, 0.0), "lower right": (0.5, 0.0), "upper left": (0.0, 0.5), "upper right": (0.5, 0.5)}
+# an inset's box in each corner of the axes (axes fractions: left, bottom, width, height), clear of the tick labels
+INSET_SIZE = (0.4, 0.38)
+_CORNERS = {"lower left": (0.06, 0.06), "lower right": (0.54, 0.06), "upper left": (0.06, 0.56), "upper right": (0.54, 0.56)}
 
 
-def _emptiest_corners(ax: Any, branches: Sequence[Any], param: str) -> list[str]:
-    """The axes' four quarters, the one holding the fewest drawn points (branches and atlas points) first."""
+def _atlas_points(ax: Any) -> list[tuple[np.ndarray, np.ndarray, Any]]:
+    """The atlas's points the bifurcation diagram drew on ``ax`` (marker-only lines): x, y and the line."""
+    out = []
+    for line in ax.lines:
+        if line.get_linestyle() in ("None", "none", "") and line.get_marker() not in ("None", "none", "", None):
+            out.append((np.asarray(line.get_xdata(), dtype=float), np.asarray(line.get_ydata(), dtype=float), line))
+    return out
+
+
+def _drawn_points(ax: Any, branches: Sequence[Any], param: str, atlas_points: list) -> tuple[np.ndarray, np.ndarray]:
+    """Every branch point and atlas point drawn on ``ax``, in axes fractions."""
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
-    xs = [ds[param].values.repeat(ds["strobe_theta"].shape[1]) for ds in branches]
-    ys = [ds["strobe_theta"].values.ravel() for ds in branches]
-    for collection in ax.collections:
-        offsets = np.asarray(collection.get_offsets())
-        if offsets.ndim == 2 and offsets.size:
-            xs.append(offsets[:, 0])
-            ys.append(offsets[:, 1])
-    fx = (np.concatenate(xs) - x0) / (x1 - x0)
-    fy = (np.concatenate(ys) - y0) / (y1 - y0)
-    counts = {name: int(np.count_nonzero((fx >= cx) & (fx < cx + 0.5) & (fy >= cy) & (fy < cy + 0.5)))
-              for name, (cx, cy) in _CORNERS.items()}
-    return sorted(counts, key=counts.get)
+    xs = [ds[param].values.repeat(ds["strobe_theta"].shape[1]) for ds in branches] + [x for x, _, _ in atlas_points]
+    ys = [ds["strobe_theta"].values.ravel() for ds in branches] + [y for _, y, _ in atlas_points]
+    return (np.concatenate(xs) - x0) / (x1 - x0), (np.concatenate(ys) - y0) / (y1 - y0)
 
 
-def _zoom_inset(ax: Any, branches: Sequence[Any], param: str, lo: float, hi: float, corner: str) -> Any:
+def _count_inside(points: tuple[np.ndarray, np.ndarray], box: tuple[float, float, float, float]) -> int:
+    fx, fy = points
+    left, bottom, width, height = box
+    return int(np.count_nonzero((fx >= left) & (fx <= left + width) & (fy >= bottom) & (fy <= bottom + height)))
+
+
+def _place_legend(ax: Any, handles: list, points: tuple[np.ndarray, np.ndarray], taken: str) -> None:
+    """The legend in the corner, other than ``taken``, over which the fewest points lie (its size
+    measured by drawing it once)."""
+    legend = ax.legend(handles=handles, fontsize="x-small", loc="upper left")
+    ax.figure.canvas.draw()
+    box = legend.get_window_extent().transformed(ax.transAxes.inverted())
+    width, height = box.width + 0.02, box.height + 0.02
+    boxes = {"lower left": (0.0, 0.0), "lower right": (1.0 - width, 0.0), "upper left": (0.0, 1.0 - height),
+             "upper right": (1.0 - width, 1.0 - height)}
+    corner = min((c for c in boxes if c != taken), key=lambda c: _count_inside(points, (*boxes[c], width, height)))
+    ax.legend(handles=handles, fontsize="x-small", loc=corner)
+
+
+def _zoom_inset(ax: Any, branches: Sequence[Any], param: str, lo: float, hi: float, corner: str,
+                atlas_points: list) -> Any:
     """An inset over ``corner`` of ``ax`` drawing the branches over [lo, hi] widened by a quarter on
-    each side, every bifurcation there named, the atlas points beneath copied; its frame marked on ``ax``."""
+    each side, every bifurcation there named, the atlas points beneath copied (larger: the inset
+    spreads them); its frame marked on ``ax``."""
     width = hi - lo
     x0, x1 = lo - 0.25 * width, hi + 0.25 * width
-    inset = ax.inset_axes([_CORNERS[corner][0] + 0.06, _CORNERS[corner][1] + 0.06, 0.4, 0.38])
-    for collection in ax.collections:
-        offsets = np.asarray(collection.get_offsets())
-        if offsets.ndim == 2 and offsets.size:
-            inside = (offsets[:, 0] >= x0) & (offsets[:, 0] <= x1)
-            colours = collection.get_facecolors()
-            inset.scatter(offsets[inside, 0], offsets[inside, 1], s=collection.get_sizes()[0] if collection.get_sizes().size else 1.0,
-                          c=colours[inside] if len(colours) == len(offsets) else colours, marker=".", linewidths=0,
-                          rasterized=True)
+    inset = ax.inset_axes([*_CORNERS[corner], *INSET_SIZE])
+    for x, y, line in atlas_points:
+        inside = (x >= x0) & (x <= x1)
+        inset.plot(x[inside], y[inside], line.get_marker(), markersize=2.0 * line.get_markersize(), markeredgewidth=0,
+                   linestyle="none", color=line.get_color(), alpha=line.get_alpha(), rasterized=True)
     _draw_branches(inset, branches, param, crowding=0.03 * (x1 - x0))
     # the height of the branches whose bifurcations crowd (not of every line crossing the range)
     ys = [ds["strobe_theta"].values[(ds[param].values >= x0) & (ds[param].values <= x1)].ravel()
@@ -179,6 +198,7 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
     from matplotlib.lines import Line2D
 
     span = max(float(np.nanmax(ds[param].values)) for ds in branches) - min(float(np.nanmin(ds[param].values)) for ds in branches)
+    atlas_points = _atlas_points(ax)       # before the branches' own lines are drawn
     handles = _draw_branches(ax, branches, param, crowding=0.03 * span)
     kinds = sorted({kind for ds in branches for kind, _, _ in _bifurcations(ds)})
     handles += [Line2D([], [], marker=MARKERS.get(k, "o"), linestyle="none", color="#444444", markerfacecolor="white",
@@ -188,9 +208,10 @@ def plot_branches(branches: Sequence[Any], out: str | Path | None, atlas: Any = 
         ax.legend(handles=handles, fontsize="x-small", loc="best")
     else:
         ax.autoscale_view()
-        corners = _emptiest_corners(ax, branches, param)
-        _zoom_inset(ax, branches, param, *crowded, corner=corners[0])
-        ax.legend(handles=handles, fontsize="x-small", loc=corners[1])
+        points = _drawn_points(ax, branches, param, atlas_points)
+        corner = min(_CORNERS, key=lambda c: _count_inside(points, (*_CORNERS[c], *INSET_SIZE)))
+        _zoom_inset(ax, branches, param, *crowded, corner=corner, atlas_points=atlas_points)
+        _place_legend(ax, handles, points, taken=corner)
     if out is None:
         return figure
     out = Path(out)
