@@ -46,6 +46,7 @@ before any cell is computed.
 """
 from __future__ import annotations
 
+import array
 import dataclasses
 import hashlib
 import json
@@ -53,7 +54,7 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -106,16 +107,31 @@ CLASSIFIER_CONTROLLED = ("t_end", "t_eval", "strobe_from", "lyapunov", "lyapunov
                          "candidate_after")   # candidate_tol is the classifier's own setting: a job may set it
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Axis:
-    """One grid dimension: a simulate parameter and its values, strictly increasing."""
+    """One grid dimension: a simulate parameter and its values, strictly increasing, as a read-only
+    float64 array. An axis given as ``{start, stop, num}`` or ``{start, stop, step}`` keeps that
+    ``recipe`` (its keys and numbers, in the job file's order) beside the array, and ``rows`` when
+    it is rows ``rows[0]:rows[1]`` of the recipe's values (the first axis of an atlas's part).
+
+    Why an array: a 10^6-long axis held as Python floats cost every rank 76 MiB to parse
+    (BENCHMARKS.md, "The master's ceiling"), against 8 MB for its values."""
 
     name: str
-    values: tuple[float, ...]
+    values: np.ndarray
+    recipe: tuple[tuple[str, float | int], ...] = ()
+    rows: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        values = np.array(self.values, dtype=np.float64, copy=True).reshape(-1) if not (
+            isinstance(self.values, np.ndarray) and self.values.dtype == np.float64 and self.values.ndim == 1
+            and not self.values.flags.writeable) else self.values
+        values.flags.writeable = False
+        object.__setattr__(self, "values", values)
 
     @property
     def size(self) -> int:
-        return len(self.values)
+        return int(self.values.size)
 
     @property
     def units(self) -> str:
@@ -124,6 +140,31 @@ class Axis:
     @property
     def long_name(self) -> str:
         return PARAMETERS[self.name].long_name
+
+    def cut(self, start: int, stop: int) -> "Axis":
+        """Rows ``start:stop`` of this axis (a view of its values), its recipe kept with the rows."""
+        first = 0 if self.rows is None else self.rows[0]
+        rows = (first + start, first + min(stop, self.size)) if self.recipe else None
+        return Axis(self.name, self.values[start:stop], self.recipe, rows)
+
+    def stored(self) -> Any:
+        """The axis as an atlas's ``rocksweep_job_canonical`` keeps it: its recipe (with ``rows`` when
+        cut), or its values (written as a JSON list)."""
+        if not self.recipe:
+            return self.values
+        out: dict[str, Any] = dict(self.recipe)
+        if self.rows is not None:
+            out["rows"] = list(self.rows)
+        return out
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Axis):
+            return NotImplemented
+        return (self.name, self.recipe, self.rows) == (other.name, other.recipe, other.rows) and np.array_equal(
+            self.values, other.values)
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.recipe, self.rows, self.size, self.values[:1].tobytes(), self.values[-1:].tobytes()))
 
 
 @dataclass(frozen=True)
@@ -209,18 +250,19 @@ class JobSpec:
         """The simulate keywords of the cell at grid ``index`` (one integer per axis)."""
         kwargs: dict[str, Any] = dict(self.fixed)
         for axis, i in zip(self.axes, index):
-            kwargs[axis.name] = axis.values[i]
+            kwargs[axis.name] = float(axis.values[i])
         kwargs.update(self.run)
         return kwargs
 
     def canonical(self) -> dict[str, Any]:
-        """Everything that decides the atlas's numbers, as plain JSON types: two jobs with equal
-        canonical forms compute the same atlas (name, description, path and sweep do not count)."""
+        """Everything that decides the atlas's numbers, as plain JSON types but for each axis's
+        values, its read-only float64 array: two jobs with equal canonical forms compute the same
+        atlas (name, description, path and sweep do not count)."""
         settings = dataclasses.asdict(self.classify_settings())
         out = {
             "schema_version": self.schema_version,
             "fixed": {k: v for k, v in self.fixed},
-            "axes": {axis.name: list(axis.values) for axis in self.axes},
+            "axes": {axis.name: axis.values for axis in self.axes},
             "run": {k: v for k, v in self.run},
             "settings": {k: plain(v) for k, v in settings.items()},
             "strobe_points": self.output.strobe_points,
@@ -229,10 +271,77 @@ class JobSpec:
             out["robustness"] = self.robustness.canonical()
         return out
 
+    def canonical_pieces(self) -> Iterator[str]:
+        """The text ``json.dumps(canonical, sort_keys=True, allow_nan=True)`` gives the canonical form
+        with each axis as a list, in pieces (an axis's values a block at a time), so that the whole
+        text, 16 MB for a 10^6-long axis, never exists."""
+        return json_pieces(self.canonical())
+
     def fingerprint(self) -> str:
-        """sha256 of the canonical form."""
-        text = json.dumps(self.canonical(), sort_keys=True, allow_nan=True)
-        return hashlib.sha256(text.encode()).hexdigest()
+        """sha256 of the canonical form's JSON text (``canonical_pieces``): the same, bit for bit, as
+        when the axes were lists, so that every atlas made before resumes."""
+        cached = self.__dict__.get("_fingerprint")
+        if cached is None:
+            digest = hashlib.sha256()
+            for piece in self.canonical_pieces():
+                digest.update(piece.encode())
+            cached = digest.hexdigest()
+            self.__dict__["_fingerprint"] = cached   # frozen: the fields cannot change, nor can it
+        return cached
+
+    def stored_canonical(self) -> dict[str, Any]:
+        """The canonical form as an atlas keeps it (``rocksweep_job_canonical``): an axis given by a
+        recipe as that recipe (``Axis.stored``: a few numbers, not its every value), an axis given by
+        its values as the array (written as a list). ``stored_axis_values`` gives the values back."""
+        out = self.canonical()
+        out["axes"] = {axis.name: axis.stored() for axis in self.axes}
+        return out
+
+    def stored_canonical_text(self) -> str:
+        """``stored_canonical`` as JSON, keys sorted."""
+        return "".join(json_pieces(self.stored_canonical()))
+
+
+# --- the canonical form as JSON, in pieces ------------------------------------------------------
+
+JSON_BLOCK = 4096   # axis values encoded at a time
+
+
+def _json_float(value: float) -> str:
+    """A float as ``json.dumps(..., allow_nan=True)`` writes it."""
+    if value != value:
+        return "NaN"
+    if value == math.inf:
+        return "Infinity"
+    if value == -math.inf:
+        return "-Infinity"
+    return float.__repr__(value)
+
+
+def _array_pieces(values: np.ndarray) -> Iterator[str]:
+    """A float64 array as the JSON list ``json.dumps(values.tolist())`` would be, a block at a time:
+    no list of Python floats, no text of the whole array."""
+    yield "["
+    for start in range(0, values.size, JSON_BLOCK):
+        block = array.array("d", np.ascontiguousarray(values[start:start + JSON_BLOCK], dtype=np.float64).tobytes())
+        text = ", ".join(map(_json_float, block))
+        yield text if start == 0 else ", " + text
+    yield "]"
+
+
+def json_pieces(value: Any) -> Iterator[str]:
+    """``json.dumps(value, sort_keys=True, allow_nan=True)`` in pieces, for a tree of dicts whose
+    leaves are JSON values or float64 arrays (written as lists)."""
+    if isinstance(value, np.ndarray):
+        yield from _array_pieces(value)
+    elif isinstance(value, dict):
+        yield "{"
+        for i, key in enumerate(sorted(value)):
+            yield (", " if i else "") + json.dumps(key) + ": "
+            yield from json_pieces(value[key])
+        yield "}"
+    else:
+        yield json.dumps(value, sort_keys=True, allow_nan=True)
 
 
 # --- parsing -----------------------------------------------------------------------------------
@@ -283,7 +392,8 @@ class _Reader:
         return number
 
 
-def _grid_values(reader: _Reader, name: str, spec: Any) -> tuple[float, ...]:
+def _grid_axis(reader: _Reader, name: str, spec: Any) -> Axis:
+    """The axis ``grid.name`` of the job: its values as a float64 array, and its recipe if it has one."""
     key = f"grid.{name}"
     if isinstance(spec, list):
         spec = {"values": spec}
@@ -293,15 +403,24 @@ def _grid_values(reader: _Reader, name: str, spec: Any) -> tuple[float, ...]:
     forms = ({"values"}, {"start", "stop", "step"}, {"start", "stop", "num"})
     if given not in forms:
         raise reader.fail(key, spec, "exactly one of {start, stop, step}, {start, stop, num}, {values}")
+    recipe: tuple[tuple[str, float | int], ...] = ()
     if "values" in spec:
         raw = spec["values"]
         if not isinstance(raw, list) or not raw:
             raise reader.fail(f"{key}.values", raw, "a non-empty list of numbers")
-        values = [reader.number(f"{key}.values[{i}]", v) for i, v in enumerate(raw)]
-        for i in range(1, len(values)):
-            if not values[i] > values[i - 1]:
-                raise JobError(f"{reader.source}: `{key}.values` must be strictly increasing "
-                               f"(got {values[i - 1]!r} then {values[i]!r} at [{i - 1}], [{i}])")
+        if not all(type(v) is float or type(v) is int for v in raw):   # bools and strings are refused by name
+            for i, v in enumerate(raw):
+                reader.number(f"{key}.values[{i}]", v)
+        values = np.fromiter(map(float, raw), dtype=np.float64, count=len(raw))
+        finite = np.isfinite(values)
+        if not finite.all():
+            i = int(np.argmin(finite))
+            reader.number(f"{key}.values[{i}]", raw[i])
+        rising = values[1:] > values[:-1]
+        if not rising.all():
+            i = int(np.argmin(rising)) + 1
+            raise JobError(f"{reader.source}: `{key}.values` must be strictly increasing "
+                           f"(got {float(values[i - 1])!r} then {float(values[i])!r} at [{i - 1}], [{i}])")
     else:
         start = reader.number(f"{key}.start", spec["start"])
         stop = reader.number(f"{key}.stop", spec["stop"])
@@ -316,7 +435,11 @@ def _grid_values(reader: _Reader, name: str, spec: Any) -> tuple[float, ...]:
                 raise reader.fail(f"{key}.step", spec["step"], f"coarse enough for <= {MAX_AXIS_CELLS} values")
             # the 1e-9 lets a stop that lies on the grid in decimal (0 to 3 by 0.02) be included
             count = math.floor(span + 1e-9) + 1
-            values = [start + k * step for k in range(count)]
+            # start + k step, each as Python's float arithmetic gives it (k exact in float64)
+            values = np.arange(count, dtype=np.float64)
+            values *= step
+            values += start
+            recipe = (("start", start), ("stop", stop), ("step", step))
         else:
             num = reader.integer(f"{key}.num", spec["num"])
             if not 1 <= num <= MAX_AXIS_CELLS:
@@ -324,14 +447,44 @@ def _grid_values(reader: _Reader, name: str, spec: Any) -> tuple[float, ...]:
             if num > 1 and stop == start:
                 raise JobError(f"{reader.source}: `{key}.stop` must be > `{key}.start` when `num` > 1 "
                                f"(got {stop!r} = {start!r})")
-            values = np.linspace(start, stop, num).tolist()
-        # 12 significant digits drop the float noise of start + k step (0.06000000000000001)
-        values = [float(f"{v:.12g}") for v in values]
+            values = np.linspace(start, stop, num)
+            recipe = (("start", start), ("stop", stop), ("num", num))
+        _round_to_12_digits(values)
+    _check_axis_rule(reader, key, name, values)
+    return Axis(name, values, recipe)
+
+
+def _round_to_12_digits(values: np.ndarray) -> None:
+    """Round ``values`` in place to 12 significant digits, each as ``float(f"{v:.12g}")`` does (which
+    drops the float noise of start + k step: 0.06000000000000001), a block at a time."""
+    for start in range(0, values.size, JSON_BLOCK):
+        block = values[start:start + JSON_BLOCK]
+        block[:] = np.fromiter(map(float, map("{:.12g}".format, array.array("d", block.tobytes()))),
+                               dtype=np.float64, count=block.size)
+
+
+def _check_axis_rule(reader: _Reader, key: str, name: str, values: np.ndarray) -> None:
+    """Every value of an axis obeys the rule of ``name``. The rules of the parameters are intervals
+    (rocksweep.validation; tests/test_validation.py checks it), so an axis obeys its rule when its
+    smallest and largest values do; the first value that breaks it is named."""
+    if problem(name, float(values.min())) is None and problem(name, float(values.max())) is None:
+        return
     for i, v in enumerate(values):
-        expected = problem(name, v)
+        expected = problem(name, float(v))
         if expected is not None:
-            raise JobError(f"{reader.source}: `{key}` must hold only {expected} (got {v!r} at [{i}])")
-    return tuple(values)
+            raise JobError(f"{reader.source}: `{key}` must hold only {expected} (got {float(v)!r} at [{i}])")
+
+
+def stored_axis_values(name: str, stored: Any, source: str = "<atlas>") -> np.ndarray:
+    """The values of the axis ``name`` as an atlas's ``rocksweep_job_canonical`` keeps it: a list
+    (every atlas made before axes kept their recipe, and an axis given by its values), or a recipe
+    (``Axis.stored``) whose values are made again as the parser makes them."""
+    if isinstance(stored, dict):
+        recipe = {k: v for k, v in stored.items() if k != "rows"}
+        axis = _grid_axis(_Reader(source), name, recipe)
+        rows = stored.get("rows")
+        return axis.values if rows is None else axis.values[int(rows[0]):int(rows[1])]
+    return np.asarray(stored, dtype=np.float64)
 
 
 def _block(reader: _Reader, doc: dict[str, Any], psi_on_grid: bool) -> tuple[tuple[str, float], ...]:
@@ -427,7 +580,8 @@ def _robustness(reader: _Reader, doc: dict[str, Any], grid: dict[str, Any], fixe
     seed = reader.integer("robustness.seed", table.get("seed", 0))
     if seed < 0:
         raise reader.fail("robustness.seed", seed, "an integer >= 0")
-    psi_max = max(dict((a.name, a.values) for a in axes).get("psi", (fixed.get("psi") or 0.0,)))
+    psi_axis = next((a for a in axes if a.name == "psi"), None)
+    psi_max = float(psi_axis.values.max()) if psi_axis is not None else (fixed.get("psi") or 0.0)
     box = []
     for name, default in zip(("theta0", "dtheta0"), DEFAULT_BOX):
         key = f"robustness.{name}"
@@ -451,9 +605,10 @@ def _check_with_psi(reader: _Reader, axes: tuple[Axis, ...], fixed: dict[str, An
     and the run length the classifier will ask of simulate: what simulate would refuse in some
     cell is refused here, before any work starts."""
     grid = {axis.name: axis.values for axis in axes}
-    psi_max = max(grid["psi"]) if "psi" in grid else fixed["psi"]
+    psi_max = float(grid["psi"].max()) if "psi" in grid else fixed["psi"]
     where = f"the job's largest psi, {psi_max!r}" if "psi" in grid else f"psi = {psi_max!r}"
-    candidates = [(f"grid.{name}", name, max(grid[name], key=abs)) if name in grid
+    # the value of largest magnitude, the first of two equal ones (as max(values, key=abs) gave)
+    candidates = [(f"grid.{name}", name, float(grid[name][int(np.argmax(np.abs(grid[name])))])) if name in grid
                   else (f"parameters.{name}", name, fixed.get(name)) for name in ("theta0",)]
     candidates += [(f"settings.{name}", name, value) for name, value in run if RULES[name].needs_psi]
     for key, name, value in candidates:
@@ -490,7 +645,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
     if not grid:
         raise JobError(f"{source}: `[grid]` must have at least one axis; axes may be: {', '.join(PARAMETERS)}")
     reader.known(grid, "grid.", tuple(PARAMETERS))
-    axes = tuple(Axis(axis_name, _grid_values(reader, axis_name, spec)) for axis_name, spec in grid.items())
+    axes = tuple(_grid_axis(reader, axis_name, spec) for axis_name, spec in grid.items())
     n_cells = math.prod(axis.size for axis in axes)
     if n_cells > MAX_JOB_CELLS:
         raise reader.fail("grid", f"{n_cells} cells", f"at most {MAX_JOB_CELLS} cells")
@@ -518,7 +673,7 @@ def parse_job(text: str, source: str = "<job>", default_name: str = "job") -> Jo
         fixed["psi"] = psi
     if "e" not in grid and fixed.get("e", None) is None:
         # docs/model.md §3: Housner's value when the job gives no e (it is negative for squat blocks)
-        largest_psi = max(next(axis.values for axis in axes if axis.name == "psi")) if "psi" in grid else psi
+        largest_psi = float(next(axis.values for axis in axes if axis.name == "psi").max()) if "psi" in grid else psi
         if largest_psi is not None and largest_psi > HOUSNER_PSI_LIMIT:
             raise reader.fail("grid.psi" if "psi" in grid else "block.psi", largest_psi,
                               f"at most {HOUSNER_PSI_LIMIT:.4f} rad where e is Housner's 1 - 1.5 sin^2 psi (it is "
