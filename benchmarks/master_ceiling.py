@@ -28,7 +28,9 @@ Sections (each in fresh processes):
 - ``crowding``: a control for ``ranks`` on an oversubscribed machine: the master without MPI beside
   0, 8, 16 and 32 processes that sleep as idle workers do, so that the growth of its CPU a cell with
   the crowding of the cores alone is measured;
-- ``job``: the peak RSS a process takes to parse the job, a plane's and a long axis's;
+- ``job``: the peak RSS a process takes to parse the job (every rank does), with its fingerprint and
+  its atlas's frame (the master), and the bytes of the job's attributes, a plane's and one axis
+  10^4, 10^6 and 10^7 long (with ``--base``, each again in the other trees);
 - ``profile``: where the master's CPU goes by thread, ``perf record`` of the master rank on 3 and 9
   ranks (and in the ``--base`` trees): each thread's share, its share in ``sched_yield``, its top symbols;
 - ``transport``: the same on 3 and 17 ranks by mpi4py.futures' transport settings (out-of-band
@@ -40,7 +42,8 @@ Sections (each in fresh processes):
 - ``writes``: the writer alone (one process): a batch written block by block (as before one
   selection a batch), as one selection against a flat memory space, and from the batch's box, by
   grid shape, chunk size and gaps;
-- ``memory``: the master's peak RSS at 10^6 and 10^7 cells;
+- ``memory``: the master's peak RSS at 10^6 and 10^7 cells, and at 10^7 cells on a 10^6 x 10 grid (with
+  ``--base``, that one again in the other trees);
 - ``groups``: one run on 9 and 33 ranks split into 1, 2 and 4 groups of ranks (``--ranks_per_group``);
 - ``correct``: 33 ranks in 4 groups with sleeping workers, the atlas compared with a serial run's;
 - ``candidates``: reading an atlas in parts through its index, through xarray's combine, as one file;
@@ -659,22 +662,86 @@ print(json.dumps({"before_mib": before, "after_mib": rss(), "canonical_json_byte
 """
 
 
-def section_job(work: Path, quick: bool) -> list[dict]:
-    """What parsing the job costs a process, by grid shape: the peak RSS of a fresh process before
-    and after ``load_job`` of the axes section's two jobs (10^6 cells as 10^4 x 10^2 and as one
-    axis), and the size of the canonical description the atlas keeps."""
+# What the job costs a rank and its master, in a fresh process of one source tree: the peak RSS
+# before and after ``load_job`` (every rank of a run parses the job), after its fingerprint, and
+# after the frame of its atlas (coordinates and attributes, ``writer.write_frame``, as the master
+# writes them; the bytes of each of its job attributes); the CPU of each step.
+JOB_COST = """
+import json, resource, sys, time
+def rss():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+import h5netcdf, h5py, numpy, rocksweep.jobspec
+from rocksweep.atlas import writer
+before = rss()
+cpu = time.process_time()
+job = rocksweep.jobspec.load_job(sys.argv[1])
+parse_cpu, cpu = time.process_time() - cpu, time.process_time()
+after_parse = rss()
+fingerprint = job.fingerprint()
+fingerprint_cpu, cpu = time.process_time() - cpu, time.process_time()
+after_fingerprint = rss()
+h5 = h5py.File(sys.argv[2], "w", locking=False, track_order=True, libver="earliest")
+nc = h5netcdf.File(h5, "w")
+writer.write_frame(nc, job, 16)
+nc.close()
+h5.close()
+frame_cpu = time.process_time() - cpu
+with h5py.File(sys.argv[2], "r") as f:
+    attributes = {k: len(v) if isinstance(v, (str, bytes)) else len(str(v)) for k, v in f.attrs.items()
+                  if k.startswith("rocksweep_job")}
+print(json.dumps({"before_mib": before, "after_mib": after_parse, "after_fingerprint_mib": after_fingerprint,
+                  "after_frame_mib": rss(), "parse_cpu_seconds": parse_cpu, "fingerprint_cpu_seconds": fingerprint_cpu,
+                  "frame_cpu_seconds": frame_cpu, "fingerprint": fingerprint, "attribute_bytes": attributes,
+                  "axis_bytes": sum(8 * a.size for a in job.axes)}))
+"""
+
+JOB_AXES = (10 ** 4, 10 ** 6, 10 ** 7)   # the long axis of the job section
+
+
+def section_job(work: Path, quick: bool, bases: list[Path] = ()) -> list[dict]:
+    """What the job costs a process, by grid shape: ``JOB_COST`` for 10^6 cells as 10^4 x 10^2 and
+    for one axis 10^4, 10^6 and 10^7 long, in this tree and each of ``bases`` (other source trees),
+    one after the other for each job. The rows carry ``"tree"``; ``per_rank_mib`` is what parsing
+    added to the peak RSS, against the axis arrays' own ``axis_bytes``."""
     cells = 20_000 if quick else 1_000_000
+    jobs = [("10^2-long axes", grid_2d(cells // 100, 100))]
+    jobs += [(f"one 10^{round(math.log10(n))}-long axis", grid_1d(n)) for n in ((10 ** 4, 10 ** 5) if quick else JOB_AXES)]
+    trees = [("this", None)] + [(Path(b).resolve().name, b) for b in bases]
     rows = []
-    for label, grid in (("10^2-long axes", grid_2d(cells // 100, 100)), ("one 10^6-long axis", grid_1d(cells))):
+    for label, grid in jobs:
         job = write_job(work, "job", grid)
-        done = subprocess.run([sys.executable, "-c", JOB_PARSE, str(job)], capture_output=True, text=True, check=True)
-        r = json.loads(done.stdout)
-        r.update(label=label, cells=cells)
-        print(f"job parse, {label}: peak RSS {r['before_mib']:.1f} -> {r['after_mib']:.1f} MiB "
-              f"(+{r['after_mib'] - r['before_mib']:.1f}), canonical description {r['canonical_json_bytes']} bytes",
+        for tree_label, tree in trees:
+            env = {k: v for k, v in os.environ.items()}
+            if tree is not None:
+                env["PYTHONPATH"] = os.pathsep.join([str(Path(tree).resolve())] + [p for p in [env.get("PYTHONPATH")] if p])
+            frame = work / "job_frame.nc"
+            done = subprocess.run([sys.executable, "-c", JOB_COST, str(job), str(frame)], capture_output=True, text=True,
+                                  check=True, env=env, cwd=work)
+            frame.unlink(missing_ok=True)
+            r = json.loads(done.stdout)
+            r.update(label=label, tree=tree_label, cells=math.prod(int(n) for n in _axis_sizes(grid)),
+                     per_rank_mib=r["after_mib"] - r["before_mib"])
+            attributes = r["attribute_bytes"]
+            print(f"job, {label}, tree {tree_label}: peak RSS {r['before_mib']:.1f} -> {r['after_mib']:.1f} MiB parsed "
+                  f"(+{r['per_rank_mib']:.1f}; the axes' arrays {r['axis_bytes'] / 2 ** 20:.1f} MiB), "
+                  f"{r['after_fingerprint_mib']:.1f} with the fingerprint, {r['after_frame_mib']:.1f} with the atlas's "
+                  f"frame; CPU parse {r['parse_cpu_seconds']:.2f} s, fingerprint {r['fingerprint_cpu_seconds']:.2f} s, "
+                  f"frame {r['frame_cpu_seconds']:.2f} s; attributes rocksweep_job_canonical "
+                  f"{attributes.get('rocksweep_job_canonical', 0)} B, rocksweep_job_text "
+                  f"{attributes.get('rocksweep_job_text', 0)} B; fingerprint {r['fingerprint'][:12]}", flush=True)
+            rows.append(r)
+    by_label: dict[str, set] = {}
+    for r in rows:
+        by_label.setdefault(r["label"], set()).add(r["fingerprint"])
+    for label, prints in by_label.items():
+        print(f"job, {label}: {'the same fingerprint in every tree' if len(prints) == 1 else 'FINGERPRINTS DIFFER'}",
               flush=True)
-        rows.append(r)
     return rows
+
+
+def _axis_sizes(grid: str) -> list[str]:
+    """The ``num`` of each axis of a grid made by ``grid_2d`` or ``grid_1d``."""
+    return [part.split("}")[0].strip() for part in grid.split("num = ")[1:]]
 
 
 def axes_against_base(rows: list[dict], label: str) -> dict:
@@ -803,19 +870,32 @@ def section_writes(work: Path, quick: bool) -> list[dict]:
     return rows
 
 
-def section_memory(work: Path, quick: bool) -> list[dict]:
+def section_memory(work: Path, quick: bool, bases: list[Path] = ()) -> list[dict]:
+    """The master's peak RSS (3 ranks) at 10^6 and 10^7 cells on a 10^3-wide plane, then at 10^7
+    cells on a 10^6 x 10 grid (a long axis: the job's size shows), in this tree and, right after,
+    in each of ``bases``. The plane's rows are this tree's (what the model reads); the long axis's
+    carry ``"tree"`` and ``"shape": "long axis"``."""
     rows = []
-    for cells in ((10 ** 5,) if quick else (10 ** 6, 10 ** 7)):
-        job = write_job(work, "memory", grid_2d(cells // 1000, 1000))
-        out = work / "memory.nc"
-        r = launch(3, job, out, work / "memory.json")
-        r["grid_cells"] = cells
-        r["atlas_bytes"] = sum(p.stat().st_size for p in work.glob("memory*.nc"))
-        r["bytes_per_cell"] = r["atlas_bytes"] / cells
-        show(f"memory {cells}", r)
-        for p in work.glob("memory*.nc"):
-            p.unlink()
-        rows.append(r)
+    trees = [("this", None)] + [(Path(b).resolve().name, b) for b in bases]
+    runs = [(cells, grid_2d(cells // 1000, 1000), "plane", trees[:1]) for cells in ((10 ** 5,) if quick else (10 ** 6, 10 ** 7))]
+    long_cells = 10 ** 5 if quick else 10 ** 7
+    runs.append((long_cells, grid_2d(long_cells // 10, 10), "long axis", trees))
+    for cells, grid, shape, run_trees in runs:
+        job = write_job(work, "memory", grid)
+        for tree_label, tree in run_trees:
+            out = work / "memory.nc"
+            r = launch(3, job, out, work / "memory.json", tree=tree)
+            r["grid_cells"] = cells
+            r["atlas_bytes"] = sum(p.stat().st_size for p in work.glob("memory*.nc"))
+            r["bytes_per_cell"] = r["atlas_bytes"] / cells
+            r.update(shape=shape, tree=tree_label, grid_shape=[cells // (1000 if shape == "plane" else 10),
+                                                                1000 if shape == "plane" else 10])
+            show(f"memory {cells}, {shape} {r['grid_shape'][0]} x {r['grid_shape'][1]}, tree {tree_label}", r)
+            print(f"memory {cells}, {shape}, tree {tree_label}: master peak RSS {r['peak_rss_mib']:.1f} MiB "
+                  f"({r['rss_before_run_mib']:.1f} before the run)", flush=True)
+            for p in work.glob("memory*.nc"):
+                p.unlink()
+            rows.append(r)
     return rows
 
 
@@ -1089,7 +1169,7 @@ def model(master_cpu_per_cell: float, master_cpu_per_task: float, skeleton_secon
 def section_model(report: dict) -> list[dict]:
     ranks = report.get("ranks")
     chunks = report.get("chunks")
-    memory = report.get("memory")
+    memory = [r for r in report.get("memory") or [] if r.get("shape", "plane") == "plane" and r.get("tree", "this") == "this"]
     if not ranks or not chunks or not memory:
         return []
     from rocksweep.sweep.engine import DEFAULT_RANKS_PER_GROUP
@@ -1143,7 +1223,7 @@ def main() -> None:
     parser.add_argument("--ranks-chunk", type=int, default=None, metavar="CELLS",
                         help="the ranks section at this fixed chunk size instead of the automatic one")
     parser.add_argument("--base", type=Path, nargs="+", default=[], metavar="TREE",
-                        help="the ranks, axes and profile sections also run in these source trees of rocksweep "
+                        help="the ranks, axes, profile, job and memory (its long axis) sections also run in these source trees of rocksweep "
                              "(e.g. `git archive COMMIT | tar -x -C TREE`), each run right after this tree's, and compared")
     parser.add_argument("--split-from", nargs="+", default=None, metavar="JSON",
                         help="only the split of the ranks rows of these results files, together (printed)")
@@ -1195,6 +1275,8 @@ def main() -> None:
                         for base in args.base}
                 elif name == "profile":
                     report[name] = section_profile(work, args.quick, args.base)
+                elif name in ("job", "memory"):
+                    report[name] = globals()[f"section_{name}"](work, args.quick, args.base)
                 else:
                     report[name] = globals()[f"section_{name}"](work, args.quick)
             else:

@@ -429,15 +429,14 @@ class JobCells:
         values = dict(_CHECKED_CELL_DEFAULTS)
         values.update(dict(fixed))
         values.update(dict(run))
-        self.axes = tuple((name, tuple(axis_values)) for name, axis_values in axes)
+        self.axes = tuple((name, _axis_array(name, axis_values)) for name, axis_values in axes)
         on_grid = {name: axis_values for name, axis_values in self.axes}
-        psi_values = on_grid.get("psi", (values["psi"],))
-        psi_max = max(check("psi", psi) for psi in psi_values)
+        psi_max = check("psi", values["psi"]) if "psi" not in on_grid else _checked_axis("psi", on_grid["psi"], None)
         for name, value in list(values.items()):
             if value is not None and name not in on_grid:
                 values[name] = check(name, value, psi_max)
-        self.axes = tuple((name, tuple(check(name, v, psi_max) for v in axis_values))
-                          for name, axis_values in self.axes)
+        for name, axis_values in self.axes:
+            _checked_axis(name, axis_values, psi_max)
         if settings is not None:
             runs = classifier_run_problem(settings)
             if runs is not None:
@@ -454,12 +453,43 @@ class JobCells:
         """The ``CheckedCell`` of the cell at grid ``index`` (one integer per axis)."""
         parameters = dict(self._parameters)
         for (name, axis_values), i in zip(self.axes, index):
-            parameters[name] = axis_values[i]
+            parameters[name] = axis_values.item(i)   # a Python float
         if self._housner:
             parameters["e"] = housner_restitution(parameters["psi"])
         if self._tied:
             parameters["Omega_v"] = parameters["Omega"]
         return _cell_of(parameters, self._strobe_on)
+
+
+def _axis_array(name: str, values: Any) -> np.ndarray:
+    """An axis's values as a float64 array (the job's own read-only array, not copied); a value that
+    is not a number is refused by its rule, as ``check`` refuses it."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1:
+        return values
+    try:
+        return np.asarray(values, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        for value in values:
+            check(name, value)
+        raise
+
+
+def _checked_axis(name: str, values: np.ndarray, psi: float | None) -> float:
+    """The largest of an axis's values, all checked by the rule of ``name`` at ``psi``. The rules of
+    the parameters are intervals (tests/test_validation.py checks it): an axis obeys its rule when
+    its smallest and largest values do. Otherwise the first that breaks it is raised, as ``check``
+    raises it."""
+    from rocksweep.validation import InvalidInput
+
+    low, high = float(values.min()), float(values.max())
+    try:
+        check(name, low, psi)
+        check(name, high, psi)
+        return high
+    except InvalidInput:
+        for value in values:
+            check(name, float(value), psi)
+        raise
 
 
 _new_object = object.__new__

@@ -323,8 +323,9 @@ def _array_pieces(values: np.ndarray) -> Iterator[str]:
     no list of Python floats, no text of the whole array."""
     yield "["
     for start in range(0, values.size, JSON_BLOCK):
-        block = array.array("d", np.ascontiguousarray(values[start:start + JSON_BLOCK], dtype=np.float64).tobytes())
-        text = ", ".join(map(_json_float, block))
+        block = np.ascontiguousarray(values[start:start + JSON_BLOCK], dtype=np.float64)
+        # a finite float as json writes it is its repr; the others by _json_float
+        text = ", ".join(map(float.__repr__ if np.isfinite(block).all() else _json_float, array.array("d", block.tobytes())))
         yield text if start == 0 else ", " + text
     yield "]"
 

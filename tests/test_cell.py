@@ -111,9 +111,14 @@ def test_simulate_still_names_the_key_and_the_value():
 
 def test_a_jobs_cells_are_checked_once_and_refuse_what_simulate_refuses():
     recipe, _ = job_cells()
-    bad_axis = tuple((name, values + (2e3,)) if name == "A_h" else (name, values) for name, values in recipe.axes)
+    bad_axis = tuple((name, tuple(values) + (2e3,)) if name == "A_h" else (name, values) for name, values in recipe.axes)
     with pytest.raises(InvalidInput, match=r"`A_h` must be .* \(got 2000.0\)"):
         JobCells(recipe.fixed, bad_axis, recipe.run, recipe.settings)
+    # the first value that breaks the rule is named, not the largest; a NaN and a text are refused too
+    for values, got in (((0.5, 2e3, 5e3, 1.0), "2000.0"), ((0.5, math.nan, 1.0), "nan"), ((0.5, "big"), "'big'")):
+        axes = tuple((name, values) if name == "A_h" else (name, v) for name, v in recipe.axes)
+        with pytest.raises(InvalidInput, match=rf"`A_h` must be .* \(got {got}\)"):
+            JobCells(recipe.fixed, axes, recipe.run, recipe.settings)
     # a rule that depends on psi, at the job's largest psi
     with pytest.raises(InvalidInput, match="`theta0` must be"):
         JobCells(recipe.fixed + (("theta0", 6.0),), recipe.axes + (("psi", (0.1, 0.3)),), recipe.run)

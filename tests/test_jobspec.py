@@ -44,7 +44,7 @@ def test_num_and_list_axes_and_axis_order():
     spec = parse_job(text)
     assert spec.axis_names == ("A_v", "A_h")
     assert spec.shape == (3, 5)
-    assert spec.axis("A_h").values == (1.0, 1.25, 1.5, 1.75, 2.0)
+    assert spec.axis("A_h").values.tolist() == [1.0, 1.25, 1.5, 1.75, 2.0]
     assert spec.n_cells == 15
 
 
@@ -214,7 +214,7 @@ def test_generated_jobs_round_trip_through_toml():
                 "grid": {"A_v": {"start": 0.0, "stop": 0.1, "step": 0.05}}, "output": {"path": "o.nc", "strobe_points": 3}}
     spec = job_from_mapping(document)
     assert spec.text == dumps_toml(document)
-    assert spec.axis("A_v").values == (0.0, 0.05, 0.1)
+    assert spec.axis("A_v").values.tolist() == [0.0, 0.05, 0.1]
     assert dict(spec.fixed)["e"] == pytest.approx(housner_restitution(0.25))
     with pytest.raises(JobError, match="non-finite"):
         dumps_toml({"x": math.inf})

@@ -1,11 +1,13 @@
 """One set of rules for simulate and the job parser: a job that parses cannot fail in every cell."""
 import math
 
+import numpy as np
 import pytest
 
 import rocksweep
 from rocksweep.jobspec import JobError, parse_job
-from rocksweep.validation import RULES, InvalidInput, check
+from rocksweep.validation import (MAX_AMPLITUDE, MAX_FREQUENCY, MAX_PHASE, MAX_RATE, MIN_FREQUENCY, PARAMETER_RULES,
+                                  RULES, InvalidInput, check, problem)
 
 PSI = 0.25
 JOB = """
@@ -110,3 +112,19 @@ def test_the_extended_windows_double_and_start_where_the_last_ended():
     ends = [t + w for t, w in ClassifySettings().extended_windows()]
     assert ends == [1200.0, 2000.0, 3600.0, 6800.0]   # the classifier's docstring: at most four more runs
     assert list(ClassifySettings(max_window=200.0).extended_windows()) == []
+
+
+@pytest.mark.parametrize("name", sorted(PARAMETER_RULES))
+def test_every_parameter_rule_is_an_interval(name):
+    """The job parser and rocksweep.cell.JobCells check an axis by its smallest and largest values
+    alone: right only if every value between two that obey a parameter's rule obeys it too."""
+    rng = np.random.default_rng(7)
+    bounds = [float(b) for b in (0.0, 1.0, math.pi / 2, MAX_AMPLITUDE, MAX_PHASE, MIN_FREQUENCY, MAX_FREQUENCY, MAX_RATE)]
+    samples = np.concatenate([rng.uniform(-2e4, 2e4, 4000), rng.uniform(-2.0, 2.0, 4000), bounds, np.negative(bounds),
+                              np.nextafter(bounds, math.inf), np.nextafter(bounds, -math.inf)])
+    samples.sort()
+    for psi in (None, 0.01, 0.245, 1.5):
+        ok = np.array([problem(name, float(v), psi) is None for v in samples])
+        inside = np.flatnonzero(ok)
+        assert inside.size, (name, psi)
+        assert ok[inside[0]:inside[-1] + 1].all(), (name, psi, samples[inside[0]], samples[inside[-1]])

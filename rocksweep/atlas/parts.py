@@ -82,9 +82,7 @@ def split_rows(rows: int, parts: int) -> list[tuple[int, int]]:
 
 def part_job(job: JobSpec, rows: tuple[int, int]) -> JobSpec:
     """``job`` with its first axis cut to ``rows``."""
-    first = job.axes[0]
-    cut = dataclasses.replace(first, values=first.values[rows[0]:rows[1]])
-    return dataclasses.replace(job, axes=(cut,) + tuple(job.axes[1:]))
+    return dataclasses.replace(job, axes=(job.axes[0].cut(*rows),) + tuple(job.axes[1:]))
 
 
 def is_index(path: Path) -> bool:

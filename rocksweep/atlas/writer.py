@@ -10,7 +10,10 @@ fixed parameters as scalar coordinates, one variable per classifier record field
 int8 with CF ``flag_values`` / ``flag_meanings``; 0 = ``not_computed``), ``cpu_seconds``, the
 failures (below) and, when the job keeps them, ``strobe_theta`` / ``strobe_dtheta`` on an extra
 ``strobe`` dimension. The global attributes hold the provenance: the job file's text and
-fingerprint, software versions, command, start and end times and ranks of every run.
+fingerprint, software versions, command, start and end times and ranks of every run, and the
+job's canonical form (``rocksweep_job_canonical``), in which an axis given by a recipe (``{start,
+stop, num}`` or ``{start, stop, step}``, with ``rows`` in a part) is that recipe and not its every
+value (atlases made before list the values; both are read: ``jobspec.stored_axis_values``).
 
 The status of a cell (atlas format 3) is its ``status_code`` (int8), whose attributes hold the
 code table: CF ``flag_values`` / ``flag_meanings`` and the full texts in ``comment``. Its text is
@@ -75,7 +78,7 @@ from rocksweep.atlas.status_text import (FAILURE_DIM, FAILURE_LENGTH, FAILURE_TA
                                          MESSAGE_DIM, STATUS_LENGTH, decode_status, encode_status, status_texts)
 from rocksweep.atlas.reader import (AtlasDamaged, _register_accessor, atlas_attrs as _atlas_attrs, check_regime,  # noqa: F401
                                     open_atlas, regime_mask, scalar as _scalar, text as _text)
-from rocksweep.jobspec import JobSpec
+from rocksweep.jobspec import JobError, JobSpec, stored_axis_values
 from rocksweep.regimes import REGIME_DESCRIPTIONS, REGIMES, REGIME_NAMES
 from rocksweep.status import STATUS_MESSAGES, STATUS_NONE, STATUS_WORDS
 from rocksweep.vocabulary import BLOCK_PARAMETERS, PARAMETERS
@@ -312,17 +315,29 @@ def _flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def _describe(value: Any) -> str:
-    if isinstance(value, list) and len(value) > 4:
-        return f"{len(value)} values from {value[0]!r} to {value[-1]!r}"
+    if isinstance(value, np.ndarray):
+        value = value.tolist() if value.size <= 4 else value
+    if isinstance(value, (list, np.ndarray)) and len(value) > 4:
+        return f"{len(value)} values from {float(value[0])!r} to {float(value[-1])!r}"
     return repr(value)
 
 
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        try:
+            return np.array_equal(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+        except (TypeError, ValueError):
+            return False
+    return a == b
+
+
 def job_differences(stored: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
-    """The canonical keys in which two jobs differ, each with both values."""
+    """The canonical keys in which two jobs differ, each with both values (an axis's values as
+    arrays or lists: compared as float64 values)."""
     a, b = _flatten(stored), _flatten(wanted)
     lines = []
     for key in sorted(set(a) | set(b)):
-        if a.get(key, "<absent>") != b.get(key, "<absent>"):
+        if not _same(a.get(key, "<absent>"), b.get(key, "<absent>")):
             lines.append(f"{key}: atlas {_describe(a.get(key, '<absent>'))}, job {_describe(b.get(key, '<absent>'))}")
     return lines
 
@@ -873,7 +888,9 @@ def write_frame(nc: h5netcdf.File, job: JobSpec, rows: int) -> list[str]:
     attrs["rocksweep_job_name"] = job.name
     attrs["rocksweep_job_source"] = job.source
     attrs["rocksweep_job_text"] = job.text
-    attrs["rocksweep_job_canonical"] = json.dumps(job.canonical(), sort_keys=True)
+    # an axis given by a recipe is kept as it (a 10^6-long axis listed was 16 MB of text here);
+    # the values are the coordinate's, and the fingerprint is of the canonical form with them all
+    attrs["rocksweep_job_canonical"] = job.stored_canonical_text()
     attrs["rocksweep_job_fingerprint"] = job.fingerprint()
     attrs["rocksweep_created"] = _now()
     attrs["rocksweep_runs"] = 0
@@ -919,7 +936,7 @@ def check_matches(path: Path, job: JobSpec) -> int:
     stored_fingerprint = _text(attrs.get("rocksweep_job_fingerprint", ""))
     if stored_fingerprint == job.fingerprint():
         return fmt
-    stored = json.loads(_text(attrs.get("rocksweep_job_canonical", "{}")))
+    stored = _stored_canonical(_text(attrs.get("rocksweep_job_canonical", "{}")))
     differences = [user_key(line.split(":", 1)[0]) + ":" + line.split(":", 1)[1]
                    for line in job_differences(stored, job.canonical())]
     done = _cells_done(path)
@@ -928,6 +945,20 @@ def check_matches(path: Path, job: JobSpec) -> int:
         f"{job.source} (the job file changed since, or the atlas is another job's); they differ in: " + "; ".join(differences or ["the fingerprint"])
         + f". The atlas holds {done} computed cell(s): to keep them, restore the job file or write this job "
         "elsewhere with --out; --restart discards them and starts over.")
+
+
+def _stored_canonical(text: str) -> dict[str, Any]:
+    """An atlas's ``rocksweep_job_canonical`` with each axis's values: a list in atlases made before
+    axes kept their recipe, a recipe since (``JobSpec.stored_canonical``), made into values again."""
+    stored = json.loads(text)
+    axes = stored.get("axes")
+    if isinstance(axes, dict):
+        for name, entry in list(axes.items()):
+            try:
+                axes[name] = stored_axis_values(name, entry, source="the atlas's job")
+            except (JobError, KeyError, TypeError, ValueError):
+                pass   # described as it is stored
+    return stored
 
 
 def _cells_done(path: Path) -> str:

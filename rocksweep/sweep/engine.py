@@ -70,12 +70,13 @@ INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress afte
 FAILURE_GRACE = INTERRUPT_GRACE + 2.0 * IN_FLIGHT_PER_WORKER * sizing.TARGET_CHUNK_SECONDS
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)   # identity: the workers keep one per run
 class CellRecipe:
     """What a worker needs to compute any cell of a job: made once from the job, sent to each
-    worker once (``run`` broadcasts it), immutable."""
+    worker once (``run`` broadcasts it), immutable. Each axis's values are the job's read-only
+    float64 array (8 bytes a value in the broadcast, not a pickled Python float each)."""
 
-    axes: tuple[tuple[str, tuple[float, ...]], ...]
+    axes: tuple[tuple[str, np.ndarray], ...]
     fixed: tuple[tuple[str, Any], ...]
     run: tuple[tuple[str, Any], ...]
     settings: Any                     # rocksweep.analysis.classify.ClassifySettings
@@ -107,7 +108,7 @@ class CellRecipe:
     def kwargs(self, index: tuple[int, ...]) -> dict[str, Any]:
         kwargs = dict(self.fixed)
         for (name, values), i in zip(self.axes, index):
-            kwargs[name] = values[i]
+            kwargs[name] = float(values[i])
         kwargs.update(self.run)
         return kwargs
 

@@ -47,7 +47,7 @@ class Estimate:
 def estimate(job: JobSpec, record_fields: Mapping[str, tuple[str, str, str]]) -> Estimate:
     t_end = ClassifySettings(**dict(job.settings)).t_end
     omegas = [value for name, value in job.fixed if name in ("Omega", "Omega_v") and value is not None]
-    omegas += [max(axis.values) for axis in job.axes if axis.name in ("Omega", "Omega_v")]
+    omegas += [float(axis.values.max()) for axis in job.axes if axis.name in ("Omega", "Omega_v")]
     omega = max(omegas + [PAPER_OMEGA])
     per_cell = SECONDS_PER_PAPER_CELL * (t_end / PAPER_T_END) * (omega / PAPER_OMEGA)
     if job.robustness is not None:  # every extra start is one more run of the cell

@@ -130,7 +130,7 @@ def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
     layout = atlas_parts.prepare(path, job, FIELDS, groups=2)
     assert [p.rows for p in layout.parts] == [(0, 2), (2, 3)]
     assert [p.offset for p in layout.parts] == [0, 40]
-    assert layout.parts[1].job.axes[0].values == job.axes[0].values[2:]
+    assert np.array_equal(layout.parts[1].job.axes[0].values, job.axes[0].values[2:])
     # before any part exists, the whole grid reads as not computed
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert ds["regime"].shape == (3, 4, 5) and (ds["regime"].values == 0).all()
