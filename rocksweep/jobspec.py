@@ -166,6 +166,10 @@ class Axis:
     def __hash__(self) -> int:
         return hash((self.name, self.recipe, self.rows, self.size, self.values[:1].tobytes(), self.values[-1:].tobytes()))
 
+    def __reduce__(self) -> tuple:
+        # through __init__, so that an unpickled axis (on a worker) is read-only too
+        return (Axis, (self.name, self.values, self.recipe, self.rows))
+
 
 @dataclass(frozen=True)
 class OutputSpec:

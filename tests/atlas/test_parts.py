@@ -152,6 +152,31 @@ def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
     assert not path.exists() and not atlas_parts.parts_directory(path).exists()
 
 
+def test_a_parts_job_keeps_the_recipe_of_its_rows_and_the_fingerprint_of_its_values(tmp_path):
+    """A part's first axis is rows of the job's: its atlas keeps the recipe and the rows, not the
+    values; its fingerprint is of the values, as when they were a list; pickled (to the other
+    ranks) it stays a read-only array."""
+    import hashlib
+    import json
+    import pickle
+
+    from rocksweep.jobspec import stored_axis_values
+
+    job = parse_job(JOB_3D.replace("num = 3", "num = 1001"))
+    part = atlas_parts.part_job(job, (400, 701))
+    axis = part.axes[0]
+    assert axis.rows == (400, 701) and axis.size == 301 and np.array_equal(axis.values, job.axes[0].values[400:701])
+    stored = json.loads(part.stored_canonical_text())["axes"]["A_h"]
+    assert stored == {"start": 1.0, "stop": 2.0, "num": 1001, "rows": [400, 701]}
+    assert stored_axis_values("A_h", stored).tobytes() == axis.values.tobytes()
+    assert atlas_parts.part_job(part, (1, 3)).axes[0].rows == (401, 403)   # rows of rows
+    listed = {k: ({n: v.tolist() for n, v in value.items()} if k == "axes" else value)
+              for k, value in part.canonical().items()}
+    assert part.fingerprint() == hashlib.sha256(json.dumps(listed, sort_keys=True, allow_nan=True).encode()).hexdigest()
+    again = pickle.loads(pickle.dumps(part))
+    assert again == part and again.fingerprint() == part.fingerprint() and not again.axes[0].values.flags.writeable
+
+
 def test_compact_keeps_every_value_in_a_smaller_file_that_a_run_rewrites_uncompressed(tmp_path):
     job = parse_job(JOB_3D.replace("e = [0.8, 0.85, 0.9, 0.95, 0.99]", "e = { start = 0.5, stop = 0.99, num = 200 }"))
     path = tmp_path / "a.nc"
