@@ -456,6 +456,7 @@ def _grid_axis(reader: _Reader, name: str, spec: Any) -> Axis:
             recipe = (("start", start), ("stop", stop), ("num", num))
         _round_to_12_digits(values)
     _check_axis_rule(reader, key, name, values)
+    values.flags.writeable = False   # the Axis takes it as it is, without a copy
     return Axis(name, values, recipe)
 
 
