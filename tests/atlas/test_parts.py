@@ -130,7 +130,7 @@ def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
     layout = atlas_parts.prepare(path, job, FIELDS, groups=2)
     assert [p.rows for p in layout.parts] == [(0, 2), (2, 3)]
     assert [p.offset for p in layout.parts] == [0, 40]
-    assert layout.parts[1].job.axes[0].values == job.axes[0].values[2:]
+    assert np.array_equal(layout.parts[1].job.axes[0].values, job.axes[0].values[2:])
     # before any part exists, the whole grid reads as not computed
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert ds["regime"].shape == (3, 4, 5) and (ds["regime"].values == 0).all()
@@ -150,6 +150,31 @@ def test_parts_cut_the_first_axis_and_the_index_reads_them_in_place(tmp_path):
         atlas_parts.prepare(path, parse_job(JOB_3D.replace("window = 5.0", "window = 6.0")), FIELDS, groups=2)
     assert atlas_parts.prepare(path, job, FIELDS, groups=1, restart=True) is None
     assert not path.exists() and not atlas_parts.parts_directory(path).exists()
+
+
+def test_a_parts_job_keeps_the_recipe_of_its_rows_and_the_fingerprint_of_its_values(tmp_path):
+    """A part's first axis is rows of the job's: its atlas keeps the recipe and the rows, not the
+    values; its fingerprint is of the values, as when they were a list; pickled (to the other
+    ranks) it stays a read-only array."""
+    import hashlib
+    import json
+    import pickle
+
+    from rocksweep.jobspec import stored_axis_values
+
+    job = parse_job(JOB_3D.replace("num = 3", "num = 1001"))
+    part = atlas_parts.part_job(job, (400, 701))
+    axis = part.axes[0]
+    assert axis.rows == (400, 701) and axis.size == 301 and np.array_equal(axis.values, job.axes[0].values[400:701])
+    stored = json.loads(part.stored_canonical_text())["axes"]["A_h"]
+    assert stored == {"start": 1.0, "stop": 2.0, "num": 1001, "rows": [400, 701]}
+    assert stored_axis_values("A_h", stored).tobytes() == axis.values.tobytes()
+    assert atlas_parts.part_job(part, (1, 3)).axes[0].rows == (401, 403)   # rows of rows
+    listed = {k: ({n: v.tolist() for n, v in value.items()} if k == "axes" else value)
+              for k, value in part.canonical().items()}
+    assert part.fingerprint() == hashlib.sha256(json.dumps(listed, sort_keys=True, allow_nan=True).encode()).hexdigest()
+    again = pickle.loads(pickle.dumps(part))
+    assert again == part and again.fingerprint() == part.fingerprint() and not again.axes[0].values.flags.writeable
 
 
 def test_compact_keeps_every_value_in_a_smaller_file_that_a_run_rewrites_uncompressed(tmp_path):
