@@ -15,6 +15,12 @@ from rocksweep.kernel.rest import find_uplift
 VELOCITY_FLOOR = 1e-9
 # A chattering sequence whose excursions are below this many atol (in Theta) is summed analytically.
 CHATTER_AMPLITUDE_PER_ATOL = 100.0
+# Below this amplitude (that of atol 1e-12, the default) the summed tail follows the rate of
+# Theta''(0) over it (``drifting_accumulation_time``): with Theta''(0) frozen the sum is off by
+# ~ (dTheta''/dtau) V^2 / Theta''^3, 9e-12 a sequence on the grazing cell at atol 1e-17
+# (benchmarks/grazing_tail.py). At and above it Theta''(0) stays frozen, so that the default
+# tolerance's answers are the ones the sweep was made with.
+DRIFTING_TAIL_BELOW_AMPLITUDE = CHATTER_AMPLITUDE_PER_ATOL * 1e-12
 # An excursion after an impact shorter than MICRO_PHASE / Omega (at atol = 1e-12; less at smaller atol)
 # is taken by its Taylor polynomial.
 MICRO_PHASE = 1e-2
@@ -42,6 +48,42 @@ def accumulation_time(t_impact, speed, e, a_new, a_old):
 
 
 @njit(cache=True)
+def drifting_accumulation_time(t_impact, speed, e, a_new, a_old, rate_new, rate_old):
+    """``accumulation_time`` with Theta''(0) changing over the tail at the rates ``rate_new``,
+    ``rate_old`` (d/dtau of a_new, a_old), to first order in them.
+
+    With A = -a > 0 and A' its rate, an excursion from speed V lasts 2 V / A - (4/3) A' V^2 / A^3
+    and returns at V (1 + (2/3) A' V / A^2), and the k-th starts where A has moved by A' times the
+    time since t_impact. Each correction is V^2 times a geometric sum over the alternating sides
+    (single for the first, double for the other two), here in closed form; what is left is of
+    order (A' T / A)^2 T over the tail's duration T, and Theta''s own dependence on Theta, V^3.
+    """
+    inv_new, inv_old = 1.0 / -a_new, 1.0 / -a_old                  # 1 / A
+    drift_new, drift_old = -rate_new * inv_new ** 2, -rate_old * inv_old ** 2   # A' / A^2
+    e2 = e * e
+    e4 = e2 * e2
+    frozen = 2.0 * speed * (inv_new + e * inv_old) / (1.0 - e2)
+    # the jerk within each excursion: sum over k of (4/3) A'_k V_k^2 / A_k^3
+    within = (drift_new * inv_new + e2 * drift_old * inv_old) / (1.0 - e4)
+    # a later excursion on a faster return: sum over j < k of (1/A_k)(A'_j / A_j^2) e^(j+k)
+    faster = _ordered_pairs(inv_new, inv_old, drift_new, drift_old, e)
+    # and starting where A has moved: sum over j < k of (A'_k / A_k^2)(1/A_j) e^(j+k)
+    moved = _ordered_pairs(drift_new, drift_old, inv_new, inv_old, e)
+    first_order = speed * speed * (-4.0 / 3.0 * within + 4.0 / 3.0 * faster - 4.0 * moved)
+    return t_impact + frozen + first_order
+
+
+@njit(cache=True)
+def _ordered_pairs(later_new, later_old, earlier_new, earlier_old, e):
+    """sum over 0 <= j < k of later_k earlier_j e^(j+k), each sequence alternating new (even
+    index) and old (odd) sides: the geometric double sum, in closed form."""
+    e2 = e * e
+    after_new = (later_old * e + later_new * e2) / (1.0 - e2)      # j even: the k > j that follow it
+    after_old = (later_new * e + later_old * e2) / (1.0 - e2)      # j odd
+    return (earlier_new * after_new + earlier_old * e2 * after_old) / (1.0 - e2 * e2)
+
+
+@njit(cache=True)
 def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extremes):
     """The accumulation time when a chattering sequence will surely accumulate, else -1: both
     sides pull back to the base, the excursions are already below ``amplitude`` in Theta, and no
@@ -57,7 +99,13 @@ def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extrem
         return -1.0
     if speed * speed / (2.0 * min(-a_new, -a_old)) > amplitude:
         return -1.0
-    t_rest = accumulation_time(t_impact, speed, e, a_new, a_old)
+    if amplitude < DRIFTING_TAIL_BELOW_AMPLITUDE:
+        # micro_terms' third coefficient at speed 0 is the rate of Theta''(0)
+        rate_new = micro_terms(t_impact, 0.0, new_side, par)[1]
+        rate_old = micro_terms(t_impact, 0.0, -new_side, par)[1]
+        t_rest = drifting_accumulation_time(t_impact, speed, e, a_new, a_old, rate_new, rate_old)
+    else:
+        t_rest = accumulation_time(t_impact, speed, e, a_new, a_old)
     t_up, _ = find_uplift(t_impact, t_impact + 1.5 * (t_rest - t_impact), par, force_extremes)
     return t_rest if t_up > t_impact + 1.5 * (t_rest - t_impact) else -1.0
 
