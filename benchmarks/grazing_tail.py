@@ -16,7 +16,9 @@ chattering sequence, into
 
 The reference's own floor in the time at rest: it too sums its tail analytically, once the
 post-impact speed is below its VELOCITY_FLOOR (1e-9); ``--floors`` reruns it with lower floors
-(the impacts then listed one by one to there) and prints how far its rest starts move.
+(the impacts then listed one by one to there) and prints how far its rest starts move; the runs'
+errors are also given against the reference with the lowest floor, and heyoka's in double (tol
+1e-15, the same velocity floor and frozen tail as the reference) against both.
 """
 from __future__ import annotations
 
@@ -88,6 +90,7 @@ def split(ref_run: _heyoka_route.Run, truth: _heyoka_route.Run, horizon: float, 
     atol = rtol * 1e-2
     run = wp.kernel_outcome(CASE, horizon, "taylor", rtol, atol)
     m = wp.measure(cell, ref, run)
+    m_true = wp.measure(cell, as_outcome(truth), run)
     e = CASE.params["e"]
     ref_t = ref_run.impact_times.astype(float)
     ref_v = ref_run.impact_velocities.astype(float)
@@ -109,7 +112,7 @@ def split(ref_run: _heyoka_route.Run, truth: _heyoka_route.Run, horizon: float, 
         rows.append(dict(start=start, rest_error=ours - start, impact_error=t_k - ref_t[j], frozen=frozen,
                          drifting=drifting, true_frozen=true_frozen, true_drifting=true_drifting,
                          speed=e * abs(v_k), listed_after=int(np.sum((ref_t > t_k) & (ref_t < start)))))
-    return dict(rtol=rtol, measure=m, sequences=rows, rest_run=run.time_at_rest, n_impacts=run.impact_times.size)
+    return dict(rtol=rtol, measure=m, measure_true=m_true, sequences=rows, rest_run=run.time_at_rest, n_impacts=run.impact_times.size)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,12 +135,20 @@ def main(argv: list[str] | None = None) -> int:
               + f"; time at rest by {as_outcome(truth).time_at_rest - as_outcome(ref_run).time_at_rest:+.2e}")
     print(f"  (the tails' errors 'true' below are against the last of these, floor {args.floors[-1]:g})"
           if args.floors else "")
+    cell = _scipy_route.Cell(psi=PAPER_PSI, **CASE.params)
+    double = wp.heyoka_outcome(CASE, horizon, wp.HEYOKA_TIGHTEST_TOL)
+    for name, against in (("the reference", as_outcome(ref_run)), ("the reference with the lowest floor", as_outcome(truth))):
+        m = wp.measure(cell, against, double)
+        print(f"  heyoka in double, tol {wp.HEYOKA_TIGHTEST_TOL:g}, against {name}: error {m['error']:.2e} (state "
+              f"{m['state_error']:.1e}, impact times {m['impact_time_error']:.1e}, time at rest {m['rest_time_error']:.1e})")
     for rtol in args.rtol:
         out = split(ref_run, truth, horizon, rtol, par)
         m = out["measure"]
+        mt = out["measure_true"]
         print(f"\nrtol {rtol:g} (atol {rtol * 1e-2:g}): error {m['error']:.2e} = max(state {m['state_error']:.2e}, "
               f"impact times {m['impact_time_error']:.2e}, time at rest {m['rest_time_error']:.2e}); impacts counted "
-              f"{m['impacts_found']}/{m['impacts_ref']}, listed {out['n_impacts']}")
+              f"{m['impacts_found']}/{m['impacts_ref']}, listed {out['n_impacts']}; against the reference with the lowest "
+              f"floor {mt['error']:.2e} (time at rest {mt['rest_time_error']:.2e})")
         for row in out["sequences"]:
             print(f"  rest from {row['start']:.6f}: its start off by {row['rest_error']:+.2e}; last impact listed "
                   f"{row['impact_error']:+.2e} off, summed from speed {row['speed']:.2e} ({row['listed_after']} "
