@@ -109,14 +109,16 @@ def split(ref_run: _heyoka_route.Run, truth: _heyoka_route.Run, horizon: float, 
         ours = rest_start(par, t_k, v_k, e, run.summed_amplitude < impact.DRIFTING_TAIL_BELOW_AMPLITUDE)
         frozen, drifting = tail_errors(par, ref_t[j], ref_v[j], ref_run.rest_times, e)
         true_frozen, true_drifting = tail_errors(par, true_t[i], true_v[i], truth.rest_times, e)
-        rows.append(dict(start=start, rest_error=ours - start, impact_error=t_k - ref_t[j], frozen=frozen,
+        new_side = math.copysign(1.0, v_k)
+        pulls = [impact.micro_terms(t_k, 0.0, side, par)[:2] for side in (new_side, -new_side)]
+        rows.append(dict(start=start, rest_error=ours - start, impact_error=t_k - ref_t[j], frozen=frozen, pulls=pulls,
                          drifting=drifting, true_frozen=true_frozen, true_drifting=true_drifting,
                          speed=e * abs(v_k), listed_after=int(np.sum((ref_t > t_k) & (ref_t < start)))))
     return dict(rtol=rtol, measure=m, measure_true=m_true, sequences=rows, rest_run=run.time_at_rest, n_impacts=run.impact_times.size)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--rtol", type=float, nargs="*", default=[1e-12, 1e-13, 1e-14, 1e-15])
     parser.add_argument("--floors", type=float, nargs="*", default=[1e-10, 1e-11])
     args = parser.parse_args(argv)
@@ -150,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{m['impacts_found']}/{m['impacts_ref']}, listed {out['n_impacts']}; against the reference with the lowest "
               f"floor {mt['error']:.2e} (time at rest {mt['rest_time_error']:.2e})")
         for row in out["sequences"]:
+            print(f"  rest from {row['start']:.6f}: Theta''(0) and its rate per tau at the impact summed from, "
+                  + ", ".join(f"{side} side {a:+.3f}, {rate:+.2f} ({rate / a:+.1f} times itself)"
+                              for side, (a, rate) in zip(("new", "old"), row["pulls"])))
             print(f"  rest from {row['start']:.6f}: its start off by {row['rest_error']:+.2e}; last impact listed "
                   f"{row['impact_error']:+.2e} off, summed from speed {row['speed']:.2e} ({row['listed_after']} "
                   f"impacts the reference lists after it); the tail's own error, frozen {row['frozen']:+.2e} "

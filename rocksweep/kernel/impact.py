@@ -55,15 +55,16 @@ def drifting_accumulation_time(t_impact, speed, e, a_new, a_old, rate_new, rate_
     With A = -a > 0 and A' its rate, an excursion from speed V lasts 2 V / A - (4/3) A' V^2 / A^3
     and returns at V (1 + (2/3) A' V / A^2), and the k-th starts where A has moved by A' times the
     time since t_impact. Each correction is V^2 times a geometric sum over the alternating sides
-    (single for the first, double for the other two), here in closed form; what is left is of
-    order (A' T / A)^2 T over the tail's duration T, and Theta''s own dependence on Theta, V^3.
+    (single for the first, double for the other two), here in closed form. What is left is of
+    second order, ~ (A' T / A)^2 T over the tail's duration T, as V^3 (so is the dependence of
+    Theta'' on Theta within the excursions, neglected in both sums).
     """
     inv_new, inv_old = 1.0 / -a_new, 1.0 / -a_old                  # 1 / A
     drift_new, drift_old = -rate_new * inv_new ** 2, -rate_old * inv_old ** 2   # A' / A^2
     e2 = e * e
     e4 = e2 * e2
     frozen = 2.0 * speed * (inv_new + e * inv_old) / (1.0 - e2)
-    # the jerk within each excursion: sum over k of (4/3) A'_k V_k^2 / A_k^3
+    # the jerk within each excursion: sum over k of (A'_k / A_k^3) e^(2k)
     within = (drift_new * inv_new + e2 * drift_old * inv_old) / (1.0 - e4)
     # a later excursion on a faster return: sum over j < k of (1/A_k)(A'_j / A_j^2) e^(j+k)
     faster = _ordered_pairs(inv_new, inv_old, drift_new, drift_old, e)
@@ -89,7 +90,8 @@ def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extrem
     sides pull back to the base, the excursions are already below ``amplitude`` in Theta, and no
     uplift can start before the accumulation time. Then the rest of the Zeno sequence changes
     Theta by less than ``amplitude`` and is summed analytically instead of integrated impact by
-    impact.
+    impact: with Theta''(0) frozen, or, below ``DRIFTING_TAIL_BELOW_AMPLITUDE`` (a tolerance
+    tighter than the default), following its rate over the tail.
     """
     if e >= 1.0:
         return -1.0

@@ -12,7 +12,7 @@ from tests.reference import pivot_equation
 
 PSI = math.atan(0.25)
 # the grazing cell of benchmarks/_cases.py; at TAU0 both sides pull the block back, one weakly
-# (Theta''(0) = -0.37 there), and Theta''(0) changes by 34 times itself per unit tau
+# (Theta''(0) = -0.365 there on the left), and that changes by 34 times itself per unit tau
 A_H, E, OMEGA = 1.03, 0.912, 15.708
 TAU0 = 0.157
 PAR = parameter_vector(A_H, 0.0, E, OMEGA, OMEGA, 0.0, 0.0, PSI)
