@@ -297,9 +297,11 @@ def section_serial(work: Path, size: str, markers: Path) -> dict:
     return configuration("serial", 1, (plane(n1), plane(n2)), None, work, markers)
 
 
-def section_ranks(work: Path, size: str, rank_counts: tuple[int, ...], markers: Path) -> dict:
-    """Each rank count at the automatic chunk size, then each at FIXED_CHUNK; then the first
-    configuration again (its repeatability)."""
+def section_ranks(work: Path, size: str, rank_counts: tuple[int, ...], markers: Path,
+                  repeat: tuple[str, int] | None = None) -> dict:
+    """Each rank count at the automatic chunk size, then each at FIXED_CHUNK; then one
+    configuration again (its repeatability): ``repeat`` = (chunk setting, ranks), by default the
+    first one."""
     n1, n2 = CELLS[size]
     grids = (plane(n1), plane(n2))
     out: dict = {"configurations": [], "spread": {}}
@@ -310,9 +312,12 @@ def section_ranks(work: Path, size: str, rank_counts: tuple[int, ...], markers: 
         out["spread"][label] = spread(values)
         print(f"{label}: " + ", ".join(f"{r['ranks']} ranks {r['per_cell']:.1f}" for r in rows)
               + f" instructions a cell; across the rank counts max/min - 1 = {spread(values) * 100:.2f} %", flush=True)
-    first = out["configurations"][0]
-    again = configuration(first["label"] + ", again", first["ranks"], grids, None, work, markers)
-    out["repeat"] = {"ranks": first["ranks"], "first": first["per_cell"], "again": again["per_cell"],
+    first = out["configurations"][0] if repeat is None else next(
+        c for c in out["configurations"] if (c["chunk"] == "automatic") == (repeat[0] == "automatic")
+        and c["ranks"] == repeat[1])
+    again = configuration(first["label"] + ", again", first["ranks"], grids,
+                          None if first["chunk"] == "automatic" else first["chunk"], work, markers)
+    out["repeat"] = {"ranks": first["ranks"], "label": first["label"], "first": first["per_cell"], "again": again["per_cell"],
                      "percent": (again["per_cell"] / first["per_cell"] - 1.0) * 100,
                      "runs_percent": [(b["loop_instructions"] / a["loop_instructions"] - 1.0) * 100
                                       for a, b in zip(first["runs"], again["runs"])],
@@ -359,7 +364,11 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="tiny grids: a smoke run, not the figures")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument("--ranks", nargs="+", type=int, default=list(RANK_COUNTS), help="the rank counts of `ranks`")
+    parser.add_argument("--repeat", nargs=2, metavar=("CHUNK", "RANKS"), default=None,
+                        help="the configuration of `ranks` run again: `automatic` or `fixed`, and a rank count "
+                             "(by default the first one)")
     parser.add_argument("--out", type=Path, default=RESULTS, help="the directory of the results files")
+    parser.add_argument("--name", default="", help="a suffix of the results files' name")
     parser.add_argument("--child-run", nargs="+", metavar="ARG", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child_run:
@@ -369,7 +378,10 @@ def main() -> None:
         sys.exit("master_instructions: valgrind is not installed (apt-get install valgrind)")
     size = "quick" if args.quick else "full"
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"master_instructions{'_quick' if args.quick else ''}"
+    stem = args.out / f"master_instructions{args.name}{'_quick' if args.quick else ''}"
+    repeat = None if args.repeat is None else (args.repeat[0], int(args.repeat[1]))
+    if repeat is not None and (repeat[0] not in ("automatic", "fixed") or repeat[1] not in args.ranks):
+        parser.error(f"--repeat: CHUNK is `automatic` or `fixed` and RANKS one of --ranks {args.ranks} (got {args.repeat})")
     sys.stdout = Tee(stem.with_suffix(".log"))
     work = Path(tempfile.mkdtemp(prefix="master_instructions_", dir=os.environ.get("TMPDIR", "/tmp")))
     report: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
@@ -383,7 +395,7 @@ def main() -> None:
         if "serial" in args.only:
             report["serial"] = section_serial(work, size, markers)
         if "ranks" in args.only:
-            report["ranks"] = section_ranks(work, size, tuple(args.ranks), markers)
+            report["ranks"] = section_ranks(work, size, tuple(args.ranks), markers, repeat)
         if "axes" in args.only:
             report["axes"] = section_axes(work, size, markers)
         if "functions" in args.only and "ranks" in report:
@@ -416,7 +428,7 @@ def table(report: dict) -> None:
             print(f"| {label} | " + " | ".join(f"{by[n]['per_cell']:.1f} ({by[n]['runs'][1]['chunks']} chunks)"
                                                for n in counts) + f" | {value * 100:.2f} % |")
         r = report["ranks"]["repeat"]
-        print(f"| repeat at {r['ranks']} ranks (automatic) | {r['again']:.1f}: {r['percent']:+.3f} % |")
+        print(f"| repeat at {r['ranks']} ranks ({r['label']}) | {r['again']:.1f}: {r['percent']:+.3f} % |")
     if "serial" in report:
         print(f"| serial (no MPI) | {report['serial']['per_cell']:.1f} |")
     if "axes" in report:
