@@ -1,6 +1,6 @@
 """The MPI master's cost per cell counted in instructions (callgrind), across rank counts.
 
-    python benchmarks/master_instructions.py            # every section (~20 min on 2 shared cores)
+    python benchmarks/master_instructions.py            # every section (48 min on 2 shared cores beside other runs)
     python benchmarks/master_instructions.py --quick    # tiny grids: a smoke run, not the figures
     python benchmarks/master_instructions.py --only serial ranks --ranks 3 33
 
