@@ -32,11 +32,11 @@ share) cancels. The workers wait (asleep) for the master to reach ``sweep.run`` 
 MPICH's blocking collectives spin, and 32 workers spinning in the job's broadcast while the master
 starts under valgrind would take the two cores from it for minutes.
 
-What it means: under callgrind the master runs ~50 times slower than natively, and the native
-instant workers answer at once, so the master is always the bottleneck: there is always a reply
-waiting when it polls, and its count is its work per cell when it is saturated, which is what
-its ceiling is about. Idle polling (its sleeps and empty ``Testsome`` calls while it waits for
-workers) is not in the count, nor is any cost of a worker's.
+What it means: under callgrind the master runs ~100 times slower than natively, and the native
+instant workers answer at once, so the master is always the bottleneck: a reply is waiting nearly every time it polls, and its
+count is its work per cell when it is saturated, which is what its ceiling is about. Idle polling
+(empty ``Testsome`` passes and sleeps while it waits for workers), which the count would include,
+is next to none of it; no cost of a worker's is in it.
 
 Sections (each configuration in fresh processes, its two cell counts one after the other):
 - ``serial``: one rank, no MPI (the fake worker called in the master's process: its copy of a
