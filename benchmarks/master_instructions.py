@@ -298,14 +298,15 @@ def section_serial(work: Path, size: str, markers: Path) -> dict:
 
 
 def section_ranks(work: Path, size: str, rank_counts: tuple[int, ...], markers: Path,
-                  repeat: tuple[str, int] | None = None) -> dict:
-    """Each rank count at the automatic chunk size, then each at FIXED_CHUNK; then one
-    configuration again (its repeatability): ``repeat`` = (chunk setting, ranks), by default the
-    first one."""
+                  repeat: tuple[str, int] | None = None, chunks: tuple[str, ...] = ("automatic", "fixed")) -> dict:
+    """Each rank count at the automatic chunk size, then each at FIXED_CHUNK (``chunks`` says
+    which of the two); then one configuration again (its repeatability): ``repeat`` = (chunk
+    setting, ranks), by default the first one."""
     n1, n2 = CELLS[size]
     grids = (plane(n1), plane(n2))
     out: dict = {"configurations": [], "spread": {}}
-    for label, chunk in (("automatic chunk", None), (f"chunk {FIXED_CHUNK}", FIXED_CHUNK)):
+    settings = {"automatic": ("automatic chunk", None), "fixed": (f"chunk {FIXED_CHUNK}", FIXED_CHUNK)}
+    for label, chunk in (settings[c] for c in chunks):
         rows = [configuration(label, ranks, grids, chunk, work, markers) for ranks in rank_counts]
         out["configurations"] += rows
         values = [r["per_cell"] for r in rows]
@@ -364,6 +365,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="tiny grids: a smoke run, not the figures")
     parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument("--ranks", nargs="+", type=int, default=list(RANK_COUNTS), help="the rank counts of `ranks`")
+    parser.add_argument("--chunks", nargs="+", choices=("automatic", "fixed"), default=["automatic", "fixed"],
+                        help="the chunk settings of `ranks`: the automatic size, FIXED_CHUNK cells, or both")
     parser.add_argument("--repeat", nargs=2, metavar=("CHUNK", "RANKS"), default=None,
                         help="the configuration of `ranks` run again: `automatic` or `fixed`, and a rank count "
                              "(by default the first one)")
@@ -380,8 +383,9 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     stem = args.out / f"master_instructions{args.name}{'_quick' if args.quick else ''}"
     repeat = None if args.repeat is None else (args.repeat[0], int(args.repeat[1]))
-    if repeat is not None and (repeat[0] not in ("automatic", "fixed") or repeat[1] not in args.ranks):
-        parser.error(f"--repeat: CHUNK is `automatic` or `fixed` and RANKS one of --ranks {args.ranks} (got {args.repeat})")
+    if repeat is not None and (repeat[0] not in args.chunks or repeat[1] not in args.ranks):
+        parser.error(f"--repeat: CHUNK is one of --chunks {args.chunks} and RANKS one of --ranks {args.ranks} "
+                     f"(got {args.repeat})")
     sys.stdout = Tee(stem.with_suffix(".log"))
     work = Path(tempfile.mkdtemp(prefix="master_instructions_", dir=os.environ.get("TMPDIR", "/tmp")))
     report: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
@@ -395,7 +399,7 @@ def main() -> None:
         if "serial" in args.only:
             report["serial"] = section_serial(work, size, markers)
         if "ranks" in args.only:
-            report["ranks"] = section_ranks(work, size, tuple(args.ranks), markers, repeat)
+            report["ranks"] = section_ranks(work, size, tuple(args.ranks), markers, repeat, tuple(args.chunks))
         if "axes" in args.only:
             report["axes"] = section_axes(work, size, markers)
         if "functions" in args.only and "ranks" in report:

@@ -1,5 +1,6 @@
 """Smoke test of ``benchmarks/master_instructions.py``: on a tiny case (3 ranks, 2000 and 6000
-cells) it counts the master's instructions under callgrind and writes what BENCHMARKS.md reads.
+cells, the automatic chunk size: each callgrind launch costs tens of seconds, so one chunk setting
+and its repeat) it counts the master's instructions and writes what BENCHMARKS.md reads.
 
 Skipped where valgrind (with callgrind_annotate), a C compiler or mpiexec is missing: CI installs
 only the Python extras. Nothing timed is asserted; the instruction counts are, loosely: they are
@@ -23,9 +24,9 @@ MISSING += [] if Path(MPIEXEC).exists() else ["mpiexec"]
 @pytest.mark.slow
 @pytest.mark.mpi
 @pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")
-def test_master_instructions_quick_counts_the_loop_at_two_chunk_settings(tmp_path):
+def test_master_instructions_quick_counts_the_loop_and_repeats_its_count(tmp_path):
     done = subprocess.run([sys.executable, str(BENCHMARKS / "master_instructions.py"), "--quick", "--only", "ranks",
-                           "functions", "--ranks", "3", "--out", str(tmp_path)],
+                           "functions", "--ranks", "3", "--chunks", "automatic", "--out", str(tmp_path)],
                           capture_output=True, text=True, timeout=900, cwd=BENCHMARKS.parent)
     assert done.returncode == 0, f"{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
     report = json.loads((tmp_path / "master_instructions_quick.json").read_text())
@@ -33,7 +34,7 @@ def test_master_instructions_quick_counts_the_loop_at_two_chunk_settings(tmp_pat
     assert "| instructions a cell, master's loop |" in log and "repeatability" in log
 
     configs = report["ranks"]["configurations"]
-    assert [(c["label"], c["ranks"]) for c in configs] == [("automatic chunk", 3), ("chunk 4096", 3)]
+    assert [(c["label"], c["ranks"]) for c in configs] == [("automatic chunk", 3)]
     for config in configs:
         low, high = config["runs"]
         assert (low["cells"], high["cells"]) == tuple(report["cells"])
@@ -41,9 +42,9 @@ def test_master_instructions_quick_counts_the_loop_at_two_chunk_settings(tmp_pat
         # a few thousand instructions a cell (2900 when written): a stray factor of 10 is an error
         assert 500 < config["per_cell"] < 20_000, config["per_cell"]
         assert "loop_file" not in low   # the temporary callgrind files are not in the results
-    assert configs[1]["runs"][1]["chunks"] == 2    # 6000 cells in 4096-cell chunks
+    assert configs[0]["runs"][0]["chunks"] < configs[0]["runs"][1]["chunks"]    # 6000 cells take more chunks than 2000
     # one rank count per setting: no spread across rank counts
-    assert report["ranks"]["spread"] == {"automatic chunk": 0.0, "chunk 4096": 0.0}
+    assert report["ranks"]["spread"] == {"automatic chunk": 0.0}
     # counted instructions repeat (run again: the same inputs, another moment of the machine's load)
     assert abs(report["ranks"]["repeat"]["percent"]) < 1.0, report["ranks"]["repeat"]
     for setting in report["functions"].values():
