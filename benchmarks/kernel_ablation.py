@@ -42,6 +42,8 @@ PSI = math.atan(0.25)
 OMEGA = 15.708
 SCAN = """    if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,"""
 SERIES_SCREEN = "        if contact.series_clears_step(force_poly, s.x_stop, force_extremes):\n"
+LOW_SCREEN = "        if contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low, force_extremes):\n"
+LOW_ORDERS = "np.zeros((2, contact.LOW_ORDERS + 1))"
 PEAK = """        if s.peak_inside:
             x_peak"""
 NO_REFCOUNT = "@njit(cache=False, _nrt=False)"
@@ -51,21 +53,30 @@ VARIANTS = {
     "kernel": [],
     "no contact scan (screen and scan cut)": [("loop.py", SCAN,
                                                SCAN.replace("if not contact", "if True or not contact"))],
-    # not a cut: the curvature screen alone, every step it does not clear sampled (no series screen)
+    # not cuts: every step the curvature screen keeps has its series built (no low-order screen), and
+    # every step the series screen would clear sampled (no series screen); the low-order screen to
+    # orders 3 and 5 (the kernel's: contact.LOW_ORDERS)
+    "without the low-order screen": [("loop.py", LOW_SCREEN, LOW_SCREEN.replace("if contact", "if False and contact"))],
     "without the series screen": [("loop.py", SERIES_SCREEN,
                                    SERIES_SCREEN.replace("if contact", "if False and contact"))],
+    "the low-order screen to order 3": [("loop.py", LOW_ORDERS, LOW_ORDERS.replace("contact.LOW_ORDERS", "3"))],
+    "the low-order screen to order 5": [("loop.py", LOW_ORDERS, LOW_ORDERS.replace("contact.LOW_ORDERS", "5"))],
     "no peak search (max |Theta| inside a step)": [("loop.py", PEAK, PEAK.replace("if s.peak_inside", "if False"))],
     # not a cut: the loop's functions compiled with numba's reference counting, its default
     "with reference counting (numba's default)": [("loop.py", NO_REFCOUNT, "@njit(cache=False)", EVERY),
                                                   ("records.py", NO_REFCOUNT, "@njit(cache=False)"),
                                                   ("paper.py", NO_REFCOUNT, "@njit(cache=False)", EVERY)],
 }
-# Not timed: the kernel with its Taylor contact scans counted in n_rhs (which the Taylor method
-# otherwise uses only for the brief excursions' polynomials, left uncounted here)
+# Not timed: the kernel with counts in n_rhs (which the Taylor method otherwise uses only for the
+# brief excursions' polynomials, left uncounted here): the Taylor steps the curvature screen keeps,
+UNCOUNTED = ("loop.py", "    r.n_rhs += 2\n", "")
+KEPT = [("loop.py", LOW_SCREEN, "        r.n_rhs += 1\n" + LOW_SCREEN), UNCOUNTED]
+# ... those of them the low-order screen does not clear, which build the force series,
 SCANNED = "        taylor.force_series(series_rows, side, par, run.order, h, force_poly)\n"
-COUNTING = [("loop.py", SCANNED, "        r.n_rhs += 1\n" + SCANNED), ("loop.py", "    r.n_rhs += 2\n", "")]
+COUNTING = [("loop.py", SCANNED, "        r.n_rhs += 1\n" + SCANNED), UNCOUNTED]
 # ... and those of them the series screen does not clear either, which are sampled
 SAMPLED = [("loop.py", SERIES_SCREEN, SERIES_SCREEN + "            r.n_rhs -= 1\n")] + COUNTING
+COUNTS = {"kept": KEPT, "counting": COUNTING, "sampled": SAMPLED}
 KERNEL = ROOT / "rocksweep" / "kernel"
 # the files of rocksweep/kernel/ a copy of the loop is made of, each importing the others' copies
 LOOP_FILES = ("records", "paper", "loop")
@@ -121,7 +132,7 @@ def kernel_copy(folder: Path, name: str, cuts: list[tuple], others: dict[str, st
 
 def build(folder: Path) -> dict:
     return {name: kernel_copy(folder, f"kernel_variant_{i}", cuts)
-            for i, (name, cuts) in enumerate(list(VARIANTS.items()) + [("counting", COUNTING), ("sampled", SAMPLED)])}
+            for i, (name, cuts) in enumerate(list(VARIANTS.items()) + list(COUNTS.items()))}
 
 
 def run(module, cell) -> np.void:
@@ -143,7 +154,8 @@ def main() -> None:
         rows = []
         for cell_name, cell in CELLS.items():
             if "counting" in modules:
-                counter, sampler = modules.pop("counting"), modules.pop("sampled")
+                keeper, counter, sampler = (modules.pop(name) for name in COUNTS)
+            kept = int(run(keeper, cell)["n_rhs"])
             scans = int(run(counter, cell)["n_rhs"])
             sampled = int(run(sampler, cell)["n_rhs"])
             for module in modules.values():
@@ -155,11 +167,13 @@ def main() -> None:
                     run(module, cell)
                     best[name] = min(best[name], time.process_time() - start)
             steps = int(run(modules["kernel"], cell)["n_steps"])
-            print(f"{cell_name}: {steps} steps, {scans} of them with the force series built, {sampled} of those "
+            print(f"{cell_name}: {steps} steps, {kept} of them kept by the curvature screen, {kept - scans} of "
+                  f"those cleared by the low-order screen, {scans} with the force series built, {sampled} of those "
                   f"sampled (not cleared by the series' bounds)", flush=True)
             for name, seconds in best.items():
                 share = 1.0 - seconds / best["kernel"]
-                rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps, scanned_steps=scans,
+                rows.append(dict(cell=cell_name, variant=name, seconds=seconds, steps=steps, kept_steps=kept,
+                                 cleared_by_low_orders=kept - scans, scanned_steps=scans,
                                  sampled_steps=sampled,
                                  ns_per_step=seconds / steps * 1e9, share_of_kernel=share))
                 note = ("" if name == "kernel" else f"  (the cut part: {share * 100:.0f} % of the kernel's time)"

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from rocksweep.kernel import polynomial
+from rocksweep.kernel import polynomial, taylor
 from rocksweep.kernel.polynomial import SCAN_POINTS  # the sub-intervals of a step a bound is checked on, as in the crossing search
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
@@ -118,6 +118,43 @@ def series_clears_step(force_poly, x_hi, extremes):
         return False
     f_low, f_high = polynomial.value_bounds(force_poly, FRICTION, x_bound)
     return max(abs(f_low), abs(f_high)) / n_low <= extremes[1]
+
+
+# The orders of the forces' series the low-order screen computes exactly (``low_orders_clear_step``):
+# its workspace has LOW_ORDERS + 1 columns. 4 clears 8018 of the 8023 steps of the (1,1) orbit the
+# curvature screen keeps, 3 about half (BENCHMARKS.md, "The low-order screen")
+LOW_ORDERS = 4
+# The widening of that screen's bounds, relative to the forces' size on the step, for the rounding
+# of the scan's Horner evaluation of the full series (at most 2 order 2^-53 of that size, 7e-15 at
+# order 30): over a hundred times what it needs
+HORNER_SLACK = 1e-12
+
+
+@njit(cache=True)
+def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes):
+    """Whether a scan of [0, x_hi] of the forces' series would change nothing, proven without
+    building the series: ``series_clears_step``'s claim (N > 0, N >= extremes[0] and |F|/N <=
+    extremes[1] at every point the scan can read, each value as the scan's Horner evaluation rounds
+    it), from the series' orders 0..K computed as ``taylor.force_series`` computes them (into
+    ``low``, K + 1 columns) and a bound on the rest (``taylor.force_series_low``).
+
+    N's low-order polynomial is bounded below by ``polynomial.minimum_bound`` (sharp at the shallow
+    minimum N has inside most such steps, which the coefficient bounds of ``series_clears_step``
+    miss by about its slope), F's above and below likewise; then the orders above K and the scan's
+    rounding are taken off (added). The interval is the step's, widened as ``series_clears_step``
+    widens it on both sides, for the points Brent's minimisation can place a tolerance past a
+    sub-interval's end. As there, every value the scan would compute lies within these bounds and
+    min, max and the rounded division are monotone, so a step this clears would leave ``extremes``
+    as it is, to the bit, and lose no contact: skipping the series and the scan changes no answer."""
+    x_bound = x_hi * SERIES_BOUND_WIDENING
+    tail_n, tail_f, size_n, size_f = taylor.force_series_low(series_rows, side, par, order, h, x_bound, low)
+    x_before = x_hi - x_bound  # as far before 0 as the widening reaches past x_hi
+    n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - tail_n - HORNER_SLACK * size_n
+    if not (n_low > TINY_NORMAL and n_low >= extremes[0]):
+        return False
+    f_high = max(-polynomial.minimum_bound(low, FRICTION, -1.0, x_before, x_bound),
+                 -polynomial.minimum_bound(low, FRICTION, 1.0, x_before, x_bound)) + tail_f + HORNER_SLACK * size_f
+    return f_high / n_low <= extremes[1]
 
 
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or

@@ -138,6 +138,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     taylor.prepare(series_rows, run.order)
     poly = np.zeros((n + 1, run.order + 1))
     force_poly = np.zeros((2, run.order + 1))
+    force_low = np.zeros((2, contact.LOW_ORDERS + 1))  # its low orders alone, for the screen that skips it
     f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
     scan_samples = contact.scan_workspace()
 
@@ -177,8 +178,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             if outcome == STOP:
                 break
         if method != METHOD_PAPER:
-            _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_extremes,
-                          scan_samples)
+            _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_low,
+                          force_extremes, scan_samples)
             _close_step(s, m, r, run, y_new, poly, trace)
 
         # --- what the step ended in
@@ -666,8 +667,8 @@ def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
 
 
 @njit(cache=True, _nrt=False)
-def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_extremes,
-                  scan_samples):
+def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_low,
+                  force_extremes, scan_samples):
     """The normal force between the step's ends (``rocksweep.kernel.contact``): screened by a bound, scanned
     where the bound leaves room for N = 0 or for a new extreme of N or |F|/N. N = 0 ends the step
     there (EVENT_CONTACT_LOST). A Taylor step the curvature bound does not clear is screened again
@@ -690,6 +691,8 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
                                    curv_normal, curv_friction, force_extremes):
         return
     if run.method == METHOD_TAYLOR and not s.micro:
+        if contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low, force_extremes):
+            return  # the series' low orders and a bound on the rest prove the scan would change nothing
         # the forces' own series: the scan reads polynomials, with their own curvature bounds
         taylor.force_series(series_rows, side, par, run.order, h, force_poly)
         if contact.series_clears_step(force_poly, s.x_stop, force_extremes):

@@ -221,3 +221,57 @@ def deflate(poly, i, row):
     for k in range(degree):
         poly[row, k] = poly[i, k + 1]
     poly[row, degree] = 0.0
+
+
+@njit(cache=True)
+def _signed_value_and_slope(poly, i, sign, degree, x):
+    """(sign P_i(x), sign P_i'(x)) of the row's first ``degree`` + 1 coefficients, by Horner."""
+    v = poly[i, degree]
+    d = 0.0
+    for k in range(degree - 1, -1, -1):
+        d = d * x + v
+        v = v * x + poly[i, k]
+    return sign * v, sign * d
+
+
+@njit(cache=True)
+def minimum_bound(poly, i, sign, xa, xb):
+    """A lower bound of L = sign * P_i on [xa, xb] (|x| <= X there), for a polynomial of low degree
+    (the row's width less one, 2 to 6), that is sharp where L has a shallow minimum inside the
+    interval: where ``value_bounds`` loses about |c_1| X, this loses a few units of 2^-52 of L.
+
+    A quadratic model from below: with m2 <= L'' on the interval (2 c_2 less sum_k>=3 k (k-1) |c_k| X^(k-2)),
+    Taylor's theorem gives L(x) >= L(z) + L'(z) (x - z) + m2 (x - z)^2 / 2 for any z and x in it, so the
+    model's minimum over [xa, xb] bounds L's, whatever z is. z is where the minimum is expected: the
+    quadratic's vertex refined by two Newton steps on L' when m2 > 0 (the model's minimum is then
+    L(z) less a term quadratic in L'(z), nearly 0), else the lower end value (a concave model is least
+    at an end). Widened by the rounding of these few sums (ROUNDING_SLACK degree^2 sum_k |c_k| X^k,
+    over ten times what degree 6 needs)."""
+    degree = poly.shape[1] - 1
+    big = max(abs(xa), abs(xb))
+    m2 = 2.0 * sign * poly[i, 2]
+    size = abs(poly[i, 0]) + abs(poly[i, 1]) * big + abs(poly[i, 2]) * big * big
+    power = 1.0
+    for k in range(3, degree + 1):
+        power *= big
+        m2 -= k * (k - 1.0) * abs(poly[i, k]) * power
+        size += abs(poly[i, k]) * power * big * big
+    if m2 > 0.0:
+        z = min(max(-poly[i, 1] / (2.0 * poly[i, 2]), xa), xb)
+        for _ in range(2):
+            _, slope = _signed_value_and_slope(poly, i, sign, degree, z)
+            curvature = sign * poly_curvature(poly, i, z)
+            if curvature > 0.0:
+                z = min(max(z - slope / curvature, xa), xb)
+        value, slope = _signed_value_and_slope(poly, i, sign, degree, z)
+        t = min(max(z - slope / m2, xa), xb)
+        low = value + slope * (t - z) + 0.5 * m2 * (t - z) ** 2
+    else:
+        value_a, slope_a = _signed_value_and_slope(poly, i, sign, degree, xa)
+        value_b, slope_b = _signed_value_and_slope(poly, i, sign, degree, xb)
+        width = xb - xa
+        if value_a <= value_b:
+            low = min(value_a, value_a + slope_a * width + 0.5 * m2 * width * width)
+        else:
+            low = min(value_b, value_b - slope_b * width + 0.5 * m2 * width * width)
+    return low - ROUNDING_SLACK * degree * degree * size

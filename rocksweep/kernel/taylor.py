@@ -46,6 +46,9 @@ ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW
 # constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
 ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
 N_ROWS = 13
+# The widening of ``force_series_low``'s bounds, relative to their size, for the rounding of the
+# series' sums and of their own
+TAIL_SLACK = 1e-12
 
 
 @njit(cache=True)
@@ -209,6 +212,56 @@ def _cauchy(R, a, b, k):
 
 
 @njit(cache=True)
+def _force_rows(R, side, par, order, w_orders):
+    """The factor rows of the forces' series (``force_series``): Theta'' (orders 0..p), Theta' (0..p)
+    and Theta'^2 to order ``w_orders`` - 1. Theta'' is known from Theta's series to order p - 1; its
+    order p comes from the equation, as ``series`` would have computed it one order further."""
+    psi = par[I_PSI]
+    p = order
+    for k in range(p):
+        R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
+    hc = 0.0
+    if par[I_A_H] != 0.0:
+        for j in range(p + 1):
+            hc += R[ROW_H, j] * R[ROW_COS, p - j]
+    if par[I_A_V] != 0.0:
+        gs = 0.0
+        for j in range(p + 1):
+            gs += R[ROW_G, j] * R[ROW_SIN, p - j]
+    else:
+        gs = R[ROW_SIN, p]
+    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
+    for k in range(p + 1):
+        R[ROW_DTHETA, k] = (k + 1.0) * R[ROW_THETA, k + 1]
+    for k in range(w_orders):
+        R[ROW_W, k] = _cauchy(R, ROW_DTHETA, ROW_DTHETA, k)
+
+
+@njit(cache=True)
+def _force_order(R, side, par, k):
+    """(N_k, F_k): the k-th coefficients of the forces' series in tau (``force_series``), from the
+    factor rows ``_force_rows`` wrote."""
+    psi = par[I_PSI]
+    g_k = R[ROW_G, k] if par[I_A_V] != 0.0 else (1.0 if k == 0 else 0.0)
+    h_k = R[ROW_H, k] if par[I_A_H] != 0.0 else 0.0
+    q = 0.75 * psi * psi
+    # the four products of order k in one loop: four independent sums the processor overlaps,
+    # each summed in the order of ``_cauchy`` (j = 0..k), so the bits are those of four calls
+    sd = 0.0
+    wc = 0.0
+    cd = 0.0
+    ws = 0.0
+    for j in range(k + 1):
+        sd += R[ROW_SIN, j] * R[ROW_DDTHETA, k - j]
+        wc += R[ROW_W, j] * R[ROW_COS, k - j]
+        cd += R[ROW_COS, j] * R[ROW_DDTHETA, k - j]
+        ws += R[ROW_W, j] * R[ROW_SIN, k - j]
+    normal = g_k + 0.75 * side * psi * sd - q * wc
+    friction = psi * (h_k + 0.75 * cd) + side * q * ws
+    return normal, friction
+
+
+@njit(cache=True)
 def force_series(R, side, par, order, h, force_poly):
     """The normal and friction forces per unit weight (docs/model.md §5) over the last step, as
     polynomials in x = t/h (rows 0 and 1 of ``force_poly``, to order ``order``), from the
@@ -221,50 +274,109 @@ def force_series(R, side, par, order, h, force_poly):
     Theta'^2 C, Theta'^2 S) whatever the forcing, where the forces as written take seven with one
     forcing component and nine with both (BENCHMARKS.md, "The contact scan"). In exact arithmetic both
     are the same polynomial (the series satisfies the equation order by order); in floating point they
-    differ by a few units of 2^-52. Theta'' is known from Theta's series to order p - 1; its order p
-    comes from the equation, as ``series`` would have computed it one order further. Where the forces
-    are read this way: ``contact.scan_step`` with ``FROM_FORCE_SERIES``, instead of a force evaluation,
-    with its sine and cosine, at every point a scan of the step reads."""
+    differ by a few units of 2^-52. Where the forces are read this way: ``contact.scan_step`` with
+    ``FROM_FORCE_SERIES``, instead of a force evaluation, with its sine and cosine, at every point a
+    scan of the step reads; ``force_series_low`` computes its low orders, to the same bits, without
+    the rest."""
+    m = order + 1  # S, C and Theta' are known to the order of the step
+    _force_rows(R, side, par, order, m)
+    power = 1.0
+    for k in range(m):
+        normal, friction = _force_order(R, side, par, k)
+        force_poly[0, k] = normal * power
+        force_poly[1, k] = friction * power
+        power *= h
+
+
+@njit(cache=True)
+def _abs_pairs(R, a, b, k):
+    """sum_j |R[a, j] R[b, k - j]|, j = 0..k: the k-th coefficient of the product of the rows' absolute values."""
+    acc = 0.0
+    for j in range(k + 1):
+        acc += abs(R[a, j] * R[b, k - j])
+    return acc
+
+
+@njit(cache=True)
+def force_series_low(R, side, par, order, h, x_bound, low):
+    """The forces' series to order K = ``low.shape[1]`` - 1 alone, and a bound on the rest, so that a
+    step can be screened without building the series (``contact.low_orders_clear_step``).
+
+    Writes into rows 0 and 1 of ``low`` the coefficients 0..K of N and F in x = t/h that
+    ``force_series`` writes, to the bit (the same rows, ``_force_order``'s sums in its order, the same
+    powers of h). Returns (tail_n, tail_f, size_n, size_f): for every |x| <= ``x_bound``, the sum over
+    the orders k > K of |c_k| |x|^k of ``force_series``' coefficients of N (F), as rounded, is at most
+    tail_n (tail_f), and sum_k |c_k| |x|^k over all orders at most size_n (size_f).
+
+    Each force is a sum of multiples of a forcing row (G, H) and of Cauchy products u v of the
+    factor rows (S Theta'', W C for N; C Theta'', W S for F; W = Theta'^2 itself the product
+    Theta' Theta'). With r = h x_bound and U = sum_i |u_i| r^i, V = sum_j |v_j| r^j, the orders above
+    K of a product weigh at most sum_{i+j>K} |u_i||v_j| r^(i+j) = U V - sum_{i+j<=K} |u_i||v_j| r^(i+j);
+    for W C and W S, U is W's own low orders plus the same bound of W's rest. The rounding of the
+    series' sums makes |c_k| exceed these sums by a relative (2 order + 10) 2^-53 at most, and these
+    sums are rounded themselves (relative 4 (order + 2) 2^-53, the subtraction an absolute 2^-53 U V):
+    each bound is widened by TAIL_SLACK (1e-12) of its size, over 50 times what that needs at order 30."""
+    K = low.shape[1] - 1
     psi = par[I_PSI]
     has_h = par[I_A_H] != 0.0
     has_g = par[I_A_V] != 0.0
     p = order
-    m = order + 1  # S, C and Theta' are known to the order of the step
-    for k in range(p):
-        R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
-    hc = 0.0
-    if has_h:
-        for j in range(p + 1):
-            hc += R[ROW_H, j] * R[ROW_COS, p - j]
-    if has_g:
-        gs = 0.0
-        for j in range(p + 1):
-            gs += R[ROW_G, j] * R[ROW_SIN, p - j]
-    else:
-        gs = R[ROW_SIN, p]
-    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
-    for k in range(m):
-        R[ROW_DTHETA, k] = (k + 1.0) * R[ROW_THETA, k + 1]
-    for k in range(m):
-        R[ROW_W, k] = _cauchy(R, ROW_DTHETA, ROW_DTHETA, k)
-    q = 0.75 * psi * psi
+    r = h * x_bound
+    _force_rows(R, side, par, order, K + 1)
+    # the low orders, exactly as force_series computes them, and the low pairs of each product
+    low_sd = 0.0
+    low_wc = 0.0
+    low_cd = 0.0
+    low_ws = 0.0
+    low_dd = 0.0
+    w_low = 0.0
     power = 1.0
-    for k in range(m):
-        g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
-        h_k = R[ROW_H, k] if has_h else 0.0
-        # the four products of order k in one loop: four independent sums the processor overlaps,
-        # each summed in the order of ``_cauchy`` (j = 0..k), so the bits are those of four calls
-        sd = 0.0
-        wc = 0.0
-        cd = 0.0
-        ws = 0.0
-        for j in range(k + 1):
-            sd += R[ROW_SIN, j] * R[ROW_DDTHETA, k - j]
-            wc += R[ROW_W, j] * R[ROW_COS, k - j]
-            cd += R[ROW_COS, j] * R[ROW_DDTHETA, k - j]
-            ws += R[ROW_W, j] * R[ROW_SIN, k - j]
-        normal = g_k + 0.75 * side * psi * sd - q * wc
-        friction = psi * (h_k + 0.75 * cd) + side * q * ws
-        force_poly[0, k] = normal * power
-        force_poly[1, k] = friction * power
+    r_power = 1.0
+    for k in range(K + 1):
+        normal, friction = _force_order(R, side, par, k)
+        low[0, k] = normal * power
+        low[1, k] = friction * power
         power *= h
+        low_sd += _abs_pairs(R, ROW_SIN, ROW_DDTHETA, k) * r_power
+        low_wc += _abs_pairs(R, ROW_W, ROW_COS, k) * r_power
+        low_cd += _abs_pairs(R, ROW_COS, ROW_DDTHETA, k) * r_power
+        low_ws += _abs_pairs(R, ROW_W, ROW_SIN, k) * r_power
+        low_dd += _abs_pairs(R, ROW_DTHETA, ROW_DTHETA, k) * r_power
+        w_low += abs(R[ROW_W, k]) * r_power
+        r_power *= r
+    # the factor rows' absolute sums over the step (every order the series multiplies)
+    a_s = 0.0
+    a_c = 0.0
+    a_dd = 0.0
+    a_d = 0.0
+    g_all = 0.0 if has_g else 1.0
+    g_rest = 0.0
+    h_all = 0.0
+    h_rest = 0.0
+    r_power = 1.0
+    for k in range(p + 1):
+        a_s += abs(R[ROW_SIN, k]) * r_power
+        a_c += abs(R[ROW_COS, k]) * r_power
+        a_dd += abs(R[ROW_DDTHETA, k]) * r_power
+        a_d += abs(R[ROW_DTHETA, k]) * r_power
+        if has_g:
+            g_all += abs(R[ROW_G, k]) * r_power
+            if k > K:
+                g_rest += abs(R[ROW_G, k]) * r_power
+        if has_h:
+            h_all += abs(R[ROW_H, k]) * r_power
+            if k > K:
+                h_rest += abs(R[ROW_H, k]) * r_power
+        r_power *= r
+    a_w = w_low + max(0.0, a_d * a_d - low_dd)
+    q = 0.75 * psi * psi
+    all_sd = a_s * a_dd
+    all_wc = a_w * a_c
+    all_cd = a_c * a_dd
+    all_ws = a_w * a_s
+    size_n = g_all + 0.75 * psi * all_sd + q * all_wc
+    size_f = psi * (h_all + 0.75 * all_cd) + q * all_ws
+    tail_n = g_rest + 0.75 * psi * max(0.0, all_sd - low_sd) + q * max(0.0, all_wc - low_wc)
+    tail_f = psi * (h_rest + 0.75 * max(0.0, all_cd - low_cd)) + q * max(0.0, all_ws - low_ws)
+    slack = 1.0 + TAIL_SLACK
+    return (tail_n + TAIL_SLACK * size_n, tail_f + TAIL_SLACK * size_f, size_n * slack, size_f * slack)
