@@ -12,8 +12,10 @@ rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
 (``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
 for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
 minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A Taylor
-step this bound keeps is screened again by the coefficient bounds of the forces' own series
-(``series_clears_step``), which clear it only where the scan provably would change nothing. A
+step this bound keeps is screened again from the low orders of the forces' series and a bound on
+the rest (``low_orders_clear_step``), without building the series, then, if the series is built,
+by its coefficient bounds (``series_clears_step``): each clears a step only where the scan provably
+would change nothing. A
 scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
 could beat the running extreme; there it is refined by Brent's minimisation on the polynomial
 (not on a force series' sub-interval where N, or |F|/N, is proven monotone: its extreme is an end

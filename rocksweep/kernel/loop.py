@@ -672,13 +672,15 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
     """The normal force between the step's ends (``rocksweep.kernel.contact``): screened by a bound, scanned
     where the bound leaves room for N = 0 or for a new extreme of N or |F|/N. N = 0 ends the step
     there (EVENT_CONTACT_LOST). A Taylor step the curvature bound does not clear is screened again
-    by the bounds of the forces' own series (``contact.series_clears_step``) before it is sampled.
+    from the low orders of the forces' series and a bound on the rest (``contact.low_orders_clear_step``),
+    before the series is built, and then by the bounds of the built series (``contact.series_clears_step``)
+    before it is sampled.
 
     Reads m.tau, m.side, m.normal_start, m.friction_start, s.h, s.x_stop, s.v_max, s.normal_end, s.friction_end,
     s.micro, s.have_poly, run.method, run.order, run.n, force_extremes and par, and what the scan reads the step
     on: series_rows (a Taylor step) or poly (else; built from y, y_new and K when the step has none yet). When
-    the bound leaves room it writes either force_poly (the forces' series; series_rows' product rows as
-    workspace) or, for a step without its polynomial, poly, K[N_STAGES + 1..N_STAGES + 3], y_stage, r.n_rhs (+3)
+    the bound leaves room it writes either force_low (the series' low orders; series_rows' product rows as
+    workspace) and, unless they clear the step, force_poly (the forces' series) or, for a step without its polynomial, poly, K[N_STAGES + 1..N_STAGES + 3], y_stage, r.n_rhs (+3)
     and s.have_poly = True; when the step is scanned (a Taylor step: when its series' bounds leave room too),
     scan_samples (workspace) and force_extremes (the step's extremes of N and |F|/N); where N reaches 0: s.event
     = EVENT_CONTACT_LOST, s.x_stop, s.normal_end and s.friction_end.

@@ -289,12 +289,18 @@ def force_series(R, side, par, order, h, force_poly):
 
 
 @njit(cache=True)
-def _abs_pairs(R, a, b, k):
-    """sum_j |R[a, j] R[b, k - j]|, j = 0..k: the k-th coefficient of the product of the rows' absolute values."""
-    acc = 0.0
-    for j in range(k + 1):
-        acc += abs(R[a, j] * R[b, k - j])
-    return acc
+def _split_size(R, row, K, p, r):
+    """(sum_k<=K |R[row, k]| r^k, sum_K<k<=p |R[row, k]| r^k)."""
+    low = 0.0
+    rest = 0.0
+    r_power = 1.0
+    for k in range(K + 1):
+        low += abs(R[row, k]) * r_power
+        r_power *= r
+    for k in range(K + 1, p + 1):
+        rest += abs(R[row, k]) * r_power
+        r_power *= r
+    return low, rest
 
 
 @njit(cache=True)
@@ -337,11 +343,23 @@ def force_series_low(R, side, par, order, h, x_bound, low):
         low[0, k] = normal * power
         low[1, k] = friction * power
         power *= h
-        low_sd += _abs_pairs(R, ROW_SIN, ROW_DDTHETA, k) * r_power
-        low_wc += _abs_pairs(R, ROW_W, ROW_COS, k) * r_power
-        low_cd += _abs_pairs(R, ROW_COS, ROW_DDTHETA, k) * r_power
-        low_ws += _abs_pairs(R, ROW_W, ROW_SIN, k) * r_power
-        low_dd += _abs_pairs(R, ROW_DTHETA, ROW_DTHETA, k) * r_power
+        # the low pairs of the five products, sum_{i+j=k} |u_i v_j|, in one loop
+        pairs_sd = 0.0
+        pairs_wc = 0.0
+        pairs_cd = 0.0
+        pairs_ws = 0.0
+        pairs_dd = 0.0
+        for j in range(k + 1):
+            pairs_sd += abs(R[ROW_SIN, j] * R[ROW_DDTHETA, k - j])
+            pairs_wc += abs(R[ROW_W, j] * R[ROW_COS, k - j])
+            pairs_cd += abs(R[ROW_COS, j] * R[ROW_DDTHETA, k - j])
+            pairs_ws += abs(R[ROW_W, j] * R[ROW_SIN, k - j])
+            pairs_dd += abs(R[ROW_DTHETA, j] * R[ROW_DTHETA, k - j])
+        low_sd += pairs_sd * r_power
+        low_wc += pairs_wc * r_power
+        low_cd += pairs_cd * r_power
+        low_ws += pairs_ws * r_power
+        low_dd += pairs_dd * r_power
         w_low += abs(R[ROW_W, k]) * r_power
         r_power *= r
     # the factor rows' absolute sums over the step (every order the series multiplies)
@@ -349,25 +367,17 @@ def force_series_low(R, side, par, order, h, x_bound, low):
     a_c = 0.0
     a_dd = 0.0
     a_d = 0.0
-    g_all = 0.0 if has_g else 1.0
-    g_rest = 0.0
-    h_all = 0.0
-    h_rest = 0.0
     r_power = 1.0
     for k in range(p + 1):
         a_s += abs(R[ROW_SIN, k]) * r_power
         a_c += abs(R[ROW_COS, k]) * r_power
         a_dd += abs(R[ROW_DDTHETA, k]) * r_power
         a_d += abs(R[ROW_DTHETA, k]) * r_power
-        if has_g:
-            g_all += abs(R[ROW_G, k]) * r_power
-            if k > K:
-                g_rest += abs(R[ROW_G, k]) * r_power
-        if has_h:
-            h_all += abs(R[ROW_H, k]) * r_power
-            if k > K:
-                h_rest += abs(R[ROW_H, k]) * r_power
         r_power *= r
+    g_low, g_rest = _split_size(R, ROW_G, K, p, r) if has_g else (1.0, 0.0)
+    h_low, h_rest = _split_size(R, ROW_H, K, p, r) if has_h else (0.0, 0.0)
+    g_all = g_low + g_rest
+    h_all = h_low + h_rest
     a_w = w_low + max(0.0, a_d * a_d - low_dd)
     q = 0.75 * psi * psi
     all_sd = a_s * a_dd
