@@ -42,7 +42,8 @@ PSI = math.atan(0.25)
 OMEGA = 15.708
 SCAN = """    if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,"""
 SERIES_SCREEN = "        if contact.series_clears_step(force_poly, s.x_stop, force_extremes):\n"
-LOW_SCREEN = "        if contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low, force_extremes):\n"
+LOW_SCREEN = "        if (not contact.ends_near_extremes(m.normal_start, m.friction_start, s.normal_end, s.friction_end,\n"
+NEAR_CHECK = "(not contact.ends_near_extremes("
 LOW_ORDERS = "np.zeros((2, contact.LOW_ORDERS + 1))"
 PEAK = """        if s.peak_inside:
             x_peak"""
@@ -56,7 +57,9 @@ VARIANTS = {
     # not cuts: every step the curvature screen keeps has its series built (no low-order screen), and
     # every step the series screen would clear sampled (no series screen); the low-order screen to
     # orders 3 and 5 (the kernel's: contact.LOW_ORDERS)
-    "without the low-order screen": [("loop.py", LOW_SCREEN, LOW_SCREEN.replace("if contact", "if False and contact"))],
+    "without the low-order screen": [("loop.py", LOW_SCREEN, LOW_SCREEN.replace("if (not", "if False and (not"))],
+    # the low-order screen on every step the curvature screen keeps, not only where no end is at an extreme
+    "the low-order screen without its ends check": [("loop.py", NEAR_CHECK, "(True or not contact.ends_near_extremes(")],
     "without the series screen": [("loop.py", SERIES_SCREEN,
                                    SERIES_SCREEN.replace("if contact", "if False and contact"))],
     "the low-order screen to order 3": [("loop.py", LOW_ORDERS, LOW_ORDERS.replace("contact.LOW_ORDERS", "3"))],

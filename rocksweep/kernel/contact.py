@@ -132,6 +132,23 @@ LOW_ORDERS = 4
 HORNER_SLACK = 1e-12
 
 
+# An end of the step within this (relative) of a running extreme: the low-order screen, whose bound
+# lies below the step's N by the bound of the series' rest (1e-5 and more on the kernel's steps), would not clear it
+NEAR_EXTREME = 1e-6
+
+
+@njit(cache=True)
+def ends_near_extremes(n_start, f_start, n_end, f_end, extremes):
+    """Whether N or |F|/N at an end of the step (the forces at its ends, from the state) lies within
+    NEAR_EXTREME of the running extreme, or beyond it: then ``low_orders_clear_step`` could not clear
+    it (in free rocking, the steps that end on an impact, where N is least), and the series is built
+    at once. Only which screen runs depends on this, never what the scan records."""
+    n_low = min(n_start, n_end)
+    if n_low <= 0.0 or n_low - extremes[0] <= NEAR_EXTREME * abs(extremes[0]):
+        return True
+    return max(abs(f_start), abs(f_end)) / n_low >= extremes[1] * (1.0 - NEAR_EXTREME)
+
+
 @njit(cache=True)
 def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes):
     """Whether a scan of [0, x_hi] of the forces' series would change nothing, proven without

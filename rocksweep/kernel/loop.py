@@ -693,7 +693,10 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
                                    curv_normal, curv_friction, force_extremes):
         return
     if run.method == METHOD_TAYLOR and not s.micro:
-        if contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low, force_extremes):
+        if (not contact.ends_near_extremes(m.normal_start, m.friction_start, s.normal_end, s.friction_end,
+                                           force_extremes)
+                and contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low,
+                                                  force_extremes)):
             return  # the series' low orders and a bound on the rest prove the scan would change nothing
         # the forces' own series: the scan reads polynomials, with their own curvature bounds
         taylor.force_series(series_rows, side, par, run.order, h, force_poly)
