@@ -59,7 +59,9 @@ VARIANTS = {
     # orders 3 and 5 (the kernel's: contact.LOW_ORDERS)
     "without the low-order screen": [("loop.py", LOW_SCREEN, LOW_SCREEN.replace("if (not", "if False and (not"))],
     # the low-order screen on every step the curvature screen keeps, not only where no end is at an extreme
-    "the low-order screen without its ends check": [("loop.py", NEAR_CHECK, "(True or not contact.ends_near_extremes(")],
+    # ("not 0 *": the condition's other operand left alone; at c6dd236 this read "(True or not", which
+    # by precedence returned on every step the curvature screen keeps: BENCHMARKS.md, "The low-order screen")
+    "the low-order screen without its ends check": [("loop.py", NEAR_CHECK, "(not 0 * contact.ends_near_extremes(")],
     "without the series screen": [("loop.py", SERIES_SCREEN,
                                    SERIES_SCREEN.replace("if contact", "if False and contact"))],
     "the low-order screen to order 3": [("loop.py", LOW_ORDERS, LOW_ORDERS.replace("contact.LOW_ORDERS", "3"))],

@@ -124,7 +124,7 @@ def series_clears_step(force_poly, x_hi, extremes):
 
 # The orders of the forces' series the low-order screen computes exactly (``low_orders_clear_step``):
 # its workspace has LOW_ORDERS + 1 columns. 4 clears 8018 of the 8023 steps of the (1,1) orbit the
-# curvature screen keeps, 3 about half (BENCHMARKS.md, "The low-order screen")
+# curvature screen keeps, 3 about half (BENCHMARKS.md, "The low-order screen: the force series not built ...")
 LOW_ORDERS = 4
 # The widening of that screen's bounds, relative to the forces' size on the step, for the rounding
 # of the scan's Horner evaluation of the full series (at most 2 order 2^-53 of that size, 7e-15 at

@@ -237,3 +237,14 @@ def test_the_minimum_bound_is_sharp_at_a_shallow_minimum_where_the_coefficient_b
     exact = min(np.polyval(poly[0, ::-1], x) for x in inside + [0.0, 1.0])
     assert exact - 1e-12 <= polynomial.minimum_bound(poly, 0, 1.0, 0.0, 1.0) <= exact
     assert polynomial.value_bounds(poly, 0, 1.0)[0] < exact - 0.05
+
+
+def test_an_end_at_a_running_extreme_sends_the_step_to_the_series():
+    # which screen runs: an end's N at the running minimum, or its |F|/N at the running maximum, skips
+    # the low-order screen (it could not clear the step); ends clear of both leave it to run
+    extremes = np.array([0.8, 0.3])
+    assert contact.ends_near_extremes(0.8, 0.1, 0.95, 0.1, extremes)
+    assert contact.ends_near_extremes(0.95, 0.1, 0.8 * (1.0 + 1e-7), 0.1, extremes)
+    assert contact.ends_near_extremes(0.9, 0.27, 0.95, 0.1, extremes)
+    assert contact.ends_near_extremes(0.9, 0.1, -0.01, 0.1, extremes)
+    assert not contact.ends_near_extremes(0.9, 0.1, 0.95, -0.2, extremes)
