@@ -12,8 +12,10 @@ rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
 (``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
 for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
 minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A Taylor
-step this bound keeps is screened again by the coefficient bounds of the forces' own series
-(``series_clears_step``), which clear it only where the scan provably would change nothing. A
+step this bound keeps is screened again from the low orders of the forces' series and a bound on
+the rest (``low_orders_clear_step``), without building the series, then, if the series is built,
+by its coefficient bounds (``series_clears_step``): each clears a step only where the scan provably
+would change nothing. A
 scanned step is sampled at ``SCAN_POINTS`` + 1 points and the same bound, on each sub-interval, decides where a minimum of N (or a maximum of |F|/N)
 could beat the running extreme; there it is refined by Brent's minimisation on the polynomial
 (not on a force series' sub-interval where N, or |F|/N, is proven monotone: its extreme is an end
@@ -24,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from rocksweep.kernel import polynomial
+from rocksweep.kernel import polynomial, taylor
 from rocksweep.kernel.polynomial import SCAN_POINTS  # the sub-intervals of a step a bound is checked on, as in the crossing search
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PSI, contact_forces
 
@@ -118,6 +120,60 @@ def series_clears_step(force_poly, x_hi, extremes):
         return False
     f_low, f_high = polynomial.value_bounds(force_poly, FRICTION, x_bound)
     return max(abs(f_low), abs(f_high)) / n_low <= extremes[1]
+
+
+# The orders of the forces' series the low-order screen computes exactly (``low_orders_clear_step``):
+# its workspace has LOW_ORDERS + 1 columns. 4 clears 8018 of the 8023 steps of the (1,1) orbit the
+# curvature screen keeps, 3 about half (BENCHMARKS.md, "The low-order screen: the force series not built ...")
+LOW_ORDERS = 4
+# The widening of that screen's bounds, relative to the forces' size on the step, for the rounding
+# of the scan's Horner evaluation of the full series (at most 2 order 2^-53 of that size, 7e-15 at
+# order 30): over a hundred times what it needs
+HORNER_SLACK = 1e-12
+
+
+# An end of the step within this (relative) of a running extreme: the low-order screen, whose bound
+# lies below the step's N by the bound of the series' rest (1e-5 and more on the kernel's steps), would not clear it
+NEAR_EXTREME = 1e-6
+
+
+@njit(cache=True)
+def ends_near_extremes(n_start, f_start, n_end, f_end, extremes):
+    """Whether N or |F|/N at an end of the step (the forces at its ends, from the state) lies within
+    NEAR_EXTREME of the running extreme, or beyond it: then ``low_orders_clear_step`` could not clear
+    it (in free rocking, the steps that end on an impact, where N is least), and the series is built
+    at once. Only which screen runs depends on this, never what the scan records."""
+    n_low = min(n_start, n_end)
+    if n_low <= 0.0 or n_low - extremes[0] <= NEAR_EXTREME * abs(extremes[0]):
+        return True
+    return max(abs(f_start), abs(f_end)) / n_low >= extremes[1] * (1.0 - NEAR_EXTREME)
+
+
+@njit(cache=True)
+def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes):
+    """Whether a scan of [0, x_hi] of the forces' series would change nothing, proven without
+    building the series: ``series_clears_step``'s claim (N > 0, N >= extremes[0] and |F|/N <=
+    extremes[1] at every point the scan can read, each value as the scan's Horner evaluation rounds
+    it), from the series' orders 0..K computed as ``taylor.force_series`` computes them (into
+    ``low``, K + 1 columns) and a bound on the rest (``taylor.force_series_low``).
+
+    N's low-order polynomial is bounded below by ``polynomial.minimum_bound`` (sharp at the shallow
+    minimum N has inside most such steps, which the coefficient bounds of ``series_clears_step``
+    miss by about its slope), F's above and below likewise; then the orders above K and the scan's
+    rounding are taken off (added). The interval is the step's, widened as ``series_clears_step``
+    widens it on both sides, for the points Brent's minimisation can place a tolerance past a
+    sub-interval's end. As there, every value the scan would compute lies within these bounds and
+    min, max and the rounded division are monotone, so a step this clears would leave ``extremes``
+    as it is, to the bit, and lose no contact: skipping the series and the scan changes no answer."""
+    x_bound = x_hi * SERIES_BOUND_WIDENING
+    tail_n, tail_f, size_n, size_f = taylor.force_series_low(series_rows, side, par, order, h, x_bound, low)
+    x_before = x_hi - x_bound  # as far before 0 as the widening reaches past x_hi
+    n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - tail_n - HORNER_SLACK * size_n
+    if not (n_low > TINY_NORMAL and n_low >= extremes[0]):
+        return False
+    f_high = max(-polynomial.minimum_bound(low, FRICTION, -1.0, x_before, x_bound),
+                 -polynomial.minimum_bound(low, FRICTION, 1.0, x_before, x_bound)) + tail_f + HORNER_SLACK * size_f
+    return f_high / n_low <= extremes[1]
 
 
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or

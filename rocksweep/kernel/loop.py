@@ -138,6 +138,7 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
     taylor.prepare(series_rows, run.order)
     poly = np.zeros((n + 1, run.order + 1))
     force_poly = np.zeros((2, run.order + 1))
+    force_low = np.zeros((2, contact.LOW_ORDERS + 1))  # its low orders alone, for the screen that skips it
     f_paper_new = np.zeros((1, n + N_AUX))  # one row: rhs writes rows
     scan_samples = contact.scan_workspace()
 
@@ -177,8 +178,8 @@ def simulate_cell(par, t_start, theta0, dtheta0, tangent0, t_end, t_eval, strobe
             if outcome == STOP:
                 break
         if method != METHOD_PAPER:
-            _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_extremes,
-                          scan_samples)
+            _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_low,
+                          force_extremes, scan_samples)
             _close_step(s, m, r, run, y_new, poly, trace)
 
         # --- what the step ended in
@@ -666,18 +667,20 @@ def _dop853_events(s, m, r, run, par, y, y_new, y_stage, K, poly, trace):
 
 
 @njit(cache=True, _nrt=False)
-def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_extremes,
-                  scan_samples):
+def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, force_poly, force_low,
+                  force_extremes, scan_samples):
     """The normal force between the step's ends (``rocksweep.kernel.contact``): screened by a bound, scanned
     where the bound leaves room for N = 0 or for a new extreme of N or |F|/N. N = 0 ends the step
     there (EVENT_CONTACT_LOST). A Taylor step the curvature bound does not clear is screened again
-    by the bounds of the forces' own series (``contact.series_clears_step``) before it is sampled.
+    from the low orders of the forces' series and a bound on the rest (``contact.low_orders_clear_step``),
+    before the series is built, and then by the bounds of the built series (``contact.series_clears_step``)
+    before it is sampled.
 
     Reads m.tau, m.side, m.normal_start, m.friction_start, s.h, s.x_stop, s.v_max, s.normal_end, s.friction_end,
     s.micro, s.have_poly, run.method, run.order, run.n, force_extremes and par, and what the scan reads the step
     on: series_rows (a Taylor step) or poly (else; built from y, y_new and K when the step has none yet). When
-    the bound leaves room it writes either force_poly (the forces' series; series_rows' product rows as
-    workspace) or, for a step without its polynomial, poly, K[N_STAGES + 1..N_STAGES + 3], y_stage, r.n_rhs (+3)
+    the bound leaves room it writes either force_low (the series' low orders; series_rows' product rows as
+    workspace) and, unless they clear the step, force_poly (the forces' series) or, for a step without its polynomial, poly, K[N_STAGES + 1..N_STAGES + 3], y_stage, r.n_rhs (+3)
     and s.have_poly = True; when the step is scanned (a Taylor step: when its series' bounds leave room too),
     scan_samples (workspace) and force_extremes (the step's extremes of N and |F|/N); where N reaches 0: s.event
     = EVENT_CONTACT_LOST, s.x_stop, s.normal_end and s.friction_end.
@@ -690,6 +693,11 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
                                    curv_normal, curv_friction, force_extremes):
         return
     if run.method == METHOD_TAYLOR and not s.micro:
+        if (not contact.ends_near_extremes(m.normal_start, m.friction_start, s.normal_end, s.friction_end,
+                                           force_extremes)
+                and contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low,
+                                                  force_extremes)):
+            return  # the series' low orders and a bound on the rest prove the scan would change nothing
         # the forces' own series: the scan reads polynomials, with their own curvature bounds
         taylor.force_series(series_rows, side, par, run.order, h, force_poly)
         if contact.series_clears_step(force_poly, s.x_stop, force_extremes):
