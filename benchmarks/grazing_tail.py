@@ -10,8 +10,8 @@ chattering sequence, into
 
     impact    the error of the last impact the run lists before it rests (its time), and
     tail      the error of the analytic sum that follows it: the kernel's accumulation time
-              (``impact.chatter_rest_time``, Theta''(0) frozen, and the kernel's own choice when
-              the tolerance is below the default) evaluated at the *reference's* impact of the
+              (``impact.chatter_rest_time``, Theta''(0) frozen, and the kernel's own, following
+              its rate) evaluated at the *reference's* impact of the
               same index, against the reference's rest start: the tail's own error, free of the run's.
 
 The reference's own floor in the time at rest: it too sums its tail analytically, once the
@@ -106,7 +106,7 @@ def split(ref_run: _heyoka_route.Run, truth: _heyoka_route.Run, horizon: float, 
         t_k, v_k = float(run.impact_times[k]), float(run.impact_velocities[k])
         j = int(np.argmin(np.abs(ref_t - t_k)))  # the reference's impact of the same index
         i = int(np.argmin(np.abs(true_t - t_k)))
-        ours = rest_start(par, t_k, v_k, e, run.summed_amplitude < impact.DRIFTING_TAIL_BELOW_AMPLITUDE)
+        ours = rest_start(par, t_k, v_k, e, True)  # the kernel follows the rate at every tolerance
         frozen, drifting = tail_errors(par, ref_t[j], ref_v[j], ref_run.rest_times, e)
         true_frozen, true_drifting = tail_errors(par, true_t[i], true_v[i], truth.rest_times, e)
         new_side = math.copysign(1.0, v_k)

@@ -15,12 +15,6 @@ from rocksweep.kernel.rest import find_uplift
 VELOCITY_FLOOR = 1e-9
 # A chattering sequence whose excursions are below this many atol (in Theta) is summed analytically.
 CHATTER_AMPLITUDE_PER_ATOL = 100.0
-# Below this amplitude (that of atol 1e-12, the default) the summed tail follows the rate of
-# Theta''(0) over it (``drifting_accumulation_time``): with Theta''(0) frozen the sum is off by
-# ~ (dTheta''/dtau) V^2 / Theta''^3, 9e-12 a sequence on the grazing cell at atol 1e-17
-# (benchmarks/grazing_tail.py). At and above it Theta''(0) stays frozen, so that the default
-# tolerance's answers are the ones the sweep was made with.
-DRIFTING_TAIL_BELOW_AMPLITUDE = CHATTER_AMPLITUDE_PER_ATOL * 1e-12
 # An excursion after an impact shorter than MICRO_PHASE / Omega (at atol = 1e-12; less at smaller atol)
 # is taken by its Taylor polynomial.
 MICRO_PHASE = 1e-2
@@ -90,8 +84,10 @@ def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extrem
     sides pull back to the base, the excursions are already below ``amplitude`` in Theta, and no
     uplift can start before the accumulation time. Then the rest of the Zeno sequence changes
     Theta by less than ``amplitude`` and is summed analytically instead of integrated impact by
-    impact: with Theta''(0) frozen, or, below ``DRIFTING_TAIL_BELOW_AMPLITUDE`` (a tolerance
-    tighter than the default), following its rate over the tail.
+    impact, following Theta''(0)'s rate over the tail (``drifting_accumulation_time``): with it
+    frozen the sum is off by ~ (dTheta''/dtau) V^2 / Theta''^3, on the grazing cell 3.3e-6 at the
+    default tolerance and 9e-12 at atol 1e-17 (benchmarks/grazing_tail.py), the whole of the
+    cell's error at either.
     """
     if e >= 1.0:
         return -1.0
@@ -101,13 +97,10 @@ def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extrem
         return -1.0
     if speed * speed / (2.0 * min(-a_new, -a_old)) > amplitude:
         return -1.0
-    if amplitude < DRIFTING_TAIL_BELOW_AMPLITUDE:
-        # micro_terms' third coefficient at speed 0 is the rate of Theta''(0)
-        rate_new = micro_terms(t_impact, 0.0, new_side, par)[1]
-        rate_old = micro_terms(t_impact, 0.0, -new_side, par)[1]
-        t_rest = drifting_accumulation_time(t_impact, speed, e, a_new, a_old, rate_new, rate_old)
-    else:
-        t_rest = accumulation_time(t_impact, speed, e, a_new, a_old)
+    # micro_terms' third coefficient at speed 0 is the rate of Theta''(0)
+    rate_new = micro_terms(t_impact, 0.0, new_side, par)[1]
+    rate_old = micro_terms(t_impact, 0.0, -new_side, par)[1]
+    t_rest = drifting_accumulation_time(t_impact, speed, e, a_new, a_old, rate_new, rate_old)
     t_up, _ = find_uplift(t_impact, t_impact + 1.5 * (t_rest - t_impact), par, force_extremes)
     return t_rest if t_up > t_impact + 1.5 * (t_rest - t_impact) else -1.0
 
