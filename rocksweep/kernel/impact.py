@@ -15,6 +15,10 @@ from rocksweep.kernel.rest import find_uplift
 VELOCITY_FLOOR = 1e-9
 # A chattering sequence whose excursions are below this many atol (in Theta) is summed analytically.
 CHATTER_AMPLITUDE_PER_ATOL = 100.0
+# The tail is summed only where following Theta''(0)'s rate moves the sum by less than this fraction
+# of the frozen one (the first order small, the neglected second ~ its square); otherwise its
+# impacts are followed until it is (the fraction falls as the speed, by e an impact).
+DRIFT_TRUSTED_BELOW = 0.1
 # An excursion after an impact shorter than MICRO_PHASE / Omega (at atol = 1e-12; less at smaller atol)
 # is taken by its Taylor polynomial.
 MICRO_PHASE = 1e-2
@@ -101,6 +105,9 @@ def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extrem
     rate_new = micro_terms(t_impact, 0.0, new_side, par)[1]
     rate_old = micro_terms(t_impact, 0.0, -new_side, par)[1]
     t_rest = drifting_accumulation_time(t_impact, speed, e, a_new, a_old, rate_new, rate_old)
+    frozen = accumulation_time(t_impact, speed, e, a_new, a_old) - t_impact
+    if abs(t_rest - t_impact - frozen) > DRIFT_TRUSTED_BELOW * frozen:
+        return -1.0  # Theta''(0) moves too much over the tail for a first-order sum: follow the impacts
     t_up, _ = find_uplift(t_impact, t_impact + 1.5 * (t_rest - t_impact), par, force_extremes)
     return t_rest if t_up > t_impact + 1.5 * (t_rest - t_impact) else -1.0
 
