@@ -80,12 +80,46 @@ def test_the_drifting_tail_is_second_order_where_the_frozen_one_is_first(new_sid
     assert abs(errors[3e-7][1]) / abs(errors[1e-7][1]) == pytest.approx(27.0, rel=0.3)
 
 
-def test_the_drifting_tail_is_used_below_the_default_tolerance_only():
+DEFAULT_AMPLITUDE = impact.CHATTER_AMPLITUDE_PER_ATOL * 1e-12   # the summed amplitude at atol 1e-12
+
+
+def fastest_summed(tau0, amplitude):
+    """The largest post-impact speed whose excursions are below ``amplitude`` on both sides."""
+    weakest = min(-impact.micro_terms(tau0, 0.0, side, PAR)[0] for side in (1.0, -1.0))
+    return 0.99 * math.sqrt(2.0 * weakest * amplitude)
+
+
+def test_the_drifting_tail_is_used_at_every_tolerance():
     speed, new_side = 1e-7, 1.0
     frozen, drifting = summed(TAU0, speed, new_side)
     extremes = np.array([math.inf, 0.0])
-    default = impact.CHATTER_AMPLITUDE_PER_ATOL * 1e-12
-    assert impact.chatter_completes(TAU0, speed, E, PAR, new_side, default, extremes.copy()) == frozen
-    tighter = impact.CHATTER_AMPLITUDE_PER_ATOL * 1e-13
-    assert impact.chatter_completes(TAU0, speed, E, PAR, new_side, tighter, extremes.copy()) == drifting
+    for amplitude in (1e2 * DEFAULT_AMPLITUDE, DEFAULT_AMPLITUDE, 1e-2 * DEFAULT_AMPLITUDE):  # atol 1e-10 ... 1e-14
+        assert impact.chatter_completes(TAU0, speed, E, PAR, new_side, amplitude, extremes.copy()) == drifting
     assert frozen != drifting
+
+
+@pytest.mark.parametrize("new_side", [1.0, -1.0])
+def test_at_the_default_tolerance_the_rest_time_is_the_drifting_sums(new_side):
+    # the fastest sequence atol 1e-12 sums (8.5e-6): the frozen sum is 9e-7 off, the grazing cell's
+    # 3.3e-6 over its four rests; following the rate leaves the second order, 7e-9
+    speed = fastest_summed(TAU0, DEFAULT_AMPLITUDE)
+    followed = excursions_followed(TAU0, speed, new_side)
+    frozen, _ = summed(TAU0, speed, new_side)
+    kernel = impact.chatter_completes(TAU0, speed, E, PAR, new_side, DEFAULT_AMPLITUDE, np.array([math.inf, 0.0]))
+    assert abs(frozen - followed) > 5e-7
+    assert abs(kernel - followed) < 1e-8
+    assert abs(kernel - followed) < 2e-2 * abs(frozen - followed)
+
+
+def test_a_tail_whose_pull_drifts_too_fast_for_first_order_is_followed():
+    # where the weak side's pull is 0.08 and drifts by 80 times itself per tau, at excursions of
+    # atol 1e-8 the rate moves the sum by more than DRIFT_TRUSTED_BELOW of itself: no sum
+    tau0, amplitude = 0.127, 1e4 * DEFAULT_AMPLITUDE
+    speed = fastest_summed(tau0, amplitude)
+    frozen, drifting = summed(tau0, speed, 1.0)
+    assert abs(drifting - frozen) > impact.DRIFT_TRUSTED_BELOW * (frozen - tau0)
+    assert impact.chatter_completes(tau0, speed, E, PAR, 1.0, amplitude, np.array([math.inf, 0.0])) == -1.0
+    # and at the default's (a hundredth the speed, the drift's share a hundredth: 1.5e-2) it is summed
+    slower = fastest_summed(tau0, DEFAULT_AMPLITUDE)
+    assert impact.chatter_completes(tau0, slower, E, PAR, 1.0, DEFAULT_AMPLITUDE,
+                                    np.array([math.inf, 0.0])) == summed(tau0, slower, 1.0)[1]
