@@ -88,10 +88,11 @@ def chatter_completes(t_impact, speed, e, par, new_side, amplitude, force_extrem
     sides pull back to the base, the excursions are already below ``amplitude`` in Theta, and no
     uplift can start before the accumulation time. Then the rest of the Zeno sequence changes
     Theta by less than ``amplitude`` and is summed analytically instead of integrated impact by
-    impact, following Theta''(0)'s rate over the tail (``drifting_accumulation_time``): with it
-    frozen the sum is off by ~ (dTheta''/dtau) V^2 / Theta''^3, on the grazing cell 3.3e-6 at the
-    default tolerance and 9e-12 at atol 1e-17 (benchmarks/grazing_tail.py), the whole of the
-    cell's error at either.
+    impact, following Theta''(0)'s rate over the tail (``drifting_accumulation_time``), at every
+    tolerance: with it frozen the sum is off by ~ (dTheta''/dtau) V^2 / Theta''^3, on the grazing
+    cell 8.3e-7 a sequence at the default tolerance and 9e-12 at atol 1e-17, the whole of the
+    cell's error at either (benchmarks/grazing_tail.py). Not summed (-1: the impacts followed) where
+    the rate's first-order term would exceed ``DRIFT_TRUSTED_BELOW`` of the frozen sum.
     """
     if e >= 1.0:
         return -1.0
