@@ -73,13 +73,18 @@ def _tree(revision: str | None, scratch: Path) -> Path:
     return target
 
 
-def _measure(tree: Path, cells: dict, repeats: int, lyapunov: bool, t_end: float) -> dict:
+def run_child(tree: Path, code: str, *args: str) -> dict:
+    """Run ``code`` in a child Python importing rocksweep from ``tree`` (its own numba cache), with
+    ``args``; the JSON of its last printed line."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     env.pop("NUMBA_CACHE_DIR", None)
-    done = subprocess.run([sys.executable, "-c", CHILD, json.dumps(cells), str(repeats), "1" if lyapunov else "0",
-                           str(t_end)],
+    done = subprocess.run([sys.executable, "-c", code, *args],
                           capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(), check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _measure(tree: Path, cells: dict, repeats: int, lyapunov: bool, t_end: float) -> dict:
+    return run_child(tree, CHILD, json.dumps(cells), str(repeats), "1" if lyapunov else "0", str(t_end))
 
 
 def main(argv: list[str] | None = None) -> int:

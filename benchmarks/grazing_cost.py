@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from compare_revisions import ROOT, _tree  # noqa: E402
+from compare_revisions import ROOT, _tree, run_child  # noqa: E402
 
 RTOLS = [1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15]
 HORIZON = 0.8  # two forcing periods, the case's work-precision horizon
@@ -50,11 +49,7 @@ print(json.dumps(out))
 
 
 def _measure(tree: Path, min_seconds: float) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    env.pop("NUMBA_CACHE_DIR", None)
-    done = subprocess.run([sys.executable, "-c", CHILD, json.dumps(RTOLS), str(min_seconds), str(HORIZON)],
-                          capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(), check=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    return run_child(tree, CHILD, json.dumps(RTOLS), str(min_seconds), str(HORIZON))
 
 
 def main(argv: list[str] | None = None) -> int:
