@@ -496,7 +496,14 @@ def _taylor_events(s, m, r, run, par, y, y_new, poly):
         impact_row = run.n
         armed = side * poly[run.n, 0] > 0.0
     s.peak_inside = v0 > 0.0 and v1 < 0.0
-    if polynomial.lower_bound(poly, impact_row, side, 1.0) <= 0.0:
+    # Theta's bounds over the whole step: the impact screen's (off a segment's start) and, unless an
+    # impact cuts the step short, the overturn screen's, from one pass over the coefficients
+    theta_low, theta_high = polynomial.value_bounds(poly, 0, 1.0)
+    if impact_row == 0:
+        lowest = theta_low if side > 0.0 else -theta_high  # a lower bound on side * Theta
+    else:
+        lowest = polynomial.lower_bound(poly, impact_row, side, 1.0)
+    if lowest <= 0.0:
         if not _find_impact(s, poly, impact_row, side, armed):
             if m.segment_start and f1 <= 0.0:
                 # an excursion the search could not resolve on this step: a shorter one
@@ -507,7 +514,10 @@ def _taylor_events(s, m, r, run, par, y, y_new, poly):
                 return RETRY
             if v0 < 0.0 and v1 > 0.0:
                 _turning_height(r, poly, side)
-    highest = -polynomial.lower_bound(poly, 0, -side, s.x_stop)  # bound on side * Theta
+    if s.x_stop == 1.0:
+        highest = theta_high if side > 0.0 else -theta_low  # an upper bound on side * Theta
+    else:
+        highest = -polynomial.lower_bound(poly, 0, -side, s.x_stop)
     if highest >= run.theta_overturn:
         _find_overturn(s, run, poly, side)
     s.maybe_unstable = math.isnan(r.t_unstable) and highest > 1.0

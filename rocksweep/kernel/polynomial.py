@@ -59,10 +59,10 @@ def value_bounds(poly, i, x_hi):
     for k in range(1, degree + 1):
         power *= x_hi
         term = poly[i, k] * power
-        if term < 0.0:
-            below += term
-        else:
-            above += term
+        # both sums every time, one of them with an exact 0 (the same sums as a branch on the
+        # term's sign gives, which the signs of a series' coefficients would mispredict)
+        below += min(term, 0.0)
+        above += max(term, 0.0)
     slack = ROUNDING_SLACK * (abs(poly[i, 0]) + above - below)  # the sums' own rounding
     return poly[i, 0] + below - slack, poly[i, 0] + above + slack
 
@@ -170,8 +170,7 @@ def falls_throughout(poly, i, sign, x_hi):
         power *= x_hi
         term = sign * k * poly[i, k] * power
         size += abs(term)
-        if term > 0.0:
-            highest += term
+        highest += max(term, 0.0)  # (an exact 0 where the term is not positive: no branch)
     return highest + ROUNDING_SLACK * size < 0.0
 
 
