@@ -18,7 +18,7 @@ are). libm's functions are listed apart: who calls them is not recorded (no call
 JIT'd code).
 
 The cells are ``kernel_ablation.py``'s (the (1,1) orbit, the headline cell, free rocking: the
-kernel's own settings, tol 1e-10, strobes over the last quarter) and the damped chaotic window of
+kernel's own settings, rtol 1e-10 unless ``--rtol``, strobes over the last quarter) and the damped chaotic window of
 ``work_precision.py``.
 
 Printed and written (``kernel_profile[_TAG].json``): per cell, the samples, the kernel's share of
@@ -104,7 +104,7 @@ def write_perf_map(dispatcher) -> int:
     return len(ordered)
 
 
-def child(cell_name: str, seconds: float, method: str, exponent: bool) -> None:
+def child(cell_name: str, seconds: float, method: str, exponent: bool, rtol: float) -> None:
     """Inside perf: compile, map, and run the cell for ``seconds`` of CPU time."""
     import numpy as np
 
@@ -115,7 +115,7 @@ def child(cell_name: str, seconds: float, method: str, exponent: bool) -> None:
     A_h, A_v, e, theta0, dtheta0, t_end = CELLS[cell_name]
     par = parameter_vector(A_h, A_v, e, OMEGA, OMEGA, 0.0, 0.0, PSI)
     strobes = np.arange(0.75 * t_end, t_end, 2 * math.pi / OMEGA)
-    run = cell_run(par, method=method, rtol=1e-10, atol=1e-12)
+    run = cell_run(par, method=method, rtol=rtol, atol=1e-2 * rtol)
 
     def once():
         return run.from_state(0.0, (theta0, dtheta0), t_end, strobes=strobes, lyapunov=exponent,
@@ -167,13 +167,14 @@ def main() -> None:
     parser.add_argument("--cells", nargs="+", choices=list(CELLS), default=list(CELLS))
     parser.add_argument("--method", default="taylor")
     parser.add_argument("--exponent", action="store_true", help="with the Lyapunov exponent's tangent")
+    parser.add_argument("--rtol", type=float, default=1e-10, help="the kernel's rtol (atol: 1e-2 rtol)")
     parser.add_argument("--top", type=int, default=25, help="functions printed per cell")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     parser.add_argument("--tag", default="", help="kernel_profile_TAG.json")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        child(args.child, args.seconds, args.method, args.exponent)
+        child(args.child, args.seconds, args.method, args.exponent, args.rtol)
         return
     if shutil.which("perf") is None:
         raise SystemExit("kernel_profile.py needs perf (Debian: apt-get install linux-perf)")
@@ -184,7 +185,7 @@ def main() -> None:
             env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba_cache"))
             command = ["perf", "record", "-q", "-e", "cpu-clock", "-F", str(FREQUENCY), "-o", str(data),
                        sys.executable, __file__, "--child", cell_name, "--seconds", str(args.seconds),
-                       "--method", args.method] + (["--exponent"] if args.exponent else [])
+                       "--method", args.method, "--rtol", repr(args.rtol)] + (["--exponent"] if args.exponent else [])
             done = subprocess.run(command, env=env, capture_output=True, text=True)
             if done.returncode != 0:
                 raise SystemExit(f"perf record failed for {cell_name!r}:\n{done.stderr[-2000:]}")
@@ -205,7 +206,7 @@ def main() -> None:
                             functions=listed))
     args.out.mkdir(parents=True, exist_ok=True)
     name = f"kernel_profile_{args.tag}.json" if args.tag else "kernel_profile.json"
-    (args.out / name).write_text(json.dumps(dict(seconds=args.seconds, method=args.method, exponent=args.exponent,
+    (args.out / name).write_text(json.dumps(dict(seconds=args.seconds, method=args.method, exponent=args.exponent, rtol=args.rtol,
                                                  frequency=FREQUENCY, cells=results), indent=1))
     print(f"wrote {args.out / name}")
 
