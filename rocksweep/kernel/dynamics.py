@@ -88,6 +88,43 @@ def contact_forces(tau, theta, dtheta, side, par):
 
 
 @njit(cache=True)
+def contact_forces_and_trig(tau, theta, dtheta, side, par):
+    """``contact_forces``, to the bit, with the sines and cosines it is made of: (N, F, sin and cos of
+    Omega_h tau + Phi_h, sin and cos of phi). The forcing's pair is NaN when A_h = 0 and the
+    excitation is not in phase (its sine is then not computed). A Taylor step's end is the next
+    step's start: ``taylor.offer_trigonometry`` hands these to its series."""
+    a_h = par[I_A_H]
+    a_v = par[I_A_V]
+    psi = par[I_PSI]
+    sin_h = math.nan
+    cos_h = math.nan
+    # the terms as ``excitation`` forms them
+    if par[I_IN_PHASE] != 0.0:
+        angle = par[I_OMEGA_H] * tau + par[I_PHI_H]
+        sin_h = math.sin(angle)
+        cos_h = math.cos(angle)
+        horizontal = a_h * sin_h
+        gravity = 1.0 + a_v * psi * sin_h
+    else:
+        if a_h != 0.0:
+            angle = par[I_OMEGA_H] * tau + par[I_PHI_H]
+            sin_h = math.sin(angle)
+            cos_h = math.cos(angle)
+            horizontal = a_h * sin_h
+        else:
+            horizontal = 0.0
+        if a_v != 0.0:
+            gravity = 1.0 + a_v * psi * math.sin(par[I_OMEGA_V] * tau + par[I_PHI_V])
+        else:
+            gravity = 1.0
+    phi = psi * (1.0 - side * theta)
+    sin_phi = math.sin(phi)
+    cos_phi = math.cos(phi)
+    normal, friction = forces_from_terms(sin_phi, cos_phi, horizontal, gravity, dtheta, side, psi)
+    return normal, friction, sin_h, cos_h, sin_phi, cos_phi
+
+
+@njit(cache=True)
 def forces_from_terms(sin_phi, cos_phi, horizontal, gravity, dtheta, side, psi):
     """``contact_forces`` from the terms ``rhs`` already computed at the same state."""
     w2 = psi * psi * dtheta * dtheta

@@ -57,8 +57,9 @@ import numpy as np
 from numba import njit
 
 from rocksweep.kernel import candidates, contact, dop853, impact, paper, polynomial, samples, taylor, tangent
-from rocksweep.kernel.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_E, I_OMEGA_H, I_PSI,
-                                       N_AUX, acceleration, contact_forces, forces_from_terms, rhs)
+from rocksweep.kernel.dynamics import (AUX_COS_PHI, AUX_GRAVITY, AUX_HORIZONTAL, AUX_SIN_PHI, I_A_H, I_E, I_OMEGA_H,
+                                       I_PHI_H, I_PSI, N_AUX, acceleration, contact_forces, contact_forces_and_trig,
+                                       forces_from_terms, rhs)
 # RESULT and PAPER_STEP are not used here: they are read from this module by its callers
 # (rocksweep.cell, the benchmarks), with the method codes, as loop.RESULT, loop.PAPER_STEP
 from rocksweep.kernel.paper import PAPER_STEP  # noqa: F401
@@ -250,6 +251,7 @@ def _settings(run, par, n, t_end, lyapunov_from, rtol, atol, theta_overturn, ove
     # the Taylor excursion's timing error ~ Omega^3 d^4 / 60 follows atol: 1e-2 of a period at 1e-12
     run.micro_phase = impact.MICRO_PHASE * min(1.0, (atol / 1e-12) ** 0.25)
     run.chatter_amplitude = impact.CHATTER_AMPLITUDE_PER_ATOL * atol
+    run.offer_forcing = par[I_A_H] != 0.0 and par[I_PHI_H] == 0.0
 
 
 @njit(cache=True, _nrt=False)
@@ -289,6 +291,8 @@ def _start(m, r, run, par, t_start, theta0, dtheta0, tangent0, y, force_extremes
     m.h = 0.01 * min(1.0, run.shortest) if run.method == METHOD_DOP853 else run.paper_step
     m.h_next = m.h
     m.need_rhs = True
+    m.trig_tau = math.nan
+    m.trig_theta = math.nan
     alive = True
     if abs(theta0) >= run.theta_overturn:
         r.t_overturn = t_start
@@ -457,11 +461,14 @@ def _taylor_step(s, m, r, run, par, y, y_new, series_rows, poly):
     """A Taylor step: the series at the step's start is the step; its radius of convergence sets
     the span (``rocksweep.kernel.taylor``), and it is never rejected.
 
-    Reads m.tau, m.side, m.h, y, run.n, run.order, run.h_max, run.t_end, par (and m.segment_start, m.h_first
-    through ``_span``). Writes series_rows (the series), poly and y_new (the step's polynomial and its end),
+    Reads m.tau, m.side, m.h, y, run.n, run.order, run.h_max, run.t_end, par, m.trig_* (the last step end's
+    sines and cosines, offered to the series) (and m.segment_start, m.h_first through ``_span``). Writes
+    series_rows (the offer, then the series), poly and y_new (the step's polynomial and its end),
     r.n_steps (+1), m.h_next (= m.h: no step controller), the step record (``open_step``) and
     s.have_poly = True.
     """
+    taylor.offer_trigonometry(series_rows, m.trig_tau, m.trig_sin_h, m.trig_cos_h, m.trig_theta, m.trig_side,
+                              m.trig_sin_phi, m.trig_cos_phi)
     h, last = _span(m, run, min(taylor.series(m.tau, y, m.side, par, run.n, run.order, series_rows), run.h_max,
                                 run.t_end - m.tau))
     taylor.to_polynomial(series_rows, run.n, run.order, h, poly, y_new)
@@ -480,8 +487,8 @@ def _taylor_events(s, m, r, run, par, y, y_new, poly):
     Reads m.tau, m.side, m.segment_start, y[1], y_new, poly, s.h, s.x_stop, s.tau_new, r.t_unstable, run.n,
     run.theta_overturn, run.a_bound and par. Writes poly's row n (Theta/x, at a segment's start),
     s.peak_inside, the event found (s.event, s.x_stop: ``_find_impact``, ``_find_overturn``),
-    r.min_turning_height (``_turning_height``), s.maybe_unstable, s.normal_end, s.friction_end and s.v_max;
-    GO_ON. A segment's first step that ends across the base with no return located: m.h_first = s.h / 2 and,
+    r.min_turning_height (``_turning_height``), s.maybe_unstable, s.normal_end, s.friction_end and s.v_max,
+    and, where no event ends the step, m.trig_* (its end's sines and cosines, for the next series); GO_ON. A segment's first step that ends across the base with no return located: m.h_first = s.h / 2 and,
     when that is below the step floor, m.at_rest = True and r.n_rest (+1); RETRY.
     """
     side = m.side
@@ -524,7 +531,12 @@ def _taylor_events(s, m, r, run, par, y, y_new, poly):
     if s.event != EVENT_NONE:
         _forces_at_event(s, m, par, poly, side)
     else:
-        s.normal_end, s.friction_end = contact_forces(s.tau_new, y_new[0], y_new[1], side, par)
+        # the forces at the step's end, and the sines and cosines the next step's series can take
+        s.normal_end, s.friction_end, m.trig_sin_h, m.trig_cos_h, m.trig_sin_phi, m.trig_cos_phi = \
+            contact_forces_and_trig(s.tau_new, y_new[0], y_new[1], side, par)
+        m.trig_tau = s.tau_new if run.offer_forcing else math.nan
+        m.trig_theta = y_new[0]
+        m.trig_side = side
     _speed_bound(s, run, v0, v1)
     return GO_ON
 

@@ -56,6 +56,7 @@ RUN = np.dtype([
     ("a_bound", np.float64),                   # bound on |Theta''| at any angle, either pivot
     ("micro_phase", np.float64),               # an excursion shorter than this / omega_max: micro
     ("chatter_amplitude", np.float64),         # excursions below this (in Theta) are summed
+    ("offer_forcing", np.bool_),               # A_h != 0, Phi_h = 0: the end's forcing angle is the series'
 ], align=True)
 
 # --- where the loop is, between passes
@@ -86,6 +87,12 @@ MOTION = np.dtype([
     ("micro_next", np.bool_),                       # the next excursion is taken by its polynomial
     ("need_rhs", np.bool_),                         # DOP853 / paper: K[0] is stale
     ("rest_in_window", np.bool_),                   # a rest inside the exponent's window
+    # _start (NaN: none), _taylor_events (a Taylor step's end, no event): the sines and cosines of its
+    # forces, each with its argument (tau for the forcing's, Theta and side for phi's), which
+    # _taylor_step offers the next series (``taylor.offer_trigonometry``)
+    ("trig_tau", np.float64), ("trig_sin_h", np.float64), ("trig_cos_h", np.float64),
+    ("trig_theta", np.float64), ("trig_side", np.float64), ("trig_sin_phi", np.float64),
+    ("trig_cos_phi", np.float64),
 ], align=True)
 
 # --- the step in hand: its span, the event that ends it, and the state and forces there

@@ -45,7 +45,11 @@ MAX_ORDER = 30
 ROW_THETA, ROW_TANGENT, ROW_SIN, ROW_COS, ROW_H, ROW_G, ROW_JPHI, ROW_SLOPE, ROW_DTHETA, ROW_DDTHETA, ROW_W = range(11)
 # constant rows (``prepare``): 1/k (and, at k = 0, the step's factor exp(-2 - 0.7/(p-1))) and 1/((k+1)(k+2))
 ROW_INVERSE, ROW_INVERSE_PAIR = 11, 12
-N_ROWS = 13
+# A row of sines and cosines a caller already has (``offer_trigonometry``), each with the argument it
+# is of: ``series`` takes them instead of computing them where its own arguments are those
+ROW_TRIG = 13
+TRIG_TAU, TRIG_SIN_H, TRIG_COS_H, TRIG_THETA, TRIG_SIDE, TRIG_SIN_PHI, TRIG_COS_PHI = range(7)
+N_ROWS = 14
 # The widening of ``force_series_low``'s bounds, relative to their size, for the rounding of the
 # series' sums and of their own
 TAIL_SLACK = 1e-12
@@ -66,6 +70,26 @@ def prepare(R, order):
         R[ROW_INVERSE, k] = 1.0 / k
     for k in range(R.shape[1]):
         R[ROW_INVERSE_PAIR, k] = 1.0 / ((k + 1.0) * (k + 2.0))
+    R[ROW_TRIG, TRIG_TAU] = math.nan  # nothing offered: every argument differs from NaN
+    R[ROW_TRIG, TRIG_THETA] = math.nan
+
+
+@njit(cache=True)
+def offer_trigonometry(R, tau, sin_h, cos_h, theta, side, sin_phi, cos_phi):
+    """Offer ``series`` the sine and cosine of the horizontal forcing's angle Omega_h tau (``tau``: NaN
+    for none) and of phi = psi (1 - side theta) (``theta`` NaN: none), computed elsewhere as series
+    computes them: it takes them where its own tau0, Theta(tau0) and side are these.
+
+    Only an angle with no phase may be offered: series forms Omega_h tau0 + Phi_h with one rounding
+    (a fused multiply-add, under its fastmath flags), which is the rounding of Omega_h tau0 alone
+    where Phi_h = 0; and side theta is exact (side = +-1), so phi rounds the same either way."""
+    R[ROW_TRIG, TRIG_TAU] = tau
+    R[ROW_TRIG, TRIG_SIN_H] = sin_h
+    R[ROW_TRIG, TRIG_COS_H] = cos_h
+    R[ROW_TRIG, TRIG_THETA] = theta
+    R[ROW_TRIG, TRIG_SIDE] = side
+    R[ROW_TRIG, TRIG_SIN_PHI] = sin_phi
+    R[ROW_TRIG, TRIG_COS_PHI] = cos_phi
 
 
 def workspace(order):
@@ -110,8 +134,12 @@ def series(tau0, y, side, par, n, order, R):
     angle_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
     angle_v = par[I_OMEGA_V] * tau0 + par[I_PHI_V]
     if has_h:
-        s_h = math.sin(angle_h)
-        c_h = math.cos(angle_h)
+        if R[ROW_TRIG, TRIG_TAU] == tau0:
+            s_h = R[ROW_TRIG, TRIG_SIN_H]  # offered (``offer_trigonometry``): the same numbers
+            c_h = R[ROW_TRIG, TRIG_COS_H]
+        else:
+            s_h = math.sin(angle_h)
+            c_h = math.cos(angle_h)
         _forcing_series(a_h, par[I_OMEGA_H], s_h, c_h, p + 1, R, ROW_H)
     if has_g:
         if has_h and angle_v == angle_h:
@@ -125,9 +153,13 @@ def series(tau0, y, side, par, n, order, R):
         R[ROW_G, 0] += 1.0
     R[ROW_THETA, 0] = y[0]
     R[ROW_THETA, 1] = y[1]
-    phi0 = psi * (1.0 - side * y[0])
-    R[ROW_SIN, 0] = math.sin(phi0)
-    R[ROW_COS, 0] = math.cos(phi0)
+    if R[ROW_TRIG, TRIG_THETA] == y[0] and R[ROW_TRIG, TRIG_SIDE] == side:
+        R[ROW_SIN, 0] = R[ROW_TRIG, TRIG_SIN_PHI]
+        R[ROW_COS, 0] = R[ROW_TRIG, TRIG_COS_PHI]
+    else:
+        phi0 = psi * (1.0 - side * y[0])
+        R[ROW_SIN, 0] = math.sin(phi0)
+        R[ROW_COS, 0] = math.cos(phi0)
     tangent = n == 4
     if tangent:
         R[ROW_TANGENT, 0] = y[2]
