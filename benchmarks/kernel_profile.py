@@ -22,7 +22,8 @@ kernel's own settings, rtol 1e-10 unless ``--rtol``, strobes over the last quart
 ``work_precision.py``.
 
 Printed and written (``kernel_profile[_TAG].json``): per cell, the samples, the kernel's share of
-them and each function's share of the kernel's samples. A sample is 1/4999 s of CPU: at the
+them and each function's share of the kernel's samples; then the shares of the kernel's parts
+(``GROUPS``; ``--groups FILE`` prints them for a written profile). A sample is 1/4999 s of CPU: at the
 default 12 s a share of 1 % is ~600 samples, so the shares are good to a few tenths of a percent.
 """
 from __future__ import annotations
@@ -53,6 +54,19 @@ CELLS = {
     "free rocking, Theta0 = 0.5": (0.0, 0.0, 1.0, 0.5, 0.0, 105.5),
     "damped chaotic (4, 2.8)": (4.0, 2.8, 0.912, 0.0, 0.1, 8.0),
 }
+# The kernel's parts, by the functions that do them (the first group whose prefix matches; libm's
+# sines, cosines and powers apart, as their callers are not recorded)
+GROUPS = (
+    ("contact: screens, force series, scans", ("contact.", "taylor.force_", "taylor._force_", "taylor._split_size",
+                                                "loop._scan_contact", "polynomial.minimum_bound",
+                                                "polynomial.curvature_bound")),
+    ("the state's series and its polynomial", ("taylor.", "polynomial.deflate")),
+    ("events on the step: bounds, roots, peaks, samples", ("polynomial.", "loop._taylor_events", "loop._close_step",
+                                                            "loop._find_", "loop._turning_height", "samples.")),
+    ("the loop and its impacts", ("loop.", "impact.", "rest.", "tangent.", "candidates.", "records.", "dynamics.",
+                                  "NRT_")),
+)
+LIBM = "sines, cosines, powers (libm)"
 LIBRARIES = ("libm.so",)  # what the kernel calls besides itself: the sines, cosines and powers (libc is the interpreter's)
 
 
@@ -161,6 +175,34 @@ def shares(data: Path, pid_dso: str = "[JIT]") -> tuple[int, int, list[tuple[str
     return total, sum(n for _, _, n in ordered), ordered
 
 
+def group_shares(functions: list[dict]) -> dict[str, float]:
+    """The kernel's share of each of GROUPS (and libm's, and the rest unnamed) from a cell's functions."""
+    shares = {name: 0.0 for name, _ in GROUPS}
+    shares[LIBM] = 0.0
+    shares["other"] = 0.0
+    for row in functions:
+        if row["where"] != "kernel":
+            shares[LIBM] += row["share"]
+            continue
+        for name, prefixes in GROUPS:
+            if row["function"].startswith(prefixes):
+                shares[name] += row["share"]
+                break
+        else:
+            shares["other"] += row["share"]
+    return shares
+
+
+def print_groups(cells: list[dict]) -> None:
+    """A table of the groups' shares, one column per cell."""
+    names = [name for name, _ in GROUPS] + [LIBM, "other"]
+    print("| part of the kernel | " + " | ".join(cell["cell"] for cell in cells) + " |")
+    print("|---|" + "---|" * len(cells))
+    tables = [group_shares(cell["functions"]) for cell in cells]
+    for name in names:
+        print(f"| {name} | " + " | ".join(f"{table[name] * 100:.1f} %" for table in tables) + " |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--seconds", type=float, default=12.0, help="CPU seconds of runs per cell")
@@ -172,7 +214,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     parser.add_argument("--tag", default="", help="kernel_profile_TAG.json")
     parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--groups", type=Path, metavar="JSON", help="print a written profile's groups, then exit")
     args = parser.parse_args()
+    if args.groups:
+        print_groups(json.loads(args.groups.read_text())["cells"])
+        return
     if args.child:
         child(args.child, args.seconds, args.method, args.exponent, args.rtol)
         return
@@ -204,6 +250,7 @@ def main() -> None:
         results.append(dict(cell=cell_name, steps=facts["steps"], runs=facts["runs"],
                             ms_per_run=facts["ms_per_run"], samples=total, kernel_samples=kernel,
                             functions=listed))
+    print_groups(results)
     args.out.mkdir(parents=True, exist_ok=True)
     name = f"kernel_profile_{args.tag}.json" if args.tag else "kernel_profile.json"
     (args.out / name).write_text(json.dumps(dict(seconds=args.seconds, method=args.method, exponent=args.exponent, rtol=args.rtol,

@@ -101,3 +101,18 @@ def test_perf_samples_a_jitted_loop_and_the_report_names_it(tmp_path):
     named = {function for _, function, _ in rows[:3]}
     assert any("spin_the_loop" in name for name in named), rows[:5]
     assert sum(n for w, f, n in rows if "spin_the_loop" in f) > 0.2 * kernel
+
+
+def test_every_function_falls_in_one_part_and_the_parts_add_up():
+    functions = [dict(where="kernel", function=name, samples=1, share=share) for name, share in [
+        ("taylor.series", 0.3), ("taylor.force_series_low", 0.1), ("taylor._force_order", 0.05),
+        ("polynomial.minimum_bound", 0.05), ("polynomial.value_bounds", 0.1), ("loop._close_step", 0.05),
+        ("loop.simulate_cell", 0.1), ("impact.chatter_completes", 0.05), ("mystery", 0.05)]]
+    functions.append(dict(where="libm", function="__sincos_fma", samples=1, share=0.15))
+    shares = kernel_profile.group_shares(functions)
+    assert abs(sum(shares.values()) - 1.0) < 1e-12
+    assert abs(shares["contact: screens, force series, scans"] - 0.2) < 1e-12
+    assert abs(shares["the state's series and its polynomial"] - 0.3) < 1e-12
+    assert abs(shares["events on the step: bounds, roots, peaks, samples"] - 0.15) < 1e-12
+    assert abs(shares["the loop and its impacts"] - 0.15) < 1e-12
+    assert shares[kernel_profile.LIBM] == 0.15 and shares["other"] == 0.05
