@@ -48,6 +48,36 @@ def poly_slope(poly, i, x):
 
 
 @njit(cache=True)
+def value_and_slope(poly, i, x):
+    """(``poly_value``, ``poly_slope``) of component i at x, to the bit: the same two Horner chains,
+    run side by side in one loop (a root search reads both at each point)."""
+    degree = poly.shape[1] - 1
+    v = poly[i, degree]
+    d = degree * poly[i, degree]
+    for k in range(degree - 1, 0, -1):
+        v = v * x + poly[i, k]
+        d = d * x + k * poly[i, k]
+    if degree >= 1:
+        v = v * x + poly[i, 0]
+    return v, d
+
+
+@njit(cache=True)
+def slope_and_curvature(poly, i, x):
+    """(``poly_slope``, ``poly_curvature``) of component i at x, to the bit, in one loop."""
+    degree = poly.shape[1] - 1
+    if degree < 2:
+        return poly_slope(poly, i, x), 0.0
+    d = degree * poly[i, degree]
+    c = degree * (degree - 1.0) * poly[i, degree]
+    for k in range(degree - 1, 1, -1):
+        d = d * x + k * poly[i, k]
+        c = c * x + k * (k - 1.0) * poly[i, k]
+    d = d * x + 1 * poly[i, 1]
+    return d, c
+
+
+@njit(cache=True)
 def value_bounds(poly, i, x_hi):
     """(lower, upper) bounds of component i on [0, x_hi]: as x^k lies in [0, x_hi^k] there, each term
     c_k x^k lies between 0 and c_k x_hi^k. Rigorous (widened for rounding), sharp when the step is
@@ -106,7 +136,8 @@ def root_in_bracket(poly, i, sign, level, xa, xb):
     for _ in range(ROOT_ITERATIONS):
         if not (xa < x < xb):
             x = 0.5 * (xa + xb)
-        g = signed_value(poly, i, x, sign, level)
+        value, slope = value_and_slope(poly, i, x)
+        g = sign * value - level
         if g > 0.0:
             xa = x
         else:
@@ -115,7 +146,7 @@ def root_in_bracket(poly, i, sign, level, xa, xb):
                 break
         if xb - xa <= 4e-16 * max(1.0, abs(xb)):
             break
-        slope = sign * poly_slope(poly, i, x)
+        slope = sign * slope
         x = x - g / slope if slope != 0.0 else 0.5 * (xa + xb)
     return xb
 
@@ -138,7 +169,8 @@ def slope_root(poly, i, sign, xa, xb):
     Newton on the slope (bisection when a Newton step leaves the bracket), to 1e-15 in x."""
     x = 0.5 * (xa + xb)
     for _ in range(SLOPE_ITERATIONS):
-        slope = sign * poly_slope(poly, i, x)
+        slope, curvature = slope_and_curvature(poly, i, x)
+        slope = sign * slope
         if slope < 0.0:
             xa = x
         else:
@@ -147,7 +179,7 @@ def slope_root(poly, i, sign, xa, xb):
                 return x
         if xb - xa <= 1e-15:
             break
-        curvature = sign * poly_curvature(poly, i, x)
+        curvature = sign * curvature
         x_new = x - slope / curvature if curvature > 0.0 else 0.5 * (xa + xb)
         if not (xa < x_new < xb):
             x_new = 0.5 * (xa + xb)
@@ -195,8 +227,9 @@ def first_crossing(poly, i, sign, level, x_hi, armed):
     s_prev = sign * poly_slope(poly, i, 0.0)
     for j in range(1, SCAN_POINTS + 1):
         x = x_hi * j / SCAN_POINTS
-        g = signed_value(poly, i, x, sign, level)
-        s = sign * poly_slope(poly, i, x)
+        value, slope = value_and_slope(poly, i, x)
+        g = sign * value - level
+        s = sign * slope
         if armed and g <= 0.0:
             return root_in_bracket(poly, i, sign, level, x_prev, x)
         if armed and s_prev < 0.0 and s > 0.0:
