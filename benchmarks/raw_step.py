@@ -1,17 +1,18 @@
 """The raw Taylor step beside heyoka.py's, and what each kernel spends around its steps.
 
-    python benchmarks/raw_step.py [--base REV] [--rounds 7] [--repeats 4000] [--out DIR]
+    python benchmarks/raw_step.py [--base REV] [--rtol 1e-10] [--rounds 7] [--repeats 4000] [--out DIR]
 
 On one smooth segment of each cell (from the first impact after tau = 600 to the next: the block
 rocks on one pivot, no event inside), timed interleaved in one process, each round timing every
 item once, the fastest round kept (CPU seconds, ``time.process_time``):
 
 - **ours**: the kernel's raw step, ``taylor.series`` and ``taylor.to_polynomial`` at the order and
-  step the kernel uses (order 13 at rtol 1e-10; the last step cut at the segment's end), over the
-  segment ``--repeats`` times in one numba loop; once per variant of ``VARIANTS`` (copies of
-  ``rocksweep/kernel/taylor.py`` with one change each, compiled afresh), and with ``--base``
-  revision REV's taylor.py as written beside them. The first variant is the one the kernel compiles.
-- **heyoka**: the same equation in ``heyoka.taylor_adaptive`` without events (tol 1e-10, the same
+  step the kernel uses (order 13 at ``--rtol`` 1e-10, atol rtol/100; the last step cut at the
+  segment's end), over the segment ``--repeats`` times in one numba loop; once per variant of
+  ``VARIANTS`` (copies of ``rocksweep/kernel/taylor.py`` with one change each, compiled afresh),
+  and with ``--base`` revision REV's taylor.py as written and as ``BASE_VARIANTS`` changes it
+  beside them. The first variant is the one the kernel compiles.
+- **heyoka**: the same equation in ``heyoka.taylor_adaptive`` without events (tol = rtol, the same
   Jorba-Zou order and step: it takes the same steps), (a) its ``step()`` called from Python over
   the segment, and (b) its raw step inside C++: ``propagate_until`` the segment's end minus
   ``propagate_until`` the end of the first step, divided by the steps between (the Python call,
@@ -61,32 +62,31 @@ CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
     "headline (3, 2.3)": (3.0, 2.3, 0.912, 0.0, 0.1, 800.0),
 }
-SERIES = "@njit(cache=True, fastmath=REASSOCIATE)\ndef series("
 FORCING = """        s_h = math.sin(angle_h)
         c_h = math.cos(angle_h)
 """
-NO_FLAGS = (SERIES, "@njit(cache=True)\ndef series(")
 # variant -> replacements (old, new) in taylor.py, each exactly once
 VARIANTS: dict[str, list[tuple[str, str]]] = {
-    "as written (reassociation and FMA contraction)": [],
-    "no fastmath flags": [NO_FLAGS],
-    "FMA contraction only": [(SERIES, "@njit(cache=True, fastmath={'contract'})\ndef series(")],
-    # each sum of the series from its oldest terms to its newest, so that the newest coefficient
-    # enters last and the chain of older terms runs ahead
-    "no fastmath flags, sums from the oldest terms to the newest": [
-        NO_FLAGS,
-        ("for j in range(1, k + 1):\n                ss +=", "for j in range(k, 0, -1):\n                ss +="),
-        ("for j in range(k + 1):\n                hc +=", "for j in range(k, -1, -1):\n                hc +="),
-        ("for j in range(k + 1):\n                gs +=", "for j in range(k, -1, -1):\n                gs +=")],
+    "as written (the reassociated order in FMAs, no flags)": [],
     # not a variant to keep: the horizontal forcing's sine and cosine not computed (nor, on the paper's
     # cells, the vertical's, which reuses them), so the time they take shows
     "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
 }
-# the base revision's taylor.py: as written, and with its series compiled without fastmath flags
+# the base revision's taylor.py (up to 046ab8b: a series compiled with fastmath=REASSOCIATE), as written
+# and with its series compiled with other flags or sums
+SERIES = "@njit(cache=True, fastmath=REASSOCIATE)\ndef series("
+NO_FLAGS = (SERIES, "@njit(cache=True)\ndef series(")
 BASE_VARIANTS: dict[str, list[tuple[str, str]]] = {
     "as written": [],
-    "series without fastmath flags": [("@njit(cache=True, fastmath=REASSOCIATE)\ndef series(",
-                                       "@njit(cache=True)\ndef series(")],
+    "series without fastmath flags": [NO_FLAGS],
+    "series with FMA contraction only": [(SERIES, "@njit(cache=True, fastmath={'contract'})\ndef series(")],
+    # each sum of the series from its oldest terms to its newest, so that the newest coefficient
+    # enters last and the chain of older terms runs ahead
+    "series without flags, sums from the oldest terms to the newest": [
+        NO_FLAGS,
+        ("for j in range(1, k + 1):\n                ss +=", "for j in range(k, 0, -1):\n                ss +="),
+        ("for j in range(k + 1):\n                hc +=", "for j in range(k, -1, -1):\n                hc +="),
+        ("for j in range(k + 1):\n                gs +=", "for j in range(k, -1, -1):\n                gs +=")],
 }
 
 
@@ -249,12 +249,16 @@ def timed(function, *args):
 
 
 def main() -> None:
+    global RTOL, ATOL, HEYOKA_TOL
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--base", default=None, help="a git revision whose taylor.py is timed beside this one's")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--repeats", type=int, default=4000, help="passes over the segment per timing")
+    parser.add_argument("--rtol", type=float, default=1e-10,
+                        help="the kernel's rtol (atol rtol/100) and heyoka's tol: the order and the steps")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = parser.parse_args()
+    RTOL, ATOL, HEYOKA_TOL = args.rtol, args.rtol / 100.0, args.rtol
     info = machine()
     order = taylor.order_for(RTOL)
     heyoka = None
@@ -350,7 +354,7 @@ def main() -> None:
             results.append(row)
     info["load_average_end"] = machine()["load_average"]
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "raw_step.json").write_text(json.dumps(dict(machine=info, base=args.base, rounds=args.rounds,
+    (args.out / "raw_step.json").write_text(json.dumps(dict(machine=info, base=args.base, rtol=RTOL, rounds=args.rounds,
                                                             repeats=args.repeats, rows=results), indent=1))
     print(f"wrote {args.out / 'raw_step.json'} at commit {info['commit']}; load average "
           f"{info['load_average']} -> {info['load_average_end']}")

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
+from rocksweep.kernel.lane_sums import fma, lane_sum, lane_sum_pair
 
 # The state's series may be reassociated (and fused) by the compiler: its rounding is the
 # trajectory's, and the same flags give the same bits whether the kernel was compiled in the
@@ -93,22 +94,23 @@ def _forcing_series(amplitude, omega, s, c, m, rows, row):
         factor *= omega * rows[ROW_INVERSE, k + 1]
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def series(tau0, y, side, par, n, order, R):
     """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in the
     workspace ``R`` (``workspace``) and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's
     rule allows (inf when the series terminates: nothing moves).
 
     Written on the 2-D workspace by index, with the reciprocals 1/k and 1/((k+1)(k+2)) from its
-    rows: row views would cost a reference count each, divisions a long latency each."""
+    rows: row views would cost a reference count each, divisions a long latency each. Each sum is
+    rounded as ``REASSOCIATE`` says (``lane_sums``), the products outside them as noted."""
     p = order
     psi = par[I_PSI]
     a_h = par[I_A_H]
     a_v = par[I_A_V]
     has_h = a_h != 0.0
     has_g = a_v != 0.0
-    angle_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
-    angle_v = par[I_OMEGA_V] * tau0 + par[I_PHI_V]
+    angle_h = fma(par[I_OMEGA_H], tau0, par[I_PHI_H])
+    angle_v = fma(par[I_OMEGA_V], tau0, par[I_PHI_V])
     if has_h:
         s_h = math.sin(angle_h)
         c_h = math.cos(angle_h)
@@ -125,24 +127,19 @@ def series(tau0, y, side, par, n, order, R):
         R[ROW_G, 0] += 1.0
     R[ROW_THETA, 0] = y[0]
     R[ROW_THETA, 1] = y[1]
-    phi0 = psi * (1.0 - side * y[0])
+    phi0 = psi * fma(-side, y[0], 1.0)
     R[ROW_SIN, 0] = math.sin(phi0)
     R[ROW_COS, 0] = math.cos(phi0)
     tangent = n == 4
     if tangent:
         R[ROW_TANGENT, 0] = y[2]
         R[ROW_TANGENT, 1] = y[3]
-    s_over_psi = side / psi
     minus_s_psi = -side * psi
     for k in range(p + 1):
         if k >= 1:
             # sin and cos of phi (the last order, k = p, serves ``force_series``)
             R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
-            ss = 0.0
-            cc = 0.0
-            for j in range(1, k + 1):
-                ss += R[ROW_JPHI, j] * R[ROW_COS, k - j]
-                cc += R[ROW_JPHI, j] * R[ROW_SIN, k - j]
+            ss, cc = lane_sum_pair(R, ROW_JPHI, 1, ROW_COS, ROW_SIN, k - 1, k)
             R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
             R[ROW_COS, k] = -cc * R[ROW_INVERSE, k]
         if k == p:
@@ -150,28 +147,24 @@ def series(tau0, y, side, par, n, order, R):
         hc = 0.0
         hs = 0.0
         if has_h:
-            for j in range(k + 1):
-                hc += R[ROW_H, j] * R[ROW_COS, k - j]
             if tangent:
-                for j in range(k + 1):
-                    hs += R[ROW_H, j] * R[ROW_SIN, k - j]
+                hc, hs = lane_sum_pair(R, ROW_H, 0, ROW_COS, ROW_SIN, k, k + 1)
+            else:
+                hc = lane_sum(R, ROW_H, 0, ROW_COS, k, k + 1)
         if has_g:
-            gs = 0.0
-            gc = 0.0
-            for j in range(k + 1):
-                gs += R[ROW_G, j] * R[ROW_SIN, k - j]
             if tangent:
-                for j in range(k + 1):
-                    gc += R[ROW_G, j] * R[ROW_COS, k - j]
+                gs, gc = lane_sum_pair(R, ROW_G, 0, ROW_SIN, ROW_COS, k, k + 1)
+            else:
+                gs = lane_sum(R, ROW_G, 0, ROW_SIN, k, k + 1)
+                gc = 0.0
         else:
             gs = R[ROW_SIN, k]
             gc = R[ROW_COS, k]
-        R[ROW_THETA, k + 2] = -(hc + s_over_psi * gs) * R[ROW_INVERSE_PAIR, k]
+        # s G S / psi as (s G S) / psi: the reassociated form, not s/psi times G S
+        R[ROW_THETA, k + 2] = -(hc + side * gs / psi) * R[ROW_INVERSE_PAIR, k]
         if tangent:
-            R[ROW_SLOPE, k] = gc + minus_s_psi * hs
-            acc = 0.0
-            for j in range(k + 1):
-                acc += R[ROW_SLOPE, j] * R[ROW_TANGENT, k - j]
+            R[ROW_SLOPE, k] = fma(minus_s_psi, hs, gc)
+            acc = lane_sum(R, ROW_SLOPE, 0, ROW_TANGENT, k, k + 1)
             R[ROW_TANGENT, k + 2] = acc * R[ROW_INVERSE_PAIR, k]
     # the largest coefficients of (Theta, Theta') at orders p - 1 and p, and of order 0
     size0 = max(1.0, abs(y[0]), abs(y[1]))
