@@ -85,62 +85,92 @@ def _sixteen_lanes(R, row_a, a0, row_b, b0, blocks):
 
 
 @njit(cache=True, inline="always")
-def lane_sum(R, row_a, a0, row_b, b0, n):
-    """sum_(i < n) R[row_a, _column(a0 + i)] * R[row_b, _column(b0 - i)] in the vectorised reduction's order."""
-    s = 0.0
-    i = 0
-    if n >= 4:
-        if n >= 16:
-            i = n & ~15
-            s = _sixteen_lanes(R, row_a, a0, row_b, b0, n >> 4)
-        if n - i >= 4:
-            z = -0.0
-            l0, l1, l2, l3 = s, z, z, z
-            while i + 4 <= n:
-                l0 = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], l0)
-                l1 = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], l1)
-                l2 = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], l2)
-                l3 = fma(R[row_a, _column(a0 + i + 3)], R[row_b, _column(b0 - i - 3)], l3)
-                i += 4
-            s = (l0 + l2) + (l1 + l3)
-    while i < n:
+def _last_terms(R, row_a, a0, row_b, b0, i, n, s):
+    """The terms i..n-1 onto s (n - i < 16): four lanes over the first 4 floor((n - i)/4), lane 0
+    from s, reduced; then the rest by FMAs. Unrolled: at most three rounds of lanes and three terms."""
+    if n - i >= 4:
+        z = -0.0
+        l0 = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], s)
+        l1 = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], z)
+        l2 = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], z)
+        l3 = fma(R[row_a, _column(a0 + i + 3)], R[row_b, _column(b0 - i - 3)], z)
+        if n - i >= 8:
+            l0 = fma(R[row_a, _column(a0 + i + 4)], R[row_b, _column(b0 - i - 4)], l0)
+            l1 = fma(R[row_a, _column(a0 + i + 5)], R[row_b, _column(b0 - i - 5)], l1)
+            l2 = fma(R[row_a, _column(a0 + i + 6)], R[row_b, _column(b0 - i - 6)], l2)
+            l3 = fma(R[row_a, _column(a0 + i + 7)], R[row_b, _column(b0 - i - 7)], l3)
+            if n - i >= 12:
+                l0 = fma(R[row_a, _column(a0 + i + 8)], R[row_b, _column(b0 - i - 8)], l0)
+                l1 = fma(R[row_a, _column(a0 + i + 9)], R[row_b, _column(b0 - i - 9)], l1)
+                l2 = fma(R[row_a, _column(a0 + i + 10)], R[row_b, _column(b0 - i - 10)], l2)
+                l3 = fma(R[row_a, _column(a0 + i + 11)], R[row_b, _column(b0 - i - 11)], l3)
+        s = (l0 + l2) + (l1 + l3)
+        i = n - ((n - i) & 3)
+    if i < n:
         s = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], s)
-        i += 1
+        if i + 1 < n:
+            s = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], s)
+            if i + 2 < n:
+                s = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], s)
     return s
 
 
 @njit(cache=True, inline="always")
-def lane_sum_pair(R, row_a, a0, row_b, row_c, b0, n):
-    """(sum_i R[row_a, _column(a0 + i)] R[row_b, _column(b0 - i)], sum_i R[row_a, _column(a0 + i)] R[row_c, _column(b0 - i)]) over
-    i < n, each in ``lane_sum``'s order (to its bits), the two chains in one pass."""
+def lane_sum(R, row_a, a0, row_b, b0, n):
+    """sum_(i < n) R[row_a, a0 + i] * R[row_b, b0 - i] in the vectorised reduction's order."""
     if n >= 16:
-        return lane_sum(R, row_a, a0, row_b, b0, n), lane_sum(R, row_a, a0, row_c, b0, n)
+        i = n & ~15
+        return _last_terms(R, row_a, a0, row_b, b0, i, n, _sixteen_lanes(R, row_a, a0, row_b, b0, n >> 4))
+    return _last_terms(R, row_a, a0, row_b, b0, 0, n, 0.0)
+
+
+@njit(cache=True, inline="always")
+def lane_sum_pair(R, row_a, row_b, row_c, row_d, a0, b0, n):
+    """(sum_i R[row_a, a0 + i] R[row_b, b0 - i], sum_i R[row_c, a0 + i] R[row_d, b0 - i]) over
+    i < n, each in ``lane_sum``'s order (to its bits), below 16 terms the two in one pass."""
+    if n >= 16:
+        return lane_sum(R, row_a, a0, row_b, b0, n), lane_sum(R, row_c, a0, row_d, b0, n)
     s = 0.0
     t = 0.0
     i = 0
     if n >= 4:
         z = -0.0
-        s0, s1, s2, s3 = 0.0, z, z, z
-        t0, t1, t2, t3 = 0.0, z, z, z
-        while i + 4 <= n:
-            a = R[row_a, _column(a0 + i)]
-            s0 = fma(a, R[row_b, _column(b0 - i)], s0)
-            t0 = fma(a, R[row_c, _column(b0 - i)], t0)
-            a = R[row_a, _column(a0 + i + 1)]
-            s1 = fma(a, R[row_b, _column(b0 - i - 1)], s1)
-            t1 = fma(a, R[row_c, _column(b0 - i - 1)], t1)
-            a = R[row_a, _column(a0 + i + 2)]
-            s2 = fma(a, R[row_b, _column(b0 - i - 2)], s2)
-            t2 = fma(a, R[row_c, _column(b0 - i - 2)], t2)
-            a = R[row_a, _column(a0 + i + 3)]
-            s3 = fma(a, R[row_b, _column(b0 - i - 3)], s3)
-            t3 = fma(a, R[row_c, _column(b0 - i - 3)], t3)
-            i += 4
+        s0 = fma(R[row_a, _column(a0)], R[row_b, _column(b0)], s)
+        t0 = fma(R[row_c, _column(a0)], R[row_d, _column(b0)], t)
+        s1 = fma(R[row_a, _column(a0 + 1)], R[row_b, _column(b0 - 1)], z)
+        t1 = fma(R[row_c, _column(a0 + 1)], R[row_d, _column(b0 - 1)], z)
+        s2 = fma(R[row_a, _column(a0 + 2)], R[row_b, _column(b0 - 2)], z)
+        t2 = fma(R[row_c, _column(a0 + 2)], R[row_d, _column(b0 - 2)], z)
+        s3 = fma(R[row_a, _column(a0 + 3)], R[row_b, _column(b0 - 3)], z)
+        t3 = fma(R[row_c, _column(a0 + 3)], R[row_d, _column(b0 - 3)], z)
+        if n >= 8:
+            s0 = fma(R[row_a, _column(a0 + 4)], R[row_b, _column(b0 - 4)], s0)
+            t0 = fma(R[row_c, _column(a0 + 4)], R[row_d, _column(b0 - 4)], t0)
+            s1 = fma(R[row_a, _column(a0 + 5)], R[row_b, _column(b0 - 5)], s1)
+            t1 = fma(R[row_c, _column(a0 + 5)], R[row_d, _column(b0 - 5)], t1)
+            s2 = fma(R[row_a, _column(a0 + 6)], R[row_b, _column(b0 - 6)], s2)
+            t2 = fma(R[row_c, _column(a0 + 6)], R[row_d, _column(b0 - 6)], t2)
+            s3 = fma(R[row_a, _column(a0 + 7)], R[row_b, _column(b0 - 7)], s3)
+            t3 = fma(R[row_c, _column(a0 + 7)], R[row_d, _column(b0 - 7)], t3)
+            if n >= 12:
+                s0 = fma(R[row_a, _column(a0 + 8)], R[row_b, _column(b0 - 8)], s0)
+                t0 = fma(R[row_c, _column(a0 + 8)], R[row_d, _column(b0 - 8)], t0)
+                s1 = fma(R[row_a, _column(a0 + 9)], R[row_b, _column(b0 - 9)], s1)
+                t1 = fma(R[row_c, _column(a0 + 9)], R[row_d, _column(b0 - 9)], t1)
+                s2 = fma(R[row_a, _column(a0 + 10)], R[row_b, _column(b0 - 10)], s2)
+                t2 = fma(R[row_c, _column(a0 + 10)], R[row_d, _column(b0 - 10)], t2)
+                s3 = fma(R[row_a, _column(a0 + 11)], R[row_b, _column(b0 - 11)], s3)
+                t3 = fma(R[row_c, _column(a0 + 11)], R[row_d, _column(b0 - 11)], t3)
         s = (s0 + s2) + (s1 + s3)
         t = (t0 + t2) + (t1 + t3)
-    while i < n:
-        a = R[row_a, _column(a0 + i)]
-        s = fma(a, R[row_b, _column(b0 - i)], s)
-        t = fma(a, R[row_c, _column(b0 - i)], t)
-        i += 1
+        i = n & ~3
+    if i < n:
+        s = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], s)
+        t = fma(R[row_c, _column(a0 + i)], R[row_d, _column(b0 - i)], t)
+        if i + 1 < n:
+            s = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], s)
+            t = fma(R[row_c, _column(a0 + i + 1)], R[row_d, _column(b0 - i - 1)], t)
+            if i + 2 < n:
+                s = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], s)
+                t = fma(R[row_c, _column(a0 + i + 2)], R[row_d, _column(b0 - i - 2)], t)
     return s, t

@@ -139,24 +139,30 @@ def series(tau0, y, side, par, n, order, R):
         if k >= 1:
             # sin and cos of phi (the last order, k = p, serves ``force_series``)
             R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
-            ss, cc = lane_sum_pair(R, ROW_JPHI, 1, ROW_COS, ROW_SIN, k - 1, k)
+            ss, cc = lane_sum_pair(R, ROW_JPHI, ROW_COS, ROW_JPHI, ROW_SIN, 1, k - 1, k)
             R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
             R[ROW_COS, k] = -cc * R[ROW_INVERSE, k]
         if k == p:
             break
         hc = 0.0
         hs = 0.0
-        if has_h:
+        gc = 0.0
+        if has_h and has_g:
+            hc, gs = lane_sum_pair(R, ROW_H, ROW_COS, ROW_G, ROW_SIN, 0, k, k + 1)
             if tangent:
-                hc, hs = lane_sum_pair(R, ROW_H, 0, ROW_COS, ROW_SIN, k, k + 1)
+                hs, gc = lane_sum_pair(R, ROW_H, ROW_SIN, ROW_G, ROW_COS, 0, k, k + 1)
+        elif has_h:
+            gs = R[ROW_SIN, k]
+            gc = R[ROW_COS, k]
+            if tangent:
+                hc, hs = lane_sum_pair(R, ROW_H, ROW_COS, ROW_H, ROW_SIN, 0, k, k + 1)
             else:
                 hc = lane_sum(R, ROW_H, 0, ROW_COS, k, k + 1)
-        if has_g:
+        elif has_g:
             if tangent:
-                gs, gc = lane_sum_pair(R, ROW_G, 0, ROW_SIN, ROW_COS, k, k + 1)
+                gs, gc = lane_sum_pair(R, ROW_G, ROW_SIN, ROW_G, ROW_COS, 0, k, k + 1)
             else:
                 gs = lane_sum(R, ROW_G, 0, ROW_SIN, k, k + 1)
-                gc = 0.0
         else:
             gs = R[ROW_SIN, k]
             gc = R[ROW_COS, k]
