@@ -29,16 +29,19 @@ from numba import njit
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
 from rocksweep.kernel.lane_sums import fma, lane_sum, lane_sum_pair
 
-# The state's series may be reassociated (and fused) by the compiler: its rounding is the
-# trajectory's, and the same flags give the same bits whether the kernel was compiled in the
-# process or loaded from numba's cache (``scripts/compile_paths.py``). Compiled without them it
-# was 1.3-1.4x faster (LLVM vectorises these short sums under reassociation, and the vector loops
-# cost more than they save), but its new rounding moved the labels of 4 of the 260 cells of
-# jobs/early_stop_check.toml, transient-sensitive ones (BENCHMARKS.md, "The Taylor step's
-# arithmetic"). The forces' series (``force_series``, ``_cauchy``) are compiled without fastmath
-# flags: with them, reassociation or FMA contraction alone, their last bits followed the compile
-# path; they move no trajectory.
-REASSOCIATE = {"reassoc", "contract"}
+# The state's series keeps the rounding it had when it was compiled with reassociation and FMA
+# contraction (fastmath={"reassoc", "contract"}, up to 046ab8b): its sums in the order LLVM's
+# vectorised reduction gave them on AVX2 (``lane_sums``), by explicit fused multiply-adds, and its
+# other products as that compile fused or reordered them (noted in ``series``). It is compiled
+# without fastmath flags, so that the order is written down rather than chosen by the compiler, the
+# bits are the same whether it was compiled in the process or loaded from numba's cache, and the
+# vector loops, slower on these short sums than scalar code, are gone
+# (tests/kernel/test_series_bits.py: every row to the bit against the flagged series;
+# BENCHMARKS.md, "The Taylor step's arithmetic"). Its rounding could not simply change: without
+# flags and summed left to right it moved the labels of 4 of the 260 transient-sensitive cells of
+# jobs/early_stop_check.toml. The forces' series (``force_series``, ``_cauchy``) are compiled
+# without fastmath flags and summed as written: with them, reassociation or FMA contraction alone,
+# their last bits followed the compile path; they move no trajectory.
 MIN_ORDER = 6
 MAX_ORDER = 30
 # Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
@@ -102,7 +105,8 @@ def series(tau0, y, side, par, n, order, R):
 
     Written on the 2-D workspace by index, with the reciprocals 1/k and 1/((k+1)(k+2)) from its
     rows: row views would cost a reference count each, divisions a long latency each. Each sum is
-    rounded as ``REASSOCIATE`` says (``lane_sums``), the products outside them as noted."""
+    rounded in the reassociated compile's order (``lane_sums``), the products outside them as that
+    compile fused them: the angles, 1 - s Theta_0 and the slope by FMAs, s G S / psi divided."""
     p = order
     psi = par[I_PSI]
     a_h = par[I_A_H]
@@ -166,7 +170,7 @@ def series(tau0, y, side, par, n, order, R):
         else:
             gs = R[ROW_SIN, k]
             gc = R[ROW_COS, k]
-        # s G S / psi as (s G S) / psi: the reassociated form, not s/psi times G S
+        # s G S / psi as (s G S) / psi, a division as the reassociated compile wrote it, not s/psi times G S
         R[ROW_THETA, k + 2] = -(hc + side * gs / psi) * R[ROW_INVERSE_PAIR, k]
         if tangent:
             R[ROW_SLOPE, k] = fma(minus_s_psi, hs, gc)
