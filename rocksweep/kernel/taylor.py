@@ -27,17 +27,21 @@ import numpy as np
 from numba import njit
 
 from rocksweep.kernel.dynamics import I_A_H, I_A_V, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI
+from rocksweep.kernel.lane_sums import fma, lane_sum, lane_sum_pair
 
-# The state's series may be reassociated (and fused) by the compiler: its rounding is the
-# trajectory's, and the same flags give the same bits whether the kernel was compiled in the
-# process or loaded from numba's cache (``scripts/compile_paths.py``). Compiled without them it
-# was 1.3-1.4x faster (LLVM vectorises these short sums under reassociation, and the vector loops
-# cost more than they save), but its new rounding moved the labels of 4 of the 260 cells of
-# jobs/early_stop_check.toml, transient-sensitive ones (BENCHMARKS.md, "The Taylor step's
-# arithmetic"). The forces' series (``force_series``, ``_cauchy``) are compiled without fastmath
-# flags: with them, reassociation or FMA contraction alone, their last bits followed the compile
-# path; they move no trajectory.
-REASSOCIATE = {"reassoc", "contract"}
+# The state's series keeps the rounding it had when it was compiled with reassociation and FMA
+# contraction (fastmath={"reassoc", "contract"}, up to 046ab8b): its sums in the order LLVM's
+# vectorised reduction gave them on AVX2 (``lane_sums``), by explicit fused multiply-adds, and its
+# other products as that compile fused or reordered them (noted in ``series``). It is compiled
+# without fastmath flags, so that the order is written down rather than chosen by the compiler, the
+# bits are the same whether it was compiled in the process or loaded from numba's cache, and the
+# vector loops, slower on these short sums than scalar code, are gone
+# (tests/kernel/test_series_bits.py: every row to the bit against the flagged series;
+# BENCHMARKS.md, "The Taylor step's arithmetic"). Its rounding could not simply change: without
+# flags and summed left to right it moved the labels of 4 of the 260 transient-sensitive cells of
+# jobs/early_stop_check.toml. The forces' series (``force_series``, ``_cauchy``) are compiled
+# without fastmath flags and summed as written: with them, reassociation or FMA contraction alone,
+# their last bits followed the compile path; they move no trajectory.
 MIN_ORDER = 6
 MAX_ORDER = 30
 # Rows of the workspace ``series_rows`` (see ``workspace``); the last three (Theta', Theta'', Theta'^2)
@@ -81,8 +85,8 @@ def offer_trigonometry(R, tau, sin_h, cos_h, theta, side, sin_phi, cos_phi):
     computes them: it takes them where its own tau0, Theta(tau0) and side are these.
 
     Only an angle with no phase may be offered: series forms Omega_h tau0 + Phi_h with one rounding
-    (a fused multiply-add, under its fastmath flags), which is the rounding of Omega_h tau0 alone
-    where Phi_h = 0; and side theta is exact (side = +-1), so phi rounds the same either way."""
+    (a fused multiply-add), which is the rounding of Omega_h tau0 alone where Phi_h = 0; and side
+    theta is exact (side = +-1), so 1 - side theta rounds the same fused or not."""
     R[ROW_TRIG, TRIG_TAU] = tau
     R[ROW_TRIG, TRIG_SIN_H] = sin_h
     R[ROW_TRIG, TRIG_COS_H] = cos_h
@@ -117,22 +121,24 @@ def _forcing_series(amplitude, omega, s, c, m, rows, row):
         factor *= omega * rows[ROW_INVERSE, k + 1]
 
 
-@njit(cache=True, fastmath=REASSOCIATE)
+@njit(cache=True)
 def series(tau0, y, side, par, n, order, R):
     """Build the Taylor series of the state (and with n == 4 of the tangent) about tau0 in the
     workspace ``R`` (``workspace``) and return the step rho exp(-2 - 0.7/(p-1)) that Jorba & Zou's
     rule allows (inf when the series terminates: nothing moves).
 
     Written on the 2-D workspace by index, with the reciprocals 1/k and 1/((k+1)(k+2)) from its
-    rows: row views would cost a reference count each, divisions a long latency each."""
+    rows: row views would cost a reference count each, divisions a long latency each. Each sum is
+    rounded in the reassociated compile's order (``lane_sums``), the products outside them as that
+    compile fused them: the angles, 1 - s Theta_0 and the slope by FMAs, s G S / psi divided."""
     p = order
     psi = par[I_PSI]
     a_h = par[I_A_H]
     a_v = par[I_A_V]
     has_h = a_h != 0.0
     has_g = a_v != 0.0
-    angle_h = par[I_OMEGA_H] * tau0 + par[I_PHI_H]
-    angle_v = par[I_OMEGA_V] * tau0 + par[I_PHI_V]
+    angle_h = fma(par[I_OMEGA_H], tau0, par[I_PHI_H])
+    angle_v = fma(par[I_OMEGA_V], tau0, par[I_PHI_V])
     if has_h:
         if R[ROW_TRIG, TRIG_TAU] == tau0:
             s_h = R[ROW_TRIG, TRIG_SIN_H]  # offered (``offer_trigonometry``): the same numbers
@@ -157,53 +163,50 @@ def series(tau0, y, side, par, n, order, R):
         R[ROW_SIN, 0] = R[ROW_TRIG, TRIG_SIN_PHI]
         R[ROW_COS, 0] = R[ROW_TRIG, TRIG_COS_PHI]
     else:
-        phi0 = psi * (1.0 - side * y[0])
+        phi0 = psi * fma(-side, y[0], 1.0)
         R[ROW_SIN, 0] = math.sin(phi0)
         R[ROW_COS, 0] = math.cos(phi0)
     tangent = n == 4
     if tangent:
         R[ROW_TANGENT, 0] = y[2]
         R[ROW_TANGENT, 1] = y[3]
-    s_over_psi = side / psi
     minus_s_psi = -side * psi
     for k in range(p + 1):
         if k >= 1:
             # sin and cos of phi (the last order, k = p, serves ``force_series``)
             R[ROW_JPHI, k] = k * minus_s_psi * R[ROW_THETA, k]
-            ss = 0.0
-            cc = 0.0
-            for j in range(1, k + 1):
-                ss += R[ROW_JPHI, j] * R[ROW_COS, k - j]
-                cc += R[ROW_JPHI, j] * R[ROW_SIN, k - j]
+            ss, cc = lane_sum_pair(R, ROW_JPHI, ROW_COS, ROW_JPHI, ROW_SIN, 1, k - 1, k)
             R[ROW_SIN, k] = ss * R[ROW_INVERSE, k]
             R[ROW_COS, k] = -cc * R[ROW_INVERSE, k]
         if k == p:
             break
         hc = 0.0
         hs = 0.0
-        if has_h:
-            for j in range(k + 1):
-                hc += R[ROW_H, j] * R[ROW_COS, k - j]
+        gc = 0.0
+        if has_h and has_g:
+            hc, gs = lane_sum_pair(R, ROW_H, ROW_COS, ROW_G, ROW_SIN, 0, k, k + 1)
             if tangent:
-                for j in range(k + 1):
-                    hs += R[ROW_H, j] * R[ROW_SIN, k - j]
-        if has_g:
-            gs = 0.0
-            gc = 0.0
-            for j in range(k + 1):
-                gs += R[ROW_G, j] * R[ROW_SIN, k - j]
+                hs, gc = lane_sum_pair(R, ROW_H, ROW_SIN, ROW_G, ROW_COS, 0, k, k + 1)
+        elif has_h:
+            gs = R[ROW_SIN, k]
+            gc = R[ROW_COS, k]
             if tangent:
-                for j in range(k + 1):
-                    gc += R[ROW_G, j] * R[ROW_COS, k - j]
+                hc, hs = lane_sum_pair(R, ROW_H, ROW_COS, ROW_H, ROW_SIN, 0, k, k + 1)
+            else:
+                hc = lane_sum(R, ROW_H, 0, ROW_COS, k, k + 1)
+        elif has_g:
+            if tangent:
+                gs, gc = lane_sum_pair(R, ROW_G, ROW_SIN, ROW_G, ROW_COS, 0, k, k + 1)
+            else:
+                gs = lane_sum(R, ROW_G, 0, ROW_SIN, k, k + 1)
         else:
             gs = R[ROW_SIN, k]
             gc = R[ROW_COS, k]
-        R[ROW_THETA, k + 2] = -(hc + s_over_psi * gs) * R[ROW_INVERSE_PAIR, k]
+        # s G S / psi as (s G S) / psi, a division as the reassociated compile wrote it, not s/psi times G S
+        R[ROW_THETA, k + 2] = -(hc + side * gs / psi) * R[ROW_INVERSE_PAIR, k]
         if tangent:
-            R[ROW_SLOPE, k] = gc + minus_s_psi * hs
-            acc = 0.0
-            for j in range(k + 1):
-                acc += R[ROW_SLOPE, j] * R[ROW_TANGENT, k - j]
+            R[ROW_SLOPE, k] = fma(minus_s_psi, hs, gc)
+            acc = lane_sum(R, ROW_SLOPE, 0, ROW_TANGENT, k, k + 1)
             R[ROW_TANGENT, k + 2] = acc * R[ROW_INVERSE_PAIR, k]
     # the largest coefficients of (Theta, Theta') at orders p - 1 and p, and of order 0
     size0 = max(1.0, abs(y[0]), abs(y[1]))
