@@ -80,6 +80,78 @@ def force_curvature_bounds(par, v_max):
     return curv_normal, curv_friction
 
 
+# The relative widening of ``curvature_coefficients`` over ``force_curvature_bounds``, for the
+# rounding of both (a few tens of units of 2^-53 of sums of non-negative terms)
+CURVATURE_WIDENING = 1e-12
+
+
+@njit(cache=True)
+def curvature_coefficients(par):
+    """``force_curvature_bounds`` multiplied out in v_max, its coefficients fixed for a run, with the
+    factors of the forcing's second derivatives that depend on the angle left apart: |sin phi cos phi|
+    (<= 1/2 there) in N's H'' term and F's G'' term, and 1 - 3/4 cos^2 phi = 1/4 + 3/4 sin^2 phi
+    (<= 1 there) in F's H'' term. Returns (n0, n1, n2, n4, n_sc, f0, f1, f2, f4, f_sc, f_h) with
+
+        |N''| <= n0 + n_sc |sin cos| + n1 v + n2 v^2 + n4 v^4,
+        |F''| <= f0 + f_sc |sin cos| + f_h (1/4 + 3/4 sin^2) + f1 v + f2 v^2 + f4 v^4
+
+    (``screen_curvatures``, there is no v^3 term). Each coefficient is a sum of products of
+    non-negative terms, widened by CURVATURE_WIDENING, so that with those factors at 1/2 and 1 the
+    bounds are at least those ``force_curvature_bounds`` computes (the tests check it)."""
+    psi = par[I_PSI]
+    G0 = 1.0 + psi * abs(par[I_A_V])
+    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
+    G2 = G1 * par[I_OMEGA_V]
+    H0 = abs(par[I_A_H])
+    H1 = H0 * par[I_OMEGA_H]
+    H2 = H1 * par[I_OMEGA_H]
+    A0 = H0 + G0 / psi                 # the bound on |Theta''|
+    a10 = H1 + G1 / psi                # the bound on |Theta'''| is a10 + a11 v
+    a11 = H0 * psi + G0
+    psi2 = psi * psi
+    p2 = psi * A0                      # the bound on |phi''|
+    # Theta'^2's part, 3/4 psi^2 (W'' + 2 W' phi' + W (phi'^2 + phi'')), by powers of v
+    w0 = 0.75 * psi2 * 2.0 * A0 * A0
+    w1 = 0.75 * psi2 * 2.0 * a10
+    w2 = 0.75 * psi2 * (2.0 * a11 + 4.0 * A0 * psi + p2)
+    w4 = 0.75 * psi2 * psi2
+    # the G and H terms, with trig2 = 2 psi^2 v^2 + p2
+    n0 = G2 + 0.75 * G0 * p2 + 0.75 * psi * H0 * p2 + w0
+    n1 = 1.5 * G1 * psi + 1.5 * psi2 * H1 + w1
+    n2 = 1.5 * G0 * psi2 + 1.5 * psi * H0 * psi2 + w2
+    n_sc = 0.75 * psi * H2
+    f0 = 0.75 * psi * H0 * p2 + 0.75 * G0 * p2 + w0
+    f1 = 1.5 * psi2 * H1 + 1.5 * G1 * psi + w1
+    f2 = 1.5 * psi * H0 * psi2 + 1.5 * G0 * psi2 + w2
+    f_sc = 0.75 * G2
+    f_h = psi * H2
+    widen = 1.0 + CURVATURE_WIDENING
+    return (n0 * widen, n1 * widen, n2 * widen, w4 * widen, n_sc * widen,
+            f0 * widen, f1 * widen, f2 * widen, w4 * widen, f_sc * widen, f_h * widen)
+
+
+@njit(cache=True)
+def phase_bound(psi, side, theta0, swing):
+    """A bound on |phi| = psi |1 - s Theta| over a step on pivot ``side`` from Theta = theta0 on which
+    |Theta - theta0| <= swing: psi (|1 - s theta0| + swing). About psi near the upright (at the
+    impacts, where N is least)."""
+    return psi * (abs(1.0 - side * theta0) + swing)
+
+
+@njit(cache=True)
+def screen_curvatures(n0, n1, n2, n4, n_sc, f0, f1, f2, f4, f_sc, f_h, v_max, phi_max):
+    """(|N''|, |F''|) bounds from ``curvature_coefficients`` at |Theta'| <= v_max and |phi| <= phi_max
+    (|sin phi cos phi| = |sin 2 phi| / 2 <= min(1/2, phi_max), sin^2 phi <= min(1, phi_max^2)): what
+    ``step_needs_scan`` screens a Taylor step with, where they decide only whether a further screen
+    runs, never what a scan records."""
+    sin_cos = min(0.5, phi_max)
+    h_factor = 0.25 + 0.75 * min(1.0, phi_max * phi_max)
+    v2 = v_max * v_max
+    normal = (n0 + n_sc * sin_cos) + v_max * (n1 + v_max * (n2 + v2 * n4))
+    friction = (f0 + f_sc * sin_cos + f_h * h_factor) + v_max * (f1 + v_max * (f2 + v2 * f4))
+    return normal, friction
+
+
 @njit(cache=True)
 def forces_at(poly, tau0, h, x, side, par):
     """N/(M g) and F/(M g) at step fraction x of the dense polynomial ``poly``."""

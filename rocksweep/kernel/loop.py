@@ -247,6 +247,8 @@ def _settings(run, par, n, t_end, lyapunov_from, rtol, atol, theta_overturn, ove
     run.h_max = min(1.0, 0.25 * shortest)
     run.omega_max = 2.0 * math.pi / shortest if shortest < math.inf else 1.0
     run.a_bound = contact.acceleration_bound(par)
+    (run.curv_n0, run.curv_n1, run.curv_n2, run.curv_n4, run.curv_n_sin_cos, run.curv_f0, run.curv_f1, run.curv_f2,
+     run.curv_f4, run.curv_f_sin_cos, run.curv_f_h) = contact.curvature_coefficients(par)
     # the Taylor excursion's timing error ~ Omega^3 d^4 / 60 follows atol: 1e-2 of a period at 1e-12
     run.micro_phase = impact.MICRO_PHASE * min(1.0, (atol / 1e-12) ** 0.25)
     run.chatter_amplitude = impact.CHATTER_AMPLITUDE_PER_ATOL * atol
@@ -677,7 +679,8 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
     before it is sampled.
 
     Reads m.tau, m.side, m.normal_start, m.friction_start, s.h, s.x_stop, s.v_max, s.normal_end, s.friction_end,
-    s.micro, s.have_poly, run.method, run.order, run.n, force_extremes and par, and what the scan reads the step
+    s.micro, s.have_poly, run.method, run.order, run.n, run.psi and run.curv_* (a Taylor step's curvature screen,
+    with y[0]), force_extremes and par, and what the scan reads the step
     on: series_rows (a Taylor step) or poly (else; built from y, y_new and K when the step has none yet). When
     the bound leaves room it writes either force_low (the series' low orders; series_rows' product rows as
     workspace) and, unless they clear the step, force_poly (the forces' series) or, for a step without its polynomial, poly, K[N_STAGES + 1..N_STAGES + 3], y_stage, r.n_rhs (+3)
@@ -688,11 +691,21 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
     side = m.side
     h = s.h
     span = s.x_stop * h
-    curv_normal, curv_friction = contact.force_curvature_bounds(par, s.v_max)
+    taylor_step = run.method == METHOD_TAYLOR and not s.micro
+    if taylor_step:
+        # the bounds only decide whether the next screen runs: from the run's coefficients, with
+        # the angle phi bounded on the step
+        curv_normal, curv_friction = contact.screen_curvatures(
+            run.curv_n0, run.curv_n1, run.curv_n2, run.curv_n4, run.curv_n_sin_cos, run.curv_f0, run.curv_f1,
+            run.curv_f2, run.curv_f4, run.curv_f_sin_cos, run.curv_f_h, s.v_max,
+            contact.phase_bound(run.psi, side, y[0], s.v_max * span))
+    else:
+        # DOP853's scan refines where these decide: its bounds as they always were, to the bit
+        curv_normal, curv_friction = contact.force_curvature_bounds(par, s.v_max)
     if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,
                                    curv_normal, curv_friction, force_extremes):
         return
-    if run.method == METHOD_TAYLOR and not s.micro:
+    if taylor_step:
         if (not contact.ends_near_extremes(m.normal_start, m.friction_start, s.normal_end, s.friction_end,
                                            force_extremes)
                 and contact.low_orders_clear_step(series_rows, side, par, run.order, h, s.x_stop, force_low,

@@ -56,6 +56,11 @@ RUN = np.dtype([
     ("a_bound", np.float64),                   # bound on |Theta''| at any angle, either pivot
     ("micro_phase", np.float64),               # an excursion shorter than this / omega_max: micro
     ("chatter_amplitude", np.float64),         # excursions below this (in Theta) are summed
+    # the coefficients of the bounds on |N''| and |F''| in |Theta'| (contact.curvature_coefficients)
+    ("curv_n0", np.float64), ("curv_n1", np.float64), ("curv_n2", np.float64), ("curv_n4", np.float64),
+    ("curv_n_sin_cos", np.float64),
+    ("curv_f0", np.float64), ("curv_f1", np.float64), ("curv_f2", np.float64), ("curv_f4", np.float64),
+    ("curv_f_sin_cos", np.float64), ("curv_f_h", np.float64),
 ], align=True)
 
 # --- where the loop is, between passes
