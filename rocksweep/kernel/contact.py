@@ -222,6 +222,17 @@ def ends_near_extremes(n_start, f_start, n_end, f_end, extremes):
 
 
 @njit(cache=True)
+def _coefficient_sum(poly, i, x_big):
+    """sum_k |c_k| X^k of row i of ``poly`` (X = x_big): |P_i(x)| <= it, and |P_i(x) - c_0| <= it - |c_0|,
+    wherever |x| <= X."""
+    degree = poly.shape[1] - 1
+    total = abs(poly[i, degree])
+    for k in range(degree - 1, -1, -1):
+        total = total * x_big + abs(poly[i, k])
+    return total
+
+
+@njit(cache=True)
 def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes):
     """Whether a scan of [0, x_hi] of the forces' series would change nothing, proven without
     building the series: ``series_clears_step``'s claim (N > 0, N >= extremes[0] and |F|/N <=
@@ -229,23 +240,43 @@ def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes)
     it), from the series' orders 0..K computed as ``taylor.force_series`` computes them (into
     ``low``, K + 1 columns) and a bound on the rest (``taylor.force_series_low``).
 
-    N's low-order polynomial is bounded below by ``polynomial.minimum_bound`` (sharp at the shallow
-    minimum N has inside most such steps, which the coefficient bounds of ``series_clears_step``
-    miss by about its slope), F's above and below likewise; then the orders above K and the scan's
-    rounding are taken off (added). The interval is the step's, widened as ``series_clears_step``
-    widens it on both sides, for the points Brent's minimisation can place a tolerance past a
-    sub-interval's end. As there, every value the scan would compute lies within these bounds and
-    min, max and the rounded division are monotone, so a step this clears would leave ``extremes``
-    as it is, to the bit, and lose no contact: skipping the series and the scan changes no answer."""
+    N's low-order polynomial is bounded below by its coefficients (c_0 - sum_k>=1 |c_k| X^k) or, where
+    that is not enough, by ``polynomial.minimum_bound`` (sharp at the shallow minimum N has inside
+    most such steps, which the coefficient bound misses by about its slope); |F|'s above by its
+    coefficients (sum_k |c_k| X^k) or, where that is not enough, F's above and below by
+    ``polynomial.minimum_bound``; then the orders above K and the scan's rounding are taken off
+    (added), and the coefficient bounds widened by the rounding of their own sums. The interval is
+    the step's, widened as ``series_clears_step`` widens it on both sides, for the points Brent's
+    minimisation can place a tolerance past a sub-interval's end (|x| <= X there). As there, every
+    value the scan would compute lies within these bounds and min, max and the rounded division
+    are monotone, so a step this clears would leave ``extremes`` as it is, to the bit, and lose no
+    contact: skipping the series and the scan changes no answer."""
     x_bound = x_hi * SERIES_BOUND_WIDENING
     tail_n, tail_f, size_n, size_f = taylor.force_series_low(series_rows, side, par, order, h, x_bound, low)
     x_before = x_hi - x_bound  # as far before 0 as the widening reaches past x_hi
-    n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - tail_n - HORNER_SLACK * size_n
+    n_margin = tail_n + HORNER_SLACK * size_n
+    n_sum = _coefficient_sum(low, NORMAL, x_bound)
+    # (2 c_0 - sum_k |c_k| X^k <= c_0 - sum_k>=1 |c_k| X^k whatever c_0's sign)
+    n_low = 2.0 * low[NORMAL, 0] - n_sum - polynomial.ROUNDING_SLACK * n_sum - n_margin
+    sharp = False
     if not (n_low > TINY_NORMAL and n_low >= extremes[0]):
-        return False
+        n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - n_margin
+        if not (n_low > TINY_NORMAL and n_low >= extremes[0]):
+            return False
+        sharp = True
+    f_margin = tail_f + HORNER_SLACK * size_f
+    f_sum = _coefficient_sum(low, FRICTION, x_bound)
+    if (f_sum + polynomial.ROUNDING_SLACK * f_sum + f_margin) / n_low <= extremes[1]:
+        return True
     f_high = max(-polynomial.minimum_bound(low, FRICTION, -1.0, x_before, x_bound),
-                 -polynomial.minimum_bound(low, FRICTION, 1.0, x_before, x_bound)) + tail_f + HORNER_SLACK * size_f
-    return f_high / n_low <= extremes[1]
+                 -polynomial.minimum_bound(low, FRICTION, 1.0, x_before, x_bound)) + f_margin
+    if f_high / n_low <= extremes[1]:
+        return True
+    if sharp:
+        return False
+    # N's coefficient bound cleared N but is too low for the ratio: its sharp bound, as before
+    n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - n_margin
+    return n_low > TINY_NORMAL and f_high / n_low <= extremes[1]
 
 
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or

@@ -238,13 +238,21 @@ def _force_rows(R, side, par, order, w_orders):
 
 
 @njit(cache=True)
+def _forces_of_order(g_k, h_k, side, psi, sd, wc, cd, ws):
+    """(N_k, F_k) from the order-k forcing terms and the four products' order-k sums (``_force_order``)."""
+    q = 0.75 * psi * psi
+    normal = g_k + 0.75 * side * psi * sd - q * wc
+    friction = psi * (h_k + 0.75 * cd) + side * q * ws
+    return normal, friction
+
+
+@njit(cache=True)
 def _force_order(R, side, par, k):
     """(N_k, F_k): the k-th coefficients of the forces' series in tau (``force_series``), from the
     factor rows ``_force_rows`` wrote."""
     psi = par[I_PSI]
     g_k = R[ROW_G, k] if par[I_A_V] != 0.0 else (1.0 if k == 0 else 0.0)
     h_k = R[ROW_H, k] if par[I_A_H] != 0.0 else 0.0
-    q = 0.75 * psi * psi
     # the four products of order k in one loop: four independent sums the processor overlaps,
     # each summed in the order of ``_cauchy`` (j = 0..k), so the bits are those of four calls
     sd = 0.0
@@ -256,9 +264,7 @@ def _force_order(R, side, par, k):
         wc += R[ROW_W, j] * R[ROW_COS, k - j]
         cd += R[ROW_COS, j] * R[ROW_DDTHETA, k - j]
         ws += R[ROW_W, j] * R[ROW_SIN, k - j]
-    normal = g_k + 0.75 * side * psi * sd - q * wc
-    friction = psi * (h_k + 0.75 * cd) + side * q * ws
-    return normal, friction
+    return _forces_of_order(g_k, h_k, side, psi, sd, wc, cd, ws)
 
 
 @njit(cache=True)
@@ -289,30 +295,16 @@ def force_series(R, side, par, order, h, force_poly):
 
 
 @njit(cache=True)
-def _split_size(R, row, K, p, r):
-    """(sum_k<=K |R[row, k]| r^k, sum_K<k<=p |R[row, k]| r^k)."""
-    low = 0.0
-    rest = 0.0
-    r_power = 1.0
-    for k in range(K + 1):
-        low += abs(R[row, k]) * r_power
-        r_power *= r
-    for k in range(K + 1, p + 1):
-        rest += abs(R[row, k]) * r_power
-        r_power *= r
-    return low, rest
-
-
-@njit(cache=True)
 def force_series_low(R, side, par, order, h, x_bound, low):
     """The forces' series to order K = ``low.shape[1]`` - 1 alone, and a bound on the rest, so that a
     step can be screened without building the series (``contact.low_orders_clear_step``).
 
     Writes into rows 0 and 1 of ``low`` the coefficients 0..K of N and F in x = t/h that
-    ``force_series`` writes, to the bit (the same rows, ``_force_order``'s sums in its order, the same
-    powers of h). Returns (tail_n, tail_f, size_n, size_f): for every |x| <= ``x_bound``, the sum over
-    the orders k > K of |c_k| |x|^k of ``force_series``' coefficients of N (F), as rounded, is at most
-    tail_n (tail_f), and sum_k |c_k| |x|^k over all orders at most size_n (size_f).
+    ``force_series`` writes, to the bit (the factor rows as ``_force_rows`` writes them, the sums of
+    ``_force_order`` in its order, the same powers of h). Returns (tail_n, tail_f, size_n, size_f): for
+    every |x| <= ``x_bound``, the sum over the orders k > K of |c_k| |x|^k of ``force_series``'
+    coefficients of N (F), as rounded, is at most tail_n (tail_f), and sum_k |c_k| |x|^k over all
+    orders at most size_n (size_f).
 
     Each force is a sum of multiples of a forcing row (G, H) and of Cauchy products u v of the
     factor rows (S Theta'', W C for N; C Theta'', W S for F; W = Theta'^2 itself the product
@@ -321,14 +313,57 @@ def force_series_low(R, side, par, order, h, x_bound, low):
     for W C and W S, U is W's own low orders plus the same bound of W's rest. The rounding of the
     series' sums makes |c_k| exceed these sums by a relative (2 order + 10) 2^-53 at most, and these
     sums are rounded themselves (relative 4 (order + 2) 2^-53, the subtraction an absolute 2^-53 U V):
-    each bound is widened by TAIL_SLACK (1e-12) of its size, over 50 times what that needs at order 30."""
+    each bound is widened by TAIL_SLACK (1e-12) of its size, over 50 times what that needs at order 30.
+
+    Written as two passes over the rows: the factor rows and their absolute sums over all orders,
+    then the low orders with their low pairs, each product's order k in one loop over j."""
     K = low.shape[1] - 1
     psi = par[I_PSI]
     has_h = par[I_A_H] != 0.0
     has_g = par[I_A_V] != 0.0
     p = order
     r = h * x_bound
-    _force_rows(R, side, par, order, K + 1)
+    # Theta'' at order p from the equation (``_force_rows``), then the factor rows Theta'' and Theta'
+    # with the absolute sums over the step of every row the products multiply, the forcing's split at K
+    hc = 0.0
+    if has_h:
+        for j in range(p + 1):
+            hc += R[ROW_H, j] * R[ROW_COS, p - j]
+    if has_g:
+        gs = 0.0
+        for j in range(p + 1):
+            gs += R[ROW_G, j] * R[ROW_SIN, p - j]
+    else:
+        gs = R[ROW_SIN, p]
+    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
+    a_s = 0.0
+    a_c = 0.0
+    a_dd = 0.0
+    a_d = 0.0
+    g_low = 0.0
+    h_low = 0.0
+    g_rest = 0.0
+    h_rest = 0.0
+    r_power = 1.0
+    for k in range(p + 1):
+        if k < p:
+            R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
+        R[ROW_DTHETA, k] = (k + 1.0) * R[ROW_THETA, k + 1]
+        a_s += abs(R[ROW_SIN, k]) * r_power
+        a_c += abs(R[ROW_COS, k]) * r_power
+        a_dd += abs(R[ROW_DDTHETA, k]) * r_power
+        a_d += abs(R[ROW_DTHETA, k]) * r_power
+        if k <= K:
+            g_low += abs(R[ROW_G, k]) * r_power
+            h_low += abs(R[ROW_H, k]) * r_power
+        else:
+            g_rest += abs(R[ROW_G, k]) * r_power
+            h_rest += abs(R[ROW_H, k]) * r_power
+        r_power *= r
+    if not has_g:
+        g_low, g_rest = 1.0, 0.0
+    if not has_h:
+        h_low, h_rest = 0.0, 0.0
     # the low orders, exactly as force_series computes them, and the low pairs of each product
     low_sd = 0.0
     low_wc = 0.0
@@ -339,43 +374,47 @@ def force_series_low(R, side, par, order, h, x_bound, low):
     power = 1.0
     r_power = 1.0
     for k in range(K + 1):
-        normal, friction = _force_order(R, side, par, k)
-        low[0, k] = normal * power
-        low[1, k] = friction * power
-        power *= h
-        # the low pairs of the five products, sum_{i+j=k} |u_i v_j|, in one loop
+        w = 0.0          # W's order k, summed as ``_cauchy`` sums it
+        pairs_dd = 0.0
+        for j in range(k + 1):
+            u = R[ROW_DTHETA, j] * R[ROW_DTHETA, k - j]
+            w += u
+            pairs_dd += abs(u)
+        R[ROW_W, k] = w
+        sd = 0.0
+        wc = 0.0
+        cd = 0.0
+        ws = 0.0
         pairs_sd = 0.0
         pairs_wc = 0.0
         pairs_cd = 0.0
         pairs_ws = 0.0
-        pairs_dd = 0.0
         for j in range(k + 1):
-            pairs_sd += abs(R[ROW_SIN, j] * R[ROW_DDTHETA, k - j])
-            pairs_wc += abs(R[ROW_W, j] * R[ROW_COS, k - j])
-            pairs_cd += abs(R[ROW_COS, j] * R[ROW_DDTHETA, k - j])
-            pairs_ws += abs(R[ROW_W, j] * R[ROW_SIN, k - j])
-            pairs_dd += abs(R[ROW_DTHETA, j] * R[ROW_DTHETA, k - j])
+            u_sd = R[ROW_SIN, j] * R[ROW_DDTHETA, k - j]
+            u_wc = R[ROW_W, j] * R[ROW_COS, k - j]
+            u_cd = R[ROW_COS, j] * R[ROW_DDTHETA, k - j]
+            u_ws = R[ROW_W, j] * R[ROW_SIN, k - j]
+            sd += u_sd
+            wc += u_wc
+            cd += u_cd
+            ws += u_ws
+            pairs_sd += abs(u_sd)
+            pairs_wc += abs(u_wc)
+            pairs_cd += abs(u_cd)
+            pairs_ws += abs(u_ws)
+        g_k = R[ROW_G, k] if has_g else (1.0 if k == 0 else 0.0)
+        h_k = R[ROW_H, k] if has_h else 0.0
+        normal, friction = _forces_of_order(g_k, h_k, side, psi, sd, wc, cd, ws)
+        low[0, k] = normal * power
+        low[1, k] = friction * power
+        power *= h
         low_sd += pairs_sd * r_power
         low_wc += pairs_wc * r_power
         low_cd += pairs_cd * r_power
         low_ws += pairs_ws * r_power
         low_dd += pairs_dd * r_power
-        w_low += abs(R[ROW_W, k]) * r_power
+        w_low += abs(w) * r_power
         r_power *= r
-    # the factor rows' absolute sums over the step (every order the series multiplies)
-    a_s = 0.0
-    a_c = 0.0
-    a_dd = 0.0
-    a_d = 0.0
-    r_power = 1.0
-    for k in range(p + 1):
-        a_s += abs(R[ROW_SIN, k]) * r_power
-        a_c += abs(R[ROW_COS, k]) * r_power
-        a_dd += abs(R[ROW_DDTHETA, k]) * r_power
-        a_d += abs(R[ROW_DTHETA, k]) * r_power
-        r_power *= r
-    g_low, g_rest = _split_size(R, ROW_G, K, p, r) if has_g else (1.0, 0.0)
-    h_low, h_rest = _split_size(R, ROW_H, K, p, r) if has_h else (0.0, 0.0)
     g_all = g_low + g_rest
     h_all = h_low + h_rest
     a_w = w_low + max(0.0, a_d * a_d - low_dd)
