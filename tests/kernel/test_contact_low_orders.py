@@ -248,3 +248,17 @@ def test_an_end_at_a_running_extreme_sends_the_step_to_the_series():
     assert contact.ends_near_extremes(0.9, 0.27, 0.95, 0.1, extremes)
     assert contact.ends_near_extremes(0.9, 0.1, -0.01, 0.1, extremes)
     assert not contact.ends_near_extremes(0.9, 0.1, 0.95, -0.2, extremes)
+
+
+def test_the_coefficient_bounds_tried_first_hold_on_both_sides_of_zero():
+    # the screen's first bounds, c_0 - sum_k>=1 |c_k| X^k below and sum_k |c_k| X^k above |P|, on the
+    # interval [-(X - x_hi), X] the widened step reaches; the screen adds its own rounding slack
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        poly = rng.normal(size=(2, K + 1)) * rng.uniform(0.05, 0.8) ** np.arange(K + 1)
+        x_big = rng.uniform(0.05, 1.0) * contact.SERIES_BOUND_WIDENING
+        x = np.linspace(-(x_big - x_big / contact.SERIES_BOUND_WIDENING), x_big, 501)
+        total = contact._coefficient_sum(poly, 0, x_big)
+        values = _horner(poly, 0, x)
+        assert np.abs(values).max() <= total * (1.0 + 1e-14)
+        assert 2.0 * poly[0, 0] - total * (1.0 + 1e-14) <= values.min()
