@@ -45,6 +45,8 @@ SERIES_SCREEN = "        if contact.series_clears_step(force_poly, s.x_stop, for
 LOW_SCREEN = "        if (not contact.ends_near_extremes(m.normal_start, m.friction_start, s.normal_end, s.friction_end,\n"
 NEAR_CHECK = "(not contact.ends_near_extremes("
 LOW_ORDERS = "np.zeros((2, contact.LOW_ORDERS + 1))"
+CURVATURE = "    if taylor_step:\n        # the bounds only decide"
+SERIES_SCAN = "        x_lost = contact.scan_step(force_poly, m.tau, h, s.x_stop, side, par,"
 PEAK = """        if s.peak_inside:
             x_peak"""
 NO_REFCOUNT = "@njit(cache=False, _nrt=False)"
@@ -66,6 +68,11 @@ VARIANTS = {
                                    SERIES_SCREEN.replace("if contact", "if False and contact"))],
     "the low-order screen to order 3": [("loop.py", LOW_ORDERS, LOW_ORDERS.replace("contact.LOW_ORDERS", "3"))],
     "the low-order screen to order 5": [("loop.py", LOW_ORDERS, LOW_ORDERS.replace("contact.LOW_ORDERS", "5"))],
+    # not a cut: a Taylor step's curvature screen from ``contact.force_curvature_bounds`` (DOP853's, with
+    # |sin phi cos phi| <= 1/2), not from the run's coefficients with the angle bounded on the step
+    "the curvature screen with the global angle bounds": [("loop.py", CURVATURE, CURVATURE.replace("if taylor_step", "if False"))],
+    # the scan of a built force series cut (the series and its screens left): what sampling and refining cost
+    "no scan of the force series": [("loop.py", SERIES_SCAN, SERIES_SCAN.replace("x_lost = contact", "x_lost = -1.0 if True else contact"))],
     "no peak search (max |Theta| inside a step)": [("loop.py", PEAK, PEAK.replace("if s.peak_inside", "if False"))],
     # not a cut: the loop's functions compiled with numba's reference counting, its default
     "with reference counting (numba's default)": [("loop.py", NO_REFCOUNT, "@njit(cache=False)", EVERY),
