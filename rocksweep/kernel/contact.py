@@ -9,7 +9,9 @@ Reading N on a step's dense output costs a force evaluation per point, so it is 
 the steps that need it. Each step is screened first by a bound: with ``|N''| <= M`` on the step,
 ``N >= min(N_start, N_end) - M h^2 / 8`` anywhere on it (the linear interpolant's error). M is a
 rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
-(``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
+(``force_curvature_bounds``; on a Taylor step the same bound from the run's coefficients, with the
+angle bounded on the step: ``curvature_coefficients``, ``screen_curvatures``). A step is scanned
+only when that bound leaves room for N <= 0 or
 for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
 minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A Taylor
 step this bound keeps is screened again from the low orders of the forces' series and a bound on
