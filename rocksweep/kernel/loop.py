@@ -700,7 +700,7 @@ def _scan_contact(s, m, r, run, par, y, y_new, y_stage, K, poly, series_rows, fo
             run.curv_f2, run.curv_f4, run.curv_f_sin_cos, run.curv_f_h, s.v_max,
             contact.phase_bound(run.psi, side, y[0], s.v_max * span))
     else:
-        # DOP853's scan refines where these decide: its bounds as they always were, to the bit
+        # the scans of DOP853 and of a brief excursion refine where these decide: the bounds as they were
         curv_normal, curv_friction = contact.force_curvature_bounds(par, s.v_max)
     if not contact.step_needs_scan(m.normal_start, m.friction_start, s.normal_end, s.friction_end, span,
                                    curv_normal, curv_friction, force_extremes):
