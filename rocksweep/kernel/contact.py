@@ -9,7 +9,9 @@ Reading N on a step's dense output costs a force evaluation per point, so it is 
 the steps that need it. Each step is screened first by a bound: with ``|N''| <= M`` on the step,
 ``N >= min(N_start, N_end) - M h^2 / 8`` anywhere on it (the linear interpolant's error). M is a
 rigorous bound from the forcing amplitudes and a bound on |Theta'| over the step
-(``force_curvature_bounds``). A step is scanned only when that bound leaves room for N <= 0 or
+(``force_curvature_bounds``; on a Taylor step the same bound from the run's coefficients, with the
+angle bounded on the step: ``curvature_coefficients``, ``screen_curvatures``). A step is scanned
+only when that bound leaves room for N <= 0 or
 for a new extreme. On a periodic orbit that is still once or twice a period, where the recurring
 minimum of N is approached (the bound cannot exclude it); the cost is in BENCHMARKS.md. A Taylor
 step this bound keeps is screened again from the low orders of the forces' series and a bound on
@@ -78,6 +80,78 @@ def force_curvature_bounds(par, v_max):
     curv_friction = (psi * (H2 + 1.5 * H1 * p1 + 0.75 * H0 * trig2)
                      + 0.75 * (0.5 * G2 + 2.0 * G1 * p1 + G0 * trig2) + w2_term)
     return curv_normal, curv_friction
+
+
+# The relative widening of ``curvature_coefficients`` over ``force_curvature_bounds``, for the
+# rounding of both (a few tens of units of 2^-53 of sums of non-negative terms)
+CURVATURE_WIDENING = 1e-12
+
+
+@njit(cache=True)
+def curvature_coefficients(par):
+    """``force_curvature_bounds`` multiplied out in v_max, its coefficients fixed for a run, with the
+    factors of the forcing's second derivatives that depend on the angle left apart: |sin phi cos phi|
+    (<= 1/2 there) in N's H'' term and F's G'' term, and 1 - 3/4 cos^2 phi = 1/4 + 3/4 sin^2 phi
+    (<= 1 there) in F's H'' term. Returns (n0, n1, n2, n4, n_sc, f0, f1, f2, f4, f_sc, f_h) with
+
+        |N''| <= n0 + n_sc |sin cos| + n1 v + n2 v^2 + n4 v^4,
+        |F''| <= f0 + f_sc |sin cos| + f_h (1/4 + 3/4 sin^2) + f1 v + f2 v^2 + f4 v^4
+
+    (``screen_curvatures``, there is no v^3 term). Each coefficient is a sum of products of
+    non-negative terms, widened by CURVATURE_WIDENING, so that with those factors at 1/2 and 1 the
+    bounds are at least those ``force_curvature_bounds`` computes (the tests check it)."""
+    psi = par[I_PSI]
+    G0 = 1.0 + psi * abs(par[I_A_V])
+    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
+    G2 = G1 * par[I_OMEGA_V]
+    H0 = abs(par[I_A_H])
+    H1 = H0 * par[I_OMEGA_H]
+    H2 = H1 * par[I_OMEGA_H]
+    A0 = H0 + G0 / psi                 # the bound on |Theta''|
+    a10 = H1 + G1 / psi                # the bound on |Theta'''| is a10 + a11 v
+    a11 = H0 * psi + G0
+    psi2 = psi * psi
+    p2 = psi * A0                      # the bound on |phi''|
+    # Theta'^2's part, 3/4 psi^2 (W'' + 2 W' phi' + W (phi'^2 + phi'')), by powers of v
+    w0 = 0.75 * psi2 * 2.0 * A0 * A0
+    w1 = 0.75 * psi2 * 2.0 * a10
+    w2 = 0.75 * psi2 * (2.0 * a11 + 4.0 * A0 * psi + p2)
+    w4 = 0.75 * psi2 * psi2
+    # the G and H terms, with trig2 = 2 psi^2 v^2 + p2
+    n0 = G2 + 0.75 * G0 * p2 + 0.75 * psi * H0 * p2 + w0
+    n1 = 1.5 * G1 * psi + 1.5 * psi2 * H1 + w1
+    n2 = 1.5 * G0 * psi2 + 1.5 * psi * H0 * psi2 + w2
+    n_sc = 0.75 * psi * H2
+    f0 = 0.75 * psi * H0 * p2 + 0.75 * G0 * p2 + w0
+    f1 = 1.5 * psi2 * H1 + 1.5 * G1 * psi + w1
+    f2 = 1.5 * psi * H0 * psi2 + 1.5 * G0 * psi2 + w2
+    f_sc = 0.75 * G2
+    f_h = psi * H2
+    widen = 1.0 + CURVATURE_WIDENING
+    return (n0 * widen, n1 * widen, n2 * widen, w4 * widen, n_sc * widen,
+            f0 * widen, f1 * widen, f2 * widen, w4 * widen, f_sc * widen, f_h * widen)
+
+
+@njit(cache=True)
+def phase_bound(psi, side, theta0, swing):
+    """A bound on |phi| = psi |1 - s Theta| over a step on pivot ``side`` from Theta = theta0 on which
+    |Theta - theta0| <= swing: psi (|1 - s theta0| + swing). About psi near the upright (at the
+    impacts, where N is least)."""
+    return psi * (abs(1.0 - side * theta0) + swing)
+
+
+@njit(cache=True)
+def screen_curvatures(n0, n1, n2, n4, n_sc, f0, f1, f2, f4, f_sc, f_h, v_max, phi_max):
+    """(|N''|, |F''|) bounds from ``curvature_coefficients`` at |Theta'| <= v_max and |phi| <= phi_max
+    (|sin phi cos phi| = |sin 2 phi| / 2 <= min(1/2, phi_max), sin^2 phi <= min(1, phi_max^2)): what
+    ``step_needs_scan`` screens a Taylor step with, where they decide only whether a further screen
+    runs, never what a scan records."""
+    sin_cos = min(0.5, phi_max)
+    h_factor = 0.25 + 0.75 * min(1.0, phi_max * phi_max)
+    v2 = v_max * v_max
+    normal = (n0 + n_sc * sin_cos) + v_max * (n1 + v_max * (n2 + v2 * n4))
+    friction = (f0 + f_sc * sin_cos + f_h * h_factor) + v_max * (f1 + v_max * (f2 + v2 * f4))
+    return normal, friction
 
 
 @njit(cache=True)
@@ -150,6 +224,17 @@ def ends_near_extremes(n_start, f_start, n_end, f_end, extremes):
 
 
 @njit(cache=True)
+def _coefficient_sum(poly, i, x_big):
+    """sum_k |c_k| X^k of row i of ``poly`` (X = x_big): |P_i(x)| <= it, and |P_i(x) - c_0| <= it - |c_0|,
+    wherever |x| <= X."""
+    degree = poly.shape[1] - 1
+    total = abs(poly[i, degree])
+    for k in range(degree - 1, -1, -1):
+        total = total * x_big + abs(poly[i, k])
+    return total
+
+
+@njit(cache=True)
 def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes):
     """Whether a scan of [0, x_hi] of the forces' series would change nothing, proven without
     building the series: ``series_clears_step``'s claim (N > 0, N >= extremes[0] and |F|/N <=
@@ -157,23 +242,43 @@ def low_orders_clear_step(series_rows, side, par, order, h, x_hi, low, extremes)
     it), from the series' orders 0..K computed as ``taylor.force_series`` computes them (into
     ``low``, K + 1 columns) and a bound on the rest (``taylor.force_series_low``).
 
-    N's low-order polynomial is bounded below by ``polynomial.minimum_bound`` (sharp at the shallow
-    minimum N has inside most such steps, which the coefficient bounds of ``series_clears_step``
-    miss by about its slope), F's above and below likewise; then the orders above K and the scan's
-    rounding are taken off (added). The interval is the step's, widened as ``series_clears_step``
-    widens it on both sides, for the points Brent's minimisation can place a tolerance past a
-    sub-interval's end. As there, every value the scan would compute lies within these bounds and
-    min, max and the rounded division are monotone, so a step this clears would leave ``extremes``
-    as it is, to the bit, and lose no contact: skipping the series and the scan changes no answer."""
+    N's low-order polynomial is bounded below by its coefficients (c_0 - sum_k>=1 |c_k| X^k) or, where
+    that is not enough, by ``polynomial.minimum_bound`` (sharp at the shallow minimum N has inside
+    most such steps, which the coefficient bound misses by about its slope); |F|'s above by its
+    coefficients (sum_k |c_k| X^k) or, where that is not enough, F's above and below by
+    ``polynomial.minimum_bound``; then the orders above K and the scan's rounding are taken off
+    (added), and the coefficient bounds widened by the rounding of their own sums. The interval is
+    the step's, widened as ``series_clears_step`` widens it on both sides, for the points Brent's
+    minimisation can place a tolerance past a sub-interval's end (|x| <= X there). As there, every
+    value the scan would compute lies within these bounds and min, max and the rounded division
+    are monotone, so a step this clears would leave ``extremes`` as it is, to the bit, and lose no
+    contact: skipping the series and the scan changes no answer."""
     x_bound = x_hi * SERIES_BOUND_WIDENING
     tail_n, tail_f, size_n, size_f = taylor.force_series_low(series_rows, side, par, order, h, x_bound, low)
     x_before = x_hi - x_bound  # as far before 0 as the widening reaches past x_hi
-    n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - tail_n - HORNER_SLACK * size_n
+    n_margin = tail_n + HORNER_SLACK * size_n
+    n_sum = _coefficient_sum(low, NORMAL, x_bound)
+    # (2 c_0 - sum_k |c_k| X^k <= c_0 - sum_k>=1 |c_k| X^k whatever c_0's sign)
+    n_low = 2.0 * low[NORMAL, 0] - n_sum - polynomial.ROUNDING_SLACK * n_sum - n_margin
+    sharp = False
     if not (n_low > TINY_NORMAL and n_low >= extremes[0]):
-        return False
+        n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - n_margin
+        if not (n_low > TINY_NORMAL and n_low >= extremes[0]):
+            return False
+        sharp = True
+    f_margin = tail_f + HORNER_SLACK * size_f
+    f_sum = _coefficient_sum(low, FRICTION, x_bound)
+    if (f_sum + polynomial.ROUNDING_SLACK * f_sum + f_margin) / n_low <= extremes[1]:
+        return True
     f_high = max(-polynomial.minimum_bound(low, FRICTION, -1.0, x_before, x_bound),
-                 -polynomial.minimum_bound(low, FRICTION, 1.0, x_before, x_bound)) + tail_f + HORNER_SLACK * size_f
-    return f_high / n_low <= extremes[1]
+                 -polynomial.minimum_bound(low, FRICTION, 1.0, x_before, x_bound)) + f_margin
+    if f_high / n_low <= extremes[1]:
+        return True
+    if sharp:
+        return False
+    # N's coefficient bound cleared N but is too low for the ratio: its sharp bound, as before
+    n_low = polynomial.minimum_bound(low, NORMAL, 1.0, x_before, x_bound) - n_margin
+    return n_low > TINY_NORMAL and f_high / n_low <= extremes[1]
 
 
 # Where a scan reads the forces: from the state's polynomial (a force evaluation per point) or
