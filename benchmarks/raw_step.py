@@ -71,6 +71,9 @@ VARIANTS: dict[str, list[tuple[str, str]]] = {
     # not a variant to keep: the horizontal forcing's sine and cosine not computed (nor, on the paper's
     # cells, the vertical's, which reuses them), so the time they take shows
     "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
+    # not a variant to keep either (other bits): s/psi times G S, a multiplication, where the
+    # reassociated compile divides (s G S) / psi, so that the division's cost on the recurrence shows
+    "a multiplication for the division by psi": [("-(hc + side * gs / psi)", "-(hc + (side / psi) * gs)")],
 }
 # the base revision's taylor.py (up to 046ab8b: a series compiled with fastmath=REASSOCIATE), as written
 # and with its series compiled with other flags or sums
