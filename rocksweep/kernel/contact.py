@@ -50,6 +50,19 @@ def acceleration_bound(par):
 
 
 @njit(cache=True)
+def _forcing_bounds(par):
+    """Bounds on |G|, |G'|, |G''| and |H|, |H'|, |H''| (G = 1 + psi A_v s_v, H = A_h s_h, per tau)."""
+    psi = par[I_PSI]
+    G0 = 1.0 + psi * abs(par[I_A_V])
+    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
+    G2 = G1 * par[I_OMEGA_V]
+    H0 = abs(par[I_A_H])
+    H1 = H0 * par[I_OMEGA_H]
+    H2 = H1 * par[I_OMEGA_H]
+    return G0, G1, G2, H0, H1, H2
+
+
+@njit(cache=True)
 def force_curvature_bounds(par, v_max):
     """Bounds on |d^2 N/dtau^2| and |d^2 F/dtau^2| (per unit weight) while rocking with |Theta'| <= v_max.
 
@@ -58,12 +71,7 @@ def force_curvature_bounds(par, v_max):
     of phi = psi (1 - s Theta) (|phi'| <= psi v_max, |phi''| <= psi |Theta''|) and of Theta'^2.
     """
     psi = par[I_PSI]
-    G0 = 1.0 + psi * abs(par[I_A_V])
-    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
-    G2 = G1 * par[I_OMEGA_V]
-    H0 = abs(par[I_A_H])
-    H1 = H0 * par[I_OMEGA_H]
-    H2 = H1 * par[I_OMEGA_H]
+    G0, G1, G2, H0, H1, H2 = _forcing_bounds(par)
     A0 = H0 + G0 / psi                                       # |Theta''|
     A1 = H1 + H0 * psi * v_max + G1 / psi + G0 * v_max       # |Theta'''|
     p1 = psi * v_max                                         # |phi'|
@@ -101,12 +109,7 @@ def curvature_coefficients(par):
     non-negative terms, widened by CURVATURE_WIDENING, so that with those factors at 1/2 and 1 the
     bounds are at least those ``force_curvature_bounds`` computes (the tests check it)."""
     psi = par[I_PSI]
-    G0 = 1.0 + psi * abs(par[I_A_V])
-    G1 = psi * abs(par[I_A_V]) * par[I_OMEGA_V]
-    G2 = G1 * par[I_OMEGA_V]
-    H0 = abs(par[I_A_H])
-    H1 = H0 * par[I_OMEGA_H]
-    H2 = H1 * par[I_OMEGA_H]
+    G0, G1, G2, H0, H1, H2 = _forcing_bounds(par)
     A0 = H0 + G0 / psi                 # the bound on |Theta''|
     a10 = H1 + G1 / psi                # the bound on |Theta'''| is a10 + a11 v
     a11 = H0 * psi + G0

@@ -247,14 +247,10 @@ def _cauchy(R, a, b, k):
 
 
 @njit(cache=True)
-def _force_rows(R, side, par, order, w_orders):
-    """The factor rows of the forces' series (``force_series``): Theta'' (orders 0..p), Theta' (0..p)
-    and Theta'^2 to order ``w_orders`` - 1. Theta'' is known from Theta's series to order p - 1; its
-    order p comes from the equation, as ``series`` would have computed it one order further."""
+def _ddtheta_at_order(R, side, par, p):
+    """Theta''s coefficient of order p from the equation, -[H C + s G S / psi]_p, as ``series`` would
+    have computed it one order further (the forces' series need it; the step's series stops short)."""
     psi = par[I_PSI]
-    p = order
-    for k in range(p):
-        R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
     hc = 0.0
     if par[I_A_H] != 0.0:
         for j in range(p + 1):
@@ -265,7 +261,18 @@ def _force_rows(R, side, par, order, w_orders):
             gs += R[ROW_G, j] * R[ROW_SIN, p - j]
     else:
         gs = R[ROW_SIN, p]
-    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
+    return -(hc + side / psi * gs)
+
+
+@njit(cache=True)
+def _force_rows(R, side, par, order, w_orders):
+    """The factor rows of the forces' series (``force_series``): Theta'' (orders 0..p), Theta' (0..p)
+    and Theta'^2 to order ``w_orders`` - 1. Theta'' is known from Theta's series to order p - 1; its
+    order p comes from the equation, as ``series`` would have computed it one order further."""
+    p = order
+    for k in range(p):
+        R[ROW_DDTHETA, k] = (k + 1.0) * (k + 2.0) * R[ROW_THETA, k + 2]
+    R[ROW_DDTHETA, p] = _ddtheta_at_order(R, side, par, p)
     for k in range(p + 1):
         R[ROW_DTHETA, k] = (k + 1.0) * R[ROW_THETA, k + 1]
     for k in range(w_orders):
@@ -360,17 +367,7 @@ def force_series_low(R, side, par, order, h, x_bound, low):
     r = h * x_bound
     # Theta'' at order p from the equation (``_force_rows``), then the factor rows Theta'' and Theta'
     # with the absolute sums over the step of every row the products multiply, the forcing's split at K
-    hc = 0.0
-    if has_h:
-        for j in range(p + 1):
-            hc += R[ROW_H, j] * R[ROW_COS, p - j]
-    if has_g:
-        gs = 0.0
-        for j in range(p + 1):
-            gs += R[ROW_G, j] * R[ROW_SIN, p - j]
-    else:
-        gs = R[ROW_SIN, p]
-    R[ROW_DDTHETA, p] = -(hc + side / psi * gs)
+    R[ROW_DDTHETA, p] = _ddtheta_at_order(R, side, par, p)
     a_s = 0.0
     a_c = 0.0
     a_dd = 0.0
