@@ -68,6 +68,10 @@ INTERRUPT_GRACE = 5.0     # seconds the master waits for chunks in progress afte
 # seconds a master whose atlas failed waits for the chunks on its workers (they do not know, and
 # end them): twice their compute time at the target size and the grace, then MPI_Abort
 FAILURE_GRACE = INTERRUPT_GRACE + 2.0 * IN_FLIGHT_PER_WORKER * sizing.TARGET_CHUNK_SECONDS
+# MPI_Abort can end the launcher's forwarding of a rank's output before it has read what the rank
+# wrote just before (seen in CI: Hydra dropped the master's last lines, its own Abort line with
+# them). The master waits this long after flushing, only on the way to MPI_Abort.
+ABORT_FORWARD_SECONDS = 1.0
 
 
 @dataclass(frozen=True, eq=False)   # identity: the workers keep one per run
@@ -498,6 +502,7 @@ def _abort(world: Any, status: int, error: BaseException | None = None) -> None:
         traceback.print_exception(error, file=sys.stderr)
     sys.stdout.flush()
     sys.stderr.flush()
+    time.sleep(ABORT_FORWARD_SECONDS)
     world.Abort(status)
 
 
