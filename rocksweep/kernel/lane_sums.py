@@ -14,24 +14,27 @@ the final assembly of that ``series``:
   ((v_1 + v_0) + v_2) + v_3 and reduced as above; then, if n mod 16 >= 4, the four lanes again
   (lane 0 from that sum) over the next 4 floor((n mod 16)/4) terms, reduced; then the rest by FMAs.
 
-The functions here compute the same sums in the same order, with one rounding per fused
-multiply-add (``fma``, the LLVM intrinsic: one ``vfmadd`` instruction), so that code compiled
-without fastmath flags reproduces those bits whatever the compiler would vectorise, and the
-processor overlaps the independent chains. They are inlined where they are called and hold no
-integer division (nothing in them can raise). The terms are R[row_a, a0 + i] * R[row_b, b0 - i]: a
-Cauchy product's k-th coefficient is a0 = 0, b0 = k, n = k + 1.
+``lane_sum`` and ``lane_sum_pair`` compute the same sums in the same order, with one rounding per
+fused multiply-add (``fma``, the LLVM intrinsic: one ``vfmadd`` instruction), so that code
+compiled without fastmath flags reproduces those bits whatever the compiler would vectorise, and
+the processor overlaps the independent chains. The terms are R[row_a, a0 + i] * R[row_b, b0 - i]
+(a Cauchy product's k-th coefficient is a0 = 0, b0 = k, n = k + 1), on a C-contiguous 2-D float64
+array, indexed without bounds checks as numba indexes.
+
+Why intrinsics: they write their LLVM IR where they are called, the lanes unrolled as the
+vectorised code has them (the last rounds of four and the last terms as nested branches). The
+same code as numba functions inlined by numba (``inline="always"``) ran as fast, but numba's
+passes over the ~30 copies that ``series`` holds made the kernel's first compile three to four
+times longer (benchmarks/compile_time.py). The accumulators are stack slots that LLVM's mem2reg
+turns into registers; no instruction carries a fastmath flag, so LLVM keeps the order.
 """
-import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
-
-@njit(cache=True, inline="always")
-def _column(index):
-    """A column index as unsigned, so that numba indexes without the wraparound of negative
-    indices (a compare and a select per load, which LLVM cannot remove here): every index is >= 0."""
-    return np.uint64(index)
+_DOUBLE = ir.DoubleType()
+_INDEX = ir.IntType(64)
 
 
 @intrinsic
@@ -42,135 +45,154 @@ def fma(typingctx, a, b, c):
     signature = types.float64(types.float64, types.float64, types.float64)
 
     def codegen(context, builder, sig, args):
-        function = builder.module.declare_intrinsic("llvm.fma", [ir.DoubleType()] * 3)
-        return builder.call(function, args)
+        return builder.call(_fma_function(builder), args)
 
     return signature, codegen
 
 
-@njit(cache=True, inline="always")
-def _sixteen_lanes(R, row_a, a0, row_b, b0, blocks):
-    """The n >= 16 main part of ``lane_sum``: ``blocks`` blocks of 16 terms in sixteen
-    accumulators, combined lane-wise ((v1 + v0) + v2) + v3 and reduced (l0 + l2) + (l1 + l3)."""
-    z = -0.0
-    v00, v01, v02, v03 = 0.0, z, z, z
-    v10, v11, v12, v13 = z, z, z, z
-    v20, v21, v22, v23 = z, z, z, z
-    v30, v31, v32, v33 = z, z, z, z
-    for m in range(blocks):
-        i = 16 * m
-        a = a0 + i
-        b = b0 - i
-        v00 = fma(R[row_a, _column(a)], R[row_b, _column(b)], v00)
-        v01 = fma(R[row_a, _column(a + 1)], R[row_b, _column(b - 1)], v01)
-        v02 = fma(R[row_a, _column(a + 2)], R[row_b, _column(b - 2)], v02)
-        v03 = fma(R[row_a, _column(a + 3)], R[row_b, _column(b - 3)], v03)
-        v10 = fma(R[row_a, _column(a + 4)], R[row_b, _column(b - 4)], v10)
-        v11 = fma(R[row_a, _column(a + 5)], R[row_b, _column(b - 5)], v11)
-        v12 = fma(R[row_a, _column(a + 6)], R[row_b, _column(b - 6)], v12)
-        v13 = fma(R[row_a, _column(a + 7)], R[row_b, _column(b - 7)], v13)
-        v20 = fma(R[row_a, _column(a + 8)], R[row_b, _column(b - 8)], v20)
-        v21 = fma(R[row_a, _column(a + 9)], R[row_b, _column(b - 9)], v21)
-        v22 = fma(R[row_a, _column(a + 10)], R[row_b, _column(b - 10)], v22)
-        v23 = fma(R[row_a, _column(a + 11)], R[row_b, _column(b - 11)], v23)
-        v30 = fma(R[row_a, _column(a + 12)], R[row_b, _column(b - 12)], v30)
-        v31 = fma(R[row_a, _column(a + 13)], R[row_b, _column(b - 13)], v31)
-        v32 = fma(R[row_a, _column(a + 14)], R[row_b, _column(b - 14)], v32)
-        v33 = fma(R[row_a, _column(a + 15)], R[row_b, _column(b - 15)], v33)
-    l0 = ((v10 + v00) + v20) + v30
-    l1 = ((v11 + v01) + v21) + v31
-    l2 = ((v12 + v02) + v22) + v32
-    l3 = ((v13 + v03) + v23) + v33
-    return (l0 + l2) + (l1 + l3)
+def _fma_function(builder):
+    return builder.module.declare_intrinsic("llvm.fma", [_DOUBLE] * 3)
 
 
-@njit(cache=True, inline="always")
-def _last_terms(R, row_a, a0, row_b, b0, i, n, s):
-    """The terms i..n-1 onto s (n - i < 16): four lanes over the first 4 floor((n - i)/4), lane 0
-    from s, reduced; then the rest by FMAs. Unrolled: at most three rounds of lanes and three terms."""
-    if n - i >= 4:
-        z = -0.0
-        l0 = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], s)
-        l1 = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], z)
-        l2 = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], z)
-        l3 = fma(R[row_a, _column(a0 + i + 3)], R[row_b, _column(b0 - i - 3)], z)
-        if n - i >= 8:
-            l0 = fma(R[row_a, _column(a0 + i + 4)], R[row_b, _column(b0 - i - 4)], l0)
-            l1 = fma(R[row_a, _column(a0 + i + 5)], R[row_b, _column(b0 - i - 5)], l1)
-            l2 = fma(R[row_a, _column(a0 + i + 6)], R[row_b, _column(b0 - i - 6)], l2)
-            l3 = fma(R[row_a, _column(a0 + i + 7)], R[row_b, _column(b0 - i - 7)], l3)
-            if n - i >= 12:
-                l0 = fma(R[row_a, _column(a0 + i + 8)], R[row_b, _column(b0 - i - 8)], l0)
-                l1 = fma(R[row_a, _column(a0 + i + 9)], R[row_b, _column(b0 - i - 9)], l1)
-                l2 = fma(R[row_a, _column(a0 + i + 10)], R[row_b, _column(b0 - i - 10)], l2)
-                l3 = fma(R[row_a, _column(a0 + i + 11)], R[row_b, _column(b0 - i - 11)], l3)
-        s = (l0 + l2) + (l1 + l3)
-        i = n - ((n - i) & 3)
-    if i < n:
-        s = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], s)
-        if i + 1 < n:
-            s = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], s)
-            if i + 2 < n:
-                s = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], s)
-    return s
+class _Terms:
+    """The terms R[row_a, a0 + i] * R[row_b, b0 - i] of one sum, for the IR being built."""
+
+    def __init__(self, builder, data, columns, row_a, a0, row_b, b0):
+        self.builder = builder
+        self.fma = _fma_function(builder)
+        self.first = builder.gep(data, [builder.add(builder.mul(row_a, columns), a0)])
+        self.second = builder.gep(data, [builder.add(builder.mul(row_b, columns), b0)])
+
+    def fma_onto(self, i, offset, acc):
+        """fma(R[row_a, a0 + i + offset], R[row_b, b0 - i - offset], acc), ``i`` an i64 value."""
+        builder = self.builder
+        at = builder.add(i, _INDEX(offset)) if offset else i
+        a = builder.load(builder.gep(self.first, [at]))
+        b = builder.load(builder.gep(self.second, [builder.neg(at)]))
+        return builder.call(self.fma, [a, b, acc])
 
 
-@njit(cache=True, inline="always")
-def lane_sum(R, row_a, a0, row_b, b0, n):
+def _slots(builder, count, name):
+    return [cgutils.alloca_once(builder, _DOUBLE, name=f"{name}{j}") for j in range(count)]
+
+
+def _reduce(builder, lane):
+    """(l0 + l2) + (l1 + l3), unfused."""
+    return builder.fadd(builder.fadd(lane[0], lane[2]), builder.fadd(lane[1], lane[3]))
+
+
+def _sixteen_lanes(builder, terms, n):
+    """The n >= 16 main part of one sum: floor(n/16) blocks of 16 terms in sixteen accumulators,
+    combined lane-wise ((v1 + v0) + v2) + v3 and reduced (l0 + l2) + (l1 + l3)."""
+    slots = _slots(builder, 16, "v")
+    for q in range(16):
+        builder.store(_DOUBLE(0.0 if q == 0 else -0.0), slots[q])
+    blocks = builder.lshr(n, _INDEX(4))
+    with cgutils.for_range(builder, blocks) as loop:
+        i = builder.shl(loop.index, _INDEX(4))
+        for q in range(16):
+            builder.store(terms.fma_onto(i, q, builder.load(slots[q])), slots[q])
+    v = [builder.load(slot) for slot in slots]
+    lanes = [builder.fadd(builder.fadd(builder.fadd(v[4 + l], v[l]), v[8 + l]), v[12 + l]) for l in range(4)]
+    return _reduce(builder, lanes)
+
+
+def _last_terms(builder, all_terms, sums, i, n):
+    """The terms i..n-1 (n - i < 16) of each sum onto its slot in ``sums``: four lanes over the
+    first 4 floor((n - i)/4) terms, lane 0 from the sum, reduced; then the rest by FMAs. The sums
+    advance side by side; ``i`` is an i64 value."""
+    left = builder.sub(n, i)
+    start = cgutils.alloca_once_value(builder, i, name="start")
+    lanes = [_slots(builder, 4, "l") for _ in all_terms]
+
+    def round_of_four(first_round, offset):
+        for terms, total, lane in zip(all_terms, sums, lanes):
+            for l in range(4):
+                acc = (builder.load(total) if l == 0 else _DOUBLE(-0.0)) if first_round else builder.load(lane[l])
+                builder.store(terms.fma_onto(i, offset + l, acc), lane[l])
+
+    def at_least(count):
+        return builder.icmp_signed(">=", left, _INDEX(count))
+
+    with builder.if_then(at_least(4)):
+        round_of_four(True, 0)
+        with builder.if_then(at_least(8)):
+            round_of_four(False, 4)
+            with builder.if_then(at_least(12)):
+                round_of_four(False, 8)
+        for total, lane in zip(sums, lanes):
+            builder.store(_reduce(builder, [builder.load(slot) for slot in lane]), total)
+        builder.store(builder.sub(n, builder.and_(left, _INDEX(3))), start)
+    j = builder.load(start)
+
+    def term(offset):
+        for terms, total in zip(all_terms, sums):
+            builder.store(terms.fma_onto(j, offset, builder.load(total)), total)
+
+    def before_n(offset):
+        return builder.icmp_signed("<", builder.add(j, _INDEX(offset)) if offset else j, n)
+
+    with builder.if_then(before_n(0)):
+        term(0)
+        with builder.if_then(before_n(1)):
+            term(1)
+            with builder.if_then(before_n(2)):
+                term(2)
+
+
+def _is_rows(R):
+    return isinstance(R, types.Array) and R.ndim == 2 and R.layout == "C" and R.dtype == types.float64
+
+
+def _arguments(context, builder, sig, args):
+    """(the data pointer, the row length, the integer arguments as i64)."""
+    array = context.make_array(sig.args[0])(context, builder, args[0])
+    columns = builder.extract_value(array.shape, 1)
+    integers = [context.cast(builder, value, ty, types.int64) for value, ty in zip(args[1:], sig.args[1:])]
+    return array.data, columns, integers
+
+
+def _sums(builder, all_terms, n):
+    """Each sum of ``all_terms`` over i < n: below 16 terms side by side, from 16 one after the other."""
+    sums = _slots(builder, len(all_terms), "s")
+    with builder.if_else(builder.icmp_signed(">=", n, _INDEX(16))) as (many, few):
+        with many:
+            for terms, total in zip(all_terms, sums):
+                builder.store(_sixteen_lanes(builder, terms, n), total)
+                _last_terms(builder, [terms], [total], builder.and_(n, _INDEX(~15)), n)
+        with few:
+            for total in sums:
+                builder.store(_DOUBLE(0.0), total)
+            _last_terms(builder, all_terms, sums, _INDEX(0), n)
+    return [builder.load(total) for total in sums]
+
+
+@intrinsic
+def lane_sum(typingctx, R, row_a, a0, row_b, b0, n):
     """sum_(i < n) R[row_a, a0 + i] * R[row_b, b0 - i] in the vectorised reduction's order."""
-    if n >= 16:
-        i = n & ~15
-        return _last_terms(R, row_a, a0, row_b, b0, i, n, _sixteen_lanes(R, row_a, a0, row_b, b0, n >> 4))
-    return _last_terms(R, row_a, a0, row_b, b0, 0, n, 0.0)
+    if not (_is_rows(R) and all(isinstance(x, types.Integer) for x in (row_a, a0, row_b, b0, n))):
+        return None
+
+    def codegen(context, builder, sig, args):
+        data, columns, (ra, first, rb, second, count) = _arguments(context, builder, sig, args)
+        terms = _Terms(builder, data, columns, ra, first, rb, second)
+        return _sums(builder, [terms], count)[0]
+
+    return types.float64(R, row_a, a0, row_b, b0, n), codegen
 
 
-@njit(cache=True, inline="always")
-def lane_sum_pair(R, row_a, row_b, row_c, row_d, a0, b0, n):
+@intrinsic
+def lane_sum_pair(typingctx, R, row_a, row_b, row_c, row_d, a0, b0, n):
     """(sum_i R[row_a, a0 + i] R[row_b, b0 - i], sum_i R[row_c, a0 + i] R[row_d, b0 - i]) over
     i < n, each in ``lane_sum``'s order (to its bits), below 16 terms the two in one pass."""
-    if n >= 16:
-        return lane_sum(R, row_a, a0, row_b, b0, n), lane_sum(R, row_c, a0, row_d, b0, n)
-    s = 0.0
-    t = 0.0
-    i = 0
-    if n >= 4:
-        z = -0.0
-        s0 = fma(R[row_a, _column(a0)], R[row_b, _column(b0)], s)
-        t0 = fma(R[row_c, _column(a0)], R[row_d, _column(b0)], t)
-        s1 = fma(R[row_a, _column(a0 + 1)], R[row_b, _column(b0 - 1)], z)
-        t1 = fma(R[row_c, _column(a0 + 1)], R[row_d, _column(b0 - 1)], z)
-        s2 = fma(R[row_a, _column(a0 + 2)], R[row_b, _column(b0 - 2)], z)
-        t2 = fma(R[row_c, _column(a0 + 2)], R[row_d, _column(b0 - 2)], z)
-        s3 = fma(R[row_a, _column(a0 + 3)], R[row_b, _column(b0 - 3)], z)
-        t3 = fma(R[row_c, _column(a0 + 3)], R[row_d, _column(b0 - 3)], z)
-        if n >= 8:
-            s0 = fma(R[row_a, _column(a0 + 4)], R[row_b, _column(b0 - 4)], s0)
-            t0 = fma(R[row_c, _column(a0 + 4)], R[row_d, _column(b0 - 4)], t0)
-            s1 = fma(R[row_a, _column(a0 + 5)], R[row_b, _column(b0 - 5)], s1)
-            t1 = fma(R[row_c, _column(a0 + 5)], R[row_d, _column(b0 - 5)], t1)
-            s2 = fma(R[row_a, _column(a0 + 6)], R[row_b, _column(b0 - 6)], s2)
-            t2 = fma(R[row_c, _column(a0 + 6)], R[row_d, _column(b0 - 6)], t2)
-            s3 = fma(R[row_a, _column(a0 + 7)], R[row_b, _column(b0 - 7)], s3)
-            t3 = fma(R[row_c, _column(a0 + 7)], R[row_d, _column(b0 - 7)], t3)
-            if n >= 12:
-                s0 = fma(R[row_a, _column(a0 + 8)], R[row_b, _column(b0 - 8)], s0)
-                t0 = fma(R[row_c, _column(a0 + 8)], R[row_d, _column(b0 - 8)], t0)
-                s1 = fma(R[row_a, _column(a0 + 9)], R[row_b, _column(b0 - 9)], s1)
-                t1 = fma(R[row_c, _column(a0 + 9)], R[row_d, _column(b0 - 9)], t1)
-                s2 = fma(R[row_a, _column(a0 + 10)], R[row_b, _column(b0 - 10)], s2)
-                t2 = fma(R[row_c, _column(a0 + 10)], R[row_d, _column(b0 - 10)], t2)
-                s3 = fma(R[row_a, _column(a0 + 11)], R[row_b, _column(b0 - 11)], s3)
-                t3 = fma(R[row_c, _column(a0 + 11)], R[row_d, _column(b0 - 11)], t3)
-        s = (s0 + s2) + (s1 + s3)
-        t = (t0 + t2) + (t1 + t3)
-        i = n & ~3
-    if i < n:
-        s = fma(R[row_a, _column(a0 + i)], R[row_b, _column(b0 - i)], s)
-        t = fma(R[row_c, _column(a0 + i)], R[row_d, _column(b0 - i)], t)
-        if i + 1 < n:
-            s = fma(R[row_a, _column(a0 + i + 1)], R[row_b, _column(b0 - i - 1)], s)
-            t = fma(R[row_c, _column(a0 + i + 1)], R[row_d, _column(b0 - i - 1)], t)
-            if i + 2 < n:
-                s = fma(R[row_a, _column(a0 + i + 2)], R[row_b, _column(b0 - i - 2)], s)
-                t = fma(R[row_c, _column(a0 + i + 2)], R[row_d, _column(b0 - i - 2)], t)
-    return s, t
+    if not (_is_rows(R) and all(isinstance(x, types.Integer) for x in (row_a, row_b, row_c, row_d, a0, b0, n))):
+        return None
+
+    def codegen(context, builder, sig, args):
+        data, columns, (ra, rb, rc, rd, first, second, count) = _arguments(context, builder, sig, args)
+        pair = [_Terms(builder, data, columns, ra, first, rb, second),
+                _Terms(builder, data, columns, rc, first, rd, second)]
+        s, t = _sums(builder, pair, count)
+        return context.make_tuple(builder, sig.return_type, [s, t])
+
+    return types.UniTuple(types.float64, 2)(R, row_a, row_b, row_c, row_d, a0, b0, n), codegen

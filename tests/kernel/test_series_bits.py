@@ -187,12 +187,16 @@ def test_the_lane_order_is_not_the_left_to_right_order():
             s = fma(R[row_a, a0 + i], R[row_b, b0 - i], s)
         return s
 
+    @njit
+    def in_lanes(R, row_a, a0, row_b, b0, n):
+        return lane_sum(R, row_a, a0, row_b, b0, n)
+
     rng = np.random.default_rng(7)
     differ = 0
     for _ in range(2000):
         n = int(rng.integers(4, 31))
         R = rng.normal(size=(2, 32)) * 10.0 ** rng.uniform(-3, 3, size=(2, 32))
-        differ += lane_sum(R, 0, 0, 1, n - 1, n) != left_to_right(R, 0, 0, 1, n - 1, n)
+        differ += in_lanes(R, 0, 0, 1, n - 1, n) != left_to_right(R, 0, 0, 1, n - 1, n)
     assert differ > 100
 
 

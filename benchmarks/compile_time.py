@@ -1,0 +1,131 @@
+"""How long the kernel takes to compile afresh, and to load from numba's cache, revision beside revision.
+
+    python benchmarks/compile_time.py [REV ...] [--worktree] [--repeats 1] [--top 12] [--out DIR] [--tag TAG]
+
+A user's first run and every fresh CI machine pay the kernel's compile once (numba caches it on
+disk); a change that makes the kernel faster can make that wait much longer (inlining), so the two
+are measured together: this script for the compile, ``compare_revisions.py`` for the kernel.
+
+Each tree (REV as ``compare_revisions.py`` lays it out; ``--worktree`` or no REV: the working tree)
+runs in a child process with NUMBA_CACHE_DIR pointed at an empty folder. The child imports
+rocksweep, then runs a rocking cell by the Taylor kernel without and then with the
+Lyapunov exponent, timing each first call (the tangent's code is compiled with the rest at the
+first call: the second shows whatever a run with the exponent would still compile). numba's compile events give each function's compile time (inclusive of the
+callees compiled inside it) and the time spent under the LLVM lock (optimisation and machine
+code), the rest being numba's own passes (typing, inlining, lowering). A second child then loads
+the same cache and runs the same calls: what a later run pays.
+
+The trees run one after the other, ``--repeats`` times each, interleaved; printed are the medians.
+Written: ``compile_time[_TAG].json`` under ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from compare_revisions import _tree  # noqa: E402
+
+CHILD = r"""
+import json, sys, time
+from numba.core import event
+recorder = event.RecordingListener()
+for kind in ("numba:compile", "numba:llvm_lock"):
+    event.register(kind, recorder)
+start = time.perf_counter()
+import rocksweep
+imported = time.perf_counter()
+kw = dict(A_h=0.12, A_v=0.05, Omega=8.0, t_end=40.0, method="taylor")
+rocksweep.simulate(**kw)
+without = time.perf_counter()
+rocksweep.simulate(**kw, lyapunov=True)
+with_exponent = time.perf_counter()
+open_events, compiles, llvm, depth, llvm_start = {}, {}, 0.0, 0, None
+for stamp, ev in recorder.buffer:
+    if ev.kind == "numba:llvm_lock":
+        if ev.is_start:
+            depth += 1
+            if depth == 1:
+                llvm_start = stamp
+        else:
+            depth -= 1
+            if depth == 0:
+                llvm += stamp - llvm_start
+        continue
+    name = ev.data["dispatcher"].py_func.__module__ + "." + ev.data["dispatcher"].py_func.__qualname__
+    key = (name, str(ev.data["args"]))
+    if ev.is_start:
+        open_events[key] = stamp
+    else:
+        compiles[name] = compiles.get(name, 0.0) + stamp - open_events.pop(key)
+print(json.dumps(dict(import_seconds=imported - start, first_call_seconds=without - imported,
+                      exponent_call_seconds=with_exponent - without, llvm_seconds=llvm,
+                      functions=compiles)))
+"""
+
+
+def run(tree: Path, cache: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(cache))
+    done = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, env=env,
+                          cwd=tempfile.gettempdir(), check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure(tree: Path) -> dict:
+    with tempfile.TemporaryDirectory(prefix="rocksweep-compile-") as cache:
+        fresh = run(tree, Path(cache))
+        cached = run(tree, Path(cache))
+    fresh["compile_seconds"] = fresh["first_call_seconds"] + fresh["exponent_call_seconds"]
+    fresh["load_seconds"] = cached["first_call_seconds"] + cached["exponent_call_seconds"]
+    fresh["load_import_seconds"] = cached["import_seconds"]
+    return fresh
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
+    parser.add_argument("revisions", nargs="*", help="git revisions (none: the working tree)")
+    parser.add_argument("--worktree", action="store_true", help="the working tree too, after the revisions")
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--top", type=int, default=12, help="functions printed per tree")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    parser.add_argument("--tag", default="")
+    args = parser.parse_args(argv)
+    names = list(args.revisions) + (["worktree"] if args.worktree or not args.revisions else [])
+    runs: dict[str, list[dict]] = {name: [] for name in names}
+    with tempfile.TemporaryDirectory(prefix="rocksweep-trees-") as scratch:
+        trees = {name: _tree(None if name == "worktree" else name, Path(scratch)) for name in names}
+        for _ in range(args.repeats):
+            for name in names:
+                runs[name].append(measure(trees[name]))
+    summary = {}
+    fields = ("compile_seconds", "first_call_seconds", "exponent_call_seconds", "llvm_seconds", "load_seconds",
+              "import_seconds")
+    print(f"{'tree':>12} {'compile s':>10} {'no exp.':>8} {'exp.':>8} {'LLVM s':>8} {'numba s':>8} {'cached s':>9}")
+    for name, measured in runs.items():
+        median = {field: statistics.median(m[field] for m in measured) for field in fields}
+        functions = {f: statistics.median(m["functions"].get(f, 0.0) for m in measured)
+                     for f in measured[0]["functions"]}
+        median["numba_seconds"] = median["compile_seconds"] - median["llvm_seconds"]
+        summary[name] = dict(median=median, runs=measured)
+        print(f"{name:>12} {median['compile_seconds']:10.1f} {median['first_call_seconds']:8.1f} "
+              f"{median['exponent_call_seconds']:8.1f} {median['llvm_seconds']:8.1f} {median['numba_seconds']:8.1f} "
+              f"{median['load_seconds']:9.2f}")
+        for function, seconds in sorted(functions.items(), key=lambda kv: -kv[1])[:args.top]:
+            print(f"{'':>14}{seconds:8.1f} s  {function} (with its callees)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / (f"compile_time_{args.tag}.json" if args.tag else "compile_time.json")
+    path.write_text(json.dumps(dict(trees=names, repeats=args.repeats, summary=summary), indent=1))
+    print(f"written {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
