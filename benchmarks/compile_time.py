@@ -37,6 +37,8 @@ from compare_revisions import _tree  # noqa: E402
 CHILD = r"""
 import json, sys, time
 from numba.core import event
+sys.path.insert(0, sys.argv[1])
+from compile_time import compile_seconds
 recorder = event.RecordingListener()
 for kind in ("numba:compile", "numba:llvm_lock"):
     event.register(kind, recorder)
@@ -48,33 +50,43 @@ rocksweep.simulate(**kw)
 without = time.perf_counter()
 rocksweep.simulate(**kw, lyapunov=True)
 with_exponent = time.perf_counter()
-open_events, compiles, llvm, depth, llvm_start = {}, {}, 0.0, 0, None
-for stamp, ev in recorder.buffer:
-    if ev.kind == "numba:llvm_lock":
-        if ev.is_start:
-            depth += 1
-            if depth == 1:
-                llvm_start = stamp
-        else:
-            depth -= 1
-            if depth == 0:
-                llvm += stamp - llvm_start
-        continue
-    name = ev.data["dispatcher"].py_func.__module__ + "." + ev.data["dispatcher"].py_func.__qualname__
-    key = (name, str(ev.data["args"]))
-    if ev.is_start:
-        open_events[key] = stamp
-    else:
-        compiles[name] = compiles.get(name, 0.0) + stamp - open_events.pop(key)
+functions, llvm = compile_seconds(recorder.buffer)
 print(json.dumps(dict(import_seconds=imported - start, first_call_seconds=without - imported,
-                      exponent_call_seconds=with_exponent - without, llvm_seconds=llvm,
-                      functions=compiles)))
+                      exponent_call_seconds=with_exponent - without, llvm_seconds=llvm, functions=functions)))
 """
+
+
+def compile_seconds(buffer: list) -> tuple[dict[str, float], float]:
+    """From a numba event recorder's buffer of (time, event): each function's compile seconds
+    (summed over its signatures, including the callees compiled inside it) and the seconds under
+    the LLVM lock, summed over its intervals (an interval inside another counted once)."""
+    started: dict[tuple[str, str], float] = {}
+    functions: dict[str, float] = {}
+    llvm, depth, llvm_start = 0.0, 0, 0.0
+    for stamp, ev in buffer:
+        if ev.kind == "numba:llvm_lock":
+            if ev.is_start:
+                depth += 1
+                llvm_start = stamp if depth == 1 else llvm_start
+            else:
+                depth -= 1
+                llvm += stamp - llvm_start if depth == 0 else 0.0
+            continue
+        if ev.kind != "numba:compile":
+            continue
+        function = ev.data["dispatcher"].py_func
+        name = f"{function.__module__}.{function.__qualname__}"
+        key = (name, str(ev.data["args"]))
+        if ev.is_start:
+            started[key] = stamp
+        else:
+            functions[name] = functions.get(name, 0.0) + stamp - started.pop(key)
+    return functions, llvm
 
 
 def run(tree: Path, cache: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(cache))
-    done = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, env=env,
+    done = subprocess.run([sys.executable, "-c", CHILD, str(ROOT / "benchmarks")], capture_output=True, text=True, env=env,
                           cwd=tempfile.gettempdir(), check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
