@@ -100,11 +100,10 @@ def main(argv: list[str] | None = None) -> int:
 
     job = args.job.resolve()
     runs: dict[str, list[dict]] = {"base": [], "head": []}
-    with tempfile.TemporaryDirectory() as scratch:
-        trees = {"base": _tree(args.base, Path(scratch)), "head": ROOT}
-        for _ in range(args.rounds):
-            for which, tree in trees.items():
-                runs[which].append(in_tree(tree, job))
+    trees = {"base": _tree(args.base), "head": ROOT}
+    for _ in range(args.rounds):
+        for which, tree in trees.items():
+            runs[which].append(in_tree(tree, job))
     cpu = {which: np.min([r["columns"]["cpu_seconds"] for r in rounds], axis=0) for which, rounds in runs.items()}
     first = {which: rounds[0] for which, rounds in runs.items()}
     same = first["base"]["status"] == first["head"]["status"] and all(

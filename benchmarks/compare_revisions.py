@@ -3,7 +3,8 @@
     python benchmarks/compare_revisions.py BASE [--head REV] [--method M] [--rounds 5] [--repeats 3] [--quick] [--out DIR]
 
 BASE and --head (default: the working tree) are git revisions of this repository. Each is laid
-out in a temporary folder (``git archive``; the working tree is used as it is), and for each round
+out once per commit in a folder of its own (``git archive``, kept under the temporary folder for
+the next comparison with it, ``_tree``; the working tree is used as it is), and for each round
 a child process per revision imports *that* rocksweep, warms numba up (each tree compiles into
 its own cache folder, keyed by its sources) and times every cell of ``CELLS`` ``--repeats``
 times, CPU seconds of the child, the fastest kept. The rounds alternate the two revisions, so that
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -59,17 +61,31 @@ print(json.dumps(out))
 """
 
 
-def _tree(revision: str | None, scratch: Path) -> Path:
-    """The source tree of ``revision`` (None: the working tree)."""
+def _tree(revision: str | None) -> Path:
+    """The source tree of ``revision`` (None: the working tree): its ``rocksweep`` folder laid out
+    once per commit under the system's temporary folder (``rocksweep-trees/SHA``) and reused, so
+    that the kernel numba compiled for it (cached by its sources and its path) is loaded by the
+    next script or run that compares against the same commit instead of compiled again. Laid out
+    in a folder of its own and renamed into place: two scripts at once do not see half a tree."""
     if revision is None:
         return ROOT
-    target = scratch / revision.replace("/", "_")
-    target.mkdir(parents=True, exist_ok=True)
-    archive = scratch / f"{target.name}.tar"
-    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), revision, "rocksweep"],
+    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", f"{revision}^{{commit}}"],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    target = Path(tempfile.gettempdir()) / "rocksweep-trees" / sha
+    if (target / "rocksweep").is_dir():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f"{sha[:12]}-", dir=target.parent))
+    archive = staging / "tree.tar"
+    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), sha, "rocksweep"],
                    check=True)
     with tarfile.open(archive) as tar:
-        tar.extractall(target, filter="data")
+        tar.extractall(staging, filter="data")
+    archive.unlink()
+    try:
+        staging.rename(target)
+    except OSError:  # another run laid it out first
+        shutil.rmtree(staging, ignore_errors=True)
     return target
 
 
@@ -111,29 +127,28 @@ def main(argv: list[str] | None = None) -> int:
                                           capture_output=True, text=True, check=True).stdout.strip() + "+worktree"
     report: dict = {"base": base_id, "head": head_id, "method": args.method or "each revision's default",
                     "rounds": args.rounds, "repeats": args.repeats, "t_end": t_end, "cases": {}}
-    with tempfile.TemporaryDirectory() as scratch:
-        trees = {"base": _tree(args.base, Path(scratch)), "head": _tree(args.head, Path(scratch))}
-        for lyapunov in (False, True):
-            runs: dict[str, list[dict]] = {"base": [], "head": []}
-            for _ in range(args.rounds):
-                for which in ("base", "head"):
-                    runs[which].append(_measure(trees[which], cells, args.repeats, lyapunov, t_end))
-            label = "exponent on" if lyapunov else "exponent off"
-            print(f"\n{label}: head {head_id} / base {base_id}, CPU time per cell to tau = {t_end:g} "
-                  f"(median over {args.rounds} interleaved rounds of the best of {args.repeats})")
-            print(f"{'cell':26s} {'base ms':>9s} {'head ms':>9s} {'ratio':>7s} {'rhs ratio':>9s}  same answer")
-            for name in cells:
-                ratios = [h[name]["seconds"] / b[name]["seconds"] for b, h in zip(runs["base"], runs["head"])]
-                b, h = runs["base"][-1][name], runs["head"][-1][name]
-                base_ms = statistics.median(r[name]["seconds"] for r in runs["base"]) * 1e3
-                head_ms = statistics.median(r[name]["seconds"] for r in runs["head"]) * 1e3
-                same = b["state"] == h["state"] and b["n_impacts"] == h["n_impacts"]
-                print(f"{name:26s} {base_ms:9.2f} {head_ms:9.2f} {statistics.median(ratios):7.3f} "
-                      f"{h['n_rhs'] / max(b['n_rhs'], 1):9.3f}  {'yes' if same else 'NO'}"
-                      f" ({b['state']}/{h['state']}, {b['n_impacts']}/{h['n_impacts']} impacts)")
-                report["cases"].setdefault(name, {})[label] = dict(
-                    ratio_median=statistics.median(ratios), ratios=ratios, base_ms=base_ms, head_ms=head_ms,
-                    same_answer=same, base=b, head=h)
+    trees = {"base": _tree(args.base), "head": _tree(args.head)}
+    for lyapunov in (False, True):
+        runs: dict[str, list[dict]] = {"base": [], "head": []}
+        for _ in range(args.rounds):
+            for which in ("base", "head"):
+                runs[which].append(_measure(trees[which], cells, args.repeats, lyapunov, t_end))
+        label = "exponent on" if lyapunov else "exponent off"
+        print(f"\n{label}: head {head_id} / base {base_id}, CPU time per cell to tau = {t_end:g} "
+              f"(median over {args.rounds} interleaved rounds of the best of {args.repeats})")
+        print(f"{'cell':26s} {'base ms':>9s} {'head ms':>9s} {'ratio':>7s} {'rhs ratio':>9s}  same answer")
+        for name in cells:
+            ratios = [h[name]["seconds"] / b[name]["seconds"] for b, h in zip(runs["base"], runs["head"])]
+            b, h = runs["base"][-1][name], runs["head"][-1][name]
+            base_ms = statistics.median(r[name]["seconds"] for r in runs["base"]) * 1e3
+            head_ms = statistics.median(r[name]["seconds"] for r in runs["head"]) * 1e3
+            same = b["state"] == h["state"] and b["n_impacts"] == h["n_impacts"]
+            print(f"{name:26s} {base_ms:9.2f} {head_ms:9.2f} {statistics.median(ratios):7.3f} "
+                  f"{h['n_rhs'] / max(b['n_rhs'], 1):9.3f}  {'yes' if same else 'NO'}"
+                  f" ({b['state']}/{h['state']}, {b['n_impacts']}/{h['n_impacts']} impacts)")
+            report["cases"].setdefault(name, {})[label] = dict(
+                ratio_median=statistics.median(ratios), ratios=ratios, base_ms=base_ms, head_ms=head_ms,
+                same_answer=same, base=b, head=h)
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "compare_revisions" + (f"_{args.method}" if args.method else "")
     path = args.out / (f"{stem}_quick.json" if args.quick else f"{stem}.json")

@@ -112,11 +112,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     names = list(args.revisions) + (["worktree"] if args.worktree or not args.revisions else [])
     runs: dict[str, list[dict]] = {name: [] for name in names}
-    with tempfile.TemporaryDirectory(prefix="rocksweep-trees-") as scratch:
-        trees = {name: _tree(None if name == "worktree" else name, Path(scratch)) for name in names}
-        for _ in range(args.repeats):
-            for name in names:
-                runs[name].append(measure(trees[name]))
+    trees = {name: _tree(None if name == "worktree" else name) for name in names}
+    for _ in range(args.repeats):
+        for name in names:
+            runs[name].append(measure(trees[name]))
     summary = {}
     fields = ("compile_seconds", "first_call_seconds", "exponent_call_seconds", "llvm_seconds", "load_seconds",
               "import_seconds")

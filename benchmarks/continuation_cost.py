@@ -103,19 +103,18 @@ def against_base(base: str, quick: bool, rounds: int, out: Path) -> int:
     from compare_revisions import _tree
 
     best: dict[str, dict[str, dict[str, Any]]] = {"base": {}, "head": {}}
-    with tempfile.TemporaryDirectory() as scratch:
-        trees = {"base": _tree(base, Path(scratch)), "head": ROOT}
-        for _ in range(rounds):
-            for which, tree in trees.items():
-                env = dict(os.environ, PYTHONPATH=str(tree))
-                env.pop("NUMBA_CACHE_DIR", None)
-                done = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child"] +
-                                      (["--quick"] if quick else []), capture_output=True, text=True, env=env,
-                                      cwd=tempfile.gettempdir(), check=True)
-                for row in json.loads(done.stdout.strip().splitlines()[-1]):
-                    key = f"{row['case']} | {row['difference']}"
-                    if key not in best[which] or row["cpu_seconds"] < best[which][key]["cpu_seconds"]:
-                        best[which][key] = row
+    trees = {"base": _tree(base), "head": ROOT}
+    for _ in range(rounds):
+        for which, tree in trees.items():
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            env.pop("NUMBA_CACHE_DIR", None)
+            done = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child"] +
+                                  (["--quick"] if quick else []), capture_output=True, text=True, env=env,
+                                  cwd=tempfile.gettempdir(), check=True)
+            for row in json.loads(done.stdout.strip().splitlines()[-1]):
+                key = f"{row['case']} | {row['difference']}"
+                if key not in best[which] or row["cpu_seconds"] < best[which][key]["cpu_seconds"]:
+                    best[which][key] = row
     print(f"branch cost, CPU seconds (fastest of {rounds} interleaved rounds): base {base} -> working tree")
     ratios = {}
     for key, b in best["base"].items():

@@ -19,7 +19,6 @@ import json
 import statistics
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,13 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     base_id = rev(args.base)
     head_id = rev(args.head) if args.head else rev("HEAD") + "+worktree"
     runs: dict[str, list[dict]] = {"base": [], "head": []}
-    with tempfile.TemporaryDirectory() as scratch:
-        trees = {"base": _tree(args.base, Path(scratch)), "head": _tree(args.head, Path(scratch))}
-        for which in ("base", "head"):  # warm (compile into each tree's cache), not kept
-            _measure(trees[which], 0.0)
-        for _ in range(args.rounds):
-            for which in ("base", "head"):
-                runs[which].append(_measure(trees[which], args.min_seconds))
+    trees = {"base": _tree(args.base), "head": _tree(args.head)}
+    for which in ("base", "head"):  # warm (compile into each tree's cache), not kept
+        _measure(trees[which], 0.0)
+    for _ in range(args.rounds):
+        for which in ("base", "head"):
+            runs[which].append(_measure(trees[which], args.min_seconds))
     print(f"grazing case to tau = {HORIZON:g}, Taylor method, atol = rtol/100: head {head_id} / base {base_id}, "
           f"CPU time (median over {args.rounds} interleaved rounds of the median over >= {args.min_seconds:g} s)")
     print(f"{'rtol':>7s} {'base ms':>9s} {'head ms':>9s} {'ratio':>7s}  {'impacts':>9s}  time at rest: base, head - base")

@@ -53,8 +53,7 @@ from rocksweep.kernel import dop853, taylor  # noqa: E402
 from rocksweep.kernel import loop as kernel  # noqa: E402
 from rocksweep.vocabulary import METHODS  # noqa: E402
 
-from rocksweep.kernel.dynamics import (I_A_H, I_A_V, I_E, I_OMEGA_H, I_OMEGA_V, I_PHI_H, I_PHI_V, I_PSI, N_AUX,  # noqa: E402
-                                N_PAR, rhs)
+from rocksweep.kernel.dynamics import N_AUX, rhs  # noqa: E402
 
 T_END = 800.0
 WINDOW_FROM = 600.0

@@ -62,15 +62,15 @@ CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
     "headline (3, 2.3)": (3.0, 2.3, 0.912, 0.0, 0.1, 800.0),
 }
-FORCING = """        s_h = math.sin(angle_h)
-        c_h = math.cos(angle_h)
+FORCING = """            s_h = math.sin(angle_h)
+            c_h = math.cos(angle_h)
 """
 # variant -> replacements (old, new) in taylor.py, each exactly once
 VARIANTS: dict[str, list[tuple[str, str]]] = {
     "as written (the reassociated order in FMAs, no flags)": [],
     # not a variant to keep: the horizontal forcing's sine and cosine not computed (nor, on the paper's
     # cells, the vertical's, which reuses them), so the time they take shows
-    "no sin/cos of the horizontal forcing": [(FORCING, "        s_h = 0.6 + 1e-3 * tau0\n        c_h = 0.8\n")],
+    "no sin/cos of the horizontal forcing": [(FORCING, "            s_h = 0.6 + 1e-3 * tau0\n            c_h = 0.8\n")],
     # not a variant to keep either (other bits): s/psi times G S, a multiplication, where the
     # reassociated compile divides (s G S) / psi, so that the division's cost on the recurrence shows
     "a multiplication for the division by psi": [("-(hc + side * gs / psi)", "-(hc + (side / psi) * gs)")],

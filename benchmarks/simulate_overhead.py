@@ -157,21 +157,17 @@ def main(argv: list[str] | None = None) -> dict:
         return {}
 
     trees = {"head": None}
-    scratch = None
     if args.base:
         sys.path.insert(0, str(ROOT / "benchmarks"))
         from compare_revisions import _tree
 
-        scratch = tempfile.TemporaryDirectory()
-        trees = {"base": _tree(args.base, Path(scratch.name)), "head": ROOT}
+        trees = {"base": _tree(args.base), "head": ROOT}
     best: dict[str, dict[str, float]] = {which: {} for which in trees}
     for _ in range(args.rounds):
         for which, tree in trees.items():
             micro = one_round(args.repeats) if tree is None else in_tree(tree, args.repeats)
             for name, value in micro.items():
                 best[which][name] = min(best[which].get(name, math.inf), value)
-    if scratch is not None:
-        scratch.cleanup()
     out = dict(cell=CELL, t_end=T_END, repeats=args.repeats, rounds=args.rounds, base=args.base,
                microseconds_per_call=best, around_the_kernel_microseconds={w: summary(m) for w, m in best.items()})
     for which, micro in best.items():

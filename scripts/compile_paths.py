@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     cells = {name: CELLS[name] for name in args.cells} if args.cells else CELLS
     classified = {} if args.cells else CLASSIFIED
     with tempfile.TemporaryDirectory() as scratch:
-        tree = args.tree.resolve() if args.tree else _tree(args.revision, Path(scratch))
+        tree = args.tree.resolve() if args.tree else _tree(args.revision)
         if args.taylor_fastmath is not None:
             tree = with_taylor_fastmath(tree, Path(scratch) / "flags", args.taylor_fastmath)
         cache = Path(scratch) / "numba-cache"

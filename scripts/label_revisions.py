@@ -56,9 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--job", type=Path, default=ROOT / "jobs" / "early_stop_check.toml")
     parser.add_argument("--out", type=Path, default=None, help="write the counts as JSON here")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory() as scratch:
-        base = labels(_tree(args.base, Path(scratch)), args.job.resolve())
-        head = labels(_tree(args.head, Path(scratch)), args.job.resolve())
+    base = labels(_tree(args.base), args.job.resolve())
+    head = labels(_tree(args.head), args.job.resolve())
     if base.keys() != head.keys():
         raise SystemExit("the two revisions classified different cells")
     differing, moved = [], {}

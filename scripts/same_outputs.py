@@ -140,10 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cells", nargs="*", default=None, help="names of CELLS to run (default: all)")
     args = parser.parse_args(argv)
     cells = {name: CELLS[name] for name in args.cells} if args.cells else CELLS
-    with tempfile.TemporaryDirectory() as scratch:
-        classified = {} if args.cells else CLASSIFIED
-        base = outputs(_tree(args.base, Path(scratch)), cells, classified)
-        head = outputs(_tree(args.head, Path(scratch)), cells, classified)
+    classified = {} if args.cells else CLASSIFIED
+    base = outputs(_tree(args.base), cells, classified)
+    head = outputs(_tree(args.head), cells, classified)
     lines = differences(base, head)
     for line in lines:
         print(line)
