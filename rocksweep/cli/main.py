@@ -93,7 +93,7 @@ def _compile_notice() -> None:
     from rocksweep.kernel.cache import kernel_cache_dir, kernel_is_compiled
 
     if not kernel_is_compiled():
-        print(f"rocksweep: compiling the kernel (first run only, one to four minutes; cached in {kernel_cache_dir()})",
+        print(f"rocksweep: compiling the kernel (first run only, a minute or two; cached in {kernel_cache_dir()})",
               file=sys.stderr, flush=True)
 
 

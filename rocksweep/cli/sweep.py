@@ -224,7 +224,7 @@ def _prepare_kernel(quiet: bool) -> None:
     serial = mpi_world() is None
     if not quiet and launcher_rank() == 0:
         who = "compiling the kernel" if serial else "the workers compile the kernel on their first cells"
-        print(f"rocksweep: {who} (first run only, one to four minutes; cached in {kernel_cache_dir()})",
+        print(f"rocksweep: {who} (first run only, a minute or two; cached in {kernel_cache_dir()})",
               file=sys.stderr, flush=True)
     if serial:
         from rocksweep.cell import simulate

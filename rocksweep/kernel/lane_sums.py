@@ -22,11 +22,12 @@ the processor overlaps the independent chains. The terms are R[row_a, a0 + i] * 
 array, indexed without bounds checks as numba indexes.
 
 Why intrinsics: they write their LLVM IR where they are called, the lanes unrolled as the
-vectorised code has them (the last rounds of four and the last terms as nested branches). The
-same code as numba functions inlined by numba (``inline="always"``) ran as fast, but numba's
-passes over the ~30 copies that ``series`` holds made the kernel's first compile three to four
-times longer (benchmarks/compile_time.py). The accumulators are stack slots that LLVM's mem2reg
-turns into registers; no instruction carries a fastmath flag, so LLVM keeps the order.
+vectorised code has them (the last rounds of four and the last terms as nested branches). Up to
+8a3cbff the same code was numba functions that numba inlined (``inline="always"``): numba's own
+passes over the ~30 copies ``series`` holds took ~150 s of the kernel's 216 s fresh compile, now
+56 s in all, the kernel's time unchanged within the noise (BENCHMARKS.md, "The kernel's compile").
+The accumulators are stack slots that LLVM's mem2reg turns into registers; no instruction carries
+a fastmath flag, so LLVM keeps the order.
 """
 from llvmlite import ir
 from numba import types
