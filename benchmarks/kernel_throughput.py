@@ -22,7 +22,9 @@ same window. Measured, one process, medians over repeats after numba is warm:
   ``_heyoka_route`` on the same cells, same strobe times and exponent window, exponent off and on,
   beside rocksweep in the same run (ratio = heyoka's CPU time / rocksweep's), with the share of
   heyoka's time spent in its Python impact callback (measured in a separate, profiled run) and
-  heyoka's rows in the tolerance table. Without heyoka these are skipped with a printed line.
+  heyoka's rows in the tolerance table; and the ratio to the Taylor kernel taken pair by pair
+  (``paired_ratio``: the two run back to back as many times as a row repeats, the median of the ratios), which
+  does not compare two speeds of the machine. Without heyoka these are skipped with a printed line.
 
 Writes ``kernel_throughput.json`` and ``kernel_throughput.csv`` into ``--out``.
 """
@@ -246,6 +248,24 @@ def median_seconds(run: Callable[[], Any], min_repeats: int, min_seconds: float,
     return statistics.median(times), result, len(times), min(times)
 
 
+def paired_ratio(theirs: Callable[[], Any], ours: Callable[[], Any], pairs: int) -> tuple[float, int]:
+    """(median over ``pairs`` of theirs' CPU seconds / ours', the two timed back to back in each
+    pair, the order alternating; the pairs). This machine's speed moves by up to 2.6x for seconds
+    to minutes at a time, ours and a fixed loop alike (``machine_speed.py``): two medians taken
+    minutes apart can compare two speeds of the machine, a pair rarely does."""
+    ratios = []
+    for i in range(pairs):
+        first, second = (theirs, ours) if i % 2 == 0 else (ours, theirs)
+        start = CLOCK()
+        first()
+        middle = CLOCK()
+        second()
+        end = CLOCK()
+        t_first, t_second = middle - start, end - middle
+        ratios.append(t_first / t_second if i % 2 == 0 else t_second / t_first)
+    return statistics.median(ratios), pairs
+
+
 def time_cells(names: list[str], min_repeats: int, min_seconds: float, count: int,
                cost_repeats: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Time every cell x method x exponent; the raw costs are measured just before each cell's runs.
@@ -388,12 +408,15 @@ def time_heyoka(name: str, kernel_seconds: dict[tuple[str, bool], tuple[float, A
             if run.samples.shape[0] == kernel_run.strobe_theta.size else None
         for method in METHODS:
             row[f"heyoka_over_{method}"] = seconds / kernel_seconds[method, lyapunov][0]
+        row["heyoka_over_taylor_paired"], row["pairs"] = paired_ratio(
+            lambda: run_heyoka(cell, lyapunov, strobe_times), lambda: run_cell(cell, "taylor", lyapunov), min_repeats)
         rows.append(row)
         exponent = "" if not lyapunov else (f" exponent {run.lyapunov:+.4f} (kernel "
                                              f"{kernel_seconds['dop853', True][1].lyapunov:+.4f})")
         print(f"  {name:32} heyoka tol {HEYOKA_TOL:.0e} exponent {'on ' if lyapunov else 'off'} {seconds * 1e3:8.2f} ms "
               f"{1.0 / seconds:6.1f} cells/s (fastest {best * 1e3:7.2f} ms)  steps {run.n_steps:7d} impacts "
               f"{impacts:6d}; heyoka / " + ", ".join(f"{m} {row[f'heyoka_over_{m}']:.3f}" for m in METHODS)
+              + f" (taylor paired {row['heyoka_over_taylor_paired']:.3f})"
               + f"; impact callback {100 * row['callback_share']:.1f} % of its time "
               f"({row['callback_seconds_per_impact'] * 1e6:.2f} us per impact, {row['seconds_per_impact'] * 1e6:.2f} "
               f"us of run time per impact){exponent}" + (f"  [{run.failed}]" if run.failed else ""), flush=True)

@@ -6,7 +6,8 @@ Reads ``work_precision.json`` and ``kernel_throughput.json`` (written by the two
 same run's ratios) and prints, per work-precision case, heyoka's CPU time divided by rocksweep's
 at the error levels 1e-8, 1e-10, 1e-12 and 1e-13 for every rocksweep adaptive method (> 1:
 rocksweep is faster; "-": that method cannot reach the level), and, per throughput cell, heyoka /
-rocksweep on the paper-standard run with the exponent off and on. Nothing is measured here.
+rocksweep on the paper-standard run with the exponent off and on (and, where the run has it,
+the ratio taken pair by pair, ``kernel_throughput.paired_ratio``). Nothing is measured here.
 """
 from __future__ import annotations
 
@@ -41,11 +42,14 @@ def main() -> None:
             print(f"| {name} | {method} | " + " | ".join(cells) + " |")
     kt = json.loads((args.results / "kernel_throughput.json").read_text())
     rows = [r for r in kt["rows"] if r["method"] == "heyoka"]
-    print("\nthroughput (tau = 800, strobes 600-800): heyoka's CPU time / rocksweep's, same run (> 1: rocksweep faster)")
-    print("| cell | exponent | " + " | ".join(m for m in methods) + " |")
-    print("|---|---|" + "---|" * len(methods))
+    paired = any("heyoka_over_taylor_paired" in r for r in rows)
+    print("\nthroughput (tau = 800, strobes 600-800): heyoka's CPU time / rocksweep's, same run (> 1: rocksweep faster)"
+          + ("; paired: the median of the ratios of runs back to back" if paired else ""))
+    print("| cell | exponent | " + " | ".join(m for m in methods) + (" | rocksweep taylor, paired |" if paired else " |"))
+    print("|---|---|" + "---|" * (len(methods) + paired))
     for r in rows:
-        ratios = [r.get(f"heyoka_over_{m.split()[-1]}") for m in methods]
+        ratios = [r.get(f"heyoka_over_{m.split()[-1]}") for m in methods] + (
+            [r.get("heyoka_over_taylor_paired")] if paired else [])
         print(f"| {r['cell']} | {'on' if r['lyapunov'] else 'off'} | "
               + " | ".join("-" if x is None else f"{x:.2f}" for x in ratios) + " |")
     head = kt["headline_cell"]

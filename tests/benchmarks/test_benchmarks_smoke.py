@@ -101,6 +101,9 @@ def test_kernel_throughput_quick_writes_parsable_results(tmp_path, heyoka):
             assert 0.0 < fastest <= median < 1e-4, (key, costs[key])
     methods = set(METHODS) | ({"heyoka"} if heyoka else set())
     assert set(payload["summary"]) == {f"{m} exponent {s}" for m in methods for s in ("on", "off")}
+    for row in payload["rows"]:
+        if row["method"] == "heyoka":   # the ratio taken pair by pair, beside the ratio of medians
+            assert row["heyoka_over_taylor_paired"] > 0.0 and row["pairs"] >= 3, row["cell"]
     for key, entry in payload["summary"].items():
         assert entry["cells_per_second"] > 0.0, key
         if key.startswith("heyoka"):
