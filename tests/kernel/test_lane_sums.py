@@ -81,8 +81,8 @@ def test_the_pair_gives_the_two_single_sums(n):
 
 
 def test_the_lane_order_is_seen():
-    """The comparison above can fail: the documented order and a left-to-right chain differ on
-    these values for most lengths from 4 on."""
+    """The comparisons above, and test_series_bits' against the flagged series, can fail: the
+    documented order and a left-to-right chain differ on these values for most lengths from 4 on."""
     @njit
     def left_to_right(R, row_a, a0, row_b, b0, n):
         s = 0.0

@@ -175,31 +175,6 @@ def test_series_matches_the_flagged_series_bit_for_bit_on_random_states(forcing,
             _same_series(tau0, y[:n] if n == 2 else y, side, par, n, order, stale)
 
 
-def test_the_lane_order_is_not_the_left_to_right_order():
-    """The test can fail: a sum of n >= 4 terms in another order (here left to right) rounds
-    differently on some of these states, so the comparison above sees one association changed."""
-    from rocksweep.kernel.lane_sums import fma, lane_sum
-
-    @njit
-    def left_to_right(R, row_a, a0, row_b, b0, n):
-        s = 0.0
-        for i in range(n):
-            s = fma(R[row_a, a0 + i], R[row_b, b0 - i], s)
-        return s
-
-    @njit
-    def in_lanes(R, row_a, a0, row_b, b0, n):
-        return lane_sum(R, row_a, a0, row_b, b0, n)
-
-    rng = np.random.default_rng(7)
-    differ = 0
-    for _ in range(2000):
-        n = int(rng.integers(4, 31))
-        R = rng.normal(size=(2, 32)) * 10.0 ** rng.uniform(-3, 3, size=(2, 32))
-        differ += in_lanes(R, 0, 0, 1, n - 1, n) != left_to_right(R, 0, 0, 1, n - 1, n)
-    assert differ > 100
-
-
 def _rocking_run(par, order, n, tau_end, theta0=0.0, dtheta0=0.1):
     """Steps of one rocking run with both series compared at each: the state of the last step's
     end, the side flipped and Theta' scaled by e at each impact (Theta through zero)."""
