@@ -104,6 +104,18 @@ def taylor_source(revision: str | None) -> str:
                           capture_output=True, text=True, check=True).stdout
 
 
+def _variants_of(revision: str | None, source: str) -> list[tuple[str, list[tuple[str, str]]]]:
+    """The variants timed for ``revision``'s taylor.py: VARIANTS for the working tree; for a base,
+    BASE_VARIANTS where its series carries the fastmath decorator they change (up to 046ab8b), else
+    the base as written alone. A base's copy imports this tree's other kernel modules (its lane
+    sums too, which round as every revision's since 046ab8b)."""
+    if revision is None:
+        return list(VARIANTS.items())
+    if SERIES in source:
+        return list(BASE_VARIANTS.items())
+    return [("as written", [])]
+
+
 def taylor_copy(folder: Path, name: str, source: str, replacements: list[tuple[str, str]]):
     """Import a copy of taylor.py's ``source`` with ``replacements`` made (each must match once), numba cache off."""
     text = source
@@ -277,7 +289,7 @@ def main() -> None:
         trees = [(None, "")] + ([(args.base, f"{args.base}: ")] if args.base else [])
         variants = [(label + name, taylor_source(revision), replacements)
                     for revision, label in trees
-                    for name, replacements in (VARIANTS.items() if revision is None else BASE_VARIANTS.items())]
+                    for name, replacements in _variants_of(revision, taylor_source(revision))]
         loops = {name: segment_loop(taylor_copy(Path(tmp), f"taylor_variant_{i}", source, replacements))
                  for i, (name, source, replacements) in enumerate(variants)}
         for cell_name, cell in CELLS.items():

@@ -10,8 +10,9 @@ fills the folder, the second loads it. A function numba compiled in the process 
 code loaded later for it: a callee linked into its caller's module is optimised again there, so
 arithmetic the compiler may reorder (``fastmath`` reassociation) can round differently in the two.
 ``--taylor-fastmath`` compiles the tree's Taylor series (``taylor.series``, ``_cauchy`` and
-``force_series``) with those numba fastmath flags instead of its own (``reassoc``, ``contract``;
-none given: no flags), in a copy of the tree: which flags make the answers follow the compile path.
+``force_series``) with those numba fastmath flags instead of its own (none since 046ab8b; up to
+it ``series`` had ``reassoc`` and ``contract``; no flag given: no flags), in a copy of the tree:
+which flags make the answers follow the compile path.
 Prints one line per field that differs and the count; exits 1 if any differs.
 """
 from __future__ import annotations
