@@ -9,7 +9,8 @@ a child process per revision imports *that* rocksweep, warms numba up (each tree
 its own cache folder, keyed by its sources) and times every cell of ``CELLS`` ``--repeats``
 times, CPU seconds of the child, the fastest kept. The rounds alternate the two revisions, so that
 load from other work on a shared machine falls on both alike; the ratio head / base is the
-median over rounds, per cell. Also compared: the counts (impacts, steps, right-hand sides) and
+median over rounds, per cell, and beside it the ratio of each tree's fastest round (robust to a
+stretch of the machine at half speed that covers one tree's rounds more than the other's). Also compared: the counts (impacts, steps, right-hand sides) and
 the outputs that should not move (state, impacts), so that a speed-up that changes the answer
 shows.
 
@@ -136,18 +137,24 @@ def main(argv: list[str] | None = None) -> int:
         label = "exponent on" if lyapunov else "exponent off"
         print(f"\n{label}: head {head_id} / base {base_id}, CPU time per cell to tau = {t_end:g} "
               f"(median over {args.rounds} interleaved rounds of the best of {args.repeats})")
-        print(f"{'cell':26s} {'base ms':>9s} {'head ms':>9s} {'ratio':>7s} {'rhs ratio':>9s}  same answer")
+        print(f"{'cell':26s} {'base ms':>9s} {'head ms':>9s} {'ratio':>7s} {'fastest':>7s} {'rhs ratio':>9s}  same answer")
         for name in cells:
             ratios = [h[name]["seconds"] / b[name]["seconds"] for b, h in zip(runs["base"], runs["head"])]
             b, h = runs["base"][-1][name], runs["head"][-1][name]
             base_ms = statistics.median(r[name]["seconds"] for r in runs["base"]) * 1e3
             head_ms = statistics.median(r[name]["seconds"] for r in runs["head"]) * 1e3
+            # the fastest round of each against the other's: a stretch of the machine at half speed
+            # (benchmarks/machine_speed.py) that covers rounds of one tree more than the other's
+            # moves the median of the ratios, not this, so long as each tree had a fast round
+            fastest = (min(r[name]["seconds"] for r in runs["head"])
+                       / min(r[name]["seconds"] for r in runs["base"]))
             same = b["state"] == h["state"] and b["n_impacts"] == h["n_impacts"]
-            print(f"{name:26s} {base_ms:9.2f} {head_ms:9.2f} {statistics.median(ratios):7.3f} "
+            print(f"{name:26s} {base_ms:9.2f} {head_ms:9.2f} {statistics.median(ratios):7.3f} {fastest:7.3f} "
                   f"{h['n_rhs'] / max(b['n_rhs'], 1):9.3f}  {'yes' if same else 'NO'}"
                   f" ({b['state']}/{h['state']}, {b['n_impacts']}/{h['n_impacts']} impacts)")
             report["cases"].setdefault(name, {})[label] = dict(
-                ratio_median=statistics.median(ratios), ratios=ratios, base_ms=base_ms, head_ms=head_ms,
+                ratio_median=statistics.median(ratios), ratio_fastest=fastest, ratios=ratios, base_ms=base_ms,
+                head_ms=head_ms,
                 same_answer=same, base=b, head=h)
     args.out.mkdir(parents=True, exist_ok=True)
     stem = "compare_revisions" + (f"_{args.method}" if args.method else "")

@@ -142,7 +142,7 @@ def test_compare_revisions_quick_times_two_trees_and_checks_their_answers(tmp_pa
     assert len(payload["cases"]) == 2
     for case in payload["cases"].values():
         for entry in case.values():
-            assert entry["ratio_median"] > 0.0 and entry["base"]["n_steps"] > 0
+            assert entry["ratio_median"] > 0.0 and entry["ratio_fastest"] > 0.0 and entry["base"]["n_steps"] > 0
             assert entry["base"]["state"] == entry["head"]["state"]
 
 
