@@ -74,9 +74,6 @@ VARIANTS: dict[str, list[tuple[str, str]]] = {
     # not a variant to keep either (other bits): s/psi times G S, a multiplication, where the
     # reassociated compile divides (s G S) / psi, so that the division's cost on the recurrence shows
     "a multiplication for the division by psi": [("-(hc + side * gs / psi)", "-(hc + (side / psi) * gs)")],
-    # the same bits: both pows of the radius computed, as before _root_is_above skipped the second
-    "both pows of the step's radius": [("if size > 0.0 and not _root_is_above(size0 / size, rho, k):",
-                                        "if size > 0.0:")],
 }
 # the base revision's taylor.py (up to 046ab8b: a series compiled with fastmath=REASSOCIATE), as written
 # and with its series compiled with other flags or sums

@@ -213,35 +213,9 @@ def series(tau0, y, side, par, n, order, R):
     rho = math.inf
     for k in (p - 1, p):
         size = max(abs(R[ROW_THETA, k]), (k + 1.0) * abs(R[ROW_THETA, k + 1]))
-        if size > 0.0 and not _root_is_above(size0 / size, rho, k):
+        if size > 0.0:
             rho = min(rho, (size0 / size) ** R[ROW_INVERSE, k])
     return rho * R[ROW_INVERSE, 0]
-
-
-# ``_root_is_above``'s margin: far above the rounding of rho^k (a few units of 2^-53 for k <= 31), of
-# the exponent 1/k as rounded (ln(ratio) 2^-53 / k <= 8e-14 / k) and of pow itself (< 1 ulp)
-ROOT_MARGIN = 1e-10
-
-
-@njit(cache=True)
-def _root_is_above(ratio, rho, k):
-    """Whether ratio ** (1/k), as pow would round it, is certainly above ``rho``: then the min
-    over the two orders is rho, to the bit, and the second pow (a libm call) is not needed: the raw
-    step 0.4-2.6 % cheaper (BENCHMARKS.md, "The runs on main at 092c806"). Decided by rho^k (an integer power: multiplications) against ratio with
-    ROOT_MARGIN to spare; a rho^k outside the normal range decides nothing. rho^k by squaring (numba's
-    float ** int calls pow too): at most ten roundings, each squaring doubling the relative error
-    before it, under 64 units of 2^-53 for k <= 31."""
-    if rho == math.inf:
-        return False
-    power = 1.0
-    base = rho
-    e = k
-    while e:
-        if e & 1:
-            power *= base
-        base *= base
-        e >>= 1
-    return 1e-290 < power < 1e290 and ratio > power * (1.0 + ROOT_MARGIN)
 
 
 @njit(cache=True)
