@@ -90,11 +90,13 @@ def _tree(revision: str | None) -> Path:
     return target
 
 
-def run_child(tree: Path, code: str, *args: str) -> dict:
-    """Run ``code`` in a child Python importing rocksweep from ``tree`` (its own numba cache), with
-    ``args``; the JSON of its last printed line."""
+def run_child(tree: Path, code: str, *args: str, cache: Path | None = None) -> dict:
+    """Run ``code`` in a child Python importing rocksweep from ``tree`` (its own numba cache, or
+    ``cache`` as NUMBA_CACHE_DIR), with ``args``; the JSON of its last printed line."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     env.pop("NUMBA_CACHE_DIR", None)
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache)
     done = subprocess.run([sys.executable, "-c", code, *args],
                           capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(), check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])

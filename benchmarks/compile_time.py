@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -32,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from compare_revisions import _tree  # noqa: E402
+from compare_revisions import _tree, run_child  # noqa: E402
 
 CHILD = r"""
 import json, sys, time
@@ -84,17 +82,10 @@ def compile_seconds(buffer: list) -> tuple[dict[str, float], float]:
     return functions, llvm
 
 
-def run(tree: Path, cache: Path) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(cache))
-    done = subprocess.run([sys.executable, "-c", CHILD, str(ROOT / "benchmarks")], capture_output=True, text=True, env=env,
-                          cwd=tempfile.gettempdir(), check=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
-
-
 def measure(tree: Path) -> dict:
     with tempfile.TemporaryDirectory(prefix="rocksweep-compile-") as cache:
-        fresh = run(tree, Path(cache))
-        cached = run(tree, Path(cache))
+        fresh = run_child(tree, CHILD, str(ROOT / "benchmarks"), cache=Path(cache))
+        cached = run_child(tree, CHILD, str(ROOT / "benchmarks"), cache=Path(cache))
     fresh["compile_seconds"] = fresh["first_call_seconds"] + fresh["exponent_call_seconds"]
     fresh["load_seconds"] = cached["first_call_seconds"] + cached["exponent_call_seconds"]
     fresh["load_import_seconds"] = cached["import_seconds"]

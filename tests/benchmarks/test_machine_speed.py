@@ -27,7 +27,9 @@ def test_a_paired_ratio_follows_the_programs_not_the_machine(monkeypatch):
     import kernel_throughput
 
     clock = {"now": 0.0}
-    speed = iter([1.0, 1.0, 2.5, 2.5, 1.0, 1.0, 2.5, 2.5, 1.0, 1.0])   # the machine's slowness, pair by pair
+    # the machine's slowness, pair by pair (both members of a pair alike); six pairs, three in each
+    # order, so that a ratio left uninverted in the reversed pairs gives 1.25, not 2
+    speed = iter([1.0, 1.0, 2.5, 2.5, 1.0, 1.0, 2.5, 2.5, 1.0, 1.0, 2.5, 2.5])
 
     def program(cost):
         def run():
@@ -35,5 +37,5 @@ def test_a_paired_ratio_follows_the_programs_not_the_machine(monkeypatch):
         return run
 
     monkeypatch.setattr(kernel_throughput, "CLOCK", lambda: clock["now"])
-    ratio, pairs = kernel_throughput.paired_ratio(program(2.0), program(1.0), 5)
-    assert pairs == 5 and ratio == pytest.approx(2.0)
+    ratio, pairs = kernel_throughput.paired_ratio(program(2.0), program(1.0), 6)
+    assert pairs == 6 and ratio == pytest.approx(2.0)
