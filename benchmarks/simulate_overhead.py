@@ -8,6 +8,9 @@ then its set-up and one step, so that what is around it shows. Timed interleaved
 (CPU seconds, ``time.process_time``; the fastest round of each kept):
 
 - ``simulate``: ``rocksweep.simulate``, a user's call, every input checked;
+- ``1 sample``, ``100 samples``: the same call with ``t_eval`` a list of one time (as
+  ``work_precision.py`` asks for the state at the horizon) and an array of 100 times (a time
+  history): the sample times checked, and the kernel's samples written and returned;
 - ``sweep cell``: what the sweep does for each run of a cell: the cell from the job's values
   checked once per job (``rocksweep.cell.JobCells.cell``, the ``default job``'s first cell with
   the paper cell's values) and its run (``CheckedCell.simulate``); in a tree without ``JobCells``,
@@ -90,6 +93,15 @@ def rows() -> dict:
     def whole():
         rocksweep.simulate(t_end=T_END, **CELL)
 
+    one_sample = [T_END]
+    samples = np.linspace(0.0, T_END, 100)
+
+    def sampled_once():
+        rocksweep.simulate(t_end=T_END, t_eval=one_sample, **CELL)
+
+    def sampled():
+        rocksweep.simulate(t_end=T_END, t_eval=samples, **CELL)
+
     def kernel_call():
         run.from_state(0.0, (0.0, 0.0), T_END, strobes=strobes, lyapunov_from=0.75 * T_END)
 
@@ -98,7 +110,7 @@ def rows() -> dict:
                            run.atol, run.theta_overturn, run.over_pivot, run.max_steps, run.max_events, run.method,
                            run.paper_step, 0, 1e-5, 0.0, force_seed, result)
 
-    timed = {"simulate": whole}
+    timed = {"simulate": whole, "1 sample": sampled_once, "100 samples": sampled}
     if hasattr(cell, "JobCells"):
         job_cells = cell.JobCells(recipe.fixed, recipe.axes, recipe.run, recipe.settings)
         made = job_cells.cell(index)

@@ -326,10 +326,8 @@ class CheckedCell:
             times = NO_TIMES
         else:
             times = np.ascontiguousarray(np.asarray(t_eval, dtype=np.float64).ravel())
-            if times.size and not np.all(np.isfinite(times)):
-                raise ValueError("`t_eval` must hold finite times")
-            if times.size and (times[0] < 0.0 or times[-1] > t_end or np.any(np.diff(times) < 0.0)):
-                raise ValueError(f"`t_eval` must be sorted within [0, t_end={t_end}]")
+            if times.size and not sample_times_fit(times, t_end):
+                raise ValueError(sample_times_problem(times, t_end))
         strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
         if not 0.0 <= strobe_from <= t_end:
             raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
@@ -511,6 +509,34 @@ def _spacing(strobes: np.ndarray, Omega: float) -> float:
 
 UNIT_TANGENT = np.array([math.sqrt(0.5), math.sqrt(0.5)])
 NO_TIMES = np.empty(0)
+
+
+def sample_times_fit(times: np.ndarray, t_end: float) -> bool:
+    """Whether the sample times (a non-empty float array) are sorted within [0, t_end], every one
+    finite: the ends compared with 0 and t_end, then each time with the next (one slice comparison,
+    none for a single time). A NaN fails a comparison wherever it is and an infinity an end's, so
+    finiteness needs no pass of its own. Checked as np.all(np.isfinite(.)) and np.any(np.diff(.) < 0)
+    before, a user's simulate with one sample time cost 59.2 us, now 28.8 (27.4 with none;
+    ``benchmarks/simulate_overhead.py --base 32bfa56``, results/sample_times/simulate_overhead.log)."""
+    if not (times[0] >= 0.0 and times[-1] <= t_end):
+        return False
+    return times.size == 1 or bool((times[1:] >= times[:-1]).all())
+
+
+def sample_times_problem(times: np.ndarray, t_end: float) -> str:
+    """What is wrong with sample times that ``sample_times_fit`` refused, naming the first offender."""
+    bad = np.flatnonzero(~np.isfinite(times))
+    if bad.size:
+        return f"`t_eval` must hold finite times (got {float(times[bad[0]])!r} at index {bad[0]})"
+    outside = np.flatnonzero((times < 0.0) | (times > t_end))
+    if outside.size:
+        k = int(outside[0])
+        return f"`t_eval` must be sorted within [0, t_end={t_end}] (got {float(times[k])!r} at index {k})"
+    k = int(np.flatnonzero(times[1:] < times[:-1])[0])
+    return (f"`t_eval` must be sorted within [0, t_end={t_end}] (got {float(times[k + 1])!r} after {float(times[k])!r} "
+            f"at index {k + 1})")
+
+
 NO_FORCE_SEED = (math.inf, 0.0)   # (smallest N, largest |F|/N) seen before a run: nothing yet
 _NO_FORCE_SEED_ARRAY = np.array(NO_FORCE_SEED)
 

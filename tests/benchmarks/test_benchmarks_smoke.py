@@ -179,7 +179,7 @@ def test_simulate_overhead_times_every_path(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     payload = json.loads((tmp_path / "simulate_overhead.json").read_text())
     micro = payload["microseconds_per_call"]["head"]
-    assert set(micro) == {"simulate", "sweep cell", "cell run", "from_state", "simulate_cell"}
+    assert set(micro) == {"simulate", "1 sample", "100 samples", "sweep cell", "cell run", "from_state", "simulate_cell"}
     assert all(value > 0.0 for value in micro.values())
 
 

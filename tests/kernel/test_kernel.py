@@ -293,11 +293,25 @@ def test_bad_parameters_raise_errors_that_name_them(name, value):
         rocksweep.simulate(**{"A_h": 3.0, "t_end": 800.0, name: value})
 
 
-def test_bad_sample_times_are_refused():
-    with pytest.raises(ValueError, match="t_eval"):
-        rocksweep.simulate(A_h=3.0, t_end=10.0, t_eval=[5.0, 1.0])
-    with pytest.raises(ValueError, match="t_eval"):
-        rocksweep.simulate(A_h=3.0, t_end=10.0, t_eval=[11.0])
+@pytest.mark.parametrize("times,message", [
+    ([5.0, 1.0], r"sorted within \[0, t_end=10.0\] \(got 1.0 after 5.0 at index 1\)"),
+    ([1.0, 2.0, 2.0, 1.5, 3.0], r"got 1.5 after 2.0 at index 3"),
+    ([11.0], r"sorted within \[0, t_end=10.0\] \(got 11.0 at index 0\)"),
+    ([-0.5, 1.0], r"got -0.5 at index 0"),
+    ([1.0, math.nan, 2.0], r"finite times \(got nan at index 1\)"),     # a NaN inside: no end sees it
+    ([math.nan], r"finite times \(got nan at index 0\)"),
+    ([1.0, math.inf], r"finite times \(got inf at index 1\)"),
+    ([-math.inf, 1.0], r"finite times \(got -inf at index 0\)"),
+])
+def test_bad_sample_times_are_refused_naming_the_first_offender(times, message):
+    with pytest.raises(ValueError, match=r"`t_eval` must .*" + message):
+        rocksweep.simulate(A_h=3.0, t_end=10.0, t_eval=times)
+
+
+def test_sample_times_at_the_ends_and_repeated_are_taken():
+    r = rocksweep.simulate(A_h=3.0, t_end=10.0, t_eval=[0.0, 2.5, 2.5, 10.0])
+    assert r.t_eval.tolist() == [0.0, 2.5, 2.5, 10.0]
+    assert r.theta[1] == r.theta[2] and r.dtheta[1] == r.dtheta[2]
 
 
 def test_brief_excursions_after_impacts_agree_with_the_reference():
