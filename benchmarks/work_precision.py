@@ -347,6 +347,74 @@ def cost_at(points: list[tuple[float, float]], target: float) -> tuple[float | N
     return None, "unreachable"
 
 
+def front_bracket(rows: list[dict[str, Any]], target: float) -> list[dict[str, Any]] | None:
+    """The rows ``cost_at`` reads its cost at ``target`` from, on the front of (error, seconds) of
+    ``rows`` (each with "error", "seconds", "impacts_ok"): the two it interpolates between, the
+    one whose time bounds the cost ("at most"), or None (unreachable)."""
+    usable = [r for r in rows if r["impacts_ok"] and math.isfinite(r["error"]) and r["error"] > 0.0]
+    front: list[dict[str, Any]] = []
+    for r in sorted(usable, key=lambda r: (r["seconds"], r["error"])):
+        if not front or r["error"] < front[-1]["error"]:
+            front.append(r)
+    if not front or front[-1]["error"] > target:
+        return None
+    if front[0]["error"] <= target:
+        return [front[0]]
+    for r0, r1 in zip(front, front[1:]):
+        if r0["error"] >= target >= r1["error"]:
+            return [r0, r1]
+    return None
+
+
+def cost_between(bracket: list[dict[str, Any]], seconds: list[float], target: float) -> float:
+    """The cost at ``target`` interpolated as ``cost_at`` does, on the bracket's errors, with the
+    bracket's times replaced by ``seconds`` (one per row)."""
+    if len(bracket) == 1:
+        return seconds[0]
+    e0, e1 = bracket[0]["error"], bracket[1]["error"]
+    x = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
+    return math.exp(math.log(seconds[0]) + x * (math.log(seconds[1]) - math.log(seconds[0])))
+
+
+def paired_equal_error(ours: list[dict[str, Any]], theirs: list[dict[str, Any]], runs: dict[tuple, Callable[[], Any]],
+                       target: float, rounds: int, clock: Callable[[], float] = CLOCK,
+                       min_seconds: float = 0.005) -> dict[str, Any] | None:
+    """heyoka's cost / ours at equal error ``target``, taken round by round: in each round the rows
+    that bracket the target on each front (``front_bracket``) are timed back to back, ours first in
+    even rounds and theirs first in odd ones, each timing repeating its run until ``min_seconds``
+    (as its median row time says); the round's ratio is their costs interpolated on the fixed
+    errors of the run of record (``cost_between``). Returns the median over ``rounds`` of the
+    rounds' ratios, the rounds, and the settings timed; None where either cannot reach the target.
+    Rows measured minutes apart can see two speeds of this machine (``machine_speed.py``); a round
+    rarely does. ``runs`` maps (method, setting value) to a call of that run."""
+    mine, other = front_bracket(ours, target), front_bracket(theirs, target)
+    if mine is None or other is None or rounds <= 0:
+        return None
+    repeats = {id(r): max(1, math.ceil(min_seconds / max(r["seconds"], 1e-9))) for r in mine + other}
+
+    def timed(bracket: list[dict[str, Any]]) -> list[float]:
+        out = []
+        for r in bracket:
+            run, n = runs[(r["method"], r["value"])], repeats[id(r)]
+            start = clock()
+            for _ in range(n):
+                run()
+            out.append((clock() - start) / n)
+        return out
+
+    ratios = []
+    for i in range(rounds):
+        if i % 2 == 0:
+            t_mine = timed(mine)
+            t_other = timed(other)
+        else:
+            t_other = timed(other)
+            t_mine = timed(mine)
+        ratios.append(cost_between(other, t_other, target) / cost_between(mine, t_mine, target))
+    return dict(speedup=statistics.median(ratios), rounds=rounds,
+                settings=[r["value"] for r in mine], heyoka_settings=[r["value"] for r in other])
+
+
 def ratio(t_other: float | None, how_other: str, t_kernel: float | None, how_kernel: str) -> tuple[float | None, str]:
     """Speed-up t_other / t_kernel and what it is: "=" both interpolated, ">=" only the kernel's cost is
     an upper bound, "<=" only the other's is, "~" both are (then it compares cheapest settings only)."""
@@ -551,6 +619,28 @@ def fmt(x: float | None, spec: str = ".3g") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def add_paired_ratios(summary: dict[str, Any], rows: list[dict[str, Any]], cases: list[Case], settings: dict[str, Any],
+                      quick: bool, rounds: int) -> None:
+    """The default method's paired ratio against heyoka (``paired_equal_error``) at every heyoka
+    level both reach, written beside the unpaired one as ``vs_heyoka[method]["paired"]``."""
+    method = f"rocksweep {DEFAULT_METHOD}"
+    started = time.perf_counter()
+    for case in cases:
+        horizon = case.quick_horizon if quick else case.horizon
+        runs = {(m, value): (lambda run=run: run(case, horizon))
+                for m, _, value, run, _ in contenders(settings) if m in (method, "heyoka")}
+        ours = [r for r in rows if r["case"] == case.name and r["method"] == method]
+        theirs = [r for r in rows if r["case"] == case.name and r["method"] == "heyoka"]
+        for level in summary[case.name]["levels"]:
+            if "vs_heyoka" not in level or not any(math.isclose(level["error"], x) for x in HEYOKA_LEVELS):
+                continue
+            paired = paired_equal_error(ours, theirs, runs, level["error"], rounds)
+            if paired is not None:
+                paired["kind"] = level["vs_heyoka"][method]["kind"]   # the same bracket: the same kind of bound
+                level["vs_heyoka"][method]["paired"] = paired
+    print(f"paired equal-error ratios: {rounds} rounds per level in {time.perf_counter() - started:.0f} s", flush=True)
+
+
 def print_summary(summary: dict[str, Any]) -> None:
     def speed(lv: dict[str, Any], key: str) -> str:
         value = lv.get(f"speedup_vs_{key}")
@@ -589,7 +679,9 @@ def print_summary(summary: dict[str, Any]) -> None:
             parts = []
             for method, v in lv["vs_heyoka"].items():
                 if v["speedup"] is not None:
-                    parts.append(f"{method} {v['kind']}{v['speedup']:.3g}x")
+                    paired = v.get("paired")
+                    parts.append(f"{method} {v['kind']}{v['speedup']:.3g}x"
+                                 + (f" (paired {paired['speedup']:.3g}x, {paired['rounds']} rounds)" if paired else ""))
                 elif v["rocksweep_how"] == "unreachable":
                     parts.append(f"{method} unreachable")
                 else:
@@ -620,6 +712,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="short horizons and few settings (smoke test)")
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
     parser.add_argument("--cases", nargs="*", default=None, help="case names (default: all)")
+    parser.add_argument("--paired-rounds", type=int, default=None,
+                        help="rounds of the paired equal-error ratios against heyoka (default 21, 3 with "
+                             "--quick; 0: none)")
     parser.add_argument("--horizon-scan", action="store_true",
                         help="print the reference's own uncertainty against horizon for the chaotic cases, then exit")
     args = parser.parse_args(argv)
@@ -685,6 +780,9 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
 
     summary = summarise(rows, refs)
+    paired_rounds = args.paired_rounds if args.paired_rounds is not None else (3 if args.quick else 21)
+    if _heyoka_route is not None and paired_rounds > 0:
+        add_paired_ratios(summary, rows, cases, settings, args.quick, paired_rounds)
     validation = heyoka_validation(refs)
     for name, check in validation.items():
         summary[name]["heyoka_flagged"] = check["flagged"]

@@ -72,6 +72,12 @@ def test_work_precision_quick_writes_parsable_results(tmp_path, heyoka):
             assert ("vs_heyoka" in lv) == heyoka
             if heyoka:
                 assert set(lv["vs_heyoka"]) == {f"rocksweep {m}" for m in METHODS if m != "paper"}
+                paired = lv["vs_heyoka"]["rocksweep taylor"].get("paired")
+                if paired is not None:   # round by round, where both fronts reach the level
+                    assert paired["rounds"] == 3 and paired["speedup"] > 0.0 and paired["kind"]
+    if heyoka:
+        assert any("paired" in lv["vs_heyoka"]["rocksweep taylor"] for entry in payload["summary"].values()
+                   for lv in entry["levels"] if "vs_heyoka" in lv)
     if heyoka:
         # heyoka at tol 1e-15 finds the scipy reference's impact times (and the reference is long double)
         assert set(payload["heyoka_validation"]) == CASE_NAMES

@@ -1,0 +1,118 @@
+"""The paired equal-error ratio of ``benchmarks/work_precision.py``: which rows it times, how it
+interpolates and how it pairs them, on a fake clock that each run advances by a set cost (no
+timing is measured or asserted)."""
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import work_precision  # noqa: E402
+
+
+def row(method, value, error, seconds, ok=True):
+    return dict(method=method, value=value, error=error, seconds=seconds, impacts_ok=ok)
+
+
+OURS = [row("ours", 1e-6, 1e-6, 1.0), row("ours", 1e-8, 1e-8, 2.0), row("ours", 1e-10, 1e-10, 4.0),
+        row("ours", 1e-12, 3e-9, 5.0),                 # slower and worse than 1e-10: off the front
+        row("ours", 1e-13, 1e-13, 9.0, ok=False)]      # a missed impact: never credited
+THEIRS = [row("theirs", 1e-6, 1e-7, 1.5), row("theirs", 1e-9, 1e-11, 6.0)]
+
+
+@pytest.mark.parametrize("target", [1e-6, 3e-7, 1e-8, 2e-9, 1e-10, 5e-11, 1e-12])
+def test_the_bracket_is_what_cost_at_interpolates(target):
+    bracket = work_precision.front_bracket(OURS, target)
+    expected, how = work_precision.cost_at([(r["error"], r["seconds"]) for r in OURS if r["impacts_ok"]], target)
+    if bracket is None:
+        assert how == "unreachable"
+        return
+    cost = work_precision.cost_between(bracket, [r["seconds"] for r in bracket], target)
+    assert cost == pytest.approx(expected, rel=1e-12)
+    assert len(bracket) == (1 if how == "at most" else 2)
+    assert all(r["value"] != 1e-12 and r["impacts_ok"] for r in bracket)
+
+
+def test_a_front_that_starts_below_the_target_bounds_the_cost_by_its_cheapest_row():
+    assert work_precision.front_bracket(THEIRS, 1e-6) == [THEIRS[0]]
+    assert work_precision.front_bracket(THEIRS, 1e-12) is None
+
+
+class FakeClock:
+    """CPU seconds that advance only when a run is called, by the run's cost; the machine's speed
+    (a factor on every cost) changes between calls as ``speeds`` says, cycling."""
+
+    def __init__(self, speeds):
+        self.now, self.calls, self.speeds = 0.0, 0, speeds
+
+    def __call__(self):
+        return self.now
+
+    def run(self, cost):
+        def call():
+            self.now += cost * self.speeds[self.calls % len(self.speeds)]
+            self.calls += 1
+        return call
+
+
+def runs_for(clock, rows, scale):
+    return {(r["method"], r["value"]): clock.run(r["seconds"] * scale) for r in rows}
+
+
+def test_a_round_s_ratio_is_the_two_costs_interpolated_at_the_target():
+    clock = FakeClock([1.0])
+    runs = {**runs_for(clock, OURS, 1.0), **runs_for(clock, THEIRS, 1.0)}
+    target = 1e-9
+    paired = work_precision.paired_equal_error(OURS, THEIRS, runs, target, rounds=4, clock=clock, min_seconds=0.0)
+    # ours between 1e-8 (2 s) and 1e-10 (4 s) at 1e-9: the geometric mean 2 sqrt(2); theirs between
+    # 1e-7 (1.5 s) and 1e-11 (6 s) at a quarter of the log distance: 1.5 * 4^(1/2)
+    ours, theirs = 2.0 * math.sqrt(2.0), 1.5 * 4.0 ** 0.5
+    assert paired["speedup"] == pytest.approx(theirs / ours, rel=1e-12)
+    assert paired["rounds"] == 4
+    assert paired["settings"] == [1e-8, 1e-10] and paired["heyoka_settings"] == [1e-6, 1e-9]
+
+
+def test_a_machine_that_slows_down_for_a_while_does_not_move_the_median_of_the_rounds():
+    # every fourth call runs at half speed: a round whose ours or theirs is hit has a ratio off by 2x
+    # one way or the other; the median of the rounds is the true ratio, as long as most rounds are clean
+    clean = FakeClock([1.0])
+    runs = {**runs_for(clean, OURS, 1.0), **runs_for(clean, THEIRS, 2.0)}
+    truth = work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-8, rounds=5, clock=clean, min_seconds=0.0)
+    # at 1e-8 ours is its 1e-8 row (2 s, the end of the bracket from 1e-6); theirs, twice as costly
+    # here, a quarter of the log distance from 1e-7 (3 s) to 1e-11 (12 s): 3 * 4^(1/4)
+    assert truth["speedup"] == pytest.approx(3.0 * 4.0 ** 0.25 / 2.0, rel=1e-12)
+    slow = FakeClock([1.0] * 15 + [2.0])
+    runs = {**runs_for(slow, OURS, 1.0), **runs_for(slow, THEIRS, 2.0)}
+    hit = work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-8, rounds=9, clock=slow, min_seconds=0.0)
+    assert slow.calls == 9 * 4                               # two of the nine rounds had a slow call
+    assert hit["speedup"] == pytest.approx(truth["speedup"], rel=1e-12)
+
+
+def test_each_timing_repeats_a_short_run_up_to_the_minimum_and_divides_by_its_repeats():
+    clock = FakeClock([1.0])
+    counts = {}
+
+    def counting(key, cost):
+        inner = clock.run(cost)
+
+        def call():
+            counts[key] = counts.get(key, 0) + 1
+            inner()
+        return call
+
+    ours = [row("ours", 1e-8, 1e-8, 0.001)]
+    theirs = [row("theirs", 1e-8, 1e-9, 0.004)]
+    runs = {("ours", 1e-8): counting("ours", 0.001), ("theirs", 1e-8): counting("theirs", 0.004)}
+    paired = work_precision.paired_equal_error(ours, theirs, runs, 1e-8, rounds=2, clock=clock, min_seconds=0.01)
+    assert counts == {"ours": 2 * 10, "theirs": 2 * 3}      # ceil(0.01 / 0.001), ceil(0.01 / 0.004)
+    assert paired["speedup"] == pytest.approx(4.0, rel=1e-12)
+
+
+def test_nothing_is_timed_where_either_front_misses_the_target():
+    clock = FakeClock([1.0])
+    runs = {**runs_for(clock, OURS, 1.0), **runs_for(clock, THEIRS, 1.0)}
+    assert work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-12, rounds=3, clock=clock) is None
+    assert work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-8, rounds=0, clock=clock) is None
+    assert clock.calls == 0
