@@ -47,12 +47,14 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 PSI = math.atan(0.25)
 OMEGA = 15.708
 FREQUENCY = 4999  # samples per CPU second (a prime: no beat with a periodic loop)
-# name -> (A_h, A_v, e, theta0, dtheta0, t_end): kernel_ablation.py's cells and a chaotic window
+# name -> (A_h, A_v, e, theta0, dtheta0, t_end): kernel_ablation.py's cells and two chaotic windows
 CELLS = {
     "(1,1) orbit (3, 0)": (3.0, 0.0, 0.912, 0.0, 0.1, 800.0),
     "headline (3, 2.3)": (3.0, 2.3, 0.912, 0.0, 0.1, 800.0),
     "free rocking, Theta0 = 0.5": (0.0, 0.0, 1.0, 0.5, 0.0, 105.5),
     "damped chaotic (4, 2.8)": (4.0, 2.8, 0.912, 0.0, 0.1, 8.0),
+    # work_precision's undamped chaotic case, where heyoka leads most at equal error
+    "undamped chaotic (3, 0, e = 1)": (3.0, 0.0, 1.0, 0.1, 0.5, 20.0),
 }
 # The kernel's parts, by the functions that do them (the first group whose prefix matches; libm's
 # sines, cosines and powers apart, as their callers are not recorded)

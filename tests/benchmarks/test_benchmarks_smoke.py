@@ -189,6 +189,19 @@ def test_simulate_overhead_times_every_path(tmp_path):
     assert all(value > 0.0 for value in micro.values())
 
 
+def test_seeded_extremes_times_both_runs_and_finds_the_same_answers(tmp_path):
+    done = subprocess.run([sys.executable, str(BENCHMARKS / "seeded_extremes.py"), "--rounds", "2", "--seconds",
+                           "0.001", "--cells", "damped chaotic (4, 2.8)", "free rocking, Theta0 = 0.5",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
+    assert done.returncode == 0, done.stderr[-3000:]
+    payload = json.loads((tmp_path / "seeded_extremes.json").read_text())
+    assert set(payload) == {"damped chaotic (4, 2.8)", "free rocking, Theta0 = 0.5"}
+    for row in payload.values():
+        # the seed changes which steps are scanned, never what the run finds (t_liftoff NaN in both)
+        assert row["same_answers"] and row["unseeded_ms"] > 0.0 and row["seeded_ms"] > 0.0
+        assert row["min_normal_force"] > 0.0 and row["mu_required"] > 0.0
+
+
 def test_returned_arrays_counts_one_unpickle_per_array_the_kernel_returns(tmp_path):
     done = subprocess.run([sys.executable, str(BENCHMARKS / "returned_arrays.py"), "--rounds", "1", "--repeats", "5",
                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=300, cwd=BENCHMARKS.parent)
