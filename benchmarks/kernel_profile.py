@@ -18,8 +18,8 @@ are). libm's functions are listed apart: who calls them is not recorded (no call
 JIT'd code).
 
 The cells are ``kernel_ablation.py``'s (the (1,1) orbit, the headline cell, free rocking: the
-kernel's own settings, rtol 1e-10 unless ``--rtol``, strobes over the last quarter) and the damped chaotic window of
-``work_precision.py``.
+kernel's own settings, rtol 1e-10 unless ``--rtol``, strobes over the last quarter) and the damped and undamped
+chaotic windows of ``work_precision.py``.
 
 Printed and written (``kernel_profile[_TAG].json``): per cell, the samples, the kernel's share of
 them and each function's share of the kernel's samples; then the shares of the kernel's parts

@@ -2,14 +2,18 @@
 
     python benchmarks/seeded_extremes.py [--rounds 15] [--seconds 0.3] [--out DIR]
 
-The kernel keeps the running minimum of N and maximum of |F|/N, and scans a step only where the
-bounds leave room for N = 0 or for a new extreme (``rocksweep.kernel.contact``). While the running
-extremes are still far from the run's final ones, steps are scanned that could beat the running
-extreme but not the final one. A run seeded with its own final extremes (``CellRun.seeded``, as a
-continuation of a cell is) scans only the steps that could beat those: the time it saves is what
-any scheme of deferred or reordered scans could save at most (keeping candidate steps and
-scanning them later, most promising first, would pay to keep them and scan at least the steps the
-seeded run scans). Checked: the seeded run ends with the same extremes, to the bit.
+The kernel keeps the running minimum of N and maximum of |F|/N, and screens, builds the force
+series for and scans a step only where its bounds leave room for N = 0 or for a new extreme
+(``rocksweep.kernel.contact``). While the running extremes are still far from the run's final
+ones, steps get that work that could beat the running extreme but not the final one. A run
+seeded with its own final extremes (``CellRun.seeded``, as a continuation of a cell is) does it
+only on the steps that could beat those. The seed is one ulp short of each (min N one ulp above,
+max |F|/N one ulp below), so that the seeded run must still find both itself: it must end with
+the unseeded run's extremes to the bit (``same_answers``; a seed equal to them would be reported
+back whatever the run scanned). With the kernel's screens as they are, the time the seed saves
+is what any scheme of deferred or reordered scans could save at most (keeping candidate steps
+and scanning them later, most promising first, pays to keep them and still does the seeded
+run's work); tighter or cheaper screens are another matter.
 
 Timed interleaved, the order alternating round by round (CPU seconds per run, the fastest round
 of each), on the cells of ``kernel_profile.py``. Written: ``seeded_extremes.json``.
@@ -48,7 +52,8 @@ def measure(name: str, rounds: int, seconds: float) -> dict:
     response = rocksweep.simulate(A_h=A_h, A_v=A_v, e=e, Omega=OMEGA, psi=PSI, theta0=theta0, dtheta0=dtheta0,
                                   t_end=t_end)
     unseeded = response.run
-    seeded = unseeded.seeded(response.min_normal_force, response.mu_required)
+    seeded = unseeded.seeded(math.nextafter(response.min_normal_force, math.inf),
+                             math.nextafter(response.mu_required, -math.inf))
     start = (theta0, dtheta0)
     _, plain_result = unseeded.from_state(0.0, start, t_end)
     _, seeded_result = seeded.from_state(0.0, start, t_end)

@@ -620,9 +620,10 @@ def fmt(x: float | None, spec: str = ".3g") -> str:
 
 
 def add_paired_ratios(summary: dict[str, Any], rows: list[dict[str, Any]], cases: list[Case], settings: dict[str, Any],
-                      quick: bool, rounds: int) -> None:
+                      quick: bool, rounds: int, clock: Callable[[], float] = CLOCK) -> None:
     """The default method's paired ratio against heyoka (``paired_equal_error``) at every heyoka
     level both reach, written beside the unpaired one as ``vs_heyoka[method]["paired"]``."""
+    heyoka_labels = {f"{x:.0e}" for x in HEYOKA_LEVELS}
     method = f"rocksweep {DEFAULT_METHOD}"
     started = time.perf_counter()
     for case in cases:
@@ -632,9 +633,10 @@ def add_paired_ratios(summary: dict[str, Any], rows: list[dict[str, Any]], cases
         ours = [r for r in rows if r["case"] == case.name and r["method"] == method]
         theirs = [r for r in rows if r["case"] == case.name and r["method"] == "heyoka"]
         for level in summary[case.name]["levels"]:
-            if "vs_heyoka" not in level or not any(math.isclose(level["error"], x) for x in HEYOKA_LEVELS):
+            # by label: a paper's-error level that happened to equal one of them is not one of them
+            if "vs_heyoka" not in level or level["level"] not in heyoka_labels:
                 continue
-            paired = paired_equal_error(ours, theirs, runs, level["error"], rounds)
+            paired = paired_equal_error(ours, theirs, runs, level["error"], rounds, clock=clock)
             if paired is not None:
                 paired["kind"] = level["vs_heyoka"][method]["kind"]   # the same bracket: the same kind of bound
                 level["vs_heyoka"][method]["paired"] = paired

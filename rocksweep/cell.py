@@ -524,17 +524,20 @@ def sample_times_fit(times: np.ndarray, t_end: float) -> bool:
 
 
 def sample_times_problem(times: np.ndarray, t_end: float) -> str:
-    """What is wrong with sample times that ``sample_times_fit`` refused, naming the first offender."""
-    bad = np.flatnonzero(~np.isfinite(times))
-    if bad.size:
-        return f"`t_eval` must hold finite times (got {float(times[bad[0]])!r} at index {bad[0]})"
-    outside = np.flatnonzero((times < 0.0) | (times > t_end))
-    if outside.size:
-        k = int(outside[0])
-        return f"`t_eval` must be sorted within [0, t_end={t_end}] (got {float(times[k])!r} at index {k})"
-    k = int(np.flatnonzero(times[1:] < times[:-1])[0])
-    return (f"`t_eval` must be sorted within [0, t_end={t_end}] (got {float(times[k + 1])!r} after {float(times[k])!r} "
-            f"at index {k + 1})")
+    """What is wrong with sample times that ``sample_times_fit`` refused: the first time (by its
+    index in the flattened times) that is not finite, outside [0, t_end] or before the one ahead
+    of it, and which of these it is."""
+    finite = np.isfinite(times)
+    wrong = ~finite | (times < 0.0) | (times > t_end)
+    wrong[1:] |= times[1:] < times[:-1]
+    k = int(np.flatnonzero(wrong)[0])
+    value = float(times[k])
+    if not finite[k]:
+        return f"`t_eval` must hold finite times (got {value!r} at index {k})"
+    if not 0.0 <= value <= t_end:
+        return f"`t_eval` must be sorted within [0, t_end={t_end}] (got {value!r} at index {k})"
+    return (f"`t_eval` must be sorted within [0, t_end={t_end}] (got {value!r} after {float(times[k - 1])!r} "
+            f"at index {k})")
 
 
 NO_FORCE_SEED = (math.inf, 0.0)   # (smallest N, largest |F|/N) seen before a run: nothing yet

@@ -35,6 +35,23 @@ def test_the_bracket_is_what_cost_at_interpolates(target):
     assert all(r["value"] != 1e-12 and r["impacts_ok"] for r in bracket)
 
 
+TIES = [row("a", 1, 1e-6, 1.0), row("a", 2, 1e-8, 2.0), row("a", 3, 1e-9, 2.0),    # equal seconds: the better
+        row("a", 4, 1e-9, 3.0), row("a", 5, 1e-9, 2.5),                            # equal errors: the cheapest
+        row("a", 6, 1e-11, 5.0)]
+
+
+@pytest.mark.parametrize("target", [1e-7, 1e-9, 5e-10, 1e-10])
+def test_ties_in_seconds_or_error_are_broken_as_the_front_breaks_them(target):
+    bracket = work_precision.front_bracket(TIES, target)
+    front = work_precision.pareto([(r["error"], r["seconds"]) for r in TIES])
+    assert front == [(1e-6, 1.0), (1e-9, 2.0), (1e-11, 5.0)]
+    points = [(r["error"], r["seconds"]) for r in bracket]
+    assert len(points) == 2 and points[0] in front and front[front.index(points[0]) + 1] == points[1]
+    assert [r["value"] for r in bracket] == ([1, 3] if target >= 1e-9 else [3, 6])
+    expected, _ = work_precision.cost_at([(r["error"], r["seconds"]) for r in TIES], target)
+    assert work_precision.cost_between(bracket, [r["seconds"] for r in bracket], target) == pytest.approx(expected)
+
+
 def test_a_front_that_starts_below_the_target_bounds_the_cost_by_its_cheapest_row():
     assert work_precision.front_bracket(THEIRS, 1e-6) == [THEIRS[0]]
     assert work_precision.front_bracket(THEIRS, 1e-12) is None
@@ -42,23 +59,26 @@ def test_a_front_that_starts_below_the_target_bounds_the_cost_by_its_cheapest_ro
 
 class FakeClock:
     """CPU seconds that advance only when a run is called, by the run's cost; the machine's speed
-    (a factor on every cost) changes between calls as ``speeds`` says, cycling."""
+    (a factor on every cost) changes between calls as ``speeds`` says, cycling, or by call index
+    (``slow``: call number -> factor). ``log`` keeps the name of each run called, in order."""
 
-    def __init__(self, speeds):
-        self.now, self.calls, self.speeds = 0.0, 0, speeds
+    def __init__(self, speeds, slow=None):
+        self.now, self.calls, self.speeds, self.slow, self.log = 0.0, 0, speeds, slow or {}, []
 
     def __call__(self):
         return self.now
 
-    def run(self, cost):
+    def run(self, cost, name=""):
         def call():
-            self.now += cost * self.speeds[self.calls % len(self.speeds)]
+            factor = self.slow.get(self.calls, self.speeds[self.calls % len(self.speeds)])
+            self.now += cost * factor
             self.calls += 1
+            self.log.append(name)
         return call
 
 
 def runs_for(clock, rows, scale):
-    return {(r["method"], r["value"]): clock.run(r["seconds"] * scale) for r in rows}
+    return {(r["method"], r["value"]): clock.run(r["seconds"] * scale, r["method"]) for r in rows}
 
 
 def test_a_round_s_ratio_is_the_two_costs_interpolated_at_the_target():
@@ -88,6 +108,78 @@ def test_a_machine_that_slows_down_for_a_while_does_not_move_the_median_of_the_r
     hit = work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-8, rounds=9, clock=slow, min_seconds=0.0)
     assert slow.calls == 9 * 4                               # two of the nine rounds had a slow call
     assert hit["speedup"] == pytest.approx(truth["speedup"], rel=1e-12)
+
+
+def test_the_two_sides_take_turns_at_going_first():
+    clock = FakeClock([1.0])
+    runs = {**runs_for(clock, OURS, 1.0), **runs_for(clock, THEIRS, 1.0)}
+    work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-9, rounds=4, clock=clock, min_seconds=0.0)
+    ours, theirs = ["ours"] * 2, ["theirs"] * 2
+    assert clock.log == ours + theirs + theirs + ours + ours + theirs + theirs + ours
+
+
+def test_the_median_of_the_rounds_is_taken_not_the_first_or_the_largest():
+    # four calls a round (ours' two rows, theirs' two; the order alternating): the first call of
+    # round 0 (ours) and the third of round 2 (theirs) run at half speed, so that round 0's ratio is
+    # too small and round 2's too large; the other three rounds are clean
+    clean = FakeClock([1.0])
+    runs = {**runs_for(clean, OURS, 1.0), **runs_for(clean, THEIRS, 1.0)}
+    truth = work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-9, rounds=1, clock=clean, min_seconds=0.0)
+    hit = FakeClock([1.0], slow={0: 2.0, 10: 2.0})
+    runs = {**runs_for(hit, OURS, 1.0), **runs_for(hit, THEIRS, 1.0)}
+    paired = work_precision.paired_equal_error(OURS, THEIRS, runs, 1e-9, rounds=5, clock=hit, min_seconds=0.0)
+    assert hit.log[0] == "ours" and hit.log[10] == "theirs"
+    assert paired["speedup"] == pytest.approx(truth["speedup"], rel=1e-12)
+
+
+def test_add_paired_ratios_times_each_case_s_own_runs_at_its_horizon(monkeypatch):
+    clock = FakeClock([1.0])
+    called = []
+
+    def fake_contenders(settings):
+        out = []
+        for method, scale in (("rocksweep taylor", 1.0), ("heyoka", 3.0)):
+            for value in (1e-8, 1e-10):
+                def run(case, horizon, m=method, v=value, k=scale):
+                    called.append((case.name, horizon, m, v))
+                    clock.run(k * v ** -0.1)()
+                out.append((method, f"tol={value:.0e}", value, run, "kernel"))
+        return out
+
+    monkeypatch.setattr(work_precision, "contenders", fake_contenders)
+
+    class FakeCase:
+        def __init__(self, name, horizon, quick_horizon):
+            self.name, self.horizon, self.quick_horizon = name, horizon, quick_horizon
+
+    cases = [FakeCase("one", 8.0, 4.0), FakeCase("two", 20.0, 10.0)]
+    rows = [dict(case=c.name, method=m, value=v, error=v * (0.5 if m == "heyoka" else 0.1),
+                 seconds=(3.0 if m == "heyoka" else 1.0) * v ** -0.1, impacts_ok=True)
+            for c in cases for m in ("rocksweep taylor", "heyoka") for v in (1e-8, 1e-10)]
+    level = {"level": "1e-10", "error": 1e-10, "vs_heyoka": {"rocksweep taylor": {"kind": "="}}}
+    paper_level = {"level": "paper's own error", "error": 1e-10, "vs_heyoka": {"rocksweep taylor": {"kind": "="}}}
+    summary = {c.name: {"levels": [dict(level, vs_heyoka={"rocksweep taylor": {"kind": "="}}),
+                                   dict(paper_level, vs_heyoka={"rocksweep taylor": {"kind": "="}})]}
+               for c in cases}
+    work_precision.add_paired_ratios(summary, rows, cases, {}, False, 3, clock=clock)
+    assert {(name, horizon) for name, horizon, _, _ in called} == {("one", 8.0), ("two", 20.0)}
+    for c in cases:
+        at_level, at_paper = summary[c.name]["levels"]
+        paired = at_level["vs_heyoka"]["rocksweep taylor"]["paired"]
+        assert paired["rounds"] == 3 and paired["kind"] == "="
+        # ours at 1e-10: halfway (in log error) between its rows of errors 1e-9 and 1e-11, costs
+        # 10^0.8 and 10; theirs (errors 5e-9, 5e-11, three times those costs) at ln(50)/ln(100) of the way
+        ours = math.sqrt(10.0 ** 0.8 * 10.0)
+        x = math.log(50.0) / math.log(100.0)
+        theirs = 3.0 * 10.0 ** 0.8 * (10.0 / 10.0 ** 0.8) ** x
+        assert paired["speedup"] == pytest.approx(theirs / ours, rel=1e-12)
+        assert "paired" not in at_paper["vs_heyoka"]["rocksweep taylor"]     # not one of heyoka's levels
+    quick = []
+    monkeypatch.setattr(work_precision, "contenders", lambda settings: [
+        (m, "", v, lambda case, horizon: (quick.append((case.name, horizon)), clock.run(1.0)()), "kernel")
+        for m in ("rocksweep taylor", "heyoka") for v in (1e-8, 1e-10)])
+    work_precision.add_paired_ratios(summary, rows, cases, {}, True, 1, clock=clock)
+    assert set(quick) == {("one", 4.0), ("two", 10.0)}                    # --quick: the quick horizons
 
 
 def test_each_timing_repeats_a_short_run_up_to_the_minimum_and_divides_by_its_repeats():

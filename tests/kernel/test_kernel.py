@@ -302,6 +302,11 @@ def test_bad_parameters_raise_errors_that_name_them(name, value):
     ([math.nan], r"finite times \(got nan at index 0\)"),
     ([1.0, math.inf], r"finite times \(got inf at index 1\)"),
     ([-math.inf, 1.0], r"finite times \(got -inf at index 0\)"),
+    # the first wrong time named, whatever is wrong with it and with the times after it
+    ([5.0, 1.0, 11.0], r"got 1.0 after 5.0 at index 1"),
+    ([11.0, math.nan], r"got 11.0 at index 0"),
+    ([5.0, 1.0, math.nan], r"got 1.0 after 5.0 at index 1"),
+    ([[1.0, 2.0], [3.0, 11.0]], r"got 11.0 at index 3"),       # by its index in the flattened times
 ])
 def test_bad_sample_times_are_refused_naming_the_first_offender(times, message):
     with pytest.raises(ValueError, match=r"`t_eval` must .*" + message):
