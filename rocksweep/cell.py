@@ -202,16 +202,29 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                             overturn_criterion, strobe_on, paper_step, max_steps, max_events),
         _SIMULATE_CHECKED_DEFAULTS, psi)
     Omega_v = Omega if Omega_v is None else check("Omega_v", Omega_v)
-    cell = _cell_of(dict(zip(PARAMETER_KEYS, (A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi, theta0, dtheta0,
-                                              math.nan, rtol, atol, method, overturn_angle, overturn_criterion,
-                                              paper_step, max_steps, max_events))), strobe_on)
-    response = cell.simulate(t_end, t_eval=t_eval, strobe_from=strobe_from, lyapunov=lyapunov,
-                             lyapunov_from=lyapunov_from, periodic_candidates=periodic_candidates,
-                             candidate_tol=candidate_tol, candidate_after=candidate_after)
+    # CheckedCell.simulate's run, without the CheckedCell: made to share a cell's checks between its
+    # runs, it would serve one run here, and making it, the keyword call into it, its copy of the
+    # parameters and its table of CellRuns cost 3-4 us of a call's 25 (the window's checks and the
+    # Response are the same functions, ``_checked_window`` and ``_run_response``)
+    par = parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi)
+    t_end, times, first_strobe, lyapunov, lyapunov_from, periodic_candidates, candidate_tol, candidate_after = (
+        _checked_window(t_end, t_eval, strobe_from, lyapunov, lyapunov_from, periodic_candidates, candidate_tol,
+                        candidate_after))
+    horizontal = strobe_on == "horizontal"
+    strobes = strobe_times(Omega if horizontal else Omega_v, Phi_h if horizontal else Phi_v, first_strobe, t_end)
+    # in PARAMETER_KEYS' order (tests/test_cell.py checks it): a dict display costs half of a zip's
+    parameters = {"A_h": A_h, "A_v": A_v, "e": e, "Omega": Omega, "Omega_v": Omega_v, "Phi_h": Phi_h, "Phi_v": Phi_v,
+                  "psi": psi, "theta0": theta0, "dtheta0": dtheta0, "t_end": t_end, "rtol": rtol, "atol": atol,
+                  "method": method, "overturn_angle": overturn_angle, "overturn_criterion": overturn_criterion,
+                  "paper_step": paper_step, "max_steps": max_steps, "max_events": max_events}
     # the strobe times are shared between the runs of the same window (``strobe_times``): the
     # caller gets its own
-    response.strobe_times = response.strobe_times.copy()
-    return response
+    if abs(A_v) * psi >= 1.0:
+        return _lift_off_response(par, parameters, times, strobes.copy(), t_end, lyapunov_from)
+    run = _settings_run(par, (rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps,
+                              max_events, psi), _spacing(strobes, Omega))
+    return _run_response(run, parameters, t_end, times, strobes, strobes.copy(), lyapunov, lyapunov_from,
+                         periodic_candidates, candidate_tol, candidate_after)
 
 
 # the run settings of a cell (keywords of ``simulate`` and of ``checked_cell``), in ``Response.parameters``' order
@@ -321,90 +334,111 @@ class CheckedCell:
         """Run the cell from its start to ``t_end``: ``rocksweep.simulate``'s run keywords (the
         window's, checked here: they change from run to run). The Response's ``strobe_times`` are
         shared with the other runs of the same window (``strobe_times``): read them, do not write."""
-        t_end = check("t_end", t_end)
-        if t_eval is None:
-            times = NO_TIMES
-        else:
-            times = np.ascontiguousarray(np.asarray(t_eval, dtype=np.float64).ravel())
-            if times.size and not sample_times_fit(times, t_end):
-                raise ValueError(sample_times_problem(times, t_end))
-        strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
-        if not 0.0 <= strobe_from <= t_end:
-            raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
-        if type(periodic_candidates) is not int:
-            periodic_candidates = int(periodic_candidates)
-        if not 0 <= periodic_candidates <= 32767:
-            raise ValueError(f"`periodic_candidates` must be an integer in [0, 32767] (got {periodic_candidates!r})")
-        candidate_tol = _finite("candidate_tol", candidate_tol)
-        if not candidate_tol > 0.0:
-            raise ValueError(f"`candidate_tol` must be > 0 (got {candidate_tol!r})")
-        candidate_after = _finite("candidate_after", candidate_after)
-        first_strobe = 0.0 if periodic_candidates else strobe_from
+        t_end, times, first_strobe, lyapunov, lyapunov_from, periodic_candidates, candidate_tol, candidate_after = (
+            _checked_window(t_end, t_eval, strobe_from, lyapunov, lyapunov_from, periodic_candidates, candidate_tol,
+                            candidate_after))
         strobes = strobe_times(self.strobe_frequency, self.strobe_phase, first_strobe, t_end)
-        lyapunov_from = 0.75 * t_end if lyapunov_from is None else _finite("lyapunov_from", lyapunov_from)
-        if lyapunov and not 0.0 <= lyapunov_from < t_end:
-            raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
         parameters = dict(self.parameters)
         parameters["t_end"] = t_end
         if self.lifts_off:
             # The base falls faster than gravity at some phase: the block leaves the base whatever it does.
             return _lift_off_response(self.par, parameters, times, strobes, t_end, lyapunov_from)
-
         run = self.cell_run(_spacing(strobes, parameters["Omega"]))
-        # the kernel through CellRun._call, not run_values: the window's arguments are Python floats,
-        # ints and bools by now (checked above), so they are not converted again (the start's, from
-        # the cell, are: another type would be another compilation of the kernel)
-        arrays, _, buffer = run._call(kernel.simulate_cell, 0.0, float(parameters["theta0"]),
-                                      float(parameters["dtheta0"]), UNIT_TANGENT, t_end, times, strobes,
-                                      lyapunov_from, bool(lyapunov), periodic_candidates, candidate_tol,
-                                      candidate_after)
-        # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
-        # and there are twenty-four); floats and ints already, by their dtypes
-        (status, state, tau_final, theta_final, dtheta_final, t_overturn, t_unstable, t_liftoff, max_abs_theta,
-         min_normal_force, mu_required, lyapunov_estimate, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest,
-         min_impact_speed, min_turning_height, candidate_period, candidate_strobe) = _RESPONSE_FIELDS(
-            record_values(buffer))
-        # every field of the Response set as an attribute, in the class's order, on an instance made
-        # without its __init__: the dataclass's __init__ of 35 keywords costs more than the kernel's
-        # dispatch, and a dict of 35 built and set as __dict__ more than these stores into the
-        # instance's own values (tests/test_cell.py checks that no field is left out)
-        theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
-        response = _new_object(Response)
-        response.state = statuses.STATE_NAMES[state]
-        response.status = statuses.STATUS_MESSAGES[status]
-        response.status_code = status
-        response.t_end = t_end
-        response.t_final = tau_final
-        response.t_eval = times
-        response.theta = theta
-        response.dtheta = dtheta
-        response.impact_times = impact_times
-        response.impact_velocities = impact_velocities
-        response.strobe_times = strobes
-        response.strobe_theta = strobe_theta
-        response.strobe_dtheta = strobe_dtheta
-        response.t_overturn = t_overturn
-        response.t_unstable = t_unstable
-        response.t_liftoff = t_liftoff
-        response.max_abs_theta = max_abs_theta
-        response.min_normal_force = min_normal_force
-        response.mu_required = mu_required
-        response.lyapunov = lyapunov_estimate
-        response.lyapunov_stderr = lyapunov_stderr
-        response.lyapunov_from = lyapunov_from
-        response.n_steps = n_steps
-        response.n_rhs = n_rhs
-        response.n_rest = n_rest
-        response.time_at_rest = time_at_rest
-        response.parameters = parameters
-        response.theta_final = theta_final
-        response.dtheta_final = dtheta_final
-        response.min_impact_speed = min_impact_speed
-        response.min_turning_height = min_turning_height
-        response.candidate_period = candidate_period
-        response.candidate_strobe = candidate_strobe
-        response.run = run
-        return response
+        return _run_response(run, parameters, t_end, times, strobes, strobes, lyapunov, lyapunov_from,
+                             periodic_candidates, candidate_tol, candidate_after)
+
+
+def _checked_window(t_end: Any, t_eval: Any, strobe_from: Any, lyapunov: Any, lyapunov_from: Any,
+                    periodic_candidates: Any, candidate_tol: Any, candidate_after: Any) -> tuple:
+    """A run's window checked (``CheckedCell.simulate``'s keywords, which change from run to run):
+    (t_end, the sample times as a float array, the first strobe time, lyapunov as a bool,
+    lyapunov_from, periodic_candidates, candidate_tol, candidate_after), each of the kernel's type."""
+    t_end = check("t_end", t_end)
+    if t_eval is None:
+        times = NO_TIMES
+    else:
+        times = np.ascontiguousarray(np.asarray(t_eval, dtype=np.float64).ravel())
+        if times.size and not sample_times_fit(times, t_end):
+            raise ValueError(sample_times_problem(times, t_end))
+    strobe_from = 0.0 if strobe_from is None else _finite("strobe_from", strobe_from)
+    if not 0.0 <= strobe_from <= t_end:
+        raise ValueError(f"`strobe_from` must lie in [0, t_end={t_end}] (got {strobe_from!r})")
+    if type(periodic_candidates) is not int:
+        periodic_candidates = int(periodic_candidates)
+    if not 0 <= periodic_candidates <= 32767:
+        raise ValueError(f"`periodic_candidates` must be an integer in [0, 32767] (got {periodic_candidates!r})")
+    candidate_tol = _finite("candidate_tol", candidate_tol)
+    if not candidate_tol > 0.0:
+        raise ValueError(f"`candidate_tol` must be > 0 (got {candidate_tol!r})")
+    candidate_after = _finite("candidate_after", candidate_after)
+    lyapunov_from = 0.75 * t_end if lyapunov_from is None else _finite("lyapunov_from", lyapunov_from)
+    if lyapunov and not 0.0 <= lyapunov_from < t_end:
+        raise ValueError(f"`lyapunov_from` must lie in [0, t_end={t_end}) (got {lyapunov_from!r})")
+    first_strobe = 0.0 if periodic_candidates else strobe_from
+    return (t_end, times, first_strobe, bool(lyapunov), lyapunov_from, periodic_candidates, candidate_tol,
+            candidate_after)
+
+
+def _run_response(run: "CellRun", parameters: dict[str, Any], t_end: float, times: np.ndarray, strobes: np.ndarray,
+                  strobes_kept: np.ndarray, lyapunov: bool, lyapunov_from: float, periodic_candidates: int,
+                  candidate_tol: float, candidate_after: float) -> Response:
+    """The kernel's run of a cell from its start (``parameters``' theta0 and dtheta0) over a window
+    ``_checked_window`` checked, and its Response (``parameters`` its own, with t_end; its strobe
+    times ``strobes_kept``: ``strobes`` or a copy of them)."""
+    # the kernel through CellRun._call, not run_values: the window's arguments are Python floats,
+    # ints and bools by now (``_checked_window``), so they are not converted again (the start's, from
+    # the cell, are: another type would be another compilation of the kernel)
+    arrays, _, buffer = run._call(kernel.simulate_cell, 0.0, float(parameters["theta0"]),
+                                  float(parameters["dtheta0"]), UNIT_TANGENT, t_end, times, strobes,
+                                  lyapunov_from, lyapunov, periodic_candidates, candidate_tol,
+                                  candidate_after)
+    # the record's fields as Python numbers (a field read off a numpy record costs a microsecond,
+    # and there are twenty-four); floats and ints already, by their dtypes
+    (status, state, tau_final, theta_final, dtheta_final, t_overturn, t_unstable, t_liftoff, max_abs_theta,
+     min_normal_force, mu_required, lyapunov_estimate, lyapunov_stderr, n_steps, n_rhs, n_rest, time_at_rest,
+     min_impact_speed, min_turning_height, candidate_period, candidate_strobe) = _RESPONSE_FIELDS(
+        record_values(buffer))
+    # every field of the Response set as an attribute, in the class's order, on an instance made
+    # without its __init__: the dataclass's __init__ of 35 keywords costs more than the kernel's
+    # dispatch, and a dict of 35 built and set as __dict__ more than these stores into the
+    # instance's own values (tests/test_cell.py checks that no field is left out)
+    theta, dtheta, impact_times, impact_velocities, strobe_theta, strobe_dtheta = arrays
+    response = _new_object(Response)
+    response.state = statuses.STATE_NAMES[state]
+    response.status = statuses.STATUS_MESSAGES[status]
+    response.status_code = status
+    response.t_end = t_end
+    response.t_final = tau_final
+    response.t_eval = times
+    response.theta = theta
+    response.dtheta = dtheta
+    response.impact_times = impact_times
+    response.impact_velocities = impact_velocities
+    response.strobe_times = strobes_kept
+    response.strobe_theta = strobe_theta
+    response.strobe_dtheta = strobe_dtheta
+    response.t_overturn = t_overturn
+    response.t_unstable = t_unstable
+    response.t_liftoff = t_liftoff
+    response.max_abs_theta = max_abs_theta
+    response.min_normal_force = min_normal_force
+    response.mu_required = mu_required
+    response.lyapunov = lyapunov_estimate
+    response.lyapunov_stderr = lyapunov_stderr
+    response.lyapunov_from = lyapunov_from
+    response.n_steps = n_steps
+    response.n_rhs = n_rhs
+    response.n_rest = n_rest
+    response.time_at_rest = time_at_rest
+    response.parameters = parameters
+    response.theta_final = theta_final
+    response.dtheta_final = dtheta_final
+    response.min_impact_speed = min_impact_speed
+    response.min_turning_height = min_turning_height
+    response.candidate_period = candidate_period
+    response.candidate_strobe = candidate_strobe
+    response.run = run
+    return response
 
 
 class JobCells:

@@ -73,7 +73,8 @@ def test_the_sweeps_cells_run_as_simulate_runs_them(grid, parameters, settings):
 def test_a_response_has_every_field_of_its_class():
     # the run sets the Response's fields in one dict: none may be left out when a field is added
     cell = checked_cell(A_h=3.0, A_v=2.3, e=0.912)
-    for response in (cell.simulate(5.0), checked_cell(A_h=3.0, A_v=5.0).simulate(5.0)):
+    for response in (cell.simulate(5.0), checked_cell(A_h=3.0, A_v=5.0).simulate(5.0),
+                     simulate(A_h=3.0, A_v=2.3, e=0.912, t_end=5.0), simulate(A_h=3.0, A_v=5.0, t_end=5.0)):
         assert set(vars(response)) == {f.name for f in dataclasses.fields(Response)}
 
 
