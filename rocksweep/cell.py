@@ -210,8 +210,7 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
     t_end, times, first_strobe, lyapunov, lyapunov_from, periodic_candidates, candidate_tol, candidate_after = (
         _checked_window(t_end, t_eval, strobe_from, lyapunov, lyapunov_from, periodic_candidates, candidate_tol,
                         candidate_after))
-    horizontal = strobe_on == "horizontal"
-    strobes = strobe_times(Omega if horizontal else Omega_v, Phi_h if horizontal else Phi_v, first_strobe, t_end)
+    strobes = strobe_times(*_strobe_excitation(strobe_on, Omega, Omega_v, Phi_h, Phi_v), first_strobe, t_end)
     # in PARAMETER_KEYS' order (tests/test_cell.py checks it): a dict display costs half of a zip's
     parameters = {"A_h": A_h, "A_v": A_v, "e": e, "Omega": Omega, "Omega_v": Omega_v, "Phi_h": Phi_h, "Phi_v": Phi_v,
                   "psi": psi, "theta0": theta0, "dtheta0": dtheta0, "t_end": t_end, "rtol": rtol, "atol": atol,
@@ -219,7 +218,7 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
                   "paper_step": paper_step, "max_steps": max_steps, "max_events": max_events}
     # the strobe times are shared between the runs of the same window (``strobe_times``): the
     # caller gets its own
-    if abs(A_v) * psi >= 1.0:
+    if _lifts_off(A_v, psi):
         return _lift_off_response(par, parameters, times, strobes.copy(), t_end, lyapunov_from)
     run = _settings_run(par, (rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps,
                               max_events, psi), _spacing(strobes, Omega))
@@ -279,12 +278,23 @@ def prepared_cell(values: dict[str, Any]) -> "CheckedCell":
     return _cell_of(parameters, values["strobe_on"])
 
 
+def _strobe_excitation(strobe_on: str, Omega: float, Omega_v: float, Phi_h: float, Phi_v: float) -> tuple[float, float]:
+    """(frequency, phase) of the excitation the strobes follow: the horizontal one, or with
+    ``strobe_on`` "vertical" the vertical one."""
+    return (Omega, Phi_h) if strobe_on == "horizontal" else (Omega_v, Phi_v)
+
+
+def _lifts_off(A_v: float, psi: float) -> bool:
+    """|A_v| psi >= 1: the base falls faster than gravity at some phase, and the block leaves it
+    whatever it does (no kernel run: ``_lift_off_response``)."""
+    return abs(A_v) * psi >= 1.0
+
+
 def _cell_of(parameters: dict[str, Any], strobe_on: str) -> "CheckedCell":
     """The ``CheckedCell`` of a complete, checked ``Response.parameters`` dict (``PARAMETER_KEYS``)."""
     A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi = _VECTOR_VALUES(parameters)
-    horizontal = strobe_on == "horizontal"
     return CheckedCell(parameters, parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi),
-                       Omega if horizontal else Omega_v, Phi_h if horizontal else Phi_v, abs(A_v) * psi >= 1.0)
+                       *_strobe_excitation(strobe_on, Omega, Omega_v, Phi_h, Phi_v), _lifts_off(A_v, psi))
 
 
 class CheckedCell:
