@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from kernel_profile import CELLS, OMEGA, PSI  # noqa: E402
+from simulate_overhead import per_call  # noqa: E402
 
 import rocksweep  # noqa: E402
 
@@ -38,13 +39,6 @@ import rocksweep  # noqa: E402
 def _same(a, b) -> bool:
     """Equal to the bit, NaN equal to NaN (t_liftoff is NaN where the block never lifts off)."""
     return a == b or (math.isnan(a) and math.isnan(b))
-
-
-def per_run(function, repeats: int) -> float:
-    start = time.process_time()
-    for _ in range(repeats):
-        function()
-    return (time.process_time() - start) / repeats
 
 
 def measure(name: str, rounds: int, seconds: float) -> dict:
@@ -67,7 +61,7 @@ def measure(name: str, rounds: int, seconds: float) -> dict:
              "seeded": lambda: seeded.from_state(0.0, start, t_end)}
     for i in range(rounds):
         for which in (("unseeded", "seeded") if i % 2 == 0 else ("seeded", "unseeded")):
-            best[which] = min(best[which], per_run(calls[which], repeats))
+            best[which] = min(best[which], per_call(calls[which], repeats))
     return dict(steps=int(response.n_steps), min_normal_force=response.min_normal_force,
                 mu_required=response.mu_required, unseeded_ms=best["unseeded"] * 1e3,
                 seeded_ms=best["seeded"] * 1e3, seeded_over_unseeded=best["seeded"] / best["unseeded"],

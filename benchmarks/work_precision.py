@@ -320,12 +320,13 @@ def contenders(settings: dict[str, Any]) -> list[tuple[str, str, float, Callable
     return out
 
 
-def pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """The (error, seconds) points no other point beats in both, sorted by decreasing error."""
-    front: list[tuple[float, float]] = []
-    for err, sec in sorted(points, key=lambda p: (p[1], p[0])):
-        if not front or err < front[-1][0]:
-            front.append((err, sec))
+def pareto(points: list[tuple]) -> list[tuple]:
+    """The points (error, seconds, ...) no other point beats in both, sorted by decreasing error
+    (of points with the same seconds, the smallest error; anything after the two is carried)."""
+    front: list[tuple] = []
+    for point in sorted(points, key=lambda p: (p[1], p[0])):
+        if not front or point[0] < front[-1][0]:
+            front.append(point)
     return front
 
 
@@ -335,27 +336,21 @@ def cost_at(points: list[tuple[float, float]], target: float) -> tuple[float | N
     Returns (seconds, how): how is "interpolated", "at most" (the cheapest point is already below the
     target: its time bounds the cost from above) or "unreachable" (None: no setting gets there).
     """
-    front = pareto([(e, s) for e, s in points if math.isfinite(e) and e > 0.0])
-    if not front or front[-1][0] > target:
+    bracket = front_bracket([dict(error=e, seconds=s, impacts_ok=True) for e, s in points], target)
+    if bracket is None:
         return None, "unreachable"
-    if front[0][0] <= target:
-        return front[0][1], "at most"
-    for (e0, s0), (e1, s1) in zip(front, front[1:]):
-        if e0 >= target >= e1:
-            x = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
-            return math.exp(math.log(s0) + x * (math.log(s1) - math.log(s0))), "interpolated"
-    return None, "unreachable"
+    return (cost_between(bracket, [r["seconds"] for r in bracket], target),
+            "at most" if len(bracket) == 1 else "interpolated")
 
 
 def front_bracket(rows: list[dict[str, Any]], target: float) -> list[dict[str, Any]] | None:
-    """The rows ``cost_at`` reads its cost at ``target`` from, on the front of (error, seconds) of
-    ``rows`` (each with "error", "seconds", "impacts_ok"): the two it interpolates between, the
-    one whose time bounds the cost ("at most"), or None (unreachable)."""
+    """The rows the cost at ``target`` is read from, on the front (``pareto``) of the (error,
+    seconds) of ``rows`` (each with "error", "seconds", "impacts_ok"; a run that missed or added an
+    impact, or whose error is not finite and positive, is left out): the two it is interpolated
+    between, the one whose time bounds it ("at most": the cheapest is already below the target),
+    or None (unreachable)."""
     usable = [r for r in rows if r["impacts_ok"] and math.isfinite(r["error"]) and r["error"] > 0.0]
-    front: list[dict[str, Any]] = []
-    for r in sorted(usable, key=lambda r: (r["seconds"], r["error"])):
-        if not front or r["error"] < front[-1]["error"]:
-            front.append(r)
+    front = [usable[i] for _, _, i in pareto([(r["error"], r["seconds"], i) for i, r in enumerate(usable)])]
     if not front or front[-1]["error"] > target:
         return None
     if front[0]["error"] <= target:
@@ -367,8 +362,8 @@ def front_bracket(rows: list[dict[str, Any]], target: float) -> list[dict[str, A
 
 
 def cost_between(bracket: list[dict[str, Any]], seconds: list[float], target: float) -> float:
-    """The cost at ``target`` interpolated as ``cost_at`` does, on the bracket's errors, with the
-    bracket's times replaced by ``seconds`` (one per row)."""
+    """The cost at ``target`` interpolated on the log-log line through the bracket's (error,
+    seconds), with the bracket's times replaced by ``seconds`` (one per row; a one-row bracket: its time)."""
     if len(bracket) == 1:
         return seconds[0]
     e0, e1 = bracket[0]["error"], bracket[1]["error"]

@@ -204,8 +204,8 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
     Omega_v = Omega if Omega_v is None else check("Omega_v", Omega_v)
     # CheckedCell.simulate's run, without the CheckedCell: made to share a cell's checks between its
     # runs, it would serve one run here, and making it, the keyword call into it, its copy of the
-    # parameters and its table of CellRuns cost 3-4 us of a call's 25 (the window's checks and the
-    # Response are the same functions, ``_checked_window`` and ``_run_response``)
+    # parameters and its table of CellRuns were 8-9 % of a call (``benchmarks/simulate_overhead.py``;
+    # the window's checks and the Response are the same functions, ``_checked_window`` and ``_run_response``)
     par = parameter_vector(A_h, A_v, e, Omega, Omega_v, Phi_h, Phi_v, psi)
     t_end, times, first_strobe, lyapunov, lyapunov_from, periodic_candidates, candidate_tol, candidate_after = (
         _checked_window(t_end, t_eval, strobe_from, lyapunov, lyapunov_from, periodic_candidates, candidate_tol,
@@ -220,8 +220,7 @@ def simulate(A_h: float, A_v: float = 0.0, e: float | None = None, Omega: float 
     # caller gets its own
     if _lifts_off(A_v, psi):
         return _lift_off_response(par, parameters, times, strobes.copy(), t_end, lyapunov_from)
-    run = _settings_run(par, (rtol, atol, method, overturn_angle, overturn_criterion, paper_step, max_steps,
-                              max_events, psi), _spacing(strobes, Omega))
+    run = _settings_run(par, _RUN_VALUES(parameters) + (psi,), _spacing(strobes, Omega))   # as CheckedCell.cell_run
     return _run_response(run, parameters, t_end, times, strobes, strobes.copy(), lyapunov, lyapunov_from,
                          periodic_candidates, candidate_tol, candidate_after)
 

@@ -52,6 +52,19 @@ def test_ties_in_seconds_or_error_are_broken_as_the_front_breaks_them(target):
     assert work_precision.cost_between(bracket, [r["seconds"] for r in bracket], target) == pytest.approx(expected)
 
 
+@pytest.mark.parametrize("target,expected", [
+    (1e-6, (1.0, "at most")),                       # the cheapest row is already there
+    (1e-7, (2.0 ** 0.5, "interpolated")),           # halfway in log error from 1e-6 (1 s) to 1e-8 (2 s)
+    (1e-9, (2.0 * 2.0 ** 0.5, "interpolated")),     # from 1e-8 (2 s) to 1e-10 (4 s): the 3e-9 row is off the front
+    (1e-10, (4.0, "interpolated")),
+    (1e-12, (None, "unreachable")),                 # only the run with a missed impact got there
+])
+def test_cost_at_reads_the_front_by_hand(target, expected):
+    seconds, how = work_precision.cost_at([(r["error"], r["seconds"]) for r in OURS if r["impacts_ok"]], target)
+    assert how == expected[1]
+    assert seconds == (None if expected[0] is None else pytest.approx(expected[0], rel=1e-12))
+
+
 def test_a_front_that_starts_below_the_target_bounds_the_cost_by_its_cheapest_row():
     assert work_precision.front_bracket(THEIRS, 1e-6) == [THEIRS[0]]
     assert work_precision.front_bracket(THEIRS, 1e-12) is None
